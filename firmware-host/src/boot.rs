@@ -2,17 +2,17 @@
 
 use std::path::{Path, PathBuf};
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Manifest {
     #[serde(default)]
     pub weights: Vec<WeightEntry>,
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct WeightEntry {
     pub name: String,
@@ -22,7 +22,7 @@ pub struct WeightEntry {
     /// How the file was made: "converted: ..." or "trained: ...", with the command.
     pub source: String,
     pub license: String,
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub metrics: Option<String>,
 }
 
@@ -45,6 +45,28 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
         .iter()
         .map(|b| format!("{b:02x}"))
         .collect()
+}
+
+const MANIFEST_HEADER: &str = "\
+# Every weight file the appliance loads, with where it came from. `invigorate weights verify` (and the
+# appliance at boot) checks each file's sha256 and refuses to start on a missing or corrupt one.
+# Written by the converters (`invigorate weights convert-nanodet ...`); `source` says how to remake a file.
+";
+
+/// Adds `entry` to the manifest, replacing an entry of the same name; keeps the others.
+pub fn upsert(manifest: &Path, entry: WeightEntry) -> Result<(), BootError> {
+    let mut m = match std::fs::read_to_string(manifest) {
+        Ok(text) => toml::from_str::<Manifest>(&text)
+            .map_err(|e| BootError::Manifest(manifest.into(), e.to_string()))?,
+        Err(_) => Manifest { weights: vec![] },
+    };
+    m.weights.retain(|w| w.name != entry.name);
+    m.weights.push(entry);
+    m.weights.sort_by(|a, b| a.name.cmp(&b.name));
+    let body =
+        toml::to_string(&m).map_err(|e| BootError::Manifest(manifest.into(), e.to_string()))?;
+    std::fs::write(manifest, format!("{MANIFEST_HEADER}\n{body}"))
+        .map_err(|e| BootError::Manifest(manifest.into(), e.to_string()))
 }
 
 /// Checks every listed file; returns (name, path) of each verified one.

@@ -10,3 +10,4 @@ pub mod latency_cmd;
 pub mod motion_cmd;
 pub mod obs_model_cmd;
 pub mod plan_cmd;
+pub mod weights_cmd;

@@ -1,6 +1,9 @@
-//! Vision: O-Net's object pool tracking (the detector itself lands with its converted weights).
+//! Vision: O-Net. The NanoDet detector (converted from a registry package, run in candle), its
+//! decoding into class-agnostic proposals with COCO class hints and colour names, and the object pool
+//! tracker that keeps ids stable across steps.
 
 pub mod assignment;
+pub mod nanodet;
 pub mod pool;
 
 pub use assignment::assign;
@@ -10,4 +13,10 @@ pub use pool::{ObjectPool, PoolConfig, Proposal, Track};
 pub enum VisionError {
     #[error("{0}")]
     Invalid(String),
+}
+
+impl From<candle_core::Error> for VisionError {
+    fn from(e: candle_core::Error) -> Self {
+        VisionError::Invalid(e.to_string())
+    }
 }

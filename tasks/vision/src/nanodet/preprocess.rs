@@ -1,0 +1,152 @@
+//! Image in, network input out: NanoDet's own recipe (aspect-preserving letterbox with an antialiased
+//! resize, BGR, NanoDet's mean/std), and the packaging library's stretch (TF1 bilinear, RGB/255), kept
+//! because the reference outputs were made with it.
+
+use image::{imageops, RgbImage};
+
+use crate::VisionError;
+
+/// NanoDet's normalisation in BGR order (config `normalize` of nanodet-g.yml).
+pub const MEAN_BGR: [f32; 3] = [103.53, 116.28, 123.675];
+pub const STD_BGR: [f32; 3] = [57.375, 57.12, 58.395];
+
+/// Builds an RGB image from a raw interleaved buffer, checking every dimension.
+pub fn rgb_from_raw(
+    width: u32,
+    height: u32,
+    channels: u32,
+    data: Vec<u8>,
+) -> Result<RgbImage, VisionError> {
+    if width == 0 || height == 0 {
+        return Err(VisionError::Invalid(format!(
+            "image is empty ({width}x{height})"
+        )));
+    }
+    if channels != 3 {
+        return Err(VisionError::Invalid(format!(
+            "image has {channels} channels, the detector takes 3 (RGB)"
+        )));
+    }
+    let want = width as usize * height as usize * 3;
+    if data.len() != want {
+        return Err(VisionError::Invalid(format!(
+            "image buffer holds {} bytes, {width}x{height}x3 needs {want}",
+            data.len()
+        )));
+    }
+    Ok(RgbImage::from_raw(width, height, data).expect("length checked"))
+}
+
+/// Decodes a JPEG or PNG file to RGB.
+pub fn read_image(path: &std::path::Path) -> Result<RgbImage, VisionError> {
+    let img =
+        image::open(path).map_err(|e| VisionError::Invalid(format!("{}: {e}", path.display())))?;
+    let rgb = img.to_rgb8();
+    check_nonempty(&rgb)?;
+    Ok(rgb)
+}
+
+pub fn check_nonempty(img: &RgbImage) -> Result<(), VisionError> {
+    if img.width() == 0 || img.height() == 0 {
+        return Err(VisionError::Invalid(format!(
+            "image is empty ({}x{})",
+            img.width(),
+            img.height()
+        )));
+    }
+    Ok(())
+}
+
+/// Where the image went inside the square input: input = image * scale + (tx, ty).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Letterbox {
+    pub scale: f64,
+    pub tx: f64,
+    pub ty: f64,
+    pub image_w: u32,
+    pub image_h: u32,
+}
+
+impl Letterbox {
+    /// Input-space box to image pixels, clipped to the image.
+    pub fn to_image(&self, b: [f32; 4]) -> [f64; 4] {
+        let (w, h) = (self.image_w as f64, self.image_h as f64);
+        let x = |u: f32| ((u as f64 - self.tx) / self.scale).clamp(0.0, w);
+        let y = |v: f32| ((v as f64 - self.ty) / self.scale).clamp(0.0, h);
+        [x(b[0]), y(b[1]), x(b[2]), y(b[3])]
+    }
+}
+
+/// NanoDet's recipe: scale to fit `size` keeping the aspect ratio (antialiased triangle filter), centre on
+/// a black canvas, BGR, `(v - mean) / std`. Returns NCHW values and the placement.
+pub fn letterbox(img: &RgbImage, size: u32) -> Result<(Vec<f32>, Letterbox), VisionError> {
+    check_nonempty(img)?;
+    let (w, h) = (img.width(), img.height());
+    let r = (size as f64 / w as f64).min(size as f64 / h as f64);
+    let cw = ((w as f64 * r).round() as u32).clamp(1, size);
+    let ch = ((h as f64 * r).round() as u32).clamp(1, size);
+    let resized = imageops::resize(img, cw, ch, imageops::FilterType::Triangle);
+    let (tx, ty) = ((size - cw) / 2, (size - ch) / 2);
+    let s = size as usize;
+    let mut out = vec![0f32; 3 * s * s];
+    for c in 0..3 {
+        // The black border normalises like a zero pixel would.
+        let pad = -MEAN_BGR[c] / STD_BGR[c];
+        out[c * s * s..(c + 1) * s * s].fill(pad);
+    }
+    for (x, y, p) in resized.enumerate_pixels() {
+        let (u, v) = ((x + tx) as usize, (y + ty) as usize);
+        for c in 0..3 {
+            let val = p.0[2 - c] as f32; // BGR
+            out[c * s * s + v * s + u] = (val - MEAN_BGR[c]) / STD_BGR[c];
+        }
+    }
+    let lb = Letterbox {
+        scale: r,
+        tx: tx as f64,
+        ty: ty as f64,
+        image_w: w,
+        image_h: h,
+    };
+    Ok((out, lb))
+}
+
+/// The packaging library's input: stretch to `size` x `size` with TF1 bilinear sampling
+/// (`src = dst * in / out`, no half-pixel centres) computed in f64, RGB / 255 in f32.
+pub fn stretch_tf1(img: &RgbImage, size: u32) -> Result<Vec<f32>, VisionError> {
+    check_nonempty(img)?;
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let s = size as usize;
+    let (ry, rx) = (h as f64 / s as f64, w as f64 / s as f64);
+    let raw = img.as_raw();
+    let px = |x: usize, y: usize, c: usize| raw[(y * w + x) * 3 + c] as f64;
+    let mut out = vec![0f32; 3 * s * s];
+    for oy in 0..s {
+        let sy = oy as f64 * ry;
+        let (y0, y1) = (sy.floor() as usize, (sy.ceil() as usize).min(h - 1));
+        let fy = sy - y0 as f64;
+        for ox in 0..s {
+            let sx = ox as f64 * rx;
+            let (x0, x1) = (sx.floor() as usize, (sx.ceil() as usize).min(w - 1));
+            let fx = sx - x0 as f64;
+            for c in 0..3 {
+                let top = px(x0, y0, c) + (px(x1, y0, c) - px(x0, y0, c)) * fx;
+                let bot = px(x0, y1, c) + (px(x1, y1, c) - px(x0, y1, c)) * fx;
+                let v = (top + (bot - top) * fy) as f32;
+                out[c * s * s + oy * s + ox] = v / 255.0;
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// The reference's formula image (no decoder needed): R=(x^y)&255, G=(3x+7y)&255, B=((x*x+y*y)>>8)&255.
+pub fn synthetic_image(width: u32, height: u32) -> RgbImage {
+    RgbImage::from_fn(width, height, |x, y| {
+        image::Rgb([
+            ((x ^ y) & 255) as u8,
+            ((3 * x + 7 * y) & 255) as u8,
+            (((x * x + y * y) >> 8) & 255) as u8,
+        ])
+    })
+}
