@@ -6,6 +6,7 @@ pub mod bench_cmd;
 pub mod boot;
 pub mod defaults;
 pub mod demo_cmd;
+pub mod detect_cmd;
 pub mod latency_cmd;
 pub mod motion_cmd;
 pub mod obs_model_cmd;

@@ -3,7 +3,7 @@
 use clap::{Parser, Subcommand};
 
 use invigorate::{
-    bench_cmd, demo_cmd, latency_cmd, motion_cmd, obs_model_cmd, plan_cmd, weights_cmd,
+    bench_cmd, demo_cmd, detect_cmd, latency_cmd, motion_cmd, obs_model_cmd, plan_cmd, weights_cmd,
 };
 
 #[derive(Parser)]
@@ -37,6 +37,9 @@ enum Cmd {
     /// Weight files: check them against weights/manifest.toml, convert registry packages.
     #[command(subcommand)]
     Weights(weights_cmd::WeightsCmd),
+    /// The NanoDet detector on photos: draw, evaluate on the real scenes, time.
+    #[command(subcommand)]
+    Detect(detect_cmd::DetectCmd),
     /// Observation-model sample files.
     #[command(subcommand)]
     ObsModel(obs_model_cmd::ObsModelCmd),
@@ -57,6 +60,7 @@ fn main() {
         Cmd::Replay(a) => demo_cmd::run_replay(a),
         Cmd::Latency(a) => runtime().block_on(latency_cmd::run(a)),
         Cmd::Weights(c) => weights_cmd::run(c),
+        Cmd::Detect(c) => detect_cmd::run(c),
         Cmd::Plan(a) => plan_cmd::run(a),
         Cmd::Bench(a) => bench_cmd::run(a),
         Cmd::Motion(c) => motion_cmd::run(c),

@@ -3,6 +3,8 @@
 //! tracker that keeps ids stable across steps.
 
 pub mod assignment;
+pub mod colour;
+pub mod eval;
 pub mod nanodet;
 pub mod pool;
 

@@ -4,8 +4,6 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::preprocess::Letterbox;
-
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DecodeConfig {
@@ -31,12 +29,13 @@ impl Default for DecodeConfig {
     }
 }
 
-/// One decoded cell: its box in input pixels and all its class scores.
+/// One decoded cell: its box (input pixels from `decode_cells`, image pixels once mapped back) and all
+/// its class scores.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Cell {
     pub level: usize,
     pub index: usize,
-    pub bbox: [f32; 4],
+    pub bbox: [f64; 4],
     pub scores: Vec<f32>,
 }
 
@@ -65,17 +64,7 @@ pub struct LevelOutput<'a> {
     pub boxes: &'a [f32],
 }
 
-pub fn iou(a: &[f32; 4], b: &[f32; 4]) -> f32 {
-    let w = (a[2].min(b[2]) - a[0].max(b[0])).max(0.0);
-    let h = (a[3].min(b[3]) - a[1].max(b[1])).max(0.0);
-    let inter = w * h;
-    let union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter;
-    if union <= 0.0 {
-        0.0
-    } else {
-        inter / union
-    }
-}
+pub use crate::pool::iou;
 
 /// Decodes the kept cells of every level (input-space boxes, clipped to the input).
 pub fn decode_cells(
@@ -117,10 +106,10 @@ pub fn decode_cells(
                     * lv.stride as f32;
             }
             let bbox = [
-                (cx - d[0]).clamp(0.0, input),
-                (cy - d[1]).clamp(0.0, input),
-                (cx + d[2]).clamp(0.0, input),
-                (cy + d[3]).clamp(0.0, input),
+                (cx - d[0]).clamp(0.0, input) as f64,
+                (cy - d[1]).clamp(0.0, input) as f64,
+                (cx + d[2]).clamp(0.0, input) as f64,
+                (cy + d[3]).clamp(0.0, input) as f64,
             ];
             cells.push(Cell {
                 level: l,
@@ -134,7 +123,7 @@ pub fn decode_cells(
 }
 
 /// Greedy NMS over `(box, score)` in descending score (ties: lower index first); returns kept indices.
-pub fn nms(boxes: &[[f32; 4]], scores: &[f32], iou_threshold: f32, max_keep: usize) -> Vec<usize> {
+pub fn nms(boxes: &[[f64; 4]], scores: &[f32], iou_threshold: f32, max_keep: usize) -> Vec<usize> {
     let mut order: Vec<usize> = (0..boxes.len()).collect();
     order.sort_by(|&a, &b| scores[b].total_cmp(&scores[a]).then(a.cmp(&b)));
     let mut keep: Vec<usize> = Vec::new();
@@ -144,7 +133,7 @@ pub fn nms(boxes: &[[f32; 4]], scores: &[f32], iou_threshold: f32, max_keep: usi
         }
         if keep
             .iter()
-            .all(|&k| iou(&boxes[k], &boxes[i]) <= iou_threshold)
+            .all(|&k| iou(&boxes[k], &boxes[i]) <= iou_threshold as f64)
         {
             keep.push(i);
         }
@@ -152,8 +141,8 @@ pub fn nms(boxes: &[[f32; 4]], scores: &[f32], iou_threshold: f32, max_keep: usi
     keep
 }
 
-/// Labelled detections: every (cell, class) above the threshold, class-aware NMS.
-pub fn detections(cells: &[Cell], lb: &Letterbox, cfg: &DecodeConfig) -> Vec<Detection> {
+/// Labelled detections: every (cell, class) above the threshold, class-aware NMS (cells in image pixels).
+pub fn detections(cells: &[Cell], cfg: &DecodeConfig) -> Vec<Detection> {
     let classes = cells.first().map(|c| c.scores.len()).unwrap_or(0);
     let mut cand: Vec<(usize, usize)> = Vec::new();
     for (ci, c) in cells.iter().enumerate() {
@@ -166,11 +155,11 @@ pub fn detections(cells: &[Cell], lb: &Letterbox, cfg: &DecodeConfig) -> Vec<Det
     let mut kept: Vec<Detection> = Vec::new();
     for k in 0..classes {
         let these: Vec<usize> = cand.iter().filter(|c| c.1 == k).map(|c| c.0).collect();
-        let boxes: Vec<[f32; 4]> = these.iter().map(|&i| cells[i].bbox).collect();
+        let boxes: Vec<[f64; 4]> = these.iter().map(|&i| cells[i].bbox).collect();
         let scores: Vec<f32> = these.iter().map(|&i| cells[i].scores[k]).collect();
         for j in nms(&boxes, &scores, cfg.class_nms_iou, usize::MAX) {
             kept.push(Detection {
-                bbox: lb.to_image(boxes[j]),
+                bbox: boxes[j],
                 class: k,
                 score: scores[j],
             });
@@ -184,7 +173,6 @@ pub fn detections(cells: &[Cell], lb: &Letterbox, cfg: &DecodeConfig) -> Vec<Det
 /// Class-agnostic proposals: each cell above the threshold scored by its best class, NMS, top `max`.
 pub fn proposals(
     cells: &[Cell],
-    lb: &Letterbox,
     iou_threshold: f32,
     max: usize,
     score_threshold: f32,
@@ -196,12 +184,12 @@ pub fn proposals(
     let live: Vec<usize> = (0..cells.len())
         .filter(|&i| best[i] > score_threshold)
         .collect();
-    let boxes: Vec<[f32; 4]> = live.iter().map(|&i| cells[i].bbox).collect();
+    let boxes: Vec<[f64; 4]> = live.iter().map(|&i| cells[i].bbox).collect();
     let scores: Vec<f32> = live.iter().map(|&i| best[i]).collect();
     nms(&boxes, &scores, iou_threshold, max)
         .into_iter()
         .map(|j| ObjectProposal {
-            bbox: lb.to_image(boxes[j]),
+            bbox: boxes[j],
             score: scores[j],
             class_scores: cells[live[j]].scores.clone(),
         })

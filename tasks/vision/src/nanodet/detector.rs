@@ -5,6 +5,7 @@ use std::path::Path;
 
 use candle_core::{Device, Tensor};
 use image::RgbImage;
+use serde::{Deserialize, Serialize};
 
 use super::decode::{self, Cell, DecodeConfig, Detection, LevelOutput, ObjectProposal};
 use super::model::{self, Config, NanoDet};
@@ -18,36 +19,51 @@ pub struct RawLevels {
     pub boxes: Vec<Vec<f32>>,
 }
 
-/// Everything one pass yields for one image.
+/// Everything the detector yields for one image (boxes in image pixels).
 #[derive(Clone, Debug)]
 pub struct Frame {
-    pub letterbox: Letterbox,
+    pub image_w: u32,
+    pub image_h: u32,
+    /// Forward passes run: 1, or 4 with tiling.
+    pub passes: usize,
     pub cells: Vec<Cell>,
     pub detections: Vec<Detection>,
     pub proposals: Vec<ObjectProposal>,
 }
 
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DetectorConfig {
+    pub decode: DecodeConfig,
+    /// Add three square tiles (left, centre, right, each the image's height) to the letterboxed pass:
+    /// more recall on small objects for 4x the compute (DETECTOR-EVALUATION.md, "letterbox + 3 tiles").
+    pub tiles: bool,
+    /// Tile boxes this close to a tile border inside the image are dropped (objects cut by the tile).
+    pub tile_edge_px: f64,
+}
+
+impl Default for DetectorConfig {
+    fn default() -> Self {
+        DetectorConfig { decode: DecodeConfig::default(), tiles: false, tile_edge_px: 8.0 }
+    }
+}
+
 pub struct Detector {
     model: NanoDet,
-    pub decode: DecodeConfig,
+    pub cfg: DetectorConfig,
 }
 
 impl Detector {
     /// Loads converted weights; a missing, truncated or mismatched file is an error naming it.
     pub fn load(path: &Path) -> Result<Detector, VisionError> {
-        let bytes = std::fs::read(path)
-            .map_err(|e| VisionError::Invalid(format!("{}: {e}", path.display())))?;
+        let bytes = std::fs::read(path).map_err(|e| VisionError::Invalid(format!("{}: {e}", path.display())))?;
         Detector::from_bytes(bytes, &Config::default())
             .map_err(|e| VisionError::Invalid(format!("{}: {e}", path.display())))
     }
 
     pub fn from_bytes(bytes: Vec<u8>, cfg: &Config) -> Result<Detector, VisionError> {
-        let model = model::load_from_bytes(bytes, cfg)
-            .map_err(|e| VisionError::Invalid(format!("not NanoDet-g weights: {e}")))?;
-        Ok(Detector {
-            model,
-            decode: DecodeConfig::default(),
-        })
+        let model = model::load_from_bytes(bytes, cfg).map_err(|e| VisionError::Invalid(format!("not NanoDet-g weights: {e}")))?;
+        Ok(Detector { model, cfg: DetectorConfig::default() })
     }
 
     pub fn config(&self) -> &Config {
@@ -58,11 +74,7 @@ impl Detector {
     pub fn raw(&self, input: &[f32]) -> Result<RawLevels, VisionError> {
         let s = self.model.cfg.input_size;
         if input.len() != 3 * s * s {
-            return Err(VisionError::Invalid(format!(
-                "input holds {} values, 3x{s}x{s} needs {}",
-                input.len(),
-                3 * s * s
-            )));
+            return Err(VisionError::Invalid(format!("input holds {} values, 3x{s}x{s} needs {}", input.len(), 3 * s * s)));
         }
         let x = Tensor::from_slice(input, (1, 3, s, s), &Device::Cpu)?;
         let out = self.model.forward(&x)?;
@@ -73,15 +85,16 @@ impl Detector {
         })
     }
 
-    /// NanoDet's recipe end to end on one image.
-    pub fn detect(&self, img: &RgbImage) -> Result<Frame, VisionError> {
+    /// The cells of one pass over `img`, in `img`'s pixels.
+    fn pass(&self, img: &RgbImage) -> Result<Vec<Cell>, VisionError> {
         let cfg = &self.model.cfg;
         let (input, lb) = preprocess::letterbox(img, cfg.input_size as u32)?;
         let raw = self.raw(&input)?;
-        Ok(self.decode_raw(&raw, lb))
+        Ok(self.cells(&raw, &lb))
     }
 
-    pub fn decode_raw(&self, raw: &RawLevels, lb: Letterbox) -> Frame {
+    /// Decodes raw outputs to cells in image pixels.
+    pub fn cells(&self, raw: &RawLevels, lb: &Letterbox) -> Vec<Cell> {
         let cfg = &self.model.cfg;
         let levels: Vec<LevelOutput> = cfg
             .strides
@@ -94,28 +107,43 @@ impl Detector {
                 boxes: &raw.boxes[l],
             })
             .collect();
-        let d = &self.decode;
-        let cells = decode::decode_cells(
-            &levels,
-            cfg.num_classes,
-            cfg.reg_max + 1,
-            cfg.input_size as f32,
-            d,
-        );
-        let detections = decode::detections(&cells, &lb, d);
-        let proposals = decode::proposals(
-            &cells,
-            &lb,
-            d.proposal_nms_iou,
-            d.max_proposals,
-            d.score_threshold,
-        );
-        Frame {
-            letterbox: lb,
-            cells,
-            detections,
-            proposals,
+        let mut cells = decode::decode_cells(&levels, cfg.num_classes, cfg.reg_max + 1, cfg.input_size as f32, &self.cfg.decode);
+        for c in &mut cells {
+            c.bbox = lb.to_image(c.bbox);
         }
+        cells
+    }
+
+    /// NanoDet's recipe end to end on one image (plus the tiles when configured).
+    pub fn detect(&self, img: &RgbImage) -> Result<Frame, VisionError> {
+        preprocess::check_nonempty(img)?;
+        let (w, h) = (img.width(), img.height());
+        let mut cells = self.pass(img)?;
+        let mut passes = 1;
+        if self.cfg.tiles && w > h {
+            for x0 in [0, (w - h) / 2, w - h] {
+                let tile = image::imageops::crop_imm(img, x0, 0, h, h).to_image();
+                let e = self.cfg.tile_edge_px;
+                let (left, right) = (x0 as f64, (x0 + h) as f64);
+                for mut c in self.pass(&tile)? {
+                    c.bbox[0] += left;
+                    c.bbox[2] += left;
+                    let cut = (x0 > 0 && c.bbox[0] < left + e) || (x0 + h < w && c.bbox[2] > right - e);
+                    if !cut {
+                        cells.push(c);
+                    }
+                }
+                passes += 1;
+            }
+        }
+        Ok(self.frame(cells, w, h, passes))
+    }
+
+    fn frame(&self, cells: Vec<Cell>, image_w: u32, image_h: u32, passes: usize) -> Frame {
+        let d = &self.cfg.decode;
+        let detections = decode::detections(&cells, d);
+        let proposals = decode::proposals(&cells, d.proposal_nms_iou, d.max_proposals, d.score_threshold);
+        Frame { image_w, image_h, passes, cells, detections, proposals }
     }
 }
 
@@ -124,35 +152,27 @@ impl Detector {
 /// or of the single best-overlapping cell when none reaches 0.5. The paper re-classified tracked boxes
 /// with its detector's ROI head; NanoDet has none, so its dense cells stand in.
 pub fn rescore(frame: &Frame, boxes: &[[f64; 4]]) -> Vec<Vec<f32>> {
-    let lb = frame.letterbox;
     let classes = frame.cells.first().map(|c| c.scores.len()).unwrap_or(0);
     boxes
         .iter()
         .map(|b| {
-            let f = |x: f64, o: f64| (x * lb.scale + o) as f32;
-            let ib = [
-                f(b[0], lb.tx),
-                f(b[1], lb.ty),
-                f(b[2], lb.tx),
-                f(b[3], lb.ty),
-            ];
-            let mut ov: Vec<(f32, usize)> = frame
+            let mut ov: Vec<(f64, usize)> = frame
                 .cells
                 .iter()
                 .enumerate()
-                .map(|(i, c)| (decode::iou(&ib, &c.bbox), i))
+                .map(|(i, c)| (decode::iou(b, &c.bbox), i))
                 .collect();
             ov.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
-            let mut take: Vec<(f32, usize)> =
+            let mut take: Vec<(f64, usize)> =
                 ov.iter().take(5).filter(|o| o.0 >= 0.5).cloned().collect();
             if take.is_empty() {
                 take = ov.into_iter().take(1).filter(|o| o.0 > 0.0).collect();
             }
-            let wsum: f32 = take.iter().map(|t| t.0).sum();
+            let wsum: f64 = take.iter().map(|t| t.0).sum();
             let mut v = vec![0f32; classes];
             for (w, i) in &take {
                 for (acc, s) in v.iter_mut().zip(&frame.cells[*i].scores) {
-                    *acc += w * s / wsum;
+                    *acc += (w / wsum) as f32 * s;
                 }
             }
             v

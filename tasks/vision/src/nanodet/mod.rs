@@ -11,4 +11,4 @@ pub mod detector;
 pub mod labels;
 pub mod preprocess;
 
-pub use detector::{rescore, Detector, Frame, RawLevels};
+pub use detector::{rescore, Detector, DetectorConfig, Frame, RawLevels};

@@ -69,10 +69,10 @@ pub struct Letterbox {
 
 impl Letterbox {
     /// Input-space box to image pixels, clipped to the image.
-    pub fn to_image(&self, b: [f32; 4]) -> [f64; 4] {
+    pub fn to_image(&self, b: [f64; 4]) -> [f64; 4] {
         let (w, h) = (self.image_w as f64, self.image_h as f64);
-        let x = |u: f32| ((u as f64 - self.tx) / self.scale).clamp(0.0, w);
-        let y = |v: f32| ((v as f64 - self.ty) / self.scale).clamp(0.0, h);
+        let x = |u: f64| ((u - self.tx) / self.scale).clamp(0.0, w);
+        let y = |v: f64| ((v - self.ty) / self.scale).clamp(0.0, h);
         [x(b[0]), y(b[1]), x(b[2]), y(b[3])]
     }
 }

@@ -1,0 +1,296 @@
+//! `invigorate detect ...`: the NanoDet detector on photos: draw proposals, evaluate on the labelled
+//! real scenes, time the forward pass.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::Context;
+use clap::{Args, Subcommand};
+use image::RgbImage;
+use invigorate_vision::colour;
+use invigorate_vision::eval::{self, ImageResult};
+use invigorate_vision::nanodet::{labels, preprocess, Detector, Frame};
+use invigorate_vision::{ObjectPool, Proposal};
+use plotters::prelude::*;
+
+#[derive(Subcommand)]
+pub enum DetectCmd {
+    /// Draw the proposals (track ids, COCO hint, colour names) on a photo into a PNG.
+    Draw(DrawArgs),
+    /// Class-agnostic recall, COCO AP50 and false positives on the labelled real scenes.
+    Eval(EvalArgs),
+    /// Forward-pass time at 416x416 with 1 and 2 threads (and TF.js wasm, when set up), peak memory.
+    Bench(BenchArgs),
+}
+
+#[derive(Args)]
+pub struct Common {
+    #[arg(long, default_value = "weights/nanodet-coco.safetensors")]
+    weights: PathBuf,
+    /// Add the three square tiles to the letterboxed pass (4 passes).
+    #[arg(long)]
+    tiles: bool,
+}
+
+#[derive(Args)]
+pub struct DrawArgs {
+    image: PathBuf,
+    #[arg(long, default_value = "out/detections.png")]
+    out: PathBuf,
+    /// How many proposals to draw.
+    #[arg(long, default_value_t = 12)]
+    top: usize,
+    #[command(flatten)]
+    common: Common,
+}
+
+#[derive(Args)]
+pub struct EvalArgs {
+    #[arg(long, default_value = "../shared/data/real-scenes")]
+    data: PathBuf,
+    /// Write the report as JSON too.
+    #[arg(long)]
+    json: Option<PathBuf>,
+    #[command(flatten)]
+    common: Common,
+}
+
+#[derive(Args)]
+pub struct BenchArgs {
+    /// Photo to time on (any size; letterboxed to 416).
+    #[arg(long, default_value = "../shared/data/real-scenes/ycb_single/images/1.jpeg")]
+    image: PathBuf,
+    #[arg(long, default_value_t = 20)]
+    iters: usize,
+    /// A folder made by tools/tfjs/setup.sh: times the TF.js wasm runtime on the same input in this run.
+    #[arg(long)]
+    tfjs: Option<PathBuf>,
+    #[command(flatten)]
+    common: Common,
+}
+
+pub fn run(cmd: DetectCmd) -> anyhow::Result<()> {
+    match cmd {
+        DetectCmd::Draw(a) => draw(a),
+        DetectCmd::Eval(a) => run_eval(a),
+        DetectCmd::Bench(a) => bench(a),
+    }
+}
+
+fn detector(c: &Common) -> anyhow::Result<Detector> {
+    let mut d = Detector::load(&c.weights)?;
+    d.cfg.tiles = c.tiles;
+    Ok(d)
+}
+
+fn font_ready() -> bool {
+    crate::appliance::annotate::font_ready()
+}
+
+/// The COCO hint of a proposal: best class and score.
+fn hint(scores: &[f32]) -> (usize, f32) {
+    scores
+        .iter()
+        .enumerate()
+        .fold((0, f32::MIN), |b, (i, &s)| if s > b.1 { (i, s) } else { b })
+}
+
+fn draw(a: DrawArgs) -> anyhow::Result<()> {
+    let det = detector(&a.common)?;
+    let img = preprocess::read_image(&a.image)?;
+    let frame = det.detect(&img)?;
+    let mut pool = ObjectPool::new(Default::default());
+    let props: Vec<Proposal> = frame
+        .proposals
+        .iter()
+        .take(a.top)
+        .map(|p| Proposal { bbox: p.bbox, scores: p.class_scores.iter().map(|&v| v as f64).collect() })
+        .collect();
+    let ids = pool.update(&props, None)?;
+    if let Some(dir) = a.out.parent() {
+        std::fs::create_dir_all(dir)?;
+    }
+    let (w, h) = (img.width(), img.height());
+    let mut buf = img.clone().into_raw();
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        let text = font_ready();
+        for (k, (p, id)) in frame.proposals.iter().take(a.top).zip(&ids).enumerate() {
+            let c = Palette99::pick(k * 7 + 3).to_rgba();
+            let col = RGBColor(c.0, c.1, c.2);
+            let b = p.bbox.map(|v| v as i32);
+            root.draw(&Rectangle::new([(b[0], b[1]), (b[2], b[3])], col.stroke_width(4)))?;
+            if text {
+                let (cls, s) = hint(&p.class_scores);
+                let names: Vec<String> = colour::colours(&img, p.bbox, 0.2).into_iter().take(2).map(|c| c.name).collect();
+                let label = format!("#{id} object ({} {:.2}) {}", labels::COCO[cls], s, names.join("/"));
+                root.draw(&Rectangle::new([(b[0], b[1]), (b[0] + 13 * label.len() as i32, b[1] + 30)], col.filled()))?;
+                root.draw(&Text::new(label, (b[0] + 4, b[1] + 4), ("sans-serif", 24).into_font().color(&WHITE)))?;
+            }
+        }
+        root.present()?;
+    }
+    let out = RgbImage::from_raw(w, h, buf).context("drawing buffer")?;
+    out.save(&a.out).with_context(|| format!("{}", a.out.display()))?;
+    println!("{}: {} proposals drawn ({} passes); {}", a.out.display(), ids.len(), frame.passes, summary(&frame, &img, a.top));
+    Ok(())
+}
+
+fn summary(frame: &Frame, img: &RgbImage, top: usize) -> String {
+    frame
+        .proposals
+        .iter()
+        .take(top)
+        .map(|p| {
+            let (cls, s) = hint(&p.class_scores);
+            let c = colour::colours(img, p.bbox, 0.2);
+            format!(
+                "\n  [{:.0} {:.0} {:.0} {:.0}] score {:.2}, hint {} {:.2}, colours {}",
+                p.bbox[0], p.bbox[1], p.bbox[2], p.bbox[3], p.score, labels::COCO[cls], s,
+                c.iter().map(|c| format!("{} {:.0}%", c.name, 100.0 * c.share)).collect::<Vec<_>>().join(", ")
+            )
+        })
+        .collect()
+}
+
+const COLOUR_WORDS: [&str; 11] = colour::NAMES;
+
+/// Colour words of the grounding expressions ("the red box") against the colour names of the labelled box.
+fn colour_accuracy(data_root: &Path) -> anyhow::Result<Option<(usize, usize, usize)>> {
+    let p = data_root.join("nus_single/grounding.json");
+    let Ok(text) = std::fs::read_to_string(&p) else { return Ok(None) };
+    let items: Vec<serde_json::Value> = serde_json::from_str(&text).with_context(|| format!("{}", p.display()))?;
+    let (mut n, mut top1, mut top2) = (0, 0, 0);
+    for it in items {
+        let expr = it["expr"].as_str().unwrap_or("");
+        let words: Vec<&str> = expr.split_whitespace().filter(|w| *w != "the").collect();
+        // Only "<colour> <noun>" expressions name the object's own colour.
+        let Some(word) = words.first().filter(|w| words.len() == 2 && COLOUR_WORDS.contains(w)) else { continue };
+        let file = it["file_name"].as_str().unwrap_or("");
+        let b: Vec<f64> = it["bbox"].as_array().map(|a| a.iter().filter_map(|v| v.as_f64()).collect()).unwrap_or_default();
+        if b.len() != 4 {
+            continue;
+        }
+        let img = preprocess::read_image(&data_root.join("nus_single/images").join(file))?;
+        let c = colour::colours(&img, [b[0], b[1], b[2], b[3]], 0.0);
+        n += 1;
+        top1 += usize::from(c.first().map(|c| c.name == *word).unwrap_or(false));
+        top2 += usize::from(c.iter().take(2).any(|c| c.name == *word));
+    }
+    Ok(Some((n, top1, top2)))
+}
+
+fn run_eval(a: EvalArgs) -> anyhow::Result<()> {
+    let mut det = detector(&a.common)?;
+    det.cfg.decode.max_proposals = 100;
+    let data = eval::load_dataset(&a.data)?;
+    let mut results = Vec::new();
+    let mut ms = Vec::new();
+    for d in &data {
+        let img = preprocess::read_image(&d.path)?;
+        let t = Instant::now();
+        let f = det.detect(&img)?;
+        ms.push(t.elapsed().as_secs_f64() * 1e3);
+        results.push(ImageResult { proposals: f.proposals, detections: f.detections });
+    }
+    let r = eval::evaluate(&data, &results);
+    ms.sort_by(|x, y| x.total_cmp(y));
+    println!(
+        "NanoDet-g-416, {} ({} images, {} objects: {} COCO-class, {} without a COCO class); median {:.0} ms per image",
+        if a.common.tiles { "letterbox + 3 tiles, drop-edge" } else { "letterbox-aa / BGR mean-std / GFL" },
+        r.images, r.objects, r.coco_objects, r.objects - r.coco_objects, ms[ms.len() / 2]
+    );
+    println!("\n| class-agnostic recall @ IoU 0.5 | all | COCO | non-COCO |\n|---|---|---|---|");
+    for (k, all, coco, non) in &r.recall_at {
+        println!("| top {k} | {:.1} % | {:.1} % | {:.1} % |", 100.0 * all, 100.0 * coco, 100.0 * non);
+    }
+    println!(
+        "\nclass-agnostic AP50 {:.1}; COCO-class recall (one-to-one, correct class) {:.1} %; mAP50 ({} classes) {:.1}; false positives per image at score >= 0.3: {:.2}",
+        100.0 * r.agnostic_ap50, 100.0 * r.class_recall, r.per_class.len(), 100.0 * r.map50, r.fp_per_image_03
+    );
+    println!("\n| COCO class | objects | AP50 |\n|---|---|---|");
+    for c in &r.per_class {
+        println!("| {} | {} | {:.1} |", c.class, c.objects, 100.0 * c.ap50);
+    }
+    if let Some((n, t1, t2)) = colour_accuracy(&a.data)? {
+        println!("\ncolour names on the \"<colour> <noun>\" expressions of nus_single/grounding.json: {t1}/{n} first name, {t2}/{n} in the first two");
+    }
+    if let Some(p) = a.json {
+        std::fs::write(&p, serde_json::to_string_pretty(&r)?)?;
+    }
+    Ok(())
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
+
+fn time_forward(det: &Detector, input: &[f32], iters: usize, threads: usize) -> anyhow::Result<Vec<f64>> {
+    // candle's matmuls read RAYON_NUM_THREADS at every call; the pool bounds the rest.
+    std::env::set_var("RAYON_NUM_THREADS", threads.to_string());
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+    pool.install(|| {
+        det.raw(input)?;
+        let mut v = Vec::with_capacity(iters);
+        for _ in 0..iters {
+            let t = Instant::now();
+            det.raw(input)?;
+            v.push(t.elapsed().as_secs_f64() * 1e3);
+        }
+        Ok(v)
+    })
+}
+
+fn bench(a: BenchArgs) -> anyhow::Result<()> {
+    let det = detector(&a.common)?;
+    let img = preprocess::read_image(&a.image)?;
+    let (input, _) = preprocess::letterbox(&img, 416)?;
+    println!("NanoDet-g-416 forward pass (candle, CPU), {} timed passes after one warm-up, input {}", a.iters, a.image.display());
+    println!("\n| runtime | threads | median ms | min | max |\n|---|---|---|---|---|");
+    let mut medians = vec![];
+    for threads in [1, 2] {
+        let v = time_forward(&det, &input, a.iters, threads)?;
+        let m = median(v.clone());
+        medians.push(m);
+        println!("| candle | {threads} | {m:.1} | {:.1} | {:.1} |", v.iter().cloned().fold(f64::MAX, f64::min), v.iter().cloned().fold(0.0, f64::max));
+    }
+    std::env::remove_var("RAYON_NUM_THREADS");
+    if let Some(dir) = &a.tfjs {
+        match tfjs_times(dir, &input, a.iters) {
+            Ok(v) => {
+                let m = median(v.clone());
+                println!("| TF.js 4.22 wasm (XNNPACK, SIMD) | 1 | {m:.1} | {:.1} | {:.1} |", v.iter().cloned().fold(f64::MAX, f64::min), v.iter().cloned().fold(0.0, f64::max));
+                println!("\ncandle / TF.js wasm, single thread: {:.2}x the time", medians[0] / m);
+            }
+            Err(e) => println!("\nTF.js wasm not timed: {e:#}"),
+        }
+    }
+    let t = Instant::now();
+    let f = det.detect(&img)?;
+    println!("\nwhole detect() (letterbox, forward, decode, NMS; {} pass(es)) on the photo: {:.1} ms, {} proposals", f.passes, t.elapsed().as_secs_f64() * 1e3, f.proposals.len());
+    if let Some(mb) = crate::latency_cmd::peak_rss_mb() {
+        println!("peak memory (VmHWM): {mb:.0} MB");
+    }
+    Ok(())
+}
+
+/// Runs tools/tfjs/time_nanodet.js on the same preprocessed input; returns its per-pass times.
+fn tfjs_times(dir: &Path, input: &[f32], iters: usize) -> anyhow::Result<Vec<f64>> {
+    let inp = std::env::temp_dir().join(format!("invigorate-tfjs-input-{}.f32", std::process::id()));
+    std::fs::write(&inp, input.iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<u8>>())?;
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tools/tfjs/time_nanodet.js");
+    let out = std::process::Command::new("node")
+        .arg(&script)
+        .arg(dir)
+        .arg(&inp)
+        .arg(iters.to_string())
+        .output()
+        .context("running node")?;
+    let _ = std::fs::remove_file(&inp);
+    if !out.status.success() {
+        anyhow::bail!("{}", String::from_utf8_lossy(&out.stderr));
+    }
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).context("time_nanodet.js output")?;
+    Ok(v["ms"].as_array().context("no ms")?.iter().filter_map(|x| x.as_f64()).collect())
+}
