@@ -58,7 +58,10 @@ pub struct EvalArgs {
 #[derive(Args)]
 pub struct BenchArgs {
     /// Photo to time on (any size; letterboxed to 416).
-    #[arg(long, default_value = "../shared/data/real-scenes/ycb_single/images/1.jpeg")]
+    #[arg(
+        long,
+        default_value = "../shared/data/real-scenes/ycb_single/images/1.jpeg"
+    )]
     image: PathBuf,
     #[arg(long, default_value_t = 20)]
     iters: usize,
@@ -104,7 +107,10 @@ fn draw(a: DrawArgs) -> anyhow::Result<()> {
         .proposals
         .iter()
         .take(a.top)
-        .map(|p| Proposal { bbox: p.bbox, scores: p.class_scores.iter().map(|&v| v as f64).collect() })
+        .map(|p| Proposal {
+            bbox: p.bbox,
+            scores: p.class_scores.iter().map(|&v| v as f64).collect(),
+        })
         .collect();
     let ids = pool.update(&props, None)?;
     if let Some(dir) = a.out.parent() {
@@ -119,20 +125,46 @@ fn draw(a: DrawArgs) -> anyhow::Result<()> {
             let c = Palette99::pick(k * 7 + 3).to_rgba();
             let col = RGBColor(c.0, c.1, c.2);
             let b = p.bbox.map(|v| v as i32);
-            root.draw(&Rectangle::new([(b[0], b[1]), (b[2], b[3])], col.stroke_width(4)))?;
+            root.draw(&Rectangle::new(
+                [(b[0], b[1]), (b[2], b[3])],
+                col.stroke_width(4),
+            ))?;
             if text {
                 let (cls, s) = hint(&p.class_scores);
-                let names: Vec<String> = colour::colours(&img, p.bbox, 0.2).into_iter().take(2).map(|c| c.name).collect();
-                let label = format!("#{id} object ({} {:.2}) {}", labels::COCO[cls], s, names.join("/"));
-                root.draw(&Rectangle::new([(b[0], b[1]), (b[0] + 13 * label.len() as i32, b[1] + 30)], col.filled()))?;
-                root.draw(&Text::new(label, (b[0] + 4, b[1] + 4), ("sans-serif", 24).into_font().color(&WHITE)))?;
+                let names: Vec<String> = colour::colours(&img, p.bbox, 0.2)
+                    .into_iter()
+                    .take(2)
+                    .map(|c| c.name)
+                    .collect();
+                let label = format!(
+                    "#{id} object ({} {:.2}) {}",
+                    labels::COCO[cls],
+                    s,
+                    names.join("/")
+                );
+                root.draw(&Rectangle::new(
+                    [(b[0], b[1]), (b[0] + 13 * label.len() as i32, b[1] + 30)],
+                    col.filled(),
+                ))?;
+                root.draw(&Text::new(
+                    label,
+                    (b[0] + 4, b[1] + 4),
+                    ("sans-serif", 24).into_font().color(&WHITE),
+                ))?;
             }
         }
         root.present()?;
     }
     let out = RgbImage::from_raw(w, h, buf).context("drawing buffer")?;
-    out.save(&a.out).with_context(|| format!("{}", a.out.display()))?;
-    println!("{}: {} proposals drawn ({} passes); {}", a.out.display(), ids.len(), frame.passes, summary(&frame, &img, a.top));
+    out.save(&a.out)
+        .with_context(|| format!("{}", a.out.display()))?;
+    println!(
+        "{}: {} proposals drawn ({} passes); {}",
+        a.out.display(),
+        ids.len(),
+        frame.passes,
+        summary(&frame, &img, a.top)
+    );
     Ok(())
 }
 
@@ -146,8 +178,17 @@ fn summary(frame: &Frame, img: &RgbImage, top: usize) -> String {
             let c = colour::colours(img, p.bbox, 0.2);
             format!(
                 "\n  [{:.0} {:.0} {:.0} {:.0}] score {:.2}, hint {} {:.2}, colours {}",
-                p.bbox[0], p.bbox[1], p.bbox[2], p.bbox[3], p.score, labels::COCO[cls], s,
-                c.iter().map(|c| format!("{} {:.0}%", c.name, 100.0 * c.share)).collect::<Vec<_>>().join(", ")
+                p.bbox[0],
+                p.bbox[1],
+                p.bbox[2],
+                p.bbox[3],
+                p.score,
+                labels::COCO[cls],
+                s,
+                c.iter()
+                    .map(|c| format!("{} {:.0}%", c.name, 100.0 * c.share))
+                    .collect::<Vec<_>>()
+                    .join(", ")
             )
         })
         .collect()
@@ -158,16 +199,27 @@ const COLOUR_WORDS: [&str; 11] = colour::NAMES;
 /// Colour words of the grounding expressions ("the red box") against the colour names of the labelled box.
 fn colour_accuracy(data_root: &Path) -> anyhow::Result<Option<(usize, usize, usize)>> {
     let p = data_root.join("nus_single/grounding.json");
-    let Ok(text) = std::fs::read_to_string(&p) else { return Ok(None) };
-    let items: Vec<serde_json::Value> = serde_json::from_str(&text).with_context(|| format!("{}", p.display()))?;
+    let Ok(text) = std::fs::read_to_string(&p) else {
+        return Ok(None);
+    };
+    let items: Vec<serde_json::Value> =
+        serde_json::from_str(&text).with_context(|| format!("{}", p.display()))?;
     let (mut n, mut top1, mut top2) = (0, 0, 0);
     for it in items {
         let expr = it["expr"].as_str().unwrap_or("");
         let words: Vec<&str> = expr.split_whitespace().filter(|w| *w != "the").collect();
         // Only "<colour> <noun>" expressions name the object's own colour.
-        let Some(word) = words.first().filter(|w| words.len() == 2 && COLOUR_WORDS.contains(w)) else { continue };
+        let Some(word) = words
+            .first()
+            .filter(|w| words.len() == 2 && COLOUR_WORDS.contains(w))
+        else {
+            continue;
+        };
         let file = it["file_name"].as_str().unwrap_or("");
-        let b: Vec<f64> = it["bbox"].as_array().map(|a| a.iter().filter_map(|v| v.as_f64()).collect()).unwrap_or_default();
+        let b: Vec<f64> = it["bbox"]
+            .as_array()
+            .map(|a| a.iter().filter_map(|v| v.as_f64()).collect())
+            .unwrap_or_default();
         if b.len() != 4 {
             continue;
         }
@@ -191,7 +243,10 @@ fn run_eval(a: EvalArgs) -> anyhow::Result<()> {
         let t = Instant::now();
         let f = det.detect(&img)?;
         ms.push(t.elapsed().as_secs_f64() * 1e3);
-        results.push(ImageResult { proposals: f.proposals, detections: f.detections });
+        results.push(ImageResult {
+            proposals: f.proposals,
+            detections: f.detections,
+        });
     }
     let r = eval::evaluate(&data, &results);
     ms.sort_by(|x, y| x.total_cmp(y));
@@ -202,7 +257,12 @@ fn run_eval(a: EvalArgs) -> anyhow::Result<()> {
     );
     println!("\n| class-agnostic recall @ IoU 0.5 | all | COCO | non-COCO |\n|---|---|---|---|");
     for (k, all, coco, non) in &r.recall_at {
-        println!("| top {k} | {:.1} % | {:.1} % | {:.1} % |", 100.0 * all, 100.0 * coco, 100.0 * non);
+        println!(
+            "| top {k} | {:.1} % | {:.1} % | {:.1} % |",
+            100.0 * all,
+            100.0 * coco,
+            100.0 * non
+        );
     }
     println!(
         "\nclass-agnostic AP50 {:.1}; COCO-class recall (one-to-one, correct class) {:.1} %; mAP50 ({} classes) {:.1}; false positives per image at score >= 0.3: {:.2}",
@@ -226,10 +286,17 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-fn time_forward(det: &Detector, input: &[f32], iters: usize, threads: usize) -> anyhow::Result<Vec<f64>> {
+fn time_forward(
+    det: &Detector,
+    input: &[f32],
+    iters: usize,
+    threads: usize,
+) -> anyhow::Result<Vec<f64>> {
     // candle's matmuls read RAYON_NUM_THREADS at every call; the pool bounds the rest.
     std::env::set_var("RAYON_NUM_THREADS", threads.to_string());
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?;
     pool.install(|| {
         det.raw(input)?;
         let mut v = Vec::with_capacity(iters);
@@ -246,22 +313,37 @@ fn bench(a: BenchArgs) -> anyhow::Result<()> {
     let det = detector(&a.common)?;
     let img = preprocess::read_image(&a.image)?;
     let (input, _) = preprocess::letterbox(&img, 416)?;
-    println!("NanoDet-g-416 forward pass (candle, CPU), {} timed passes after one warm-up, input {}", a.iters, a.image.display());
+    println!(
+        "NanoDet-g-416 forward pass (candle, CPU), {} timed passes after one warm-up, input {}",
+        a.iters,
+        a.image.display()
+    );
     println!("\n| runtime | threads | median ms | min | max |\n|---|---|---|---|---|");
     let mut medians = vec![];
     for threads in [1, 2] {
         let v = time_forward(&det, &input, a.iters, threads)?;
         let m = median(v.clone());
         medians.push(m);
-        println!("| candle | {threads} | {m:.1} | {:.1} | {:.1} |", v.iter().cloned().fold(f64::MAX, f64::min), v.iter().cloned().fold(0.0, f64::max));
+        println!(
+            "| candle | {threads} | {m:.1} | {:.1} | {:.1} |",
+            v.iter().cloned().fold(f64::MAX, f64::min),
+            v.iter().cloned().fold(0.0, f64::max)
+        );
     }
     std::env::remove_var("RAYON_NUM_THREADS");
     if let Some(dir) = &a.tfjs {
         match tfjs_times(dir, &input, a.iters) {
             Ok(v) => {
                 let m = median(v.clone());
-                println!("| TF.js 4.22 wasm (XNNPACK, SIMD) | 1 | {m:.1} | {:.1} | {:.1} |", v.iter().cloned().fold(f64::MAX, f64::min), v.iter().cloned().fold(0.0, f64::max));
-                println!("\ncandle / TF.js wasm, single thread: {:.2}x the time", medians[0] / m);
+                println!(
+                    "| TF.js 4.22 wasm (XNNPACK, SIMD) | 1 | {m:.1} | {:.1} | {:.1} |",
+                    v.iter().cloned().fold(f64::MAX, f64::min),
+                    v.iter().cloned().fold(0.0, f64::max)
+                );
+                println!(
+                    "\ncandle / TF.js wasm, single thread: {:.2}x the time",
+                    medians[0] / m
+                );
             }
             Err(e) => println!("\nTF.js wasm not timed: {e:#}"),
         }
@@ -277,8 +359,15 @@ fn bench(a: BenchArgs) -> anyhow::Result<()> {
 
 /// Runs tools/tfjs/time_nanodet.js on the same preprocessed input; returns its per-pass times.
 fn tfjs_times(dir: &Path, input: &[f32], iters: usize) -> anyhow::Result<Vec<f64>> {
-    let inp = std::env::temp_dir().join(format!("invigorate-tfjs-input-{}.f32", std::process::id()));
-    std::fs::write(&inp, input.iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<u8>>())?;
+    let inp =
+        std::env::temp_dir().join(format!("invigorate-tfjs-input-{}.f32", std::process::id()));
+    std::fs::write(
+        &inp,
+        input
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect::<Vec<u8>>(),
+    )?;
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tools/tfjs/time_nanodet.js");
     let out = std::process::Command::new("node")
         .arg(&script)
@@ -291,6 +380,12 @@ fn tfjs_times(dir: &Path, input: &[f32], iters: usize) -> anyhow::Result<Vec<f64
     if !out.status.success() {
         anyhow::bail!("{}", String::from_utf8_lossy(&out.stderr));
     }
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).context("time_nanodet.js output")?;
-    Ok(v["ms"].as_array().context("no ms")?.iter().filter_map(|x| x.as_f64()).collect())
+    let v: serde_json::Value =
+        serde_json::from_slice(&out.stdout).context("time_nanodet.js output")?;
+    Ok(v["ms"]
+        .as_array()
+        .context("no ms")?
+        .iter()
+        .filter_map(|x| x.as_f64())
+        .collect())
 }

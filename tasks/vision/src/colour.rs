@@ -4,7 +4,9 @@
 use image::RgbImage;
 use serde::{Deserialize, Serialize};
 
-pub const NAMES: [&str; 11] = ["black", "white", "grey", "red", "orange", "yellow", "green", "blue", "purple", "pink", "brown"];
+pub const NAMES: [&str; 11] = [
+    "black", "white", "grey", "red", "orange", "yellow", "green", "blue", "purple", "pink", "brown",
+];
 
 /// The colour name of one pixel (HSV thresholds; brown is dark orange/red).
 pub fn name_of(rgb: [u8; 3]) -> usize {
@@ -17,7 +19,13 @@ pub fn name_of(rgb: [u8; 3]) -> usize {
         return 0;
     }
     if s < 0.2 || (max - min) < 0.08 {
-        return if v > 0.75 { 1 } else if v < 0.35 { 0 } else { 2 };
+        return if v > 0.75 {
+            1
+        } else if v < 0.35 {
+            0
+        } else {
+            2
+        };
     }
     let d = max - min;
     let mut h = if max == r {
@@ -81,10 +89,22 @@ pub fn colours(img: &RgbImage, bbox: [f64; 4], min_share: f32) -> Vec<ColourShar
         y += step;
     }
     let ring_total: u32 = ring.iter().sum();
-    let background: Vec<bool> = ring.iter().map(|&c| ring_total > 0 && c as f32 / ring_total as f32 > 0.3).collect();
-    let kept: u32 = inside.iter().zip(&background).filter(|(_, b)| !**b).map(|(c, _)| *c).sum();
+    let background: Vec<bool> = ring
+        .iter()
+        .map(|&c| ring_total > 0 && c as f32 / ring_total as f32 > 0.3)
+        .collect();
+    let kept: u32 = inside
+        .iter()
+        .zip(&background)
+        .filter(|(_, b)| !**b)
+        .map(|(c, _)| *c)
+        .sum();
     let use_bg = kept as f32 >= 0.15 * inside.iter().sum::<u32>() as f32 && kept > 0;
-    let counts: Vec<u32> = inside.iter().zip(&background).map(|(&c, &b)| if use_bg && b { 0 } else { c }).collect();
+    let counts: Vec<u32> = inside
+        .iter()
+        .zip(&background)
+        .map(|(&c, &b)| if use_bg && b { 0 } else { c })
+        .collect();
     let total: u32 = counts.iter().sum();
     if total == 0 {
         return vec![];
@@ -92,7 +112,10 @@ pub fn colours(img: &RgbImage, bbox: [f64; 4], min_share: f32) -> Vec<ColourShar
     let mut v: Vec<ColourShare> = counts
         .iter()
         .enumerate()
-        .map(|(i, &c)| ColourShare { name: NAMES[i].to_string(), share: c as f32 / total as f32 })
+        .map(|(i, &c)| ColourShare {
+            name: NAMES[i].to_string(),
+            share: c as f32 / total as f32,
+        })
         .filter(|c| c.share >= min_share)
         .collect();
     v.sort_by(|a, b| b.share.total_cmp(&a.share));

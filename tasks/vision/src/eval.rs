@@ -48,7 +48,9 @@ pub fn parse_voc(xml: &str, what: &str) -> Result<Vec<GtObject>, VisionError> {
     let mut out = Vec::new();
     for (k, chunk) in xml.split("<object>").skip(1).enumerate() {
         let bad = |m: &str| VisionError::Invalid(format!("{what}: object {k}: {m}"));
-        let label = tag(chunk, "name").ok_or_else(|| bad("no <name>"))?.to_string();
+        let label = tag(chunk, "name")
+            .ok_or_else(|| bad("no <name>"))?
+            .to_string();
         let bb = tag(chunk, "bndbox").ok_or_else(|| bad("no <bndbox>"))?;
         let mut v = [0f64; 4];
         for (i, t) in ["xmin", "ymin", "xmax", "ymax"].iter().enumerate() {
@@ -79,20 +81,37 @@ pub fn load_dataset(root: &Path) -> Result<Vec<LabelledImage>, VisionError> {
         let mut imgs: Vec<PathBuf> = std::fs::read_dir(s.join("images"))
             .map_err(|e| io(&s, e))?
             .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.extension().map(|x| x == "jpeg" || x == "jpg" || x == "png").unwrap_or(false))
+            .filter(|p| {
+                p.extension()
+                    .map(|x| x == "jpeg" || x == "jpg" || x == "png")
+                    .unwrap_or(false)
+            })
             .collect();
         imgs.sort_by_key(|p| {
-            let stem = p.file_stem().unwrap_or_default().to_string_lossy().to_string();
+            let stem = p
+                .file_stem()
+                .unwrap_or_default()
+                .to_string_lossy()
+                .to_string();
             (stem.parse::<u32>().unwrap_or(u32::MAX), stem)
         });
         for p in imgs {
-            let xml = s.join("labels").join(format!("{}.xml", p.file_stem().unwrap_or_default().to_string_lossy()));
+            let xml = s.join("labels").join(format!(
+                "{}.xml",
+                p.file_stem().unwrap_or_default().to_string_lossy()
+            ));
             let text = std::fs::read_to_string(&xml).map_err(|e| io(&xml, e))?;
-            out.push(LabelledImage { objects: parse_voc(&text, &xml.display().to_string())?, path: p });
+            out.push(LabelledImage {
+                objects: parse_voc(&text, &xml.display().to_string())?,
+                path: p,
+            });
         }
     }
     if out.is_empty() {
-        return Err(VisionError::Invalid(format!("{}: no <split>/images + labels folders", root.display())));
+        return Err(VisionError::Invalid(format!(
+            "{}: no <split>/images + labels folders",
+            root.display()
+        )));
     }
     Ok(out)
 }
@@ -120,12 +139,18 @@ pub fn voc_ap(mut scored: Vec<(f32, bool)>, positives: usize) -> f64 {
     for i in (0..prec.len() - 1).rev() {
         prec[i] = prec[i].max(prec[i + 1]);
     }
-    (1..rec.len()).map(|i| (rec[i] - rec[i - 1]) * prec[i]).sum()
+    (1..rec.len())
+        .map(|i| (rec[i] - rec[i - 1]) * prec[i])
+        .sum()
 }
 
 /// One-to-one VOC matching of scored boxes against objects, highest score first: a box is a true positive
 /// when its best-overlapping object (IoU >= `thr`) is not yet taken. Items are (image, box, score).
-pub fn match_voc(dets: &[(usize, [f64; 4], f32)], gts: &[(usize, [f64; 4])], thr: f64) -> Vec<(f32, bool)> {
+pub fn match_voc(
+    dets: &[(usize, [f64; 4], f32)],
+    gts: &[(usize, [f64; 4])],
+    thr: f64,
+) -> Vec<(f32, bool)> {
     let mut order: Vec<usize> = (0..dets.len()).collect();
     order.sort_by(|&a, &b| dets[b].2.total_cmp(&dets[a].2).then(a.cmp(&b)));
     let mut taken = vec![false; gts.len()];
@@ -182,13 +207,20 @@ pub struct Report {
 
 pub fn evaluate(data: &[LabelledImage], results: &[ImageResult]) -> Report {
     let ks = [10usize, 20, 100];
-    let all: Vec<(usize, &GtObject)> =
-        data.iter().enumerate().flat_map(|(i, d)| d.objects.iter().map(move |o| (i, o))).collect();
+    let all: Vec<(usize, &GtObject)> = data
+        .iter()
+        .enumerate()
+        .flat_map(|(i, d)| d.objects.iter().map(move |o| (i, o)))
+        .collect();
     let recall_at = ks
         .iter()
         .map(|&k| {
             let hit = |g: &(usize, &GtObject)| {
-                results[g.0].proposals.iter().take(k).any(|p| iou(&p.bbox, &g.1.bbox) >= 0.5)
+                results[g.0]
+                    .proposals
+                    .iter()
+                    .take(k)
+                    .any(|p| iou(&p.bbox, &g.1.bbox) >= 0.5)
             };
             let frac = |sel: &dyn Fn(&GtObject) -> bool| {
                 let s: Vec<_> = all.iter().filter(|g| sel(g.1)).collect();
@@ -206,7 +238,12 @@ pub fn evaluate(data: &[LabelledImage], results: &[ImageResult]) -> Report {
     let props: Vec<(usize, [f64; 4], f32)> = results
         .iter()
         .enumerate()
-        .flat_map(|(i, r)| r.proposals.iter().take(100).map(move |p| (i, p.bbox, p.score)))
+        .flat_map(|(i, r)| {
+            r.proposals
+                .iter()
+                .take(100)
+                .map(move |p| (i, p.bbox, p.score))
+        })
         .collect();
     let agnostic_ap50 = voc_ap(match_voc(&props, &gts_all, 0.5), gts_all.len());
     let mut classes: Vec<usize> = all.iter().filter_map(|g| coco_class(&g.1.label)).collect();
@@ -215,20 +252,35 @@ pub fn evaluate(data: &[LabelledImage], results: &[ImageResult]) -> Report {
     let mut per_class = Vec::new();
     let mut tps = 0usize;
     let mut fp03 = 0usize;
-    let coco_objects = all.iter().filter(|g| coco_class(&g.1.label).is_some()).count();
+    let coco_objects = all
+        .iter()
+        .filter(|g| coco_class(&g.1.label).is_some())
+        .count();
     for c in 0..labels::COCO.len() {
-        let gts: Vec<(usize, [f64; 4])> =
-            all.iter().filter(|g| coco_class(&g.1.label) == Some(c)).map(|g| (g.0, g.1.bbox)).collect();
+        let gts: Vec<(usize, [f64; 4])> = all
+            .iter()
+            .filter(|g| coco_class(&g.1.label) == Some(c))
+            .map(|g| (g.0, g.1.bbox))
+            .collect();
         let dets: Vec<(usize, [f64; 4], f32)> = results
             .iter()
             .enumerate()
-            .flat_map(|(i, r)| r.detections.iter().filter(|d| d.class == c).map(move |d| (i, d.bbox, d.score)))
+            .flat_map(|(i, r)| {
+                r.detections
+                    .iter()
+                    .filter(|d| d.class == c)
+                    .map(move |d| (i, d.bbox, d.score))
+            })
             .collect();
         let m = match_voc(&dets, &gts, 0.5);
         tps += m.iter().filter(|x| x.1).count();
         fp03 += m.iter().filter(|x| !x.1 && x.0 >= 0.3).count();
         if classes.contains(&c) {
-            per_class.push(ClassAp { class: labels::COCO[c].into(), objects: gts.len(), ap50: voc_ap(m, gts.len()) });
+            per_class.push(ClassAp {
+                class: labels::COCO[c].into(),
+                objects: gts.len(),
+                ap50: voc_ap(m, gts.len()),
+            });
         }
     }
     let map50 = per_class.iter().map(|c| c.ap50).sum::<f64>() / per_class.len().max(1) as f64;
@@ -260,7 +312,11 @@ mod tests {
     #[test]
     fn a_duplicate_is_a_false_positive() {
         let gts = vec![(0, [0.0, 0.0, 10.0, 10.0])];
-        let dets = vec![(0, [0.0, 0.0, 10.0, 10.0], 0.9), (0, [0.5, 0.0, 10.0, 10.0], 0.8), (1, [0.0, 0.0, 10.0, 10.0], 0.95)];
+        let dets = vec![
+            (0, [0.0, 0.0, 10.0, 10.0], 0.9),
+            (0, [0.5, 0.0, 10.0, 10.0], 0.8),
+            (1, [0.0, 0.0, 10.0, 10.0], 0.95),
+        ];
         let m = match_voc(&dets, &gts, 0.5);
         assert_eq!(m, vec![(0.95, false), (0.9, true), (0.8, false)]);
     }
@@ -268,9 +324,18 @@ mod tests {
     #[test]
     fn voc_xml_parses_and_bad_boxes_are_named() {
         let xml = "<annotation><object><name>cup</name><bndbox><xmin>1</xmin><ymin>2</ymin><xmax>30</xmax><ymax>40</ymax></bndbox></object></annotation>";
-        assert_eq!(parse_voc(xml, "a.xml").unwrap(), vec![GtObject { label: "cup".into(), bbox: [1.0, 2.0, 30.0, 40.0] }]);
+        assert_eq!(
+            parse_voc(xml, "a.xml").unwrap(),
+            vec![GtObject {
+                label: "cup".into(),
+                bbox: [1.0, 2.0, 30.0, 40.0]
+            }]
+        );
         let bad = xml.replace("<xmax>30</xmax>", "<xmax>x</xmax>");
-        assert!(parse_voc(&bad, "a.xml").unwrap_err().to_string().contains("a.xml: object 0: <xmax>"));
+        assert!(parse_voc(&bad, "a.xml")
+            .unwrap_err()
+            .to_string()
+            .contains("a.xml: object 0: <xmax>"));
         assert_eq!(coco_class("notebook"), labels::index("book"));
         assert_eq!(coco_class("box"), None);
     }

@@ -7,6 +7,7 @@ pub mod colour;
 pub mod eval;
 pub mod nanodet;
 pub mod pool;
+pub mod resample;
 
 pub use assignment::assign;
 pub use pool::{ObjectPool, PoolConfig, Proposal, Track};

@@ -44,7 +44,11 @@ pub struct DetectorConfig {
 
 impl Default for DetectorConfig {
     fn default() -> Self {
-        DetectorConfig { decode: DecodeConfig::default(), tiles: false, tile_edge_px: 8.0 }
+        DetectorConfig {
+            decode: DecodeConfig::default(),
+            tiles: false,
+            tile_edge_px: 8.0,
+        }
     }
 }
 
@@ -56,14 +60,19 @@ pub struct Detector {
 impl Detector {
     /// Loads converted weights; a missing, truncated or mismatched file is an error naming it.
     pub fn load(path: &Path) -> Result<Detector, VisionError> {
-        let bytes = std::fs::read(path).map_err(|e| VisionError::Invalid(format!("{}: {e}", path.display())))?;
+        let bytes = std::fs::read(path)
+            .map_err(|e| VisionError::Invalid(format!("{}: {e}", path.display())))?;
         Detector::from_bytes(bytes, &Config::default())
             .map_err(|e| VisionError::Invalid(format!("{}: {e}", path.display())))
     }
 
     pub fn from_bytes(bytes: Vec<u8>, cfg: &Config) -> Result<Detector, VisionError> {
-        let model = model::load_from_bytes(bytes, cfg).map_err(|e| VisionError::Invalid(format!("not NanoDet-g weights: {e}")))?;
-        Ok(Detector { model, cfg: DetectorConfig::default() })
+        let model = model::load_from_bytes(bytes, cfg)
+            .map_err(|e| VisionError::Invalid(format!("not NanoDet-g weights: {e}")))?;
+        Ok(Detector {
+            model,
+            cfg: DetectorConfig::default(),
+        })
     }
 
     pub fn config(&self) -> &Config {
@@ -74,7 +83,11 @@ impl Detector {
     pub fn raw(&self, input: &[f32]) -> Result<RawLevels, VisionError> {
         let s = self.model.cfg.input_size;
         if input.len() != 3 * s * s {
-            return Err(VisionError::Invalid(format!("input holds {} values, 3x{s}x{s} needs {}", input.len(), 3 * s * s)));
+            return Err(VisionError::Invalid(format!(
+                "input holds {} values, 3x{s}x{s} needs {}",
+                input.len(),
+                3 * s * s
+            )));
         }
         let x = Tensor::from_slice(input, (1, 3, s, s), &Device::Cpu)?;
         let out = self.model.forward(&x)?;
@@ -107,7 +120,13 @@ impl Detector {
                 boxes: &raw.boxes[l],
             })
             .collect();
-        let mut cells = decode::decode_cells(&levels, cfg.num_classes, cfg.reg_max + 1, cfg.input_size as f32, &self.cfg.decode);
+        let mut cells = decode::decode_cells(
+            &levels,
+            cfg.num_classes,
+            cfg.reg_max + 1,
+            cfg.input_size as f32,
+            &self.cfg.decode,
+        );
         for c in &mut cells {
             c.bbox = lb.to_image(c.bbox);
         }
@@ -128,7 +147,8 @@ impl Detector {
                 for mut c in self.pass(&tile)? {
                     c.bbox[0] += left;
                     c.bbox[2] += left;
-                    let cut = (x0 > 0 && c.bbox[0] < left + e) || (x0 + h < w && c.bbox[2] > right - e);
+                    let cut =
+                        (x0 > 0 && c.bbox[0] < left + e) || (x0 + h < w && c.bbox[2] > right - e);
                     if !cut {
                         cells.push(c);
                     }
@@ -142,8 +162,20 @@ impl Detector {
     fn frame(&self, cells: Vec<Cell>, image_w: u32, image_h: u32, passes: usize) -> Frame {
         let d = &self.cfg.decode;
         let detections = decode::detections(&cells, d);
-        let proposals = decode::proposals(&cells, d.proposal_nms_iou, d.max_proposals, d.score_threshold);
-        Frame { image_w, image_h, passes, cells, detections, proposals }
+        let proposals = decode::proposals(
+            &cells,
+            d.proposal_nms_iou,
+            d.max_proposals,
+            d.score_threshold,
+        );
+        Frame {
+            image_w,
+            image_h,
+            passes,
+            cells,
+            detections,
+            proposals,
+        }
     }
 }
 

@@ -3,6 +3,7 @@
 
 pub mod convert;
 pub mod model;
+pub mod nhwc;
 pub mod tfjs;
 
 pub use model::{Config, NanoDet, RawOutputs};

@@ -2,8 +2,10 @@
 //! in candle. Tensor names match the keys `convert-nanodet` writes; `Config::conv_specs` lists them in the
 //! source graph's order so the converter and the loader agree by construction.
 
-use candle_core::{DType, Device, Module, Result, Tensor};
-use candle_nn::{Conv2d, Conv2dConfig, VarBuilder};
+use candle_core::{DType, Device, Result, Tensor};
+use candle_nn::VarBuilder;
+
+use super::nhwc::{ConvNhwc, MaxPool3x3S2};
 use serde::{Deserialize, Serialize};
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -116,24 +118,33 @@ impl Config {
     }
 }
 
-fn conv(vb: &VarBuilder, s: &ConvSpec) -> Result<Conv2d> {
+/// Reads one convolution (OIHW in the file) into the NHWC kernel's HWIO layout.
+fn conv(vb: &VarBuilder, s: &ConvSpec, leaky: Option<f32>) -> Result<ConvNhwc> {
     let w = vb.get(
         (s.out_ch, s.in_ch, s.kernel, s.kernel),
         &format!("{}.weight", s.key),
     )?;
     let b = vb.get(s.out_ch, &format!("{}.bias", s.key))?;
-    let cfg = Conv2dConfig {
-        padding: s.kernel / 2,
+    let hwio = w
+        .permute((2, 3, 1, 0))?
+        .contiguous()?
+        .flatten_all()?
+        .to_vec1::<f32>()?;
+    Ok(ConvNhwc {
+        weight: hwio,
+        bias: b.to_vec1::<f32>()?,
+        cin: s.in_ch,
+        cout: s.out_ch,
+        k: s.kernel,
         stride: s.stride,
-        ..Default::default()
-    };
-    Ok(Conv2d::new(w, Some(b), cfg))
+        leaky,
+    })
 }
 
 struct Stage {
-    input: Conv2d,
-    blocks: Vec<(Conv2d, Conv2d)>,
-    post: Conv2d,
+    input: ConvNhwc,
+    blocks: Vec<(ConvNhwc, ConvNhwc)>,
+    post: ConvNhwc,
 }
 
 /// The raw outputs per level (finest first): class scores `[1, H*W, classes]` after the sigmoid, and box
@@ -146,35 +157,43 @@ pub struct RawOutputs {
 
 pub struct NanoDet {
     pub cfg: Config,
-    stem: Conv2d,
+    stem: ConvNhwc,
     stages: Vec<Stage>,
-    lateral: Vec<Conv2d>,
-    heads: Vec<(Conv2d, Conv2d)>,
+    lateral: Vec<ConvNhwc>,
+    heads: Vec<(ConvNhwc, ConvNhwc)>,
 }
 
 impl NanoDet {
     pub fn load(vb: VarBuilder, cfg: &Config) -> Result<NanoDet> {
         let specs = cfg.conv_specs();
         let mut it = specs.iter();
-        let mut next = || conv(&vb, it.next().expect("conv_specs covers the network"));
-        let stem = next()?;
+        let slope = Some(cfg.leaky_slope as f32);
+        let mut next = |leaky| {
+            conv(
+                &vb,
+                it.next().expect("conv_specs covers the network"),
+                leaky,
+            )
+        };
+        let stem = next(slope)?;
         let mut stages = Vec::new();
         for &blocks in &cfg.stage_blocks {
-            let input = next()?;
+            let input = next(slope)?;
             let blocks = (0..blocks)
-                .map(|_| Ok((next()?, next()?)))
+                .map(|_| Ok((next(slope)?, next(slope)?)))
                 .collect::<Result<Vec<_>>>()?;
             stages.push(Stage {
                 input,
                 blocks,
-                post: next()?,
+                post: next(slope)?,
             });
         }
+        // The neck's lateral convolutions and the heads' last ones have no activation.
         let lateral = (0..cfg.strides.len())
-            .map(|_| next())
+            .map(|_| next(None))
             .collect::<Result<Vec<_>>>()?;
         let heads = (0..cfg.strides.len())
-            .map(|_| Ok((next()?, next()?)))
+            .map(|_| Ok((next(slope)?, next(None)?)))
             .collect::<Result<Vec<_>>>()?;
         Ok(NanoDet {
             cfg: cfg.clone(),
@@ -185,31 +204,27 @@ impl NanoDet {
         })
     }
 
-    fn leaky(&self, x: &Tensor) -> Result<Tensor> {
-        // max(x, a x) is LeakyReLU for 0 < a < 1.
-        x.maximum(&(x * self.cfg.leaky_slope)?)
-    }
-
-    /// `x`: `[1, 3, S, S]` f32, BGR or RGB as the caller's preprocessing chose.
+    /// `x`: `[1, 3, S, S]` f32 (NCHW, as the original graph takes it).
     pub fn forward(&self, x: &Tensor) -> Result<RawOutputs> {
         let s = self.cfg.input_size;
         let dims = x.dims();
         if dims != [1, 3, s, s] {
             candle_core::bail!("nanodet input must be [1, 3, {s}, {s}], got {dims:?}");
         }
-        let x = self.leaky(&self.stem.forward(x)?)?;
-        let mut x = max_pool_3x3_s2_pad1(&x)?;
+        let x = x.permute((0, 2, 3, 1))?.contiguous()?;
+        let x = x.apply_op1_no_bwd(&self.stem)?;
+        let mut x = x.apply_op1_no_bwd(&MaxPool3x3S2)?;
         let mut features = Vec::new();
         for st in &self.stages {
-            let base = self.leaky(&st.input.forward(&x)?)?;
+            let base = x.apply_op1_no_bwd(&st.input)?;
             let mut y = base.clone();
             for (a, b) in &st.blocks {
-                let ya = self.leaky(&a.forward(&y)?)?;
-                let yb = self.leaky(&b.forward(&ya)?)?;
-                y = Tensor::cat(&[&yb, &ya], 1)?;
+                let ya = y.apply_op1_no_bwd(a)?;
+                let yb = ya.apply_op1_no_bwd(b)?;
+                y = Tensor::cat(&[&yb, &ya], 3)?;
             }
-            let post = self.leaky(&st.post.forward(&y)?)?;
-            x = Tensor::cat(&[&post, &base], 1)?;
+            let post = y.apply_op1_no_bwd(&st.post)?;
+            x = Tensor::cat(&[&post, &base], 3)?;
             features.push(x.clone());
         }
         let levels = self.cfg.strides.len();
@@ -217,7 +232,7 @@ impl NanoDet {
         let lat: Vec<Tensor> = feats
             .iter()
             .zip(&self.lateral)
-            .map(|(f, c)| c.forward(f))
+            .map(|(f, c)| f.apply_op1_no_bwd(c))
             .collect::<Result<_>>()?;
         // PAN: top-down with 2x bilinear upsampling, then bottom-up with 2x bilinear (= 2x2 mean) downsampling.
         let mut td = lat.clone();
@@ -226,48 +241,34 @@ impl NanoDet {
         }
         let mut out = td.clone();
         for l in 1..levels {
-            out[l] = (&td[l] + out[l - 1].avg_pool2d(2)?)?;
+            out[l] = (&td[l] + mean_pool_2x2(&out[l - 1])?)?;
         }
         let nc = self.cfg.num_classes;
         let nb = self.cfg.head_outputs() - nc;
         let mut scores = Vec::new();
         let mut boxes = Vec::new();
         for (f, (c1, c2)) in out.iter().zip(&self.heads) {
-            let h = c2.forward(&self.leaky(&c1.forward(f)?)?)?;
-            let (_, _, gh, gw) = h.dims4()?;
-            let cls = candle_nn::ops::sigmoid(&h.narrow(1, 0, nc)?)?;
-            let reg = h.narrow(1, nc, nb)?;
-            scores.push(
-                cls.reshape((1, nc, gh * gw))?
-                    .transpose(1, 2)?
-                    .contiguous()?,
-            );
-            boxes.push(
-                reg.reshape((1, nb, gh * gw))?
-                    .transpose(1, 2)?
-                    .contiguous()?,
-            );
+            let h = f.apply_op1_no_bwd(c1)?.apply_op1_no_bwd(c2)?;
+            let (_, gh, gw, c) = h.dims4()?;
+            let h = h.reshape((1, gh * gw, c))?;
+            scores.push(candle_nn::ops::sigmoid(&h.narrow(2, 0, nc)?.contiguous()?)?);
+            boxes.push(h.narrow(2, nc, nb)?.contiguous()?);
         }
         Ok(RawOutputs { scores, boxes })
     }
 }
 
-/// 3x3 max-pool, stride 2, after padding 1 on each side with -inf (the graph's PadV2).
-fn max_pool_3x3_s2_pad1(x: &Tensor) -> Result<Tensor> {
-    let (n, c, h, w) = x.dims4()?;
-    let dev = x.device();
-    let col = Tensor::full(f32::NEG_INFINITY, (n, c, h, 1), dev)?.to_dtype(x.dtype())?;
-    let x = Tensor::cat(&[&col, x, &col], 3)?;
-    let row = Tensor::full(f32::NEG_INFINITY, (n, c, 1, w + 2), dev)?.to_dtype(x.dtype())?;
-    let x = Tensor::cat(&[&row, &x, &row], 2)?;
-    x.max_pool2d_with_stride(3, 2)
+/// Mean of each 2x2 block of an NHWC tensor (even H and W).
+fn mean_pool_2x2(x: &Tensor) -> Result<Tensor> {
+    let (n, h, w, c) = x.dims4()?;
+    x.reshape((n, h / 2, 2, w / 2, 2, c))?.sum(4)?.sum(2)? * 0.25
 }
 
-/// 2x bilinear upsampling with half-pixel centres and edge clamping (TF `ResizeBilinear`,
-/// `half_pixel_centers=true`): output 2i = 3/4 x[i] + 1/4 x[i-1], 2i+1 = 3/4 x[i] + 1/4 x[i+1].
+/// 2x bilinear upsampling of an NHWC tensor with half-pixel centres and edge clamping (TF
+/// `ResizeBilinear`, `half_pixel_centers=true`): output 2i = 3/4 x[i] + 1/4 x[i-1], 2i+1 = 3/4 x[i] + 1/4 x[i+1].
 pub fn upsample2x_bilinear(x: &Tensor) -> Result<Tensor> {
-    let x = upsample_axis(x, 2)?;
-    upsample_axis(&x, 3)
+    let x = upsample_axis(x, 1)?;
+    upsample_axis(&x, 2)
 }
 
 fn upsample_axis(x: &Tensor, dim: usize) -> Result<Tensor> {

@@ -2,7 +2,7 @@
 //! resize, BGR, NanoDet's mean/std), and the packaging library's stretch (TF1 bilinear, RGB/255), kept
 //! because the reference outputs were made with it.
 
-use image::{imageops, RgbImage};
+use image::RgbImage;
 
 use crate::VisionError;
 
@@ -77,7 +77,7 @@ impl Letterbox {
     }
 }
 
-/// NanoDet's recipe: scale to fit `size` keeping the aspect ratio (antialiased triangle filter), centre on
+/// NanoDet's recipe: scale to fit `size` keeping the aspect ratio (antialiased bilinear, Pillow-exact), centre on
 /// a black canvas, BGR, `(v - mean) / std`. Returns NCHW values and the placement.
 pub fn letterbox(img: &RgbImage, size: u32) -> Result<(Vec<f32>, Letterbox), VisionError> {
     check_nonempty(img)?;
@@ -85,7 +85,7 @@ pub fn letterbox(img: &RgbImage, size: u32) -> Result<(Vec<f32>, Letterbox), Vis
     let r = (size as f64 / w as f64).min(size as f64 / h as f64);
     let cw = ((w as f64 * r).round() as u32).clamp(1, size);
     let ch = ((h as f64 * r).round() as u32).clamp(1, size);
-    let resized = imageops::resize(img, cw, ch, imageops::FilterType::Triangle);
+    let resized = crate::resample::resize_bilinear_aa(img, cw, ch);
     let (tx, ty) = ((size - cw) / 2, (size - ch) / 2);
     let s = size as usize;
     let mut out = vec![0f32; 3 * s * s];

@@ -1,0 +1,235 @@
+//! CPU kernels the detector runs as candle custom ops, on NHWC activations (batch 1): a convolution with
+//! bias and LeakyReLU fused, and the -inf-padded 3x3/2 max-pool. Candle's own conv2d goes through an
+//! NCHW im2col that costs more than the matrix products on these narrow layers; here a stride-1 3x3
+//! convolution is nine matrix products over shifted views of one zero-padded buffer, accumulated in place.
+
+use candle_core::{CpuStorage, CustomOp1, Layout, Result, Shape};
+use gemm::{gemm, Parallelism};
+
+fn parallelism() -> Parallelism {
+    match candle_core::utils::get_num_threads() {
+        0 | 1 => Parallelism::None,
+        n => Parallelism::Rayon(n),
+    }
+}
+
+fn input_of<'a>(
+    s: &'a CpuStorage,
+    l: &Layout,
+    op: &str,
+) -> Result<(&'a [f32], usize, usize, usize)> {
+    let data = match s {
+        CpuStorage::F32(v) => v,
+        _ => candle_core::bail!("{op}: expects f32"),
+    };
+    let (start, end) = l
+        .contiguous_offsets()
+        .ok_or_else(|| candle_core::Error::Msg(format!("{op}: input must be contiguous")))?;
+    let d = l.dims();
+    if d.len() != 4 || d[0] != 1 {
+        candle_core::bail!("{op}: input must be [1, H, W, C], got {d:?}");
+    }
+    Ok((&data[start..end], d[1], d[2], d[3]))
+}
+
+/// `k` x `k` convolution (k = 1 or 3, zero padding k / 2), stride 1 or 2, bias, optional LeakyReLU.
+pub struct ConvNhwc {
+    /// HWIO: `[(dy * k + dx) * cin + ci][co]`.
+    pub weight: Vec<f32>,
+    pub bias: Vec<f32>,
+    pub cin: usize,
+    pub cout: usize,
+    pub k: usize,
+    pub stride: usize,
+    pub leaky: Option<f32>,
+}
+
+impl ConvNhwc {
+    /// `dst[m x cout] = lhs[m x kk] * weight[kk x cout]` with lhs rows `lhs_rs` apart.
+    unsafe fn product(
+        &self,
+        m: usize,
+        kk: usize,
+        lhs: *const f32,
+        lhs_rs: usize,
+        w: *const f32,
+        dst: *mut f32,
+        acc: bool,
+    ) {
+        gemm(
+            m,
+            self.cout,
+            kk,
+            dst,
+            1,
+            self.cout as isize,
+            acc,
+            lhs,
+            1,
+            lhs_rs as isize,
+            w,
+            1,
+            self.cout as isize,
+            1.0,
+            1.0,
+            false,
+            false,
+            false,
+            parallelism(),
+        );
+    }
+
+    fn finish(&self, v: f32, c: usize) -> f32 {
+        let v = v + self.bias[c];
+        match self.leaky {
+            Some(a) if v < 0.0 => v * a,
+            _ => v,
+        }
+    }
+}
+
+impl CustomOp1 for ConvNhwc {
+    fn name(&self) -> &'static str {
+        "conv-nhwc"
+    }
+
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
+        let (x, h, w, c) = input_of(s, l, "conv-nhwc")?;
+        if c != self.cin {
+            candle_core::bail!(
+                "conv-nhwc: input has {c} channels, the kernel takes {}",
+                self.cin
+            );
+        }
+        let (co, ci) = (self.cout, self.cin);
+        if self.k == 1 && self.stride == 1 {
+            let mut out = vec![0f32; h * w * co];
+            unsafe {
+                self.product(
+                    h * w,
+                    ci,
+                    x.as_ptr(),
+                    ci,
+                    self.weight.as_ptr(),
+                    out.as_mut_ptr(),
+                    false,
+                )
+            };
+            for (i, v) in out.iter_mut().enumerate() {
+                *v = self.finish(*v, i % co);
+            }
+            return Ok((CpuStorage::F32(out), Shape::from((1, h, w, co))));
+        }
+        if self.k != 3 {
+            candle_core::bail!(
+                "conv-nhwc: kernel {} with stride {} is not supported",
+                self.k,
+                self.stride
+            );
+        }
+        // Zero-padded copy, two spare pixels at the end so the last shifted view stays in bounds.
+        let wp = w + 2;
+        let mut pad = vec![0f32; ((h + 2) * wp + 2) * ci];
+        for y in 0..h {
+            let d = ((y + 1) * wp + 1) * ci;
+            pad[d..d + w * ci].copy_from_slice(&x[y * w * ci..(y + 1) * w * ci]);
+        }
+        if self.stride == 1 {
+            // Output on the padded-width grid: row p = y * wp + x, columns x >= w are discarded.
+            let m = h * wp;
+            let mut acc = vec![0f32; m * co];
+            for t in 0..9 {
+                let off = ((t / 3) * wp + t % 3) * ci;
+                unsafe {
+                    self.product(
+                        m,
+                        ci,
+                        pad.as_ptr().add(off),
+                        ci,
+                        self.weight.as_ptr().add(t * ci * co),
+                        acc.as_mut_ptr(),
+                        t > 0,
+                    )
+                };
+            }
+            let mut out = vec![0f32; h * w * co];
+            for y in 0..h {
+                for xx in 0..w {
+                    let (src, dst) = ((y * wp + xx) * co, (y * w + xx) * co);
+                    for c in 0..co {
+                        out[dst + c] = self.finish(acc[src + c], c);
+                    }
+                }
+            }
+            return Ok((CpuStorage::F32(out), Shape::from((1, h, w, co))));
+        }
+        if self.stride != 2 {
+            candle_core::bail!("conv-nhwc: stride {} is not supported", self.stride);
+        }
+        let (ho, wo) = ((h + 2 - 3) / 2 + 1, (w + 2 - 3) / 2 + 1);
+        let kk = 9 * ci;
+        let mut cols = vec![0f32; ho * wo * kk];
+        for oy in 0..ho {
+            for ox in 0..wo {
+                let row = &mut cols[(oy * wo + ox) * kk..(oy * wo + ox + 1) * kk];
+                for dy in 0..3 {
+                    let src = ((2 * oy + dy) * wp + 2 * ox) * ci;
+                    row[dy * 3 * ci..(dy + 1) * 3 * ci].copy_from_slice(&pad[src..src + 3 * ci]);
+                }
+            }
+        }
+        let mut out = vec![0f32; ho * wo * co];
+        unsafe {
+            self.product(
+                ho * wo,
+                kk,
+                cols.as_ptr(),
+                kk,
+                self.weight.as_ptr(),
+                out.as_mut_ptr(),
+                false,
+            )
+        };
+        for (i, v) in out.iter_mut().enumerate() {
+            *v = self.finish(*v, i % co);
+        }
+        Ok((CpuStorage::F32(out), Shape::from((1, ho, wo, co))))
+    }
+}
+
+/// 3x3 max-pool, stride 2, padding 1 with -inf (so padding never wins).
+pub struct MaxPool3x3S2;
+
+impl CustomOp1 for MaxPool3x3S2 {
+    fn name(&self) -> &'static str {
+        "max-pool-3x3-s2-nhwc"
+    }
+
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
+        let (x, h, w, c) = input_of(s, l, "max-pool")?;
+        let (ho, wo) = ((h + 2 - 3) / 2 + 1, (w + 2 - 3) / 2 + 1);
+        let mut out = vec![f32::NEG_INFINITY; ho * wo * c];
+        for oy in 0..ho {
+            for ox in 0..wo {
+                let dst = &mut out[(oy * wo + ox) * c..(oy * wo + ox + 1) * c];
+                for dy in 0..3 {
+                    let y = (2 * oy + dy) as isize - 1;
+                    if y < 0 || y >= h as isize {
+                        continue;
+                    }
+                    for dx in 0..3 {
+                        let xx = (2 * ox + dx) as isize - 1;
+                        if xx < 0 || xx >= w as isize {
+                            continue;
+                        }
+                        let src = &x[(y as usize * w + xx as usize) * c..][..c];
+                        for (d, &v) in dst.iter_mut().zip(src) {
+                            *d = d.max(v);
+                        }
+                    }
+                }
+            }
+        }
+        Ok((CpuStorage::F32(out), Shape::from((1, ho, wo, c))))
+    }
+}
