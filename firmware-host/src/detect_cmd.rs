@@ -194,44 +194,6 @@ fn summary(frame: &Frame, img: &RgbImage, top: usize) -> String {
         .collect()
 }
 
-const COLOUR_WORDS: [&str; 11] = colour::NAMES;
-
-/// Colour words of the grounding expressions ("the red box") against the colour names of the labelled box.
-fn colour_accuracy(data_root: &Path) -> anyhow::Result<Option<(usize, usize, usize)>> {
-    let p = data_root.join("nus_single/grounding.json");
-    let Ok(text) = std::fs::read_to_string(&p) else {
-        return Ok(None);
-    };
-    let items: Vec<serde_json::Value> =
-        serde_json::from_str(&text).with_context(|| format!("{}", p.display()))?;
-    let (mut n, mut top1, mut top2) = (0, 0, 0);
-    for it in items {
-        let expr = it["expr"].as_str().unwrap_or("");
-        let words: Vec<&str> = expr.split_whitespace().filter(|w| *w != "the").collect();
-        // Only "<colour> <noun>" expressions name the object's own colour.
-        let Some(word) = words
-            .first()
-            .filter(|w| words.len() == 2 && COLOUR_WORDS.contains(w))
-        else {
-            continue;
-        };
-        let file = it["file_name"].as_str().unwrap_or("");
-        let b: Vec<f64> = it["bbox"]
-            .as_array()
-            .map(|a| a.iter().filter_map(|v| v.as_f64()).collect())
-            .unwrap_or_default();
-        if b.len() != 4 {
-            continue;
-        }
-        let img = preprocess::read_image(&data_root.join("nus_single/images").join(file))?;
-        let c = colour::colours(&img, [b[0], b[1], b[2], b[3]], 0.0);
-        n += 1;
-        top1 += usize::from(c.first().map(|c| c.name == *word).unwrap_or(false));
-        top2 += usize::from(c.iter().take(2).any(|c| c.name == *word));
-    }
-    Ok(Some((n, top1, top2)))
-}
-
 fn run_eval(a: EvalArgs) -> anyhow::Result<()> {
     let mut det = detector(&a.common)?;
     det.cfg.decode.max_proposals = 100;
@@ -272,7 +234,7 @@ fn run_eval(a: EvalArgs) -> anyhow::Result<()> {
     for c in &r.per_class {
         println!("| {} | {} | {:.1} |", c.class, c.objects, 100.0 * c.ap50);
     }
-    if let Some((n, t1, t2)) = colour_accuracy(&a.data)? {
+    if let Some((n, t1, t2)) = eval::colour_accuracy(&a.data)? {
         println!("\ncolour names on the \"<colour> <noun>\" expressions of nus_single/grounding.json: {t1}/{n} first name, {t2}/{n} in the first two");
     }
     if let Some(p) = a.json {

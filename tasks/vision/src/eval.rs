@@ -297,6 +297,48 @@ pub fn evaluate(data: &[LabelledImage], results: &[ImageResult]) -> Report {
     }
 }
 
+/// Colour words of the `"<colour> <noun>"` expressions in `<root>/nus_single/grounding.json` against the
+/// colour names of the labelled box: (expressions, first name right, one of the first two right).
+/// None when the file is absent.
+pub fn colour_accuracy(root: &Path) -> Result<Option<(usize, usize, usize)>, VisionError> {
+    let p = root.join("nus_single/grounding.json");
+    let Ok(text) = std::fs::read_to_string(&p) else {
+        return Ok(None);
+    };
+    let items: Vec<serde_json::Value> = serde_json::from_str(&text)
+        .map_err(|e| VisionError::Invalid(format!("{}: {e}", p.display())))?;
+    let (mut n, mut top1, mut top2) = (0, 0, 0);
+    for it in items {
+        let expr = it["expr"].as_str().unwrap_or("");
+        let words: Vec<&str> = expr.split_whitespace().filter(|w| *w != "the").collect();
+        // Only "<colour> <noun>" names the object's own colour ("cup under the white mouse" does not).
+        let Some(word) = words
+            .first()
+            .filter(|w| words.len() == 2 && crate::colour::NAMES.contains(w))
+        else {
+            continue;
+        };
+        let file = it["file_name"].as_str().unwrap_or("");
+        let b: Vec<f64> = it["bbox"]
+            .as_array()
+            .map(|a| a.iter().filter_map(|v| v.as_f64()).collect())
+            .unwrap_or_default();
+        if b.len() != 4 {
+            return Err(VisionError::Invalid(format!(
+                "{}: {expr:?}: bbox is not 4 numbers",
+                p.display()
+            )));
+        }
+        let img =
+            crate::nanodet::preprocess::read_image(&root.join("nus_single/images").join(file))?;
+        let c = crate::colour::colours(&img, [b[0], b[1], b[2], b[3]], 0.0);
+        n += 1;
+        top1 += usize::from(c.first().map(|c| c.name == *word).unwrap_or(false));
+        top2 += usize::from(c.iter().take(2).any(|c| c.name == *word));
+    }
+    Ok(Some((n, top1, top2)))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

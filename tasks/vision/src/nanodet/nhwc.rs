@@ -45,13 +45,15 @@ pub struct ConvNhwc {
 }
 
 impl ConvNhwc {
-    /// `dst[m x cout] = lhs[m x kk] * weight[kk x cout]` with lhs rows `lhs_rs` apart.
+    /// `dst[m x cout] (+)= lhs[m x kk] * w[kk x cout]`, all row-major and dense.
+    ///
+    /// # Safety
+    /// `lhs` must hold `m * kk` values, `w` `kk * cout`, `dst` `m * cout`.
     unsafe fn product(
         &self,
         m: usize,
         kk: usize,
         lhs: *const f32,
-        lhs_rs: usize,
         w: *const f32,
         dst: *mut f32,
         acc: bool,
@@ -66,7 +68,7 @@ impl ConvNhwc {
             acc,
             lhs,
             1,
-            lhs_rs as isize,
+            kk as isize,
             w,
             1,
             self.cout as isize,
@@ -104,12 +106,12 @@ impl CustomOp1 for ConvNhwc {
         let (co, ci) = (self.cout, self.cin);
         if self.k == 1 && self.stride == 1 {
             let mut out = vec![0f32; h * w * co];
+            // SAFETY: x is h*w*ci, weight ci*co, out h*w*co.
             unsafe {
                 self.product(
                     h * w,
                     ci,
                     x.as_ptr(),
-                    ci,
                     self.weight.as_ptr(),
                     out.as_mut_ptr(),
                     false,
@@ -140,12 +142,12 @@ impl CustomOp1 for ConvNhwc {
             let mut acc = vec![0f32; m * co];
             for t in 0..9 {
                 let off = ((t / 3) * wp + t % 3) * ci;
+                // SAFETY: off + m*ci <= pad.len() by the two spare pixels; acc is m*co.
                 unsafe {
                     self.product(
                         m,
                         ci,
                         pad.as_ptr().add(off),
-                        ci,
                         self.weight.as_ptr().add(t * ci * co),
                         acc.as_mut_ptr(),
                         t > 0,
@@ -179,12 +181,12 @@ impl CustomOp1 for ConvNhwc {
             }
         }
         let mut out = vec![0f32; ho * wo * co];
+        // SAFETY: cols is ho*wo*kk, weight kk*co, out ho*wo*co.
         unsafe {
             self.product(
                 ho * wo,
                 kk,
                 cols.as_ptr(),
-                kk,
                 self.weight.as_ptr(),
                 out.as_mut_ptr(),
                 false,
@@ -231,5 +233,97 @@ impl CustomOp1 for MaxPool3x3S2 {
             }
         }
         Ok((CpuStorage::F32(out), Shape::from((1, ho, wo, c))))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use candle_core::{Device, Tensor};
+
+    fn lcg(n: usize, seed: u64) -> Vec<f32> {
+        let mut s = seed;
+        (0..n)
+            .map(|_| {
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                ((s >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
+            })
+            .collect()
+    }
+
+    /// Against candle's own NCHW conv2d on random data, for every shape the network uses.
+    #[test]
+    fn convolutions_equal_candles_conv2d() {
+        let dev = Device::Cpu;
+        for (ci, co, k, stride, h, w) in [
+            (3, 8, 3, 2, 10, 12),
+            (5, 7, 3, 1, 9, 6),
+            (6, 4, 1, 1, 5, 7),
+            (4, 6, 3, 2, 7, 7),
+        ] {
+            let x = lcg(ci * h * w, 1);
+            let wt = lcg(co * ci * k * k, 2);
+            let b = lcg(co, 3);
+            let xt = Tensor::from_vec(x.clone(), (1, ci, h, w), &dev).unwrap();
+            let wtt = Tensor::from_vec(wt.clone(), (co, ci, k, k), &dev).unwrap();
+            let reference = xt
+                .conv2d(&wtt, k / 2, stride, 1, 1)
+                .unwrap()
+                .broadcast_add(&Tensor::from_vec(b.clone(), (1, co, 1, 1), &dev).unwrap())
+                .unwrap();
+            let reference = reference.maximum(&(&reference * 0.1).unwrap()).unwrap();
+            let op = ConvNhwc {
+                weight: wtt
+                    .permute((2, 3, 1, 0))
+                    .unwrap()
+                    .contiguous()
+                    .unwrap()
+                    .flatten_all()
+                    .unwrap()
+                    .to_vec1()
+                    .unwrap(),
+                bias: b,
+                cin: ci,
+                cout: co,
+                k,
+                stride,
+                leaky: Some(0.1),
+            };
+            let ours = xt
+                .permute((0, 2, 3, 1))
+                .unwrap()
+                .contiguous()
+                .unwrap()
+                .apply_op1_no_bwd(&op)
+                .unwrap();
+            let ours = ours.permute((0, 3, 1, 2)).unwrap();
+            assert_eq!(ours.dims(), reference.dims(), "{ci} {co} {k} {stride}");
+            let d = (ours - &reference)
+                .unwrap()
+                .abs()
+                .unwrap()
+                .max_all()
+                .unwrap()
+                .to_scalar::<f32>()
+                .unwrap();
+            assert!(d < 1e-5, "conv {ci}->{co} k{k} s{stride}: max diff {d}");
+        }
+    }
+
+    #[test]
+    fn max_pool_ignores_its_padding() {
+        // All values negative: a zero pad would win at the borders, -inf never does.
+        let x: Vec<f32> = (0..5 * 6 * 2).map(|i| -1.0 - i as f32).collect();
+        let t = Tensor::from_vec(x.clone(), (1, 5, 6, 2), &Device::Cpu).unwrap();
+        let y = t.apply_op1_no_bwd(&MaxPool3x3S2).unwrap();
+        assert_eq!(y.dims(), &[1, 3, 3, 2]);
+        let v = y.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        // Output (0, 0) covers input rows 0..1, cols 0..1: the largest is x[0][0].
+        assert_eq!(v[0], x[0]);
+        assert!(v.iter().all(|&a| a < 0.0));
+        // Output (1, 1) covers rows 1..3, cols 1..3: largest at (1, 1).
+        assert_eq!(v[(3 + 1) * 2], x[(6 + 1) * 2]);
     }
 }
