@@ -163,19 +163,19 @@ fn draw(a: DrawArgs) -> anyhow::Result<()> {
         a.out.display(),
         ids.len(),
         frame.passes,
-        summary(&frame, &img, a.top)
+        summary(&frame, a.top)
     );
     Ok(())
 }
 
-fn summary(frame: &Frame, img: &RgbImage, top: usize) -> String {
+fn summary(frame: &Frame, top: usize) -> String {
     frame
         .proposals
         .iter()
         .take(top)
         .map(|p| {
             let (cls, s) = hint(&p.class_scores);
-            let c = colour::colours(img, p.bbox, 0.2);
+            let c = &p.colours;
             format!(
                 "\n  [{:.0} {:.0} {:.0} {:.0}] score {:.2}, hint {} {:.2}, colours {}",
                 p.bbox[0],
@@ -234,8 +234,16 @@ fn run_eval(a: EvalArgs) -> anyhow::Result<()> {
     for c in &r.per_class {
         println!("| {} | {} | {:.1} |", c.class, c.objects, 100.0 * c.ap50);
     }
-    if let Some((n, t1, t2)) = eval::colour_accuracy(&a.data)? {
-        println!("\ncolour names on the \"<colour> <noun>\" expressions of nus_single/grounding.json: {t1}/{n} first name, {t2}/{n} in the first two");
+    if let Some(c) = eval::colour_accuracy(&a.data)? {
+        println!(
+            "\ncolour names on the \"<colour> <noun>\" expressions of nus_single/grounding.json: {}/{n} first name, {}/{n} in the first two",
+            c.first,
+            c.first_two,
+            n = c.expressions
+        );
+        for (e, names) in &c.misses {
+            println!("  missed: {e} -> {}", names.join(", "));
+        }
     }
     if let Some(p) = a.json {
         std::fs::write(&p, serde_json::to_string_pretty(&r)?)?;

@@ -38,8 +38,8 @@ pub fn name_of(rgb: [u8; 3]) -> usize {
     if h < 0.0 {
         h += 360.0;
     }
-    let warm = !(15.0..340.0).contains(&h) || h < 45.0;
-    if warm && v < 0.55 && s > 0.3 {
+    // Dark orange is brown; dark red stays red (shaded red objects).
+    if (12.0..40.0).contains(&h) && v < 0.5 && s > 0.3 {
         return 10;
     }
     match h {

@@ -298,16 +298,15 @@ pub fn evaluate(data: &[LabelledImage], results: &[ImageResult]) -> Report {
 }
 
 /// Colour words of the `"<colour> <noun>"` expressions in `<root>/nus_single/grounding.json` against the
-/// colour names of the labelled box: (expressions, first name right, one of the first two right).
-/// None when the file is absent.
-pub fn colour_accuracy(root: &Path) -> Result<Option<(usize, usize, usize)>, VisionError> {
+/// colour names of the labelled box. None when the file is absent.
+pub fn colour_accuracy(root: &Path) -> Result<Option<ColourReport>, VisionError> {
     let p = root.join("nus_single/grounding.json");
     let Ok(text) = std::fs::read_to_string(&p) else {
         return Ok(None);
     };
     let items: Vec<serde_json::Value> = serde_json::from_str(&text)
         .map_err(|e| VisionError::Invalid(format!("{}: {e}", p.display())))?;
-    let (mut n, mut top1, mut top2) = (0, 0, 0);
+    let mut r = ColourReport::default();
     for it in items {
         let expr = it["expr"].as_str().unwrap_or("");
         let words: Vec<&str> = expr.split_whitespace().filter(|w| *w != "the").collect();
@@ -332,11 +331,29 @@ pub fn colour_accuracy(root: &Path) -> Result<Option<(usize, usize, usize)>, Vis
         let img =
             crate::nanodet::preprocess::read_image(&root.join("nus_single/images").join(file))?;
         let c = crate::colour::colours(&img, [b[0], b[1], b[2], b[3]], 0.0);
-        n += 1;
-        top1 += usize::from(c.first().map(|c| c.name == *word).unwrap_or(false));
-        top2 += usize::from(c.iter().take(2).any(|c| c.name == *word));
+        r.expressions += 1;
+        r.first += usize::from(c.first().map(|c| c.name == *word).unwrap_or(false));
+        if c.iter().take(2).any(|c| c.name == *word) {
+            r.first_two += 1;
+        } else {
+            r.misses.push((
+                format!("{file}: {expr}"),
+                c.iter().take(3).map(|c| c.name.clone()).collect(),
+            ));
+        }
     }
-    Ok(Some((n, top1, top2)))
+    Ok(Some(r))
+}
+
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct ColourReport {
+    pub expressions: usize,
+    /// The first colour name is the expression's colour word.
+    pub first: usize,
+    /// One of the first two is.
+    pub first_two: usize,
+    /// Expressions missed by the first two names, with the names given.
+    pub misses: Vec<(String, Vec<String>)>,
 }
 
 #[cfg(test)]

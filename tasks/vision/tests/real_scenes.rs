@@ -75,7 +75,8 @@ fn recall_ap_and_false_positives_reach_the_evaluations_figures() {
 
 #[test]
 fn colour_names_match_most_colour_words() {
-    let (n, top1, top2) = eval::colour_accuracy(&scenes()).unwrap().unwrap();
+    let c = eval::colour_accuracy(&scenes()).unwrap().unwrap();
+    let (n, top1, top2) = (c.expressions, c.first, c.first_two);
     println!("colour: {top1}/{n} first, {top2}/{n} first two");
     assert_eq!(n, 15);
     assert!(top1 >= 11 && top2 >= 12, "{top1} {top2} of {n}");

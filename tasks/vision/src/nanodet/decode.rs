@@ -54,6 +54,9 @@ pub struct ObjectProposal {
     /// The best class score (the proposal's objectness stand-in).
     pub score: f32,
     pub class_scores: Vec<f32>,
+    /// Dominant colour names inside the box, most frequent first (filled by `Detector::detect`).
+    #[serde(default)]
+    pub colours: Vec<crate::colour::ColourShare>,
 }
 
 /// Level outputs as plain row-major vectors: scores `[cells, classes]`, boxes `[cells, 4 * bins]`.
@@ -192,6 +195,7 @@ pub fn proposals(
             bbox: boxes[j],
             score: scores[j],
             class_scores: cells[live[j]].scores.clone(),
+            colours: vec![],
         })
         .collect()
 }

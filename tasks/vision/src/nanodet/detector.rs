@@ -40,6 +40,8 @@ pub struct DetectorConfig {
     pub tiles: bool,
     /// Tile boxes this close to a tile border inside the image are dropped (objects cut by the tile).
     pub tile_edge_px: f64,
+    /// Colour names covering less of a proposal's pixels than this are not reported.
+    pub colour_min_share: f32,
 }
 
 impl Default for DetectorConfig {
@@ -48,6 +50,7 @@ impl Default for DetectorConfig {
             decode: DecodeConfig::default(),
             tiles: false,
             tile_edge_px: 8.0,
+            colour_min_share: 0.2,
         }
     }
 }
@@ -156,7 +159,11 @@ impl Detector {
                 passes += 1;
             }
         }
-        Ok(self.frame(cells, w, h, passes))
+        let mut frame = self.frame(cells, w, h, passes);
+        for p in &mut frame.proposals {
+            p.colours = crate::colour::colours(img, p.bbox, self.cfg.colour_min_share);
+        }
+        Ok(frame)
     }
 
     fn frame(&self, cells: Vec<Cell>, image_w: u32, image_h: u32, passes: usize) -> Frame {
