@@ -94,6 +94,60 @@ pub fn verify(manifest: &Path) -> Result<Vec<(String, PathBuf)>, BootError> {
     Ok(ok)
 }
 
+/// A network that passed boot: its file checked, loaded, run once.
+#[derive(Clone, Debug, Serialize)]
+pub struct NetworkReady {
+    pub name: String,
+    pub sha256: String,
+    /// The first forward pass (allocations, caches), milliseconds.
+    pub warmup_ms: f64,
+}
+
+/// The loaded networks.
+pub struct Networks {
+    pub detector: Option<std::sync::Arc<invigorate_vision::nanodet::Detector>>,
+    pub ready: Vec<NetworkReady>,
+}
+
+/// Boot: verify every file, load each network it names and run it once.
+pub fn boot_networks(manifest: &Path) -> anyhow::Result<Networks> {
+    let verified = verify(manifest)?;
+    let text = std::fs::read_to_string(manifest)?;
+    let m: Manifest = toml::from_str(&text)?;
+    let mut nets = Networks {
+        detector: None,
+        ready: vec![],
+    };
+    for (name, path) in verified {
+        let sha = m
+            .weights
+            .iter()
+            .find(|w| w.name == name)
+            .map(|w| w.sha256.clone())
+            .unwrap_or_default();
+        let t = std::time::Instant::now();
+        match name.as_str() {
+            "nanodet-coco" => {
+                let det = invigorate_vision::nanodet::Detector::load(&path)?;
+                let grey = image::RgbImage::from_pixel(640, 480, image::Rgb([128, 128, 128]));
+                det.detect(&grey)
+                    .map_err(|e| anyhow::anyhow!("{}: warm-up pass failed: {e}", path.display()))?;
+                nets.detector = Some(std::sync::Arc::new(det));
+            }
+            other => anyhow::bail!(
+                "{}: no loader for the network '{other}'",
+                manifest.display()
+            ),
+        }
+        nets.ready.push(NetworkReady {
+            name,
+            sha256: sha,
+            warmup_ms: t.elapsed().as_secs_f64() * 1e3,
+        });
+    }
+    Ok(nets)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -126,8 +180,13 @@ mod tests {
     }
 
     #[test]
-    fn the_projects_manifest_verifies() {
+    fn the_projects_manifest_verifies_and_its_networks_boot() {
         let m = Path::new(env!("CARGO_MANIFEST_DIR")).join("../weights/manifest.toml");
         verify(&m).unwrap();
+        let nets = boot_networks(&m).unwrap();
+        assert!(nets.detector.is_some());
+        assert_eq!(nets.ready.len(), 1);
+        assert_eq!(nets.ready[0].name, "nanodet-coco");
+        assert!(nets.ready[0].warmup_ms > 0.0);
     }
 }

@@ -67,6 +67,8 @@ pub struct DemoSpec {
     /// Answers come from standard input instead of the simulated person.
     pub interactive: bool,
     pub shutdown: Option<tokio::sync::watch::Receiver<bool>>,
+    /// The networks boot loaded (reported in the readiness message).
+    pub networks: Vec<crate::boot::NetworkReady>,
 }
 
 impl DemoSpec {
@@ -86,6 +88,7 @@ impl DemoSpec {
             png_dir: None,
             interactive: false,
             shutdown: None,
+            networks: vec![],
         })
     }
 }
@@ -109,6 +112,7 @@ pub async fn demo_episode(
         png_dir,
         interactive,
         shutdown,
+        networks,
     } = spec;
     let mut faults = faults;
     faults.mute_human |= interactive;
@@ -180,6 +184,7 @@ pub async fn demo_episode(
         print,
         png_dir,
         shutdown: shutdown.unwrap_or_else(|| tokio::sync::watch::channel(false).1),
+        networks,
     };
     if interactive {
         // The person at the terminal answers on the answer key, like a speech-to-text node would.
@@ -221,12 +226,18 @@ pub async fn run_demo(a: DemoArgs) -> anyhow::Result<()> {
     // Boot: every weight file present and intact (weights/manifest.toml next to the binary's sources).
     let manifest =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../weights/manifest.toml");
-    let verified = crate::boot::verify(&manifest)?;
-    println!(
-        "boot: {} weight files verified against {}",
-        verified.len(),
-        manifest.display()
-    );
+    let nets = crate::boot::boot_networks(&manifest)?;
+    for n in &nets.ready {
+        println!(
+            "boot: {} verified (sha256 {}...) and warmed up in {:.0} ms",
+            n.name,
+            &n.sha256[..12.min(n.sha256.len())],
+            n.warmup_ms
+        );
+    }
+    if nets.detector.is_some() {
+        println!("boot: the simulated table has no photographs, so the detector waits; the simulator's perception stands in");
+    }
     let config = appliance_config(a.config.as_deref())?;
     let mut spec = DemoSpec::new(a.seed, a.port, a.log.clone())?;
     spec.say = a.say.clone();
@@ -236,6 +247,7 @@ pub async fn run_demo(a: DemoArgs) -> anyhow::Result<()> {
     spec.print = true;
     spec.png_dir = a.log.parent().map(|p| p.to_path_buf());
     spec.interactive = a.interactive;
+    spec.networks = nets.ready.clone();
     let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
     spec.shutdown = Some(stop_rx);
     tokio::spawn(async move {

@@ -262,8 +262,8 @@ fn time_forward(
     iters: usize,
     threads: usize,
 ) -> anyhow::Result<Vec<f64>> {
-    // candle's matmuls read RAYON_NUM_THREADS at every call; the pool bounds the rest.
-    std::env::set_var("RAYON_NUM_THREADS", threads.to_string());
+    // The detector's kernels take the count explicitly; the pool bounds everything else.
+    invigorate_vision::nanodet::nhwc::set_threads(threads);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()?;
@@ -300,7 +300,7 @@ fn bench(a: BenchArgs) -> anyhow::Result<()> {
             v.iter().cloned().fold(0.0, f64::max)
         );
     }
-    std::env::remove_var("RAYON_NUM_THREADS");
+    invigorate_vision::nanodet::nhwc::set_threads(0);
     if let Some(dir) = &a.tfjs {
         match tfjs_times(dir, &input, a.iters) {
             Ok(v) => {
@@ -317,6 +317,44 @@ fn bench(a: BenchArgs) -> anyhow::Result<()> {
             }
             Err(e) => println!("\nTF.js wasm not timed: {e:#}"),
         }
+    }
+    // Where a whole detect() goes, stage by stage (median of the same passes).
+    let mut stages: [Vec<f64>; 4] = Default::default();
+    let pool2 = rayon::ThreadPoolBuilder::new().num_threads(2).build()?;
+    for _ in 0..a.iters.min(10) {
+        let body = || -> anyhow::Result<()> {
+            let t0 = Instant::now();
+            let (inp, lb) = preprocess::letterbox(&img, 416)?;
+            let t1 = Instant::now();
+            let raw = det.raw(&inp)?;
+            let t2 = Instant::now();
+            let mut f = det.frame(det.cells(&raw, &lb), img.width(), img.height(), 1);
+            let t3 = Instant::now();
+            for p in &mut f.proposals {
+                p.colours = colour::colours(&img, p.bbox, 0.2);
+            }
+            let t4 = Instant::now();
+            for (i, (x, y)) in [(t0, t1), (t1, t2), (t2, t3), (t3, t4)]
+                .into_iter()
+                .enumerate()
+            {
+                stages[i].push((y - x).as_secs_f64() * 1e3);
+            }
+            Ok(())
+        };
+        pool2.install(body)?;
+    }
+    println!("\n| detect() stage (2 threads) | median ms |\n|---|---|");
+    for (n, v) in [
+        "letterbox (resize 1920x960 -> 416x208, normalise)",
+        "forward",
+        "decode + NMS",
+        "colour names",
+    ]
+    .iter()
+    .zip(stages)
+    {
+        println!("| {n} | {:.1} |", median(v));
     }
     let t = Instant::now();
     let f = det.detect(&img)?;

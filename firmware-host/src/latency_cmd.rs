@@ -24,6 +24,79 @@ pub struct LatencyArgs {
     seed: u64,
     #[arg(long, default_value_t = 7490)]
     port: u16,
+    /// Real photos for the detector stage: each frame also carries one of them as a sensor_msgs/Image.
+    #[arg(long, default_value = "../shared/data/real-scenes")]
+    photos: std::path::PathBuf,
+    #[arg(long, default_value = "weights/nanodet-coco.safetensors")]
+    weights: std::path::PathBuf,
+    /// Leave the real detector out (simulated perception only).
+    #[arg(long)]
+    no_detector: bool,
+}
+
+/// The detector stage: real photos, NanoDet, the object pool with re-scoring.
+struct DetectStage {
+    detector: invigorate_vision::nanodet::Detector,
+    photos: Vec<image::RgbImage>,
+    pool: invigorate_vision::ObjectPool,
+}
+
+impl DetectStage {
+    fn load(a: &LatencyArgs) -> anyhow::Result<Self> {
+        let detector = invigorate_vision::nanodet::Detector::load(&a.weights)?;
+        let photos = invigorate_vision::eval::load_dataset(&a.photos)?
+            .iter()
+            .map(|d| invigorate_vision::nanodet::preprocess::read_image(&d.path))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(DetectStage {
+            detector,
+            photos,
+            pool: invigorate_vision::ObjectPool::new(Default::default()),
+        })
+    }
+
+    fn image_message(&self, k: usize) -> Vec<u8> {
+        let p = &self.photos[k % self.photos.len()];
+        invigorate_transport::ros1::encode_image(&invigorate_transport::ros1::Image {
+            seq: k as u32,
+            stamp_ns: 0,
+            frame_id: "head_camera_rgb_optical_frame".into(),
+            height: p.height(),
+            width: p.width(),
+            encoding: "rgb8".into(),
+            is_bigendian: 0,
+            step: 3 * p.width(),
+            data: p.as_raw().clone(),
+        })
+    }
+
+    /// Decode, detect, re-score the tracked boxes, update the pool; returns the number of tracks.
+    fn run(&mut self, msg: &[u8]) -> anyhow::Result<usize> {
+        let im = invigorate_transport::ros1::decode_image(msg)?;
+        let rgb = invigorate_vision::nanodet::preprocess::rgb_from_encoded(
+            im.width,
+            im.height,
+            &im.encoding,
+            im.step,
+            &im.data,
+        )?;
+        let frame = self.detector.detect(&rgb)?;
+        let tracked: Vec<[f64; 4]> = self.pool.tracks.iter().map(|t| t.bbox).collect();
+        let rescored: Vec<Vec<f64>> = invigorate_vision::nanodet::rescore(&frame, &tracked)
+            .into_iter()
+            .map(|v| v.into_iter().map(f64::from).collect())
+            .collect();
+        let proposals: Vec<invigorate_vision::Proposal> = frame
+            .proposals
+            .iter()
+            .map(|p| invigorate_vision::Proposal {
+                bbox: p.bbox,
+                scores: p.class_scores.iter().map(|&v| f64::from(v)).collect(),
+            })
+            .collect();
+        let ids = self.pool.update(&proposals, Some(&rescored))?;
+        Ok(ids.len())
+    }
 }
 
 fn percentile(v: &[f64], q: f64) -> f64 {
@@ -54,9 +127,30 @@ pub async fn run(a: LatencyArgs) -> anyhow::Result<()> {
         .declare_subscriber(keys::SIM_FRAME)
         .await
         .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let image_key = keys::ros_key(
+        invigorate_transport::ros1::IMAGE,
+        &ZenohSettings::default().bridge_namespace,
+        keys::HEAD_CAMERA_IMAGE,
+    );
+    let image_sub = appliance
+        .declare_subscriber(keys::ros_pattern(keys::HEAD_CAMERA_IMAGE))
+        .await
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut detect = if a.no_detector {
+        None
+    } else {
+        Some(DetectStage::load(&a)?)
+    };
     tokio::time::sleep(std::time::Duration::from_millis(300)).await;
-    let names = ["transport", "perceive", "plan", "act"];
-    let mut t: [Vec<f64>; 4] = Default::default();
+    let names = [
+        "transport (scene frame)",
+        "transport (camera image)",
+        "detect + track (NanoDet, object pool)",
+        "perceive (simulated G-Net/R-Net)",
+        "plan",
+        "act",
+    ];
+    let mut t: [Vec<f64>; 6] = Default::default();
     let mut total = vec![];
     let torso = motion.kin.cfg.poses.work_torso;
     let tuck = motion.kin.cfg.poses.tuck;
@@ -85,6 +179,21 @@ pub async fn run(a: LatencyArgs) -> anyhow::Result<()> {
         let got = sub.recv_async().await.map_err(|e| anyhow::anyhow!("{e}"))?;
         let frame: SimFrame = serde_json::from_slice(&got.payload().to_bytes())?;
         let t1 = Instant::now();
+        let (mut t1a, mut t1b) = (t1, t1);
+        if let Some(d) = detect.as_mut() {
+            robot
+                .put(&image_key, d.image_message(k))
+                .await
+                .map_err(|e| anyhow::anyhow!("{e}"))?;
+            let img = image_sub
+                .recv_async()
+                .await
+                .map_err(|e| anyhow::anyhow!("{e}"))?;
+            let bytes = img.payload().to_bytes();
+            t1a = Instant::now();
+            d.run(&bytes)?;
+            t1b = Instant::now();
+        }
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(mix(a.seed, k as u64));
         let obs = world.perception().observe(
             &mut rng,
@@ -133,9 +242,16 @@ pub async fn run(a: LatencyArgs) -> anyhow::Result<()> {
             }
         }
         let t4 = Instant::now();
-        for (i, (x, y)) in [(start, t1), (t1, t2), (t2, t3), (t3, t4)]
-            .into_iter()
-            .enumerate()
+        for (i, (x, y)) in [
+            (start, t1),
+            (t1, t1a),
+            (t1a, t1b),
+            (t1b, t2),
+            (t2, t3),
+            (t3, t4),
+        ]
+        .into_iter()
+        .enumerate()
         {
             t[i].push((y - x).as_secs_f64() * 1e3);
         }
@@ -163,7 +279,11 @@ pub async fn run(a: LatencyArgs) -> anyhow::Result<()> {
     if let Some(mb) = peak_rss_mb() {
         println!("\npeak memory (VmHWM): {mb:.0} MB");
     }
-    println!("perceive is the simulated networks' stand-in: the real networks' cost replaces it when they land.");
+    if detect.is_some() {
+        println!("detect + track runs the real NanoDet on a real 1920x960 photo per frame (cycling through {}); grounding and relations are still the simulated stand-in (their networks are later issues).", a.photos.display());
+    } else {
+        println!("perception is the simulated networks' stand-in (--no-detector).");
+    }
     let _ = robot.close().await;
     let _ = appliance.close().await;
     Ok(())

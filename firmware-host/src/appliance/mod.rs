@@ -164,6 +164,8 @@ pub struct EpisodeSetup {
     pub png_dir: Option<PathBuf>,
     /// Set to true on SIGINT/SIGTERM: the robot is stopped, the episode ends, the log is finished.
     pub shutdown: watch::Receiver<bool>,
+    /// The networks boot loaded and warmed up.
+    pub networks: Vec<crate::boot::NetworkReady>,
 }
 
 /// A percept with its time of validity (the frame's stamp) and the simulated captioner's captions.
@@ -365,7 +367,12 @@ pub async fn run_episode(
     );
     publish(
         "ready",
-        serde_json::json!({"ready": true, "policy": setup.policy.label()}),
+        serde_json::json!({
+            "ready": true,
+            "policy": setup.policy.label(),
+            "networks": setup.networks,
+            "perception": "simulated (the simulated table has no photographs)",
+        }),
     )
     .await;
 

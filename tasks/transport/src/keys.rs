@@ -80,6 +80,8 @@ pub const GRIPPER: ActionTopics = ActionTopics {
 
 /// ROS topics of the stock robot the appliance reads or writes directly.
 pub const JOINT_STATES: &str = "joint_states";
+/// The head camera's colour image (sensor_msgs/Image).
+pub const HEAD_CAMERA_IMAGE: &str = "head_camera/rgb/image_raw";
 /// Speech out (std_msgs/String; a sound_play or TTS node on the robot speaks it).
 pub const SAY: &str = "invigorate/say";
 /// The person's answers in (std_msgs/String from a speech-to-text node, or typed).

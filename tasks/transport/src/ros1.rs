@@ -46,6 +46,10 @@ pub const JOINT_STATE: RosType = RosType {
     name: "sensor_msgs/JointState",
     md5: "3066dcd76a6cfaef579bd0f34173e9fd",
 };
+pub const IMAGE: RosType = RosType {
+    name: "sensor_msgs/Image",
+    md5: "060021388200f6f0f447d0fcd9c64743",
+};
 pub const STRING: RosType = RosType {
     name: "std_msgs/String",
     md5: "992ce8a1687cec8c8bd883ec73ca41d1",
@@ -82,6 +86,8 @@ pub enum DecodeError {
         n: usize,
         max: usize,
     },
+    #[error("{msg}: {what}")]
+    Inconsistent { msg: &'static str, what: String },
 }
 
 #[derive(Default)]
@@ -140,7 +146,7 @@ impl<'a> Reader<'a> {
     pub fn new(msg: &'static str, buf: &'a [u8]) -> Self {
         Reader { msg, buf, at: 0 }
     }
-    fn take(&mut self, n: usize, field: &'static str) -> Result<&'a [u8], DecodeError> {
+    pub fn take(&mut self, n: usize, field: &'static str) -> Result<&'a [u8], DecodeError> {
         if self.buf.len() - self.at < n {
             return Err(DecodeError::Truncated {
                 msg: self.msg,
@@ -459,9 +465,108 @@ pub fn decode_joint_state(b: &[u8]) -> Result<JointState, DecodeError> {
     })
 }
 
+/// A camera image (sensor_msgs/Image); `data` is `height` rows of `step` bytes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Image {
+    pub seq: u32,
+    pub stamp_ns: u64,
+    pub frame_id: String,
+    pub height: u32,
+    pub width: u32,
+    /// "rgb8", "bgr8", "rgba8", "bgra8", "mono8", ...
+    pub encoding: String,
+    pub is_bigendian: u8,
+    pub step: u32,
+    pub data: Vec<u8>,
+}
+
+/// The largest image accepted (a 4K RGBA frame is 33 MB).
+const MAX_IMAGE_BYTES: usize = 64 << 20;
+
+pub fn encode_image(im: &Image) -> Vec<u8> {
+    let mut w = Writer(Vec::with_capacity(im.data.len() + 64));
+    w.header(im.seq, im.stamp_ns, &im.frame_id);
+    w.u32(im.height);
+    w.u32(im.width);
+    w.string(&im.encoding);
+    w.u8(im.is_bigendian);
+    w.u32(im.step);
+    w.u32(im.data.len() as u32);
+    w.0.extend_from_slice(&im.data);
+    w.0
+}
+
+pub fn decode_image(b: &[u8]) -> Result<Image, DecodeError> {
+    let mut r = Reader::new(IMAGE.name, b);
+    let (seq, stamp_ns, frame_id) = r.header("header")?;
+    let height = r.u32("height")?;
+    let width = r.u32("width")?;
+    let encoding = r.string("encoding")?;
+    let is_bigendian = r.u8("is_bigendian")?;
+    let step = r.u32("step")?;
+    let n = r.u32("data")? as usize;
+    if n > MAX_IMAGE_BYTES {
+        return Err(DecodeError::TooLong {
+            msg: IMAGE.name,
+            field: "data",
+            n,
+            max: MAX_IMAGE_BYTES,
+        });
+    }
+    let data = r.take(n, "data")?.to_vec();
+    r.finish()?;
+    if data.len() as u64 != height as u64 * step as u64 {
+        return Err(DecodeError::Inconsistent {
+            msg: IMAGE.name,
+            what: format!(
+                "data holds {} bytes, height {height} x step {step} needs {}",
+                data.len(),
+                height as u64 * step as u64
+            ),
+        });
+    }
+    Ok(Image {
+        seq,
+        stamp_ns,
+        frame_id,
+        height,
+        width,
+        encoding,
+        is_bigendian,
+        step,
+        data,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn images_round_trip_and_damage_is_named() {
+        let im = Image {
+            seq: 7,
+            stamp_ns: 1_500_000_123,
+            frame_id: "head_camera_rgb_optical_frame".into(),
+            height: 2,
+            width: 3,
+            encoding: "rgb8".into(),
+            is_bigendian: 0,
+            step: 9,
+            data: (0..18).collect(),
+        };
+        let b = encode_image(&im);
+        assert_eq!(decode_image(&b).unwrap(), im);
+        let e = decode_image(&b[..b.len() - 1]).unwrap_err().to_string();
+        assert!(
+            e.contains("sensor_msgs/Image: truncated") && e.contains("data"),
+            "{e}"
+        );
+        let mut bad = im.clone();
+        bad.step = 10;
+        let e = decode_image(&encode_image(&bad)).unwrap_err().to_string();
+        assert!(e.contains("height 2 x step 10 needs 20"), "{e}");
+    }
 
     fn traj() -> JointTrajectory {
         JointTrajectory {

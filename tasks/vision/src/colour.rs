@@ -69,7 +69,8 @@ pub fn colours(img: &RgbImage, bbox: [f64; 4], min_share: f32) -> Vec<ColourShar
     // Inner box (10% margin) for the object, a ring of 10% outside for the background.
     let inner = [x1 + bw / 10, y1 + bh / 10, x2 - bw / 10, y2 - bh / 10];
     let outer = [x1 - bw / 10, y1 - bh / 10, x2 + bw / 10, y2 + bh / 10];
-    let step = ((bw * bh) as f64 / 20000.0).sqrt().max(1.0) as i64;
+    // About 5000 samples per box whatever its size.
+    let step = ((bw * bh) as f64 / 5000.0).sqrt().max(1.0) as i64;
     let mut inside = [0u32; NAMES.len()];
     let mut ring = [0u32; NAMES.len()];
     let mut y = outer[1].max(0);

@@ -166,7 +166,8 @@ impl Detector {
         Ok(frame)
     }
 
-    fn frame(&self, cells: Vec<Cell>, image_w: u32, image_h: u32, passes: usize) -> Frame {
+    /// Labelled detections and proposals from decoded cells (image pixels); no colours yet.
+    pub fn frame(&self, cells: Vec<Cell>, image_w: u32, image_h: u32, passes: usize) -> Frame {
         let d = &self.cfg.decode;
         let detections = decode::detections(&cells, d);
         let proposals = decode::proposals(

@@ -3,12 +3,32 @@
 //! NCHW im2col that costs more than the matrix products on these narrow layers; here a stride-1 3x3
 //! convolution is nine matrix products over shifted views of one zero-padded buffer, accumulated in place.
 
+use std::sync::atomic::{AtomicUsize, Ordering};
+
 use candle_core::{CpuStorage, CustomOp1, Layout, Result, Shape};
 use gemm::{gemm, Parallelism};
 
+/// Threads the matrix products use; 0: every available core.
+static THREADS: AtomicUsize = AtomicUsize::new(0);
+
+/// Sets the detector's thread count for the whole process (0: every available core). Candle's own
+/// default counts "preferred" cores, which on some VMs is one of two.
+pub fn set_threads(n: usize) {
+    THREADS.store(n, Ordering::Relaxed);
+}
+
+pub fn threads() -> usize {
+    match THREADS.load(Ordering::Relaxed) {
+        0 => std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1),
+        n => n,
+    }
+}
+
 fn parallelism() -> Parallelism {
-    match candle_core::utils::get_num_threads() {
-        0 | 1 => Parallelism::None,
+    match threads() {
+        1 => Parallelism::None,
         n => Parallelism::Rayon(n),
     }
 }

@@ -37,6 +37,57 @@ pub fn rgb_from_raw(
     Ok(RgbImage::from_raw(width, height, data).expect("length checked"))
 }
 
+/// Builds an RGB image from a camera message's pixels (sensor_msgs/Image: rows of `step` bytes in
+/// `encoding` rgb8, bgr8, rgba8, bgra8 or mono8).
+pub fn rgb_from_encoded(
+    width: u32,
+    height: u32,
+    encoding: &str,
+    step: u32,
+    data: &[u8],
+) -> Result<RgbImage, VisionError> {
+    let channels: u32 = match encoding {
+        "rgb8" | "bgr8" => 3,
+        "rgba8" | "bgra8" => 4,
+        "mono8" => 1,
+        other => {
+            return Err(VisionError::Invalid(format!(
+                "image encoding {other:?} is not one of rgb8, bgr8, rgba8, bgra8, mono8"
+            )))
+        }
+    };
+    if width == 0 || height == 0 {
+        return Err(VisionError::Invalid(format!(
+            "image is empty ({width}x{height})"
+        )));
+    }
+    let row = width as usize * channels as usize;
+    if (step as usize) < row || data.len() < step as usize * (height as usize - 1) + row {
+        return Err(VisionError::Invalid(format!(
+            "{encoding} image {width}x{height}: step {step} and {} bytes cannot hold it",
+            data.len()
+        )));
+    }
+    let mut out = Vec::with_capacity(width as usize * height as usize * 3);
+    for y in 0..height as usize {
+        let r = &data[y * step as usize..y * step as usize + row];
+        match encoding {
+            "rgb8" => out.extend_from_slice(r),
+            "bgr8" => r
+                .chunks_exact(3)
+                .for_each(|p| out.extend([p[2], p[1], p[0]])),
+            "rgba8" => r
+                .chunks_exact(4)
+                .for_each(|p| out.extend([p[0], p[1], p[2]])),
+            "bgra8" => r
+                .chunks_exact(4)
+                .for_each(|p| out.extend([p[2], p[1], p[0]])),
+            _ => r.iter().for_each(|&g| out.extend([g, g, g])),
+        }
+    }
+    Ok(RgbImage::from_raw(width, height, out).expect("sized above"))
+}
+
 /// Decodes a JPEG or PNG file to RGB.
 pub fn read_image(path: &std::path::Path) -> Result<RgbImage, VisionError> {
     let img =
@@ -149,4 +200,33 @@ pub fn synthetic_image(width: u32, height: u32) -> RgbImage {
             (((x * x + y * y) >> 8) & 255) as u8,
         ])
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn camera_encodings_convert_and_bad_buffers_are_named() {
+        let rgb = rgb_from_encoded(2, 1, "bgr8", 8, &[1, 2, 3, 4, 5, 6, 0, 0]).unwrap();
+        assert_eq!(rgb.as_raw(), &vec![3, 2, 1, 6, 5, 4]);
+        let rgb = rgb_from_encoded(1, 2, "rgba8", 4, &[9, 8, 7, 255, 1, 2, 3, 255]).unwrap();
+        assert_eq!(rgb.as_raw(), &vec![9, 8, 7, 1, 2, 3]);
+        assert_eq!(
+            rgb_from_encoded(1, 1, "mono8", 1, &[5]).unwrap().as_raw(),
+            &vec![5, 5, 5]
+        );
+        let e = rgb_from_encoded(2, 2, "rgb8", 6, &[0; 11])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("step 6 and 11 bytes"), "{e}");
+        assert!(rgb_from_encoded(2, 2, "yuv422", 4, &[0; 8])
+            .unwrap_err()
+            .to_string()
+            .contains("yuv422"));
+        assert!(rgb_from_encoded(0, 2, "rgb8", 0, &[])
+            .unwrap_err()
+            .to_string()
+            .contains("empty"));
+    }
 }
