@@ -230,6 +230,10 @@ fn run_eval(a: EvalArgs) -> anyhow::Result<()> {
         "\nclass-agnostic AP50 {:.1}; COCO-class recall (one-to-one, correct class) {:.1} %; mAP50 ({} classes) {:.1}; false positives per image at score >= 0.3: {:.2}",
         100.0 * r.agnostic_ap50, 100.0 * r.class_recall, r.per_class.len(), 100.0 * r.map50, r.fp_per_image_03
     );
+    println!(
+        "false positives per image at score >= 0.3 by what they lie on: {:.2} on objects without a COCO class (a confident wrong name), {:.2} on COCO-class objects (wrong class or duplicate), {:.2} on background",
+        r.fp_split_03[0], r.fp_split_03[1], r.fp_split_03[2]
+    );
     println!("\n| COCO class | objects | AP50 |\n|---|---|---|");
     for c in &r.per_class {
         println!("| {} | {} | {:.1} |", c.class, c.objects, 100.0 * c.ap50);

@@ -82,6 +82,8 @@ pub const GRIPPER: ActionTopics = ActionTopics {
 pub const JOINT_STATES: &str = "joint_states";
 /// The head camera's colour image (sensor_msgs/Image).
 pub const HEAD_CAMERA_IMAGE: &str = "head_camera/rgb/image_raw";
+/// The head camera's registered depth cloud (sensor_msgs/PointCloud2), organised like the image.
+pub const HEAD_CAMERA_POINTS: &str = "head_camera/depth_registered/points";
 /// Speech out (std_msgs/String; a sound_play or TTS node on the robot speaks it).
 pub const SAY: &str = "invigorate/say";
 /// The person's answers in (std_msgs/String from a speech-to-text node, or typed).

@@ -50,6 +50,10 @@ pub const IMAGE: RosType = RosType {
     name: "sensor_msgs/Image",
     md5: "060021388200f6f0f447d0fcd9c64743",
 };
+pub const POINT_CLOUD2: RosType = RosType {
+    name: "sensor_msgs/PointCloud2",
+    md5: "1158d486dd51d683ce2f1be655c3c181",
+};
 pub const STRING: RosType = RosType {
     name: "std_msgs/String",
     md5: "992ce8a1687cec8c8bd883ec73ca41d1",
@@ -538,9 +542,186 @@ pub fn decode_image(b: &[u8]) -> Result<Image, DecodeError> {
     })
 }
 
+/// An organised point cloud's xyz (sensor_msgs/PointCloud2 with float32 x, y, z fields), row-major,
+/// NaN where the sensor saw nothing.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PointCloud {
+    pub stamp_ns: u64,
+    pub frame_id: String,
+    pub height: u32,
+    pub width: u32,
+    pub points: Vec<[f32; 3]>,
+}
+
+const FLOAT32: u8 = 7;
+
+pub fn decode_point_cloud(b: &[u8]) -> Result<PointCloud, DecodeError> {
+    let msg = POINT_CLOUD2.name;
+    let mut r = Reader::new(msg, b);
+    let (_, stamp_ns, frame_id) = r.header("header")?;
+    let height = r.u32("height")?;
+    let width = r.u32("width")?;
+    let nfields = r.count("fields")?;
+    let mut offsets: [Option<usize>; 3] = [None; 3];
+    for _ in 0..nfields {
+        let name = r.string("fields.name")?;
+        let offset = r.u32("fields.offset")? as usize;
+        let datatype = r.u8("fields.datatype")?;
+        let _count = r.u32("fields.count")?;
+        if let Some(i) = ["x", "y", "z"].iter().position(|n| *n == name) {
+            if datatype != FLOAT32 {
+                return Err(DecodeError::Inconsistent {
+                    msg,
+                    what: format!("field {name} has datatype {datatype}, not FLOAT32 (7)"),
+                });
+            }
+            offsets[i] = Some(offset);
+        }
+    }
+    let big = r.u8("is_bigendian")?;
+    let point_step = r.u32("point_step")? as usize;
+    let row_step = r.u32("row_step")? as usize;
+    let n = r.u32("data")? as usize;
+    if n > MAX_IMAGE_BYTES {
+        return Err(DecodeError::TooLong {
+            msg,
+            field: "data",
+            n,
+            max: MAX_IMAGE_BYTES,
+        });
+    }
+    let data = r.take(n, "data")?;
+    r.u8("is_dense")?;
+    r.finish()?;
+    let [Some(ox), Some(oy), Some(oz)] = offsets else {
+        return Err(DecodeError::Inconsistent {
+            msg,
+            what: "no x, y and z fields".into(),
+        });
+    };
+    if big != 0 {
+        return Err(DecodeError::Inconsistent {
+            msg,
+            what: "big-endian clouds are not supported".into(),
+        });
+    }
+    let (h, w) = (height as usize, width as usize);
+    if ox.max(oy).max(oz) + 4 > point_step
+        || row_step < w * point_step
+        || data.len() < h.saturating_sub(1) * row_step + w * point_step
+    {
+        return Err(DecodeError::Inconsistent {
+            msg,
+            what: format!("{h}x{w} points of {point_step} bytes, rows of {row_step}: {} data bytes cannot hold them", data.len()),
+        });
+    }
+    let f = |at: usize| f32::from_le_bytes(data[at..at + 4].try_into().expect("4 bytes"));
+    let mut points = Vec::with_capacity(h * w);
+    for y in 0..h {
+        for x in 0..w {
+            let p = y * row_step + x * point_step;
+            points.push([f(p + ox), f(p + oy), f(p + oz)]);
+        }
+    }
+    Ok(PointCloud {
+        stamp_ns,
+        frame_id,
+        height,
+        width,
+        points,
+    })
+}
+
+/// Encodes an organised xyz cloud (x, y, z float32 at offsets 0, 4, 8; 16-byte points).
+pub fn encode_point_cloud(c: &PointCloud) -> Vec<u8> {
+    let mut w = Writer(Vec::with_capacity(c.points.len() * 16 + 128));
+    w.header(0, c.stamp_ns, &c.frame_id);
+    w.u32(c.height);
+    w.u32(c.width);
+    w.u32(3);
+    for (i, n) in ["x", "y", "z"].iter().enumerate() {
+        w.string(n);
+        w.u32(4 * i as u32);
+        w.u8(FLOAT32);
+        w.u32(1);
+    }
+    w.u8(0);
+    w.u32(16);
+    w.u32(16 * c.width);
+    w.u32(16 * c.points.len() as u32);
+    for p in &c.points {
+        for v in p {
+            w.0.extend(v.to_le_bytes());
+        }
+        w.0.extend([0u8; 4]);
+    }
+    w.u8(0);
+    w.0
+}
+
+impl PointCloud {
+    /// The median of the valid points inside an image box (pixels of the organised cloud, which is
+    /// registered to the colour image): where a grasp or a pointing gesture aims for that object.
+    pub fn box_centre(&self, bbox: [f64; 4]) -> Option<[f64; 3]> {
+        let (w, h) = (self.width as i64, self.height as i64);
+        let x0 = (bbox[0].floor() as i64).clamp(0, w);
+        let x1 = (bbox[2].ceil() as i64).clamp(0, w);
+        let y0 = (bbox[1].floor() as i64).clamp(0, h);
+        let y1 = (bbox[3].ceil() as i64).clamp(0, h);
+        let mut axes: [Vec<f32>; 3] = Default::default();
+        for y in y0..y1 {
+            for x in x0..x1 {
+                let p = self.points[(y * w + x) as usize];
+                if p.iter().all(|v| v.is_finite()) {
+                    for k in 0..3 {
+                        axes[k].push(p[k]);
+                    }
+                }
+            }
+        }
+        if axes[0].is_empty() {
+            return None;
+        }
+        let med = |v: &mut Vec<f32>| {
+            v.sort_by(|a, b| a.total_cmp(b));
+            v[v.len() / 2] as f64
+        };
+        Some([med(&mut axes[0]), med(&mut axes[1]), med(&mut axes[2])])
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn point_clouds_round_trip_and_give_box_centres() {
+        let mut points = vec![[f32::NAN; 3]; 4 * 3];
+        for (y, x) in [(1, 1), (1, 2), (2, 1)] {
+            points[y * 4 + x] = [0.7, -0.1 * x as f32, 0.8 + 0.01 * y as f32];
+        }
+        let c = PointCloud {
+            stamp_ns: 42,
+            frame_id: "head_camera_rgb_optical_frame".into(),
+            height: 3,
+            width: 4,
+            points,
+        };
+        let b = encode_point_cloud(&c);
+        let d = decode_point_cloud(&b).unwrap();
+        assert_eq!((d.height, d.width, d.stamp_ns), (3, 4, 42));
+        assert!(d.points[0][0].is_nan() && d.points[5] == [0.7, -0.1, 0.81]);
+        let m = d.box_centre([0.0, 0.0, 4.0, 3.0]).unwrap();
+        assert!(
+            (m[0] - 0.7).abs() < 1e-6 && (m[1] + 0.1).abs() < 1e-6 && (m[2] - 0.81).abs() < 1e-6,
+            "{m:?}"
+        );
+        assert_eq!(d.box_centre([3.0, 0.0, 4.0, 1.0]), None);
+        let e = decode_point_cloud(&b[..b.len() - 20])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("sensor_msgs/PointCloud2: truncated"), "{e}");
+    }
 
     #[test]
     fn images_round_trip_and_damage_is_named() {

@@ -151,29 +151,38 @@ pub fn match_voc(
     gts: &[(usize, [f64; 4])],
     thr: f64,
 ) -> Vec<(f32, bool)> {
+    let tp = match_voc_flags(dets, gts, thr);
+    let mut order: Vec<usize> = (0..dets.len()).collect();
+    order.sort_by(|&a, &b| dets[b].2.total_cmp(&dets[a].2).then(a.cmp(&b)));
+    order.into_iter().map(|i| (dets[i].2, tp[i])).collect()
+}
+
+/// The same matching, as one true-positive flag per box in the given order.
+pub fn match_voc_flags(
+    dets: &[(usize, [f64; 4], f32)],
+    gts: &[(usize, [f64; 4])],
+    thr: f64,
+) -> Vec<bool> {
     let mut order: Vec<usize> = (0..dets.len()).collect();
     order.sort_by(|&a, &b| dets[b].2.total_cmp(&dets[a].2).then(a.cmp(&b)));
     let mut taken = vec![false; gts.len()];
-    order
-        .into_iter()
-        .map(|i| {
-            let (img, b, s) = dets[i];
-            let best = gts
-                .iter()
-                .enumerate()
-                .filter(|(_, g)| g.0 == img)
-                .map(|(j, g)| (iou(&b, &g.1), j))
-                .max_by(|a, b| a.0.total_cmp(&b.0));
-            let tp = match best {
-                Some((o, j)) if o >= thr && !taken[j] => {
-                    taken[j] = true;
-                    true
-                }
-                _ => false,
-            };
-            (s, tp)
-        })
-        .collect()
+    let mut tp = vec![false; dets.len()];
+    for i in order {
+        let (img, b, _) = dets[i];
+        let best = gts
+            .iter()
+            .enumerate()
+            .filter(|(_, g)| g.0 == img)
+            .map(|(j, g)| (iou(&b, &g.1), j))
+            .max_by(|a, b| a.0.total_cmp(&b.0));
+        if let Some((o, j)) = best {
+            if o >= thr && !taken[j] {
+                taken[j] = true;
+                tp[i] = true;
+            }
+        }
+    }
+    tp
 }
 
 /// What the detector produced for one image (`proposals` ranked, at least the largest K asked for).
@@ -203,6 +212,9 @@ pub struct Report {
     pub map50: f64,
     /// Class-aware detections with score >= 0.3 that are a wrong class, a duplicate or background.
     pub fp_per_image_03: f64,
+    /// Of those, per image: on an object without a COCO class (IoU >= 0.5: a confident wrong name), on a
+    /// COCO-class object (wrong class or duplicate), on no labelled object (background).
+    pub fp_split_03: [f64; 3],
 }
 
 pub fn evaluate(data: &[LabelledImage], results: &[ImageResult]) -> Report {
@@ -252,6 +264,7 @@ pub fn evaluate(data: &[LabelledImage], results: &[ImageResult]) -> Report {
     let mut per_class = Vec::new();
     let mut tps = 0usize;
     let mut fp03 = 0usize;
+    let mut fp_split = [0usize; 3];
     let coco_objects = all
         .iter()
         .filter(|g| coco_class(&g.1.label).is_some())
@@ -272,6 +285,24 @@ pub fn evaluate(data: &[LabelledImage], results: &[ImageResult]) -> Report {
                     .map(move |d| (i, d.bbox, d.score))
             })
             .collect();
+        let flags = match_voc_flags(&dets, &gts, 0.5);
+        for (d, _) in dets
+            .iter()
+            .zip(&flags)
+            .filter(|(d, tp)| !**tp && d.2 >= 0.3)
+        {
+            let best = all
+                .iter()
+                .filter(|g| g.0 == d.0)
+                .map(|g| (iou(&d.1, &g.1.bbox), coco_class(&g.1.label).is_some()))
+                .max_by(|a, b| a.0.total_cmp(&b.0));
+            let kind = match best {
+                Some((o, false)) if o >= 0.5 => 0,
+                Some((o, true)) if o >= 0.5 => 1,
+                _ => 2,
+            };
+            fp_split[kind] += 1;
+        }
         let m = match_voc(&dets, &gts, 0.5);
         tps += m.iter().filter(|x| x.1).count();
         fp03 += m.iter().filter(|x| !x.1 && x.0 >= 0.3).count();
@@ -294,6 +325,7 @@ pub fn evaluate(data: &[LabelledImage], results: &[ImageResult]) -> Report {
         per_class,
         map50,
         fp_per_image_03: fp03 as f64 / data.len().max(1) as f64,
+        fp_split_03: fp_split.map(|n| n as f64 / data.len().max(1) as f64),
     }
 }
 

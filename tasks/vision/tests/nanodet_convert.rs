@@ -8,8 +8,10 @@ use invigorate_vision::nanodet::convert::{self, Converted};
 use invigorate_vision::nanodet::tfjs::GraphModel;
 use invigorate_vision::nanodet::{preprocess, Config, Detector};
 
+mod common;
+
 fn weights_path() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../weights/nanodet-coco.safetensors")
+    common::weights()
 }
 
 /// Reads our own safetensors back (header JSON + f32 data) in file order.

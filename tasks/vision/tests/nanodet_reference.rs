@@ -1,34 +1,17 @@
 //! The candle NanoDet against the original runtime: TF.js (cpu backend) outputs for the same inputs,
 //! every value, from ../shared/design/nanodet (made by that folder's scripts/run.js).
 
-use std::path::PathBuf;
+mod common;
 
 use invigorate_vision::nanodet::{preprocess, Detector};
 use sha2::{Digest, Sha256};
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-/// The shared folder beside the project (INVIGORATE_SHARED overrides); the reference lives there.
-fn shared() -> PathBuf {
-    let p = std::env::var_os("INVIGORATE_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| root().join("../shared"));
-    assert!(
-        p.join("design/nanodet").is_dir(),
-        "{}: the shared reference folder is missing",
-        p.display()
-    );
-    p
-}
-
 fn detector() -> Detector {
-    Detector::load(&root().join("weights/nanodet-coco.safetensors")).unwrap()
+    Detector::load(&common::weights()).unwrap()
 }
 
 fn reference(name: &str) -> serde_json::Value {
-    let p = shared().join(format!("design/nanodet/{name}.raw.json"));
+    let p = common::shared(&format!("design/nanodet/{name}.raw.json"));
     serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap()
 }
 
@@ -82,7 +65,7 @@ fn synthetic_input_is_bit_exact_and_every_output_matches_tfjs() {
         .map(|b| format!("{b:02x}"))
         .collect();
     let meta: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(shared().join("design/nanodet/synthetic.input.json")).unwrap(),
+        &std::fs::read_to_string(common::shared("design/nanodet/synthetic.input.json")).unwrap(),
     )
     .unwrap();
     assert_eq!(
@@ -106,7 +89,7 @@ fn real_photos_match_tfjs_within_the_jpeg_decoder_tolerance() {
         ("ycb_1", "ycb_single/images/1.jpeg"),
         ("nus_2", "nus_single/images/2.jpeg"),
     ] {
-        let img = preprocess::read_image(&shared().join("data/real-scenes").join(file)).unwrap();
+        let img = preprocess::read_image(&common::shared("data/real-scenes").join(file)).unwrap();
         let input = preprocess::stretch_tf1(&img, 416).unwrap();
         for (n, d) in compare(&det, &input, name) {
             // REFERENCE.md: another JPEG decoder moves scores by <= 0.017 and box logits by <= 0.24.

@@ -2,27 +2,20 @@
 //! figures of shared/design/nanodet/DETECTOR-EVALUATION.md ("letterbox-aa / bgr_ms / gfl"), colour
 //! names against the grounding expressions, re-scoring, and the object pool across frames.
 
+mod common;
+
 use std::path::PathBuf;
 
 use invigorate_vision::eval::{self, ImageResult};
 use invigorate_vision::nanodet::{preprocess, rescore, Detector};
 use invigorate_vision::{pool, ObjectPool, Proposal};
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
 fn scenes() -> PathBuf {
-    let s = std::env::var_os("INVIGORATE_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| root().join("../shared"));
-    let p = s.join("data/real-scenes");
-    assert!(p.is_dir(), "{}: the real scenes are missing", p.display());
-    p
+    common::shared("data/real-scenes")
 }
 
 fn detector() -> Detector {
-    let mut d = Detector::load(&root().join("weights/nanodet-coco.safetensors")).unwrap();
+    let mut d = Detector::load(&common::weights()).unwrap();
     d.cfg.decode.max_proposals = 100;
     d
 }
