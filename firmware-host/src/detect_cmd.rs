@@ -332,7 +332,7 @@ fn bench(a: BenchArgs) -> anyhow::Result<()> {
             let t1 = Instant::now();
             let raw = det.raw(&inp)?;
             let t2 = Instant::now();
-            let mut f = det.frame(det.cells(&raw, &lb), img.width(), img.height(), 1);
+            let mut f = det.frame(det.cells(&raw, &lb)?, img.width(), img.height(), 1);
             let t3 = Instant::now();
             for p in &mut f.proposals {
                 p.colours = colour::colours(&img, p.bbox, 0.2);

@@ -664,6 +664,9 @@ impl PointCloud {
     /// registered to the colour image): where a grasp or a pointing gesture aims for that object.
     pub fn box_centre(&self, bbox: [f64; 4]) -> Option<[f64; 3]> {
         let (w, h) = (self.width as i64, self.height as i64);
+        if self.points.len() as i64 != w * h || bbox.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
         let x0 = (bbox[0].floor() as i64).clamp(0, w);
         let x1 = (bbox[2].ceil() as i64).clamp(0, w);
         let y0 = (bbox[1].floor() as i64).clamp(0, h);

@@ -217,7 +217,13 @@ pub struct Report {
     pub fp_split_03: [f64; 3],
 }
 
+/// `results[i]` is the detector's output on `data[i]`.
 pub fn evaluate(data: &[LabelledImage], results: &[ImageResult]) -> Report {
+    assert_eq!(
+        data.len(),
+        results.len(),
+        "one detector result per labelled image"
+    );
     let ks = [10usize, 20, 100];
     let all: Vec<(usize, &GtObject)> = data
         .iter()

@@ -180,6 +180,18 @@ fn truncated_or_foreign_weight_files_and_bad_images_are_errors() {
         e.contains("head0.conv.weight") || e.contains("shape"),
         "{e}"
     );
+    let odd = Config {
+        input_size: 441,
+        ..Config::default()
+    };
+    let e = Detector::from_bytes(bytes.clone(), &odd)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        e.contains("input_size 441 must be a positive multiple of the coarsest stride 32"),
+        "{e}"
+    );
     let e = Detector::load(&PathBuf::from("/nonexistent/nanodet.safetensors"))
         .err()
         .unwrap()

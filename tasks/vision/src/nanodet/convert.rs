@@ -47,6 +47,8 @@ pub type Converted = Vec<(String, Vec<usize>, Vec<f32>)>;
 
 /// Extracts and reorders every convolution's kernel and bias, checking each against `cfg`.
 pub fn convert(graph: &GraphModel, cfg: &Config) -> Result<Converted, VisionError> {
+    cfg.validate()
+        .map_err(|e| invalid(format!("nanodet config: {e}")))?;
     let specs = cfg.conv_specs();
     let convs = graph.nodes.iter().filter(|n| n.op == "Conv2D").count();
     if convs != specs.len() {

@@ -106,12 +106,25 @@ impl Detector {
         let cfg = &self.model.cfg;
         let (input, lb) = preprocess::letterbox(img, cfg.input_size as u32)?;
         let raw = self.raw(&input)?;
-        Ok(self.cells(&raw, &lb))
+        self.cells(&raw, &lb)
     }
 
     /// Decodes raw outputs to cells in image pixels.
-    pub fn cells(&self, raw: &RawLevels, lb: &Letterbox) -> Vec<Cell> {
+    pub fn cells(&self, raw: &RawLevels, lb: &Letterbox) -> Result<Vec<Cell>, VisionError> {
         let cfg = &self.model.cfg;
+        let bins = 4 * (cfg.reg_max + 1);
+        let sizes_ok = raw.scores.len() == cfg.strides.len()
+            && raw.boxes.len() == cfg.strides.len()
+            && cfg.strides.iter().enumerate().all(|(l, &st)| {
+                let g = (cfg.input_size / st).pow(2);
+                raw.scores[l].len() == g * cfg.num_classes && raw.boxes[l].len() == g * bins
+            });
+        if !sizes_ok {
+            return Err(VisionError::Invalid(format!(
+                "raw outputs do not fit a {}x{} input at strides {:?}",
+                cfg.input_size, cfg.input_size, cfg.strides
+            )));
+        }
         let levels: Vec<LevelOutput> = cfg
             .strides
             .iter()
@@ -133,7 +146,7 @@ impl Detector {
         for c in &mut cells {
             c.bbox = lb.to_image(c.bbox);
         }
-        cells
+        Ok(cells)
     }
 
     /// NanoDet's recipe end to end on one image (plus the tiles when configured).

@@ -59,6 +59,41 @@ impl Config {
         self.num_classes + 4 * (self.reg_max + 1)
     }
 
+    /// Checks the shape parameters fit together (a Config may come from a file).
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        let stages = self.stage_widths.len();
+        if stages == 0 || self.stage_blocks.len() != stages || self.stage_strides.len() != stages {
+            return Err(format!(
+                "stage_widths, stage_blocks and stage_strides must have one entry per stage (got {}, {}, {})",
+                stages,
+                self.stage_blocks.len(),
+                self.stage_strides.len()
+            ));
+        }
+        if self.strides.is_empty() || self.strides.len() > stages {
+            return Err(format!(
+                "strides: {} levels for {stages} stages",
+                self.strides.len()
+            ));
+        }
+        let coarsest = self.strides.iter().copied().max().unwrap_or(1);
+        if self.input_size == 0 || coarsest == 0 || !self.input_size.is_multiple_of(coarsest) {
+            return Err(format!(
+                "input_size {} must be a positive multiple of the coarsest stride {coarsest}",
+                self.input_size
+            ));
+        }
+        if self
+            .stage_widths
+            .iter()
+            .any(|w| *w < 2 || !w.is_multiple_of(2))
+            || self.num_classes == 0
+        {
+            return Err("stage widths must be even and positive, num_classes positive".into());
+        }
+        Ok(())
+    }
+
     /// Every convolution in the order the TF.js graph numbers them (`convolution`, `convolution_1`, ...).
     pub fn conv_specs(&self) -> Vec<ConvSpec> {
         let spec = |key: String, out_ch, in_ch, kernel, stride| ConvSpec {
@@ -165,6 +200,8 @@ pub struct NanoDet {
 
 impl NanoDet {
     pub fn load(vb: VarBuilder, cfg: &Config) -> Result<NanoDet> {
+        cfg.validate()
+            .map_err(|e| candle_core::Error::Msg(format!("nanodet config: {e}")))?;
         let specs = cfg.conv_specs();
         let mut it = specs.iter();
         let slope = Some(cfg.leaky_slope as f32);

@@ -46,8 +46,8 @@ fn input_of<'a>(
         .contiguous_offsets()
         .ok_or_else(|| candle_core::Error::Msg(format!("{op}: input must be contiguous")))?;
     let d = l.dims();
-    if d.len() != 4 || d[0] != 1 {
-        candle_core::bail!("{op}: input must be [1, H, W, C], got {d:?}");
+    if d.len() != 4 || d[0] != 1 || d[1] == 0 || d[2] == 0 || d[3] == 0 {
+        candle_core::bail!("{op}: input must be a non-empty [1, H, W, C], got {d:?}");
     }
     Ok((&data[start..end], d[1], d[2], d[3]))
 }
@@ -123,6 +123,21 @@ impl CustomOp1 for ConvNhwc {
                 self.cin
             );
         }
+        // The products below read through raw pointers: the kernel must have exactly its declared size.
+        if !matches!(self.k, 1 | 3)
+            || self.weight.len() != self.k * self.k * self.cin * self.cout
+            || self.bias.len() != self.cout
+        {
+            candle_core::bail!(
+                "conv-nhwc: kernel {}x{}x{}x{} holds {} weights and {} biases",
+                self.k,
+                self.k,
+                self.cin,
+                self.cout,
+                self.weight.len(),
+                self.bias.len()
+            );
+        }
         let (co, ci) = (self.cout, self.cin);
         if self.k == 1 && self.stride == 1 {
             let mut out = vec![0f32; h * w * co];
@@ -188,7 +203,7 @@ impl CustomOp1 for ConvNhwc {
         if self.stride != 2 {
             candle_core::bail!("conv-nhwc: stride {} is not supported", self.stride);
         }
-        let (ho, wo) = ((h + 2 - 3) / 2 + 1, (w + 2 - 3) / 2 + 1);
+        let (ho, wo) = (h.div_ceil(2), w.div_ceil(2));
         let kk = 9 * ci;
         let mut cols = vec![0f32; ho * wo * kk];
         for oy in 0..ho {
@@ -229,7 +244,7 @@ impl CustomOp1 for MaxPool3x3S2 {
 
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
         let (x, h, w, c) = input_of(s, l, "max-pool")?;
-        let (ho, wo) = ((h + 2 - 3) / 2 + 1, (w + 2 - 3) / 2 + 1);
+        let (ho, wo) = (h.div_ceil(2), w.div_ceil(2));
         let mut out = vec![f32::NEG_INFINITY; ho * wo * c];
         for oy in 0..ho {
             for ox in 0..wo {
@@ -330,6 +345,31 @@ mod tests {
                 .unwrap();
             assert!(d < 1e-5, "conv {ci}->{co} k{k} s{stride}: max diff {d}");
         }
+    }
+
+    #[test]
+    fn mis_sized_kernels_and_empty_inputs_are_errors() {
+        let bad = ConvNhwc {
+            weight: vec![],
+            bias: vec![0.0; 4],
+            cin: 3,
+            cout: 4,
+            k: 3,
+            stride: 1,
+            leaky: None,
+        };
+        let x = Tensor::zeros((1, 5, 5, 3), candle_core::DType::F32, &Device::Cpu).unwrap();
+        assert!(x
+            .apply_op1_no_bwd(&bad)
+            .unwrap_err()
+            .to_string()
+            .contains("holds 0 weights"));
+        let empty = Tensor::zeros((1, 0, 5, 3), candle_core::DType::F32, &Device::Cpu).unwrap();
+        assert!(empty
+            .apply_op1_no_bwd(&MaxPool3x3S2)
+            .unwrap_err()
+            .to_string()
+            .contains("non-empty"));
     }
 
     #[test]

@@ -130,7 +130,7 @@ impl GraphModel {
             let shards = group.paths.join("+");
             let mut at = 0usize;
             for spec in &group.weights {
-                let n: usize = spec.shape.iter().product();
+                let n = spec.shape.iter().try_fold(1usize, |a, &d| a.checked_mul(d));
                 let (width, kind) = match (
                     spec.dtype.as_str(),
                     spec.quantization.as_ref().map(|q| q.dtype.as_str()),
@@ -145,7 +145,15 @@ impl GraphModel {
                         )))
                     }
                 };
-                let end = at + n * width;
+                let end = n
+                    .and_then(|n| n.checked_mul(width))
+                    .and_then(|b| b.checked_add(at));
+                let Some(end) = end else {
+                    return Err(invalid(format!(
+                        "weight {}: shape {:?} is too large",
+                        spec.name, spec.shape
+                    )));
+                };
                 if end > bytes.len() {
                     return Err(invalid(format!(
                         "{shards}: truncated: weight {} needs bytes {at}..{end}, the shards hold {}",
