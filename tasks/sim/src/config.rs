@@ -162,6 +162,9 @@ pub struct HumanConfig {
     pub extra_description_rate: f64,
     /// P(the robot's caption of an object identifies it uniquely); otherwise it names the category only.
     pub caption_quality: f64,
+    /// Multiplies the relational weight when something lies on the target ("the cup under the box"
+    /// rather than "the cup" for a covered cup). 1 leaves the choice independent of the scene.
+    pub covered_relational_boost: f64,
 }
 
 impl Default for HumanConfig {
@@ -172,6 +175,7 @@ impl Default for HumanConfig {
             kind_weights: [0.35, 0.25, 0.15, 0.05, 0.2],
             extra_description_rate: 0.0,
             caption_quality: 0.7,
+            covered_relational_boost: 1.0,
         }
     }
 }

@@ -82,7 +82,11 @@ pub struct Human {
 
 impl Human {
     pub fn new(rng: &mut impl Rng, scene: &Scene, target: u32, cfg: &HumanConfig) -> Human {
-        let expr = choose_expression(rng, scene, target, &cfg.kind_weights);
+        let mut weights = cfg.kind_weights;
+        if scene.objects.iter().any(|o| o.rests_on.contains(&target)) {
+            weights[4] *= cfg.covered_relational_boost;
+        }
+        let expr = choose_expression(rng, scene, target, &weights);
         Human {
             target,
             utterance: Utterance::new(expr),
