@@ -186,3 +186,84 @@ async fn malformed_messages_on_every_input_key_are_reported_and_survived() {
     assert_eq!(outcome.handed_over, Some(target));
     assert!(replay(&report.log).unwrap().1.is_empty());
 }
+
+/// Camera-in for a real robot: a real photo crosses Zenoh as a sensor_msgs/Image (bgr8, as the Fetch's
+/// driver can send it) and the real detector finds exactly what it finds on the photo itself; a
+/// damaged message before it is refused by name and loses nothing.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_camera_image_over_zenoh_reaches_the_detector_intact() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+    let shared = std::env::var_os("INVIGORATE_SHARED")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root.join("../shared"));
+    let photo = invigorate_vision::nanodet::preprocess::read_image(
+        &shared.join("data/real-scenes/nus_single/images/2.jpeg"),
+    )
+    .unwrap();
+    let det =
+        invigorate_vision::nanodet::Detector::load(&root.join("weights/nanodet-coco.safetensors"))
+            .unwrap();
+    let direct = det.detect(&photo).unwrap();
+
+    let endpoint = "tcp/127.0.0.1:17513";
+    let appliance = ZenohSettings {
+        listen: vec![endpoint.into()],
+        ..Default::default()
+    }
+    .open()
+    .await
+    .unwrap();
+    let sub = appliance
+        .declare_subscriber(keys::ros_pattern(keys::HEAD_CAMERA_IMAGE))
+        .await
+        .unwrap();
+    let robot = ZenohSettings::peer_connecting_to(endpoint)
+        .open()
+        .await
+        .unwrap();
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let bgr: Vec<u8> = photo
+        .as_raw()
+        .chunks_exact(3)
+        .flat_map(|p| [p[2], p[1], p[0]])
+        .collect();
+    let msg = ros1::encode_image(&ros1::Image {
+        seq: 1,
+        stamp_ns: 5,
+        frame_id: "head_camera_rgb_optical_frame".into(),
+        height: photo.height(),
+        width: photo.width(),
+        encoding: "bgr8".into(),
+        is_bigendian: 0,
+        step: 3 * photo.width(),
+        data: bgr,
+    });
+    let key = keys::ros_key(ros1::IMAGE, "invigorate", keys::HEAD_CAMERA_IMAGE);
+    robot.put(&key, msg[..1000].to_vec()).await.unwrap();
+    robot.put(&key, msg).await.unwrap();
+
+    let recv = || async {
+        let s = tokio::time::timeout(Duration::from_secs(10), sub.recv_async())
+            .await
+            .expect("an image arrives")
+            .unwrap();
+        ros1::decode_image(&s.payload().to_bytes())
+    };
+    let e = recv().await.unwrap_err().to_string();
+    assert!(e.contains("sensor_msgs/Image: truncated"), "{e}");
+    let im = recv().await.unwrap();
+    let rgb = invigorate_vision::nanodet::preprocess::rgb_from_encoded(
+        im.width,
+        im.height,
+        &im.encoding,
+        im.step,
+        &im.data,
+    )
+    .unwrap();
+    assert_eq!(rgb, photo);
+    let over_zenoh = det.detect(&rgb).unwrap();
+    assert_eq!(over_zenoh.proposals, direct.proposals);
+    assert!(!direct.proposals.is_empty());
+    let _ = robot.close().await;
+    let _ = appliance.close().await;
+}
