@@ -247,19 +247,11 @@ async fn a_camera_image_over_zenoh_reaches_the_detector_intact() {
             .await
             .expect("an image arrives")
             .unwrap();
-        ros1::decode_image(&s.payload().to_bytes())
+        invigorate::appliance::camera::rgb_from_message(&s.payload().to_bytes())
     };
     let e = recv().await.unwrap_err().to_string();
     assert!(e.contains("sensor_msgs/Image: truncated"), "{e}");
-    let im = recv().await.unwrap();
-    let rgb = invigorate_vision::nanodet::preprocess::rgb_from_encoded(
-        im.width,
-        im.height,
-        &im.encoding,
-        im.step,
-        &im.data,
-    )
-    .unwrap();
+    let rgb = recv().await.unwrap();
     assert_eq!(rgb, photo);
     let over_zenoh = det.detect(&rgb).unwrap();
     assert_eq!(over_zenoh.proposals, direct.proposals);

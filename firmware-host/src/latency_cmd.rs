@@ -72,14 +72,7 @@ impl DetectStage {
 
     /// Decode, detect, re-score the tracked boxes, update the pool; returns the number of tracks.
     fn run(&mut self, msg: &[u8]) -> anyhow::Result<usize> {
-        let im = invigorate_transport::ros1::decode_image(msg)?;
-        let rgb = invigorate_vision::nanodet::preprocess::rgb_from_encoded(
-            im.width,
-            im.height,
-            &im.encoding,
-            im.step,
-            &im.data,
-        )?;
+        let rgb = crate::appliance::camera::rgb_from_message(msg)?;
         let frame = self.detector.detect(&rgb)?;
         let tracked: Vec<[f64; 4]> = self.pool.tracks.iter().map(|t| t.bbox).collect();
         let rescored: Vec<Vec<f64>> = invigorate_vision::nanodet::rescore(&frame, &tracked)

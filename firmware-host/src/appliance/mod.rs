@@ -8,6 +8,7 @@
 
 pub mod annotate;
 pub mod answer;
+pub mod camera;
 pub mod planning;
 pub mod record;
 pub mod sim_robot;
