@@ -17,6 +17,21 @@ fn log(name: &str) -> PathBuf {
     ))
 }
 
+/// The episode ended with `target` handed over, as both sides saw it.
+fn assert_handed_over(
+    report: &invigorate::appliance::EpisodeReport,
+    outcome: &invigorate::appliance::sim_robot::SimOutcome,
+    target: u32,
+) {
+    assert_eq!(
+        report.end,
+        EpisodeEnd::HandedOver(target),
+        "{:?}",
+        report.end
+    );
+    assert_eq!(outcome.handed_over, Some(target));
+}
+
 /// Seed 9: the robot has to ask once (pointing) before it grasps the right object. The seed is tied to
 /// the simulator and config/observation-model.json: if either changes, pick a seed that still asks
 /// (`invigorate demo --seed N` prints the questions).
@@ -26,13 +41,7 @@ const ASKING_SEED: u64 = 9;
 async fn an_episode_over_zenoh_hands_over_the_target_and_replays_identically() {
     let spec = DemoSpec::new(ASKING_SEED, 17501, log("episode")).unwrap();
     let (report, outcome, target) = demo_episode(spec).await.unwrap();
-    assert_eq!(
-        report.end,
-        EpisodeEnd::HandedOver(target),
-        "{:?}",
-        report.end
-    );
-    assert_eq!(outcome.handed_over, Some(target));
+    assert_handed_over(&report, &outcome, target);
     assert!(report.questions >= 1 && outcome.answers.len() == report.questions);
     let (n, diffs) = replay(&report.log).unwrap();
     assert_eq!(n, report.steps.len());
@@ -126,13 +135,7 @@ async fn a_panicking_network_task_is_restarted_and_the_episode_goes_on() {
     let mut spec = DemoSpec::new(5, 17504, log("panic")).unwrap();
     spec.perception_panics_at = Some(1);
     let (report, outcome, target) = demo_episode(spec).await.unwrap();
-    assert_eq!(
-        report.end,
-        EpisodeEnd::HandedOver(target),
-        "{:?}",
-        report.end
-    );
-    assert_eq!(outcome.handed_over, Some(target));
+    assert_handed_over(&report, &outcome, target);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -177,13 +180,7 @@ async fn malformed_messages_on_every_input_key_are_reported_and_survived() {
     });
     let (report, outcome, target) = episode.await.unwrap().unwrap();
     spam.abort();
-    assert_eq!(
-        report.end,
-        EpisodeEnd::HandedOver(target),
-        "{:?}",
-        report.end
-    );
-    assert_eq!(outcome.handed_over, Some(target));
+    assert_handed_over(&report, &outcome, target);
     assert!(replay(&report.log).unwrap().1.is_empty());
 }
 

@@ -3,7 +3,6 @@
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
-use sha2::{Digest, Sha256};
 
 #[derive(Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
@@ -40,12 +39,7 @@ pub enum BootError {
     },
 }
 
-pub fn sha256_hex(bytes: &[u8]) -> String {
-    Sha256::digest(bytes)
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
-}
+pub use invigorate_vision::nanodet::convert::sha256_hex;
 
 const MANIFEST_HEADER: &str = "\
 # Every weight file the appliance loads, with where it came from. `invigorate weights verify` (and the
@@ -69,8 +63,27 @@ pub fn upsert(manifest: &Path, entry: WeightEntry) -> Result<(), BootError> {
         .map_err(|e| BootError::Manifest(manifest.into(), e.to_string()))
 }
 
-/// Checks every listed file; returns (name, path) of each verified one.
-pub fn verify(manifest: &Path) -> Result<Vec<(String, PathBuf)>, BootError> {
+/// A weight file that matched its manifest entry, with its bytes (read once, for the loader too).
+pub struct Verified {
+    pub entry: WeightEntry,
+    pub path: PathBuf,
+    pub bytes: Vec<u8>,
+}
+
+impl std::fmt::Debug for Verified {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} ({}, {} bytes)",
+            self.entry.name,
+            self.path.display(),
+            self.bytes.len()
+        )
+    }
+}
+
+/// Checks every listed file.
+pub fn verify(manifest: &Path) -> Result<Vec<Verified>, BootError> {
     let text = std::fs::read_to_string(manifest)
         .map_err(|e| BootError::Manifest(manifest.into(), e.to_string()))?;
     let m: Manifest =
@@ -89,7 +102,11 @@ pub fn verify(manifest: &Path) -> Result<Vec<(String, PathBuf)>, BootError> {
                 got,
             });
         }
-        ok.push((w.name, path));
+        ok.push(Verified {
+            entry: w,
+            path,
+            bytes,
+        });
     }
     Ok(ok)
 }
@@ -111,24 +128,17 @@ pub struct Networks {
 
 /// Boot: verify every file, load each network it names and run it once.
 pub fn boot_networks(manifest: &Path) -> anyhow::Result<Networks> {
-    let verified = verify(manifest)?;
-    let text = std::fs::read_to_string(manifest)?;
-    let m: Manifest = toml::from_str(&text)?;
     let mut nets = Networks {
         detector: None,
         ready: vec![],
     };
-    for (name, path) in verified {
-        let sha = m
-            .weights
-            .iter()
-            .find(|w| w.name == name)
-            .map(|w| w.sha256.clone())
-            .unwrap_or_default();
+    for Verified { entry, path, bytes } in verify(manifest)? {
         let t = std::time::Instant::now();
-        match name.as_str() {
+        match entry.name.as_str() {
             "nanodet-coco" => {
-                let det = invigorate_vision::nanodet::Detector::load(&path)?;
+                let cfg = invigorate_vision::nanodet::Config::default();
+                let det = invigorate_vision::nanodet::Detector::from_bytes(bytes, &cfg)
+                    .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
                 let grey = image::RgbImage::from_pixel(640, 480, image::Rgb([128, 128, 128]));
                 det.detect(&grey)
                     .map_err(|e| anyhow::anyhow!("{}: warm-up pass failed: {e}", path.display()))?;
@@ -140,8 +150,8 @@ pub fn boot_networks(manifest: &Path) -> anyhow::Result<Networks> {
             ),
         }
         nets.ready.push(NetworkReady {
-            name,
-            sha256: sha,
+            name: entry.name,
+            sha256: entry.sha256,
             warmup_ms: t.elapsed().as_secs_f64() * 1e3,
         });
     }

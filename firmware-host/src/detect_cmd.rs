@@ -86,10 +86,6 @@ fn detector(c: &Common) -> anyhow::Result<Detector> {
     Ok(d)
 }
 
-fn font_ready() -> bool {
-    crate::appliance::annotate::font_ready()
-}
-
 /// The COCO hint of a proposal: best class and score.
 fn hint(scores: &[f32]) -> (usize, f32) {
     scores
@@ -120,7 +116,7 @@ fn draw(a: DrawArgs) -> anyhow::Result<()> {
     let mut buf = img.clone().into_raw();
     {
         let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
-        let text = font_ready();
+        let text = crate::appliance::annotate::font_ready();
         for (k, (p, id)) in frame.proposals.iter().take(a.top).zip(&ids).enumerate() {
             let c = Palette99::pick(k * 7 + 3).to_rgba();
             let col = RGBColor(c.0, c.1, c.2);

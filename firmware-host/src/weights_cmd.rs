@@ -65,7 +65,7 @@ pub fn convert_nanodet(path: &Path, out: &Path, manifest: &Path) -> anyhow::Resu
         std::fs::create_dir_all(dir)?;
     }
     std::fs::write(out, &file).with_context(|| format!("{}", out.display()))?;
-    let sha = boot::sha256_hex(&file);
+    let sha = convert::sha256_hex(&file);
     let params: usize = tensors.iter().map(|t| t.2.len()).sum();
     let rel = out
         .strip_prefix(manifest.parent().unwrap_or(Path::new(".")))

@@ -101,6 +101,15 @@ impl ConvNhwc {
         );
     }
 
+    /// Bias and activation over a dense `[pixels, cout]` buffer.
+    fn finish_all(&self, out: &mut [f32]) {
+        for px in out.chunks_exact_mut(self.cout) {
+            for (c, v) in px.iter_mut().enumerate() {
+                *v = self.finish(*v, c);
+            }
+        }
+    }
+
     fn finish(&self, v: f32, c: usize) -> f32 {
         let v = v + self.bias[c];
         match self.leaky {
@@ -152,9 +161,7 @@ impl CustomOp1 for ConvNhwc {
                     false,
                 )
             };
-            for (i, v) in out.iter_mut().enumerate() {
-                *v = self.finish(*v, i % co);
-            }
+            self.finish_all(&mut out);
             return Ok((CpuStorage::F32(out), Shape::from((1, h, w, co))));
         }
         if self.k != 3 {
@@ -227,9 +234,7 @@ impl CustomOp1 for ConvNhwc {
                 false,
             )
         };
-        for (i, v) in out.iter_mut().enumerate() {
-            *v = self.finish(*v, i % co);
-        }
+        self.finish_all(&mut out);
         Ok((CpuStorage::F32(out), Shape::from((1, ho, wo, co))))
     }
 }
