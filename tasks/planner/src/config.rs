@@ -31,6 +31,11 @@ pub struct PlannerConfig {
     pub class_filter_threshold: f64,
     /// Questions allowed in one episode.
     pub max_questions: usize,
+    /// Tree-search policies: when the best action is a question but the most likely goal's grasp
+    /// macro starts by clearing an object that is almost surely not the target
+    /// (`pi <= clear_max_risk`), clear it first and decide on the next view.
+    pub clear_before_asking: bool,
+    pub clear_max_risk: f64,
 }
 
 impl Default for PlannerConfig {
@@ -48,6 +53,8 @@ impl Default for PlannerConfig {
             hidden_relation_prior: [0.0, 1.0 / 3.0, 2.0 / 3.0],
             class_filter_threshold: 0.2,
             max_questions: 5,
+            clear_before_asking: false,
+            clear_max_risk: 0.02,
         }
     }
 }
@@ -101,6 +108,7 @@ impl PlannerConfig {
             0.0,
             1.0,
         )?;
+        check_range("clear_max_risk", self.clear_max_risk, 0.0, 1.0)?;
         Ok(())
     }
 }

@@ -250,6 +250,14 @@ pub fn plan(
         Policy::NoTreeSearch => kmeans_choice(&grasp_values, &pi, &ids, &asks),
         _ => best(&action_values),
     };
+    let chosen = match chosen {
+        Some(Choice::Ask { .. })
+            if cfg.clear_before_asking && !matches!(req.policy, Policy::NoTreeSearch) =>
+        {
+            clearing_first(cfg, &pi, &macros, belief).or(chosen)
+        }
+        c => c,
+    };
     let (action, value, sequence) = match chosen {
         None => (Action::GiveUp, 0.0, vec![]),
         Some(Choice::Ask { object, pointing }) => {
@@ -291,6 +299,22 @@ pub fn plan(
         sequence,
         questions_left,
     })
+}
+
+/// The most likely goal's macro, when its first grasp only clears an object that is almost surely not
+/// the target: a step worth taking before any question.
+fn clearing_first(
+    cfg: &PlannerConfig,
+    pi: &[f64],
+    macros: &[MacroPlan],
+    belief: &Belief,
+) -> Option<Choice> {
+    let t = (0..pi.len()).max_by(|&a, &b| pi[a].total_cmp(&pi[b]).then(b.cmp(&a)))?;
+    let m = &macros[t];
+    let first = m.first_grasp?;
+    let a = belief.index_of(first)?;
+    (Goal::Object(first) != m.goal && pi[a] <= cfg.clear_max_risk)
+        .then_some(Choice::GraspMacro { goal: m.goal })
 }
 
 fn ask_options(

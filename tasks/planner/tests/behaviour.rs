@@ -338,6 +338,41 @@ fn a_target_under_another_object_makes_it_grasp_the_blocker_first() {
 }
 
 #[test]
+fn with_clear_before_asking_a_safe_clearing_grasp_comes_before_the_question() {
+    // Two candidates (0 and 1); the likelier one, 0, lies under object 2, which is no candidate.
+    let b = belief(&[0.9, 0.7, 0.01], &[(0, 2, [0.95, 0.02, 0.03])]);
+    let paper = decide(&b, Policy::Full);
+    assert!(
+        matches!(paper.action, Action::Ask { object: 0, .. }),
+        "{:?}",
+        paper.action
+    );
+    let pi: Vec<f64> = paper.targets.iter().map(|t| t.p).collect();
+    assert!(pi[2] < 0.02 && pi[0] > pi[1], "{pi:?}");
+    let cfg = PlannerConfig {
+        clear_before_asking: true,
+        ..PlannerConfig::default()
+    };
+    let ours = plan(&cfg, &b, &PlanRequest::new(Policy::Full, 11)).unwrap();
+    assert_eq!(
+        ours.action,
+        Action::Grasp {
+            object: 2,
+            goal: Goal::Object(0),
+            hand_over: false
+        }
+    );
+    // Clearing a likelier candidate is never "safe": with object 2 a candidate too, it asks.
+    let risky = belief(&[0.9, 0.7, 0.5], &[(0, 2, [0.95, 0.02, 0.03])]);
+    let d = plan(&cfg, &risky, &PlanRequest::new(Policy::Full, 11)).unwrap();
+    assert!(matches!(d.action, Action::Ask { .. }), "{:?}", d.action);
+    // The heuristic row keeps the paper's behaviour.
+    let h = plan(&cfg, &b, &PlanRequest::new(Policy::NoTreeSearch, 11)).unwrap();
+    let h0 = decide(&b, Policy::NoTreeSearch);
+    assert_eq!(h.action, h0.action);
+}
+
+#[test]
 fn a_target_believed_undetected_makes_it_clear() {
     // Nothing fits; object 2 lies on object 1.
     let b = belief(&[0.01, 0.01, 0.01], &[(1, 2, [0.9, 0.05, 0.05])]);
