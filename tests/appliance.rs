@@ -8,6 +8,7 @@ use std::time::Duration;
 use invigorate::appliance::record;
 use invigorate::appliance::EpisodeEnd;
 use invigorate::demo_cmd::{demo_episode, replay, DemoSpec};
+use invigorate::run_cmd::CameraRun;
 use invigorate_transport::{keys, ros1, ZenohSettings};
 
 fn log(name: &str) -> PathBuf {
@@ -184,22 +185,113 @@ async fn malformed_messages_on_every_input_key_are_reported_and_survived() {
     assert!(replay(&report.log).unwrap().1.is_empty());
 }
 
+fn shared_dir() -> PathBuf {
+    std::env::var_os("INVIGORATE_SHARED")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared"))
+}
+
+fn detector() -> std::sync::Arc<invigorate_vision::nanodet::Detector> {
+    let w = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../weights/nanodet-coco.safetensors");
+    std::sync::Arc::new(invigorate_vision::nanodet::Detector::load(&w).unwrap())
+}
+
+/// `invigorate run`'s path on a real photo: the photo stand-in robot streams nus_single/1.jpeg as the
+/// head camera with a table cloud, the appliance detects, tracks, grounds "the apple" with the
+/// lexical stand-in, grasps and hands over the object whose box is the labelled apple's
+/// (grounding.json: [757, 574, 1032, 874]), and the log replays with identical decisions.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_real_photo_episode_hands_over_the_named_object() {
+    let photo = invigorate_vision::nanodet::preprocess::read_image(
+        &shared_dir().join("data/real-scenes/nus_single/images/1.jpeg"),
+    )
+    .unwrap();
+    let mut config = invigorate::demo_cmd::appliance_config(None).unwrap();
+    config.zenoh.listen = vec!["tcp/127.0.0.1:17514".into()];
+    let appliance = config.zenoh.open().await.unwrap();
+    let ns = config.zenoh.bridge_namespace.clone();
+    let (robot, stop, task) = invigorate::run_cmd::spawn_photo_robot(photo, 17514, ns, vec![])
+        .await
+        .unwrap();
+    let report = CameraRun::new(config, detector(), "pass me the apple", log("photo"))
+        .run(appliance.clone())
+        .await
+        .unwrap();
+    let _ = stop.send(true);
+    task.await.unwrap().unwrap();
+    let EpisodeEnd::HandedOver(id) = report.end else {
+        panic!("{:?}", report.end)
+    };
+    let invigorate::appliance::planning::PlanInput::Percept { observation } =
+        &report.steps[0].input
+    else {
+        panic!("the first step is a percept")
+    };
+    let d = observation
+        .detections
+        .iter()
+        .find(|d| d.track == id)
+        .unwrap();
+    let apple = [757.0, 574.0, 1032.0, 874.0];
+    let iou = invigorate_vision::pool::iou(&d.bbox, &apple);
+    assert!(iou >= 0.5, "handed over {d:?}: IoU {iou:.2} with the apple");
+    // The grasp aimed at the table cloud under the apple's box: the stand-in's table plane.
+    let g = d.grasp_point.expect("cloud points behind the box");
+    assert!(
+        (g[2] - 0.75).abs() < 1e-6 && (0.55..0.95).contains(&g[0]),
+        "{g:?}"
+    );
+    let (n, diffs) = replay(&report.log).unwrap();
+    assert_eq!(n, report.steps.len());
+    assert!(diffs.is_empty(), "{diffs:?}");
+    let _ = robot.close().await;
+    let _ = appliance.close().await;
+}
+
+/// An expression with a word the robot does not know is refused by name before anything moves,
+/// and the person hears why.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_unknown_word_is_refused_by_name_and_said() {
+    let mut config = invigorate::demo_cmd::appliance_config(None).unwrap();
+    config.zenoh.listen = vec!["tcp/127.0.0.1:17515".into()];
+    let appliance = config.zenoh.open().await.unwrap();
+    let listener = ZenohSettings::peer_connecting_to("tcp/127.0.0.1:17515")
+        .open()
+        .await
+        .unwrap();
+    let said = listener
+        .declare_subscriber(keys::ros_pattern(keys::SAY))
+        .await
+        .unwrap();
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let e = CameraRun::new(config, detector(), "pass me the gizmo", log("unknown-word"))
+        .run(appliance.clone())
+        .await
+        .err()
+        .expect("the episode is refused")
+        .to_string();
+    assert!(e.contains("'gizmo'"), "{e}");
+    let s = tokio::time::timeout(Duration::from_secs(5), said.recv_async())
+        .await
+        .unwrap()
+        .unwrap();
+    let text = ros1::decode_string(&s.payload().to_bytes()).unwrap();
+    assert!(text.contains("'gizmo'"), "{text}");
+    assert!(record::read(&log("unknown-word")).is_ok());
+    let _ = listener.close().await;
+    let _ = appliance.close().await;
+}
+
 /// Camera-in for a real robot: a real photo crosses Zenoh as a sensor_msgs/Image (bgr8, as the Fetch's
 /// driver can send it) and the real detector finds exactly what it finds on the photo itself; a
 /// damaged message before it is refused by name and loses nothing.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_camera_image_over_zenoh_reaches_the_detector_intact() {
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
-    let shared = std::env::var_os("INVIGORATE_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| root.join("../shared"));
     let photo = invigorate_vision::nanodet::preprocess::read_image(
-        &shared.join("data/real-scenes/nus_single/images/2.jpeg"),
+        &shared_dir().join("data/real-scenes/nus_single/images/2.jpeg"),
     )
     .unwrap();
-    let det =
-        invigorate_vision::nanodet::Detector::load(&root.join("weights/nanodet-coco.safetensors"))
-            .unwrap();
+    let det = detector();
     let direct = det.detect(&photo).unwrap();
 
     let endpoint = "tcp/127.0.0.1:17513";

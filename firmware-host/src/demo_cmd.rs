@@ -185,6 +185,7 @@ pub async fn demo_episode(
         png_dir,
         shutdown: shutdown.unwrap_or_else(|| tokio::sync::watch::channel(false).1),
         networks,
+        backend: crate::appliance::Backend::Simulated,
     };
     if interactive {
         // The person at the terminal answers on the answer key, like a speech-to-text node would.
@@ -248,18 +249,7 @@ pub async fn run_demo(a: DemoArgs) -> anyhow::Result<()> {
     spec.png_dir = a.log.parent().map(|p| p.to_path_buf());
     spec.interactive = a.interactive;
     spec.networks = nets.ready.clone();
-    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
-    spec.shutdown = Some(stop_rx);
-    tokio::spawn(async move {
-        let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
-            .expect("SIGTERM handler");
-        tokio::select! {
-            _ = tokio::signal::ctrl_c() => {}
-            _ = term.recv() => {}
-        }
-        eprintln!("shutting down: stopping the robot and closing the episode log");
-        let _ = stop_tx.send(true);
-    });
+    spec.shutdown = Some(shutdown_on_signal());
     let (report, outcome, target) = demo_episode(spec).await?;
     let verdict = match (&report.end, outcome.handed_over) {
         (EpisodeEnd::HandedOver(_), Some(id)) if id == target => {
@@ -276,6 +266,22 @@ pub async fn run_demo(a: DemoArgs) -> anyhow::Result<()> {
         report.log.display()
     );
     Ok(())
+}
+
+/// A receiver that turns true on SIGINT or SIGTERM: the episode stops the robot and closes its log.
+pub fn shutdown_on_signal() -> tokio::sync::watch::Receiver<bool> {
+    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+    tokio::spawn(async move {
+        let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
+            .expect("SIGTERM handler");
+        tokio::select! {
+            _ = tokio::signal::ctrl_c() => {}
+            _ = term.recv() => {}
+        }
+        eprintln!("shutting down: stopping the robot and closing the episode log");
+        let _ = stop_tx.send(true);
+    });
+    stop_rx
 }
 
 #[derive(clap::Args)]

@@ -3,7 +3,8 @@
 use clap::{Parser, Subcommand};
 
 use invigorate::{
-    bench_cmd, demo_cmd, detect_cmd, latency_cmd, motion_cmd, obs_model_cmd, plan_cmd, weights_cmd,
+    bench_cmd, demo_cmd, detect_cmd, ground_cmd, latency_cmd, motion_cmd, obs_model_cmd, plan_cmd,
+    run_cmd, weights_cmd,
 };
 
 #[derive(Parser)]
@@ -21,6 +22,9 @@ struct Cli {
 enum Cmd {
     /// The main job: one episode on the built-in simulated table, robot and person (Zenoh on loopback).
     Demo(demo_cmd::DemoArgs),
+    /// The same task graph against a robot's Zenoh endpoints and its real head camera (or, with
+    /// --photo, a photo streamed as the camera by an in-process stand-in robot).
+    Run(run_cmd::RunArgs),
     /// Show the appliance's monitoring stream (belief, decisions, questions, health) live.
     Monitor(demo_cmd::MonitorArgs),
     /// Latency of the task graph: camera frame in -> action out, per task, and peak memory.
@@ -40,6 +44,9 @@ enum Cmd {
     /// The NanoDet detector on photos: draw, evaluate on the real scenes, time.
     #[command(subcommand)]
     Detect(detect_cmd::DetectCmd),
+    /// The lexical grounder (the G-Net stand-in) on the real scenes' referring expressions.
+    #[command(subcommand)]
+    Ground(ground_cmd::GroundCmd),
     /// Observation-model sample files.
     #[command(subcommand)]
     ObsModel(obs_model_cmd::ObsModelCmd),
@@ -56,6 +63,8 @@ fn main() {
     };
     let result = match cli.cmd {
         Cmd::Demo(a) => runtime().block_on(demo_cmd::run_demo(a)),
+        Cmd::Ground(c) => ground_cmd::run(c),
+        Cmd::Run(a) => runtime().block_on(run_cmd::run(a)),
         Cmd::Monitor(a) => runtime().block_on(demo_cmd::run_monitor(a)),
         Cmd::Replay(a) => demo_cmd::run_replay(a),
         Cmd::Latency(a) => runtime().block_on(latency_cmd::run(a)),

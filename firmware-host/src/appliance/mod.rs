@@ -1,7 +1,8 @@
 //! The appliance: the task graph that turns camera frames and answers into robot motion.
 //!
 //! Tasks (config/appliance.toml names them, with their channel sizes and deadlines):
-//! camera-in (Zenoh) -> perceive (simulated networks until the real ones land, labelled as such) ->
+//! camera-in (Zenoh) -> perceive (the simulated networks on the simulated table; on a real camera the
+//! real detector with stand-ins for G-Net and R-Net, labelled as such) ->
 //! plan (the deterministic planning task) -> act (say / point / grasp through motion) -> robot (Zenoh,
 //! ROS 1 actionlib through zenoh-bridge-ros1); answers and controller results flow back to plan.
 //! Every planning input and decision is recorded to an MCAP log as it happens.
@@ -9,7 +10,9 @@
 pub mod annotate;
 pub mod answer;
 pub mod camera;
+pub mod photo_robot;
 pub mod planning;
+pub mod real_perception;
 pub mod record;
 pub mod sim_robot;
 
@@ -167,14 +170,28 @@ pub struct EpisodeSetup {
     pub shutdown: watch::Receiver<bool>,
     /// The networks boot loaded and warmed up.
     pub networks: Vec<crate::boot::NetworkReady>,
+    pub backend: Backend,
 }
 
-/// A percept with its time of validity (the frame's stamp) and the simulated captioner's captions.
+/// Where percepts come from.
+#[derive(Clone)]
+pub enum Backend {
+    /// The simulated table: scene frames on `keys::SIM_FRAME`, the simulated networks.
+    Simulated,
+    /// A real head camera: sensor_msgs/Image and PointCloud2 on the camera's keys, NanoDet, and the
+    /// stand-ins for the networks still to come (`real_perception::STAND_INS`).
+    Camera {
+        detector: Arc<invigorate_vision::nanodet::Detector>,
+    },
+}
+
+/// A percept with its time of validity (the frame's stamp), the captions for questions, and the
+/// simulated scene behind it (None on a real camera).
 type Perceived = (
     u64,
     Observation,
     Vec<(u32, String)>,
-    invigorate_sim::scene::Scene,
+    Option<invigorate_sim::scene::Scene>,
 );
 
 struct PerceiveRequest {
@@ -225,11 +242,65 @@ async fn perceive_task(
             })
             .collect();
         if tx
-            .send((frame.stamp_ns, obs, captions, frame.scene))
+            .send((frame.stamp_ns, obs, captions, Some(frame.scene)))
             .await
             .is_err()
         {
             return;
+        }
+    }
+}
+
+/// The perception task on a real camera: detect, track, relate and ground the newest frame valid
+/// after `after_ns`. The networks run on a blocking thread; a frame perception refuses (a damaged
+/// image) is reported and the next one taken. A panic inside ends the task for the supervisor.
+async fn camera_perceive_task(
+    detector: Arc<invigorate_vision::nanodet::Detector>,
+    expression: invigorate_language::Expression,
+    frames: watch::Receiver<Option<real_perception::CameraFrame>>,
+    mut rx: mpsc::Receiver<PerceiveRequest>,
+    tx: mpsc::Sender<Perceived>,
+) {
+    let mut perception = Some(real_perception::RealPerception::new(detector, expression));
+    while let Some(req) = rx.recv().await {
+        let mut frames = frames.clone();
+        loop {
+            let frame = loop {
+                if let Some(f) = frames
+                    .borrow_and_update()
+                    .as_ref()
+                    .filter(|f| f.stamp_ns >= req.after_ns)
+                {
+                    break f.clone();
+                }
+                if frames.changed().await.is_err() {
+                    return;
+                }
+            };
+            let mut p = perception
+                .take()
+                .expect("perception is put back after each frame");
+            let (p, result) = tokio::task::spawn_blocking(move || {
+                let r = p.observe(&frame);
+                (p, r.map(|(o, c)| (frame.stamp_ns, o, c)))
+            })
+            .await
+            .expect("camera perception panicked");
+            perception = Some(p);
+            match result {
+                Ok((stamp, obs, captions)) => {
+                    if tx.send((stamp, obs, captions, None)).await.is_err() {
+                        return;
+                    }
+                    break;
+                }
+                Err(e) => {
+                    eprintln!("perceive: frame refused: {e:#}");
+                    if frames.changed().await.is_err() {
+                        return;
+                    }
+                }
+            }
         }
     }
 }
@@ -270,22 +341,70 @@ pub async fn run_episode(
         }
     };
 
-    // camera-in: newest simulated frame; malformed frames are reported and skipped.
+    // camera-in: newest simulated frame, or the head camera's image (+ registered cloud); malformed
+    // messages are reported and skipped.
     let (frame_tx, frame_rx) = watch::channel::<Option<SimFrame>>(None);
-    let frames_sub = session
-        .declare_subscriber(keys::SIM_FRAME)
-        .await
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
-    let camera_task = tokio::spawn(async move {
-        while let Ok(s) = frames_sub.recv_async().await {
-            match serde_json::from_slice::<SimFrame>(&s.payload().to_bytes()) {
-                Ok(f) => {
-                    let _ = frame_tx.send(Some(f));
+    let (camera_tx, camera_rx) = watch::channel::<Option<real_perception::CameraFrame>>(None);
+    let (head_tx, head_rx) = watch::channel::<Option<[f64; 3]>>(None);
+    let camera_task = match &setup.backend {
+        Backend::Simulated => {
+            let frames_sub = session
+                .declare_subscriber(keys::SIM_FRAME)
+                .await
+                .map_err(|e| anyhow::anyhow!("{e}"))?;
+            tokio::spawn(async move {
+                while let Ok(s) = frames_sub.recv_async().await {
+                    match serde_json::from_slice::<SimFrame>(&s.payload().to_bytes()) {
+                        Ok(f) => {
+                            let _ = frame_tx.send(Some(f));
+                        }
+                        Err(e) => eprintln!("camera-in: dropping a malformed frame: {e}"),
+                    }
                 }
-                Err(e) => eprintln!("camera-in: dropping a malformed frame: {e}"),
-            }
+            })
         }
-    });
+        Backend::Camera { .. } => {
+            let images = session
+                .declare_subscriber(keys::ros_pattern(keys::HEAD_CAMERA_IMAGE))
+                .await
+                .map_err(|e| anyhow::anyhow!("{e}"))?;
+            let clouds = session
+                .declare_subscriber(keys::ros_pattern(keys::HEAD_CAMERA_POINTS))
+                .await
+                .map_err(|e| anyhow::anyhow!("{e}"))?;
+            let motion = setup.motion.clone();
+            let base = motion.kin.cfg.base_frame.clone();
+            tokio::spawn(async move {
+                let mut cloud: Option<Arc<invigorate_transport::ros1::PointCloud>> = None;
+                loop {
+                    tokio::select! {
+                        Ok(s) = images.recv_async() => match camera::rgb_from_message(&s.payload().to_bytes()) {
+                            Ok(rgb) => {
+                                let _ = camera_tx.send(Some(real_perception::CameraFrame {
+                                    stamp_ns: clock.now_ns(),
+                                    rgb: Arc::new(rgb),
+                                    cloud: cloud.clone(),
+                                }));
+                            }
+                            Err(e) => eprintln!("camera-in: dropping an image: {e:#}"),
+                        },
+                        Ok(s) = clouds.recv_async() => match ros1::decode_point_cloud(&s.payload().to_bytes()) {
+                            Ok(c) if c.frame_id == base => cloud = Some(Arc::new(c)),
+                            Ok(c) => match *head_rx.borrow() {
+                                Some([pan, tilt, torso]) => {
+                                    let pose = motion.kin.camera_optical_pose(torso, pan, tilt);
+                                    cloud = Some(Arc::new(real_perception::cloud_to_base(&c, &pose)));
+                                }
+                                None => eprintln!("camera-in: a cloud in '{}' before any head joint state: dropped", c.frame_id),
+                            },
+                            Err(e) => eprintln!("camera-in: dropping a point cloud: {e}"),
+                        },
+                        else => break,
+                    }
+                }
+            })
+        }
+    };
     // joint states in: the arm's measured configuration, mapped by joint name.
     let (joints_tx, mut joints_rx) = watch::channel::<Option<ArmConfig>>(None);
     let joints_sub = session
@@ -293,11 +412,28 @@ pub async fn run_episode(
         .await
         .map_err(|e| anyhow::anyhow!("{e}"))?;
     let arm_names = setup.motion.kin.joint_names();
+    let head_names = [
+        "head_pan_joint".to_string(),
+        "head_tilt_joint".to_string(),
+        setup.motion.kin.cfg.torso.name.clone(),
+    ];
     let joints_task = tokio::spawn(async move {
         while let Ok(s) = joints_sub.recv_async().await {
             let Ok(js) = ros1::decode_joint_state(&s.payload().to_bytes()) else {
                 continue; // malformed: reported by nobody's decision, the next one replaces it
             };
+            let head: Option<Vec<f64>> = head_names
+                .iter()
+                .map(|n| {
+                    js.name
+                        .iter()
+                        .position(|m| m == n)
+                        .and_then(|i| js.position.get(i).copied())
+                })
+                .collect();
+            if let Some(h) = head.filter(|h| h.iter().all(|v| v.is_finite())) {
+                let _ = head_tx.send(Some([h[0], h[1], h[2]]));
+            }
             let q: Option<Vec<f64>> = arm_names
                 .iter()
                 .map(|n| {
@@ -322,15 +458,33 @@ pub async fn run_episode(
         (t, Some(r))
     };
     let (obs_tx, mut obs_rx) = mpsc::channel(cfg.task("plan").capacity);
-    let spawn_perception = |rx: mpsc::Receiver<PerceiveRequest>| {
-        tokio::spawn(perceive_task(
+    let parsed = match &setup.backend {
+        Backend::Simulated => None,
+        Backend::Camera { .. } => match invigorate_language::Expression::parse(expression) {
+            Ok(e) => Some(e),
+            Err(e) => {
+                say(format!("Sorry, I did not understand: {e}.")).await?;
+                rec.finish()?;
+                anyhow::bail!("{e}");
+            }
+        },
+    };
+    let spawn_perception = |rx: mpsc::Receiver<PerceiveRequest>| match &setup.backend {
+        Backend::Simulated => tokio::spawn(perceive_task(
             setup.world.clone(),
             setup.seed,
             frame_rx.clone(),
             rx,
             obs_tx.clone(),
             setup.perception_panics_at,
-        ))
+        )),
+        Backend::Camera { detector } => tokio::spawn(camera_perceive_task(
+            detector.clone(),
+            parsed.clone().expect("parsed for the camera backend"),
+            camera_rx.clone(),
+            rx,
+            obs_tx.clone(),
+        )),
     };
     let mut perception = spawn_perception(req_rx_holder.take().expect("receiver"));
     let mut req_tx = req_tx;
@@ -358,10 +512,14 @@ pub async fn run_episode(
         }
         let _ = rec.event(clock.now_ns(), &text);
     };
+    let perception_kind = match &setup.backend {
+        Backend::Simulated => "simulated networks (the simulated table has no photographs)",
+        Backend::Camera { .. } => real_perception::STAND_INS,
+    };
     log_line(
         &mut rec,
         format!(
-            "episode: \"{expression}\", policy {}, seed {} (perception: simulated networks)",
+            "episode: \"{expression}\", policy {}, seed {} (perception: {perception_kind})",
             setup.policy.label(),
             setup.seed
         ),
@@ -372,7 +530,7 @@ pub async fn run_episode(
             "ready": true,
             "policy": setup.policy.label(),
             "networks": setup.networks,
-            "perception": "simulated (the simulated table has no photographs)",
+            "perception": perception_kind,
         }),
     )
     .await;
@@ -470,7 +628,10 @@ pub async fn run_episode(
                 break;
             };
             show_belief(&mut |t| log_line(&mut rec, t), &decision);
-            if let Some(dir) = setup.png_dir.as_ref().filter(|_| annotate::font_ready()) {
+            if let (Some(dir), Some(frame_scene)) = (
+                setup.png_dir.as_ref().filter(|_| annotate::font_ready()),
+                frame_scene.as_ref(),
+            ) {
                 let caption = match decision.action {
                     Action::Ask { object, .. } => captions
                         .iter()
@@ -480,7 +641,7 @@ pub async fn run_episode(
                 };
                 let frame = annotate::Frame {
                     step: steps.len(),
-                    scene: &frame_scene,
+                    scene: frame_scene,
                     camera: &setup.world.camera,
                     observation: &obs,
                     belief: &planning.belief,

@@ -463,6 +463,22 @@ impl Kinematics {
         Ok([pan, tilt])
     }
 
+    /// The pose of the head camera's optical frame (z along the optical axis, x right, y down: the
+    /// frame a sensor_msgs/PointCloud2 from the head camera is expressed in) in the base frame.
+    pub fn camera_optical_pose(&self, torso: f64, pan: f64, tilt: f64) -> Isometry3<f64> {
+        let h = &self.cfg.head;
+        let body = self.torso_frame(torso)
+            * translation(h.pan_origin)
+            * Isometry3::rotation(Vector3::z() * pan)
+            * translation(h.tilt_origin)
+            * Isometry3::rotation(Vector3::y() * tilt)
+            * translation(h.camera_offset);
+        // Optical axes in the body frame: x = -y_body, y = -z_body, z = x_body.
+        let r = nalgebra::Matrix3::new(0.0, 0.0, 1.0, -1.0, 0.0, 0.0, 0.0, -1.0, 0.0);
+        let q = nalgebra::UnitQuaternion::from_matrix(&r);
+        body * Isometry3::from_parts(nalgebra::Translation3::identity(), q)
+    }
+
     /// The camera's position and optical axis (unit) in the base frame for a head configuration.
     pub fn camera(&self, torso: f64, pan: f64, tilt: f64) -> (Vector3<f64>, Vector3<f64>) {
         let h = &self.cfg.head;

@@ -266,6 +266,17 @@ fn pointing_and_looking() {
         to.dot(&axis) > (3.0f64).to_radians().cos(),
         "camera axis misses the point"
     );
+    // The optical frame: its z axis is the camera's axis, its origin the camera; a point 0.5 m
+    // ahead on the optical axis maps to base coordinates along that axis; image right (x) is the
+    // robot's right (-y in base) when the head is not panned.
+    let opt = p.kin.camera_optical_pose(torso, pan, tilt);
+    assert!((opt.translation.vector - cam).norm() < 1e-12);
+    assert!((opt.rotation * Vector3::z() - axis).norm() < 1e-12);
+    let ahead = opt * nalgebra::Point3::new(0.0, 0.0, 0.5);
+    assert!((ahead.coords - (cam + axis * 0.5)).norm() < 1e-12);
+    let straight = p.kin.camera_optical_pose(torso, 0.0, 0.0);
+    assert!((straight.rotation * Vector3::x() - Vector3::new(0.0, -1.0, 0.0)).norm() < 1e-12);
+    assert!((straight.rotation * Vector3::y() - Vector3::new(0.0, 0.0, -1.0)).norm() < 1e-12);
     assert!(matches!(
         p.kin.look_at(torso, [-1.0, 0.0, 0.8]),
         Err(MotionError::OutOfLimits(_))

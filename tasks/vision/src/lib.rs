@@ -8,6 +8,7 @@ pub mod eval;
 pub mod nanodet;
 pub mod pool;
 pub mod resample;
+pub mod stacking;
 
 pub use assignment::assign;
 pub use pool::{ObjectPool, PoolConfig, Proposal, Track};

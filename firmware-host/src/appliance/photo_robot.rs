@@ -1,0 +1,165 @@
+//! A Fetch stand-in for trying the real-camera pipeline without a robot: it streams one photo as the
+//! head camera (sensor_msgs/Image) with a registered point cloud of a flat table under it, publishes
+//! joint states, and accepts every arm, head and gripper goal, on the same keys and in the same
+//! encodings as the real robot behind zenoh-bridge-ros1. Questions are answered from a script.
+
+use std::collections::VecDeque;
+use std::time::Duration;
+
+use image::RgbImage;
+use invigorate_motion::Kinematics;
+use invigorate_transport::keys;
+use invigorate_transport::ros1::{self, status, ActionOutcome, PointCloud};
+
+pub struct PhotoRobot {
+    pub photo: RgbImage,
+    pub kin: Kinematics,
+    /// Replies to the robot's questions, in order; "no" once they run out.
+    pub replies: VecDeque<String>,
+    /// Table surface seen in the photo (base frame): x from the far edge at the image top to the near
+    /// edge at the bottom, y from left to right, everything at height z.
+    pub table: TablePlane,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct TablePlane {
+    pub x_far: f64,
+    pub x_near: f64,
+    pub y_left: f64,
+    pub y_right: f64,
+    pub z: f64,
+}
+
+impl Default for TablePlane {
+    fn default() -> Self {
+        TablePlane {
+            x_far: 0.95,
+            x_near: 0.55,
+            y_left: 0.35,
+            y_right: -0.35,
+            z: 0.75,
+        }
+    }
+}
+
+/// An organised cloud of `w` x `h` points in the base frame lying on `t`, registered to the photo.
+pub fn table_cloud(t: &TablePlane, w: u32, h: u32) -> PointCloud {
+    let mut points = Vec::with_capacity((w * h) as usize);
+    for v in 0..h {
+        for u in 0..w {
+            let fu = (u as f64 + 0.5) / w as f64;
+            let fv = (v as f64 + 0.5) / h as f64;
+            points.push([
+                (t.x_far + (t.x_near - t.x_far) * fv) as f32,
+                (t.y_left + (t.y_right - t.y_left) * fu) as f32,
+                t.z as f32,
+            ]);
+        }
+    }
+    PointCloud {
+        stamp_ns: 0,
+        frame_id: "base_link".into(),
+        height: h,
+        width: w,
+        points,
+    }
+}
+
+impl PhotoRobot {
+    pub async fn run(
+        mut self,
+        session: zenoh::Session,
+        namespace: String,
+        mut stop: tokio::sync::watch::Receiver<bool>,
+    ) -> anyhow::Result<()> {
+        let sub = |t: String| {
+            let s = session.clone();
+            async move {
+                s.declare_subscriber(keys::ros_pattern(&t))
+                    .await
+                    .map_err(|e| anyhow::anyhow!("{e}"))
+            }
+        };
+        let arm = sub(keys::ARM.goal_topic()).await?;
+        let gripper = sub(keys::GRIPPER.goal_topic()).await?;
+        let head = sub(keys::HEAD.goal_topic()).await?;
+        let say = sub(keys::SAY.to_string()).await?;
+        let result_key =
+            |a: keys::ActionTopics| keys::ros_key(a.result, &namespace, &a.result_topic());
+        let put = |key: String, payload: Vec<u8>| {
+            let s = session.clone();
+            async move {
+                s.put(key, payload)
+                    .await
+                    .map_err(|e| anyhow::anyhow!("{e}"))
+            }
+        };
+        let (w, h) = (self.photo.width(), self.photo.height());
+        let image = ros1::encode_image(&ros1::Image {
+            seq: 0,
+            stamp_ns: 0,
+            frame_id: "head_camera_rgb_optical_frame".into(),
+            height: h,
+            width: w,
+            encoding: "rgb8".into(),
+            is_bigendian: 0,
+            step: 3 * w,
+            data: self.photo.as_raw().clone(),
+        });
+        // A quarter-resolution cloud: registered to the image, a 16th of the bytes.
+        let cloud = ros1::encode_point_cloud(&table_cloud(&self.table, w / 4, h / 4));
+        let mut arm_q = self.kin.cfg.poses.tuck;
+        let torso = self.kin.cfg.poses.work_torso;
+        let mut head_q = [0.0, 0.8];
+        let mut ticker = tokio::time::interval(Duration::from_millis(200));
+        let ok = |goal| ActionOutcome {
+            goal,
+            status: status::SUCCEEDED,
+            text: String::new(),
+            error_code: 0,
+        };
+        loop {
+            tokio::select! {
+                _ = stop.changed() => break,
+                _ = ticker.tick() => {
+                    let ns = &namespace;
+                    put(keys::ros_key(ros1::POINT_CLOUD2, ns, keys::HEAD_CAMERA_POINTS), cloud.clone()).await?;
+                    put(keys::ros_key(ros1::IMAGE, ns, keys::HEAD_CAMERA_IMAGE), image.clone()).await?;
+                    let mut name = self.kin.joint_names();
+                    name.extend([self.kin.cfg.torso.name.clone(), "head_pan_joint".into(), "head_tilt_joint".into()]);
+                    let mut position = arm_q.to_vec();
+                    position.extend([torso, head_q[0], head_q[1]]);
+                    let js = ros1::JointState { stamp_ns: 0, velocity: vec![0.0; name.len()], name, position };
+                    put(keys::ros_key(ros1::JOINT_STATE, ns, keys::JOINT_STATES), ros1::encode_joint_state(&js)).await?;
+                }
+                Ok(s) = arm.recv_async() => {
+                    let Ok((goal, traj)) = ros1::decode_trajectory_goal(&s.payload().to_bytes()) else { continue };
+                    if let Some(last) = traj.points.last() {
+                        arm_q = std::array::from_fn(|i| last.positions[i]);
+                    }
+                    put(result_key(keys::ARM), ros1::encode_trajectory_result(&ok(goal))).await?;
+                }
+                Ok(s) = head.recv_async() => {
+                    let Ok((goal, traj)) = ros1::decode_trajectory_goal(&s.payload().to_bytes()) else { continue };
+                    if let Some(last) = traj.points.last().filter(|p| p.positions.len() == 2) {
+                        head_q = [last.positions[0], last.positions[1]];
+                    }
+                    put(result_key(keys::HEAD), ros1::encode_trajectory_result(&ok(goal))).await?;
+                }
+                Ok(s) = gripper.recv_async() => {
+                    let Ok((goal, position, _)) = ros1::decode_gripper_goal(&s.payload().to_bytes()) else { continue };
+                    put(result_key(keys::GRIPPER), ros1::encode_gripper_result(&ok(goal), position, false)).await?;
+                }
+                Ok(s) = say.recv_async() => {
+                    let Ok(text) = ros1::decode_string(&s.payload().to_bytes()) else { continue };
+                    if !text.starts_with("Do you mean") {
+                        continue;
+                    }
+                    let reply = self.replies.pop_front().unwrap_or_else(|| "no".into());
+                    put(keys::ros_key(ros1::STRING, &namespace, keys::ANSWER), ros1::encode_string(&reply)).await?;
+                }
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,202 @@
+//! `invigorate run`: the task graph against a robot's Zenoh endpoints, on its real head camera.
+//!
+//! Perception is NanoDet with the object pool; grounding and blocking relations are stand-ins until
+//! their networks land (`appliance::real_perception::STAND_INS`). With `--photo` the robot is a
+//! stand-in too (`appliance::photo_robot`): one photo streamed as the head camera over loopback, every
+//! motion accepted, questions answered on the terminal: the whole real-camera path without a robot.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use anyhow::Context;
+use invigorate_planner::Policy;
+use invigorate_transport::{keys, ros1, ZenohSettings};
+
+use crate::appliance::photo_robot::{PhotoRobot, TablePlane};
+use crate::appliance::{Backend, EpisodeEnd, EpisodeReport, EpisodeSetup};
+use crate::defaults;
+use crate::demo_cmd::appliance_config;
+
+#[derive(clap::Args)]
+pub struct RunArgs {
+    /// Appliance config naming the robot's Zenoh endpoints (the schema of config/appliance.toml:
+    /// `[zenoh] mode = "client"`, `connect = ["tcp/ROBOT:7447"]` for a zenoh-bridge-ros1 on the robot).
+    #[arg(long)]
+    config: PathBuf,
+    /// What the person asks for, e.g. "the black remote under the book".
+    #[arg(long)]
+    say: String,
+    #[arg(long, default_value = "full")]
+    policy: String,
+    /// The episode log (MCAP).
+    #[arg(long, default_value = "out/run/episode.mcap")]
+    log: PathBuf,
+    /// Seeds the planner's sampled blocking graphs.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// No robot: stream this photo as the head camera from an in-process stand-in on loopback, and
+    /// answer the robot's questions on the terminal.
+    #[arg(long)]
+    photo: Option<PathBuf>,
+    /// With --photo: the loopback port of the two sessions.
+    #[arg(long, default_value_t = 7448)]
+    port: u16,
+}
+
+/// One episode on the camera backend, as `run` sets it up.
+pub struct CameraRun {
+    pub config: crate::appliance::ApplianceConfig,
+    /// The booted O-Net.
+    pub detector: Arc<invigorate_vision::nanodet::Detector>,
+    pub say: String,
+    pub policy: Policy,
+    pub seed: u64,
+    pub log: PathBuf,
+    pub print: bool,
+    pub shutdown: tokio::sync::watch::Receiver<bool>,
+    pub networks: Vec<crate::boot::NetworkReady>,
+}
+
+impl CameraRun {
+    /// INVIGORATE, seed 0, quiet, never shut down from outside.
+    pub fn new(
+        config: crate::appliance::ApplianceConfig,
+        detector: Arc<invigorate_vision::nanodet::Detector>,
+        say: &str,
+        log: PathBuf,
+    ) -> Self {
+        CameraRun {
+            config,
+            detector,
+            say: say.to_string(),
+            policy: Policy::Full,
+            seed: 0,
+            log,
+            print: false,
+            shutdown: tokio::sync::watch::channel(false).1,
+            networks: vec![],
+        }
+    }
+
+    pub async fn run(self, session: zenoh::Session) -> anyhow::Result<EpisodeReport> {
+        let setup = EpisodeSetup {
+            seed: self.seed,
+            policy: self.policy,
+            log: self.log,
+            world: Arc::new(crate::bench_cmd::world(None, None, None)?),
+            motion: Arc::new(invigorate_motion::default_planner()),
+            config: self.config,
+            observation_model_json: defaults::OBSERVATION_MODEL_JSON.to_string(),
+            perception_panics_at: None,
+            print: self.print,
+            png_dir: None,
+            shutdown: self.shutdown,
+            networks: self.networks,
+            backend: Backend::Camera {
+                detector: self.detector,
+            },
+        };
+        crate::appliance::run_episode(session, setup, &self.say).await
+    }
+}
+
+/// The photo stand-in robot, connecting to the appliance on loopback `port`; it replies to questions
+/// with `replies` in order, then "no".
+pub async fn spawn_photo_robot(
+    photo: image::RgbImage,
+    port: u16,
+    namespace: String,
+    replies: Vec<String>,
+) -> anyhow::Result<(
+    zenoh::Session,
+    tokio::sync::watch::Sender<bool>,
+    tokio::task::JoinHandle<anyhow::Result<()>>,
+)> {
+    let session = ZenohSettings::peer_connecting_to(&format!("tcp/127.0.0.1:{port}"))
+        .open()
+        .await?;
+    let robot = PhotoRobot {
+        photo,
+        kin: invigorate_motion::default_planner().kin,
+        replies: replies.into(),
+        table: TablePlane::default(),
+    };
+    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+    let task = tokio::spawn(robot.run(session.clone(), namespace, stop_rx));
+    Ok((session, stop_tx, task))
+}
+
+pub async fn run(a: RunArgs) -> anyhow::Result<()> {
+    let policy: Policy = a.policy.parse()?;
+    let manifest =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../weights/manifest.toml");
+    let nets = crate::boot::boot_networks(&manifest)?;
+    for n in &nets.ready {
+        println!(
+            "boot: {} verified (sha256 {}...) and warmed up in {:.0} ms",
+            n.name,
+            &n.sha256[..12.min(n.sha256.len())],
+            n.warmup_ms
+        );
+    }
+    let detector = nets
+        .detector
+        .clone()
+        .context("weights/manifest.toml lists no detector: the camera backend needs one")?;
+    let mut config = appliance_config(Some(&a.config))?;
+    let photo = match &a.photo {
+        Some(p) => {
+            config.zenoh.listen = vec![format!("tcp/127.0.0.1:{}", a.port)];
+            config.zenoh.connect = vec![];
+            println!(
+                "no robot: {} streams as the head camera over loopback; answer questions on the terminal",
+                p.display()
+            );
+            Some(invigorate_vision::nanodet::preprocess::read_image(p)?)
+        }
+        None => None,
+    };
+    let session = config.zenoh.open().await?;
+    let mut stand_in = None;
+    if let Some(rgb) = photo {
+        let ns = config.zenoh.bridge_namespace.clone();
+        let (s, stop, task) = spawn_photo_robot(rgb, a.port, ns, vec![]).await?;
+        // The terminal answers on the answer key, as a speech-to-text node would.
+        let key = keys::ros_key(ros1::STRING, &config.zenoh.bridge_namespace, keys::ANSWER);
+        let answers = s.clone();
+        std::thread::spawn(move || {
+            for line in std::io::stdin().lines() {
+                let Ok(line) = line else { break };
+                let payload = ros1::encode_string(line.trim());
+                if zenoh::Wait::wait(answers.put(&key, payload)).is_err() {
+                    break;
+                }
+            }
+        });
+        stand_in = Some((s, stop, task));
+    }
+    let mut episode = CameraRun::new(config, detector, &a.say, a.log.clone());
+    episode.policy = policy;
+    episode.seed = a.seed;
+    episode.print = true;
+    episode.shutdown = crate::demo_cmd::shutdown_on_signal();
+    episode.networks = nets.ready.clone();
+    let report = episode.run(session.clone()).await;
+    if let Some((s, stop, task)) = stand_in {
+        let _ = stop.send(true);
+        let _ = task.await;
+        let _ = s.close().await;
+    }
+    let _ = session.close().await;
+    let report = report?;
+    let verdict = match &report.end {
+        EpisodeEnd::HandedOver(id) => format!("handed over object {id}"),
+        end => format!("ended: {end:?}"),
+    };
+    println!(
+        "{verdict}; {} questions; log {}",
+        report.questions,
+        report.log.display()
+    );
+    Ok(())
+}

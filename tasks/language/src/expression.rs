@@ -1,0 +1,238 @@
+//! Referring expressions parsed into what a grounder scores: "the black remote under the book" is
+//! subject {noun remote, colours [black]}, relation Under, other {noun notebook}.
+
+use serde::{Deserialize, Serialize};
+
+use crate::vocabulary::{self, FILLERS};
+use crate::LanguageError;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Location {
+    Left,
+    Right,
+    Middle,
+    /// On top of the others (nothing rests on it).
+    Top,
+    /// Nearest the robot.
+    Front,
+    /// Farthest from the robot.
+    Back,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Relation {
+    /// The subject lies under the other object.
+    Under,
+    /// The subject lies on the other object.
+    On,
+    LeftOf,
+    RightOf,
+    Near,
+}
+
+/// One noun phrase: "the left red cup".
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Phrase {
+    /// Canonical noun (`vocabulary::NOUNS`), "object" when only a colour was said ("the red one").
+    pub noun: String,
+    /// Colour names, as the detector's colour attributes spell them.
+    pub colours: Vec<String>,
+    pub location: Option<Location>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Expression {
+    pub text: String,
+    pub subject: Phrase,
+    pub relation: Option<(Relation, Phrase)>,
+}
+
+fn location(word: &str) -> Option<Location> {
+    Some(match word {
+        "left" | "leftmost" => Location::Left,
+        "right" | "rightmost" => Location::Right,
+        "middle" | "center" | "centre" | "central" => Location::Middle,
+        "top" | "topmost" | "upper" | "uppermost" => Location::Top,
+        "front" | "nearest" | "closest" => Location::Front,
+        "back" | "farthest" | "furthest" | "rear" => Location::Back,
+        _ => return None,
+    })
+}
+
+/// A relation starting at `w[i]`: the relation and how many words it spans.
+fn relation_at(w: &[&str], i: usize) -> Option<(Relation, usize)> {
+    let at = |k: usize| w.get(i + k).copied().unwrap_or("");
+    Some(match at(0) {
+        "under" | "below" | "beneath" | "underneath" => (Relation::Under, 1),
+        "on" if at(1) == "top" && at(2) == "of" => (Relation::On, 3),
+        "on" | "above" | "over" | "atop" => (Relation::On, 1),
+        "to" if at(1) == "the" && matches!(at(2), "left" | "right") && at(3) == "of" => (
+            if at(2) == "left" {
+                Relation::LeftOf
+            } else {
+                Relation::RightOf
+            },
+            4,
+        ),
+        "left" if at(1) == "of" => (Relation::LeftOf, 2),
+        "right" if at(1) == "of" => (Relation::RightOf, 2),
+        "next" if at(1) == "to" => (Relation::Near, 2),
+        "beside" | "by" => (Relation::Near, 1),
+        "near" if !at(1).is_empty() => (Relation::Near, 1),
+        _ => return None,
+    })
+}
+
+impl Expression {
+    /// Parses what the person said. A word that is neither an object, a colour, a place, a relation
+    /// nor a filler is an error naming it: better to ask again than to ground half a sentence.
+    pub fn parse(text: &str) -> Result<Expression, LanguageError> {
+        let lower = text.to_lowercase();
+        let cleaned: String = lower
+            .chars()
+            .map(|c| {
+                if c.is_alphanumeric() || c == '-' {
+                    c
+                } else {
+                    ' '
+                }
+            })
+            .collect();
+        let words: Vec<&str> = cleaned.split_whitespace().collect();
+        if words.is_empty() {
+            return Err(LanguageError::NoObject(text.to_string()));
+        }
+        let split = (0..words.len()).find_map(|i| relation_at(&words, i).map(|(r, n)| (i, r, n)));
+        let (subject_words, relation) = match split {
+            Some((i, r, n)) => (&words[..i], Some((r, &words[i + n..]))),
+            None => (&words[..], None),
+        };
+        let subject = phrase(subject_words, text)?;
+        let relation = match relation {
+            None => None,
+            Some((r, rest)) => Some((r, phrase(rest, text)?)),
+        };
+        Ok(Expression {
+            text: text.to_string(),
+            subject,
+            relation,
+        })
+    }
+}
+
+fn phrase(words: &[&str], text: &str) -> Result<Phrase, LanguageError> {
+    // "with ..." describes a part of the object: its colours count, its noun does not.
+    let (main, with) = match words.iter().position(|w| *w == "with") {
+        Some(k) => (&words[..k], &words[k + 1..]),
+        None => (words, &words[..0]),
+    };
+    let content: Vec<&str> = main
+        .iter()
+        .enumerate()
+        .filter(|(k, w)| {
+            !(FILLERS.contains(w) || (**w == "can" && main.get(k + 1) == Some(&"you")))
+        })
+        .map(|(_, w)| *w)
+        .collect();
+    let mut noun: Option<&str> = None;
+    let mut colours = vec![];
+    let mut loc = None;
+    for (k, w) in content.iter().enumerate() {
+        let last = k + 1 == content.len();
+        // "orange" is the fruit when it ends the phrase, else a colour; same for "can".
+        if let Some(n) = vocabulary::noun(w).filter(|_| last || vocabulary::colour(w).is_none()) {
+            noun = Some(n.name);
+        } else if let Some(c) = vocabulary::colour(w) {
+            colours.push(c.to_string());
+        } else if let Some(l) = location(w) {
+            loc = Some(l);
+        } else if w.chars().all(|c| c.is_ascii_digit()) {
+            continue;
+        } else {
+            return Err(LanguageError::UnknownWord {
+                word: w.to_string(),
+                text: text.to_string(),
+            });
+        }
+    }
+    for w in with {
+        if let Some(c) = vocabulary::colour(w) {
+            colours.push(c.to_string());
+        } else if !(FILLERS.contains(w) || vocabulary::noun(w).is_some()) {
+            return Err(LanguageError::UnknownWord {
+                word: w.to_string(),
+                text: text.to_string(),
+            });
+        }
+    }
+    let noun = match noun {
+        Some(n) => n.to_string(),
+        None if !colours.is_empty() || loc.is_some() => "object".to_string(),
+        None => return Err(LanguageError::NoObject(text.to_string())),
+    };
+    Ok(Phrase {
+        noun,
+        colours,
+        location: loc,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_papers_examples_parse() {
+        let e = Expression::parse("Pass me the remote under the book").unwrap();
+        assert_eq!(e.subject.noun, "remote");
+        let (r, o) = e.relation.unwrap();
+        assert_eq!(r, Relation::Under);
+        assert_eq!(o.noun, "notebook");
+        let e = Expression::parse("the left red cup").unwrap();
+        assert_eq!(e.subject.colours, vec!["red"]);
+        assert_eq!(e.subject.location, Some(Location::Left));
+        let e = Expression::parse("the cup to the right of the bottle").unwrap();
+        assert_eq!(e.relation.unwrap().0, Relation::RightOf);
+        let e = Expression::parse("bottle with a pink cap").unwrap();
+        assert_eq!(
+            (e.subject.noun.as_str(), e.subject.colours),
+            ("bottle", vec!["pink".to_string()])
+        );
+        let e = Expression::parse("the orange").unwrap();
+        assert_eq!(e.subject.noun, "orange");
+        let e = Expression::parse("the orange box on top of the notebook").unwrap();
+        assert_eq!(e.subject.colours, vec!["orange"]);
+        assert_eq!(e.relation.unwrap().0, Relation::On);
+        let e = Expression::parse("can you pass me the can").unwrap();
+        assert_eq!(e.subject.noun, "can");
+        let e = Expression::parse("the red one").unwrap();
+        assert_eq!(e.subject.noun, "object");
+    }
+
+    #[test]
+    fn unknown_words_and_empty_requests_are_named() {
+        let e = Expression::parse("the gizmo").unwrap_err();
+        assert_eq!(
+            e,
+            LanguageError::UnknownWord {
+                word: "gizmo".into(),
+                text: "the gizmo".into()
+            }
+        );
+        assert!(e.to_string().contains("'gizmo'"));
+        assert!(matches!(
+            Expression::parse("please"),
+            Err(LanguageError::NoObject(_))
+        ));
+        assert!(matches!(
+            Expression::parse("  "),
+            Err(LanguageError::NoObject(_))
+        ));
+        assert!(matches!(
+            Expression::parse("the cup under"),
+            Err(LanguageError::NoObject(_))
+        ));
+    }
+}
