@@ -348,3 +348,24 @@ async fn a_camera_image_over_zenoh_reaches_the_detector_intact() {
     let _ = robot.close().await;
     let _ = appliance.close().await;
 }
+
+/// The G-Net stand-in on the real scenes' 31 referring expressions (BENCHMARKS.md, `invigorate ground
+/// eval`): NanoDet covers 27 of the labelled objects with a proposal, the lexical grounder picks the
+/// right one first for 13.
+#[test]
+fn the_lexical_grounder_reaches_its_measured_accuracy_on_the_real_scenes() {
+    let results =
+        invigorate::ground_cmd::evaluate(&detector(), &shared_dir().join("data/real-scenes"))
+            .unwrap();
+    assert_eq!(results.len(), 31);
+    assert!(results.iter().all(|r| r.error.is_none()));
+    let reachable = results.iter().filter(|r| r.reachable).count();
+    let right = results.iter().filter(|r| r.correct).count();
+    assert_eq!(reachable, 27);
+    assert!(right >= 13, "{right} of 31 right");
+    let apple = results.iter().find(|r| r.expr == "the apple").unwrap();
+    assert!(
+        apple.correct && apple.target_score > 0.9 && apple.best_other < 0.1,
+        "{apple:?}"
+    );
+}

@@ -1,9 +1,12 @@
 //! `invigorate latency`: camera frame in -> action out, per task, over many frames.
 //!
-//! Each frame of a generated scene goes through what the appliance does with it: Zenoh transport of the
-//! frame (two peers on loopback), perceive (the simulated networks until the real ones land), plan
-//! (belief update + POMDP), act (motion planning of the chosen action). Prints median and p99 per task,
-//! each task's share of the total, and the process's peak memory.
+//! By default the frames are the real photos (shared/data/real-scenes) as the head camera sends them:
+//! a sensor_msgs/Image and a registered PointCloud2 over Zenoh between two loopback peers, then what
+//! `invigorate run` does with them: decode, detect + track (NanoDet, object pool), relate + ground (the
+//! stand-ins for R-Net and G-Net), plan (belief update + POMDP), act (motion planning of the chosen
+//! action). Ten consecutive frames per photo, as a camera watching one table, each photo with one of
+//! its labelled expressions. `--simulated`: generated scenes and the simulated networks instead.
+//! Prints median and p99 per task, each task's share of the total, and the process's peak memory.
 
 use std::time::Instant;
 
@@ -29,67 +32,9 @@ pub struct LatencyArgs {
     photos: std::path::PathBuf,
     #[arg(long, default_value = "weights/nanodet-coco.safetensors")]
     weights: std::path::PathBuf,
-    /// Leave the real detector out (simulated perception only).
+    /// Generated scenes and the simulated networks instead of the photos and the real pipeline.
     #[arg(long)]
-    no_detector: bool,
-}
-
-/// The detector stage: real photos, NanoDet, the object pool with re-scoring.
-struct DetectStage {
-    detector: invigorate_vision::nanodet::Detector,
-    photos: Vec<image::RgbImage>,
-    pool: invigorate_vision::ObjectPool,
-}
-
-impl DetectStage {
-    fn load(a: &LatencyArgs) -> anyhow::Result<Self> {
-        let detector = invigorate_vision::nanodet::Detector::load(&a.weights)?;
-        let photos = invigorate_vision::eval::load_dataset(&a.photos)?
-            .iter()
-            .map(|d| invigorate_vision::nanodet::preprocess::read_image(&d.path))
-            .collect::<Result<Vec<_>, _>>()?;
-        Ok(DetectStage {
-            detector,
-            photos,
-            pool: invigorate_vision::ObjectPool::new(Default::default()),
-        })
-    }
-
-    fn image_message(&self, k: usize) -> Vec<u8> {
-        let p = &self.photos[k % self.photos.len()];
-        invigorate_transport::ros1::encode_image(&invigorate_transport::ros1::Image {
-            seq: k as u32,
-            stamp_ns: 0,
-            frame_id: "head_camera_rgb_optical_frame".into(),
-            height: p.height(),
-            width: p.width(),
-            encoding: "rgb8".into(),
-            is_bigendian: 0,
-            step: 3 * p.width(),
-            data: p.as_raw().clone(),
-        })
-    }
-
-    /// Decode, detect, re-score the tracked boxes, update the pool; returns the number of tracks.
-    fn run(&mut self, msg: &[u8]) -> anyhow::Result<usize> {
-        let rgb = crate::appliance::camera::rgb_from_message(msg)?;
-        let frame = self.detector.detect(&rgb)?;
-        let tracked: Vec<[f64; 4]> = self.pool.tracks.iter().map(|t| t.bbox).collect();
-        let rescored: Vec<Vec<f64>> = invigorate_vision::nanodet::rescore(&frame, &tracked)
-            .into_iter()
-            .map(|v| v.into_iter().map(f64::from).collect())
-            .collect();
-        let proposals: Vec<invigorate_vision::Proposal> = frame
-            .proposals
-            .iter()
-            .map(|p| invigorate_vision::Proposal {
-                bbox: p.bbox,
-                scores: p.class_scores.iter().map(|&v| f64::from(v)).collect(),
-            })
-            .collect();
-        let ids = self.pool.update(&proposals, Some(&rescored))?;
-        Ok(ids.len())
-    }
+    simulated: bool,
 }
 
 fn percentile(v: &[f64], q: f64) -> f64 {
@@ -106,6 +51,252 @@ pub fn peak_rss_mb() -> Option<f64> {
 }
 
 pub async fn run(a: LatencyArgs) -> anyhow::Result<()> {
+    if a.simulated {
+        run_simulated(a).await
+    } else {
+        run_camera(a).await
+    }
+}
+
+/// The photos and an expression for each (its split's grounding.json, else "the cup").
+fn photos_with_expressions(
+    root: &std::path::Path,
+) -> anyhow::Result<Vec<(image::RgbImage, String)>> {
+    let mut said = std::collections::BTreeMap::<std::path::PathBuf, String>::new();
+    for d in std::fs::read_dir(root)?.filter_map(|e| e.ok()) {
+        let g = d.path().join("grounding.json");
+        if let Ok(text) = std::fs::read_to_string(&g) {
+            let v: serde_json::Value = serde_json::from_str(&text)?;
+            for e in v.as_array().into_iter().flatten() {
+                if let (Some(f), Some(x)) = (e["file_name"].as_str(), e["expr"].as_str()) {
+                    said.entry(d.path().join("images").join(f))
+                        .or_insert_with(|| x.to_string());
+                }
+            }
+        }
+    }
+    invigorate_vision::eval::load_dataset(root)?
+        .iter()
+        .map(|d| {
+            let rgb = invigorate_vision::nanodet::preprocess::read_image(&d.path)?;
+            let e = said
+                .get(&d.path)
+                .cloned()
+                .unwrap_or_else(|| "the cup".into());
+            Ok((rgb, e))
+        })
+        .collect()
+}
+
+async fn run_camera(a: LatencyArgs) -> anyhow::Result<()> {
+    use crate::appliance::real_perception::{CameraFrame, RealPerception};
+    use invigorate_transport::ros1;
+    let world = crate::bench_cmd::world(None, None, None)?;
+    let motion = invigorate_motion::default_planner();
+    let detector = std::sync::Arc::new(invigorate_vision::nanodet::Detector::load(&a.weights)?);
+    let photos = photos_with_expressions(&a.photos)?;
+    anyhow::ensure!(!photos.is_empty(), "no photos under {}", a.photos.display());
+    let endpoint = format!("tcp/127.0.0.1:{}", a.port);
+    let appliance = ZenohSettings {
+        listen: vec![endpoint.clone()],
+        ..Default::default()
+    }
+    .open()
+    .await?;
+    let robot = ZenohSettings::peer_connecting_to(&endpoint).open().await?;
+    let ns = ZenohSettings::default().bridge_namespace;
+    let image_key = keys::ros_key(ros1::IMAGE, &ns, keys::HEAD_CAMERA_IMAGE);
+    let cloud_key = keys::ros_key(ros1::POINT_CLOUD2, &ns, keys::HEAD_CAMERA_POINTS);
+    let sub = |k: &str| appliance.declare_subscriber(keys::ros_pattern(k));
+    let image_sub = sub(keys::HEAD_CAMERA_IMAGE)
+        .await
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let cloud_sub = sub(keys::HEAD_CAMERA_POINTS)
+        .await
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    tokio::time::sleep(std::time::Duration::from_millis(300)).await;
+    let names = [
+        "transport (camera image + point cloud)",
+        "decode (sensor_msgs/Image, PointCloud2)",
+        "detect + track (NanoDet, object pool)",
+        "relate + ground (stand-ins for R-Net, G-Net)",
+        "plan",
+        "act",
+    ];
+    let mut t: [Vec<f64>; 6] = Default::default();
+    let mut total = vec![];
+    let torso = motion.kin.cfg.poses.work_torso;
+    let tuck = motion.kin.cfg.poses.tuck;
+    let mut perception = None;
+    let mut task = None;
+    let mut dropped = 0usize;
+    for k in 0..a.frames {
+        let (photo, expression) = &photos[(k / 10) % photos.len()];
+        if k % 10 == 0 {
+            let e = invigorate_language::Expression::parse(expression)?;
+            perception = Some(RealPerception::new(detector.clone(), e));
+            task = Some(PlanningTask::new(
+                world.planner.clone(),
+                world.model.clone(),
+                Policy::Full,
+                a.seed,
+                expression,
+            ));
+        }
+        let (p, task) = (
+            perception.as_mut().expect("set"),
+            task.as_mut().expect("set"),
+        );
+        let image = ros1::encode_image(&ros1::Image {
+            seq: k as u32,
+            stamp_ns: 0,
+            frame_id: "head_camera_rgb_optical_frame".into(),
+            height: photo.height(),
+            width: photo.width(),
+            encoding: "rgb8".into(),
+            is_bigendian: 0,
+            step: 3 * photo.width(),
+            data: photo.as_raw().clone(),
+        });
+        let cloud = ros1::encode_point_cloud(&crate::appliance::photo_robot::table_cloud(
+            &Default::default(),
+            photo.width() / 4,
+            photo.height() / 4,
+        ));
+        // Zenoh drops a put its queues cannot take (the right thing for a camera: the next frame
+        // replaces it); the bench re-sends a dropped frame and counts it.
+        let (start, c, i) = loop {
+            let start = Instant::now();
+            robot
+                .put(&cloud_key, cloud.clone())
+                .await
+                .map_err(|e| anyhow::anyhow!("{e}"))?;
+            robot
+                .put(&image_key, image.clone())
+                .await
+                .map_err(|e| anyhow::anyhow!("{e}"))?;
+            let wait = std::time::Duration::from_secs(2);
+            let c = tokio::time::timeout(wait, cloud_sub.recv_async()).await;
+            let i = tokio::time::timeout(wait, image_sub.recv_async()).await;
+            match (c, i) {
+                (Ok(Ok(c)), Ok(Ok(i))) => break (start, c, i),
+                _ => {
+                    dropped += 1;
+                    while cloud_sub.try_recv().ok().flatten().is_some() {}
+                    while image_sub.try_recv().ok().flatten().is_some() {}
+                }
+            }
+        };
+        let t1 = Instant::now();
+        let cloud = ros1::decode_point_cloud(&c.payload().to_bytes())?;
+        let rgb = crate::appliance::camera::rgb_from_message(&i.payload().to_bytes())?;
+        let t2 = Instant::now();
+        let frame = CameraFrame {
+            stamp_ns: k as u64,
+            rgb: std::sync::Arc::new(rgb),
+            cloud: Some(std::sync::Arc::new(cloud)),
+        };
+        let (obs, _captions) = p.observe(&frame)?;
+        let t4 = Instant::now();
+        let t3 = t2 + std::time::Duration::from_secs_f64(p.last_ms[0] / 1e3);
+        let rec = task.on_input(&PlanInput::Percept {
+            observation: obs.clone(),
+        });
+        let t5 = Instant::now();
+        act(&motion, &tuck, torso, &rec, &obs);
+        let t6 = Instant::now();
+        for (n, (x, y)) in [
+            (start, t1),
+            (t1, t2),
+            (t2, t3),
+            (t3, t4),
+            (t4, t5),
+            (t5, t6),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            t[n].push((y.max(x) - x).as_secs_f64() * 1e3);
+        }
+        total.push((t6 - start).as_secs_f64() * 1e3);
+    }
+    report(&a, &names, &t, &total);
+    println!("frames dropped by the transport and sent again: {dropped}");
+    println!(
+        "frames: {} real photos from {} (10 frames each), each photo's first labelled expression; \
+         grounding and relations are the stand-ins until their networks land.",
+        photos.len(),
+        a.photos.display()
+    );
+    let _ = robot.close().await;
+    let _ = appliance.close().await;
+    Ok(())
+}
+
+/// Motion planning of the decided point or grasp from the tuck pose (what `act` does before sending).
+fn act(
+    motion: &invigorate_motion::MotionPlanner,
+    tuck: &invigorate_motion::kinematics::ArmConfig,
+    torso: f64,
+    rec: &crate::appliance::planning::StepRecord,
+    obs: &invigorate_sim::perception::Observation,
+) {
+    let Some(d) = &rec.decision else { return };
+    let object = match d.action {
+        invigorate_msg::Action::Ask { object, .. }
+        | invigorate_msg::Action::Grasp { object, .. } => object,
+        invigorate_msg::Action::GiveUp => return,
+    };
+    let Some(p) = obs
+        .detections
+        .iter()
+        .find(|d| d.track == object)
+        .and_then(|d| d.grasp_point)
+    else {
+        return;
+    };
+    let _ = match d.action {
+        invigorate_msg::Action::Ask { .. } => motion.point_at(tuck, torso, p).map(|_| ()),
+        _ => motion
+            .grasp(
+                tuck,
+                torso,
+                &invigorate_motion::GraspTarget {
+                    position: p,
+                    yaw: 0.0,
+                    width: 0.05,
+                },
+            )
+            .map(|_| ()),
+    };
+}
+
+fn report(a: &LatencyArgs, names: &[&str], t: &[Vec<f64>], total: &[f64]) {
+    let tm = percentile(total, 0.5);
+    println!(
+        "camera frame in -> action out over {} frames (seed {}), milliseconds:\n",
+        a.frames, a.seed
+    );
+    println!("| task | median | p99 | share of the median total |");
+    println!("|---|---:|---:|---:|");
+    for (i, n) in names.iter().enumerate() {
+        let m = percentile(&t[i], 0.5);
+        println!(
+            "| {n} | {m:.2} | {:.2} | {:.0}% |",
+            percentile(&t[i], 0.99),
+            100.0 * m / tm
+        );
+    }
+    println!(
+        "| **total** | **{tm:.2}** | **{:.2}** | |",
+        percentile(total, 0.99)
+    );
+    if let Some(mb) = peak_rss_mb() {
+        println!("\npeak memory (VmHWM): {mb:.0} MB");
+    }
+}
+
+async fn run_simulated(a: LatencyArgs) -> anyhow::Result<()> {
     let world = crate::bench_cmd::world(None, None, None)?;
     let motion = invigorate_motion::default_planner();
     let endpoint = format!("tcp/127.0.0.1:{}", a.port);
@@ -120,30 +311,14 @@ pub async fn run(a: LatencyArgs) -> anyhow::Result<()> {
         .declare_subscriber(keys::SIM_FRAME)
         .await
         .map_err(|e| anyhow::anyhow!("{e}"))?;
-    let image_key = keys::ros_key(
-        invigorate_transport::ros1::IMAGE,
-        &ZenohSettings::default().bridge_namespace,
-        keys::HEAD_CAMERA_IMAGE,
-    );
-    let image_sub = appliance
-        .declare_subscriber(keys::ros_pattern(keys::HEAD_CAMERA_IMAGE))
-        .await
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
-    let mut detect = if a.no_detector {
-        None
-    } else {
-        Some(DetectStage::load(&a)?)
-    };
     tokio::time::sleep(std::time::Duration::from_millis(300)).await;
     let names = [
         "transport (scene frame)",
-        "transport (camera image)",
-        "detect + track (NanoDet, object pool)",
-        "perceive (simulated G-Net/R-Net)",
+        "perceive (simulated O-Net, G-Net, R-Net)",
         "plan",
         "act",
     ];
-    let mut t: [Vec<f64>; 6] = Default::default();
+    let mut t: [Vec<f64>; 4] = Default::default();
     let mut total = vec![];
     let torso = motion.kin.cfg.poses.work_torso;
     let tuck = motion.kin.cfg.poses.tuck;
@@ -172,21 +347,6 @@ pub async fn run(a: LatencyArgs) -> anyhow::Result<()> {
         let got = sub.recv_async().await.map_err(|e| anyhow::anyhow!("{e}"))?;
         let frame: SimFrame = serde_json::from_slice(&got.payload().to_bytes())?;
         let t1 = Instant::now();
-        let (mut t1a, mut t1b) = (t1, t1);
-        if let Some(d) = detect.as_mut() {
-            robot
-                .put(&image_key, d.image_message(k))
-                .await
-                .map_err(|e| anyhow::anyhow!("{e}"))?;
-            let img = image_sub
-                .recv_async()
-                .await
-                .map_err(|e| anyhow::anyhow!("{e}"))?;
-            let bytes = img.payload().to_bytes();
-            t1a = Instant::now();
-            d.run(&bytes)?;
-            t1b = Instant::now();
-        }
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(mix(a.seed, k as u64));
         let obs = world.perception().observe(
             &mut rng,
@@ -206,77 +366,18 @@ pub async fn run(a: LatencyArgs) -> anyhow::Result<()> {
             observation: obs.clone(),
         });
         let t3 = Instant::now();
-        if let Some(d) = &rec.decision {
-            let object = match d.action {
-                invigorate_msg::Action::Ask { object, .. }
-                | invigorate_msg::Action::Grasp { object, .. } => Some(object),
-                invigorate_msg::Action::GiveUp => None,
-            };
-            if let Some(p) = object
-                .and_then(|o| obs.detections.iter().find(|d| d.track == o))
-                .and_then(|d| d.grasp_point)
-            {
-                let _ = match d.action {
-                    invigorate_msg::Action::Ask { .. } => {
-                        motion.point_at(&tuck, torso, p).map(|_| ())
-                    }
-                    _ => motion
-                        .grasp(
-                            &tuck,
-                            torso,
-                            &invigorate_motion::GraspTarget {
-                                position: p,
-                                yaw: 0.0,
-                                width: 0.05,
-                            },
-                        )
-                        .map(|_| ()),
-                };
-            }
-        }
+        act(&motion, &tuck, torso, &rec, &obs);
         let t4 = Instant::now();
-        for (i, (x, y)) in [
-            (start, t1),
-            (t1, t1a),
-            (t1a, t1b),
-            (t1b, t2),
-            (t2, t3),
-            (t3, t4),
-        ]
-        .into_iter()
-        .enumerate()
+        for (i, (x, y)) in [(start, t1), (t1, t2), (t2, t3), (t3, t4)]
+            .into_iter()
+            .enumerate()
         {
             t[i].push((y - x).as_secs_f64() * 1e3);
         }
         total.push((t4 - start).as_secs_f64() * 1e3);
     }
-    let tm = percentile(&total, 0.5);
-    println!(
-        "camera frame in -> action out over {} frames (seed {}), milliseconds:\n",
-        a.frames, a.seed
-    );
-    println!("| task | median | p99 | share of the median total |");
-    println!("|---|---:|---:|---:|");
-    for (i, n) in names.iter().enumerate() {
-        let m = percentile(&t[i], 0.5);
-        println!(
-            "| {n} | {m:.2} | {:.2} | {:.0}% |",
-            percentile(&t[i], 0.99),
-            100.0 * m / tm
-        );
-    }
-    println!(
-        "| **total** | **{tm:.2}** | **{:.2}** | |",
-        percentile(&total, 0.99)
-    );
-    if let Some(mb) = peak_rss_mb() {
-        println!("\npeak memory (VmHWM): {mb:.0} MB");
-    }
-    if detect.is_some() {
-        println!("detect + track runs the real NanoDet on a real 1920x960 photo per frame (cycling through {}); grounding and relations are still the simulated stand-in (their networks are later issues).", a.photos.display());
-    } else {
-        println!("perception is the simulated networks' stand-in (--no-detector).");
-    }
+    report(&a, &names, &t, &total);
+    println!("perception is the simulated networks' stand-in (--simulated).");
     let _ = robot.close().await;
     let _ = appliance.close().await;
     Ok(())

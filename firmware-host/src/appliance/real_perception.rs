@@ -13,7 +13,9 @@ use invigorate_language::{Candidate, Expression, LexicalGrounder};
 use invigorate_msg::Percept;
 use invigorate_sim::perception::{Detection, Observation};
 use invigorate_transport::ros1::PointCloud;
+use invigorate_vision::nanodet::decode::ObjectProposal;
 use invigorate_vision::nanodet::{labels::COCO, rescore, Detector};
+use invigorate_vision::pool::iou;
 use invigorate_vision::{colour, stacking, ObjectPool, Proposal};
 use nalgebra::{Isometry3, Point3};
 
@@ -56,6 +58,8 @@ pub struct RealPerception {
     pool: ObjectPool,
     grounder: LexicalGrounder,
     expression: Expression,
+    /// Milliseconds of the last `observe`: detect + track, then relate + ground + grasp points.
+    pub last_ms: [f64; 2],
 }
 
 /// A cloud registered to the image may have a lower resolution: image boxes scale to its pixels.
@@ -65,6 +69,22 @@ fn to_cloud_px(b: [f64; 4], image: (u32, u32), c: &PointCloud) -> [f64; 4] {
     [b[0] * sx, b[1] * sy, b[2] * sx, b[3] * sy]
 }
 
+/// A track's colour names: those the detector found for this frame's proposal on the same object
+/// (IoU >= 0.7), else measured in the track's box.
+fn colours_of(proposals: &[ObjectProposal], bbox: [f64; 4], rgb: &RgbImage) -> Vec<String> {
+    let best = proposals
+        .iter()
+        .map(|p| (iou(&p.bbox, &bbox), p))
+        .max_by(|a, b| a.0.total_cmp(&b.0));
+    match best {
+        Some((v, p)) if v >= 0.7 => p.colours.iter().map(|c| c.name.clone()).collect(),
+        _ => colour::colours(rgb, bbox, 0.1)
+            .into_iter()
+            .map(|c| c.name)
+            .collect(),
+    }
+}
+
 impl RealPerception {
     pub fn new(detector: Arc<Detector>, expression: Expression) -> Self {
         RealPerception {
@@ -72,6 +92,7 @@ impl RealPerception {
             pool: ObjectPool::new(Default::default()),
             grounder: LexicalGrounder::new(&COCO),
             expression,
+            last_ms: [0.0; 2],
         }
     }
 
@@ -80,6 +101,7 @@ impl RealPerception {
         &mut self,
         f: &CameraFrame,
     ) -> anyhow::Result<(Observation, Vec<(u32, String)>)> {
+        let t0 = std::time::Instant::now();
         let frame = self.detector.detect(&f.rgb)?;
         let tracked: Vec<[f64; 4]> = self.pool.tracks.iter().map(|t| t.bbox).collect();
         let rescored: Vec<Vec<f64>> = rescore(&frame, &tracked)
@@ -99,6 +121,7 @@ impl RealPerception {
             .iter()
             .filter_map(|id| self.pool.tracks.iter().find(|t| t.id == *id))
             .collect();
+        let t1 = std::time::Instant::now();
         let size = (f.rgb.width(), f.rgb.height());
         let cloud = f.cloud.as_deref();
         let grasp: Vec<Option<[f64; 3]>> = tracks
@@ -114,10 +137,7 @@ impl RealPerception {
                 id: t.id,
                 bbox: t.bbox,
                 class_scores: t.scores.clone(),
-                colours: colour::colours(&f.rgb, t.bbox, 0.1)
-                    .into_iter()
-                    .map(|c| c.name)
-                    .collect(),
+                colours: colours_of(&frame.proposals, t.bbox, &f.rgb),
             })
             .collect();
         let grounding = self
@@ -151,6 +171,10 @@ impl RealPerception {
                 }
             })
             .collect();
+        self.last_ms = [
+            (t1 - t0).as_secs_f64() * 1e3,
+            t1.elapsed().as_secs_f64() * 1e3,
+        ];
         Ok((
             Observation {
                 detections,
