@@ -365,7 +365,18 @@ fn the_lexical_grounder_reaches_its_measured_accuracy_on_the_real_scenes() {
     assert!(right >= 13, "{right} of 31 right");
     let apple = results.iter().find(|r| r.expr == "the apple").unwrap();
     assert!(
-        apple.correct && apple.target_score > 0.9 && apple.best_other < 0.1,
+        apple.correct && apple.target_score > 0.99 && apple.best_other < 0.7,
         "{apple:?}"
     );
+    // The camera backend's observation model is exactly these samples (`invigorate ground fit-model`).
+    let committed: invigorate_planner::ObservationSamples =
+        serde_json::from_str(invigorate::defaults::OBSERVATION_MODEL_CAMERA_JSON).unwrap();
+    let pos: Vec<f64> = results.iter().flat_map(|r| r.positive.clone()).collect();
+    let neg: Vec<f64> = results.iter().flat_map(|r| r.negative.clone()).collect();
+    // Within 1e-6: the detector's float sums may differ in the last bits on another CPU's SIMD path.
+    let near = |a: &[f64], b: &[f64]| {
+        a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-6)
+    };
+    assert!(near(&committed.grounding.positive, &pos), "{pos:?}");
+    assert!(near(&committed.grounding.negative, &neg));
 }

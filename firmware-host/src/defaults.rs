@@ -9,6 +9,10 @@ use invigorate_planner::{ObservationModel, PlannerConfig};
 pub const PLANNER_TOML: &str = include_str!("../../config/planner.toml");
 pub const OBSERVATION_MODEL_JSON: &str = include_str!("../../config/observation-model.json");
 pub const SIM_TOML: &str = include_str!("../../config/sim.toml");
+/// The camera backend's samples: the lexical grounder measured on the real scenes
+/// (`invigorate ground fit-model`).
+pub const OBSERVATION_MODEL_CAMERA_JSON: &str =
+    include_str!("../../config/observation-model-camera.json");
 
 pub fn planner_config(path: Option<&Path>) -> anyhow::Result<PlannerConfig> {
     match path {

@@ -15,6 +15,14 @@ use serde::Deserialize;
 pub enum GroundCmd {
     /// Top-1 accuracy of the lexical grounder on shared/data/real-scenes' grounding.json files.
     Eval(EvalArgs),
+    /// Observation-model samples for the camera backend: the lexical grounder's (score, truth) pairs on
+    /// the real scenes, with the built-in relation samples.
+    FitModel {
+        #[command(flatten)]
+        eval: EvalArgs,
+        #[arg(long, default_value = "config/observation-model-camera.json")]
+        out: PathBuf,
+    },
 }
 
 #[derive(clap::Args)]
@@ -45,6 +53,10 @@ pub struct GroundResult {
     pub target_score: f64,
     pub best_other: f64,
     pub error: Option<String>,
+    /// Scores of the proposals covering the labelled object (IoU >= 0.5) and of those clearly on
+    /// something else (IoU < 0.3); boxes in between are neither.
+    pub positive: Vec<f64>,
+    pub negative: Vec<f64>,
 }
 
 /// Grounds every labelled expression under `root` (each split's grounding.json and images/).
@@ -100,6 +112,8 @@ pub fn evaluate(detector: &Detector, root: &Path) -> anyhow::Result<Vec<GroundRe
                         target_score: 0.0,
                         best_other: 0.0,
                         error: Some(e.to_string()),
+                        positive: vec![],
+                        negative: vec![],
                     });
                     continue;
                 }
@@ -126,6 +140,18 @@ pub fn evaluate(detector: &Detector, root: &Path) -> anyhow::Result<Vec<GroundRe
                 target_score: pick(true),
                 best_other: pick(false),
                 error: None,
+                positive: scores
+                    .iter()
+                    .zip(&hits)
+                    .filter(|(_, h)| **h)
+                    .map(|(s, _)| s.score)
+                    .collect(),
+                negative: scores
+                    .iter()
+                    .zip(&cands)
+                    .filter(|(_, c)| iou(&c.bbox, &l.bbox) < 0.3)
+                    .map(|(s, _)| s.score)
+                    .collect(),
             });
         }
     }
@@ -134,6 +160,33 @@ pub fn evaluate(detector: &Detector, root: &Path) -> anyhow::Result<Vec<GroundRe
 
 pub fn run(cmd: GroundCmd) -> anyhow::Result<()> {
     match cmd {
+        GroundCmd::FitModel { eval, out } => {
+            let detector = Detector::load(&eval.weights)?;
+            let results = evaluate(&detector, &eval.data)?;
+            let mut s: invigorate_planner::ObservationSamples =
+                serde_json::from_str(crate::defaults::OBSERVATION_MODEL_JSON)?;
+            s.grounding.positive = results.iter().flat_map(|r| r.positive.clone()).collect();
+            s.grounding.negative = results.iter().flat_map(|r| r.negative.clone()).collect();
+            s.source = format!(
+                "measured: `invigorate ground fit-model` ran the lexical grounder (the G-Net stand-in) on \
+                 NanoDet's proposals for the {} referring expressions of {}/*/grounding.json; positive = \
+                 scores of proposals covering the labelled object (IoU >= 0.5), negative = proposals with \
+                 IoU < 0.3 to it. Relation samples: the built-in config/observation-model.json's \
+                 (simulated; the photos have no depth for the stacking rule).",
+                results.len(),
+                eval.data.display()
+            );
+            invigorate_planner::ObservationModel::fit(&s)?;
+            std::fs::write(&out, serde_json::to_string(&s)? + "\n")
+                .with_context(|| format!("writing {}", out.display()))?;
+            eprintln!(
+                "wrote {}: {} positive and {} negative grounding samples",
+                out.display(),
+                s.grounding.positive.len(),
+                s.grounding.negative.len()
+            );
+            Ok(())
+        }
         GroundCmd::Eval(a) => {
             let detector = Detector::load(&a.weights)?;
             let results = evaluate(&detector, &a.data)?;

@@ -79,14 +79,23 @@ impl CameraRun {
     }
 
     pub async fn run(self, session: zenoh::Session) -> anyhow::Result<EpisodeReport> {
+        let model = invigorate_planner::ObservationModel::from_json(
+            defaults::OBSERVATION_MODEL_CAMERA_JSON,
+        )
+        .context("built-in config/observation-model-camera.json")?;
+        let world = invigorate_sim::World::new(
+            defaults::sim_config(None)?,
+            defaults::planner_config(None)?,
+            model,
+        );
         let setup = EpisodeSetup {
             seed: self.seed,
             policy: self.policy,
             log: self.log,
-            world: Arc::new(crate::bench_cmd::world(None, None, None)?),
+            world: Arc::new(world),
             motion: Arc::new(invigorate_motion::default_planner()),
             config: self.config,
-            observation_model_json: defaults::OBSERVATION_MODEL_JSON.to_string(),
+            observation_model_json: defaults::OBSERVATION_MODEL_CAMERA_JSON.to_string(),
             perception_panics_at: None,
             print: self.print,
             png_dir: None,

@@ -91,6 +91,10 @@ pub struct ApplianceConfig {
     /// Restarts of a failed network task before the episode stops safely.
     pub max_restarts: u32,
     pub max_steps: usize,
+    /// Camera backend: before the first percept the torso goes to the work height the grasps are
+    /// planned for, and the head looks at this base-frame point (the table's centre), if given.
+    #[serde(default)]
+    pub look_at: Option<[f64; 3]>,
 }
 
 pub const APPLIANCE_TOML: &str = include_str!("../../../config/appliance.toml");
@@ -346,6 +350,7 @@ pub async fn run_episode(
     let (frame_tx, frame_rx) = watch::channel::<Option<SimFrame>>(None);
     let (camera_tx, camera_rx) = watch::channel::<Option<real_perception::CameraFrame>>(None);
     let (head_tx, head_rx) = watch::channel::<Option<[f64; 3]>>(None);
+    let mut head_measured = head_rx.clone();
     let camera_task = match &setup.backend {
         Backend::Simulated => {
             let frames_sub = session
@@ -535,6 +540,44 @@ pub async fn run_episode(
     )
     .await;
 
+    if let Backend::Camera { .. } = &setup.backend {
+        // Get ready: the torso to the work height (every grasp is planned for it), the head onto the
+        // table; only frames taken after that count.
+        let measured = match tokio::time::timeout(
+            Duration::from_secs(1),
+            head_measured.wait_for(|h| h.is_some()),
+        )
+        .await
+        {
+            Ok(Ok(h)) => *h,
+            _ => None,
+        };
+        let [pan, tilt, torso_now] = measured.unwrap_or_else(|| {
+            log_line(
+                &mut rec,
+                "  no head/torso joint state within 1 s: planning from the work pose".into(),
+            );
+            [0.0, 0.0, torso]
+        });
+        let mut cmds = vec![];
+        match motion.torso_to(torso_now, torso) {
+            Ok(t) => cmds.push(ControllerCommand::Torso(t.trajectory)),
+            Err(e) => log_line(&mut rec, format!("  torso: {e}")),
+        }
+        if let Some(p) = cfg.look_at {
+            match motion.look_at([pan, tilt], torso, p) {
+                Ok((h, _)) => cmds.push(ControllerCommand::Head(h.trajectory)),
+                Err(e) => log_line(&mut rec, format!("  head: cannot look at {p:?}: {e}")),
+            }
+        }
+        if let Err(e) = execute(&mut link, &cmds, &clock).await {
+            link.safe_stop().await;
+            log_line(&mut rec, format!("end: safe stop: {e}"));
+            rec.finish()?;
+            anyhow::bail!("getting ready: {e}");
+        }
+        after_ns = clock.now_ns();
+    }
     let mut shutdown = setup.shutdown.clone();
     let end = 'episode: loop {
         if *shutdown.borrow() {
@@ -889,10 +932,11 @@ async fn refresh(
     let Some(q) = measured else {
         return commanded;
     };
+    // Continuous joints report any multiple of 2 pi: compare angles, not numbers.
     let off = q
         .iter()
         .zip(&commanded)
-        .map(|(a, b)| (a - b).abs())
+        .map(|(a, b)| invigorate_motion::kinematics::wrap(a - b).abs())
         .fold(0.0, f64::max);
     if off > 0.05 {
         log(format!(

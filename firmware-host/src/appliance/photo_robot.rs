@@ -1,6 +1,6 @@
 //! A Fetch stand-in for trying the real-camera pipeline without a robot: it streams one photo as the
 //! head camera (sensor_msgs/Image) with a registered point cloud of a flat table under it, publishes
-//! joint states, and accepts every arm, head and gripper goal, on the same keys and in the same
+//! joint states, and accepts every arm, torso, head and gripper goal, on the same keys and in the same
 //! encodings as the real robot behind zenoh-bridge-ros1. Questions are answered from a script.
 
 use std::collections::VecDeque;
@@ -83,6 +83,7 @@ impl PhotoRobot {
         let arm = sub(keys::ARM.goal_topic()).await?;
         let gripper = sub(keys::GRIPPER.goal_topic()).await?;
         let head = sub(keys::HEAD.goal_topic()).await?;
+        let torso_goals = sub(keys::TORSO.goal_topic()).await?;
         let say = sub(keys::SAY.to_string()).await?;
         let result_key =
             |a: keys::ActionTopics| keys::ros_key(a.result, &namespace, &a.result_topic());
@@ -109,7 +110,7 @@ impl PhotoRobot {
         // A quarter-resolution cloud: registered to the image, a 16th of the bytes.
         let cloud = ros1::encode_point_cloud(&table_cloud(&self.table, w / 4, h / 4));
         let mut arm_q = self.kin.cfg.poses.tuck;
-        let torso = self.kin.cfg.poses.work_torso;
+        let mut torso = self.kin.cfg.poses.tuck_torso;
         let mut head_q = [0.0, 0.8];
         let mut ticker = tokio::time::interval(Duration::from_millis(200));
         let ok = |goal| ActionOutcome {
@@ -138,6 +139,13 @@ impl PhotoRobot {
                         arm_q = std::array::from_fn(|i| last.positions[i]);
                     }
                     put(result_key(keys::ARM), ros1::encode_trajectory_result(&ok(goal))).await?;
+                }
+                Ok(s) = torso_goals.recv_async() => {
+                    let Ok((goal, traj)) = ros1::decode_trajectory_goal(&s.payload().to_bytes()) else { continue };
+                    if let Some(last) = traj.points.last().filter(|p| p.positions.len() == 1) {
+                        torso = last.positions[0];
+                    }
+                    put(result_key(keys::TORSO), ros1::encode_trajectory_result(&ok(goal))).await?;
                 }
                 Ok(s) = head.recv_async() => {
                     let Ok((goal, traj)) = ros1::decode_trajectory_goal(&s.payload().to_bytes()) else { continue };

@@ -10,6 +10,10 @@
 //! - colour: by the rank of the said colour among the object's colour names;
 //! - location: by rank among the objects that fit the noun and colours;
 //! - relation: how likely the object stands in the said relation to an object fitting the other phrase.
+//!
+//! The product spans several decades (a wrong class alone is a factor of 50), so the emitted score is
+//! its logarithm mapped onto [0, 1] (`to_score`): 1e-3 -> 0, 1e-2 -> 1/3, 0.1 -> 2/3, 1 -> 1. The
+//! planner's KDE observation model (bandwidth 0.05) then sees the differences that matter.
 
 use invigorate_msg::{rel, GroundingScore, ObjectId, RelationScore};
 
@@ -165,14 +169,19 @@ impl LexicalGrounder {
         cands
             .iter()
             .zip(s)
-            .map(|(c, score)| GroundingScore {
+            .map(|(c, raw)| GroundingScore {
                 object: c.id,
-                score: score.clamp(0.0, 1.0),
+                score: to_score(raw),
                 // The class term already carries the detector's view (softly): no hard class filter.
                 subject_class_score: None,
             })
             .collect()
     }
+}
+
+/// The emitted score of a raw product in (0, 1]: log10 over three decades onto [0, 1].
+pub fn to_score(raw: f64) -> f64 {
+    (1.0 + raw.max(1e-12).log10() / 3.0).clamp(0.0, 1.0)
 }
 
 /// The frame's relation scores by candidate index.
@@ -237,7 +246,29 @@ mod tests {
     fn scores(text: &str, cands: &[Candidate], rels: &[RelationScore]) -> Vec<f64> {
         let g = LexicalGrounder::new(&CLASSES);
         let e = Expression::parse(text).unwrap();
-        g.ground(&e, cands, rels).iter().map(|s| s.score).collect()
+        // Back to the raw products, which the documented terms multiply to.
+        g.ground(&e, cands, rels)
+            .iter()
+            .map(|s| 10f64.powf(3.0 * (s.score - 1.0)))
+            .collect()
+    }
+
+    fn close(got: &[f64], want: &[f64]) {
+        assert!(
+            got.iter()
+                .zip(want)
+                .all(|(g, w)| (g - w).abs() < 1e-9 * w.max(1e-3)),
+            "{got:?} vs {want:?}"
+        );
+    }
+
+    #[test]
+    fn the_emitted_score_is_three_decades_of_log() {
+        assert_eq!(to_score(1.0), 1.0);
+        assert!((to_score(0.1) - 2.0 / 3.0).abs() < 1e-12);
+        assert!((to_score(0.01) - 1.0 / 3.0).abs() < 1e-12);
+        assert_eq!(to_score(1e-4), 0.0);
+        assert_eq!(to_score(0.0), 0.0);
     }
 
     fn scene() -> Vec<Candidate> {
@@ -255,19 +286,19 @@ mod tests {
         // "the cup": class term min(1, s / 0.4) -> 1, 1, 0.075, 0.02 (floor), times objectness
         // 0.3 + 0.7 * min(1, best class score / 0.4): 1, 1, 1, 0.825 (object 4's best is 0.3).
         let s = scores("the cup", &c, &[]);
-        assert_eq!(s, vec![1.0, 1.0, 0.075, 0.02 * 0.825]);
+        close(&s, &[1.0, 1.0, 0.075, 0.02 * 0.825]);
         // "the blue cup": colour rank 0 -> 1, absent -> 0.08.
         let s = scores("the blue cup", &c, &[]);
-        assert!((s[0] - 0.08).abs() < 1e-12 && s[1] == 1.0, "{s:?}");
+        close(&s[..2], &[0.08, 1.0]);
         // "the white cup": white is the second colour name of cup 1 -> 0.6.
-        assert!((scores("the white cup", &c, &[])[0] - 0.6).abs() < 1e-12);
+        close(&scores("the white cup", &c, &[])[..1], &[0.6]);
         // "the right cup": of the two cups, 2 is rightmost -> 1; cup 1 ranks second -> 0.3.
         let s = scores("the right cup", &c, &[]);
-        assert_eq!((s[1], s[0]), (1.0, 0.3));
+        close(&[s[1], s[0]], &[1.0, 0.3]);
         // A box has no COCO class: the bottle (0.7 of a known class) scores 1 - 0.8 = 0.2; the
         // "book" score of object 4 does not count against it.
         let s = scores("the box", &c, &[]);
-        assert!((s[2] - 0.2).abs() < 1e-12 && s[3] == 0.825, "{s:?}");
+        close(&s[2..], &[0.2, 0.825]);
     }
 
     #[test]

@@ -289,6 +289,30 @@ impl MotionPlanner {
     }
 
     /// Head pan/tilt trajectory to look at a table point.
+    /// The torso from `current` to `goal` (metres of lift), within its limits.
+    pub fn torso_to(&self, current: f64, goal: f64) -> Result<Planned, MotionError> {
+        let t = &self.kin.cfg.torso;
+        if !(t.lower..=t.upper).contains(&goal) || !current.is_finite() {
+            return Err(MotionError::OutOfLimits(format!(
+                "torso {current:.3} -> {goal:.3} m: the lift moves within [{}, {}]",
+                t.lower, t.upper
+            )));
+        }
+        let limits = Limits {
+            names: vec![t.name.clone()],
+            lower: vec![t.lower],
+            upper: vec![t.upper],
+            velocity: vec![t.max_velocity],
+            acceleration: vec![t.max_acceleration],
+            jerk: vec![t.max_jerk],
+        };
+        plan_segments(
+            &limits,
+            &[vec![current.clamp(t.lower, t.upper)], vec![goal]],
+            self.kin.cfg.controller_rate_hz,
+        )
+    }
+
     pub fn look_at(
         &self,
         current: [f64; 2],
