@@ -158,6 +158,22 @@ pub fn boot_networks(manifest: &Path) -> anyhow::Result<Networks> {
     Ok(nets)
 }
 
+/// Boot from the manifest next to the binary's sources, printing each verified network's line.
+pub fn boot_and_report() -> anyhow::Result<Networks> {
+    let manifest =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../weights/manifest.toml");
+    let nets = boot_networks(&manifest)?;
+    for n in &nets.ready {
+        println!(
+            "boot: {} verified (sha256 {}...) and warmed up in {:.0} ms",
+            n.name,
+            &n.sha256[..12.min(n.sha256.len())],
+            n.warmup_ms
+        );
+    }
+    Ok(nets)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

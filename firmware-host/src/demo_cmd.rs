@@ -224,18 +224,8 @@ pub async fn demo_episode(
 
 pub async fn run_demo(a: DemoArgs) -> anyhow::Result<()> {
     let policy: Policy = a.policy.parse()?;
-    // Boot: every weight file present and intact (weights/manifest.toml next to the binary's sources).
-    let manifest =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../weights/manifest.toml");
-    let nets = crate::boot::boot_networks(&manifest)?;
-    for n in &nets.ready {
-        println!(
-            "boot: {} verified (sha256 {}...) and warmed up in {:.0} ms",
-            n.name,
-            &n.sha256[..12.min(n.sha256.len())],
-            n.warmup_ms
-        );
-    }
+    // Boot: every weight file present and intact, each network loaded and run once.
+    let nets = crate::boot::boot_and_report()?;
     if nets.detector.is_some() {
         println!("boot: the simulated table has no photographs, so the detector waits; the simulator's perception stands in");
     }

@@ -37,6 +37,19 @@ pub struct LatencyArgs {
     simulated: bool,
 }
 
+/// The appliance's session listening on loopback `port` and a robot-side peer connected to it.
+async fn loopback_pair(port: u16) -> anyhow::Result<(zenoh::Session, zenoh::Session)> {
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let appliance = ZenohSettings {
+        listen: vec![endpoint.clone()],
+        ..Default::default()
+    }
+    .open()
+    .await?;
+    let robot = ZenohSettings::peer_connecting_to(&endpoint).open().await?;
+    Ok((appliance, robot))
+}
+
 fn percentile(v: &[f64], q: f64) -> f64 {
     let mut s = v.to_vec();
     s.sort_by(|a, b| a.total_cmp(b));
@@ -96,14 +109,7 @@ async fn run_camera(a: LatencyArgs) -> anyhow::Result<()> {
     let detector = std::sync::Arc::new(invigorate_vision::nanodet::Detector::load(&a.weights)?);
     let photos = photos_with_expressions(&a.photos)?;
     anyhow::ensure!(!photos.is_empty(), "no photos under {}", a.photos.display());
-    let endpoint = format!("tcp/127.0.0.1:{}", a.port);
-    let appliance = ZenohSettings {
-        listen: vec![endpoint.clone()],
-        ..Default::default()
-    }
-    .open()
-    .await?;
-    let robot = ZenohSettings::peer_connecting_to(&endpoint).open().await?;
+    let (appliance, robot) = loopback_pair(a.port).await?;
     let ns = ZenohSettings::default().bridge_namespace;
     let image_key = keys::ros_key(ros1::IMAGE, &ns, keys::HEAD_CAMERA_IMAGE);
     let cloud_key = keys::ros_key(ros1::POINT_CLOUD2, &ns, keys::HEAD_CAMERA_POINTS);
@@ -299,14 +305,7 @@ fn report(a: &LatencyArgs, names: &[&str], t: &[Vec<f64>], total: &[f64]) {
 async fn run_simulated(a: LatencyArgs) -> anyhow::Result<()> {
     let world = crate::bench_cmd::world(None, None, None)?;
     let motion = invigorate_motion::default_planner();
-    let endpoint = format!("tcp/127.0.0.1:{}", a.port);
-    let appliance = ZenohSettings {
-        listen: vec![endpoint.clone()],
-        ..Default::default()
-    }
-    .open()
-    .await?;
-    let robot = ZenohSettings::peer_connecting_to(&endpoint).open().await?;
+    let (appliance, robot) = loopback_pair(a.port).await?;
     let sub = appliance
         .declare_subscriber(keys::SIM_FRAME)
         .await

@@ -137,17 +137,8 @@ pub async fn spawn_photo_robot(
 
 pub async fn run(a: RunArgs) -> anyhow::Result<()> {
     let policy: Policy = a.policy.parse()?;
-    let manifest =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../weights/manifest.toml");
-    let nets = crate::boot::boot_networks(&manifest)?;
-    for n in &nets.ready {
-        println!(
-            "boot: {} verified (sha256 {}...) and warmed up in {:.0} ms",
-            n.name,
-            &n.sha256[..12.min(n.sha256.len())],
-            n.warmup_ms
-        );
-    }
+    // Boot: every weight file present and intact, each network loaded and run once.
+    let nets = crate::boot::boot_and_report()?;
     let detector = nets
         .detector
         .clone()

@@ -203,6 +203,24 @@ struct PerceiveRequest {
     step: u64,
 }
 
+/// The newest frame valid at or after `after_ns` (waiting for one); None once the camera is gone.
+async fn newest_after<T: Clone>(
+    frames: &mut watch::Receiver<Option<T>>,
+    after_ns: u64,
+    stamp: impl Fn(&T) -> u64,
+) -> Option<T> {
+    loop {
+        if let Some(f) = frames
+            .borrow_and_update()
+            .as_ref()
+            .filter(|f| stamp(f) >= after_ns)
+        {
+            return Some(f.clone());
+        }
+        frames.changed().await.ok()?;
+    }
+}
+
 /// The perception task: the simulated networks, run on the newest frame valid after `after_ns`.
 async fn perceive_task(
     world: Arc<World>,
@@ -215,17 +233,8 @@ async fn perceive_task(
     let mut tracks = Tracks::default();
     while let Some(req) = rx.recv().await {
         let mut frames = frames.clone();
-        let frame = loop {
-            if let Some(f) = frames
-                .borrow_and_update()
-                .as_ref()
-                .filter(|f| f.stamp_ns >= req.after_ns)
-            {
-                break f.clone();
-            }
-            if frames.changed().await.is_err() {
-                return;
-            }
+        let Some(frame) = newest_after(&mut frames, req.after_ns, |f| f.stamp_ns).await else {
+            return;
         };
         if panic_at == Some(req.step) {
             panic!("simulated perception fault at step {}", req.step);
@@ -269,17 +278,8 @@ async fn camera_perceive_task(
     while let Some(req) = rx.recv().await {
         let mut frames = frames.clone();
         loop {
-            let frame = loop {
-                if let Some(f) = frames
-                    .borrow_and_update()
-                    .as_ref()
-                    .filter(|f| f.stamp_ns >= req.after_ns)
-                {
-                    break f.clone();
-                }
-                if frames.changed().await.is_err() {
-                    return;
-                }
+            let Some(frame) = newest_after(&mut frames, req.after_ns, |f| f.stamp_ns).await else {
+                return;
             };
             let mut p = perception
                 .take()
@@ -427,28 +427,20 @@ pub async fn run_episode(
             let Ok(js) = ros1::decode_joint_state(&s.payload().to_bytes()) else {
                 continue; // malformed: reported by nobody's decision, the next one replaces it
             };
-            let head: Option<Vec<f64>> = head_names
-                .iter()
-                .map(|n| {
-                    js.name
-                        .iter()
-                        .position(|m| m == n)
-                        .and_then(|i| js.position.get(i).copied())
-                })
-                .collect();
-            if let Some(h) = head.filter(|h| h.iter().all(|v| v.is_finite())) {
+            // Each group only when every one of its joints is in the message and finite.
+            let group = |names: &[String]| -> Option<Vec<f64>> {
+                names
+                    .iter()
+                    .map(|n| {
+                        let i = js.name.iter().position(|m| m == n)?;
+                        js.position.get(i).copied().filter(|v| v.is_finite())
+                    })
+                    .collect()
+            };
+            if let Some(h) = group(&head_names) {
                 let _ = head_tx.send(Some([h[0], h[1], h[2]]));
             }
-            let q: Option<Vec<f64>> = arm_names
-                .iter()
-                .map(|n| {
-                    js.name
-                        .iter()
-                        .position(|m| m == n)
-                        .and_then(|i| js.position.get(i).copied())
-                })
-                .collect();
-            if let Some(q) = q.filter(|q| q.iter().all(|v| v.is_finite())) {
+            if let Some(q) = group(&arm_names) {
                 let _ = joints_tx.send(Some(std::array::from_fn(|i| q[i])));
             }
         }

@@ -72,19 +72,13 @@ impl PhotoRobot {
         namespace: String,
         mut stop: tokio::sync::watch::Receiver<bool>,
     ) -> anyhow::Result<()> {
-        let sub = |t: String| {
-            let s = session.clone();
-            async move {
-                s.declare_subscriber(keys::ros_pattern(&t))
-                    .await
-                    .map_err(|e| anyhow::anyhow!("{e}"))
-            }
-        };
-        let arm = sub(keys::ARM.goal_topic()).await?;
-        let gripper = sub(keys::GRIPPER.goal_topic()).await?;
-        let head = sub(keys::HEAD.goal_topic()).await?;
-        let torso_goals = sub(keys::TORSO.goal_topic()).await?;
-        let say = sub(keys::SAY.to_string()).await?;
+        let super::sim_robot::RobotInputs {
+            arm,
+            gripper,
+            head,
+            torso: torso_goals,
+            say,
+        } = super::sim_robot::RobotInputs::subscribe(&session).await?;
         let result_key =
             |a: keys::ActionTopics| keys::ros_key(a.result, &namespace, &a.result_topic());
         let put = |key: String, payload: Vec<u8>| {

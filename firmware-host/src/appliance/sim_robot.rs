@@ -19,6 +19,37 @@ use serde::{Deserialize, Serialize};
 /// A camera frame of the simulated table. It carries the simulator's ground truth (the scene and the
 /// person's utterance) so the simulated networks can produce their noisy outputs from it; a real
 /// robot's frame carries pixels and depth instead.
+type Inbox = zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
+
+/// What a robot-side peer (simulated or stand-in) listens to: the controllers' goals and the speech.
+pub struct RobotInputs {
+    pub arm: Inbox,
+    pub gripper: Inbox,
+    pub head: Inbox,
+    pub torso: Inbox,
+    pub say: Inbox,
+}
+
+impl RobotInputs {
+    pub async fn subscribe(session: &zenoh::Session) -> anyhow::Result<Self> {
+        let sub = |t: String| {
+            let s = session.clone();
+            async move {
+                s.declare_subscriber(keys::ros_pattern(&t))
+                    .await
+                    .map_err(|e| anyhow::anyhow!("{e}"))
+            }
+        };
+        Ok(RobotInputs {
+            arm: sub(keys::ARM.goal_topic()).await?,
+            gripper: sub(keys::GRIPPER.goal_topic()).await?,
+            head: sub(keys::HEAD.goal_topic()).await?,
+            torso: sub(keys::TORSO.goal_topic()).await?,
+            say: sub(keys::SAY.to_string()).await?,
+        })
+    }
+}
+
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct SimFrame {
     pub seq: u64,
@@ -133,18 +164,13 @@ impl SimRobot {
         namespace: String,
         mut stop: tokio::sync::watch::Receiver<bool>,
     ) -> anyhow::Result<()> {
-        let sub = |t: String| {
-            let s = session.clone();
-            async move {
-                s.declare_subscriber(keys::ros_pattern(&t))
-                    .await
-                    .map_err(|e| anyhow::anyhow!("{e}"))
-            }
-        };
-        let arm = sub(keys::ARM.goal_topic()).await?;
-        let gripper = sub(keys::GRIPPER.goal_topic()).await?;
-        let head = sub(keys::HEAD.goal_topic()).await?;
-        let say = sub(keys::SAY.to_string()).await?;
+        let RobotInputs {
+            arm,
+            gripper,
+            head,
+            say,
+            ..
+        } = RobotInputs::subscribe(&session).await?;
         let result_key =
             |a: keys::ActionTopics| keys::ros_key(a.result, &namespace, &a.result_topic());
         let mut ticker = tokio::time::interval(Duration::from_millis(50));
