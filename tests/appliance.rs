@@ -210,9 +210,10 @@ async fn a_real_photo_episode_hands_over_the_named_object() {
     config.zenoh.listen = vec!["tcp/127.0.0.1:17514".into()];
     let appliance = config.zenoh.open().await.unwrap();
     let ns = config.zenoh.bridge_namespace.clone();
-    let (robot, stop, task) = invigorate::run_cmd::spawn_photo_robot(photo, 17514, ns, vec![])
-        .await
-        .unwrap();
+    let (robot, stop, task) =
+        invigorate::run_cmd::spawn_photo_robot(photo, 17514, ns, Some(vec![]))
+            .await
+            .unwrap();
     let report = CameraRun::new(config, detector(), "pass me the apple", log("photo"))
         .run(appliance.clone())
         .await

@@ -64,6 +64,7 @@ pub fn peak_rss_mb() -> Option<f64> {
 }
 
 pub async fn run(a: LatencyArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(a.frames >= 1, "--frames: at least 1");
     if a.simulated {
         run_simulated(a).await
     } else {
@@ -104,7 +105,14 @@ fn photos_with_expressions(
 async fn run_camera(a: LatencyArgs) -> anyhow::Result<()> {
     use crate::appliance::real_perception::{CameraFrame, RealPerception};
     use invigorate_transport::ros1;
-    let world = crate::bench_cmd::world(None, None, None)?;
+    // The camera backend's observation model, as `invigorate run` plans with it.
+    let world = invigorate_sim::World::new(
+        crate::defaults::sim_config(None)?,
+        crate::defaults::planner_config(None)?,
+        invigorate_planner::ObservationModel::from_json(
+            crate::defaults::OBSERVATION_MODEL_CAMERA_JSON,
+        )?,
+    );
     let motion = invigorate_motion::default_planner();
     let detector = std::sync::Arc::new(invigorate_vision::nanodet::Detector::load(&a.weights)?);
     let photos = photos_with_expressions(&a.photos)?;
@@ -140,7 +148,7 @@ async fn run_camera(a: LatencyArgs) -> anyhow::Result<()> {
         let (photo, expression) = &photos[(k / 10) % photos.len()];
         if k % 10 == 0 {
             let e = invigorate_language::Expression::parse(expression)?;
-            perception = Some(RealPerception::new(detector.clone(), e));
+            perception = Some(RealPerception::new(detector.clone(), e, 1));
             task = Some(PlanningTask::new(
                 world.planner.clone(),
                 world.model.clone(),
@@ -188,6 +196,11 @@ async fn run_camera(a: LatencyArgs) -> anyhow::Result<()> {
                 (Ok(Ok(c)), Ok(Ok(i))) => break (start, c, i),
                 _ => {
                     dropped += 1;
+                    anyhow::ensure!(
+                        dropped <= 20,
+                        "the transport dropped 20 frames: is something else using port {}?",
+                        a.port
+                    );
                     while cloud_sub.try_recv().ok().flatten().is_some() {}
                     while image_sub.try_recv().ok().flatten().is_some() {}
                 }
@@ -201,6 +214,7 @@ async fn run_camera(a: LatencyArgs) -> anyhow::Result<()> {
             stamp_ns: k as u64,
             rgb: std::sync::Arc::new(rgb),
             cloud: Some(std::sync::Arc::new(cloud)),
+            cloud_stamp_ns: k as u64,
         };
         let (obs, _captions) = p.observe(&frame)?;
         let t4 = Instant::now();

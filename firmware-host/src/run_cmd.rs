@@ -110,12 +110,12 @@ impl CameraRun {
 }
 
 /// The photo stand-in robot, connecting to the appliance on loopback `port`; it replies to questions
-/// with `replies` in order, then "no".
+/// with `replies` in order, then "no" (None: it leaves the answers to somebody else).
 pub async fn spawn_photo_robot(
     photo: image::RgbImage,
     port: u16,
     namespace: String,
-    replies: Vec<String>,
+    replies: Option<Vec<String>>,
 ) -> anyhow::Result<(
     zenoh::Session,
     tokio::sync::watch::Sender<bool>,
@@ -127,7 +127,7 @@ pub async fn spawn_photo_robot(
     let robot = PhotoRobot {
         photo,
         kin: invigorate_motion::default_planner().kin,
-        replies: replies.into(),
+        replies: replies.map(Into::into),
         table: TablePlane::default(),
     };
     let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
@@ -160,7 +160,7 @@ pub async fn run(a: RunArgs) -> anyhow::Result<()> {
     let mut stand_in = None;
     if let Some(rgb) = photo {
         let ns = config.zenoh.bridge_namespace.clone();
-        let (s, stop, task) = spawn_photo_robot(rgb, a.port, ns, vec![]).await?;
+        let (s, stop, task) = spawn_photo_robot(rgb, a.port, ns, None).await?;
         // The terminal answers on the answer key, as a speech-to-text node would.
         let key = keys::ros_key(ros1::STRING, &config.zenoh.bridge_namespace, keys::ANSWER);
         let answers = s.clone();

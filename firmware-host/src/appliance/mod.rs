@@ -273,12 +273,19 @@ async fn camera_perceive_task(
     frames: watch::Receiver<Option<real_perception::CameraFrame>>,
     mut rx: mpsc::Receiver<PerceiveRequest>,
     tx: mpsc::Sender<Perceived>,
+    next_id: Arc<std::sync::atomic::AtomicU32>,
 ) {
-    let mut perception = Some(real_perception::RealPerception::new(detector, expression));
+    use std::sync::atomic::Ordering;
+    let first = next_id.load(Ordering::SeqCst);
+    let mut perception = Some(real_perception::RealPerception::new(
+        detector, expression, first,
+    ));
     while let Some(req) = rx.recv().await {
         let mut frames = frames.clone();
         loop {
-            let Some(frame) = newest_after(&mut frames, req.after_ns, |f| f.stamp_ns).await else {
+            // Image and cloud must both be newer than the last motion.
+            let Some(frame) = newest_after(&mut frames, req.after_ns, |f| f.valid_from_ns()).await
+            else {
                 return;
             };
             let mut p = perception
@@ -290,6 +297,7 @@ async fn camera_perceive_task(
             })
             .await
             .expect("camera perception panicked");
+            next_id.store(p.next_id(), Ordering::SeqCst);
             perception = Some(p);
             match result {
                 Ok((stamp, obs, captions)) => {
@@ -380,7 +388,7 @@ pub async fn run_episode(
             let motion = setup.motion.clone();
             let base = motion.kin.cfg.base_frame.clone();
             tokio::spawn(async move {
-                let mut cloud: Option<Arc<invigorate_transport::ros1::PointCloud>> = None;
+                let mut cloud: Option<(u64, Arc<invigorate_transport::ros1::PointCloud>)> = None;
                 loop {
                     tokio::select! {
                         Ok(s) = images.recv_async() => match camera::rgb_from_message(&s.payload().to_bytes()) {
@@ -388,20 +396,22 @@ pub async fn run_episode(
                                 let _ = camera_tx.send(Some(real_perception::CameraFrame {
                                     stamp_ns: clock.now_ns(),
                                     rgb: Arc::new(rgb),
-                                    cloud: cloud.clone(),
+                                    cloud_stamp_ns: cloud.as_ref().map_or(0, |c| c.0),
+                                    cloud: cloud.as_ref().map(|c| c.1.clone()),
                                 }));
                             }
                             Err(e) => eprintln!("camera-in: dropping an image: {e:#}"),
                         },
                         Ok(s) = clouds.recv_async() => match ros1::decode_point_cloud(&s.payload().to_bytes()) {
-                            Ok(c) if c.frame_id == base => cloud = Some(Arc::new(c)),
-                            Ok(c) => match *head_rx.borrow() {
+                            Ok(c) if c.frame_id == base => cloud = Some((clock.now_ns(), Arc::new(c))),
+                            Ok(c) if c.frame_id == real_perception::OPTICAL_FRAME => match *head_rx.borrow() {
                                 Some([pan, tilt, torso]) => {
                                     let pose = motion.kin.camera_optical_pose(torso, pan, tilt);
-                                    cloud = Some(Arc::new(real_perception::cloud_to_base(&c, &pose)));
+                                    cloud = Some((clock.now_ns(), Arc::new(real_perception::cloud_to_base(&c, &pose))));
                                 }
                                 None => eprintln!("camera-in: a cloud in '{}' before any head joint state: dropped", c.frame_id),
                             },
+                            Ok(c) => eprintln!("camera-in: a cloud in frame '{}' (neither '{base}' nor '{}'): dropped", c.frame_id, real_perception::OPTICAL_FRAME),
                             Err(e) => eprintln!("camera-in: dropping a point cloud: {e}"),
                         },
                         else => break,
@@ -466,6 +476,8 @@ pub async fn run_episode(
             }
         },
     };
+    // Track ids survive a restart of the perception task (the planner's belief is keyed by them).
+    let track_ids = Arc::new(std::sync::atomic::AtomicU32::new(1));
     let spawn_perception = |rx: mpsc::Receiver<PerceiveRequest>| match &setup.backend {
         Backend::Simulated => tokio::spawn(perceive_task(
             setup.world.clone(),
@@ -481,6 +493,7 @@ pub async fn run_episode(
             camera_rx.clone(),
             rx,
             obs_tx.clone(),
+            track_ids.clone(),
         )),
     };
     let mut perception = spawn_perception(req_rx_holder.take().expect("receiver"));
@@ -795,6 +808,7 @@ pub async fn run_episode(
                     object, hand_over, ..
                 } => {
                     let det = obs.detections.iter().find(|d| d.track == object);
+                    let reachable = det.and_then(|d| d.grasp_point).is_some();
                     let removed = match det.and_then(|d| d.grasp_point) {
                         None => {
                             log_line(
@@ -872,7 +886,8 @@ pub async fn run_episode(
                     });
                     rec.step(clock.now_ns(), &acted)?;
                     steps.push(acted);
-                    if hand_over {
+                    // Without points behind the box the gripper closed on nothing: nothing to hand over.
+                    if hand_over && reachable {
                         say("Here you go.".into()).await?;
                         break 'episode EpisodeEnd::HandedOver(object);
                     }

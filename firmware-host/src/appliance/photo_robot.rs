@@ -14,8 +14,9 @@ use invigorate_transport::ros1::{self, status, ActionOutcome, PointCloud};
 pub struct PhotoRobot {
     pub photo: RgbImage,
     pub kin: Kinematics,
-    /// Replies to the robot's questions, in order; "no" once they run out.
-    pub replies: VecDeque<String>,
+    /// Replies to the robot's questions, in order, "no" once they run out; None: somebody else
+    /// answers (a person at the terminal).
+    pub replies: Option<VecDeque<String>>,
     /// Table surface seen in the photo (base frame): x from the far edge at the image top to the near
     /// edge at the bottom, y from left to right, everything at height z.
     pub table: TablePlane,
@@ -154,10 +155,10 @@ impl PhotoRobot {
                 }
                 Ok(s) = say.recv_async() => {
                     let Ok(text) = ros1::decode_string(&s.payload().to_bytes()) else { continue };
-                    if !text.starts_with("Do you mean") {
+                    let Some(replies) = self.replies.as_mut().filter(|_| text.starts_with("Do you mean")) else {
                         continue;
-                    }
-                    let reply = self.replies.pop_front().unwrap_or_else(|| "no".into());
+                    };
+                    let reply = replies.pop_front().unwrap_or_else(|| "no".into());
                     put(keys::ros_key(ros1::STRING, &namespace, keys::ANSWER), ros1::encode_string(&reply)).await?;
                 }
             }

@@ -23,6 +23,9 @@ use nalgebra::{Isometry3, Point3};
 pub const STAND_INS: &str =
     "O-Net: NanoDet (real network); G-Net: lexical grounder (stand-in); R-Net: point-cloud stacking rule (stand-in)";
 
+/// The frame a head-camera cloud comes in when it is not already in the base frame.
+pub const OPTICAL_FRAME: &str = "head_camera_rgb_optical_frame";
+
 /// One camera frame: the colour image, the registered cloud (if one came) already in the base frame.
 #[derive(Clone)]
 pub struct CameraFrame {
@@ -30,6 +33,29 @@ pub struct CameraFrame {
     pub stamp_ns: u64,
     pub rgb: Arc<RgbImage>,
     pub cloud: Option<Arc<PointCloud>>,
+    /// When the cloud arrived (appliance clock).
+    pub cloud_stamp_ns: u64,
+}
+
+impl CameraFrame {
+    /// The older of image and cloud: a frame shows the table after a motion only if both do.
+    pub fn valid_from_ns(&self) -> u64 {
+        match self.cloud {
+            Some(_) => self.stamp_ns.min(self.cloud_stamp_ns),
+            None => self.stamp_ns,
+        }
+    }
+}
+
+/// A cloud the boxes can be looked up in: organised, and with the image's aspect ratio (registered
+/// to it, at any resolution).
+fn registered(c: &PointCloud, image: (u32, u32)) -> Option<&PointCloud> {
+    let ok = c.height > 1
+        && c.width > 1
+        && c.points.len() == (c.width * c.height) as usize
+        && ((c.width as f64 / c.height as f64) / (image.0 as f64 / image.1 as f64) - 1.0).abs()
+            < 0.02;
+    ok.then_some(c)
 }
 
 /// Moves a cloud into the base frame (`camera_in_base`: the pose of the cloud's frame).
@@ -86,14 +112,20 @@ fn colours_of(proposals: &[ObjectProposal], bbox: [f64; 4], rgb: &RgbImage) -> V
 }
 
 impl RealPerception {
-    pub fn new(detector: Arc<Detector>, expression: Expression) -> Self {
+    /// `first_id`: the first track id (above every id handed out before a restart).
+    pub fn new(detector: Arc<Detector>, expression: Expression, first_id: u32) -> Self {
         RealPerception {
             detector,
-            pool: ObjectPool::new(Default::default()),
+            pool: ObjectPool::starting_at(Default::default(), first_id),
             grounder: LexicalGrounder::new(&COCO),
             expression,
             last_ms: [0.0; 2],
         }
+    }
+
+    /// The id the next new track gets.
+    pub fn next_id(&self) -> u32 {
+        self.pool.next_id()
     }
 
     /// Detect, track, relate, ground; captions for questions ("the red cup").
@@ -123,7 +155,7 @@ impl RealPerception {
             .collect();
         let t1 = std::time::Instant::now();
         let size = (f.rgb.width(), f.rgb.height());
-        let cloud = f.cloud.as_deref();
+        let cloud = f.cloud.as_deref().and_then(|c| registered(c, size));
         let grasp: Vec<Option<[f64; 3]>> = tracks
             .iter()
             .map(|t| cloud.and_then(|c| c.box_centre(to_cloud_px(t.bbox, size, c))))

@@ -90,8 +90,10 @@ impl Expression {
     /// nor a filler is an error naming it: better to ask again than to ground half a sentence.
     pub fn parse(text: &str) -> Result<Expression, LanguageError> {
         let lower = text.to_lowercase();
+        // "I'd" -> "id" (a filler), never a stray "d".
         let cleaned: String = lower
             .chars()
+            .filter(|c| !matches!(c, '\'' | '\u{2019}'))
             .map(|c| {
                 if c.is_alphanumeric() || c == '-' {
                     c
@@ -100,11 +102,41 @@ impl Expression {
                 }
             })
             .collect();
-        let words: Vec<&str> = cleaned.split_whitespace().collect();
-        if words.is_empty() {
+        let all: Vec<&str> = cleaned.split_whitespace().collect();
+        if all.is_empty() {
             return Err(LanguageError::NoObject(text.to_string()));
         }
-        let split = (0..words.len()).find_map(|i| relation_at(&words, i).map(|(r, n)| (i, r, n)));
+        // "on the left", "in the middle", "at the back": a place, not a relation.
+        let mut words: Vec<&str> = Vec::with_capacity(all.len());
+        let mut i = 0;
+        while i < all.len() {
+            let w = all[i];
+            let skip = 1 + usize::from(all.get(i + 1) == Some(&"the"));
+            let place = all.get(i + skip).copied();
+            let next = all.get(i + skip + 1).copied();
+            let phrase_ends =
+                next.is_none_or(|x| x == "side" || relation_at(&all, i + skip + 1).is_some());
+            if matches!(w, "on" | "in" | "at" | "to")
+                && place.is_some_and(|p| location(p).is_some())
+                && phrase_ends
+            {
+                words.extend(place);
+                i += skip + 1;
+                continue;
+            }
+            words.push(w);
+            i += 1;
+        }
+        // A relation only after the subject's noun: "hand over the cup" is a request, not "over".
+        let has_noun = |ws: &[&str]| {
+            ws.iter()
+                .any(|w| vocabulary::noun(w).is_some() || *w == "one")
+        };
+        let split = (0..words.len()).find_map(|i| {
+            relation_at(&words, i)
+                .filter(|_| has_noun(&words[..i]))
+                .map(|(r, n)| (i, r, n))
+        });
         let (subject_words, relation) = match split {
             Some((i, r, n)) => (&words[..i], Some((r, &words[i + n..]))),
             None => (&words[..], None),
@@ -209,6 +241,34 @@ mod tests {
         assert_eq!(e.subject.noun, "can");
         let e = Expression::parse("the red one").unwrap();
         assert_eq!(e.subject.noun, "object");
+        // Places said with a preposition, requests with "over", apostrophes.
+        let e = Expression::parse("the cup on the left").unwrap();
+        assert_eq!(
+            (e.subject.noun.as_str(), e.subject.location),
+            ("cup", Some(Location::Left))
+        );
+        assert!(e.relation.is_none());
+        let e = Expression::parse("the one on the left").unwrap();
+        assert_eq!(
+            (e.subject.noun.as_str(), e.subject.location),
+            ("object", Some(Location::Left))
+        );
+        let e = Expression::parse("the cup in the middle").unwrap();
+        assert_eq!(e.subject.location, Some(Location::Middle));
+        let e = Expression::parse("the bottle at the back").unwrap();
+        assert_eq!(e.subject.location, Some(Location::Back));
+        let e = Expression::parse("the cup on the left side under the book").unwrap();
+        assert_eq!(e.subject.location, Some(Location::Left));
+        assert_eq!(e.relation.unwrap().0, Relation::Under);
+        let e = Expression::parse("Hand over the cup, please!").unwrap();
+        assert_eq!(e.subject.noun, "cup");
+        assert!(e.relation.is_none());
+        let e = Expression::parse("I'd like the cup on the book").unwrap();
+        assert_eq!(e.relation.unwrap().0, Relation::On);
+        let e = Expression::parse("can you give me the knife next to the apple").unwrap();
+        assert_eq!(e.subject.noun, "knife");
+        let (r, other) = e.relation.unwrap();
+        assert_eq!((r, other.noun.as_str()), (Relation::Near, "apple"));
     }
 
     #[test]

@@ -200,7 +200,8 @@ pub const FILLERS: &[&str] = &[
     "the", "a", "an", "me", "pass", "give", "hand", "get", "grab", "fetch", "bring", "please",
     "pick", "up", "i", "want", "need", "would", "like", "could", "you", "that", "this", "one",
     "to", "of", "is", "it", "which", "small", "big", "large", "little", "tall", "short", "long",
-    "side", "some", "my", "there", "and",
+    "side", "some", "my", "there", "and", "id", "im", "in", "at", "over", "here", "thanks",
+    "thank",
 ];
 
 pub fn noun(word: &str) -> Option<&'static Noun> {

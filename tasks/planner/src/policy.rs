@@ -313,7 +313,8 @@ fn clearing_first(
     let m = &macros[t];
     let first = m.first_grasp?;
     let a = belief.index_of(first)?;
-    (Goal::Object(first) != m.goal && pi[a] <= cfg.clear_max_risk)
+    // p > 0: the sampled graphs put something of `first` over the goal (not the no-evidence fallback).
+    (Goal::Object(first) != m.goal && pi[a] <= cfg.clear_max_risk && m.p > 0.0)
         .then_some(Choice::GraspMacro { goal: m.goal })
 }
 

@@ -96,11 +96,22 @@ fn check(p: &Proposal, k: usize, classes: Option<usize>) -> Result<(), VisionErr
 
 impl ObjectPool {
     pub fn new(cfg: PoolConfig) -> Self {
+        Self::starting_at(cfg, 1)
+    }
+
+    /// A pool whose first track id is `first`: a restarted tracker must not reuse the ids the planner
+    /// already knows.
+    pub fn starting_at(cfg: PoolConfig, first: ObjectId) -> Self {
         ObjectPool {
             cfg,
             tracks: vec![],
-            next_id: 1,
+            next_id: first.max(1),
         }
+    }
+
+    /// The id the next new track gets.
+    pub fn next_id(&self) -> ObjectId {
+        self.next_id
     }
 
     fn classes(&self) -> Option<usize> {
