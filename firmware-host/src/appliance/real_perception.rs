@@ -220,3 +220,66 @@ impl RealPerception {
         ))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cloud(w: u32, h: u32) -> PointCloud {
+        PointCloud {
+            stamp_ns: 0,
+            frame_id: OPTICAL_FRAME.into(),
+            height: h,
+            width: w,
+            points: vec![[0.0, 0.0, 1.0]; (w * h) as usize],
+        }
+    }
+
+    #[test]
+    fn only_registered_clouds_are_used() {
+        assert!(registered(&cloud(480, 240), (1920, 960)).is_some()); // a quarter of the image
+        assert!(registered(&cloud(640, 480), (1920, 960)).is_none()); // another aspect ratio
+        assert!(registered(&cloud(307200, 1), (640, 480)).is_none()); // unorganised
+        let mut short = cloud(64, 48);
+        short.points.pop();
+        assert!(registered(&short, (640, 480)).is_none());
+        // A box in image pixels scales to the cloud's.
+        let c = cloud(480, 240);
+        assert_eq!(
+            to_cloud_px([100.0, 200.0, 400.0, 800.0], (1920, 960), &c),
+            [25.0, 50.0, 100.0, 200.0]
+        );
+    }
+
+    #[test]
+    fn a_frame_counts_from_the_older_of_image_and_cloud() {
+        let mut f = CameraFrame {
+            stamp_ns: 100,
+            rgb: Arc::new(RgbImage::new(2, 2)),
+            cloud: None,
+            cloud_stamp_ns: 40,
+        };
+        assert_eq!(f.valid_from_ns(), 100);
+        f.cloud = Some(Arc::new(cloud(2, 2)));
+        assert_eq!(f.valid_from_ns(), 40);
+    }
+
+    #[test]
+    fn optical_points_move_into_the_base_frame() {
+        let kin = invigorate_motion::default_planner().kin;
+        let pose = kin.camera_optical_pose(0.2, 0.0, 0.5);
+        let mut c = cloud(2, 1);
+        c.points[1] = [f32::NAN; 3];
+        let b = cloud_to_base(&c, &pose);
+        assert_eq!(b.frame_id, "base_link");
+        // 1 m along the optical axis: in front of and below the camera (head tilted down 0.5 rad).
+        let (cam, axis) = kin.camera(0.2, 0.0, 0.5);
+        let want = cam + axis;
+        let got = b.points[0];
+        assert!(
+            (0..3).all(|k| (got[k] as f64 - want[k]).abs() < 1e-5),
+            "{got:?} vs {want}"
+        );
+        assert!(b.points[1][0].is_nan());
+    }
+}
