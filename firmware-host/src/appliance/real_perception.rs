@@ -162,7 +162,12 @@ impl RealPerception {
             .collect();
         let boxes: Vec<[f64; 4]> = tracks.iter().map(|t| t.bbox).collect();
         let heights: Vec<Option<f64>> = grasp.iter().map(|g| g.map(|p| p[2])).collect();
-        let relations = stacking::stacked_relations(&ids, &boxes, &heights);
+        let overlap_height = |b: [f64; 4]| {
+            cloud
+                .and_then(|c| c.box_centre(to_cloud_px(b, size, c)))
+                .map(|p| p[2])
+        };
+        let relations = stacking::stacked_relations(&ids, &boxes, &heights, &overlap_height);
         let candidates: Vec<Candidate> = tracks
             .iter()
             .map(|t| Candidate {
