@@ -103,10 +103,7 @@ fn draw(a: DrawArgs) -> anyhow::Result<()> {
         .proposals
         .iter()
         .take(a.top)
-        .map(|p| Proposal {
-            bbox: p.bbox,
-            scores: p.class_scores.iter().map(|&v| v as f64).collect(),
-        })
+        .map(Proposal::from)
         .collect();
     let ids = pool.update(&props, None)?;
     if let Some(dir) = a.out.parent() {

@@ -140,14 +140,7 @@ impl RealPerception {
             .into_iter()
             .map(|v| v.into_iter().map(f64::from).collect())
             .collect();
-        let proposals: Vec<Proposal> = frame
-            .proposals
-            .iter()
-            .map(|p| Proposal {
-                bbox: p.bbox,
-                scores: p.class_scores.iter().map(|&v| f64::from(v)).collect(),
-            })
-            .collect();
+        let proposals: Vec<Proposal> = frame.proposals.iter().map(Proposal::from).collect();
         let ids = self.pool.update(&proposals, Some(&rescored))?;
         let tracks: Vec<_> = ids
             .iter()
@@ -156,17 +149,12 @@ impl RealPerception {
         let t1 = std::time::Instant::now();
         let size = (f.rgb.width(), f.rgb.height());
         let cloud = f.cloud.as_deref().and_then(|c| registered(c, size));
-        let grasp: Vec<Option<[f64; 3]>> = tracks
-            .iter()
-            .map(|t| cloud.and_then(|c| c.box_centre(to_cloud_px(t.bbox, size, c))))
-            .collect();
+        // The median cloud point behind an image box: grasp target, and its height for stacking.
+        let centre = |b: [f64; 4]| cloud.and_then(|c| c.box_centre(to_cloud_px(b, size, c)));
         let boxes: Vec<[f64; 4]> = tracks.iter().map(|t| t.bbox).collect();
+        let grasp: Vec<Option<[f64; 3]>> = boxes.iter().map(|&b| centre(b)).collect();
         let heights: Vec<Option<f64>> = grasp.iter().map(|g| g.map(|p| p[2])).collect();
-        let overlap_height = |b: [f64; 4]| {
-            cloud
-                .and_then(|c| c.box_centre(to_cloud_px(b, size, c)))
-                .map(|p| p[2])
-        };
+        let overlap_height = |b: [f64; 4]| centre(b).map(|p| p[2]);
         let relations = stacking::stacked_relations(&ids, &boxes, &heights, &overlap_height);
         let candidates: Vec<Candidate> = tracks
             .iter()

@@ -15,6 +15,4 @@ pub enum LanguageError {
     UnknownWord { word: String, text: String },
     #[error("\"{0}\" names no object (say which object, e.g. \"the red cup\")")]
     NoObject(String),
-    #[error("\"{text}\": {what}")]
-    Malformed { text: String, what: String },
 }

@@ -16,6 +16,15 @@ pub struct Proposal {
     pub scores: Vec<f64>,
 }
 
+impl From<&crate::nanodet::decode::ObjectProposal> for Proposal {
+    fn from(p: &crate::nanodet::decode::ObjectProposal) -> Self {
+        Proposal {
+            bbox: p.bbox,
+            scores: p.class_scores.iter().map(|&v| f64::from(v)).collect(),
+        }
+    }
+}
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Track {
     pub id: ObjectId,
