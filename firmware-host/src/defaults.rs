@@ -14,6 +14,18 @@ pub const SIM_TOML: &str = include_str!("../../config/sim.toml");
 pub const OBSERVATION_MODEL_CAMERA_JSON: &str =
     include_str!("../../config/observation-model-camera.json");
 
+/// The world the camera backend plans in: the built-in planner and simulator config, and the
+/// observation model measured on the real scenes.
+pub fn camera_world() -> anyhow::Result<invigorate_sim::World> {
+    let model = ObservationModel::from_json(OBSERVATION_MODEL_CAMERA_JSON)
+        .context("built-in config/observation-model-camera.json")?;
+    Ok(invigorate_sim::World::new(
+        sim_config(None)?,
+        planner_config(None)?,
+        model,
+    ))
+}
+
 pub fn planner_config(path: Option<&Path>) -> anyhow::Result<PlannerConfig> {
     match path {
         Some(p) => Ok(PlannerConfig::load(p)?),

@@ -106,13 +106,7 @@ async fn run_camera(a: LatencyArgs) -> anyhow::Result<()> {
     use crate::appliance::real_perception::{CameraFrame, RealPerception};
     use invigorate_transport::ros1;
     // The camera backend's observation model, as `invigorate run` plans with it.
-    let world = invigorate_sim::World::new(
-        crate::defaults::sim_config(None)?,
-        crate::defaults::planner_config(None)?,
-        invigorate_planner::ObservationModel::from_json(
-            crate::defaults::OBSERVATION_MODEL_CAMERA_JSON,
-        )?,
-    );
+    let world = crate::defaults::camera_world()?;
     let motion = invigorate_motion::default_planner();
     let detector = std::sync::Arc::new(invigorate_vision::nanodet::Detector::load(&a.weights)?);
     let photos = photos_with_expressions(&a.photos)?;
@@ -143,10 +137,12 @@ async fn run_camera(a: LatencyArgs) -> anyhow::Result<()> {
     let tuck = motion.kin.cfg.poses.tuck;
     let mut perception = None;
     let mut task = None;
+    let mut messages = (vec![], vec![]);
     let mut dropped = 0usize;
     for k in 0..a.frames {
         let (photo, expression) = &photos[(k / 10) % photos.len()];
         if k % 10 == 0 {
+            messages = crate::appliance::photo_robot::camera_messages(photo, &Default::default());
             let e = invigorate_language::Expression::parse(expression)?;
             perception = Some(RealPerception::new(detector.clone(), e, 1));
             task = Some(PlanningTask::new(
@@ -161,22 +157,7 @@ async fn run_camera(a: LatencyArgs) -> anyhow::Result<()> {
             perception.as_mut().expect("set"),
             task.as_mut().expect("set"),
         );
-        let image = ros1::encode_image(&ros1::Image {
-            seq: k as u32,
-            stamp_ns: 0,
-            frame_id: "head_camera_rgb_optical_frame".into(),
-            height: photo.height(),
-            width: photo.width(),
-            encoding: "rgb8".into(),
-            is_bigendian: 0,
-            step: 3 * photo.width(),
-            data: photo.as_raw().clone(),
-        });
-        let cloud = ros1::encode_point_cloud(&crate::appliance::photo_robot::table_cloud(
-            &Default::default(),
-            photo.width() / 4,
-            photo.height() / 4,
-        ));
+        let (image, cloud) = &messages;
         // Zenoh drops a put its queues cannot take (the right thing for a camera: the next frame
         // replaces it); the bench re-sends a dropped frame and counts it.
         let (start, c, i) = loop {

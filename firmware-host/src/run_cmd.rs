@@ -79,15 +79,7 @@ impl CameraRun {
     }
 
     pub async fn run(self, session: zenoh::Session) -> anyhow::Result<EpisodeReport> {
-        let model = invigorate_planner::ObservationModel::from_json(
-            defaults::OBSERVATION_MODEL_CAMERA_JSON,
-        )
-        .context("built-in config/observation-model-camera.json")?;
-        let world = invigorate_sim::World::new(
-            defaults::sim_config(None)?,
-            defaults::planner_config(None)?,
-            model,
-        );
+        let world = defaults::camera_world()?;
         let setup = EpisodeSetup {
             seed: self.seed,
             policy: self.policy,

@@ -66,6 +66,27 @@ pub fn table_cloud(t: &TablePlane, w: u32, h: u32) -> PointCloud {
     }
 }
 
+/// The photo as the head camera sends it (sensor_msgs/Image, rgb8) and a quarter-resolution table
+/// cloud registered to it (PointCloud2 in the base frame, a 16th of the image's bytes).
+pub fn camera_messages(photo: &RgbImage, table: &TablePlane) -> (Vec<u8>, Vec<u8>) {
+    let (w, h) = (photo.width(), photo.height());
+    let image = ros1::encode_image(&ros1::Image {
+        seq: 0,
+        stamp_ns: 0,
+        frame_id: crate::appliance::real_perception::OPTICAL_FRAME.into(),
+        height: h,
+        width: w,
+        encoding: "rgb8".into(),
+        is_bigendian: 0,
+        step: 3 * w,
+        data: photo.as_raw().clone(),
+    });
+    (
+        image,
+        ros1::encode_point_cloud(&table_cloud(table, w / 4, h / 4)),
+    )
+}
+
 impl PhotoRobot {
     pub async fn run(
         mut self,
@@ -90,20 +111,7 @@ impl PhotoRobot {
                     .map_err(|e| anyhow::anyhow!("{e}"))
             }
         };
-        let (w, h) = (self.photo.width(), self.photo.height());
-        let image = ros1::encode_image(&ros1::Image {
-            seq: 0,
-            stamp_ns: 0,
-            frame_id: "head_camera_rgb_optical_frame".into(),
-            height: h,
-            width: w,
-            encoding: "rgb8".into(),
-            is_bigendian: 0,
-            step: 3 * w,
-            data: self.photo.as_raw().clone(),
-        });
-        // A quarter-resolution cloud: registered to the image, a 16th of the bytes.
-        let cloud = ros1::encode_point_cloud(&table_cloud(&self.table, w / 4, h / 4));
+        let (image, cloud) = camera_messages(&self.photo, &self.table);
         let mut arm_q = self.kin.cfg.poses.tuck;
         let mut torso = self.kin.cfg.poses.tuck_torso;
         let mut head_q = [0.0, 0.8];
