@@ -203,17 +203,18 @@ struct PerceiveRequest {
     step: u64,
 }
 
-/// The newest frame valid at or after `after_ns` (waiting for one); None once the camera is gone.
+/// The newest frame valid at or after `after_ns` (waiting for one; `valid_from` None: a frame that
+/// never counts); None once the camera is gone.
 async fn newest_after<T: Clone>(
     frames: &mut watch::Receiver<Option<T>>,
     after_ns: u64,
-    stamp: impl Fn(&T) -> u64,
+    valid_from: impl Fn(&T) -> Option<u64>,
 ) -> Option<T> {
     loop {
         if let Some(f) = frames
             .borrow_and_update()
             .as_ref()
-            .filter(|f| stamp(f) >= after_ns)
+            .filter(|f| valid_from(f).is_some_and(|t| t >= after_ns))
         {
             return Some(f.clone());
         }
@@ -233,7 +234,8 @@ async fn perceive_task(
     let mut tracks = Tracks::default();
     while let Some(req) = rx.recv().await {
         let mut frames = frames.clone();
-        let Some(frame) = newest_after(&mut frames, req.after_ns, |f| f.stamp_ns).await else {
+        let Some(frame) = newest_after(&mut frames, req.after_ns, |f| Some(f.stamp_ns)).await
+        else {
             return;
         };
         if panic_at == Some(req.step) {
@@ -283,7 +285,6 @@ async fn camera_perceive_task(
     while let Some(req) = rx.recv().await {
         let mut frames = frames.clone();
         loop {
-            // Image and cloud must both be newer than the last motion.
             let Some(frame) = newest_after(&mut frames, req.after_ns, |f| f.valid_from_ns()).await
             else {
                 return;

@@ -38,12 +38,12 @@ pub struct CameraFrame {
 }
 
 impl CameraFrame {
-    /// The older of image and cloud: a frame shows the table after a motion only if both do.
-    pub fn valid_from_ns(&self) -> u64 {
-        match self.cloud {
-            Some(_) => self.stamp_ns.min(self.cloud_stamp_ns),
-            None => self.stamp_ns,
-        }
+    /// The older of image and cloud: a frame shows the table after a motion only if both do. A frame
+    /// without a cloud never counts: nothing could be grasped or pointed at in it.
+    pub fn valid_from_ns(&self) -> Option<u64> {
+        self.cloud
+            .as_ref()
+            .map(|_| self.stamp_ns.min(self.cloud_stamp_ns))
     }
 }
 
@@ -252,9 +252,9 @@ mod tests {
             cloud: None,
             cloud_stamp_ns: 40,
         };
-        assert_eq!(f.valid_from_ns(), 100);
+        assert_eq!(f.valid_from_ns(), None);
         f.cloud = Some(Arc::new(cloud(2, 2)));
-        assert_eq!(f.valid_from_ns(), 40);
+        assert_eq!(f.valid_from_ns(), Some(40));
     }
 
     #[test]
