@@ -354,6 +354,19 @@ pub async fn run_episode(
         }
     };
 
+    // Refused before any task starts: nothing to stop, nothing but the log to close.
+    let parsed = match &setup.backend {
+        Backend::Simulated => None,
+        Backend::Camera { .. } => match invigorate_language::Expression::parse(expression) {
+            Ok(e) => Some(e),
+            Err(e) => {
+                let _ = rec.event(clock.now_ns(), &format!("refused: {e}"));
+                rec.finish()?;
+                say(format!("Sorry, I did not understand: {e}.")).await?;
+                anyhow::bail!("{e}");
+            }
+        },
+    };
     // camera-in: newest simulated frame, or the head camera's image (+ registered cloud); malformed
     // messages are reported and skipped.
     let (frame_tx, frame_rx) = watch::channel::<Option<SimFrame>>(None);
@@ -378,47 +391,14 @@ pub async fn run_episode(
             })
         }
         Backend::Camera { .. } => {
-            let images = session
-                .declare_subscriber(keys::ros_pattern(keys::HEAD_CAMERA_IMAGE))
-                .await
-                .map_err(|e| anyhow::anyhow!("{e}"))?;
-            let clouds = session
-                .declare_subscriber(keys::ros_pattern(keys::HEAD_CAMERA_POINTS))
-                .await
-                .map_err(|e| anyhow::anyhow!("{e}"))?;
-            let motion = setup.motion.clone();
-            let base = motion.kin.cfg.base_frame.clone();
-            tokio::spawn(async move {
-                let mut cloud: Option<(u64, Arc<invigorate_transport::ros1::PointCloud>)> = None;
-                loop {
-                    tokio::select! {
-                        Ok(s) = images.recv_async() => match camera::rgb_from_message(&s.payload().to_bytes()) {
-                            Ok(rgb) => {
-                                let _ = camera_tx.send(Some(real_perception::CameraFrame {
-                                    stamp_ns: clock.now_ns(),
-                                    rgb: Arc::new(rgb),
-                                    cloud_stamp_ns: cloud.as_ref().map_or(0, |c| c.0),
-                                    cloud: cloud.as_ref().map(|c| c.1.clone()),
-                                }));
-                            }
-                            Err(e) => eprintln!("camera-in: dropping an image: {e:#}"),
-                        },
-                        Ok(s) = clouds.recv_async() => match ros1::decode_point_cloud(&s.payload().to_bytes()) {
-                            Ok(c) if c.frame_id == base => cloud = Some((clock.now_ns(), Arc::new(c))),
-                            Ok(c) if c.frame_id == real_perception::OPTICAL_FRAME => match *head_rx.borrow() {
-                                Some([pan, tilt, torso]) => {
-                                    let pose = motion.kin.camera_optical_pose(torso, pan, tilt);
-                                    cloud = Some((clock.now_ns(), Arc::new(real_perception::cloud_to_base(&c, &pose))));
-                                }
-                                None => eprintln!("camera-in: a cloud in '{}' before any head joint state: dropped", c.frame_id),
-                            },
-                            Ok(c) => eprintln!("camera-in: a cloud in frame '{}' (neither '{base}' nor '{}'): dropped", c.frame_id, real_perception::OPTICAL_FRAME),
-                            Err(e) => eprintln!("camera-in: dropping a point cloud: {e}"),
-                        },
-                        else => break,
-                    }
-                }
-            })
+            real_perception::spawn_camera_in(
+                &session,
+                setup.motion.clone(),
+                clock,
+                head_rx,
+                camera_tx,
+            )
+            .await?
         }
     };
     // joint states in: the arm's measured configuration, mapped by joint name.
@@ -466,17 +446,6 @@ pub async fn run_episode(
         (t, Some(r))
     };
     let (obs_tx, mut obs_rx) = mpsc::channel(cfg.task("plan").capacity);
-    let parsed = match &setup.backend {
-        Backend::Simulated => None,
-        Backend::Camera { .. } => match invigorate_language::Expression::parse(expression) {
-            Ok(e) => Some(e),
-            Err(e) => {
-                say(format!("Sorry, I did not understand: {e}.")).await?;
-                rec.finish()?;
-                anyhow::bail!("{e}");
-            }
-        },
-    };
     // Track ids survive a restart of the perception task (the planner's belief is keyed by them).
     let track_ids = Arc::new(std::sync::atomic::AtomicU32::new(1));
     let spawn_perception = |rx: mpsc::Receiver<PerceiveRequest>| match &setup.backend {

@@ -79,6 +79,76 @@ pub fn cloud_to_base(c: &PointCloud, camera_in_base: &Isometry3<f64>) -> PointCl
     }
 }
 
+/// A decoded cloud in the base frame: as it came, or moved from the camera's optical frame with the
+/// head and torso joints `[pan, tilt, torso]`; anything else is refused by name.
+fn cloud_in_base(
+    c: PointCloud,
+    kin: &invigorate_motion::Kinematics,
+    head: Option<[f64; 3]>,
+) -> Result<PointCloud, String> {
+    let base = &kin.cfg.base_frame;
+    if &c.frame_id == base {
+        return Ok(c);
+    }
+    if c.frame_id != OPTICAL_FRAME {
+        return Err(format!(
+            "a cloud in frame '{}' (neither '{base}' nor '{OPTICAL_FRAME}')",
+            c.frame_id
+        ));
+    }
+    let [pan, tilt, torso] =
+        head.ok_or_else(|| format!("a cloud in '{}' before any head joint state", c.frame_id))?;
+    Ok(cloud_to_base(
+        &c,
+        &kin.camera_optical_pose(torso, pan, tilt),
+    ))
+}
+
+/// Camera-in on a real robot: each head-camera image becomes the newest `CameraFrame`, with the
+/// newest cloud (in the base frame) and when it arrived. Damaged messages are reported and skipped.
+pub async fn spawn_camera_in(
+    session: &zenoh::Session,
+    motion: Arc<invigorate_motion::MotionPlanner>,
+    clock: super::Clock,
+    head: tokio::sync::watch::Receiver<Option<[f64; 3]>>,
+    frames: tokio::sync::watch::Sender<Option<CameraFrame>>,
+) -> anyhow::Result<tokio::task::JoinHandle<()>> {
+    use invigorate_transport::{keys, ros1};
+    let sub = |topic: &str| session.declare_subscriber(keys::ros_pattern(topic));
+    let images = sub(keys::HEAD_CAMERA_IMAGE)
+        .await
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let clouds = sub(keys::HEAD_CAMERA_POINTS)
+        .await
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    Ok(tokio::spawn(async move {
+        let mut cloud: Option<(u64, Arc<PointCloud>)> = None;
+        loop {
+            tokio::select! {
+                Ok(s) = images.recv_async() => match super::camera::rgb_from_message(&s.payload().to_bytes()) {
+                    Ok(rgb) => {
+                        let _ = frames.send(Some(CameraFrame {
+                            stamp_ns: clock.now_ns(),
+                            rgb: Arc::new(rgb),
+                            cloud_stamp_ns: cloud.as_ref().map_or(0, |c| c.0),
+                            cloud: cloud.as_ref().map(|c| c.1.clone()),
+                        }));
+                    }
+                    Err(e) => eprintln!("camera-in: dropping an image: {e:#}"),
+                },
+                Ok(s) = clouds.recv_async() => {
+                    let decoded = ros1::decode_point_cloud(&s.payload().to_bytes()).map_err(|e| e.to_string());
+                    match decoded.and_then(|c| cloud_in_base(c, &motion.kin, *head.borrow())) {
+                        Ok(c) => cloud = Some((clock.now_ns(), Arc::new(c))),
+                        Err(e) => eprintln!("camera-in: dropping a point cloud: {e}"),
+                    }
+                }
+                else => break,
+            }
+        }
+    }))
+}
+
 pub struct RealPerception {
     detector: Arc<Detector>,
     pool: ObjectPool,
