@@ -21,7 +21,7 @@ fn log(name: &str) -> PathBuf {
 /// The episode ended with `target` handed over, as both sides saw it.
 fn assert_handed_over(
     report: &invigorate::appliance::EpisodeReport,
-    outcome: &invigorate::appliance::sim_robot::SimOutcome,
+    outcome: &invigorate::standin::sim_robot::SimOutcome,
     target: u32,
 ) {
     assert_eq!(
@@ -33,10 +33,10 @@ fn assert_handed_over(
     assert_eq!(outcome.handed_over, Some(target));
 }
 
-/// Seed 9: the robot has to ask once (pointing) before it grasps the right object. The seed is tied to
+/// Seed 14: the robot clears one object, asks once (pointing) and then grasps the right object. The seed is tied to
 /// the simulator and config/observation-model.json: if either changes, pick a seed that still asks
 /// (`invigorate demo --seed N` prints the questions).
-const ASKING_SEED: u64 = 9;
+const ASKING_SEED: u64 = 14;
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_episode_over_zenoh_hands_over_the_target_and_replays_identically() {
@@ -131,12 +131,62 @@ async fn a_silent_arm_controller_ends_in_a_safe_stop_with_the_log_complete() {
     assert!(replay(&report.log).unwrap().1.is_empty());
 }
 
+/// The log's health lines, in order.
+fn health_lines(log: &std::path::Path) -> Vec<String> {
+    record::read_events(log)
+        .unwrap()
+        .into_iter()
+        .filter(|l| l.starts_with("health: ") && l.contains(" task "))
+        .collect()
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_panicking_network_task_is_restarted_and_the_episode_goes_on() {
     let mut spec = DemoSpec::new(5, 17504, log("panic")).unwrap();
-    spec.perception_panics_at = Some(1);
+    spec.panics.perceive_step = Some(1);
     let (report, outcome, target) = demo_episode(spec).await.unwrap();
     assert_handed_over(&report, &outcome, target);
+    assert_eq!(
+        health_lines(&report.log),
+        ["health: perceive task panicked; restart 1/3 after back-off, robot held still"]
+    );
+    assert!(replay(&report.log).unwrap().1.is_empty());
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn camera_in_and_joints_in_are_supervised_like_every_task() {
+    let mut spec = DemoSpec::new(5, 17516, log("panic-inputs")).unwrap();
+    spec.panics.camera_in_frame = Some(2);
+    spec.panics.joints_in_message = Some(3);
+    let (report, outcome, target) = demo_episode(spec).await.unwrap();
+    assert_handed_over(&report, &outcome, target);
+    let mut lines = health_lines(&report.log);
+    lines.sort();
+    assert_eq!(
+        lines,
+        [
+            "health: camera task panicked; restart 1/3 after back-off, robot held still",
+            "health: joints task panicked; restart 1/3 after back-off, robot held still",
+        ]
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_task_that_fails_more_often_than_allowed_ends_in_a_safe_stop() {
+    let mut spec = DemoSpec::new(5, 17517, log("panic-give-up")).unwrap();
+    spec.config.max_restarts = 0;
+    spec.panics.perceive_step = Some(1);
+    let (report, outcome, _) = demo_episode(spec).await.unwrap();
+    assert_eq!(
+        report.end,
+        EpisodeEnd::SafeStop("perceive task panicked 1 times".into())
+    );
+    assert_eq!(outcome.handed_over, None);
+    assert!(report.steps.is_empty(), "nothing was planned");
+    assert_eq!(
+        health_lines(&report.log),
+        ["health: perceive task panicked again after 0 restarts; stopping"]
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -228,11 +278,7 @@ async fn a_real_photo_episode_hands_over_the_named_object() {
     else {
         panic!("the first step is a percept")
     };
-    let d = observation
-        .detections
-        .iter()
-        .find(|d| d.track == id)
-        .unwrap();
+    let d = observation.object(id).unwrap();
     let apple = [757.0, 574.0, 1032.0, 874.0];
     let iou = invigorate_vision::pool::iou(&d.bbox, &apple);
     assert!(iou >= 0.5, "handed over {d:?}: IoU {iou:.2} with the apple");

@@ -10,9 +10,9 @@ use invigorate_sim::language::Expr;
 use invigorate_transport::{keys, ZenohSettings};
 
 use crate::appliance::planning::PlanningTask;
-use crate::appliance::sim_robot::{SimFaults, SimOutcome, SimRobot};
 use crate::appliance::{record, ApplianceConfig, Clock, EpisodeEnd, EpisodeSetup, APPLIANCE_TOML};
 use crate::defaults;
+use crate::standin::sim_robot::{SimFaults, SimOutcome, SimRobot};
 
 #[derive(clap::Args)]
 pub struct DemoArgs {
@@ -61,7 +61,7 @@ pub struct DemoSpec {
     pub config: ApplianceConfig,
     pub port: u16,
     pub faults: SimFaults,
-    pub perception_panics_at: Option<u64>,
+    pub panics: crate::appliance::InjectedPanics,
     pub print: bool,
     pub png_dir: Option<PathBuf>,
     /// Answers come from standard input instead of the simulated person.
@@ -83,7 +83,7 @@ impl DemoSpec {
             config: appliance_config(None)?,
             port,
             faults: SimFaults::default(),
-            perception_panics_at: None,
+            panics: Default::default(),
             print: false,
             png_dir: None,
             interactive: false,
@@ -107,7 +107,7 @@ pub async fn demo_episode(
         mut config,
         port,
         faults,
-        perception_panics_at,
+        panics,
         print,
         png_dir,
         interactive,
@@ -176,16 +176,17 @@ pub async fn demo_episode(
         seed,
         policy,
         log,
-        world,
+        planner: world.planner.clone(),
+        model: world.model.clone(),
         motion,
         config,
         observation_model_json: defaults::OBSERVATION_MODEL_JSON.to_string(),
-        perception_panics_at,
+        panics,
         print,
         png_dir,
         shutdown: shutdown.unwrap_or_else(|| tokio::sync::watch::channel(false).1),
         networks,
-        backend: crate::appliance::Backend::Simulated,
+        backend: crate::appliance::Backend::Simulated { world },
     };
     if interactive {
         // The person at the terminal answers on the answer key, like a speech-to-text node would.

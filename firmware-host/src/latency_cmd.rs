@@ -11,13 +11,13 @@
 use std::time::Instant;
 
 use invigorate_planner::Policy;
-use invigorate_sim::episode::{mix, Case};
+use invigorate_sim::episode::{critic_seed, mix, Case};
 use invigorate_sim::perception::Tracks;
 use invigorate_transport::{keys, ZenohSettings};
 use rand::SeedableRng;
 
 use crate::appliance::planning::{PlanInput, PlanningTask};
-use crate::appliance::sim_robot::SimFrame;
+use crate::standin::sim_robot::SimFrame;
 
 #[derive(clap::Args)]
 pub struct LatencyArgs {
@@ -142,7 +142,7 @@ async fn run_camera(a: LatencyArgs) -> anyhow::Result<()> {
     for k in 0..a.frames {
         let (photo, expression) = &photos[(k / 10) % photos.len()];
         if k % 10 == 0 {
-            messages = crate::appliance::photo_robot::camera_messages(photo, &Default::default());
+            messages = crate::standin::photo_robot::camera_messages(photo, &Default::default());
             let e = invigorate_language::Expression::parse(expression)?;
             perception = Some(RealPerception::new(detector.clone(), e, 1));
             task = Some(PlanningTask::new(
@@ -197,7 +197,7 @@ async fn run_camera(a: LatencyArgs) -> anyhow::Result<()> {
             cloud: Some(std::sync::Arc::new(cloud)),
             cloud_stamp_ns: k as u64,
         };
-        let (obs, _captions) = p.observe(&frame)?;
+        let obs = p.observe(&frame)?;
         let t4 = Instant::now();
         let t3 = t2 + std::time::Duration::from_secs_f64(p.last_ms[0] / 1e3);
         let rec = task.on_input(&PlanInput::Percept {
@@ -240,7 +240,7 @@ fn act(
     tuck: &invigorate_motion::kinematics::ArmConfig,
     torso: f64,
     rec: &crate::appliance::planning::StepRecord,
-    obs: &invigorate_sim::perception::Observation,
+    obs: &invigorate_msg::Observation,
 ) {
     let Some(d) = &rec.decision else { return };
     let object = match d.action {
@@ -248,12 +248,7 @@ fn act(
         | invigorate_msg::Action::Grasp { object, .. } => object,
         invigorate_msg::Action::GiveUp => return,
     };
-    let Some(p) = obs
-        .detections
-        .iter()
-        .find(|d| d.track == object)
-        .and_then(|d| d.grasp_point)
-    else {
+    let Some(p) = obs.object(object).and_then(|d| d.grasp_point) else {
         return;
     };
     let _ = match d.action {
@@ -308,7 +303,7 @@ async fn run_simulated(a: LatencyArgs) -> anyhow::Result<()> {
     tokio::time::sleep(std::time::Duration::from_millis(300)).await;
     let names = [
         "transport (scene frame)",
-        "perceive (simulated O-Net, G-Net, R-Net)",
+        "perceive (simulated O-Net, G-Net, R-Net, Q-Net)",
         "plan",
         "act",
     ];
@@ -342,12 +337,17 @@ async fn run_simulated(a: LatencyArgs) -> anyhow::Result<()> {
         let frame: SimFrame = serde_json::from_slice(&got.payload().to_bytes())?;
         let t1 = Instant::now();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(mix(a.seed, k as u64));
-        let obs = world.perception().observe(
+        let sim = world.perception().observe(
             &mut rng,
             &frame.scene,
             &frame.human.utterance,
             &mut Tracks::default(),
         );
+        let (captions, interpretations) =
+            world.describe(&mut rng, critic_seed(a.seed, k as u64), &frame.scene, &sim);
+        let captions: Vec<(u32, String)> =
+            captions.into_iter().map(|(t, c)| (t, c.text())).collect();
+        let obs = sim.to_msg(&captions, interpretations);
         let t2 = Instant::now();
         let mut task = PlanningTask::new(
             world.planner.clone(),

@@ -13,4 +13,6 @@ pub mod motion_cmd;
 pub mod obs_model_cmd;
 pub mod plan_cmd;
 pub mod run_cmd;
+pub mod runtime;
+pub mod standin;
 pub mod weights_cmd;

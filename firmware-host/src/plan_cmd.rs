@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use invigorate_msg::{Answer, Interpretation, ObjectId, Percept};
-use invigorate_planner::{plan, Belief, Decision, PlanRequest, Policy};
+use invigorate_planner::{Belief, Decision, PlanningState, Policy};
 use serde::{Deserialize, Serialize};
 
 use crate::defaults;
@@ -15,8 +15,10 @@ pub const FORMAT_HELP: &str = r#"The input is one JSON object; every field but "
   {
     "policy": "full",              full | no_interaction | no_pointing | no_history |
                                    no_visual_history | no_tree_search | greedy
-    "seed": 7,                     seeds the blocking-graph samples (same input, same output)
-    "questions_asked": 0,          questions already asked this episode
+    "seed": 7,                     the episode's seed: decision k samples its blocking graphs with
+                                   the seed the robot and the benchmark use (same input, same output)
+    "decisions": 0,                decisions already made this episode (k)
+    "questions_asked": 0,          questions asked before this input's answer
     "belief": { ... },             the belief to start from (the "belief" of an earlier output);
                                    absent: nothing seen yet
     "percept": {                   a new observation, applied first
@@ -33,8 +35,9 @@ pub const FORMAT_HELP: &str = r#"The input is one JSON object; every field but "
     "interpretations": {"1": [{"object": 1, "p": 0.7}, {"object": 2, "p": 0.3}]}
                                    without pointing: how each object's caption is understood
   }
-The output is {"decision": {...}, "belief": {...}, "reground": "..."}: the chosen action, the value of
-every action, the target distribution, each grasp macro's first grasp, and the updated belief."#;
+The output is {"decision": {...}, "belief": {...}, "questions_asked": n, "decisions": k,
+"reground": "..."}: the chosen action, the value of every action, the target distribution, each grasp
+macro's first grasp, the updated belief and counters (copy them into the next step's input)."#;
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -42,6 +45,8 @@ pub struct PlanInput {
     pub policy: Policy,
     #[serde(default)]
     pub seed: u64,
+    #[serde(default)]
+    pub decisions: u64,
     #[serde(default)]
     pub questions_asked: usize,
     #[serde(default)]
@@ -58,6 +63,8 @@ pub struct PlanInput {
 pub struct PlanOutput {
     pub decision: Decision,
     pub belief: Belief,
+    pub questions_asked: usize,
+    pub decisions: u64,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reground: Option<String>,
 }
@@ -84,31 +91,34 @@ pub fn parse_input(text: &str) -> anyhow::Result<PlanInput> {
     })
 }
 
+/// One planning step through the robot's own [`PlanningState`]: percept, then answer, then decide.
 pub fn run_step(
     input: PlanInput,
     cfg: &invigorate_planner::PlannerConfig,
     model: &invigorate_planner::ObservationModel,
 ) -> anyhow::Result<PlanOutput> {
-    let mut belief = input.belief.unwrap_or_default();
+    let belief = input.belief.unwrap_or_default();
     belief.validate()?;
-    let memory = input.policy.memory();
-    if let Some(p) = &input.percept {
-        belief.observe(cfg, model, p, memory)?;
+    let mut state = PlanningState {
+        belief,
+        questions_asked: input.questions_asked,
+        decisions: input.decisions,
+        ..PlanningState::new(input.policy, input.seed)
+    };
+    match &input.percept {
+        Some(p) => state.observe(cfg, model, p, input.interpretations)?,
+        None => state.interpretations = input.interpretations,
     }
     let reground = match &input.answer {
-        Some(a) => belief.answer(cfg, a, memory)?,
+        Some(a) => state.answer(cfg, a)?,
         None => None,
     };
-    let req = PlanRequest {
-        policy: input.policy,
-        seed: input.seed,
-        questions_asked: input.questions_asked,
-        interpretations: input.interpretations,
-    };
-    let decision = plan(cfg, &belief, &req)?;
+    let decision = state.decide(cfg)?;
     Ok(PlanOutput {
         decision,
-        belief,
+        belief: state.belief,
+        questions_asked: state.questions_asked,
+        decisions: state.decisions,
         reground,
     })
 }

@@ -2,7 +2,7 @@
 //!
 //! Perception is NanoDet with the object pool; grounding and blocking relations are stand-ins until
 //! their networks land (`appliance::real_perception::STAND_INS`). With `--photo` the robot is a
-//! stand-in too (`appliance::photo_robot`): one photo streamed as the head camera over loopback, every
+//! stand-in too (`standin::photo_robot`): one photo streamed as the head camera over loopback, every
 //! motion accepted, questions answered on the terminal: the whole real-camera path without a robot.
 
 use std::path::PathBuf;
@@ -12,10 +12,10 @@ use anyhow::Context;
 use invigorate_planner::Policy;
 use invigorate_transport::{keys, ros1, ZenohSettings};
 
-use crate::appliance::photo_robot::{PhotoRobot, TablePlane};
 use crate::appliance::{Backend, EpisodeEnd, EpisodeReport, EpisodeSetup};
 use crate::defaults;
 use crate::demo_cmd::appliance_config;
+use crate::standin::photo_robot::{PhotoRobot, TablePlane};
 
 #[derive(clap::Args)]
 pub struct RunArgs {
@@ -84,11 +84,12 @@ impl CameraRun {
             seed: self.seed,
             policy: self.policy,
             log: self.log,
-            world: Arc::new(world),
+            planner: world.planner,
+            model: world.model,
             motion: Arc::new(invigorate_motion::default_planner()),
             config: self.config,
             observation_model_json: defaults::OBSERVATION_MODEL_CAMERA_JSON.to_string(),
-            perception_panics_at: None,
+            panics: Default::default(),
             print: self.print,
             png_dir: None,
             shutdown: self.shutdown,

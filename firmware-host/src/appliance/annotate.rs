@@ -4,11 +4,9 @@
 use std::path::Path;
 use std::sync::OnceLock;
 
-use invigorate_msg::{Action, Goal};
+use image::RgbImage;
+use invigorate_msg::{Action, Goal, Observation};
 use invigorate_planner::{Belief, Decision};
-use invigorate_sim::camera::Camera;
-use invigorate_sim::perception::Observation;
-use invigorate_sim::scene::Scene;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
@@ -28,15 +26,10 @@ pub fn font_ready() -> bool {
     })
 }
 
-fn object_colour(k: usize) -> RGBColor {
-    let p = Palette99::pick(k * 7 + 3).to_rgba();
-    RGBColor(p.0, p.1, p.2)
-}
-
 pub struct Frame<'a> {
     pub step: usize,
-    pub scene: &'a Scene,
-    pub camera: &'a Camera,
+    /// What the camera saw (the photo, or the simulator's render of its table).
+    pub picture: &'a RgbImage,
     pub observation: &'a Observation,
     pub belief: &'a Belief,
     pub decision: Option<&'a Decision>,
@@ -45,28 +38,28 @@ pub struct Frame<'a> {
     pub expression: &'a str,
 }
 
+/// Panel widths beside and under the picture.
+const SIDE: u32 = 320;
+const FOOT: u32 = 60;
+
 pub fn draw(f: &Frame, out: &Path) -> Result<(), Box<dyn std::error::Error>> {
-    let cam = f.camera.config();
-    let (w, h) = (cam.width, cam.height);
-    let root = BitMapBackend::new(out, (w + 320, h + 60)).into_drawing_area();
-    root.fill(&RGBColor(30, 30, 34))?;
-    // The simulated camera view: each pixel coloured by the surface it sees.
-    let r = f.camera.render(f.scene);
-    let sx = w as f64 / r.width as f64;
-    let sy = h as f64 / r.height as f64;
-    for py in 0..r.height {
-        for px in 0..r.width {
-            let id = r.ids[py * r.width + px];
-            let c = if id == u16::MAX {
-                RGBColor(120, 110, 95)
-            } else {
-                object_colour(id as usize)
-            };
-            let (x0, y0) = ((px as f64 * sx) as i32, (py as f64 * sy) as i32);
-            let (x1, y1) = (((px + 1) as f64 * sx) as i32, ((py + 1) as f64 * sy) as i32);
-            root.draw(&Rectangle::new([(x0, y0), (x1, y1)], c.filled()))?;
-        }
-    }
+    let (w, h) = f.picture.dimensions();
+    let (cw, ch) = (w + SIDE, h + FOOT);
+    let mut canvas = RgbImage::from_pixel(cw, ch, image::Rgb([30, 30, 34]));
+    image::imageops::replace(&mut canvas, f.picture, 0, 0);
+    let mut buf = canvas.into_raw();
+    draw_overlays(f, &mut buf, (w, h))?;
+    let img = RgbImage::from_raw(cw, ch, buf).ok_or("canvas size")?;
+    img.save(out)?;
+    Ok(())
+}
+
+fn draw_overlays(
+    f: &Frame,
+    buf: &mut [u8],
+    (w, h): (u32, u32),
+) -> Result<(), Box<dyn std::error::Error>> {
+    let root = BitMapBackend::with_buffer(buf, (w + SIDE, h + FOOT)).into_drawing_area();
     let label = ("sans-serif", 14).into_font().color(&WHITE);
     let centre = |b: &[f64; 4]| (((b[0] + b[2]) / 2.0) as i32, ((b[1] + b[3]) / 2.0) as i32);
     // Believed blocking: an arrow from the object on top to the one under it (belief > 0.5).
@@ -79,21 +72,15 @@ pub fn draw(f: &Frame, out: &Path) -> Result<(), Box<dyn std::error::Error>> {
         } else {
             continue;
         };
-        let find = |id| {
-            f.observation
-                .detections
-                .iter()
-                .find(|d| d.track == id)
-                .map(|d| centre(&d.bbox))
-        };
+        let find = |id| f.observation.object(id).map(|o| centre(&o.bbox));
         if let (Some(p), Some(q)) = (find(top), find(under)) {
             root.draw(&PathElement::new(vec![p, q], YELLOW.stroke_width(3)))?;
             root.draw(&Circle::new(q, 5, YELLOW.filled()))?;
         }
     }
-    for d in &f.observation.detections {
+    for d in &f.observation.objects {
         let b = d.bbox;
-        let asked = matches!(f.decision.map(|d| &d.action), Some(Action::Ask { object, .. }) | Some(Action::Grasp { object, .. }) if *object == d.track);
+        let asked = matches!(f.decision.map(|d| &d.action), Some(Action::Ask { object, .. }) | Some(Action::Grasp { object, .. }) if *object == d.id);
         let style = if asked {
             RED.stroke_width(3)
         } else {
@@ -104,7 +91,7 @@ pub fn draw(f: &Frame, out: &Path) -> Result<(), Box<dyn std::error::Error>> {
             style,
         ))?;
         root.draw(&Text::new(
-            format!("#{} {}", d.track, d.label),
+            format!("#{} {}", d.id, d.label),
             (b[0] as i32 + 2, b[1] as i32 + 2),
             label.clone(),
         ))?;

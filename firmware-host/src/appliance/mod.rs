@@ -10,31 +10,31 @@
 pub mod annotate;
 pub mod answer;
 pub mod camera;
-pub mod photo_robot;
+pub mod joints;
 pub mod planning;
 pub mod real_perception;
 pub mod record;
-pub mod sim_robot;
+pub mod sim_perception;
 
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
+use image::RgbImage;
 use invigorate_motion::kinematics::ArmConfig;
 use invigorate_motion::{GraspTarget, MotionPlanner};
-use invigorate_msg::{Action, ControllerCommand, Question};
-use invigorate_planner::{Decision, Policy};
-use invigorate_sim::episode::{caption, mix, World};
-use invigorate_sim::perception::{Observation, Tracks};
+use invigorate_msg::{Action, ControllerCommand, Observation};
+use invigorate_planner::{Decision, ObservationModel, PlannerConfig, Policy};
 use invigorate_transport::{keys, ros1, RobotLink, ZenohSettings};
-use rand::SeedableRng;
 use serde::Deserialize;
 use tokio::sync::{mpsc, watch};
 
+use crate::runtime::{supervise, Graph, Health, RestartPolicy, TaskKind};
 use planning::{PlanInput, PlanningTask, StepRecord};
 use record::{EpisodeHeader, Recorder};
-use sim_robot::SimFrame;
+use sim_perception::SimFrame;
 
 /// Monotonic nanoseconds since the appliance started: the time of validity on every message.
 #[derive(Clone, Copy, Debug)]
@@ -55,28 +55,16 @@ impl Default for Clock {
     }
 }
 
-/// One task of the graph as config/appliance.toml describes it.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TaskSpec {
-    pub id: String,
-    /// What the task does: camera_in, perceive, plan, act, robot.
-    pub kind: String,
-    /// Expected rate (Hz) for streaming tasks; 0 for event-driven ones.
-    #[serde(default)]
-    pub rate_hz: f64,
-    /// A result later than this is reported as a missed deadline (and for controllers, an error).
-    pub deadline_ms: u64,
-    /// Channel capacity of the task's input.
-    #[serde(default = "default_capacity")]
-    pub capacity: usize,
-    /// The ids of the tasks it sends to.
-    #[serde(default)]
-    pub to: Vec<String>,
-}
+pub use crate::runtime::TaskSpec;
 
-fn default_capacity() -> usize {
-    4
+/// What the episode does when perception misses its deadline.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StalePercept {
+    /// Keep waiting for it.
+    Wait,
+    /// End the episode safely.
+    Stop,
 }
 
 #[derive(Clone, Debug, Deserialize)]
@@ -86,8 +74,8 @@ pub struct ApplianceConfig {
     pub tasks: Vec<TaskSpec>,
     /// How long the person has to answer a question.
     pub answer_timeout_ms: u64,
-    /// What to do when perception misses its deadline: "wait" (keep waiting) or "stop" (end safely).
-    pub on_stale_percept: String,
+    /// What to do when perception misses its deadline.
+    pub on_stale_percept: StalePercept,
     /// Restarts of a failed network task before the episode stops safely.
     pub max_restarts: u32,
     pub max_steps: usize,
@@ -106,36 +94,14 @@ impl ApplianceConfig {
         Ok(c)
     }
 
-    /// Every edge ends at a declared task and each kind the code drives is present exactly once.
+    /// The graph file's wiring, checked (`Graph::load`): unknown kinds, dangling edges, mismatched
+    /// message types and unbuffered cycles are refused with the task named.
     pub fn validate(&self) -> anyhow::Result<()> {
-        for t in &self.tasks {
-            for to in &t.to {
-                anyhow::ensure!(
-                    self.tasks.iter().any(|u| &u.id == to),
-                    "appliance config: task '{}' sends to unknown task '{to}'",
-                    t.id
-                );
-            }
-        }
-        for kind in ["camera_in", "perceive", "plan", "act", "robot"] {
-            let n = self.tasks.iter().filter(|t| t.kind == kind).count();
-            anyhow::ensure!(
-                n == 1,
-                "appliance config: needs exactly one task of kind '{kind}', has {n}"
-            );
-        }
-        anyhow::ensure!(
-            ["wait", "stop"].contains(&self.on_stale_percept.as_str()),
-            "appliance config: on_stale_percept must be wait or stop"
-        );
-        Ok(())
+        self.graph().map(|_| ())
     }
 
-    pub fn task(&self, kind: &str) -> &TaskSpec {
-        self.tasks
-            .iter()
-            .find(|t| t.kind == kind)
-            .expect("validated")
+    pub fn graph(&self) -> anyhow::Result<Graph> {
+        Graph::load(&self.tasks).map_err(|e| anyhow::anyhow!("appliance config: {e}"))
     }
 }
 
@@ -161,12 +127,13 @@ pub struct EpisodeSetup {
     pub seed: u64,
     pub policy: Policy,
     pub log: PathBuf,
-    pub world: Arc<World>,
+    pub planner: PlannerConfig,
+    pub model: ObservationModel,
     pub motion: Arc<MotionPlanner>,
     pub config: ApplianceConfig,
     pub observation_model_json: String,
-    /// Perception panics on this planning step (fault test).
-    pub perception_panics_at: Option<u64>,
+    /// Panics injected into tasks (fault tests).
+    pub panics: InjectedPanics,
     pub print: bool,
     /// Where to write an annotated PNG per decision (None: none).
     pub png_dir: Option<PathBuf>,
@@ -177,11 +144,21 @@ pub struct EpisodeSetup {
     pub backend: Backend,
 }
 
+/// Panics injected into a task's first incarnation, for the fault tests: perceive at that step,
+/// camera-in at that frame, joints-in at that message.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct InjectedPanics {
+    pub perceive_step: Option<u64>,
+    pub camera_in_frame: Option<u64>,
+    pub joints_in_message: Option<u64>,
+}
+
 /// Where percepts come from.
 #[derive(Clone)]
 pub enum Backend {
-    /// The simulated table: scene frames on `keys::SIM_FRAME`, the simulated networks.
-    Simulated,
+    /// The simulated table: scene frames on `keys::SIM_FRAME`, the simulated networks
+    /// (`sim_perception`).
+    Simulated { world: Arc<sim_perception::World> },
     /// A real head camera: sensor_msgs/Image and PointCloud2 on the camera's keys, NanoDet, and the
     /// stand-ins for the networks still to come (`real_perception::STAND_INS`).
     Camera {
@@ -189,23 +166,27 @@ pub enum Backend {
     },
 }
 
-/// A percept with its time of validity (the frame's stamp), the captions for questions, and the
-/// simulated scene behind it (None on a real camera).
-type Perceived = (
-    u64,
-    Observation,
-    Vec<(u32, String)>,
-    Option<invigorate_sim::scene::Scene>,
-);
+/// A percept for the request of step `step`, with its time of validity (the frame's stamp) and the
+/// picture it was seen in.
+pub(crate) struct Perceived {
+    pub step: u64,
+    pub stamp_ns: u64,
+    pub observation: Observation,
+    pub picture: Option<Arc<RgbImage>>,
+}
 
-struct PerceiveRequest {
+/// The perceive task's requests: one receiver that every incarnation of the task reads in turn.
+pub(crate) type Requests = Arc<tokio::sync::Mutex<mpsc::Receiver<PerceiveRequest>>>;
+
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct PerceiveRequest {
     after_ns: u64,
     step: u64,
 }
 
 /// The newest frame valid at or after `after_ns` (waiting for one; `valid_from` None: a frame that
 /// never counts); None once the camera is gone.
-async fn newest_after<T: Clone>(
+pub(crate) async fn newest_after<T: Clone>(
     frames: &mut watch::Receiver<Option<T>>,
     after_ns: u64,
     valid_from: impl Fn(&T) -> Option<u64>,
@@ -222,50 +203,6 @@ async fn newest_after<T: Clone>(
     }
 }
 
-/// The perception task: the simulated networks, run on the newest frame valid after `after_ns`.
-async fn perceive_task(
-    world: Arc<World>,
-    seed: u64,
-    frames: watch::Receiver<Option<SimFrame>>,
-    mut rx: mpsc::Receiver<PerceiveRequest>,
-    tx: mpsc::Sender<Perceived>,
-    panic_at: Option<u64>,
-) {
-    let mut tracks = Tracks::default();
-    while let Some(req) = rx.recv().await {
-        let mut frames = frames.clone();
-        let Some(frame) = newest_after(&mut frames, req.after_ns, |f| Some(f.stamp_ns)).await
-        else {
-            return;
-        };
-        if panic_at == Some(req.step) {
-            panic!("simulated perception fault at step {}", req.step);
-        }
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(mix(seed, req.step));
-        let obs =
-            world
-                .perception()
-                .observe(&mut rng, &frame.scene, &frame.human.utterance, &mut tracks);
-        let captions = obs
-            .detections
-            .iter()
-            .map(|d| {
-                (
-                    d.track,
-                    caption(&mut rng, &frame.scene, d, world.sim.human.caption_quality).text(),
-                )
-            })
-            .collect();
-        if tx
-            .send((frame.stamp_ns, obs, captions, Some(frame.scene)))
-            .await
-            .is_err()
-        {
-            return;
-        }
-    }
-}
-
 /// The perception task on a real camera: detect, track, relate and ground the newest frame valid
 /// after `after_ns`. The networks run on a blocking thread; a frame perception refuses (a damaged
 /// image) is reported and the next one taken. A panic inside ends the task for the supervisor.
@@ -273,16 +210,20 @@ async fn camera_perceive_task(
     detector: Arc<invigorate_vision::nanodet::Detector>,
     expression: invigorate_language::Expression,
     frames: watch::Receiver<Option<real_perception::CameraFrame>>,
-    mut rx: mpsc::Receiver<PerceiveRequest>,
+    rx: Requests,
     tx: mpsc::Sender<Perceived>,
     next_id: Arc<std::sync::atomic::AtomicU32>,
+    panic_at: Option<u64>,
 ) {
     use std::sync::atomic::Ordering;
     let first = next_id.load(Ordering::SeqCst);
     let mut perception = Some(real_perception::RealPerception::new(
         detector, expression, first,
     ));
-    while let Some(req) = rx.recv().await {
+    while let Some(req) = rx.lock().await.recv().await {
+        if panic_at == Some(req.step) {
+            panic!("injected perception fault at step {}", req.step);
+        }
         let mut frames = frames.clone();
         loop {
             let Some(frame) = newest_after(&mut frames, req.after_ns, |f| f.valid_from_ns()).await
@@ -294,15 +235,23 @@ async fn camera_perceive_task(
                 .expect("perception is put back after each frame");
             let (p, result) = tokio::task::spawn_blocking(move || {
                 let r = p.observe(&frame);
-                (p, r.map(|(o, c)| (frame.stamp_ns, o, c)))
+                (
+                    p,
+                    r.map(|observation| Perceived {
+                        step: req.step,
+                        stamp_ns: frame.stamp_ns,
+                        observation,
+                        picture: Some(frame.rgb.clone()),
+                    }),
+                )
             })
             .await
             .expect("camera perception panicked");
             next_id.store(p.next_id(), Ordering::SeqCst);
             perception = Some(p);
             match result {
-                Ok((stamp, obs, captions)) => {
-                    if tx.send((stamp, obs, captions, None)).await.is_err() {
+                Ok(out) => {
+                    if tx.send(out).await.is_err() {
                         return;
                     }
                     break;
@@ -325,15 +274,16 @@ pub async fn run_episode(
     expression: &str,
 ) -> anyhow::Result<EpisodeReport> {
     let cfg = &setup.config;
+    let graph = cfg.graph()?;
     let clock = Clock::new();
-    let robot_deadline = Duration::from_millis(cfg.task("robot").deadline_ms);
+    let robot_deadline = Duration::from_millis(graph.task(TaskKind::Robot).deadline_ms);
     let mut link =
         RobotLink::new(session.clone(), &cfg.zenoh.bridge_namespace, robot_deadline).await?;
     let header = EpisodeHeader {
         seed: setup.seed,
         policy: setup.policy,
         expression: expression.to_string(),
-        planner_config: setup.world.planner.clone(),
+        planner_config: setup.planner.clone(),
         observation_model: setup.observation_model_json.clone(),
     };
     let mut rec = Recorder::create(&setup.log, &header)?;
@@ -356,7 +306,7 @@ pub async fn run_episode(
 
     // Refused before any task starts: nothing to stop, nothing but the log to close.
     let parsed = match &setup.backend {
-        Backend::Simulated => None,
+        Backend::Simulated { .. } => None,
         Backend::Camera { .. } => match invigorate_language::Expression::parse(expression) {
             Ok(e) => Some(e),
             Err(e) => {
@@ -367,112 +317,141 @@ pub async fn run_episode(
             }
         },
     };
-    // camera-in: newest simulated frame, or the head camera's image (+ registered cloud); malformed
-    // messages are reported and skipped.
-    let (frame_tx, frame_rx) = watch::channel::<Option<SimFrame>>(None);
-    let (camera_tx, camera_rx) = watch::channel::<Option<real_perception::CameraFrame>>(None);
+    // Every task below runs under the same supervisor: restarted with back-off when it fails, given
+    // up on after `max_restarts` (the episode then stops safely with the reason).
+    let policy = RestartPolicy {
+        max_restarts: cfg.max_restarts,
+        backoff: Duration::from_millis(100),
+    };
+    let (health_tx, mut health_rx) = mpsc::unbounded_channel::<Health>();
+    let over = Arc::new(AtomicBool::new(false));
+    let done = {
+        let over = over.clone();
+        move || over.load(Ordering::SeqCst)
+    };
+    let injected = setup.panics;
+    let first = |at: Option<u64>, incarnation: u32| at.filter(|_| incarnation == 0);
+    // joints-in: the arm's measured configuration, and the head and torso for camera-in.
+    let (joints_tx, mut joints_rx) = watch::channel::<Option<ArmConfig>>(None);
     let (head_tx, head_rx) = watch::channel::<Option<[f64; 3]>>(None);
     let mut head_measured = head_rx.clone();
-    let camera_task = match &setup.backend {
-        Backend::Simulated => {
-            let frames_sub = session
-                .declare_subscriber(keys::SIM_FRAME)
-                .await
-                .map_err(|e| anyhow::anyhow!("{e}"))?;
-            tokio::spawn(async move {
-                while let Ok(s) = frames_sub.recv_async().await {
-                    match serde_json::from_slice::<SimFrame>(&s.payload().to_bytes()) {
-                        Ok(f) => {
-                            let _ = frame_tx.send(Some(f));
-                        }
-                        Err(e) => eprintln!("camera-in: dropping a malformed frame: {e}"),
-                    }
-                }
-            })
-        }
-        Backend::Camera { .. } => {
-            real_perception::spawn_camera_in(
-                &session,
-                setup.motion.clone(),
-                clock,
-                head_rx,
-                camera_tx,
-            )
-            .await?
+    let joint_outputs = joints::JointOutputs {
+        arm: Arc::new(joints_tx),
+        head: Arc::new(head_tx),
+    };
+    let joints_id = graph
+        .node(TaskKind::JointsIn)
+        .map_or("joints".to_string(), |n| n.id.clone());
+    let joints_task = {
+        let (s, motion) = (session.clone(), setup.motion.clone());
+        supervise(
+            joints_id,
+            policy,
+            health_tx.clone(),
+            done.clone(),
+            move |k| {
+                joints::joints_in(
+                    s.clone(),
+                    motion.clone(),
+                    joint_outputs.clone(),
+                    first(injected.joints_in_message, k),
+                )
+            },
+        )
+    };
+    // camera-in: newest simulated frame, or the head camera's image (+ registered cloud).
+    let (frame_tx, frame_rx) = watch::channel::<Option<SimFrame>>(None);
+    let (camera_tx, camera_rx) = watch::channel::<Option<real_perception::CameraFrame>>(None);
+    let camera_id = graph.task(TaskKind::CameraIn).id.clone();
+    let camera_task = {
+        let s = session.clone();
+        let camera_at = injected.camera_in_frame;
+        match &setup.backend {
+            Backend::Simulated { .. } => {
+                let tx = Arc::new(frame_tx);
+                supervise(
+                    camera_id,
+                    policy,
+                    health_tx.clone(),
+                    done.clone(),
+                    move |k| sim_perception::camera_in(s.clone(), tx.clone(), first(camera_at, k)),
+                )
+            }
+            Backend::Camera { .. } => {
+                let (tx, motion) = (Arc::new(camera_tx), setup.motion.clone());
+                supervise(
+                    camera_id,
+                    policy,
+                    health_tx.clone(),
+                    done.clone(),
+                    move |k| {
+                        real_perception::camera_in(
+                            s.clone(),
+                            motion.clone(),
+                            clock,
+                            head_rx.clone(),
+                            tx.clone(),
+                            first(camera_at, k),
+                        )
+                    },
+                )
+            }
         }
     };
-    // joint states in: the arm's measured configuration, mapped by joint name.
-    let (joints_tx, mut joints_rx) = watch::channel::<Option<ArmConfig>>(None);
-    let joints_sub = session
-        .declare_subscriber(keys::ros_pattern(keys::JOINT_STATES))
-        .await
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
-    let arm_names = setup.motion.kin.joint_names();
-    let head_names = [
-        "head_pan_joint".to_string(),
-        "head_tilt_joint".to_string(),
-        setup.motion.kin.cfg.torso.name.clone(),
-    ];
-    let joints_task = tokio::spawn(async move {
-        while let Ok(s) = joints_sub.recv_async().await {
-            let Ok(js) = ros1::decode_joint_state(&s.payload().to_bytes()) else {
-                continue; // malformed: reported by nobody's decision, the next one replaces it
-            };
-            // Each group only when every one of its joints is in the message and finite.
-            let group = |names: &[String]| -> Option<Vec<f64>> {
-                names
-                    .iter()
-                    .map(|n| {
-                        let i = js.name.iter().position(|m| m == n)?;
-                        js.position.get(i).copied().filter(|v| v.is_finite())
-                    })
-                    .collect()
-            };
-            if let Some(h) = group(&head_names) {
-                let _ = head_tx.send(Some([h[0], h[1], h[2]]));
-            }
-            if let Some(q) = group(&arm_names) {
-                let _ = joints_tx.send(Some(std::array::from_fn(|i| q[i])));
-            }
-        }
-    });
     let answers_sub = session
         .declare_subscriber(keys::ros_pattern(keys::ANSWER))
         .await
         .map_err(|e| anyhow::anyhow!("{e}"))?;
 
-    let (req_tx, mut req_rx_holder) = {
-        let (t, r) = mpsc::channel::<PerceiveRequest>(cfg.task("perceive").capacity);
-        (t, Some(r))
-    };
-    let (obs_tx, mut obs_rx) = mpsc::channel(cfg.task("plan").capacity);
+    // perceive: requests in (one receiver every incarnation reads), percepts out.
+    let (req_tx, req_rx) =
+        mpsc::channel::<PerceiveRequest>(graph.capacity_into(TaskKind::Perceive));
+    let req_rx: Requests = Arc::new(tokio::sync::Mutex::new(req_rx));
+    let (obs_tx, mut obs_rx) = mpsc::channel(graph.capacity_into(TaskKind::Plan));
     // Track ids survive a restart of the perception task (the planner's belief is keyed by them).
     let track_ids = Arc::new(std::sync::atomic::AtomicU32::new(1));
-    let spawn_perception = |rx: mpsc::Receiver<PerceiveRequest>| match &setup.backend {
-        Backend::Simulated => tokio::spawn(perceive_task(
-            setup.world.clone(),
-            setup.seed,
-            frame_rx.clone(),
-            rx,
-            obs_tx.clone(),
-            setup.perception_panics_at,
-        )),
-        Backend::Camera { detector } => tokio::spawn(camera_perceive_task(
-            detector.clone(),
-            parsed.clone().expect("parsed for the camera backend"),
-            camera_rx.clone(),
-            rx,
-            obs_tx.clone(),
-            track_ids.clone(),
-        )),
+    let perceive_id = graph.task(TaskKind::Perceive).id.clone();
+    let perception = {
+        let backend = setup.backend.clone();
+        let parsed = parsed.clone();
+        let seed = setup.seed;
+        let perceive_at = injected.perceive_step;
+        supervise(
+            perceive_id.clone(),
+            policy,
+            health_tx.clone(),
+            done.clone(),
+            move |k| {
+                let (rx, tx) = (req_rx.clone(), obs_tx.clone());
+                let fut: std::pin::Pin<Box<dyn std::future::Future<Output = ()> + Send>> =
+                    match &backend {
+                        Backend::Simulated { world } => Box::pin(sim_perception::perceive_task(
+                            world.clone(),
+                            seed,
+                            frame_rx.clone(),
+                            rx,
+                            tx,
+                            first(perceive_at, k),
+                        )),
+                        Backend::Camera { detector } => Box::pin(camera_perceive_task(
+                            detector.clone(),
+                            parsed.clone().expect("parsed for the camera backend"),
+                            camera_rx.clone(),
+                            rx,
+                            tx,
+                            track_ids.clone(),
+                            first(perceive_at, k),
+                        )),
+                    };
+                fut
+            },
+        )
     };
-    let mut perception = spawn_perception(req_rx_holder.take().expect("receiver"));
-    let mut req_tx = req_tx;
-    let mut restarts = 0;
+    drop(health_tx);
 
     let mut planning = PlanningTask::new(
-        setup.world.planner.clone(),
-        setup.world.model.clone(),
+        setup.planner.clone(),
+        setup.model.clone(),
         setup.policy,
         setup.seed,
         expression,
@@ -483,7 +462,7 @@ pub async fn run_episode(
     let mut steps = vec![];
     let mut step_no = 0u64;
     let mut after_ns = 0u64;
-    let perceive_deadline = Duration::from_millis(cfg.task("perceive").deadline_ms);
+    let perceive_deadline = Duration::from_millis(graph.task(TaskKind::Perceive).deadline_ms);
     let answer_timeout = Duration::from_millis(cfg.answer_timeout_ms);
     let print = setup.print;
     let log_line = |rec: &mut Recorder, text: String| {
@@ -493,7 +472,7 @@ pub async fn run_episode(
         let _ = rec.event(clock.now_ns(), &text);
     };
     let perception_kind = match &setup.backend {
-        Backend::Simulated => "simulated networks (the simulated table has no photographs)",
+        Backend::Simulated { .. } => "simulated networks (the simulated table has no photographs)",
         Backend::Camera { .. } => real_perception::STAND_INS,
     };
     log_line(
@@ -565,37 +544,59 @@ pub async fn run_episode(
         // perceive: a complete percept valid after the last action, under supervision.
         step_no += 1;
         let t_req = Instant::now();
-        let mut pending = Some(PerceiveRequest {
+        let request = PerceiveRequest {
             after_ns,
             step: step_no,
-        });
-        let (stamp, obs, captions, frame_scene) = loop {
-            if let Some(r) = pending.take() {
-                if req_tx.send(r).await.is_err() {
-                    // The task died before taking the request: handled below like a panic.
-                }
-            }
+        };
+        if req_tx.send(request).await.is_err() {
+            break 'episode EpisodeEnd::SafeStop(format!("{perceive_id} task gone"));
+        }
+        let Perceived {
+            stamp_ns: stamp,
+            observation: obs,
+            picture,
+            ..
+        } = loop {
             tokio::select! {
-                got = obs_rx.recv() => break got.context("perception channel closed")?,
-                res = &mut perception => {
-                    let why = match res { Err(e) if e.is_panic() => "panicked".to_string(), Err(e) => e.to_string(), Ok(()) => "exited".into() };
-                    restarts += 1;
-                    log_line(&mut rec, format!("health: perceive task {why}; restart {restarts}/{} after back-off, robot held still", cfg.max_restarts));
-                    publish("health", serde_json::json!({"task": "perceive", "event": why, "restart": restarts})).await;
-                    link.safe_stop().await;
-                    if restarts > cfg.max_restarts {
-                        break 'episode EpisodeEnd::SafeStop(format!("perceive task {why} {restarts} times"));
+                got = obs_rx.recv() => match got {
+                    // A percept for an earlier request (sent again after a restart) is stale.
+                    Some(p) if p.step == step_no => break p,
+                    Some(_) => continue,
+                    // The supervisor reports why before it lets go of the channel.
+                    None => {
+                        let why = match health_rx.try_recv() {
+                            Ok(h @ Health::GaveUp { .. }) => {
+                                log_line(&mut rec, health_text(&h, cfg.max_restarts));
+                                publish("health", serde_json::to_value(&h)?).await;
+                                let Health::GaveUp { task, why, restarts } = h else { unreachable!() };
+                                format!("{task} task {why} {} times", restarts + 1)
+                            }
+                            _ => format!("{perceive_id} task gone"),
+                        };
+                        link.safe_stop().await;
+                        break 'episode EpisodeEnd::SafeStop(why);
                     }
-                    tokio::time::sleep(Duration::from_millis(50 * (1 << restarts.min(5)))).await;
-                    let (t, r) = mpsc::channel(cfg.task("perceive").capacity);
-                    req_tx = t;
-                    perception = spawn_perception(r);
-                    // Later steps never hit the injected fault again.
-                    pending = Some(PerceiveRequest { after_ns, step: step_no + 1000 * restarts as u64 });
+                },
+                Some(h) = health_rx.recv() => {
+                    log_line(&mut rec, health_text(&h, cfg.max_restarts));
+                    publish("health", serde_json::to_value(&h)?).await;
+                    link.safe_stop().await;
+                    match h {
+                        Health::GaveUp { task, why, restarts } => {
+                            break 'episode EpisodeEnd::SafeStop(format!("{task} task {why} {} times", restarts + 1));
+                        }
+                        // The request the failed incarnation took is asked again.
+                        Health::Restarted { task, .. } if task == perceive_id => {
+                            if req_tx.send(request).await.is_err() {
+                                break 'episode EpisodeEnd::SafeStop(format!("{perceive_id} task gone"));
+                            }
+                        }
+                        Health::Restarted { .. } => {}
+                    }
                 }
                 _ = tokio::time::sleep(perceive_deadline) => {
                     log_line(&mut rec, format!("health: perceive missed its {} ms deadline", perceive_deadline.as_millis()));
-                    if cfg.on_stale_percept == "stop" {
+                    if cfg.on_stale_percept == StalePercept::Stop {
                         link.safe_stop().await;
                         break 'episode EpisodeEnd::SafeStop("no percept within the deadline".into());
                     }
@@ -604,41 +605,63 @@ pub async fn run_episode(
         };
         let perceive_ms = t_req.elapsed().as_secs_f64() * 1e3;
         let seen: Vec<String> = obs
-            .detections
+            .objects
             .iter()
-            .map(|d| format!("{}:{}", d.track, d.label))
+            .map(|d| format!("{}:{}", d.id, d.label))
             .collect();
         log_line(
             &mut rec,
             format!(
                 "step {}: saw {} objects [{}] ({perceive_ms:.1} ms)",
                 steps.len() + 1,
-                obs.detections.len(),
+                obs.objects.len(),
                 seen.join(" ")
             ),
         );
-        publish("percept", serde_json::to_value(&obs.detections)?).await;
+        publish("percept", serde_json::to_value(&obs.objects)?).await;
         let input = PlanInput::Percept {
             observation: obs.clone(),
         };
         let t_plan = Instant::now();
         let mut record = planning.on_input(&input);
         let plan_ms = t_plan.elapsed().as_secs_f64() * 1e3;
-        if plan_ms > cfg.task("plan").deadline_ms as f64 {
+        if plan_ms > graph.task(TaskKind::Plan).deadline_ms as f64 {
             log_line(
                 &mut rec,
                 format!(
                     "health: plan took {plan_ms:.1} ms, over its {} ms deadline",
-                    cfg.task("plan").deadline_ms
+                    graph.task(TaskKind::Plan).deadline_ms
                 ),
             );
         }
-        publish("health", serde_json::json!({"perceive_ms": perceive_ms, "plan_ms": plan_ms, "restarts": restarts})).await;
+        publish(
+            "health",
+            serde_json::json!({"perceive_ms": perceive_ms, "plan_ms": plan_ms}),
+        )
+        .await;
         rec.step(stamp, &record)?;
         steps.push(record.clone());
 
         // Act on decisions until one needs a new percept.
         loop {
+            // Failures of the input tasks while the robot acted: reported now, and a task given up
+            // on stops the episode.
+            while let Ok(h) = health_rx.try_recv() {
+                log_line(&mut rec, health_text(&h, cfg.max_restarts));
+                publish("health", serde_json::to_value(&h)?).await;
+                if let Health::GaveUp {
+                    task,
+                    why,
+                    restarts,
+                } = h
+                {
+                    link.safe_stop().await;
+                    break 'episode EpisodeEnd::SafeStop(format!(
+                        "{task} task {why} {} times",
+                        restarts + 1
+                    ));
+                }
+            }
             let Some(decision) = record.decision.clone() else {
                 if let Some(r) = &record.rejected {
                     log_line(&mut rec, format!("  rejected: {r}"));
@@ -646,23 +669,19 @@ pub async fn run_episode(
                 break;
             };
             show_belief(&mut |t| log_line(&mut rec, t), &decision);
-            if let (Some(dir), Some(frame_scene)) = (
+            if let (Some(dir), Some(picture)) = (
                 setup.png_dir.as_ref().filter(|_| annotate::font_ready()),
-                frame_scene.as_ref(),
+                picture.as_ref(),
             ) {
                 let caption = match decision.action {
-                    Action::Ask { object, .. } => captions
-                        .iter()
-                        .find(|c| c.0 == object)
-                        .map(|c| c.1.as_str()),
+                    Action::Ask { object, .. } => obs.object(object).map(|o| o.caption.as_str()),
                     _ => None,
                 };
                 let frame = annotate::Frame {
                     step: steps.len(),
-                    scene: frame_scene,
-                    camera: &setup.world.camera,
+                    picture,
                     observation: &obs,
-                    belief: &planning.belief,
+                    belief: planning.belief(),
                     decision: Some(&decision),
                     caption,
                     expression: &planning.expression,
@@ -677,11 +696,9 @@ pub async fn run_episode(
             match decision.action.clone() {
                 Action::GiveUp => break 'episode EpisodeEnd::GaveUp,
                 Action::Ask { object, pointing } => {
-                    let det = obs.detections.iter().find(|d| d.track == object);
-                    let cap = captions
-                        .iter()
-                        .find(|c| c.0 == object)
-                        .map(|c| c.1.clone())
+                    let det = obs.object(object);
+                    let cap = det
+                        .map(|o| o.caption.clone())
                         .unwrap_or_else(|| "this one".into());
                     if pointing {
                         if let Some(p) = det.and_then(|d| d.grasp_point) {
@@ -751,12 +768,7 @@ pub async fn run_episode(
                         serde_json::json!({"object": object, "text": reply}),
                     )
                     .await;
-                    let q = Question {
-                        object,
-                        pointing,
-                        interpretation: None,
-                        caption: Some(cap),
-                    };
+                    let q = planning.state.question(object, pointing, Some(cap));
                     record = planning.on_input(&PlanInput::Answer {
                         question: q,
                         text: reply,
@@ -777,7 +789,7 @@ pub async fn run_episode(
                 Action::Grasp {
                     object, hand_over, ..
                 } => {
-                    let det = obs.detections.iter().find(|d| d.track == object);
+                    let det = obs.object(object);
                     let reachable = det.and_then(|d| d.grasp_point).is_some();
                     let removed = match det.and_then(|d| d.grasp_point) {
                         None => {
@@ -867,6 +879,10 @@ pub async fn run_episode(
             }
         }
     };
+    over.store(true, Ordering::SeqCst);
+    while let Ok(h) = health_rx.try_recv() {
+        log_line(&mut rec, health_text(&h, cfg.max_restarts));
+    }
     log_line(&mut rec, format!("end: {end:?}"));
     publish("end", serde_json::json!({"end": format!("{end:?}")})).await;
     rec.finish()?;
@@ -875,10 +891,23 @@ pub async fn run_episode(
     joints_task.abort();
     Ok(EpisodeReport {
         end,
-        questions: planning.questions,
+        questions: planning.questions(),
         steps,
         log: setup.log,
     })
+}
+
+fn health_text(h: &Health, max_restarts: u32) -> String {
+    match h {
+        Health::Restarted { task, why, restart } => format!(
+            "health: {task} task {why}; restart {restart}/{max_restarts} after back-off, robot held still"
+        ),
+        Health::GaveUp {
+            task,
+            why,
+            restarts,
+        } => format!("health: {task} task {why} again after {restarts} restarts; stopping"),
+    }
 }
 
 fn show_belief(out: &mut impl FnMut(String), d: &Decision) {

@@ -2,11 +2,10 @@
 //! inputs always give the same decisions (no clock, no arrival-order dependence), which is what
 //! `invigorate replay` checks on a recorded episode.
 
-use invigorate_msg::{Action, Answer, Question};
+use invigorate_msg::{Action, Answer, Observation, Question};
 use invigorate_planner::{
-    plan, Belief, Decision, ObservationModel, PlanRequest, PlannerConfig, Policy,
+    Belief, Decision, ObservationModel, PlannerConfig, PlanningState, Policy,
 };
-use invigorate_sim::perception::Observation;
 use serde::{Deserialize, Serialize};
 
 use super::answer::parse_answer;
@@ -31,14 +30,12 @@ pub struct StepRecord {
     pub rejected: Option<String>,
 }
 
+/// The plan task: the planner's one planning step ([`PlanningState`]) fed by an ordered stream of
+/// inputs, with the person's replies parsed first.
 pub struct PlanningTask {
     cfg: PlannerConfig,
     model: ObservationModel,
-    policy: Policy,
-    seed: u64,
-    pub belief: Belief,
-    pub questions: usize,
-    step: u64,
+    pub state: PlanningState,
     pub expression: String,
 }
 
@@ -53,69 +50,64 @@ impl PlanningTask {
         PlanningTask {
             cfg,
             model,
-            policy,
-            seed,
-            belief: Belief::default(),
-            questions: 0,
-            step: 0,
+            state: PlanningState::new(policy, seed),
             expression: expression.to_string(),
         }
     }
 
-    fn decide(&mut self) -> Result<Decision, String> {
-        self.step += 1;
-        let mut req = PlanRequest::new(
-            self.policy,
-            self.seed.wrapping_mul(1_000_003).wrapping_add(self.step),
-        );
-        req.questions_asked = self.questions;
-        plan(&self.cfg, &self.belief, &req).map_err(|e| e.to_string())
+    pub fn belief(&self) -> &Belief {
+        &self.state.belief
+    }
+
+    pub fn questions(&self) -> usize {
+        self.state.questions_asked
+    }
+
+    fn decide(&mut self) -> (Option<Decision>, Option<String>) {
+        match self.state.decide(&self.cfg) {
+            Ok(d) => (Some(d), None),
+            Err(e) => (None, Some(e.to_string())),
+        }
     }
 
     /// Applies one input; returns the next decision, if the input calls for one.
     pub fn on_input(&mut self, input: &PlanInput) -> StepRecord {
-        let memory = self.policy.memory();
         let (decision, rejected) = match input {
-            PlanInput::Percept { observation } => {
-                match self
-                    .belief
-                    .observe(&self.cfg, &self.model, &observation.percept, memory)
-                {
-                    Ok(()) => match self.decide() {
-                        Ok(d) => (Some(d), None),
-                        Err(e) => (None, Some(e)),
-                    },
-                    Err(e) => (None, Some(e.to_string())),
+            PlanInput::Percept { observation } => match self.state.observe(
+                &self.cfg,
+                &self.model,
+                &observation.percept,
+                observation.interpretations.clone(),
+            ) {
+                Ok(()) => self.decide(),
+                Err(e) => (None, Some(e.to_string())),
+            },
+            PlanInput::Answer { question, text } => match parse_answer(text) {
+                Err(e) => {
+                    // Asked and not understood: it still spent a question.
+                    self.state.questions_asked += 1;
+                    (None, Some(e))
                 }
-            }
-            PlanInput::Answer { question, text } => {
-                self.questions += 1;
-                match parse_answer(text) {
-                    Err(e) => (None, Some(e)),
-                    Ok((response, extra)) => {
-                        let a = Answer {
-                            question: question.clone(),
-                            response,
-                            extra,
-                        };
-                        match self.belief.answer(&self.cfg, &a, memory) {
-                            Ok(reground) => {
-                                if let Some(r) = reground {
-                                    self.expression = format!("{}, {r}", self.expression);
-                                }
-                                match self.decide() {
-                                    Ok(d) => (Some(d), None),
-                                    Err(e) => (None, Some(e)),
-                                }
+                Ok((response, extra)) => {
+                    let a = Answer {
+                        question: question.clone(),
+                        response,
+                        extra,
+                    };
+                    match self.state.answer(&self.cfg, &a) {
+                        Ok(reground) => {
+                            if let Some(r) = reground {
+                                self.expression = format!("{}, {r}", self.expression);
                             }
-                            Err(e) => (None, Some(e.to_string())),
+                            self.decide()
                         }
+                        Err(e) => (None, Some(e.to_string())),
                     }
                 }
-            }
+            },
             PlanInput::Acted { action, removed } => {
-                if let (Action::Grasp { object, .. }, true) = (action, removed) {
-                    self.belief.remove(*object);
+                if let Action::Grasp { object, .. } = action {
+                    self.state.grasped(*object, *removed);
                 }
                 (None, None)
             }

@@ -1,5 +1,5 @@
 //! Perception on a real camera: the head camera's image and registered point cloud in, an
-//! `Observation` out, with the same messages the simulated stand-in emits.
+//! `invigorate_msg::Observation` out, the message the simulated backend emits too.
 //!
 //! O-Net is the real network (NanoDet + the object pool with re-scoring). Grounding and blocking
 //! relations have no network yet: the lexical grounder (invigorate-language) and the point-cloud
@@ -10,8 +10,7 @@ use std::sync::Arc;
 
 use image::RgbImage;
 use invigorate_language::{Candidate, Expression, LexicalGrounder};
-use invigorate_msg::Percept;
-use invigorate_sim::perception::{Detection, Observation};
+use invigorate_msg::{Observation, Percept, SeenObject};
 use invigorate_transport::ros1::PointCloud;
 use invigorate_vision::nanodet::decode::ObjectProposal;
 use invigorate_vision::nanodet::{labels::COCO, rescore, Detector};
@@ -106,26 +105,34 @@ fn cloud_in_base(
 
 /// Camera-in on a real robot: each head-camera image becomes the newest `CameraFrame`, with the
 /// newest cloud (in the base frame) and when it arrived. Damaged messages are reported and skipped.
-pub async fn spawn_camera_in(
-    session: &zenoh::Session,
+/// Runs until the subscriptions end (the supervisor decides what then).
+pub async fn camera_in(
+    session: zenoh::Session,
     motion: Arc<invigorate_motion::MotionPlanner>,
     clock: super::Clock,
     head: tokio::sync::watch::Receiver<Option<[f64; 3]>>,
-    frames: tokio::sync::watch::Sender<Option<CameraFrame>>,
-) -> anyhow::Result<tokio::task::JoinHandle<()>> {
+    frames: Arc<tokio::sync::watch::Sender<Option<CameraFrame>>>,
+    panic_at_frame: Option<u64>,
+) {
     use invigorate_transport::{keys, ros1};
     let sub = |topic: &str| session.declare_subscriber(keys::ros_pattern(topic));
-    let images = sub(keys::HEAD_CAMERA_IMAGE)
-        .await
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
-    let clouds = sub(keys::HEAD_CAMERA_POINTS)
-        .await
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
-    Ok(tokio::spawn(async move {
-        let mut cloud: Option<(u64, Arc<PointCloud>)> = None;
-        loop {
-            tokio::select! {
-                Ok(s) = images.recv_async() => match super::camera::rgb_from_message(&s.payload().to_bytes()) {
+    let (images, clouds) = match (
+        sub(keys::HEAD_CAMERA_IMAGE).await,
+        sub(keys::HEAD_CAMERA_POINTS).await,
+    ) {
+        (Ok(i), Ok(c)) => (i, c),
+        (Err(e), _) | (_, Err(e)) => return eprintln!("camera-in: cannot subscribe: {e}"),
+    };
+    let mut cloud: Option<(u64, Arc<PointCloud>)> = None;
+    let mut n = 0;
+    loop {
+        tokio::select! {
+            Ok(s) = images.recv_async() => {
+                n += 1;
+                if panic_at_frame == Some(n) {
+                    panic!("injected camera-in fault at image {n}");
+                }
+                match super::camera::rgb_from_message(&s.payload().to_bytes()) {
                     Ok(rgb) => {
                         let _ = frames.send(Some(CameraFrame {
                             stamp_ns: clock.now_ns(),
@@ -135,18 +142,18 @@ pub async fn spawn_camera_in(
                         }));
                     }
                     Err(e) => eprintln!("camera-in: dropping an image: {e:#}"),
-                },
-                Ok(s) = clouds.recv_async() => {
-                    let decoded = ros1::decode_point_cloud(&s.payload().to_bytes()).map_err(|e| e.to_string());
-                    match decoded.and_then(|c| cloud_in_base(c, &motion.kin, *head.borrow())) {
-                        Ok(c) => cloud = Some((clock.now_ns(), Arc::new(c))),
-                        Err(e) => eprintln!("camera-in: dropping a point cloud: {e}"),
-                    }
                 }
-                else => break,
+            },
+            Ok(s) = clouds.recv_async() => {
+                let decoded = ros1::decode_point_cloud(&s.payload().to_bytes()).map_err(|e| e.to_string());
+                match decoded.and_then(|c| cloud_in_base(c, &motion.kin, *head.borrow())) {
+                    Ok(c) => cloud = Some((clock.now_ns(), Arc::new(c))),
+                    Err(e) => eprintln!("camera-in: dropping a point cloud: {e}"),
+                }
             }
+            else => break,
         }
-    }))
+    }
 }
 
 pub struct RealPerception {
@@ -199,10 +206,7 @@ impl RealPerception {
     }
 
     /// Detect, track, relate, ground; captions for questions ("the red cup").
-    pub fn observe(
-        &mut self,
-        f: &CameraFrame,
-    ) -> anyhow::Result<(Observation, Vec<(u32, String)>)> {
+    pub fn observe(&mut self, f: &CameraFrame) -> anyhow::Result<Observation> {
         let t0 = std::time::Instant::now();
         let frame = self.detector.detect(&f.rgb)?;
         let tracked: Vec<[f64; 4]> = self.pool.tracks.iter().map(|t| t.bbox).collect();
@@ -238,8 +242,7 @@ impl RealPerception {
         let grounding = self
             .grounder
             .ground(&self.expression, &candidates, &relations);
-        let mut captions = vec![];
-        let detections = tracks
+        let objects = tracks
             .iter()
             .zip(&candidates)
             .zip(&grasp)
@@ -254,15 +257,13 @@ impl RealPerception {
                     Some(col) => format!("the {col} {label}"),
                     None => format!("the {label}"),
                 };
-                captions.push((t.id, caption));
-                Detection {
-                    track: t.id,
-                    truth: None,
+                SeenObject {
+                    id: t.id,
                     bbox: t.bbox,
                     label: label.to_string(),
                     label_score: s,
-                    occlusion: 0.0,
                     grasp_point: *g,
+                    caption,
                 }
             })
             .collect();
@@ -270,17 +271,16 @@ impl RealPerception {
             (t1 - t0).as_secs_f64() * 1e3,
             t1.elapsed().as_secs_f64() * 1e3,
         ];
-        Ok((
-            Observation {
-                detections,
-                percept: Percept {
-                    objects: ids,
-                    grounding,
-                    relations,
-                },
+        Ok(Observation {
+            objects,
+            percept: Percept {
+                objects: ids,
+                grounding,
+                relations,
             },
-            captions,
-        ))
+            // No critic yet: each caption is taken to mean its own object.
+            interpretations: Default::default(),
+        })
     }
 }
 

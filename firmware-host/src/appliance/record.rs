@@ -118,3 +118,20 @@ pub fn read(path: &Path) -> anyhow::Result<(EpisodeHeader, Vec<StepRecord>)> {
         steps,
     ))
 }
+
+/// The episode's event lines (what the demo printed, health reports included), in order.
+pub fn read_events(path: &Path) -> anyhow::Result<Vec<String>> {
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut lines = vec![];
+    for m in mcap::MessageStream::new(&bytes)
+        .with_context(|| format!("{}: not an MCAP file", path.display()))?
+    {
+        let m = m.with_context(|| format!("{}: corrupt or truncated record", path.display()))?;
+        if m.channel.topic == "/invigorate/events" {
+            let v: serde_json::Value = serde_json::from_slice(&m.data)
+                .with_context(|| format!("/invigorate/events message {}", m.sequence))?;
+            lines.push(v["text"].as_str().unwrap_or_default().to_string());
+        }
+    }
+    Ok(lines)
+}

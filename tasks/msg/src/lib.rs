@@ -4,6 +4,8 @@
 //! pair, a caption per object with its grounding over all objects), so that a simulated stand-in and a
 //! real network are interchangeable behind them.
 
+use std::collections::BTreeMap;
+
 use serde::{Deserialize, Serialize};
 
 /// A tracked object's id, stable across steps (assigned by the object pool tracker).
@@ -61,6 +63,87 @@ pub struct Percept {
     pub grounding: Vec<GroundingScore>,
     #[serde(default)]
     pub relations: Vec<RelationScore>,
+}
+
+/// One object as perception hands it on: where it is, what the detector calls it, where a grasp or
+/// a pointing gesture aims, and how the robot would name it. No ground truth: a simulator keeps its
+/// truth beside, for scoring only.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SeenObject {
+    pub id: ObjectId,
+    /// `[x1, y1, x2, y2]` in image pixels.
+    pub bbox: [f64; 4],
+    /// The detector's most likely class name ("object" when it has none) and its score.
+    pub label: String,
+    pub label_score: f64,
+    /// Where a grasp or a pointing gesture aims, in the base frame; None without points behind the box.
+    #[serde(default)]
+    pub grasp_point: Option<[f64; 3]>,
+    /// Q-Net's caption for a question about this object ("the blue box under the knife").
+    pub caption: String,
+}
+
+/// What a perceive task hands the planner for one frame: every object present now, the networks'
+/// scores, and the critic's reading of each caption.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Observation {
+    pub objects: Vec<SeenObject>,
+    pub percept: Percept,
+    /// For each object's caption: the probability a listener takes it to mean each object (the
+    /// no-pointing policy asks by caption alone). Absent: the caption is taken to mean its object.
+    #[serde(
+        default,
+        skip_serializing_if = "BTreeMap::is_empty",
+        with = "interpretation_list"
+    )]
+    pub interpretations: BTreeMap<ObjectId, Vec<Interpretation>>,
+}
+
+/// The interpretations as a list of `{"object": id, "means": [...]}`: a map with integer keys does
+/// not survive serde's buffering inside a tagged enum (the recorded plan inputs are one).
+mod interpretation_list {
+    use super::*;
+
+    #[derive(Serialize, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct Entry {
+        object: ObjectId,
+        means: Vec<Interpretation>,
+    }
+
+    pub fn serialize<S: serde::Serializer>(
+        m: &BTreeMap<ObjectId, Vec<Interpretation>>,
+        s: S,
+    ) -> Result<S::Ok, S::Error> {
+        s.collect_seq(m.iter().map(|(object, means)| Entry {
+            object: *object,
+            means: means.clone(),
+        }))
+    }
+
+    pub fn deserialize<'de, D: serde::Deserializer<'de>>(
+        d: D,
+    ) -> Result<BTreeMap<ObjectId, Vec<Interpretation>>, D::Error> {
+        let list = Vec::<Entry>::deserialize(d)?;
+        let mut m = BTreeMap::new();
+        for e in list {
+            if m.insert(e.object, e.means).is_some() {
+                return Err(serde::de::Error::custom(format!(
+                    "interpretations: object {} twice",
+                    e.object
+                )));
+            }
+        }
+        Ok(m)
+    }
+}
+
+impl Observation {
+    pub fn object(&self, id: ObjectId) -> Option<&SeenObject> {
+        self.objects.iter().find(|o| o.id == id)
+    }
 }
 
 /// How a question is put to the person.

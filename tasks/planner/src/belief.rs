@@ -7,7 +7,7 @@ use invigorate_msg::{Answer, ObjectId, Percept, Response};
 use serde::{Deserialize, Serialize};
 
 use crate::config::PlannerConfig;
-use crate::error::{check_range, PlanError};
+use crate::error::{check_distribution, check_range, PlanError};
 use crate::obs_model::ObservationModel;
 
 /// Objects a belief can hold: with the hidden node they fit the 64-bit masks of the grasp macros.
@@ -94,17 +94,6 @@ pub struct Belief {
     /// Extra descriptions given after yes/no, to be merged into the expression and re-grounded.
     #[serde(default)]
     pub expressions: Vec<String>,
-}
-
-pub(crate) fn check_distribution(field: &str, p: &[f64; 3]) -> Result<(), PlanError> {
-    for (k, v) in p.iter().enumerate() {
-        check_range(&format!("{field}[{k}]"), *v, 0.0, 1.0)?;
-    }
-    let s: f64 = p.iter().sum();
-    if (s - 1.0).abs() > 1e-6 {
-        return Err(PlanError::invalid(field, format!("sums to {s}, not 1")));
-    }
-    Ok(())
 }
 
 fn uniform() -> [f64; 3] {

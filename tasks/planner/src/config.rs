@@ -95,7 +95,7 @@ impl PlannerConfig {
         check_range("leaf_tolerance", self.leaf_tolerance, 0.0, 0.5)?;
         check_range("clip_min", self.clip_min, 0.0, 0.49)?;
         check_range("new_object_prior", self.new_object_prior, 0.0, 1.0)?;
-        crate::belief::check_distribution("hidden_relation_prior", &self.hidden_relation_prior)?;
+        crate::error::check_distribution("hidden_relation_prior", &self.hidden_relation_prior)?;
         if self.hidden_relation_prior[0] != 0.0 {
             return Err(PlanError::invalid(
                 "hidden_relation_prior",

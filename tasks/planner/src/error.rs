@@ -47,3 +47,14 @@ pub(crate) fn check_range(field: &str, v: f64, lo: f64, hi: f64) -> Result<(), P
     }
     Ok(())
 }
+
+pub(crate) fn check_distribution(field: &str, p: &[f64; 3]) -> Result<(), PlanError> {
+    for (k, v) in p.iter().enumerate() {
+        check_range(&format!("{field}[{k}]"), *v, 0.0, 1.0)?;
+    }
+    let s: f64 = p.iter().sum();
+    if (s - 1.0).abs() > 1e-6 {
+        return Err(PlanError::invalid(field, format!("sums to {s}, not 1")));
+    }
+    Ok(())
+}

@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use crate::belief::{interpretation_vector, Belief, Memory};
 use crate::config::PlannerConfig;
 use crate::error::PlanError;
-use crate::macros::{first_grasp, GraphSamples};
+use crate::grasp_macros::{first_grasp, GraphSamples};
 use crate::search::{AskOption, TreeSearch};
 use crate::targets::target_distribution;
 

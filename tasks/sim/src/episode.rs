@@ -1,8 +1,10 @@
 //! One episode: a case (scene, target, expression) played by one policy against the simulated person
 //! and robot, with every percept, decision, answer and grasp logged.
 
-use invigorate_msg::{Action, ObjectId, Question, Response};
-use invigorate_planner::{plan, Belief, ObservationModel, PlanRequest, PlannerConfig, Policy};
+use std::collections::BTreeMap;
+
+use invigorate_msg::{Action, Interpretation, ObjectId, Question, Response};
+use invigorate_planner::{ObservationModel, PlannerConfig, PlanningState, Policy};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -11,7 +13,7 @@ use crate::camera::Camera;
 use crate::config::{BlockedGrasp, SimConfig};
 use crate::human::{choose_target, Human, Split};
 use crate::language::{Expr, Utterance};
-use crate::perception::{Detection, Observation, Perception};
+use crate::perception::{Detection, Perception, SimObservation};
 use crate::scene::Scene;
 
 /// Everything fixed about the simulated world for a run.
@@ -38,7 +40,48 @@ impl World {
             camera: &self.camera,
         }
     }
+
+    /// Q-Net's simulated stand-in on one frame: a caption per detection (drawn from the frame's
+    /// stream) and the critic's interpretation of each caption (from its own stream, `critic_stream`).
+    pub fn describe(
+        &self,
+        rng: &mut impl Rng,
+        critic_stream: u64,
+        scene: &Scene,
+        obs: &SimObservation,
+    ) -> (Vec<(ObjectId, Utterance)>, Interpretations) {
+        let captions: Vec<(ObjectId, Utterance)> = obs
+            .detections
+            .iter()
+            .map(|d| {
+                (
+                    d.track,
+                    caption(rng, scene, d, self.sim.human.caption_quality),
+                )
+            })
+            .collect();
+        let mut critic = ChaCha8Rng::seed_from_u64(critic_stream);
+        let interpretations = captions
+            .iter()
+            .map(|(track, c)| {
+                (
+                    *track,
+                    self.perception().interpretation(
+                        &mut critic,
+                        scene,
+                        c,
+                        &obs.detections,
+                        &self.model,
+                    ),
+                )
+            })
+            .collect();
+        (captions, interpretations)
+    }
 }
+
+/// The critic's reading of each object's caption: object -> P(the listener takes it to mean each).
+pub type Interpretations = BTreeMap<ObjectId, Vec<Interpretation>>;
 
 /// A test case: the same for every policy.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -87,12 +130,13 @@ impl Case {
     }
 }
 
-/// SplitMix64 of (seed, index): independent streams per case and per step.
-pub fn mix(seed: u64, index: u64) -> u64 {
-    let mut z = seed ^ index.wrapping_mul(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
+/// SplitMix64 of (seed, index), the planner's: one mixing rule for every stream.
+pub use invigorate_planner::step::mix;
+
+/// The seed of the critic's own random stream for a frame, so describing it never shifts the
+/// person's or the detector's draws.
+pub fn critic_seed(seed: u64, step: u64) -> u64 {
+    mix(seed ^ 0x5145_4E45_5443_5249, step)
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -176,14 +220,13 @@ pub fn caption(rng: &mut impl Rng, scene: &Scene, d: &Detection, quality: f64) -
 pub fn run_episode(world: &World, case: &Case, policy: Policy) -> EpisodeResult {
     let mut scene = case.scene.clone();
     let mut human = case.human.clone();
-    let mut belief = Belief::default();
-    let memory = policy.memory();
+    let mut state = PlanningState::new(policy, case.seed);
     let perception = world.perception();
     let cfg = &world.planner;
     let mut tracks = crate::perception::Tracks::default();
     let mut log = vec![];
-    let (mut questions, mut grasps, mut reward) = (0usize, 0usize, 0.0f64);
-    let mut observation: Option<Observation> = None;
+    let (mut grasps, mut reward) = (0usize, 0.0f64);
+    let mut observation: Option<SimObservation> = None;
     let mut captions: Vec<(ObjectId, Utterance)> = vec![];
     let mut end = None;
     for step in 0..world.sim.robot.max_steps {
@@ -191,38 +234,32 @@ pub fn run_episode(world: &World, case: &Case, policy: Policy) -> EpisodeResult 
         let mut rng = ChaCha8Rng::seed_from_u64(mix(case.seed, step as u64 + 1));
         if observation.is_none() {
             let obs = perception.observe(&mut rng, &scene, &human.utterance, &mut tracks);
-            belief
-                .observe(cfg, &world.model, &obs.percept, memory)
+            let (c, interpretations) = world.describe(
+                &mut rng,
+                critic_seed(case.seed, step as u64 + 1),
+                &scene,
+                &obs,
+            );
+            captions = c;
+            state
+                .observe(cfg, &world.model, &obs.percept, interpretations)
                 .expect("simulated percepts are well-formed");
             log.push(Event::Observed {
                 step,
                 detections: obs.detections.clone(),
-                target_belief: belief.objects.iter().map(|o| (o.id, o.target())).collect(),
+                target_belief: state
+                    .belief
+                    .objects
+                    .iter()
+                    .map(|o| (o.id, o.target()))
+                    .collect(),
             });
-            captions = obs
-                .detections
-                .iter()
-                .map(|d| {
-                    (
-                        d.track,
-                        caption(&mut rng, &scene, d, world.sim.human.caption_quality),
-                    )
-                })
-                .collect();
             observation = Some(obs);
         }
         let obs = observation.as_ref().expect("observed");
-        let mut req = PlanRequest::new(policy, mix(case.seed, 1000 + step as u64));
-        req.questions_asked = questions;
-        if !policy.points() {
-            for (track, c) in &captions {
-                req.interpretations.insert(
-                    *track,
-                    perception.interpretation(&mut rng, &scene, c, &obs.detections, &world.model),
-                );
-            }
-        }
-        let d = plan(cfg, &belief, &req).expect("the planner accepts its own belief");
+        let d = state
+            .decide(cfg)
+            .expect("the planner accepts its own belief");
         log.push(Event::Decided {
             step,
             action: d.action.clone(),
@@ -230,36 +267,20 @@ pub fn run_episode(world: &World, case: &Case, policy: Policy) -> EpisodeResult 
         });
         match d.action {
             Action::Ask { object, pointing } => {
-                questions += 1;
                 reward += if pointing {
                     cfg.ask_reward_pointing
                 } else {
                     cfg.ask_reward_plain
                 };
                 let cap = captions.iter().find(|c| c.0 == object).map(|c| &c.1);
-                let q = Question {
-                    object,
-                    pointing,
-                    interpretation: (!pointing)
-                        .then(|| req.interpretations.get(&object).cloned())
-                        .flatten(),
-                    caption: cap.map(|c| c.text()),
-                };
-                let truth = obs
-                    .detections
-                    .iter()
-                    .find(|d| d.track == object)
-                    .and_then(|d| d.truth);
+                let q = state.question(object, pointing, cap.map(|c| c.text()));
                 let q_scene = Question {
-                    object: truth.unwrap_or(u32::MAX),
+                    object: obs.truth_of(object).unwrap_or(u32::MAX),
                     ..q.clone()
                 };
                 let (mut answer, referent) = human.answer(&mut rng, &scene, &q_scene, cap);
                 answer.question = q;
-                let rejected = belief
-                    .answer(cfg, &answer, memory)
-                    .err()
-                    .map(|e| e.to_string());
+                let rejected = state.answer(cfg, &answer).err().map(|e| e.to_string());
                 log.push(Event::Asked {
                     step,
                     question: format!(
@@ -276,11 +297,7 @@ pub fn run_episode(world: &World, case: &Case, policy: Policy) -> EpisodeResult 
                 object, hand_over, ..
             } => {
                 grasps += 1;
-                let truth = obs
-                    .detections
-                    .iter()
-                    .find(|d| d.track == object)
-                    .and_then(|d| d.truth);
+                let truth = obs.truth_of(object);
                 let (fell, removed) = match truth {
                     None => (vec![], false), // a false positive: the gripper closes on nothing
                     Some(t) => {
@@ -311,9 +328,7 @@ pub fn run_episode(world: &World, case: &Case, policy: Policy) -> EpisodeResult 
                 } else if removed && hand_over {
                     end = Some((step, EndReason::HandedOverWrongObject));
                 }
-                if removed || truth.is_none() {
-                    belief.remove(object);
-                }
+                state.grasped(object, removed || truth.is_none());
                 observation = None;
             }
             Action::GiveUp => end = Some((step, EndReason::GaveUp)),
@@ -338,7 +353,7 @@ pub fn run_episode(world: &World, case: &Case, policy: Policy) -> EpisodeResult 
         target: case.human.target,
         policy,
         success,
-        questions,
+        questions: state.questions_asked,
         grasps,
         reward,
         reason,

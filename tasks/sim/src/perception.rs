@@ -23,7 +23,11 @@ pub struct Tracks {
     objects: std::collections::BTreeMap<u32, (bool, f64, u32)>,
 }
 
-use invigorate_msg::{GroundingScore, ObjectId, Percept, RelationScore};
+use std::collections::BTreeMap;
+
+use invigorate_msg::{
+    GroundingScore, Interpretation, ObjectId, Observation, Percept, RelationScore, SeenObject,
+};
 use invigorate_planner::obs_model::synthetic::ScoreNoise;
 use rand::Rng;
 use rand_distr::{Distribution, Normal, Poisson};
@@ -55,11 +59,48 @@ pub struct Detection {
     pub grasp_point: Option<[f64; 3]>,
 }
 
-/// Everything one camera frame yields: detections with the planner's percept built from them.
+/// Everything one simulated frame yields: detections with their truth beside, and the planner's
+/// percept built from them. What leaves the simulator is [`SimObservation::to_msg`], without truth.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Observation {
+pub struct SimObservation {
     pub detections: Vec<Detection>,
     pub percept: Percept,
+}
+
+impl SimObservation {
+    pub fn truth_of(&self, track: ObjectId) -> Option<u32> {
+        self.detections
+            .iter()
+            .find(|d| d.track == track)
+            .and_then(|d| d.truth)
+    }
+
+    /// The perceive -> plan message: no truth, no occlusion, a caption per object.
+    pub fn to_msg(
+        &self,
+        captions: &[(ObjectId, String)],
+        interpretations: BTreeMap<ObjectId, Vec<Interpretation>>,
+    ) -> Observation {
+        Observation {
+            objects: self
+                .detections
+                .iter()
+                .map(|d| SeenObject {
+                    id: d.track,
+                    bbox: d.bbox,
+                    label: d.label.clone(),
+                    label_score: d.label_score,
+                    grasp_point: d.grasp_point,
+                    caption: captions
+                        .iter()
+                        .find(|c| c.0 == d.track)
+                        .map_or_else(|| format!("the {}", d.label), |c| c.1.clone()),
+                })
+                .collect(),
+            percept: self.percept.clone(),
+            interpretations,
+        }
+    }
 }
 
 pub struct Perception<'a> {
@@ -88,7 +129,7 @@ impl Perception<'_> {
         scene: &Scene,
         utterance: &Utterance,
         tracks: &mut Tracks,
-    ) -> Observation {
+    ) -> SimObservation {
         let render = self.camera.render(scene);
         self.observe_render(rng, scene, &render, utterance, tracks)
     }
@@ -100,7 +141,7 @@ impl Perception<'_> {
         render: &Render,
         utterance: &Utterance,
         tracks: &mut Tracks,
-    ) -> Observation {
+    ) -> SimObservation {
         let n = self.noise;
         let fits = utterance.fits(scene);
         let subject = utterance.expr.category();
@@ -230,7 +271,7 @@ impl Perception<'_> {
             grounding,
             relations,
         };
-        Observation {
+        SimObservation {
             detections,
             percept,
         }
@@ -247,7 +288,7 @@ impl Perception<'_> {
         caption: &Utterance,
         detections: &[Detection],
         model: &invigorate_planner::ObservationModel,
-    ) -> Vec<invigorate_msg::Interpretation> {
+    ) -> Vec<Interpretation> {
         let fits = caption.fits(scene);
         let ground = self.scores(0.0);
         let subject = caption.expr.category();
@@ -269,7 +310,7 @@ impl Perception<'_> {
             .collect();
         let total: f64 = raw.iter().map(|r| r.1).sum();
         raw.into_iter()
-            .map(|(object, s)| invigorate_msg::Interpretation {
+            .map(|(object, s)| Interpretation {
                 object,
                 p: if total > 0.0 { s / total } else { 0.0 },
             })

@@ -94,13 +94,13 @@ impl PhotoRobot {
         namespace: String,
         mut stop: tokio::sync::watch::Receiver<bool>,
     ) -> anyhow::Result<()> {
-        let super::sim_robot::RobotInputs {
+        let crate::standin::sim_robot::RobotInputs {
             arm,
             gripper,
             head,
             torso: torso_goals,
             say,
-        } = super::sim_robot::RobotInputs::subscribe(&session).await?;
+        } = crate::standin::sim_robot::RobotInputs::subscribe(&session).await?;
         let result_key =
             |a: keys::ActionTopics| keys::ros_key(a.result, &namespace, &a.result_topic());
         let put = |key: String, payload: Vec<u8>| {

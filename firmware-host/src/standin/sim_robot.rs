@@ -6,6 +6,7 @@
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
+pub use crate::appliance::sim_perception::SimFrame;
 use invigorate_motion::kinematics::ArmConfig;
 use invigorate_motion::Kinematics;
 use invigorate_sim::human::Human;
@@ -14,11 +15,7 @@ use invigorate_sim::scene::Scene;
 use invigorate_transport::keys;
 use invigorate_transport::ros1::{self, status, ActionOutcome};
 use nalgebra::Vector3;
-use serde::{Deserialize, Serialize};
 
-/// A camera frame of the simulated table. It carries the simulator's ground truth (the scene and the
-/// person's utterance) so the simulated networks can produce their noisy outputs from it; a real
-/// robot's frame carries pixels and depth instead.
 type Inbox = zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
 
 /// What a robot-side peer (simulated or stand-in) listens to: the controllers' goals and the speech.
@@ -50,14 +47,6 @@ impl RobotInputs {
     }
 }
 
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct SimFrame {
-    pub seq: u64,
-    pub stamp_ns: u64,
-    pub scene: Scene,
-    pub human: Human,
-}
-
 /// Faults the simulated robot can be told to show (for the fault tests).
 #[derive(Clone, Debug, Default)]
 pub struct SimFaults {
@@ -84,7 +73,7 @@ pub struct SimRobot {
     pub held: Option<u32>,
     pub faults: SimFaults,
     pub outcome: Arc<Mutex<SimOutcome>>,
-    pub clock: super::Clock,
+    pub clock: crate::appliance::Clock,
 }
 
 impl SimRobot {

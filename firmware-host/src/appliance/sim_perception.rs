@@ -1,0 +1,121 @@
+//! The simulated perception backend, the one part of the appliance that knows the simulator.
+//!
+//! Its camera-in decodes the simulated robot's frames, which carry the simulator's truth (the scene
+//! and the person's utterance): the simulated networks need it to be wrong the way real ones are.
+//! Its perceive task hands the planner the same `invigorate_msg::Observation` the camera backend
+//! does, with a render of the table as the picture to annotate.
+
+use std::sync::Arc;
+
+use image::RgbImage;
+pub use invigorate_sim::episode::World;
+use invigorate_sim::episode::{critic_seed, mix};
+use invigorate_sim::human::Human;
+use invigorate_sim::perception::Tracks;
+use invigorate_sim::scene::Scene;
+use invigorate_transport::keys;
+use plotters::style::{Color, Palette, Palette99};
+use rand::SeedableRng;
+use serde::{Deserialize, Serialize};
+use tokio::sync::{mpsc, watch};
+
+use super::{newest_after, Perceived, Requests};
+
+/// A camera frame of the simulated table. It carries the simulator's ground truth (the scene and
+/// the person's utterance) so the simulated networks can produce their noisy outputs from it; a
+/// real robot's frame carries pixels and depth instead.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SimFrame {
+    pub seq: u64,
+    pub stamp_ns: u64,
+    pub scene: Scene,
+    pub human: Human,
+}
+
+/// camera-in for the simulated table: the newest well-formed frame; malformed ones are reported
+/// and skipped. Returns when the subscription ends (the supervisor decides what then).
+pub async fn camera_in(
+    session: zenoh::Session,
+    frames: Arc<watch::Sender<Option<SimFrame>>>,
+    panic_at_frame: Option<u64>,
+) {
+    let sub = match session.declare_subscriber(keys::SIM_FRAME).await {
+        Ok(s) => s,
+        Err(e) => return eprintln!("camera-in: cannot subscribe: {e}"),
+    };
+    let mut n = 0;
+    while let Ok(s) = sub.recv_async().await {
+        n += 1;
+        if panic_at_frame == Some(n) {
+            panic!("injected camera-in fault at frame {n}");
+        }
+        match serde_json::from_slice::<SimFrame>(&s.payload().to_bytes()) {
+            Ok(f) => {
+                let _ = frames.send(Some(f));
+            }
+            Err(e) => eprintln!("camera-in: dropping a malformed frame: {e}"),
+        }
+    }
+}
+
+/// The perception task: the simulated networks (O-Net, G-Net, R-Net, Q-Net with its critic) on the
+/// newest frame valid after the request's time. Each step draws from its own stream, seeded by
+/// (episode seed, step), so a replayed episode sees the same noise.
+pub(crate) async fn perceive_task(
+    world: Arc<World>,
+    seed: u64,
+    frames: watch::Receiver<Option<SimFrame>>,
+    rx: Requests,
+    tx: mpsc::Sender<Perceived>,
+    panic_at: Option<u64>,
+) {
+    let mut tracks = Tracks::default();
+    while let Some(req) = rx.lock().await.recv().await {
+        let mut frames = frames.clone();
+        let Some(frame) = newest_after(&mut frames, req.after_ns, |f| Some(f.stamp_ns)).await
+        else {
+            return;
+        };
+        if panic_at == Some(req.step) {
+            panic!("simulated perception fault at step {}", req.step);
+        }
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(mix(seed, req.step));
+        let sim =
+            world
+                .perception()
+                .observe(&mut rng, &frame.scene, &frame.human.utterance, &mut tracks);
+        let (captions, interpretations) =
+            world.describe(&mut rng, critic_seed(seed, req.step), &frame.scene, &sim);
+        let captions: Vec<(u32, String)> =
+            captions.into_iter().map(|(t, c)| (t, c.text())).collect();
+        let obs = sim.to_msg(&captions, interpretations);
+        let picture = Arc::new(picture(&world, &frame.scene));
+        let out = Perceived {
+            step: req.step,
+            stamp_ns: frame.stamp_ns,
+            observation: obs,
+            picture: Some(picture),
+        };
+        if tx.send(out).await.is_err() {
+            return;
+        }
+    }
+}
+
+/// The simulated camera's view: each pixel coloured by the surface it sees, scaled to the camera's
+/// image size.
+pub fn picture(world: &World, scene: &Scene) -> RgbImage {
+    let cam = world.camera.config();
+    let r = world.camera.render(scene);
+    RgbImage::from_fn(cam.width, cam.height, |x, y| {
+        let px = (x as usize * r.width / cam.width as usize).min(r.width - 1);
+        let py = (y as usize * r.height / cam.height as usize).min(r.height - 1);
+        let id = r.ids[py * r.width + px];
+        if id == u16::MAX {
+            image::Rgb([120, 110, 95])
+        } else {
+            let c = Palette99::pick(id as usize * 7 + 3).to_rgba();
+            image::Rgb([c.0, c.1, c.2])
+        }
+    })
+}
