@@ -427,3 +427,92 @@ fn the_lexical_grounder_reaches_its_measured_accuracy_on_the_real_scenes() {
     assert!(near(&committed.grounding.positive, &pos), "{pos:?}");
     assert!(near(&committed.grounding.negative, &neg));
 }
+
+/// The shipped graph with perception (and its camera-in) moved to host "gpu".
+fn graph_with_remote_perception() -> String {
+    let text = invigorate::appliance::APPLIANCE_TOML;
+    let moved = text
+        .replace("id = \"camera\"\n", "id = \"camera\"\nhost = \"gpu\"\n")
+        .replace("id = \"perceive\"\n", "id = \"perceive\"\nhost = \"gpu\"\n");
+    assert_eq!(moved.matches("host = \"gpu\"").count(), 2);
+    moved
+}
+
+/// Kills the served task when the test ends, however it ends.
+struct Child(std::process::Child);
+
+impl Drop for Child {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn perception_served_by_another_process_gives_the_one_process_decisions() {
+    let (one, one_outcome, target) =
+        demo_episode(DemoSpec::new(ASKING_SEED, 17518, log("one-process")).unwrap())
+            .await
+            .unwrap();
+    assert_handed_over(&one, &one_outcome, target);
+
+    // This process keeps plan, act and the robot link, and routes (so the simulated robot's frames
+    // reach the other process); `invigorate serve` runs perceive and its camera-in.
+    let text = graph_with_remote_perception();
+    let graph_file = std::env::temp_dir().join(format!(
+        "invigorate-test-{}-remote.toml",
+        std::process::id()
+    ));
+    std::fs::write(&graph_file, &text).unwrap();
+    let mut spec = DemoSpec::new(ASKING_SEED, 17519, log("two-process")).unwrap();
+    spec.config = invigorate::appliance::ApplianceConfig::from_toml(&text).unwrap();
+    spec.config.zenoh.mode = "router".into();
+    let episode = tokio::spawn(demo_episode(spec));
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let _served = Child(
+        std::process::Command::new(env!("CARGO_BIN_EXE_invigorate"))
+            .args(["serve", "--config"])
+            .arg(&graph_file)
+            .args(["--task", "perceive", "--simulated"])
+            .args(["--connect", "tcp/127.0.0.1:17519"])
+            .spawn()
+            .unwrap(),
+    );
+    let (two, two_outcome, target2) = episode.await.unwrap().unwrap();
+    assert_eq!(target2, target);
+    assert_handed_over(&two, &two_outcome, target);
+    let events = record::read_events(&two.log).unwrap();
+    assert!(
+        events.contains(&"graph: task 'perceive' is served on host 'gpu'".to_string()),
+        "{events:?}"
+    );
+    // Every percept, answer and decision as in one process.
+    assert_eq!(two.steps, one.steps);
+    assert!(replay(&two.log).unwrap().1.is_empty());
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_task_on_a_host_that_never_comes_up_is_reported_and_nothing_moves() {
+    let mut spec = DemoSpec::new(ASKING_SEED, 17520, log("unreachable")).unwrap();
+    spec.config =
+        invigorate::appliance::ApplianceConfig::from_toml(&graph_with_remote_perception()).unwrap();
+    for t in &mut spec.config.tasks {
+        if t.kind == "perceive" {
+            t.deadline_ms = 700;
+        }
+    }
+    let started = std::time::Instant::now();
+    let (report, outcome, _) = demo_episode(spec).await.unwrap();
+    assert_eq!(
+        report.end,
+        EpisodeEnd::SafeStop(
+            "task 'perceive' on host 'gpu' did not come up within 700 ms \
+             (no liveliness on invigorate/graph/perceive/alive)"
+                .into()
+        )
+    );
+    assert!(started.elapsed() < Duration::from_secs(5));
+    assert!(report.steps.is_empty());
+    assert_eq!(outcome.handed_over, None);
+    assert!(outcome.removed.is_empty());
+}

@@ -14,5 +14,6 @@ pub mod obs_model_cmd;
 pub mod plan_cmd;
 pub mod run_cmd;
 pub mod runtime;
+pub mod serve_cmd;
 pub mod standin;
 pub mod weights_cmd;

@@ -4,7 +4,7 @@ use clap::{Parser, Subcommand};
 
 use invigorate::{
     bench_cmd, demo_cmd, detect_cmd, ground_cmd, latency_cmd, motion_cmd, obs_model_cmd, plan_cmd,
-    run_cmd, weights_cmd,
+    run_cmd, serve_cmd, weights_cmd,
 };
 
 #[derive(Parser)]
@@ -25,6 +25,9 @@ enum Cmd {
     /// The same task graph against a robot's Zenoh endpoints and its real head camera (or, with
     /// --photo, a photo streamed as the camera by an in-process stand-in robot).
     Run(run_cmd::RunArgs),
+    /// Run one task of the graph in its own process (the graph file gives it a host): perception on
+    /// a GPU box, planning and control on the robot.
+    Serve(serve_cmd::ServeArgs),
     /// Show the appliance's monitoring stream (belief, decisions, questions, health) live.
     Monitor(demo_cmd::MonitorArgs),
     /// Latency of the task graph: camera frame in -> action out, per task, and peak memory.
@@ -65,6 +68,7 @@ fn main() {
         Cmd::Demo(a) => runtime().block_on(demo_cmd::run_demo(a)),
         Cmd::Ground(c) => ground_cmd::run(c),
         Cmd::Run(a) => runtime().block_on(run_cmd::run(a)),
+        Cmd::Serve(a) => runtime().block_on(serve_cmd::run(a)),
         Cmd::Monitor(a) => runtime().block_on(demo_cmd::run_monitor(a)),
         Cmd::Replay(a) => demo_cmd::run_replay(a),
         Cmd::Latency(a) => runtime().block_on(latency_cmd::run(a)),

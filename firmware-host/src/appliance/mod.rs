@@ -14,6 +14,7 @@ pub mod joints;
 pub mod planning;
 pub mod real_perception;
 pub mod record;
+pub mod remote;
 pub mod sim_perception;
 
 use std::path::PathBuf;
@@ -36,16 +37,27 @@ use planning::{PlanInput, PlanningTask, StepRecord};
 use record::{EpisodeHeader, Recorder};
 use sim_perception::SimFrame;
 
-/// Monotonic nanoseconds since the appliance started: the time of validity on every message.
+/// Wall-clock nanoseconds since the Unix epoch, advanced monotonically from the moment the clock
+/// was made: the time of validity on every message. Stamps from two processes (or two hosts with
+/// synchronised clocks) compare, and log viewers show the real date.
 #[derive(Clone, Copy, Debug)]
-pub struct Clock(Instant);
+pub struct Clock {
+    start: Instant,
+    epoch_ns: u64,
+}
 
 impl Clock {
     pub fn new() -> Self {
-        Clock(Instant::now())
+        let epoch_ns = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos() as u64);
+        Clock {
+            start: Instant::now(),
+            epoch_ns,
+        }
     }
     pub fn now_ns(&self) -> u64 {
-        self.0.elapsed().as_nanos() as u64
+        self.epoch_ns + self.start.elapsed().as_nanos() as u64
     }
 }
 
@@ -206,7 +218,7 @@ pub(crate) async fn newest_after<T: Clone>(
 /// The perception task on a real camera: detect, track, relate and ground the newest frame valid
 /// after `after_ns`. The networks run on a blocking thread; a frame perception refuses (a damaged
 /// image) is reported and the next one taken. A panic inside ends the task for the supervisor.
-async fn camera_perceive_task(
+pub(crate) async fn camera_perceive_task(
     detector: Arc<invigorate_vision::nanodet::Detector>,
     expression: invigorate_language::Expression,
     frames: watch::Receiver<Option<real_perception::CameraFrame>>,
@@ -363,10 +375,13 @@ pub async fn run_episode(
     let (frame_tx, frame_rx) = watch::channel::<Option<SimFrame>>(None);
     let (camera_tx, camera_rx) = watch::channel::<Option<real_perception::CameraFrame>>(None);
     let camera_id = graph.task(TaskKind::CameraIn).id.clone();
+    let remote_host = graph.remote_host(TaskKind::Perceive).map(str::to_string);
     let camera_task = {
         let s = session.clone();
         let camera_at = injected.camera_in_frame;
         match &setup.backend {
+            // It runs beside the perceive task it feeds, on that host.
+            _ if remote_host.is_some() => tokio::spawn(async {}),
             Backend::Simulated { .. } => {
                 let tx = Arc::new(frame_tx);
                 supervise(
@@ -416,6 +431,10 @@ pub async fn run_episode(
         let parsed = parsed.clone();
         let seed = setup.seed;
         let perceive_at = injected.perceive_step;
+        let remote = remote_host
+            .is_some()
+            .then(|| (session.clone(), expression.to_string()));
+        let task = perceive_id.clone();
         supervise(
             perceive_id.clone(),
             policy,
@@ -425,6 +444,10 @@ pub async fn run_episode(
                 let (rx, tx) = (req_rx.clone(), obs_tx.clone());
                 let fut: std::pin::Pin<Box<dyn std::future::Future<Output = ()> + Send>> =
                     match &backend {
+                        _ if remote.is_some() => {
+                            let (s, e) = remote.clone().expect("remote");
+                            Box::pin(remote::perceive_proxy(s, task.clone(), seed, e, rx, tx))
+                        }
                         Backend::Simulated { world } => Box::pin(sim_perception::perceive_task(
                             world.clone(),
                             seed,
@@ -532,8 +555,28 @@ pub async fn run_episode(
         }
         after_ns = clock.now_ns();
     }
+    // A task on another host must be up before the episode starts; bounded by its deadline.
+    let mut unreachable = None;
+    if let Some(host) = &remote_host {
+        let within = Duration::from_millis(graph.task(TaskKind::Perceive).deadline_ms);
+        if remote::wait_alive(&session, &perceive_id, within).await {
+            log_line(
+                &mut rec,
+                format!("graph: task '{perceive_id}' is served on host '{host}'"),
+            );
+        } else {
+            unreachable = Some(format!(
+                "task '{perceive_id}' on host '{host}' did not come up within {} ms (no liveliness on {})",
+                within.as_millis(),
+                keys::graph_alive(&perceive_id)
+            ));
+        }
+    }
     let mut shutdown = setup.shutdown.clone();
     let end = 'episode: loop {
+        if let Some(why) = unreachable.take() {
+            break EpisodeEnd::SafeStop(why);
+        }
         if *shutdown.borrow() {
             link.safe_stop().await;
             break EpisodeEnd::SafeStop("shut down (SIGINT/SIGTERM)".into());

@@ -176,6 +176,12 @@ pub enum GraphError {
     },
     #[error("task '{task}': a second task of kind {kind}; the appliance drives one")]
     SecondOfKind { task: String, kind: &'static str },
+    #[error("task '{task}' runs on host '{host}': {why}")]
+    Remote {
+        task: String,
+        host: String,
+        why: &'static str,
+    },
 }
 
 impl Graph {
@@ -252,7 +258,43 @@ impl Graph {
         let graph = Graph { nodes, edges };
         graph.check_cycles(specs)?;
         graph.check_kinds()?;
+        graph.check_hosts()?;
         Ok(graph)
+    }
+
+    /// Another host runs perception (a GPU box), with the camera-in that feeds it; planning,
+    /// acting and the robot link stay with the robot.
+    fn check_hosts(&self) -> Result<(), GraphError> {
+        let perceive_host = self.node(TaskKind::Perceive).and_then(|n| n.host.clone());
+        for n in &self.nodes {
+            let Some(host) = &n.host else { continue };
+            let why = match n.kind {
+                TaskKind::Perceive => continue,
+                TaskKind::CameraIn if perceive_host.as_ref() == Some(host) => continue,
+                TaskKind::CameraIn => "camera-in runs where the perceive task it feeds runs",
+                _ => "only perceive (and its camera-in) can run on another host",
+            };
+            return Err(GraphError::Remote {
+                task: n.id.clone(),
+                host: host.clone(),
+                why,
+            });
+        }
+        if let (Some(h), Some(c)) = (&perceive_host, self.node(TaskKind::CameraIn)) {
+            if c.host.as_ref() != Some(h) {
+                return Err(GraphError::Remote {
+                    task: c.id.clone(),
+                    host: c.host.clone().unwrap_or_else(|| "this process".into()),
+                    why: "camera-in runs where the perceive task it feeds runs",
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The host of a task that runs in another process, if it does.
+    pub fn remote_host(&self, kind: TaskKind) -> Option<&str> {
+        self.node(kind).and_then(|n| n.host.as_deref())
     }
 
     /// Every cycle must pass through a task whose input capacity is declared.
@@ -470,6 +512,27 @@ mod tests {
         // A capacity anywhere on the loop is enough.
         s[4].capacity = Some(2);
         Graph::load(&s).unwrap();
+    }
+
+    #[test]
+    fn only_perception_moves_to_another_host_and_its_camera_in_with_it() {
+        let mut s = shipped();
+        s[0].host = Some("gpu".into());
+        s[2].host = Some("gpu".into());
+        let g = Graph::load(&s).unwrap();
+        assert_eq!(g.remote_host(TaskKind::Perceive), Some("gpu"));
+        assert_eq!(g.remote_host(TaskKind::Plan), None);
+        s[0].host = None;
+        assert_eq!(
+            Graph::load(&s).unwrap_err().to_string(),
+            "task 'camera' runs on host 'this process': camera-in runs where the perceive task it feeds runs"
+        );
+        let mut s = shipped();
+        s[3].host = Some("gpu".into());
+        assert_eq!(
+            Graph::load(&s).unwrap_err().to_string(),
+            "task 'plan' runs on host 'gpu': only perceive (and its camera-in) can run on another host"
+        );
     }
 
     #[test]

@@ -96,8 +96,15 @@ pub fn monitor(kind: &str) -> String {
 }
 /// Simulated camera frames (the built-in simulated table; a real robot sends images instead).
 pub const SIM_FRAME: &str = "invigorate/sim/frame";
-/// Readiness of the appliance after boot.
-pub const READY: &str = "invigorate/monitor/ready";
+/// A graph edge that crosses processes: what flows into (`in`) or out of (`out`) task `task`
+/// (JSON `Envelope`s).
+pub fn graph_edge(task: &str, direction: &str) -> String {
+    format!("invigorate/graph/{task}/{direction}")
+}
+/// The liveliness token of a task served by another process (`invigorate serve`).
+pub fn graph_alive(task: &str) -> String {
+    format!("invigorate/graph/{task}/alive")
+}
 
 #[cfg(test)]
 mod tests {
