@@ -51,6 +51,24 @@ async fn an_episode_over_zenoh_hands_over_the_target_and_replays_identically() {
     let (header, steps) = record::read(&report.log).unwrap();
     assert_eq!(header.seed, ASKING_SEED);
     assert_eq!(steps, report.steps);
+    // Wall-clock log times (after 2020-09-13), in order; a chunk per planning step, indexed.
+    let bytes = std::fs::read(&report.log).unwrap();
+    let times: Vec<u64> = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| m.unwrap().log_time)
+        .collect();
+    assert!(
+        times.iter().all(|&t| t > 1_600_000_000_000_000_000),
+        "{times:?}"
+    );
+    assert!(times.windows(2).all(|w| w[0] <= w[1]));
+    let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary");
+    assert_eq!(
+        summary.chunk_indexes.len(),
+        steps.len() + 2,
+        "the header, one per step, the closing events"
+    );
+    assert!(times.len() > summary.chunk_indexes.len());
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -84,14 +102,11 @@ async fn a_monitor_receives_the_belief_stream() {
             .next()
             .unwrap()
             .to_string();
-        if kind == "belief" {
-            let v: serde_json::Value = serde_json::from_slice(&s.payload().to_bytes()).unwrap();
-            let total: f64 = v
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|g| g["p"].as_f64().unwrap())
-                .sum();
+        let ev: invigorate_msg::MonitorEvent =
+            serde_json::from_slice(&s.payload().to_bytes()).unwrap();
+        assert_eq!(ev.kind(), kind, "an event on its kind's key");
+        if let invigorate_msg::MonitorEvent::Belief { targets } = &ev {
+            let total: f64 = targets.iter().map(|g| g.p).sum();
             assert!(
                 (total - 1.0).abs() < 1e-9,
                 "target distribution sums to {total}"

@@ -111,14 +111,7 @@ pub fn verify(manifest: &Path) -> Result<Vec<Verified>, BootError> {
     Ok(ok)
 }
 
-/// A network that passed boot: its file checked, loaded, run once.
-#[derive(Clone, Debug, Serialize)]
-pub struct NetworkReady {
-    pub name: String,
-    pub sha256: String,
-    /// The first forward pass (allocations, caches), milliseconds.
-    pub warmup_ms: f64,
-}
+pub use invigorate_msg::NetworkReady;
 
 /// The loaded networks.
 pub struct Networks {

@@ -4,6 +4,7 @@ use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 
 use anyhow::Context;
+use invigorate_msg::MonitorEvent;
 use invigorate_planner::Policy;
 use invigorate_sim::episode::Case;
 use invigorate_sim::language::Expr;
@@ -298,58 +299,42 @@ struct MonitorView {
 }
 
 impl MonitorView {
-    fn update(&mut self, kind: &str, v: &serde_json::Value) {
-        let short = |v: &serde_json::Value| {
-            let s = v.to_string();
-            s.chars().take(160).collect::<String>()
-        };
-        match kind {
-            "percept" => {
-                let list: Vec<String> = v
-                    .as_array()
-                    .map(|a| {
-                        a.iter()
-                            .map(|d| {
-                                format!(
-                                    "#{} {} (hidden {:.0}%)",
-                                    d["track"],
-                                    d["label"].as_str().unwrap_or("?"),
-                                    100.0 * d["occlusion"].as_f64().unwrap_or(0.0)
-                                )
-                            })
-                            .collect()
-                    })
-                    .unwrap_or_default();
-                self.objects = list.join(", ");
+    fn update(&mut self, ev: &MonitorEvent) {
+        match ev {
+            MonitorEvent::Ready {
+                policy, perception, ..
+            } => self.health = format!("ready: {policy}; {perception}"),
+            MonitorEvent::Percept { step, objects } => {
+                let list: Vec<String> = objects
+                    .iter()
+                    .map(|o| format!("#{} {}", o.id, o.label))
+                    .collect();
+                self.objects = format!("step {step}: {}", list.join(", "));
             }
-            "belief" => {
-                let list: Vec<String> = v
-                    .as_array()
-                    .map(|a| {
-                        a.iter()
-                            .map(|g| {
-                                let who = g["goal"]["object"]
-                                    .as_u64()
-                                    .map_or("hidden".to_string(), |id| format!("#{id}"));
-                                format!("{who} {:.2}", g["p"].as_f64().unwrap_or(0.0))
-                            })
-                            .collect()
+            MonitorEvent::Belief { targets } => {
+                let list: Vec<String> = targets
+                    .iter()
+                    .map(|g| {
+                        let who = match g.goal {
+                            invigorate_msg::Goal::Object(id) => format!("#{id}"),
+                            invigorate_msg::Goal::Hidden => "hidden".into(),
+                        };
+                        format!("{who} {:.2}", g.p)
                     })
-                    .unwrap_or_default();
+                    .collect();
                 self.belief = list.join("  ");
             }
-            "decision" => {
-                self.decision = format!(
-                    "{} (value {:.2})",
-                    short(&v["action"]),
-                    v["value"].as_f64().unwrap_or(0.0)
-                )
+            MonitorEvent::Decision { action, value } => {
+                self.decision = format!("{action:?} (value {value:.2})")
             }
-            "question" => self.question = v["text"].as_str().unwrap_or("").to_string(),
-            "answer" => self.answer = v["text"].as_str().unwrap_or("").to_string(),
-            "health" => self.health = short(v),
-            "end" => self.end = v["end"].as_str().unwrap_or("").to_string(),
-            _ => {}
+            MonitorEvent::Question { text, .. } => self.question = text.clone(),
+            MonitorEvent::Answer { text, .. } => self.answer = text.clone(),
+            MonitorEvent::Timing {
+                perceive_ms,
+                plan_ms,
+            } => self.health = format!("perceive {perceive_ms:.1} ms, plan {plan_ms:.1} ms"),
+            MonitorEvent::Health(h) => self.health = format!("{h:?}"),
+            MonitorEvent::End { end } => self.end = end.clone(),
         }
     }
 
@@ -385,18 +370,18 @@ pub async fn run_monitor(a: MonitorArgs) -> anyhow::Result<()> {
                 let Ok(s) = s else { break };
                 let kind = s.key_expr().as_str().trim_start_matches(keys::MONITOR_PREFIX).trim_start_matches('/').to_string();
                 let bytes = s.payload().to_bytes();
-                let v: serde_json::Value = match serde_json::from_slice(&bytes) {
+                let ev: MonitorEvent = match serde_json::from_slice(&bytes) {
                     Ok(v) => v,
                     Err(e) => {
                         eprintln!("[{kind}] malformed monitoring message: {e}");
                         continue;
                     }
                 };
-                view.update(&kind, &v);
+                view.update(&ev);
                 if live {
                     print!("\x1b[2J\x1b[H{}", view.render());
                 } else {
-                    let body: String = v.to_string().chars().take(300).collect();
+                    let body: String = String::from_utf8_lossy(&bytes).chars().take(300).collect();
                     println!("[{kind}] {body}");
                 }
                 n += 1;
@@ -460,27 +445,27 @@ pub fn run_replay(a: ReplayArgs) -> anyhow::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::MonitorView;
+    use invigorate_msg::MonitorEvent;
 
     #[test]
     fn the_monitor_panel_shows_the_latest_of_each_stream() {
+        // The payloads as they travel: the monitor reads the JSON, not the Rust values.
+        let parse = |s: &str| serde_json::from_str::<MonitorEvent>(s).unwrap();
         let mut v = MonitorView::default();
-        v.update(
-            "belief",
-            &serde_json::json!([{"goal": {"object": 3}, "p": 0.75}, {"goal": "hidden", "p": 0.25}]),
-        );
-        v.update(
-            "question",
-            &serde_json::json!({"object": 3, "text": "Do you mean the red cup?"}),
-        );
-        v.update("answer", &serde_json::json!({"object": 3, "text": "yes"}));
-        v.update(
-            "percept",
-            &serde_json::json!([{"track": 3, "label": "cup", "occlusion": 0.5}]),
-        );
+        v.update(&parse(
+            r#"{"kind":"belief","targets":[{"goal":{"object":3},"p":0.75},{"goal":"hidden","p":0.25}]}"#,
+        ));
+        v.update(&parse(
+            r#"{"kind":"question","object":3,"text":"Do you mean the red cup?","pointing":true}"#,
+        ));
+        v.update(&parse(r#"{"kind":"answer","object":3,"text":"yes"}"#));
+        v.update(&parse(
+            r#"{"kind":"percept","step":2,"objects":[{"id":3,"bbox":[0,0,9,9],"label":"cup","label_score":0.8,"caption":"the red cup"}]}"#,
+        ));
         let r = v.render();
         assert!(r.contains("belief  : #3 0.75  hidden 0.25"), "{r}");
         assert!(r.contains("question: Do you mean the red cup?"));
         assert!(r.contains("answer  : yes"));
-        assert!(r.contains("objects : #3 cup (hidden 50%)"));
+        assert!(r.contains("objects : step 2: #3 cup"), "{r}");
     }
 }

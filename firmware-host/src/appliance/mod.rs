@@ -26,7 +26,7 @@ use anyhow::Context;
 use image::RgbImage;
 use invigorate_motion::kinematics::ArmConfig;
 use invigorate_motion::{GraspTarget, MotionPlanner};
-use invigorate_msg::{Action, ControllerCommand, Observation};
+use invigorate_msg::{Action, ControllerCommand, MonitorEvent, Observation, TargetProbability};
 use invigorate_planner::{Decision, ObservationModel, PlannerConfig, Policy};
 use invigorate_transport::{keys, ros1, RobotLink, ZenohSettings};
 use serde::Deserialize;
@@ -298,7 +298,7 @@ pub async fn run_episode(
         planner_config: setup.planner.clone(),
         observation_model: setup.observation_model_json.clone(),
     };
-    let mut rec = Recorder::create(&setup.log, &header)?;
+    let mut rec = Recorder::create(&setup.log, &header, clock)?;
     let say = |text: String| {
         let s = session.clone();
         let key = keys::ros_key(ros1::STRING, &cfg.zenoh.bridge_namespace, keys::SAY);
@@ -308,11 +308,11 @@ pub async fn run_episode(
                 .map_err(|e| anyhow::anyhow!("speech out: {e}"))
         }
     };
-    let publish = |kind: &str, v: serde_json::Value| {
+    let publish = |ev: MonitorEvent| {
         let s = session.clone();
-        let key = keys::monitor(kind);
+        let key = keys::monitor(ev.kind());
         async move {
-            let _ = s.put(key, serde_json::to_vec(&v).expect("json")).await;
+            let _ = s.put(key, serde_json::to_vec(&ev).expect("json")).await;
         }
     };
 
@@ -506,15 +506,11 @@ pub async fn run_episode(
             setup.seed
         ),
     );
-    publish(
-        "ready",
-        serde_json::json!({
-            "ready": true,
-            "policy": setup.policy.label(),
-            "networks": setup.networks,
-            "perception": perception_kind,
-        }),
-    )
+    publish(MonitorEvent::Ready {
+        policy: setup.policy.label().into(),
+        perception: perception_kind.into(),
+        networks: setup.networks.clone(),
+    })
     .await;
 
     if let Backend::Camera { .. } = &setup.backend {
@@ -610,7 +606,7 @@ pub async fn run_episode(
                         let why = match health_rx.try_recv() {
                             Ok(h @ Health::GaveUp { .. }) => {
                                 log_line(&mut rec, health_text(&h, cfg.max_restarts));
-                                publish("health", serde_json::to_value(&h)?).await;
+                                publish(MonitorEvent::Health(h.clone())).await;
                                 let Health::GaveUp { task, why, restarts } = h else { unreachable!() };
                                 format!("{task} task {why} {} times", restarts + 1)
                             }
@@ -622,7 +618,7 @@ pub async fn run_episode(
                 },
                 Some(h) = health_rx.recv() => {
                     log_line(&mut rec, health_text(&h, cfg.max_restarts));
-                    publish("health", serde_json::to_value(&h)?).await;
+                    publish(MonitorEvent::Health(h.clone())).await;
                     link.safe_stop().await;
                     match h {
                         Health::GaveUp { task, why, restarts } => {
@@ -661,7 +657,11 @@ pub async fn run_episode(
                 seen.join(" ")
             ),
         );
-        publish("percept", serde_json::to_value(&obs.objects)?).await;
+        publish(MonitorEvent::Percept {
+            step: step_no,
+            objects: obs.objects.clone(),
+        })
+        .await;
         let input = PlanInput::Percept {
             observation: obs.clone(),
         };
@@ -677,10 +677,10 @@ pub async fn run_episode(
                 ),
             );
         }
-        publish(
-            "health",
-            serde_json::json!({"perceive_ms": perceive_ms, "plan_ms": plan_ms}),
-        )
+        publish(MonitorEvent::Timing {
+            perceive_ms,
+            plan_ms,
+        })
         .await;
         rec.step(stamp, &record)?;
         steps.push(record.clone());
@@ -691,7 +691,7 @@ pub async fn run_episode(
             // on stops the episode.
             while let Ok(h) = health_rx.try_recv() {
                 log_line(&mut rec, health_text(&h, cfg.max_restarts));
-                publish("health", serde_json::to_value(&h)?).await;
+                publish(MonitorEvent::Health(h.clone())).await;
                 if let Health::GaveUp {
                     task,
                     why,
@@ -734,8 +734,22 @@ pub async fn run_episode(
                     log_line(&mut rec, format!("  (no picture: {e})"));
                 }
             }
-            publish("belief", serde_json::to_value(&decision.targets)?).await;
-            publish("decision", serde_json::to_value(&decision)?).await;
+            publish(MonitorEvent::Belief {
+                targets: decision
+                    .targets
+                    .iter()
+                    .map(|g| TargetProbability {
+                        goal: g.goal,
+                        p: g.p,
+                    })
+                    .collect(),
+            })
+            .await;
+            publish(MonitorEvent::Decision {
+                action: decision.action.clone(),
+                value: decision.value,
+            })
+            .await;
             match decision.action.clone() {
                 Action::GiveUp => break 'episode EpisodeEnd::GaveUp,
                 Action::Ask { object, pointing } => {
@@ -769,10 +783,11 @@ pub async fn run_episode(
                             if pointing { " (pointing)" } else { "" }
                         ),
                     );
-                    publish(
-                        "question",
-                        serde_json::json!({"object": object, "text": question}),
-                    )
+                    publish(MonitorEvent::Question {
+                        object,
+                        text: question.clone(),
+                        pointing,
+                    })
                     .await;
                     say(question.clone()).await?;
                     // Wait for a well-formed answer; malformed ones are reported and skipped, the
@@ -806,10 +821,10 @@ pub async fn run_episode(
                         }
                     };
                     log_line(&mut rec, format!("  person: \"{reply}\""));
-                    publish(
-                        "answer",
-                        serde_json::json!({"object": object, "text": reply}),
-                    )
+                    publish(MonitorEvent::Answer {
+                        object,
+                        text: reply.clone(),
+                    })
                     .await;
                     let q = planning.state.question(object, pointing, Some(cap));
                     record = planning.on_input(&PlanInput::Answer {
@@ -927,7 +942,10 @@ pub async fn run_episode(
         log_line(&mut rec, health_text(&h, cfg.max_restarts));
     }
     log_line(&mut rec, format!("end: {end:?}"));
-    publish("end", serde_json::json!({"end": format!("{end:?}")})).await;
+    publish(MonitorEvent::End {
+        end: format!("{end:?}"),
+    })
+    .await;
     rec.finish()?;
     perception.abort();
     camera_task.abort();

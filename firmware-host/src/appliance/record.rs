@@ -1,7 +1,8 @@
 //! Episode logs in MCAP (foxglove's robotics log format, readable by common viewers): one JSON message
 //! per planning step on `/invigorate/plan`, the episode's set-up on `/invigorate/episode`, and every
 //! event printed by the demo on `/invigorate/events`. Written as the episode runs, flushed on every
-//! step, finished on shutdown.
+//! step (a chunk per step, with its events; the summary indexes them), finished on shutdown. Log
+//! times are epoch nanoseconds, so viewers show when the episode ran.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -13,6 +14,7 @@ use mcap::records::MessageHeader;
 use serde::{Deserialize, Serialize};
 
 use super::planning::StepRecord;
+use super::Clock;
 
 /// What a replay needs to rebuild the planning task exactly.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -31,10 +33,12 @@ pub struct Recorder {
     plan: u16,
     events: u16,
     seq: u32,
+    clock: Clock,
 }
 
 impl Recorder {
-    pub fn create(path: &Path, header: &EpisodeHeader) -> anyhow::Result<Self> {
+    /// A new log; `clock` (epoch nanoseconds) gives every message its log time.
+    pub fn create(path: &Path, header: &EpisodeHeader, clock: Clock) -> anyhow::Result<Self> {
         if let Some(dir) = path.parent() {
             std::fs::create_dir_all(dir).ok();
         }
@@ -54,28 +58,44 @@ impl Recorder {
             plan,
             events,
             seq: 0,
+            clock,
         };
-        r.write(r.episode, 0, &serde_json::to_vec(header)?)?;
+        r.write(
+            r.episode,
+            clock.now_ns(),
+            &serde_json::to_vec(header)?,
+            true,
+        )?;
         Ok(r)
     }
 
-    fn write(&mut self, channel: u16, stamp_ns: u64, data: &[u8]) -> anyhow::Result<()> {
+    /// Logged now; published at `stamp_ns` (the message's time of validity: a percept's frame).
+    /// `flush`: end the chunk and push it to the file (planning steps; events wait for the next).
+    fn write(
+        &mut self,
+        channel: u16,
+        stamp_ns: u64,
+        data: &[u8],
+        flush: bool,
+    ) -> anyhow::Result<()> {
         self.seq += 1;
         self.writer.write_to_known_channel(
             &MessageHeader {
                 channel_id: channel,
                 sequence: self.seq,
-                log_time: stamp_ns,
+                log_time: self.clock.now_ns(),
                 publish_time: stamp_ns,
             },
             data,
         )?;
-        self.writer.flush()?;
+        if flush {
+            self.writer.flush()?;
+        }
         Ok(())
     }
 
     pub fn step(&mut self, stamp_ns: u64, s: &StepRecord) -> anyhow::Result<()> {
-        self.write(self.plan, stamp_ns, &serde_json::to_vec(s)?)
+        self.write(self.plan, stamp_ns, &serde_json::to_vec(s)?, true)
     }
 
     pub fn event(&mut self, stamp_ns: u64, text: &str) -> anyhow::Result<()> {
@@ -83,6 +103,7 @@ impl Recorder {
             self.events,
             stamp_ns,
             &serde_json::to_vec(&serde_json::json!({ "text": text }))?,
+            false,
         )
     }
 

@@ -5,7 +5,6 @@
 use std::future::Future;
 use std::time::Duration;
 
-use serde::{Deserialize, Serialize};
 use tokio::sync::mpsc;
 use tokio::task::JoinHandle;
 
@@ -23,31 +22,7 @@ impl RestartPolicy {
     }
 }
 
-/// What the supervisor saw happen to a task.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case", tag = "event")]
-pub enum Health {
-    /// The task failed (`why`: panicked, exited) and was started again, for the `restart`th time.
-    Restarted {
-        task: String,
-        why: String,
-        restart: u32,
-    },
-    /// The task failed once more than the policy allows: it stays down.
-    GaveUp {
-        task: String,
-        why: String,
-        restarts: u32,
-    },
-}
-
-impl Health {
-    pub fn task(&self) -> &str {
-        match self {
-            Health::Restarted { task, .. } | Health::GaveUp { task, .. } => task,
-        }
-    }
-}
+pub use invigorate_msg::Health;
 
 /// Runs the task that `start(incarnation)` makes (incarnation 0, then 1, 2, ... after each
 /// restart) until it returns on its own accord after `done` says so, or the policy gives up.

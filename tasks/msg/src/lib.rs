@@ -8,6 +8,9 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
+pub mod monitor;
+pub use monitor::{Health, MonitorEvent, NetworkReady, TargetProbability};
+
 /// A tracked object's id, stable across steps (assigned by the object pool tracker).
 pub type ObjectId = u32;
 
