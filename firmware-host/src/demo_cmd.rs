@@ -190,29 +190,10 @@ pub async fn demo_episode(
         backend: crate::appliance::Backend::Simulated { world },
     };
     if interactive {
-        // The person at the terminal answers on the answer key, like a speech-to-text node would.
-        let s = robot_session.clone();
-        let key = keys::ros_key(
-            invigorate_transport::ros1::STRING,
+        crate::standin::answers_from_terminal(
+            robot_session.clone(),
             &setup.config.zenoh.bridge_namespace,
-            keys::ANSWER,
         );
-        std::thread::spawn(move || {
-            let rt = tokio::runtime::Builder::new_current_thread()
-                .enable_all()
-                .build()
-                .expect("runtime");
-            for line in std::io::stdin().lines() {
-                let Ok(line) = line else { break };
-                let payload = invigorate_transport::ros1::encode_string(line.trim());
-                if rt
-                    .block_on(async { zenoh::Wait::wait(s.put(&key, payload)) })
-                    .is_err()
-                {
-                    break;
-                }
-            }
-        });
         println!("interactive: answer each question on the terminal (yes / no, optionally with a description)");
     }
     let report = crate::appliance::run_episode(appliance.clone(), setup, &expression).await;

@@ -39,9 +39,10 @@ The output is {"decision": {...}, "belief": {...}, "questions_asked": n, "decisi
 "reground": "..."}: the chosen action, the value of every action, the target distribution, each grasp
 macro's first grasp, the updated belief and counters (copy them into the next step's input)."#;
 
+/// `invigorate plan`'s input file (the appliance's plan task takes `appliance::planning::PlanInput`).
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct PlanInput {
+pub struct PlanFile {
     pub policy: Policy,
     #[serde(default)]
     pub seed: u64,
@@ -83,7 +84,7 @@ pub struct PlanArgs {
     obs_model: Option<PathBuf>,
 }
 
-pub fn parse_input(text: &str) -> anyhow::Result<PlanInput> {
+pub fn parse_input(text: &str) -> anyhow::Result<PlanFile> {
     let de = &mut serde_json::Deserializer::from_str(text);
     serde_path_to_error::deserialize(de).map_err(|e| {
         let path = e.path().to_string();
@@ -93,7 +94,7 @@ pub fn parse_input(text: &str) -> anyhow::Result<PlanInput> {
 
 /// One planning step through the robot's own [`PlanningState`]: percept, then answer, then decide.
 pub fn run_step(
-    input: PlanInput,
+    input: PlanFile,
     cfg: &invigorate_planner::PlannerConfig,
     model: &invigorate_planner::ObservationModel,
 ) -> anyhow::Result<PlanOutput> {

@@ -10,7 +10,7 @@ use std::sync::Arc;
 
 use anyhow::Context;
 use invigorate_planner::Policy;
-use invigorate_transport::{keys, ros1, ZenohSettings};
+use invigorate_transport::ZenohSettings;
 
 use crate::appliance::{Backend, EpisodeEnd, EpisodeReport, EpisodeSetup};
 use crate::defaults;
@@ -154,18 +154,7 @@ pub async fn run(a: RunArgs) -> anyhow::Result<()> {
     if let Some(rgb) = photo {
         let ns = config.zenoh.bridge_namespace.clone();
         let (s, stop, task) = spawn_photo_robot(rgb, a.port, ns, None).await?;
-        // The terminal answers on the answer key, as a speech-to-text node would.
-        let key = keys::ros_key(ros1::STRING, &config.zenoh.bridge_namespace, keys::ANSWER);
-        let answers = s.clone();
-        std::thread::spawn(move || {
-            for line in std::io::stdin().lines() {
-                let Ok(line) = line else { break };
-                let payload = ros1::encode_string(line.trim());
-                if zenoh::Wait::wait(answers.put(&key, payload)).is_err() {
-                    break;
-                }
-            }
-        });
+        crate::standin::answers_from_terminal(s.clone(), &config.zenoh.bridge_namespace);
         stand_in = Some((s, stop, task));
     }
     let mut episode = CameraRun::new(config, detector, &a.say, a.log.clone());

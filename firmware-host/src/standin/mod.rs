@@ -7,3 +7,20 @@
 
 pub mod photo_robot;
 pub mod sim_robot;
+
+use invigorate_transport::{keys, ros1};
+
+/// The person at the terminal: each line typed goes out on the answer key, as a speech-to-text
+/// node would put it, until standard input or the session ends.
+pub fn answers_from_terminal(session: zenoh::Session, namespace: &str) {
+    let key = keys::ros_key(ros1::STRING, namespace, keys::ANSWER);
+    std::thread::spawn(move || {
+        for line in std::io::stdin().lines() {
+            let Ok(line) = line else { break };
+            let payload = ros1::encode_string(line.trim());
+            if zenoh::Wait::wait(session.put(&key, payload)).is_err() {
+                break;
+            }
+        }
+    });
+}
