@@ -531,3 +531,68 @@ async fn a_task_on_a_host_that_never_comes_up_is_reported_and_nothing_moves() {
     assert_eq!(outcome.handed_over, None);
     assert!(outcome.removed.is_empty());
 }
+
+/// Every message of a log, per channel, with the measured durations taken out of the event lines
+/// (the only thing that differs between two runs of the same episode besides the clock).
+fn log_streams(log: &std::path::Path) -> std::collections::BTreeMap<String, Vec<Vec<u8>>> {
+    let bytes = std::fs::read(log).unwrap();
+    let mut streams = std::collections::BTreeMap::<String, Vec<Vec<u8>>>::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        let mut data = m.data.to_vec();
+        if m.channel.topic == "/invigorate/events" {
+            let v: serde_json::Value = serde_json::from_slice(&data).unwrap();
+            let text = v["text"].as_str().unwrap();
+            let text = match text.rfind(" (") {
+                Some(i) if text.starts_with("step ") && text.ends_with(" ms)") => &text[..i],
+                _ => text,
+            };
+            data = text.as_bytes().to_vec();
+        }
+        streams
+            .entry(m.channel.topic.clone())
+            .or_default()
+            .push(data);
+    }
+    streams
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_same_episode_twice_writes_the_same_messages_on_every_channel() {
+    let mut logs = vec![];
+    for (port, name) in [(17521, "twice-a"), (17522, "twice-b")] {
+        let (report, outcome, target) =
+            demo_episode(DemoSpec::new(ASKING_SEED, port, log(name)).unwrap())
+                .await
+                .unwrap();
+        assert_handed_over(&report, &outcome, target);
+        logs.push(report.log);
+    }
+    let (a, b) = (log_streams(&logs[0]), log_streams(&logs[1]));
+    assert_eq!(
+        a.keys().collect::<Vec<_>>(),
+        [
+            "/invigorate/episode",
+            "/invigorate/events",
+            "/invigorate/plan"
+        ]
+    );
+    for (topic, messages) in &a {
+        assert_eq!(
+            messages.len(),
+            b[topic].len(),
+            "{topic}: message counts differ"
+        );
+        for (k, (x, y)) in messages.iter().zip(&b[topic]).enumerate() {
+            assert!(
+                x == y,
+                "{topic} message {k} differs:\n{}\n{}",
+                String::from_utf8_lossy(x),
+                String::from_utf8_lossy(y)
+            );
+        }
+    }
+    // The streams being equal, replaying either run checks the other too.
+    let (n, diffs) = replay(&logs[1]).unwrap();
+    assert!(n > 0 && diffs.is_empty(), "{diffs:?}");
+}
