@@ -596,3 +596,32 @@ async fn the_same_episode_twice_writes_the_same_messages_on_every_channel() {
     let (n, diffs) = replay(&logs[1]).unwrap();
     assert!(n > 0 && diffs.is_empty(), "{diffs:?}");
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn replay_reports_the_first_divergence_by_task_step_and_field() {
+    let (report, _, _) = demo_episode(DemoSpec::new(ASKING_SEED, 17523, log("diverge")).unwrap())
+        .await
+        .unwrap();
+    let (header, mut steps) = record::read(&report.log).unwrap();
+    // A log whose first decision is not what the planner decides.
+    let k = steps.iter().position(|s| s.decision.is_some()).unwrap();
+    let d = steps[k].decision.as_mut().unwrap();
+    d.value += 1.0;
+    let forged = log("diverge-forged");
+    let mut rec =
+        record::Recorder::create(&forged, &header, invigorate::appliance::Clock::new()).unwrap();
+    for s in &steps {
+        rec.step(0, s).unwrap();
+    }
+    rec.finish().unwrap();
+    let (n, diffs) = replay(&forged).unwrap();
+    assert_eq!(n, steps.len());
+    assert_eq!(diffs.len(), 1, "{diffs:?}");
+    assert!(
+        diffs[0].starts_with(&format!(
+            "task plan, step {k}, field decision.value: recorded "
+        )),
+        "{}",
+        diffs[0]
+    );
+}

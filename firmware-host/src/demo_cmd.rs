@@ -396,15 +396,63 @@ pub fn replay(log: &std::path::Path) -> anyhow::Result<(usize, Vec<String>)> {
     let mut diffs = vec![];
     for (k, s) in steps.iter().enumerate() {
         let again = task.on_input(&s.input);
-        let (a, b) = (
-            serde_json::to_string(&again.decision)?,
-            serde_json::to_string(&s.decision)?,
+        let (replayed, recorded) = (
+            serde_json::json!({"decision": again.decision, "rejected": again.rejected}),
+            serde_json::json!({"decision": s.decision, "rejected": s.rejected}),
         );
-        if a != b || again.rejected != s.rejected {
-            diffs.push(format!("step {k}: recorded {b}, replayed {a}"));
+        if let Some((field, was, now)) = first_difference(&recorded, &replayed, String::new()) {
+            diffs.push(format!(
+                "task plan, step {k}, field {field}: recorded {was}, replayed {now}"
+            ));
         }
     }
     Ok((steps.len(), diffs))
+}
+
+/// The first place (a dotted path, `[i]` for list items) where two JSON values differ.
+pub fn first_difference(
+    a: &serde_json::Value,
+    b: &serde_json::Value,
+    path: String,
+) -> Option<(String, String, String)> {
+    use serde_json::Value;
+    let here = || {
+        let p = if path.is_empty() {
+            "(whole)".into()
+        } else {
+            path.clone()
+        };
+        Some((p, a.to_string(), b.to_string()))
+    };
+    match (a, b) {
+        (Value::Object(x), Value::Object(y)) => {
+            let mut keys: Vec<&String> = x.keys().chain(y.keys()).collect();
+            keys.sort();
+            keys.dedup();
+            keys.into_iter().find_map(|k| {
+                let sub = if path.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{path}.{k}")
+                };
+                match (x.get(k), y.get(k)) {
+                    (Some(u), Some(v)) => first_difference(u, v, sub),
+                    (u, v) => Some((
+                        sub,
+                        u.map_or("(absent)".into(), |u| u.to_string()),
+                        v.map_or("(absent)".into(), |v| v.to_string()),
+                    )),
+                }
+            })
+        }
+        (Value::Array(x), Value::Array(y)) if x.len() == y.len() => x
+            .iter()
+            .zip(y)
+            .enumerate()
+            .find_map(|(i, (u, v))| first_difference(u, v, format!("{path}[{i}]"))),
+        _ if a == b => None,
+        _ => here(),
+    }
 }
 
 pub fn run_replay(a: ReplayArgs) -> anyhow::Result<()> {
@@ -425,7 +473,23 @@ pub fn run_replay(a: ReplayArgs) -> anyhow::Result<()> {
 
 #[cfg(test)]
 mod tests {
-    use super::MonitorView;
+    use super::{first_difference, MonitorView};
+
+    #[test]
+    fn replay_names_the_first_field_that_differs() {
+        let a = serde_json::json!({"decision": {"action": {"kind": "ask", "object": 2}, "values": [1.0, 2.0]}});
+        let b = serde_json::json!({"decision": {"action": {"kind": "ask", "object": 3}, "values": [1.0, 2.5]}});
+        assert_eq!(
+            first_difference(&a, &b, String::new()),
+            Some(("decision.action.object".into(), "2".into(), "3".into()))
+        );
+        let c = serde_json::json!({"decision": {"action": {"kind": "ask", "object": 2}, "values": [1.0, 2.5]}});
+        assert_eq!(
+            first_difference(&a, &c, String::new()),
+            Some(("decision.values[1]".into(), "2.0".into(), "2.5".into()))
+        );
+        assert_eq!(first_difference(&a, &a, String::new()), None);
+    }
     use invigorate_msg::MonitorEvent;
 
     #[test]
