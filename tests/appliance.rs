@@ -625,3 +625,45 @@ async fn replay_reports_the_first_divergence_by_task_step_and_field() {
         diffs[0]
     );
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_empty_close_is_a_missed_grasp_reported_and_planned_again() {
+    // Every grasp here is answered the Fetch's way (SUCCEEDED, stalled, not reached: the object
+    // is held); the first close finds nothing.
+    let mut spec = DemoSpec::new(5, 17524, log("missed")).unwrap();
+    spec.faults.empty_closes = 1;
+    let (report, outcome, target) = demo_episode(spec).await.unwrap();
+    assert_handed_over(&report, &outcome, target);
+    let events = record::read_events(&report.log).unwrap();
+    let missed: Vec<&String> = events
+        .iter()
+        .filter(|l| l.contains("missed grasp of"))
+        .collect();
+    assert_eq!(missed.len(), 1, "{events:?}");
+    assert!(
+        missed[0].contains("the gripper closed on nothing (opening 0.000 m, not stalled)"),
+        "{}",
+        missed[0]
+    );
+    // The miss left the object in the belief and the robot grasped again after a new look.
+    let grasps = report
+        .steps
+        .iter()
+        .filter(|s| {
+            matches!(
+                s.input,
+                invigorate::appliance::planning::PlanInput::Acted { .. }
+            )
+        })
+        .count();
+    assert!(grasps >= 2, "{grasps} grasps");
+    let first_acted = report
+        .steps
+        .iter()
+        .find_map(|s| match &s.input {
+            invigorate::appliance::planning::PlanInput::Acted { removed, .. } => Some(*removed),
+            _ => None,
+        })
+        .unwrap();
+    assert!(!first_acted, "the missed object stays on the table");
+}

@@ -849,6 +849,8 @@ pub async fn run_episode(
                 } => {
                     let det = obs.object(object);
                     let reachable = det.and_then(|d| d.grasp_point).is_some();
+                    // The fingers' report of the close; a proposal without points holds nothing.
+                    let mut held = reachable;
                     let removed = match det.and_then(|d| d.grasp_point) {
                         None => {
                             log_line(
@@ -909,13 +911,27 @@ pub async fn run_episode(
                                             }
                                         }
                                     }
-                                    if let Err(e) = execute(&mut link, &cmds, &clock).await {
-                                        log_line(&mut rec, format!("  safe stop: {e}"));
-                                        link.safe_stop().await;
-                                        break 'episode EpisodeEnd::SafeStop(e.to_string());
-                                    }
+                                    let closed = match execute(&mut link, &cmds, &clock).await {
+                                        Ok(c) => c,
+                                        Err(e) => {
+                                            log_line(&mut rec, format!("  safe stop: {e}"));
+                                            link.safe_stop().await;
+                                            break 'episode EpisodeEnd::SafeStop(e.to_string());
+                                        }
+                                    };
                                     joints_rx.borrow_and_update();
-                                    true
+                                    if let Some(g) = closed.filter(|g| !g.holds_something()) {
+                                        held = false;
+                                        log_line(
+                                            &mut rec,
+                                            format!(
+                                                "  missed grasp of {object}: the gripper closed on nothing \
+                                                 (opening {:.3} m, not stalled); looking again",
+                                                g.position
+                                            ),
+                                        );
+                                    }
+                                    held
                                 }
                             }
                         }
@@ -926,8 +942,8 @@ pub async fn run_episode(
                     });
                     rec.step(clock.now_ns(), &acted)?;
                     steps.push(acted);
-                    // Without points behind the box the gripper closed on nothing: nothing to hand over.
-                    if hand_over && reachable {
+                    // Without points behind the box, or after an empty close, nothing to hand over.
+                    if hand_over && held {
                         say("Here you go.".into()).await?;
                         break 'episode EpisodeEnd::HandedOver(object);
                     }
@@ -1013,13 +1029,19 @@ async fn refresh(
     q
 }
 
+/// Sends the commands in order; returns what the gripper reported after the last close, if any.
 async fn execute(
     link: &mut RobotLink,
     cmds: &[ControllerCommand],
     clock: &Clock,
-) -> anyhow::Result<()> {
+) -> anyhow::Result<Option<invigorate_transport::ros1::GripperState>> {
+    let mut closed = None;
     for c in cmds {
-        link.execute(c, clock.now_ns()).await?;
+        let done = link.execute(c, clock.now_ns()).await?;
+        // A close: a goal below half the Fetch's 0.115 m opening.
+        if matches!(c, ControllerCommand::Gripper { position, .. } if *position < 0.0575) {
+            closed = done.gripper;
+        }
     }
-    Ok(())
+    Ok(closed)
 }

@@ -159,7 +159,10 @@ impl PhotoRobot {
                 }
                 Ok(s) = gripper.recv_async() => {
                     let Ok((goal, position, _)) = ros1::decode_gripper_goal(&s.payload().to_bytes()) else { continue };
-                    put(result_key(keys::GRIPPER), ros1::encode_gripper_result(&ok(goal), position, false)).await?;
+                    // Every close holds the photographed object, answered the Fetch's way.
+                    let closing = position < 0.05;
+                    let g = ros1::GripperState { position: if closing { 0.04 } else { position }, effort: 0.0, stalled: closing, reached_goal: !closing };
+                    put(result_key(keys::GRIPPER), ros1::encode_gripper_result(&ok(goal), &g)).await?;
                 }
                 Ok(s) = say.recv_async() => {
                     let Ok(text) = ros1::decode_string(&s.payload().to_bytes()) else { continue };

@@ -54,6 +54,8 @@ pub struct SimFaults {
     pub silent_arm: bool,
     /// The person never answers.
     pub mute_human: bool,
+    /// The first this many closes on an object find nothing (it slipped away).
+    pub empty_closes: u32,
 }
 
 /// What happened on the simulated side, for tests and the demo's summary.
@@ -207,6 +209,10 @@ impl SimRobot {
                     let closing = position < 0.05;
                     if closing {
                         self.held = self.object_at_gripper();
+                        if self.held.is_some() && self.faults.empty_closes > 0 {
+                            self.faults.empty_closes -= 1;
+                            self.held = None; // it slipped away
+                        }
                     } else if let Some(id) = self.held.take() {
                         // Released at the hand-over pose: the person takes it; elsewhere: put aside.
                         let at = self.gripper_pose().translation.vector;
@@ -216,8 +222,11 @@ impl SimRobot {
                         }
                     }
                     let o = ActionOutcome { goal, status: status::SUCCEEDED, text: String::new(), error_code: 0 };
-                    let width = if closing && self.held.is_some() { 0.04 } else { position };
-                    session.put(result_key(keys::GRIPPER), ros1::encode_gripper_result(&o, width, closing && self.held.is_some())).await.map_err(|e| anyhow::anyhow!("{e}"))?;
+                    // The Fetch's gripper controller: a close on an object stalls short of its goal
+                    // (SUCCEEDED, stalled, not reached); an empty one reaches it.
+                    let holding = closing && self.held.is_some();
+                    let g = ros1::GripperState { position: if holding { 0.04 } else { position }, effort: if holding { 60.0 } else { 0.0 }, stalled: holding, reached_goal: !holding };
+                    session.put(result_key(keys::GRIPPER), ros1::encode_gripper_result(&o, &g)).await.map_err(|e| anyhow::anyhow!("{e}"))?;
                 }
                 Ok(s) = say.recv_async() => {
                     let Ok(text) = ros1::decode_string(&s.payload().to_bytes()) else { continue };

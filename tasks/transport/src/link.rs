@@ -10,8 +10,15 @@ use zenoh::pubsub::Subscriber;
 use zenoh::sample::Sample;
 
 use crate::keys::{self, ActionTopics};
-use crate::ros1::{self, ActionOutcome, GoalId};
+use crate::ros1::{self, ActionOutcome, GoalId, GripperState};
 use crate::TransportError;
+
+/// A goal that succeeded: its status, and for the gripper what the fingers did.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Done {
+    pub outcome: ActionOutcome,
+    pub gripper: Option<GripperState>,
+}
 
 pub struct RobotLink {
     session: zenoh::Session,
@@ -60,7 +67,7 @@ impl RobotLink {
         &mut self,
         cmd: &ControllerCommand,
         stamp_ns: u64,
-    ) -> Result<ActionOutcome, TransportError> {
+    ) -> Result<Done, TransportError> {
         let goal = self.goal_id(stamp_ns);
         let (topics, payload) = match cmd {
             ControllerCommand::Arm(t) => (keys::ARM, ros1::encode_trajectory_goal(&goal, t)),
@@ -95,7 +102,7 @@ impl RobotLink {
         &self,
         topics: ActionTopics,
         goal: &GoalId,
-    ) -> Result<ActionOutcome, TransportError> {
+    ) -> Result<Done, TransportError> {
         let sub = &self.results[topics.name];
         loop {
             let sample = sub.recv_async().await.map_err(|e| {
@@ -103,11 +110,11 @@ impl RobotLink {
             })?;
             let bytes = sample.payload().to_bytes();
             let outcome = if topics.name == keys::GRIPPER.name {
-                ros1::decode_gripper_result(&bytes).map(|(o, _, _)| o)
+                ros1::decode_gripper_result(&bytes).map(|(o, g)| (o, Some(g)))
             } else {
-                ros1::decode_trajectory_result(&bytes)
+                ros1::decode_trajectory_result(&bytes).map(|o| (o, None))
             };
-            let outcome = match outcome {
+            let (outcome, gripper) = match outcome {
                 Ok(o) => o,
                 // A malformed result is reported and skipped: the deadline still bounds the wait.
                 Err(e) => {
@@ -122,7 +129,7 @@ impl RobotLink {
                 continue; // someone else's goal
             }
             return if outcome.succeeded() {
-                Ok(outcome)
+                Ok(Done { outcome, gripper })
             } else {
                 Err(TransportError::ControllerFailed {
                     controller: topics.action.to_string(),

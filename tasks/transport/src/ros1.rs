@@ -387,34 +387,62 @@ pub fn decode_gripper_goal(b: &[u8]) -> Result<(GoalId, f64, f64), DecodeError> 
     Ok((goal, p, e))
 }
 
+/// What control_msgs/GripperCommandResult reports besides the status.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GripperState {
+    /// Finger opening at the end, metres.
+    pub position: f64,
+    pub effort: f64,
+    /// The fingers stopped on something before the goal: the Fetch's answer to a close on an object.
+    pub stalled: bool,
+    pub reached_goal: bool,
+}
+
+impl GripperState {
+    /// Openings below this after a close mean the fingers met nothing (the Fetch closes to ~0).
+    pub const EMPTY_BELOW: f64 = 0.005;
+
+    /// After a close: whether the fingers hold something. The Fetch's controller answers a close
+    /// on an object with SUCCEEDED, stalled, not reached; an empty close reaches (about) zero.
+    pub fn holds_something(&self) -> bool {
+        self.stalled || self.position >= Self::EMPTY_BELOW
+    }
+}
+
 /// control_msgs/GripperCommandActionResult: position, effort, stalled, reached_goal after the status.
-pub fn encode_gripper_result(o: &ActionOutcome, position: f64, stalled: bool) -> Vec<u8> {
+pub fn encode_gripper_result(o: &ActionOutcome, g: &GripperState) -> Vec<u8> {
     let mut w = Writer::default();
     write_status(&mut w, o);
-    w.f64(position);
-    w.f64(0.0);
-    w.u8(stalled as u8);
-    w.u8((o.error_code == 0) as u8);
+    w.f64(g.position);
+    w.f64(g.effort);
+    w.u8(g.stalled as u8);
+    w.u8(g.reached_goal as u8);
     w.0
 }
 
-pub fn decode_gripper_result(b: &[u8]) -> Result<(ActionOutcome, f64, bool), DecodeError> {
+/// The result's status, and the gripper's state. `reached_goal = false` is not an error: a close
+/// that stops on an object never reaches its goal position.
+pub fn decode_gripper_result(b: &[u8]) -> Result<(ActionOutcome, GripperState), DecodeError> {
     let mut r = Reader::new(GRIPPER_COMMAND_RESULT.name, b);
     let (goal, status, text) = read_status(&mut r)?;
     let position = r.f64("result.position")?;
-    r.f64("result.effort")?;
+    let effort = r.f64("result.effort")?;
     let stalled = r.u8("result.stalled")? != 0;
-    let reached = r.u8("result.reached_goal")? != 0;
+    let reached_goal = r.u8("result.reached_goal")? != 0;
     r.finish()?;
     Ok((
         ActionOutcome {
             goal,
             status,
             text,
-            error_code: if reached { 0 } else { -1 },
+            error_code: 0,
         },
-        position,
-        stalled,
+        GripperState {
+            position,
+            effort,
+            stalled,
+            reached_goal,
+        },
     ))
 }
 
@@ -819,6 +847,48 @@ mod tests {
         ));
     }
 
+    /// A GripperCommandActionResult as the Fetch's gripper controller sends it after closing on an
+    /// object, laid out by hand from the message definitions (Header, GoalStatus, then
+    /// GripperCommandResult: float64 position, float64 effort, bool stalled, bool reached_goal).
+    #[test]
+    fn a_close_that_stalls_on_an_object_is_a_grasp_not_an_error() {
+        let mut b = vec![];
+        b.extend(1u32.to_le_bytes()); // header.seq
+        b.extend(1_700_000_000u32.to_le_bytes()); // header.stamp.secs
+        b.extend(5u32.to_le_bytes()); // header.stamp.nsecs
+        b.extend(0u32.to_le_bytes()); // header.frame_id ""
+        b.extend(1_700_000_000u32.to_le_bytes()); // status.goal_id.stamp
+        b.extend(0u32.to_le_bytes());
+        b.extend(3u32.to_le_bytes()); // status.goal_id.id "g-7"
+        b.extend(b"g-7");
+        b.push(3); // status.status SUCCEEDED
+        b.extend(0u32.to_le_bytes()); // status.text ""
+        b.extend(0.041f64.to_le_bytes()); // result.position
+        b.extend(60.0f64.to_le_bytes()); // result.effort
+        b.push(1); // stalled
+        b.push(0); // reached_goal
+        let (o, g) = decode_gripper_result(&b).unwrap();
+        assert!(o.succeeded(), "{o:?}");
+        assert_eq!(o.goal.id, "g-7");
+        assert_eq!(
+            g,
+            GripperState {
+                position: 0.041,
+                effort: 60.0,
+                stalled: true,
+                reached_goal: false
+            }
+        );
+        assert!(g.holds_something());
+        let empty = GripperState {
+            position: 0.001,
+            effort: 0.0,
+            stalled: false,
+            reached_goal: true,
+        };
+        assert!(!empty.holds_something());
+    }
+
     #[test]
     fn results_gripper_and_joint_states_round_trip() {
         let o = ActionOutcome {
@@ -834,9 +904,14 @@ mod tests {
             decode_trajectory_result(&encode_trajectory_result(&o)).unwrap(),
             o
         );
-        let (o2, p, stalled) =
-            decode_gripper_result(&encode_gripper_result(&o, 0.02, true)).unwrap();
-        assert_eq!((o2, p, stalled), (o.clone(), 0.02, true));
+        let held = GripperState {
+            position: 0.02,
+            effort: 35.0,
+            stalled: true,
+            reached_goal: false,
+        };
+        let (o2, g) = decode_gripper_result(&encode_gripper_result(&o, &held)).unwrap();
+        assert_eq!((o2, g), (o.clone(), held));
         let (g, p, e) = decode_gripper_goal(&encode_gripper_goal(&o.goal, 0.115, 100.0)).unwrap();
         assert_eq!((g, p, e), (o.goal.clone(), 0.115, 100.0));
         let js = JointState {
