@@ -133,13 +133,17 @@ async fn a_silent_arm_controller_ends_in_a_safe_stop_with_the_log_complete() {
         }
     }
     let (report, outcome, _) = demo_episode(spec).await.unwrap();
-    match &report.end {
-        EpisodeEnd::SafeStop(why) => assert!(
-            why.contains("arm_controller/follow_joint_trajectory: no result within 400 ms"),
-            "{why}"
-        ),
-        e => panic!("expected a safe stop, got {e:?}"),
-    }
+    // The deadline is the trajectory's own duration plus the 400 ms margin.
+    let EpisodeEnd::SafeStop(why) = &report.end else {
+        panic!("expected a safe stop, got {:?}", report.end)
+    };
+    let prefix = "arm_controller/follow_joint_trajectory: no result within ";
+    let ms: u64 = why
+        .split_once(prefix)
+        .and_then(|(_, rest)| rest.split_once(" ms"))
+        .and_then(|(n, _)| n.parse().ok())
+        .unwrap_or_else(|| panic!("{why}"));
+    assert!((1_400..30_400).contains(&ms), "{why}");
     assert_eq!(outcome.handed_over, None);
     let (_, steps) = record::read(&report.log).unwrap();
     assert_eq!(steps, report.steps);

@@ -13,6 +13,18 @@ use crate::keys::{self, ActionTopics};
 use crate::ros1::{self, ActionOutcome, GoalId, GripperState};
 use crate::TransportError;
 
+/// How long a goal may take: a trajectory's own duration plus the margin (a long, legitimate motion
+/// is never cut short; a controller that stays silent is caught one margin after it should be done).
+pub fn deadline_for(cmd: &ControllerCommand, margin: Duration) -> Duration {
+    let motion = match cmd {
+        ControllerCommand::Arm(t) | ControllerCommand::Torso(t) | ControllerCommand::Head(t) => {
+            t.points.last().map_or(0.0, |p| p.time_from_start.max(0.0))
+        }
+        ControllerCommand::Gripper { .. } => 0.0,
+    };
+    margin + Duration::from_secs_f64(motion)
+}
+
 /// A goal that succeeded: its status, and for the gripper what the fingers did.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Done {
@@ -30,6 +42,7 @@ pub struct RobotLink {
 
 impl RobotLink {
     /// Subscribes to every controller's result topic before any goal goes out.
+    /// `timeout`: the margin each goal gets beyond its trajectory's duration.
     pub async fn new(
         session: zenoh::Session,
         namespace: &str,
@@ -86,13 +99,14 @@ impl RobotLink {
             .put(key, payload)
             .await
             .map_err(|e| TransportError::Zenoh(format!("sending the {} goal: {e}", topics.name)))?;
-        match tokio::time::timeout(self.timeout, self.await_result(topics, &goal)).await {
+        let deadline = deadline_for(cmd, self.timeout);
+        match tokio::time::timeout(deadline, self.await_result(topics, &goal)).await {
             Ok(r) => r,
             Err(_) => {
                 self.cancel(topics, &goal).await;
                 Err(TransportError::Timeout {
                     controller: topics.action.to_string(),
-                    after_ms: self.timeout.as_millis() as u64,
+                    after_ms: deadline.as_millis() as u64,
                 })
             }
         }
@@ -162,5 +176,32 @@ impl RobotLink {
             )
             .await;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use invigorate_msg::{JointTrajectory, TrajectoryPoint};
+
+    #[test]
+    fn a_goal_gets_its_trajectory_s_duration_plus_the_margin() {
+        let point = |t: f64| TrajectoryPoint {
+            positions: vec![0.0],
+            velocities: vec![0.0],
+            accelerations: vec![0.0],
+            time_from_start: t,
+        };
+        let long = ControllerCommand::Arm(JointTrajectory {
+            joint_names: vec!["j".into()],
+            points: vec![point(0.0), point(12.5), point(25.0)],
+        });
+        let margin = Duration::from_millis(400);
+        assert_eq!(deadline_for(&long, margin), Duration::from_millis(25_400));
+        let close = ControllerCommand::Gripper {
+            position: 0.0,
+            max_effort: 60.0,
+        };
+        assert_eq!(deadline_for(&close, margin), margin);
     }
 }
