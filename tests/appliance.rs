@@ -671,3 +671,62 @@ async fn an_empty_close_is_a_missed_grasp_reported_and_planned_again() {
         .unwrap();
     assert!(!first_acted, "the missed object stays on the table");
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_yes_said_before_the_question_is_dropped_and_the_answer_after_it_counts() {
+    // The simulated person stays silent; this peer speaks for them: "yes" as soon as the appliance is
+    // ready (before any question), then the truthful "no" once the question is asked.
+    let mut spec = DemoSpec::new(ASKING_SEED, 17525, log("early-yes")).unwrap();
+    spec.faults.mute_human = true;
+    let ns = spec.config.zenoh.bridge_namespace.clone();
+    let episode = tokio::spawn(demo_episode(spec));
+    let person = ZenohSettings::peer_connecting_to("tcp/127.0.0.1:17525")
+        .open()
+        .await
+        .unwrap();
+    let monitor = person
+        .declare_subscriber(format!("{}/**", keys::MONITOR_PREFIX))
+        .await
+        .unwrap();
+    let answer_key = keys::ros_key(ros1::STRING, &ns, keys::ANSWER);
+    let mut said_early = false;
+    loop {
+        let s = tokio::time::timeout(Duration::from_secs(60), monitor.recv_async())
+            .await
+            .unwrap()
+            .unwrap();
+        let ev: invigorate_msg::MonitorEvent =
+            serde_json::from_slice(&s.payload().to_bytes()).unwrap();
+        match ev {
+            invigorate_msg::MonitorEvent::Ready { .. } if !said_early => {
+                person
+                    .put(&answer_key, ros1::encode_string("yes"))
+                    .await
+                    .unwrap();
+                said_early = true;
+            }
+            invigorate_msg::MonitorEvent::Question { .. } => {
+                person
+                    .put(&answer_key, ros1::encode_string("no"))
+                    .await
+                    .unwrap();
+                break;
+            }
+            _ => {}
+        }
+    }
+    assert!(said_early);
+    let (report, outcome, target) = episode.await.unwrap().unwrap();
+    person.close().await.unwrap();
+    assert_handed_over(&report, &outcome, target);
+    let events = record::read_events(&report.log).unwrap();
+    assert!(
+        events.contains(&"  dropping an answer given before the question: \"yes\"".to_string()),
+        "{events:?}"
+    );
+    assert!(
+        events.contains(&"  person: \"no\"".to_string()),
+        "{events:?}"
+    );
+    assert!(!events.contains(&"  person: \"yes\"".to_string()));
+}

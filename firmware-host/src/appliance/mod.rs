@@ -775,6 +775,15 @@ pub async fn run_episode(
                             }
                         }
                     }
+                    // Only a reply to this question counts: whatever was said before it is dropped.
+                    while let Ok(Some(s)) = answers_sub.try_recv() {
+                        let said = ros1::decode_string(&s.payload().to_bytes())
+                            .unwrap_or_else(|e| format!("(malformed: {e})"));
+                        log_line(
+                            &mut rec,
+                            format!("  dropping an answer given before the question: \"{said}\""),
+                        );
+                    }
                     let question = format!("Do you mean {cap}?");
                     log_line(
                         &mut rec,
