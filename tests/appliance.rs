@@ -676,18 +676,23 @@ async fn an_empty_close_is_a_missed_grasp_reported_and_planned_again() {
 async fn a_yes_said_before_the_question_is_dropped_and_the_answer_after_it_counts() {
     // The simulated person stays silent; this peer speaks for them: "yes" as soon as the appliance is
     // ready (before any question), then the truthful "no" once the question is asked.
-    let mut spec = DemoSpec::new(ASKING_SEED, 17525, log("early-yes")).unwrap();
-    spec.faults.mute_human = true;
-    let ns = spec.config.zenoh.bridge_namespace.clone();
-    let episode = tokio::spawn(demo_episode(spec));
-    let person = ZenohSettings::peer_connecting_to("tcp/127.0.0.1:17525")
-        .open()
-        .await
-        .unwrap();
+    // The person listens and the appliance connects to it, so no event is missed.
+    let person = ZenohSettings {
+        listen: vec!["tcp/127.0.0.1:17526".into()],
+        ..Default::default()
+    }
+    .open()
+    .await
+    .unwrap();
     let monitor = person
         .declare_subscriber(format!("{}/**", keys::MONITOR_PREFIX))
         .await
         .unwrap();
+    let mut spec = DemoSpec::new(ASKING_SEED, 17525, log("early-yes")).unwrap();
+    spec.faults.mute_human = true;
+    spec.config.zenoh.connect = vec!["tcp/127.0.0.1:17526".into()];
+    let ns = spec.config.zenoh.bridge_namespace.clone();
+    let episode = tokio::spawn(demo_episode(spec));
     let answer_key = keys::ros_key(ros1::STRING, &ns, keys::ANSWER);
     let mut said_early = false;
     loop {
