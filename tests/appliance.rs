@@ -735,3 +735,55 @@ async fn a_yes_said_before_the_question_is_dropped_and_the_answer_after_it_count
     );
     assert!(!events.contains(&"  person: \"yes\"".to_string()));
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_shutdown_during_a_motion_cancels_it_within_a_second_and_closes_the_log() {
+    // The arm takes the goal and never finishes; SIGINT arrives 200 ms into the motion.
+    let watcher = ZenohSettings {
+        listen: vec!["tcp/127.0.0.1:17528".into()],
+        ..Default::default()
+    }
+    .open()
+    .await
+    .unwrap();
+    let goals = watcher
+        .declare_subscriber(keys::ros_pattern(&keys::ARM.goal_topic()))
+        .await
+        .unwrap();
+    let cancels = watcher
+        .declare_subscriber(keys::ros_pattern(&keys::ARM.cancel_topic()))
+        .await
+        .unwrap();
+    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+    let mut spec = DemoSpec::new(ASKING_SEED, 17527, log("shutdown")).unwrap();
+    spec.faults.silent_arm = true;
+    spec.shutdown = Some(stop_rx);
+    spec.config.zenoh.connect = vec!["tcp/127.0.0.1:17528".into()];
+    let episode = tokio::spawn(demo_episode(spec));
+    tokio::time::timeout(Duration::from_secs(30), goals.recv_async())
+        .await
+        .expect("an arm goal")
+        .unwrap();
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    let signalled = std::time::Instant::now();
+    stop_tx.send(true).unwrap();
+    tokio::time::timeout(Duration::from_secs(1), cancels.recv_async())
+        .await
+        .expect("a cancel on the arm within 1 s of the signal")
+        .unwrap();
+    let cancelled_after = signalled.elapsed();
+    let (report, outcome, _) = episode.await.unwrap().unwrap();
+    assert!(cancelled_after < Duration::from_secs(1));
+    assert_eq!(
+        report.end,
+        EpisodeEnd::SafeStop("shut down (SIGINT/SIGTERM)".into())
+    );
+    assert_eq!(outcome.handed_over, None);
+    let events = record::read_events(&report.log).unwrap();
+    assert_eq!(
+        events.last().map(String::as_str),
+        Some("end: SafeStop(\"shut down (SIGINT/SIGTERM)\")")
+    );
+    let (_, steps) = record::read(&report.log).unwrap();
+    assert_eq!(steps, report.steps);
+}

@@ -543,7 +543,7 @@ pub async fn run_episode(
                 Err(e) => log_line(&mut rec, format!("  head: cannot look at {p:?}: {e}")),
             }
         }
-        if let Err(e) = execute(&mut link, &cmds, &clock).await {
+        if let Err(e) = execute(&mut link, &cmds, &clock, &setup.shutdown).await {
             link.safe_stop().await;
             log_line(&mut rec, format!("end: safe stop: {e}"));
             rec.finish()?;
@@ -575,7 +575,7 @@ pub async fn run_episode(
         }
         if *shutdown.borrow() {
             link.safe_stop().await;
-            break EpisodeEnd::SafeStop("shut down (SIGINT/SIGTERM)".into());
+            break EpisodeEnd::SafeStop(SHUT_DOWN.into());
         }
         if steps.len() >= cfg.max_steps {
             break EpisodeEnd::StepLimit;
@@ -763,7 +763,7 @@ pub async fn run_episode(
                                 refresh(&mut joints_rx, arm, &mut |t| log_line(&mut rec, t)).await;
                             match motion.point_at(&arm, torso, p) {
                                 Ok(plan) => {
-                                    if let Err(e) = execute(&mut link, &plan.commands, &clock).await {
+                                    if let Err(e) = execute(&mut link, &plan.commands, &clock, &setup.shutdown).await {
                                         link.safe_stop().await;
                                         break 'episode EpisodeEnd::SafeStop(e.to_string());
                                     }
@@ -808,7 +808,7 @@ pub async fn run_episode(
                             r = tokio::time::timeout(left, answers_sub.recv_async()) => r,
                             Ok(()) = shutdown.changed() => {
                                 link.safe_stop().await;
-                                break 'episode EpisodeEnd::SafeStop("shut down (SIGINT/SIGTERM)".into());
+                                break 'episode EpisodeEnd::SafeStop(SHUT_DOWN.into());
                             }
                         };
                         match got {
@@ -920,14 +920,17 @@ pub async fn run_episode(
                                             }
                                         }
                                     }
-                                    let closed = match execute(&mut link, &cmds, &clock).await {
-                                        Ok(c) => c,
-                                        Err(e) => {
-                                            log_line(&mut rec, format!("  safe stop: {e}"));
-                                            link.safe_stop().await;
-                                            break 'episode EpisodeEnd::SafeStop(e.to_string());
-                                        }
-                                    };
+                                    let closed =
+                                        match execute(&mut link, &cmds, &clock, &setup.shutdown)
+                                            .await
+                                        {
+                                            Ok(c) => c,
+                                            Err(e) => {
+                                                log_line(&mut rec, format!("  safe stop: {e}"));
+                                                link.safe_stop().await;
+                                                break 'episode EpisodeEnd::SafeStop(e.to_string());
+                                            }
+                                        };
                                     joints_rx.borrow_and_update();
                                     if let Some(g) = closed.filter(|g| !g.holds_something()) {
                                         held = false;
@@ -1038,15 +1041,25 @@ async fn refresh(
     q
 }
 
+/// The reason an episode ends on SIGINT/SIGTERM.
+const SHUT_DOWN: &str = "shut down (SIGINT/SIGTERM)";
+
 /// Sends the commands in order; returns what the gripper reported after the last close, if any.
+/// A shutdown during a motion cancels it at once (the caller then stops the robot).
 async fn execute(
     link: &mut RobotLink,
     cmds: &[ControllerCommand],
     clock: &Clock,
+    shutdown: &watch::Receiver<bool>,
 ) -> anyhow::Result<Option<invigorate_transport::ros1::GripperState>> {
     let mut closed = None;
+    let mut shutdown = shutdown.clone();
     for c in cmds {
-        let done = link.execute(c, clock.now_ns()).await?;
+        anyhow::ensure!(!*shutdown.borrow_and_update(), SHUT_DOWN);
+        let done = tokio::select! {
+            r = link.execute(c, clock.now_ns()) => r?,
+            _ = shutdown.wait_for(|s| *s) => anyhow::bail!(SHUT_DOWN),
+        };
         // A close: a goal below half the Fetch's 0.115 m opening.
         if matches!(c, ControllerCommand::Gripper { position, .. } if *position < 0.0575) {
             closed = done.gripper;
