@@ -1058,7 +1058,8 @@ async fn execute(
         anyhow::ensure!(!*shutdown.borrow_and_update(), SHUT_DOWN);
         let done = tokio::select! {
             r = link.execute(c, clock.now_ns()) => r?,
-            _ = shutdown.wait_for(|s| *s) => anyhow::bail!(SHUT_DOWN),
+            // A closed channel (nobody can signal) never shuts down.
+            Ok(_) = shutdown.wait_for(|s| *s) => anyhow::bail!(SHUT_DOWN),
         };
         // A close: a goal below half the Fetch's 0.115 m opening.
         if matches!(c, ControllerCommand::Gripper { position, .. } if *position < 0.0575) {
