@@ -11,6 +11,7 @@ pub mod annotate;
 pub mod answer;
 pub mod camera;
 pub mod joints;
+pub mod perception;
 pub mod planning;
 pub mod real_perception;
 pub mod record;
@@ -35,7 +36,6 @@ use tokio::sync::{mpsc, watch};
 use crate::runtime::{supervise, Graph, Health, RestartPolicy, TaskKind};
 use planning::{PlanInput, PlanningTask, StepRecord};
 use record::{EpisodeHeader, Recorder};
-use sim_perception::SimFrame;
 
 /// Wall-clock nanoseconds since the Unix epoch, advanced monotonically from the moment the clock
 /// was made: the time of validity on every message. Stamps from two processes (or two hosts with
@@ -342,7 +342,6 @@ pub async fn run_episode(
         move || over.load(Ordering::SeqCst)
     };
     let injected = setup.panics;
-    let first = |at: Option<u64>, incarnation: u32| at.filter(|_| incarnation == 0);
     // joints-in: the arm's measured configuration, and the head and torso for camera-in.
     let (joints_tx, mut joints_rx) = watch::channel::<Option<ArmConfig>>(None);
     let (head_tx, head_rx) = watch::channel::<Option<[f64; 3]>>(None);
@@ -366,109 +365,68 @@ pub async fn run_episode(
                     s.clone(),
                     motion.clone(),
                     joint_outputs.clone(),
-                    first(injected.joints_in_message, k),
+                    injected.joints_in_message.filter(|_| k == 0),
                 )
             },
         )
-    };
-    // camera-in: newest simulated frame, or the head camera's image (+ registered cloud).
-    let (frame_tx, frame_rx) = watch::channel::<Option<SimFrame>>(None);
-    let (camera_tx, camera_rx) = watch::channel::<Option<real_perception::CameraFrame>>(None);
-    let camera_id = graph.task(TaskKind::CameraIn).id.clone();
-    let remote_host = graph.remote_host(TaskKind::Perceive).map(str::to_string);
-    let camera_task = {
-        let s = session.clone();
-        let camera_at = injected.camera_in_frame;
-        match &setup.backend {
-            // It runs beside the perceive task it feeds, on that host.
-            _ if remote_host.is_some() => tokio::spawn(async {}),
-            Backend::Simulated { .. } => {
-                let tx = Arc::new(frame_tx);
-                supervise(
-                    camera_id,
-                    policy,
-                    health_tx.clone(),
-                    done.clone(),
-                    move |k| sim_perception::camera_in(s.clone(), tx.clone(), first(camera_at, k)),
-                )
-            }
-            Backend::Camera { .. } => {
-                let (tx, motion) = (Arc::new(camera_tx), setup.motion.clone());
-                supervise(
-                    camera_id,
-                    policy,
-                    health_tx.clone(),
-                    done.clone(),
-                    move |k| {
-                        real_perception::camera_in(
-                            s.clone(),
-                            motion.clone(),
-                            clock,
-                            head_rx.clone(),
-                            tx.clone(),
-                            first(camera_at, k),
-                        )
-                    },
-                )
-            }
-        }
     };
     let answers_sub = session
         .declare_subscriber(keys::ros_pattern(keys::ANSWER))
         .await
         .map_err(|e| anyhow::anyhow!("{e}"))?;
 
-    // perceive: requests in (one receiver every incarnation reads), percepts out.
+    // camera-in and perceive: here, or served on another host and reached over Zenoh.
     let (req_tx, req_rx) =
         mpsc::channel::<PerceiveRequest>(graph.capacity_into(TaskKind::Perceive));
     let req_rx: Requests = Arc::new(tokio::sync::Mutex::new(req_rx));
     let (obs_tx, mut obs_rx) = mpsc::channel(graph.capacity_into(TaskKind::Plan));
-    // Track ids survive a restart of the perception task (the planner's belief is keyed by them).
-    let track_ids = Arc::new(std::sync::atomic::AtomicU32::new(1));
     let perceive_id = graph.task(TaskKind::Perceive).id.clone();
-    let perception = {
-        let backend = setup.backend.clone();
-        let parsed = parsed.clone();
-        let seed = setup.seed;
-        let perceive_at = injected.perceive_step;
-        let remote = remote_host
-            .is_some()
-            .then(|| (session.clone(), expression.to_string()));
-        let task = perceive_id.clone();
-        supervise(
-            perceive_id.clone(),
-            policy,
+    let remote_host = graph.remote_host(TaskKind::Perceive).map(str::to_string);
+    let perception_tasks: Vec<tokio::task::JoinHandle<()>> = match &remote_host {
+        Some(_) => {
+            let (s, task, seed, e) = (
+                session.clone(),
+                perceive_id.clone(),
+                setup.seed,
+                expression.to_string(),
+            );
+            vec![supervise(
+                perceive_id.clone(),
+                policy,
+                health_tx.clone(),
+                done.clone(),
+                move |_| {
+                    remote::perceive_proxy(
+                        s.clone(),
+                        task.clone(),
+                        seed,
+                        e.clone(),
+                        req_rx.clone(),
+                        obs_tx.clone(),
+                    )
+                },
+            )]
+        }
+        None => perception::spawn(
+            perception::PerceptionSetup {
+                session: session.clone(),
+                backend: setup.backend.clone(),
+                seed: setup.seed,
+                expression: parsed.clone(),
+                camera_id: graph.task(TaskKind::CameraIn).id.clone(),
+                perceive_id: perceive_id.clone(),
+                head: head_rx,
+                motion: setup.motion.clone(),
+                clock,
+                policy,
+                panics: injected,
+            },
             health_tx.clone(),
             done.clone(),
-            move |k| {
-                let (rx, tx) = (req_rx.clone(), obs_tx.clone());
-                let fut: std::pin::Pin<Box<dyn std::future::Future<Output = ()> + Send>> =
-                    match &backend {
-                        _ if remote.is_some() => {
-                            let (s, e) = remote.clone().expect("remote");
-                            Box::pin(remote::perceive_proxy(s, task.clone(), seed, e, rx, tx))
-                        }
-                        Backend::Simulated { world } => Box::pin(sim_perception::perceive_task(
-                            world.clone(),
-                            seed,
-                            frame_rx.clone(),
-                            rx,
-                            tx,
-                            first(perceive_at, k),
-                        )),
-                        Backend::Camera { detector } => Box::pin(camera_perceive_task(
-                            detector.clone(),
-                            parsed.clone().expect("parsed for the camera backend"),
-                            camera_rx.clone(),
-                            rx,
-                            tx,
-                            track_ids.clone(),
-                            first(perceive_at, k),
-                        )),
-                    };
-                fut
-            },
-        )
+            req_rx,
+            obs_tx,
+        )?
+        .into(),
     };
     drop(health_tx);
 
@@ -487,6 +445,8 @@ pub async fn run_episode(
     let mut after_ns = 0u64;
     let perceive_deadline = Duration::from_millis(graph.task(TaskKind::Perceive).deadline_ms);
     let answer_timeout = Duration::from_millis(cfg.answer_timeout_ms);
+    // A gripper goal nearer closed than half open is a close.
+    let close_below = setup.motion.kin.cfg.gripper.open / 2.0;
     let print = setup.print;
     let log_line = |rec: &mut Recorder, text: String| {
         if print {
@@ -543,7 +503,7 @@ pub async fn run_episode(
                 Err(e) => log_line(&mut rec, format!("  head: cannot look at {p:?}: {e}")),
             }
         }
-        if let Err(e) = execute(&mut link, &cmds, &clock, &setup.shutdown).await {
+        if let Err(e) = execute(&mut link, &cmds, &clock, &setup.shutdown, close_below).await {
             link.safe_stop().await;
             log_line(&mut rec, format!("end: safe stop: {e}"));
             rec.finish()?;
@@ -763,7 +723,7 @@ pub async fn run_episode(
                                 refresh(&mut joints_rx, arm, &mut |t| log_line(&mut rec, t)).await;
                             match motion.point_at(&arm, torso, p) {
                                 Ok(plan) => {
-                                    if let Err(e) = execute(&mut link, &plan.commands, &clock, &setup.shutdown).await {
+                                    if let Err(e) = execute(&mut link, &plan.commands, &clock, &setup.shutdown, close_below).await {
                                         link.safe_stop().await;
                                         break 'episode EpisodeEnd::SafeStop(e.to_string());
                                     }
@@ -920,17 +880,22 @@ pub async fn run_episode(
                                             }
                                         }
                                     }
-                                    let closed =
-                                        match execute(&mut link, &cmds, &clock, &setup.shutdown)
-                                            .await
-                                        {
-                                            Ok(c) => c,
-                                            Err(e) => {
-                                                log_line(&mut rec, format!("  safe stop: {e}"));
-                                                link.safe_stop().await;
-                                                break 'episode EpisodeEnd::SafeStop(e.to_string());
-                                            }
-                                        };
+                                    let closed = match execute(
+                                        &mut link,
+                                        &cmds,
+                                        &clock,
+                                        &setup.shutdown,
+                                        close_below,
+                                    )
+                                    .await
+                                    {
+                                        Ok(c) => c,
+                                        Err(e) => {
+                                            log_line(&mut rec, format!("  safe stop: {e}"));
+                                            link.safe_stop().await;
+                                            break 'episode EpisodeEnd::SafeStop(e.to_string());
+                                        }
+                                    };
                                     joints_rx.borrow_and_update();
                                     if let Some(g) = closed.filter(|g| !g.holds_something()) {
                                         held = false;
@@ -975,8 +940,9 @@ pub async fn run_episode(
     })
     .await;
     rec.finish()?;
-    perception.abort();
-    camera_task.abort();
+    for t in &perception_tasks {
+        t.abort();
+    }
     joints_task.abort();
     Ok(EpisodeReport {
         end,
@@ -1044,13 +1010,15 @@ async fn refresh(
 /// The reason an episode ends on SIGINT/SIGTERM.
 const SHUT_DOWN: &str = "shut down (SIGINT/SIGTERM)";
 
-/// Sends the commands in order; returns what the gripper reported after the last close, if any.
+/// Sends the commands in order; returns what the gripper reported after the last close (a goal
+/// below `close_below`), if any.
 /// A shutdown during a motion cancels it at once (the caller then stops the robot).
 async fn execute(
     link: &mut RobotLink,
     cmds: &[ControllerCommand],
     clock: &Clock,
     shutdown: &watch::Receiver<bool>,
+    close_below: f64,
 ) -> anyhow::Result<Option<invigorate_transport::ros1::GripperState>> {
     let mut closed = None;
     let mut shutdown = shutdown.clone();
@@ -1061,8 +1029,7 @@ async fn execute(
             // A closed channel (nobody can signal) never shuts down.
             Ok(_) = shutdown.wait_for(|s| *s) => anyhow::bail!(SHUT_DOWN),
         };
-        // A close: a goal below half the Fetch's 0.115 m opening.
-        if matches!(c, ControllerCommand::Gripper { position, .. } if *position < 0.0575) {
+        if matches!(c, ControllerCommand::Gripper { position, .. } if *position < close_below) {
             closed = done.gripper;
         }
     }

@@ -17,7 +17,7 @@ use invigorate_transport::keys;
 use serde::{Deserialize, Serialize};
 use tokio::sync::{mpsc, watch};
 
-use super::{sim_perception, Backend, PerceiveRequest, Perceived, Requests};
+use super::{Backend, PerceiveRequest, Perceived, Requests};
 use crate::runtime::{supervise, Health, RestartPolicy};
 
 /// What a remote perceive task needs besides the step: the episode it perceives for.
@@ -187,81 +187,47 @@ fn start_pipeline(
     let req_rx: Requests = Arc::new(tokio::sync::Mutex::new(req_rx));
     let (obs_tx, mut obs_rx) = mpsc::channel::<Perceived>(4);
     let (seed, expression) = order.clone();
-    let mut tasks = vec![];
-    match backend {
-        Backend::Simulated { world } => {
-            let (frame_tx, frame_rx) = watch::channel(None);
-            let (s, tx) = (session.clone(), Arc::new(frame_tx));
-            tasks.push(supervise(
-                "camera",
-                policy,
-                health.clone(),
-                done.clone(),
-                move |_| sim_perception::camera_in(s.clone(), tx.clone(), None),
-            ));
-            let world = world.clone();
-            tasks.push(supervise(task, policy, health, done, move |_| {
-                sim_perception::perceive_task(
-                    world.clone(),
-                    seed,
-                    frame_rx.clone(),
-                    req_rx.clone(),
-                    obs_tx.clone(),
-                    None,
-                )
-            }));
-        }
-        Backend::Camera { detector } => {
-            let parsed = invigorate_language::Expression::parse(&expression)
-                .map_err(|e| anyhow::anyhow!("serve {task}: {e}"))?;
-            let (head_tx, head_rx) = watch::channel(None);
-            let (arm_tx, _) = watch::channel(None);
-            let joints = super::joints::JointOutputs {
-                arm: Arc::new(arm_tx),
-                head: Arc::new(head_tx),
-            };
-            let (s, m) = (session.clone(), motion.clone());
-            tasks.push(supervise(
-                "joints",
-                policy,
-                health.clone(),
-                done.clone(),
-                move |_| super::joints::joints_in(s.clone(), m.clone(), joints.clone(), None),
-            ));
-            let (camera_tx, camera_rx) = watch::channel(None);
-            let (s, tx) = (session.clone(), Arc::new(camera_tx));
-            let clock = super::Clock::new();
-            tasks.push(supervise(
-                "camera",
-                policy,
-                health.clone(),
-                done.clone(),
-                move |_| {
-                    super::real_perception::camera_in(
-                        s.clone(),
-                        motion.clone(),
-                        clock,
-                        head_rx.clone(),
-                        tx.clone(),
-                        None,
-                    )
-                },
-            ));
-            let detector = detector.clone();
-            let ids = Arc::new(std::sync::atomic::AtomicU32::new(1));
-            tasks.push(supervise(task, policy, health, done, move |_| {
-                super::camera_perceive_task(
-                    detector.clone(),
-                    parsed.clone(),
-                    camera_rx.clone(),
-                    req_rx.clone(),
-                    obs_tx.clone(),
-                    ids.clone(),
-                    None,
-                )
-            }));
-        }
-    }
+    let expression = match backend {
+        Backend::Camera { .. } => Some(
+            invigorate_language::Expression::parse(&expression)
+                .map_err(|e| anyhow::anyhow!("serve {task}: {e}"))?,
+        ),
+        Backend::Simulated { .. } => None,
+    };
+    // Camera-in needs the head's joints here too (to place an optical-frame cloud).
+    let (head_tx, head_rx) = watch::channel(None);
+    let (arm_tx, _) = watch::channel(None);
+    let joints = super::joints::JointOutputs {
+        arm: Arc::new(arm_tx),
+        head: Arc::new(head_tx),
+    };
+    let (s, m) = (session.clone(), motion.clone());
+    let mut tasks = vec![supervise(
+        "joints",
+        policy,
+        health.clone(),
+        done.clone(),
+        move |_| super::joints::joints_in(s.clone(), m.clone(), joints.clone(), None),
+    )];
+    tasks.extend(super::perception::spawn(
+        super::perception::PerceptionSetup {
+            session: session.clone(),
+            backend: backend.clone(),
+            seed,
+            expression,
+            camera_id: "camera".into(),
+            perceive_id: task.to_string(),
+            head: head_rx,
+            motion,
+            clock: super::Clock::new(),
+            policy,
+            panics: Default::default(),
+        },
+        health,
+        done,
+        req_rx,
+        obs_tx,
+    )?);
     let (s, out_key, source) = (
         session.clone(),
         keys::graph_edge(task, "out"),

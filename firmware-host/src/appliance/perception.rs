@@ -1,0 +1,115 @@
+//! The perceive side of the graph, the same wherever it runs (in the appliance, or in
+//! `invigorate serve` on another host): camera-in and the perceive task for a backend, each under
+//! the supervisor.
+
+use std::sync::Arc;
+
+use invigorate_motion::MotionPlanner;
+use tokio::sync::{mpsc, watch};
+use tokio::task::JoinHandle;
+
+use super::{
+    camera_perceive_task, real_perception, sim_perception, Backend, Clock, InjectedPanics,
+    Perceived, Requests,
+};
+use crate::runtime::{supervise, Health, RestartPolicy};
+
+/// What the perceive side needs to start.
+pub(crate) struct PerceptionSetup {
+    pub session: zenoh::Session,
+    pub backend: Backend,
+    /// Seeds the simulated networks' noise per step.
+    pub seed: u64,
+    /// The parsed expression (the camera backend's grounder needs it).
+    pub expression: Option<invigorate_language::Expression>,
+    pub camera_id: String,
+    pub perceive_id: String,
+    /// `[head pan, head tilt, torso]`: camera-in places an optical-frame cloud with them.
+    pub head: watch::Receiver<Option<[f64; 3]>>,
+    pub motion: Arc<MotionPlanner>,
+    pub clock: Clock,
+    pub policy: RestartPolicy,
+    pub panics: InjectedPanics,
+}
+
+/// Starts camera-in and perceive; perceive reads `requests` and answers on `percepts`. Returns
+/// their supervisors (abort them to stop both).
+pub(crate) fn spawn<D>(
+    s: PerceptionSetup,
+    health: mpsc::UnboundedSender<Health>,
+    done: D,
+    requests: Requests,
+    percepts: mpsc::Sender<Perceived>,
+) -> anyhow::Result<[JoinHandle<()>; 2]>
+where
+    D: Fn() -> bool + Send + Clone + 'static,
+{
+    // A panic is injected into the first incarnation only.
+    let first = |at: Option<u64>, incarnation: u32| at.filter(|_| incarnation == 0);
+    let (camera_at, perceive_at) = (s.panics.camera_in_frame, s.panics.perceive_step);
+    let session = s.session.clone();
+    Ok(match s.backend {
+        Backend::Simulated { world } => {
+            let (frame_tx, frame_rx) = watch::channel(None);
+            let tx = Arc::new(frame_tx);
+            let camera = supervise(
+                s.camera_id,
+                s.policy,
+                health.clone(),
+                done.clone(),
+                move |k| {
+                    sim_perception::camera_in(session.clone(), tx.clone(), first(camera_at, k))
+                },
+            );
+            let seed = s.seed;
+            let perceive = supervise(s.perceive_id, s.policy, health, done, move |k| {
+                sim_perception::perceive_task(
+                    world.clone(),
+                    seed,
+                    frame_rx.clone(),
+                    requests.clone(),
+                    percepts.clone(),
+                    first(perceive_at, k),
+                )
+            });
+            [camera, perceive]
+        }
+        Backend::Camera { detector } => {
+            let expression = s
+                .expression
+                .ok_or_else(|| anyhow::anyhow!("the camera backend needs a parsed expression"))?;
+            let (camera_tx, camera_rx) = watch::channel(None);
+            let (tx, motion, clock, head) = (Arc::new(camera_tx), s.motion, s.clock, s.head);
+            let camera = supervise(
+                s.camera_id,
+                s.policy,
+                health.clone(),
+                done.clone(),
+                move |k| {
+                    real_perception::camera_in(
+                        session.clone(),
+                        motion.clone(),
+                        clock,
+                        head.clone(),
+                        tx.clone(),
+                        first(camera_at, k),
+                    )
+                },
+            );
+            // Track ids survive a restart (the planner's belief is keyed by them).
+            let ids = Arc::new(std::sync::atomic::AtomicU32::new(1));
+            let perceive = supervise(s.perceive_id, s.policy, health, done, move |k| {
+                camera_perceive_task(
+                    detector.clone(),
+                    expression.clone(),
+                    camera_rx.clone(),
+                    requests.clone(),
+                    percepts.clone(),
+                    ids.clone(),
+                    first(perceive_at, k),
+                )
+            });
+            [camera, perceive]
+        }
+    })
+}
