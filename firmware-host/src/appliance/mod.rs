@@ -564,11 +564,10 @@ pub async fn run_episode(
                     // The supervisor reports why before it lets go of the channel.
                     None => {
                         let why = match health_rx.try_recv() {
-                            Ok(h @ Health::GaveUp { .. }) => {
+                            Ok(h) if stop_reason(&h).is_some() => {
                                 log_line(&mut rec, health_text(&h, cfg.max_restarts));
                                 publish(MonitorEvent::Health(h.clone())).await;
-                                let Health::GaveUp { task, why, restarts } = h else { unreachable!() };
-                                format!("{task} task {why} {} times", restarts + 1)
+                                stop_reason(&h).expect("given up")
                             }
                             _ => format!("{perceive_id} task gone"),
                         };
@@ -580,17 +579,12 @@ pub async fn run_episode(
                     log_line(&mut rec, health_text(&h, cfg.max_restarts));
                     publish(MonitorEvent::Health(h.clone())).await;
                     link.safe_stop().await;
-                    match h {
-                        Health::GaveUp { task, why, restarts } => {
-                            break 'episode EpisodeEnd::SafeStop(format!("{task} task {why} {} times", restarts + 1));
-                        }
-                        // The request the failed incarnation took is asked again.
-                        Health::Restarted { task, .. } if task == perceive_id => {
-                            if req_tx.send(request).await.is_err() {
-                                break 'episode EpisodeEnd::SafeStop(format!("{perceive_id} task gone"));
-                            }
-                        }
-                        Health::Restarted { .. } => {}
+                    if let Some(why) = stop_reason(&h) {
+                        break 'episode EpisodeEnd::SafeStop(why);
+                    }
+                    // The request the failed incarnation took is asked again.
+                    if h.task() == perceive_id && req_tx.send(request).await.is_err() {
+                        break 'episode EpisodeEnd::SafeStop(format!("{perceive_id} task gone"));
                     }
                 }
                 _ = tokio::time::sleep(perceive_deadline) => {
@@ -652,17 +646,9 @@ pub async fn run_episode(
             while let Ok(h) = health_rx.try_recv() {
                 log_line(&mut rec, health_text(&h, cfg.max_restarts));
                 publish(MonitorEvent::Health(h.clone())).await;
-                if let Health::GaveUp {
-                    task,
-                    why,
-                    restarts,
-                } = h
-                {
+                if let Some(why) = stop_reason(&h) {
                     link.safe_stop().await;
-                    break 'episode EpisodeEnd::SafeStop(format!(
-                        "{task} task {why} {} times",
-                        restarts + 1
-                    ));
+                    break 'episode EpisodeEnd::SafeStop(why);
                 }
             }
             let Some(decision) = record.decision.clone() else {
@@ -950,6 +936,18 @@ pub async fn run_episode(
         steps,
         log: setup.log,
     })
+}
+
+/// Why the episode stops, when the supervisor gave up on a task.
+fn stop_reason(h: &Health) -> Option<String> {
+    match h {
+        Health::GaveUp {
+            task,
+            why,
+            restarts,
+        } => Some(format!("{task} task {why} {} times", restarts + 1)),
+        Health::Restarted { .. } => None,
+    }
 }
 
 fn health_text(h: &Health, max_restarts: u32) -> String {
