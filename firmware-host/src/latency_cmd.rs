@@ -345,8 +345,6 @@ async fn run_simulated(a: LatencyArgs) -> anyhow::Result<()> {
         );
         let (captions, interpretations) =
             world.describe(&mut rng, critic_seed(a.seed, k as u64), &frame.scene, &sim);
-        let captions: Vec<(u32, String)> =
-            captions.into_iter().map(|(t, c)| (t, c.text())).collect();
         let obs = sim.to_msg(&captions, interpretations);
         let t2 = Instant::now();
         let mut task = PlanningTask::new(

@@ -86,8 +86,6 @@ pub(crate) async fn perceive_task(
                 .observe(&mut rng, &frame.scene, &frame.human.utterance, &mut tracks);
         let (captions, interpretations) =
             world.describe(&mut rng, critic_seed(seed, req.step), &frame.scene, &sim);
-        let captions: Vec<(u32, String)> =
-            captions.into_iter().map(|(t, c)| (t, c.text())).collect();
         let obs = sim.to_msg(&captions, interpretations);
         let picture = Arc::new(picture(&world, &frame.scene));
         let out = Perceived {

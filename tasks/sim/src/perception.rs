@@ -78,7 +78,7 @@ impl SimObservation {
     /// The perceive -> plan message: no truth, no occlusion, a caption per object.
     pub fn to_msg(
         &self,
-        captions: &[(ObjectId, String)],
+        captions: &[(ObjectId, Utterance)],
         interpretations: BTreeMap<ObjectId, Vec<Interpretation>>,
     ) -> Observation {
         Observation {
@@ -94,7 +94,7 @@ impl SimObservation {
                     caption: captions
                         .iter()
                         .find(|c| c.0 == d.track)
-                        .map_or_else(|| format!("the {}", d.label), |c| c.1.clone()),
+                        .map_or_else(|| format!("the {}", d.label), |c| c.1.text()),
                 })
                 .collect(),
             percept: self.percept.clone(),
