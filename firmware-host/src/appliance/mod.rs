@@ -420,6 +420,7 @@ pub async fn run_episode(
                 clock,
                 policy,
                 panics: injected,
+                pictures: setup.png_dir.is_some(),
             },
             health_tx.clone(),
             done.clone(),

@@ -30,6 +30,8 @@ pub(crate) struct PerceptionSetup {
     pub clock: Clock,
     pub policy: RestartPolicy,
     pub panics: InjectedPanics,
+    /// Whether percepts carry the picture they were seen in (for the annotated PNGs).
+    pub pictures: bool,
 }
 
 /// Starts camera-in and perceive; perceive reads `requests` and answers on `percepts`. Returns
@@ -61,7 +63,7 @@ where
                     sim_perception::camera_in(session.clone(), tx.clone(), first(camera_at, k))
                 },
             );
-            let seed = s.seed;
+            let (seed, pictures) = (s.seed, s.pictures);
             let perceive = supervise(s.perceive_id, s.policy, health, done, move |k| {
                 sim_perception::perceive_task(
                     world.clone(),
@@ -70,6 +72,7 @@ where
                     requests.clone(),
                     percepts.clone(),
                     first(perceive_at, k),
+                    pictures,
                 )
             });
             [camera, perceive]

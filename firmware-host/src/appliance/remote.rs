@@ -222,6 +222,8 @@ fn start_pipeline(
             clock: super::Clock::new(),
             policy,
             panics: Default::default(),
+            // Pictures do not cross the edge.
+            pictures: false,
         },
         health,
         done,

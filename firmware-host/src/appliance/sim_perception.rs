@@ -60,7 +60,8 @@ pub async fn camera_in(
 
 /// The perception task: the simulated networks (O-Net, G-Net, R-Net, Q-Net with its critic) on the
 /// newest frame valid after the request's time. Each step draws from its own stream, seeded by
-/// (episode seed, step), so a replayed episode sees the same noise.
+/// (episode seed, step), so a replayed episode sees the same noise. `pictures`: also render the
+/// table for the annotated PNGs.
 pub(crate) async fn perceive_task(
     world: Arc<World>,
     seed: u64,
@@ -68,6 +69,7 @@ pub(crate) async fn perceive_task(
     rx: Requests,
     tx: mpsc::Sender<Perceived>,
     panic_at: Option<u64>,
+    pictures: bool,
 ) {
     let mut tracks = Tracks::default();
     while let Some(req) = rx.lock().await.recv().await {
@@ -87,12 +89,13 @@ pub(crate) async fn perceive_task(
         let (captions, interpretations) =
             world.describe(&mut rng, critic_seed(seed, req.step), &frame.scene, &sim);
         let obs = sim.to_msg(&captions, interpretations);
-        let picture = Arc::new(picture(&world, &frame.scene));
+        // Rendered only when somebody draws on it (a render per percept is not free).
+        let picture = pictures.then(|| Arc::new(picture(&world, &frame.scene)));
         let out = Perceived {
             step: req.step,
             stamp_ns: frame.stamp_ns,
             observation: obs,
-            picture: Some(picture),
+            picture,
         };
         if tx.send(out).await.is_err() {
             return;
