@@ -156,7 +156,14 @@ pub async fn serve_perceive(
                 if pipeline.as_ref().map(|p| &p.order) != Some(&key) {
                     // The old episode's subscriptions end before the new ones start.
                     drop(pipeline.take());
-                    pipeline = Some(start_pipeline(&session, &task, &backend, key, policy, motion.clone(), health_tx.clone())?);
+                    // A request it cannot serve (an expression the grounder refuses) loses only itself.
+                    match start_pipeline(&session, &task, &backend, key, policy, motion.clone(), health_tx.clone()) {
+                        Ok(p) => pipeline = Some(p),
+                        Err(e) => {
+                            eprintln!("serve {task}: refusing request {}: {e:#}", order.seq);
+                            continue;
+                        }
+                    }
                 }
                 let req = PerceiveRequest { after_ns: order.body.after_ns, step: order.seq };
                 let p = pipeline.as_ref().expect("started");
