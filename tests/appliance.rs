@@ -5,11 +5,21 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
+use invigorate::appliance::act::ActPlan;
 use invigorate::appliance::record;
 use invigorate::appliance::EpisodeEnd;
-use invigorate::demo_cmd::{demo_episode, replay, DemoSpec};
+use invigorate::demo_cmd::{demo_episode, DemoSpec};
 use invigorate::run_cmd::CameraRun;
 use invigorate_transport::{keys, ros1, ZenohSettings};
+
+/// Replays a log against itself: (planning steps replayed, each divergence as `replay` prints it).
+fn replay(log: &std::path::Path) -> anyhow::Result<(usize, Vec<String>)> {
+    let r = invigorate::demo_cmd::replay(log, None)?;
+    Ok((
+        r.replayed[0].1,
+        r.divergences.iter().map(|d| d.to_string()).collect(),
+    ))
+}
 
 fn log(name: &str) -> PathBuf {
     std::env::temp_dir().join(format!(
@@ -62,11 +72,15 @@ async fn an_episode_over_zenoh_hands_over_the_target_and_replays_identically() {
         "{times:?}"
     );
     assert!(times.windows(2).all(|w| w[0] <= w[1]));
+    // Each decision acted on is on the act channel with the robot's report beside it.
+    let full = record::read_log(&report.log).unwrap();
+    assert!(!full.acts.is_empty() && full.acts.len() == full.robot.len());
+    assert!(full.robot.iter().all(|r| r.failed.is_none()));
     let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary");
     assert_eq!(
         summary.chunk_indexes.len(),
-        steps.len() + 2,
-        "the header, one per step, the closing events"
+        steps.len() + full.robot.len() + 2,
+        "the header, one per planning step and robot report, the closing events"
     );
     assert!(times.len() > summary.chunk_indexes.len());
 }
@@ -536,69 +550,60 @@ async fn a_task_on_a_host_that_never_comes_up_is_reported_and_nothing_moves() {
     assert!(outcome.removed.is_empty());
 }
 
-/// Every message of a log, per channel, with the measured durations taken out of the event lines
-/// (the only thing that differs between two runs of the same episode besides the clock).
-fn log_streams(log: &std::path::Path) -> std::collections::BTreeMap<String, Vec<Vec<u8>>> {
-    let bytes = std::fs::read(log).unwrap();
-    let mut streams = std::collections::BTreeMap::<String, Vec<Vec<u8>>>::new();
-    for m in mcap::MessageStream::new(&bytes).unwrap() {
-        let m = m.unwrap();
-        let mut data = m.data.to_vec();
-        if m.channel.topic == "/invigorate/events" {
-            let v: serde_json::Value = serde_json::from_slice(&data).unwrap();
-            let text = v["text"].as_str().unwrap();
-            let text = match text.rfind(" (") {
-                Some(i) if text.starts_with("step ") && text.ends_with(" ms)") => &text[..i],
-                _ => text,
-            };
-            data = text.as_bytes().to_vec();
-        }
-        streams
-            .entry(m.channel.topic.clone())
-            .or_default()
-            .push(data);
-    }
-    streams
-}
-
+/// The determinism test (copper-rs's): the simulated demo twice on the hand-driven clock writes
+/// the same log, message for message, log and publish times and sequence numbers included; and
+/// `replay` of one run against the other finds no divergence in any task it replays.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn the_same_episode_twice_writes_the_same_messages_on_every_channel() {
+async fn the_same_episode_twice_on_the_driven_clock_writes_identical_logs() {
+    use invigorate::runtime::Clock;
+    // 2026-01-01T00:00:00Z: the driven clock starts at a real date, so viewers show one.
+    const START_NS: u64 = 1_767_225_600_000_000_000;
     let mut logs = vec![];
     for (port, name) in [(17521, "twice-a"), (17522, "twice-b")] {
-        let (report, outcome, target) =
-            demo_episode(DemoSpec::new(ASKING_SEED, port, log(name)).unwrap())
-                .await
-                .unwrap();
+        let mut spec = DemoSpec::new(ASKING_SEED, port, log(name)).unwrap();
+        spec.clock = Clock::driven(START_NS);
+        let (report, outcome, target) = demo_episode(spec).await.unwrap();
         assert_handed_over(&report, &outcome, target);
         logs.push(report.log);
     }
-    let (a, b) = (log_streams(&logs[0]), log_streams(&logs[1]));
+    let (a, b) = (
+        record::messages(&logs[0]).unwrap(),
+        record::messages(&logs[1]).unwrap(),
+    );
+    let topics: std::collections::BTreeSet<&str> = a.iter().map(|m| m.topic.as_str()).collect();
     assert_eq!(
-        a.keys().collect::<Vec<_>>(),
+        topics.into_iter().collect::<Vec<_>>(),
         [
+            "/invigorate/act",
             "/invigorate/episode",
             "/invigorate/events",
-            "/invigorate/plan"
+            "/invigorate/plan",
+            "/invigorate/robot"
         ]
     );
-    for (topic, messages) in &a {
-        assert_eq!(
-            messages.len(),
-            b[topic].len(),
-            "{topic}: message counts differ"
+    assert_eq!(a.len(), b.len(), "message counts differ");
+    for (x, y) in a.iter().zip(&b) {
+        assert!(
+            x == y,
+            "{} message {} differs:\n{} @{}/{}\n{} @{}/{}",
+            x.topic,
+            x.sequence,
+            String::from_utf8_lossy(&x.data),
+            x.log_time,
+            x.publish_time,
+            String::from_utf8_lossy(&y.data),
+            y.log_time,
+            y.publish_time
         );
-        for (k, (x, y)) in messages.iter().zip(&b[topic]).enumerate() {
-            assert!(
-                x == y,
-                "{topic} message {k} differs:\n{}\n{}",
-                String::from_utf8_lossy(x),
-                String::from_utf8_lossy(y)
-            );
-        }
     }
-    // The streams being equal, replaying either run checks the other too.
-    let (n, diffs) = replay(&logs[1]).unwrap();
-    assert!(n > 0 && diffs.is_empty(), "{diffs:?}");
+    // The clock moved only by the robot's motions: the last message is later than the first by
+    // at least the grasp's and hand-over's seconds of motion, and every time is a 2026 date.
+    assert!(a.iter().all(|m| m.log_time >= START_NS));
+    let span_s = (a.last().unwrap().log_time - START_NS) as f64 / 1e9;
+    assert!(span_s > 3.0 && span_s < 600.0, "{span_s} s");
+    let r = invigorate::demo_cmd::replay(&logs[0], Some(&logs[1])).unwrap();
+    assert!(r.divergences.is_empty(), "{:?}", r.divergences);
+    assert!(r.replayed.iter().all(|(_, n)| *n > 0), "{:?}", r.replayed);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -606,27 +611,64 @@ async fn replay_reports_the_first_divergence_by_task_step_and_field() {
     let (report, _, _) = demo_episode(DemoSpec::new(ASKING_SEED, 17523, log("diverge")).unwrap())
         .await
         .unwrap();
-    let (header, mut steps) = record::read(&report.log).unwrap();
-    // A log whose first decision is not what the planner decides.
-    let k = steps.iter().position(|s| s.decision.is_some()).unwrap();
-    let d = steps[k].decision.as_mut().unwrap();
+    let record::EpisodeLog {
+        header,
+        mut steps,
+        mut acts,
+        ..
+    } = record::read_log(&report.log).unwrap();
+    // A log whose first decision is not what the planner decides, and whose last motion is not
+    // what act plans: the last arm trajectory's final position of joint 3.
+    let last = acts.len() - 1;
+    let ActPlan::Grasp { commands, .. } = &mut acts[last].output else {
+        panic!(
+            "the last act is the hand-over grasp: {:?}",
+            acts[last].output
+        )
+    };
+    let (c, cmd) = commands
+        .iter_mut()
+        .enumerate()
+        .rev()
+        .find(|(_, c)| matches!(c, invigorate_msg::ControllerCommand::Arm(_)))
+        .unwrap();
+    let invigorate_msg::ControllerCommand::Arm(t) = cmd else {
+        unreachable!()
+    };
+    let p = t.points.len() - 1;
+    t.points[p].positions[3] += 0.01;
+    let k = steps
+        .iter()
+        .position(|s| s.output.decision.is_some())
+        .unwrap();
+    let d = steps[k].output.decision.as_mut().unwrap();
     d.value += 1.0;
     let forged = log("diverge-forged");
     let mut rec =
-        record::Recorder::create(&forged, &header, invigorate::appliance::Clock::new()).unwrap();
+        record::Recorder::create(&forged, &header, invigorate::appliance::Clock::wall()).unwrap();
     for s in &steps {
         rec.step(0, s).unwrap();
+    }
+    for a in &acts {
+        rec.act(0, a).unwrap();
     }
     rec.finish().unwrap();
     let (n, diffs) = replay(&forged).unwrap();
     assert_eq!(n, steps.len());
-    assert_eq!(diffs.len(), 1, "{diffs:?}");
+    assert_eq!(diffs.len(), 2, "{diffs:?}");
     assert!(
         diffs[0].starts_with(&format!(
             "task plan, step {k}, field decision.value: recorded "
         )),
         "{}",
         diffs[0]
+    );
+    assert!(
+        diffs[1].starts_with(&format!(
+            "task act, step {last}, field commands[{c}].points[{p}].positions[3]: recorded "
+        )),
+        "{}",
+        diffs[1]
     );
 }
 

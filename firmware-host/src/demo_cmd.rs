@@ -70,6 +70,8 @@ pub struct DemoSpec {
     pub shutdown: Option<tokio::sync::watch::Receiver<bool>>,
     /// The networks boot loaded (reported in the readiness message).
     pub networks: Vec<crate::boot::NetworkReady>,
+    /// The clock the appliance and the simulated robot share (`Clock::driven` for identical runs).
+    pub clock: Clock,
 }
 
 impl DemoSpec {
@@ -90,6 +92,7 @@ impl DemoSpec {
             interactive: false,
             shutdown: None,
             networks: vec![],
+            clock: Clock::wall(),
         })
     }
 }
@@ -114,6 +117,7 @@ pub async fn demo_episode(
         interactive,
         shutdown,
         networks,
+        clock,
     } = spec;
     let mut faults = faults;
     faults.mute_human |= interactive;
@@ -167,7 +171,7 @@ pub async fn demo_episode(
         held: None,
         faults,
         outcome: outcome.clone(),
-        clock: Clock::new(),
+        clock: clock.clone(),
     };
     let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
     let ns = config.zenoh.bridge_namespace.clone();
@@ -188,6 +192,7 @@ pub async fn demo_episode(
         shutdown: shutdown.unwrap_or_else(|| tokio::sync::watch::channel(false).1),
         networks,
         backend: crate::appliance::Backend::Simulated { world },
+        clock,
     };
     if interactive {
         crate::standin::answers_from_terminal(
@@ -380,116 +385,113 @@ pub async fn run_monitor(a: MonitorArgs) -> anyhow::Result<()> {
 pub struct ReplayArgs {
     /// An episode log written by `invigorate demo` or `invigorate run`.
     log: PathBuf,
+    /// Compare with this log's outputs instead of the log's own (two runs of one episode).
+    #[arg(long)]
+    against: Option<PathBuf>,
 }
 
-/// Re-runs the planning task on a recorded episode's inputs; Ok(n) when all n decisions are identical.
-pub fn replay(log: &std::path::Path) -> anyhow::Result<(usize, Vec<String>)> {
-    let (header, steps) = record::read(log)?;
+/// What a replay checked, and where it diverged.
+pub struct ReplayReport {
+    /// Steps replayed per task: (task, steps).
+    pub replayed: Vec<(&'static str, usize)>,
+    pub divergences: Vec<crate::runtime::Divergence>,
+}
+
+/// Stands in for the graph around the plan and act tasks: feeds each its recorded inputs, in
+/// order, and compares what it says now with the recorded outputs (of `against`, if given).
+pub fn replay(
+    log: &std::path::Path,
+    against: Option<&std::path::Path>,
+) -> anyhow::Result<ReplayReport> {
+    use crate::runtime::{task, Context, Task};
+    let recorded = record::read_log(log)?;
+    let expected = match against {
+        Some(other) => record::read_log(other)?,
+        None => record::read_log(log)?,
+    };
+    let header = &recorded.header;
     let model = invigorate_planner::ObservationModel::from_json(&header.observation_model)?;
-    let mut task = PlanningTask::new(
+    let mut plan = PlanningTask::new(
         header.planner_config.clone(),
         model,
         header.policy,
         header.seed,
         &header.expression,
     );
-    let mut diffs = vec![];
-    for (k, s) in steps.iter().enumerate() {
-        let again = task.on_input(&s.input);
-        let (replayed, recorded) = (
-            serde_json::json!({"decision": again.decision, "rejected": again.rejected}),
-            serde_json::json!({"decision": s.decision, "rejected": s.rejected}),
-        );
-        if let Some((field, was, now)) = first_difference(&recorded, &replayed, String::new()) {
-            diffs.push(format!(
-                "task plan, step {k}, field {field}: recorded {was}, replayed {now}"
-            ));
-        }
-    }
-    Ok((steps.len(), diffs))
+    // Replay needs no clock: neither task reads one.
+    let ctx = Context {
+        clock: Clock::driven(0),
+    };
+    let plan_inputs: Vec<_> = recorded.steps.iter().map(|s| s.input.clone()).collect();
+    let mut divergences =
+        task::replay(&mut plan, &ctx, &plan_inputs, &outputs_of(&expected.steps)?)?;
+    let mut act = crate::appliance::act::Act {
+        motion: Arc::new(invigorate_motion::default_planner()),
+    };
+    let act_inputs: Vec<_> = recorded.acts.iter().map(|a| a.input.clone()).collect();
+    divergences.extend(task::replay(
+        &mut act,
+        &ctx,
+        &act_inputs,
+        &outputs_of(&expected.acts)?,
+    )?);
+    Ok(ReplayReport {
+        replayed: vec![
+            (PlanningTask::KIND.name(), plan_inputs.len()),
+            (crate::appliance::act::Act::KIND.name(), act_inputs.len()),
+        ],
+        divergences,
+    })
 }
 
-/// The first place (a dotted path, `[i]` for list items) where two JSON values differ.
-pub fn first_difference(
-    a: &serde_json::Value,
-    b: &serde_json::Value,
-    path: String,
-) -> Option<(String, String, String)> {
-    use serde_json::Value;
-    let here = || {
-        let p = if path.is_empty() {
-            "(whole)".into()
-        } else {
-            path.clone()
-        };
-        Some((p, a.to_string(), b.to_string()))
-    };
-    match (a, b) {
-        (Value::Object(x), Value::Object(y)) => {
-            let mut keys: Vec<&String> = x.keys().chain(y.keys()).collect();
-            keys.sort();
-            keys.dedup();
-            keys.into_iter().find_map(|k| {
-                let sub = if path.is_empty() {
-                    k.clone()
-                } else {
-                    format!("{path}.{k}")
-                };
-                match (x.get(k), y.get(k)) {
-                    (Some(u), Some(v)) => first_difference(u, v, sub),
-                    (u, v) => Some((
-                        sub,
-                        u.map_or("(absent)".into(), |u| u.to_string()),
-                        v.map_or("(absent)".into(), |v| v.to_string()),
-                    )),
-                }
-            })
-        }
-        (Value::Array(x), Value::Array(y)) if x.len() == y.len() => x
-            .iter()
-            .zip(y)
-            .enumerate()
-            .find_map(|(i, (u, v))| first_difference(u, v, format!("{path}[{i}]"))),
-        _ if a == b => None,
-        _ => here(),
-    }
+/// The outputs of recorded steps (`Recorded` without its input), as JSON.
+fn outputs_of<T: serde::Serialize>(steps: &[T]) -> anyhow::Result<Vec<serde_json::Value>> {
+    steps
+        .iter()
+        .map(|s| {
+            let mut v = serde_json::to_value(s)?;
+            if let Some(o) = v.as_object_mut() {
+                o.remove("input");
+            }
+            Ok(v)
+        })
+        .collect()
 }
 
 pub fn run_replay(a: ReplayArgs) -> anyhow::Result<()> {
-    let (n, diffs) = replay(&a.log)?;
-    if diffs.is_empty() {
+    let r = replay(&a.log, a.against.as_deref())?;
+    let counts: Vec<String> = r
+        .replayed
+        .iter()
+        .map(|(t, n)| format!("{t} {n} steps"))
+        .collect();
+    if r.divergences.is_empty() {
         println!(
-            "{}: {n} planning steps replayed, every decision identical",
-            a.log.display()
+            "{}: replayed {}; every output identical{}",
+            a.log.display(),
+            counts.join(", "),
+            a.against
+                .as_ref()
+                .map(|o| format!(" to {}'s", o.display()))
+                .unwrap_or_default()
         );
         Ok(())
     } else {
-        for d in &diffs {
+        for d in &r.divergences {
             println!("{d}");
         }
-        anyhow::bail!("{} of {n} decisions differ", diffs.len())
+        anyhow::bail!(
+            "{} steps differ (replayed {})",
+            r.divergences.len(),
+            counts.join(", ")
+        )
     }
 }
 
 #[cfg(test)]
 mod tests {
-    use super::{first_difference, MonitorView};
+    use super::MonitorView;
 
-    #[test]
-    fn replay_names_the_first_field_that_differs() {
-        let a = serde_json::json!({"decision": {"action": {"kind": "ask", "object": 2}, "values": [1.0, 2.0]}});
-        let b = serde_json::json!({"decision": {"action": {"kind": "ask", "object": 3}, "values": [1.0, 2.5]}});
-        assert_eq!(
-            first_difference(&a, &b, String::new()),
-            Some(("decision.action.object".into(), "2".into(), "3".into()))
-        );
-        let c = serde_json::json!({"decision": {"action": {"kind": "ask", "object": 2}, "values": [1.0, 2.5]}});
-        assert_eq!(
-            first_difference(&a, &c, String::new()),
-            Some(("decision.values[1]".into(), "2.0".into(), "2.5".into()))
-        );
-        assert_eq!(first_difference(&a, &a, String::new()), None);
-    }
     use invigorate_msg::MonitorEvent;
 
     #[test]

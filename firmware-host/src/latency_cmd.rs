@@ -234,7 +234,7 @@ async fn run_camera(a: LatencyArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Motion planning of the decided point or grasp from the tuck pose (what `act` does before sending).
+/// The act task on the decision (from the tuck pose), as the appliance runs it before sending.
 fn act(
     motion: &invigorate_motion::MotionPlanner,
     tuck: &invigorate_motion::kinematics::ArmConfig,
@@ -242,29 +242,22 @@ fn act(
     rec: &crate::appliance::planning::StepRecord,
     obs: &invigorate_msg::Observation,
 ) {
-    let Some(d) = &rec.decision else { return };
-    let object = match d.action {
-        invigorate_msg::Action::Ask { object, .. }
-        | invigorate_msg::Action::Grasp { object, .. } => object,
-        invigorate_msg::Action::GiveUp => return,
-    };
-    let Some(p) = obs.object(object).and_then(|d| d.grasp_point) else {
+    use crate::appliance::act::{plan, ActInput};
+    use invigorate_msg::Action;
+    let Some(d) = &rec.output.decision else {
         return;
     };
-    let _ = match d.action {
-        invigorate_msg::Action::Ask { .. } => motion.point_at(tuck, torso, p).map(|_| ()),
-        _ => motion
-            .grasp(
-                tuck,
-                torso,
-                &invigorate_motion::GraspTarget {
-                    position: p,
-                    yaw: 0.0,
-                    width: 0.05,
-                },
-            )
-            .map(|_| ()),
+    let object = match d.action {
+        Action::Ask { object, .. } | Action::Grasp { object, .. } => obs.object(object).cloned(),
+        Action::GiveUp => None,
     };
+    let input = ActInput {
+        action: d.action.clone(),
+        object,
+        arm: *tuck,
+        torso,
+    };
+    std::hint::black_box(plan(motion, &input));
 }
 
 fn report(a: &LatencyArgs, names: &[&str], t: &[Vec<f64>], total: &[f64]) {

@@ -97,6 +97,7 @@ impl CameraRun {
             backend: Backend::Camera {
                 detector: self.detector,
             },
+            clock: crate::runtime::Clock::wall(),
         };
         crate::appliance::run_episode(session, setup, &self.say).await
     }

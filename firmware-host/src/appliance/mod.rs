@@ -7,6 +7,7 @@
 //! ROS 1 actionlib through zenoh-bridge-ros1); answers and controller results flow back to plan.
 //! Every planning input and decision is recorded to an MCAP log as it happens.
 
+pub mod act;
 pub mod annotate;
 pub mod answer;
 pub mod camera;
@@ -26,7 +27,7 @@ use std::time::{Duration, Instant};
 use anyhow::Context;
 use image::RgbImage;
 use invigorate_motion::kinematics::ArmConfig;
-use invigorate_motion::{GraspTarget, MotionPlanner};
+use invigorate_motion::MotionPlanner;
 use invigorate_msg::{Action, ControllerCommand, MonitorEvent, Observation, TargetProbability};
 use invigorate_planner::{Decision, ObservationModel, PlannerConfig, Policy};
 use invigorate_transport::{keys, ros1, RobotLink, ZenohSettings};
@@ -34,39 +35,11 @@ use serde::Deserialize;
 use tokio::sync::{mpsc, watch};
 
 use crate::runtime::{supervise, Graph, Health, RestartPolicy, TaskKind};
+use act::ActPlan;
 use planning::{PlanInput, PlanningTask, StepRecord};
 use record::{EpisodeHeader, Recorder};
 
-/// Wall-clock nanoseconds since the Unix epoch, advanced monotonically from the moment the clock
-/// was made: the time of validity on every message. Stamps from two processes (or two hosts with
-/// synchronised clocks) compare, and log viewers show the real date.
-#[derive(Clone, Copy, Debug)]
-pub struct Clock {
-    start: Instant,
-    epoch_ns: u64,
-}
-
-impl Clock {
-    pub fn new() -> Self {
-        let epoch_ns = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.as_nanos() as u64);
-        Clock {
-            start: Instant::now(),
-            epoch_ns,
-        }
-    }
-    pub fn now_ns(&self) -> u64 {
-        self.epoch_ns + self.start.elapsed().as_nanos() as u64
-    }
-}
-
-impl Default for Clock {
-    fn default() -> Self {
-        Self::new()
-    }
-}
-
+pub use crate::runtime::Clock;
 pub use crate::runtime::TaskSpec;
 
 /// What the episode does when perception misses its deadline.
@@ -154,6 +127,8 @@ pub struct EpisodeSetup {
     /// The networks boot loaded and warmed up.
     pub networks: Vec<crate::boot::NetworkReady>,
     pub backend: Backend,
+    /// The time every task reads: the wall clock, or a driven one (the determinism test).
+    pub clock: Clock,
 }
 
 /// Panics injected into a task's first incarnation, for the fault tests: perceive at that step,
@@ -287,7 +262,7 @@ pub async fn run_episode(
 ) -> anyhow::Result<EpisodeReport> {
     let cfg = &setup.config;
     let graph = cfg.graph()?;
-    let clock = Clock::new();
+    let clock = setup.clock.clone();
     let robot_deadline = Duration::from_millis(graph.task(TaskKind::Robot).deadline_ms);
     let mut link =
         RobotLink::new(session.clone(), &cfg.zenoh.bridge_namespace, robot_deadline).await?;
@@ -298,7 +273,7 @@ pub async fn run_episode(
         planner_config: setup.planner.clone(),
         observation_model: setup.observation_model_json.clone(),
     };
-    let mut rec = Recorder::create(&setup.log, &header, clock)?;
+    let mut rec = Recorder::create(&setup.log, &header, clock.clone())?;
     let say = |text: String| {
         let s = session.clone();
         let key = keys::ros_key(ros1::STRING, &cfg.zenoh.bridge_namespace, keys::SAY);
@@ -417,7 +392,7 @@ pub async fn run_episode(
                 perceive_id: perceive_id.clone(),
                 head: head_rx,
                 motion: setup.motion.clone(),
-                clock,
+                clock: clock.clone(),
                 policy,
                 panics: injected,
                 pictures: setup.png_dir.is_some(),
@@ -504,7 +479,10 @@ pub async fn run_episode(
                 Err(e) => log_line(&mut rec, format!("  head: cannot look at {p:?}: {e}")),
             }
         }
-        if let Err(e) = execute(&mut link, &cmds, &clock, &setup.shutdown, close_below).await {
+        if let Some(e) = execute(&mut link, &cmds, &clock, &setup.shutdown, close_below)
+            .await
+            .failed
+        {
             link.safe_stop().await;
             log_line(&mut rec, format!("end: safe stop: {e}"));
             rec.finish()?;
@@ -543,7 +521,7 @@ pub async fn run_episode(
         }
         // perceive: a complete percept valid after the last action, under supervision.
         step_no += 1;
-        let t_req = Instant::now();
+        let t_req = clock.now_ns();
         let request = PerceiveRequest {
             after_ns,
             step: step_no,
@@ -597,7 +575,7 @@ pub async fn run_episode(
                 }
             }
         };
-        let perceive_ms = t_req.elapsed().as_secs_f64() * 1e3;
+        let perceive_ms = clock.ms_since(t_req);
         let seen: Vec<String> = obs
             .objects
             .iter()
@@ -620,9 +598,9 @@ pub async fn run_episode(
         let input = PlanInput::Percept {
             observation: obs.clone(),
         };
-        let t_plan = Instant::now();
+        let t_plan = clock.now_ns();
         let mut record = planning.on_input(&input);
-        let plan_ms = t_plan.elapsed().as_secs_f64() * 1e3;
+        let plan_ms = clock.ms_since(t_plan);
         if plan_ms > graph.task(TaskKind::Plan).deadline_ms as f64 {
             log_line(
                 &mut rec,
@@ -652,8 +630,8 @@ pub async fn run_episode(
                     break 'episode EpisodeEnd::SafeStop(why);
                 }
             }
-            let Some(decision) = record.decision.clone() else {
-                if let Some(r) = &record.rejected {
+            let Some(decision) = record.output.decision.clone() else {
+                if let Some(r) = &record.output.rejected {
                     log_line(&mut rec, format!("  rejected: {r}"));
                 }
                 break;
@@ -697,31 +675,94 @@ pub async fn run_episode(
                 value: decision.value,
             })
             .await;
-            match decision.action.clone() {
-                Action::GiveUp => break 'episode EpisodeEnd::GaveUp,
-                Action::Ask { object, pointing } => {
-                    let det = obs.object(object);
-                    let cap = det
-                        .map(|o| o.caption.clone())
-                        .unwrap_or_else(|| "this one".into());
-                    if pointing {
-                        if let Some(p) = det.and_then(|d| d.grasp_point) {
-                            arm =
-                                refresh(&mut joints_rx, arm, &mut |t| log_line(&mut rec, t)).await;
-                            match motion.point_at(&arm, torso, p) {
-                                Ok(plan) => {
-                                    if let Err(e) = execute(&mut link, &plan.commands, &clock, &setup.shutdown, close_below).await {
-                                        link.safe_stop().await;
-                                        break 'episode EpisodeEnd::SafeStop(e.to_string());
-                                    }
-                                    arm = *plan.waypoints.last().expect("a pose");
-                                    // Only a joint state sent after this motion counts.
-                                    joints_rx.borrow_and_update();
-                                }
-                                Err(e) => log_line(&mut rec, format!("  cannot point at {object}: {e}; asking without the gesture")),
-                            }
-                        }
+            // act: the decision becomes robot commands, planned from where the arm is now.
+            let object = match &decision.action {
+                Action::Ask { object, .. } | Action::Grasp { object, .. } => {
+                    obs.object(*object).cloned()
+                }
+                Action::GiveUp => None,
+            };
+            if act::ActInput::moves_the_arm(&decision.action, object.as_ref()) {
+                arm = refresh(&mut joints_rx, arm, &mut |t| log_line(&mut rec, t)).await;
+            }
+            let act_input = act::ActInput {
+                action: decision.action.clone(),
+                object,
+                arm,
+                torso,
+            };
+            let planned = act::plan(&motion, &act_input);
+            rec.act(
+                clock.now_ns(),
+                &act::ActRecord {
+                    input: act_input,
+                    output: planned.clone(),
+                },
+            )?;
+            let commands: &[ControllerCommand] = match &planned {
+                ActPlan::GiveUp => break 'episode EpisodeEnd::GaveUp,
+                ActPlan::NoMotion { object, reason } => {
+                    log_line(&mut rec, format!("  grasp {object}: {reason}"));
+                    link.safe_stop().await;
+                    break 'episode EpisodeEnd::SafeStop(reason.clone());
+                }
+                ActPlan::NoPoints { object } => {
+                    log_line(
+                        &mut rec,
+                        format!("  grasp {object}: no points behind that proposal, dropping it"),
+                    );
+                    &[]
+                }
+                ActPlan::Ask { gesture, note, .. } => {
+                    if let Some(n) = note {
+                        log_line(&mut rec, format!("  {n}"));
                     }
+                    gesture
+                }
+                ActPlan::Grasp {
+                    object,
+                    hand_over,
+                    commands,
+                    motion_s,
+                    ..
+                } => {
+                    log_line(
+                        &mut rec,
+                        format!(
+                            "  robot: grasp {object}{} ({motion_s:.1} s of motion)",
+                            if *hand_over {
+                                " and hand it over"
+                            } else {
+                                ", put it aside"
+                            },
+                        ),
+                    );
+                    commands
+                }
+            };
+            // robot: the commands in order; its report goes on the log and back to the planner.
+            let report = execute(&mut link, commands, &clock, &setup.shutdown, close_below).await;
+            rec.robot(clock.now_ns(), &report)?;
+            if let Some(why) = report.failed {
+                log_line(&mut rec, format!("  safe stop: {why}"));
+                link.safe_stop().await;
+                break 'episode EpisodeEnd::SafeStop(why);
+            }
+            if !commands.is_empty() {
+                // Only a joint state sent after this motion counts.
+                joints_rx.borrow_and_update();
+            }
+            match planned {
+                ActPlan::GiveUp | ActPlan::NoMotion { .. } => unreachable!("ended above"),
+                ActPlan::Ask {
+                    object,
+                    pointing,
+                    caption,
+                    question,
+                    arm_after,
+                    ..
+                } => {
+                    arm = arm_after;
                     // Only a reply to this question counts: whatever was said before it is dropped.
                     while let Ok(Some(s)) = answers_sub.try_recv() {
                         let said = ros1::decode_string(&s.payload().to_bytes())
@@ -731,7 +772,6 @@ pub async fn run_episode(
                             format!("  dropping an answer given before the question: \"{said}\""),
                         );
                     }
-                    let question = format!("Do you mean {cap}?");
                     log_line(
                         &mut rec,
                         format!(
@@ -782,124 +822,45 @@ pub async fn run_episode(
                         text: reply.clone(),
                     })
                     .await;
-                    let q = planning.state.question(object, pointing, Some(cap));
+                    let q = planning.state.question(object, pointing, Some(caption));
                     record = planning.on_input(&PlanInput::Answer {
                         question: q,
                         text: reply,
                     });
                     rec.step(clock.now_ns(), &record)?;
                     steps.push(record.clone());
-                    if record.rejected.is_some() && record.decision.is_none() {
+                    if record.output.decision.is_none() {
+                        if let Some(r) = &record.output.rejected {
+                            log_line(&mut rec, format!("  rejected: {r}"));
+                            break;
+                        }
+                    }
+                }
+                ActPlan::NoPoints { .. } | ActPlan::Grasp { .. } => {
+                    let (object, hand_over) = match decision.action {
+                        Action::Grasp {
+                            object, hand_over, ..
+                        } => (object, hand_over),
+                        _ => unreachable!("act grasps only for a grasp decision"),
+                    };
+                    // The fingers' report of the close; a proposal without points holds nothing.
+                    let mut held = matches!(planned, ActPlan::Grasp { .. });
+                    if let ActPlan::Grasp { arm_after, .. } = planned {
+                        arm = arm_after;
+                    }
+                    if let Some(g) = report.gripper.filter(|g| !g.holds_something()) {
+                        held = false;
                         log_line(
                             &mut rec,
                             format!(
-                                "  rejected: {}",
-                                record.rejected.clone().unwrap_or_default()
+                                "  missed grasp of {object}: the gripper closed on nothing \
+                                 (opening {:.3} m, not stalled); looking again",
+                                g.position
                             ),
                         );
-                        break;
                     }
-                }
-                Action::Grasp {
-                    object, hand_over, ..
-                } => {
-                    let det = obs.object(object);
-                    let reachable = det.and_then(|d| d.grasp_point).is_some();
-                    // The fingers' report of the close; a proposal without points holds nothing.
-                    let mut held = reachable;
-                    let removed = match det.and_then(|d| d.grasp_point) {
-                        None => {
-                            log_line(
-                                &mut rec,
-                                format!(
-                                    "  grasp {object}: no points behind that proposal, dropping it"
-                                ),
-                            );
-                            true
-                        }
-                        Some(p) => {
-                            arm =
-                                refresh(&mut joints_rx, arm, &mut |t| log_line(&mut rec, t)).await;
-                            let target = GraspTarget {
-                                position: p,
-                                yaw: 0.0,
-                                width: 0.05,
-                            };
-                            match motion.grasp(&arm, torso, &target) {
-                                Err(e) => {
-                                    log_line(&mut rec, format!("  grasp {object}: {e}"));
-                                    link.safe_stop().await;
-                                    break 'episode EpisodeEnd::SafeStop(format!(
-                                        "no motion to object {object}: {e}"
-                                    ));
-                                }
-                                Ok(plan) => {
-                                    log_line(
-                                        &mut rec,
-                                        format!(
-                                            "  robot: grasp {object}{} ({:.1} s of motion)",
-                                            if hand_over {
-                                                " and hand it over"
-                                            } else {
-                                                ", put it aside"
-                                            },
-                                            plan.arm.iter().map(|a| a.duration()).sum::<f64>()
-                                        ),
-                                    );
-                                    let mut cmds = plan.commands.clone();
-                                    arm = *plan.waypoints.last().expect("hand-over pose");
-                                    if hand_over {
-                                        cmds.push(ControllerCommand::Gripper {
-                                            position: motion.kin.cfg.gripper.open,
-                                            max_effort: motion.kin.cfg.gripper.max_effort,
-                                        });
-                                    } else {
-                                        match motion.put_aside(&arm, torso) {
-                                            Ok(aside) => {
-                                                cmds.extend(aside.commands);
-                                                arm = aside.waypoints[0];
-                                            }
-                                            Err(e) => {
-                                                link.safe_stop().await;
-                                                break 'episode EpisodeEnd::SafeStop(format!(
-                                                    "no motion to put object {object} aside: {e}"
-                                                ));
-                                            }
-                                        }
-                                    }
-                                    let closed = match execute(
-                                        &mut link,
-                                        &cmds,
-                                        &clock,
-                                        &setup.shutdown,
-                                        close_below,
-                                    )
-                                    .await
-                                    {
-                                        Ok(c) => c,
-                                        Err(e) => {
-                                            log_line(&mut rec, format!("  safe stop: {e}"));
-                                            link.safe_stop().await;
-                                            break 'episode EpisodeEnd::SafeStop(e.to_string());
-                                        }
-                                    };
-                                    joints_rx.borrow_and_update();
-                                    if let Some(g) = closed.filter(|g| !g.holds_something()) {
-                                        held = false;
-                                        log_line(
-                                            &mut rec,
-                                            format!(
-                                                "  missed grasp of {object}: the gripper closed on nothing \
-                                                 (opening {:.3} m, not stalled); looking again",
-                                                g.position
-                                            ),
-                                        );
-                                    }
-                                    held
-                                }
-                            }
-                        }
-                    };
+                    // Dropped from the table: an empty proposal, or an object the fingers held.
+                    let removed = !matches!(planned, ActPlan::Grasp { .. }) || held;
                     let acted = planning.on_input(&PlanInput::Acted {
                         action: decision.action.clone(),
                         removed,
@@ -1009,28 +970,47 @@ async fn refresh(
 /// The reason an episode ends on SIGINT/SIGTERM.
 const SHUT_DOWN: &str = "shut down (SIGINT/SIGTERM)";
 
-/// Sends the commands in order; returns what the gripper reported after the last close (a goal
-/// below `close_below`), if any.
-/// A shutdown during a motion cancels it at once (the caller then stops the robot).
+/// The robot task: sends the commands in order, each when the last has finished, and reports how
+/// far it got and what the gripper said after the last close (a goal below `close_below`). A
+/// driven clock moves on by each finished command's duration. A shutdown during a motion cancels
+/// it at once (the caller then stops the robot).
 async fn execute(
     link: &mut RobotLink,
     cmds: &[ControllerCommand],
     clock: &Clock,
     shutdown: &watch::Receiver<bool>,
     close_below: f64,
-) -> anyhow::Result<Option<invigorate_transport::ros1::GripperState>> {
-    let mut closed = None;
+) -> act::RobotReport {
+    let mut report = act::RobotReport {
+        finished: 0,
+        failed: None,
+        gripper: None,
+    };
     let mut shutdown = shutdown.clone();
     for c in cmds {
-        anyhow::ensure!(!*shutdown.borrow_and_update(), SHUT_DOWN);
+        if *shutdown.borrow_and_update() {
+            report.failed = Some(SHUT_DOWN.into());
+            break;
+        }
         let done = tokio::select! {
-            r = link.execute(c, clock.now_ns()) => r?,
+            r = link.execute(c, clock.now_ns()) => match r {
+                Ok(d) => d,
+                Err(e) => {
+                    report.failed = Some(e.to_string());
+                    break;
+                }
+            },
             // A closed channel (nobody can signal) never shuts down.
-            Ok(_) = shutdown.wait_for(|s| *s) => anyhow::bail!(SHUT_DOWN),
+            Ok(_) = shutdown.wait_for(|s| *s) => {
+                report.failed = Some(SHUT_DOWN.into());
+                break;
+            }
         };
+        clock.advance(act::command_duration(c));
+        report.finished += 1;
         if matches!(c, ControllerCommand::Gripper { position, .. } if *position < close_below) {
-            closed = done.gripper;
+            report.gripper = done.gripper;
         }
     }
-    Ok(closed)
+    report
 }

@@ -92,7 +92,7 @@ where
                     real_perception::camera_in(
                         session.clone(),
                         motion.clone(),
-                        clock,
+                        clock.clone(),
                         head.clone(),
                         tx.clone(),
                         first(camera_at, k),

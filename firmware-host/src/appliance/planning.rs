@@ -9,6 +9,7 @@ use invigorate_planner::{
 use serde::{Deserialize, Serialize};
 
 use super::answer::parse_answer;
+use crate::runtime::{Context, Recorded, Task, TaskKind};
 
 /// Everything that reaches the planning task, in the order it arrived.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -22,13 +23,16 @@ pub enum PlanInput {
     Acted { action: Action, removed: bool },
 }
 
+/// What the plan task says to one input.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct StepRecord {
-    pub input: PlanInput,
+pub struct PlanOutput {
     pub decision: Option<Decision>,
     /// A rejected input (unknown answer word, contradiction): reported, belief unchanged.
     pub rejected: Option<String>,
 }
+
+/// One planning step as recorded on `/invigorate/plan`: the input and the plan task's output.
+pub type StepRecord = Recorded<PlanInput, PlanOutput>;
 
 /// The plan task: the planner's one planning step ([`PlanningState`]) fed by an ordered stream of
 /// inputs, with the person's replies parsed first.
@@ -114,8 +118,17 @@ impl PlanningTask {
         };
         StepRecord {
             input: input.clone(),
-            decision,
-            rejected,
+            output: PlanOutput { decision, rejected },
         }
+    }
+}
+
+impl Task for PlanningTask {
+    const KIND: TaskKind = TaskKind::Plan;
+    type Input = PlanInput;
+    type Output = PlanOutput;
+    /// No clock inside: the same inputs give the same decisions, whenever they arrive.
+    fn step(&mut self, _: &Context, input: &PlanInput) -> PlanOutput {
+        self.on_input(input).output
     }
 }

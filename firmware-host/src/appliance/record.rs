@@ -1,5 +1,8 @@
-//! Episode logs in MCAP (foxglove's robotics log format, readable by common viewers): one JSON message
-//! per planning step on `/invigorate/plan`, the episode's set-up on `/invigorate/episode`, and every
+//! Episode logs in MCAP (foxglove's robotics log format, readable by common viewers), one channel per
+//! edge of the graph that carries a decision: `/invigorate/plan` (each planning step: its input,
+//! percepts and answers included, and the decision), `/invigorate/act` (each decision as act took
+//! it: the object, the arm's measured configuration, and the commands planned), `/invigorate/robot`
+//! (what the robot reported for them), the episode's set-up on `/invigorate/episode`, and every
 //! event printed by the demo on `/invigorate/events`. Written as the episode runs, flushed on every
 //! step (a chunk per step, with its events; the summary indexes them), finished on shutdown. Log
 //! times are epoch nanoseconds, so viewers show when the episode ran.
@@ -13,6 +16,7 @@ use anyhow::Context;
 use mcap::records::MessageHeader;
 use serde::{Deserialize, Serialize};
 
+use super::act::{ActRecord, RobotReport};
 use super::planning::StepRecord;
 use super::Clock;
 
@@ -31,6 +35,8 @@ pub struct Recorder {
     writer: mcap::Writer<BufWriter<File>>,
     episode: u16,
     plan: u16,
+    act: u16,
+    robot: u16,
     events: u16,
     seq: u32,
     clock: Clock,
@@ -50,19 +56,23 @@ impl Recorder {
         let schema = writer.add_schema("invigorate.json", "jsonschema", br#"{"type":"object"}"#)?;
         let meta = BTreeMap::new();
         let episode = writer.add_channel(schema, "/invigorate/episode", "json", &meta)?;
-        let plan = writer.add_channel(schema, "/invigorate/plan", "json", &meta)?;
+        let plan = writer.add_channel(schema, PLAN, "json", &meta)?;
+        let act = writer.add_channel(schema, ACT, "json", &meta)?;
+        let robot = writer.add_channel(schema, ROBOT, "json", &meta)?;
         let events = writer.add_channel(schema, "/invigorate/events", "json", &meta)?;
         let mut r = Recorder {
             writer,
             episode,
             plan,
+            act,
+            robot,
             events,
             seq: 0,
             clock,
         };
         r.write(
             r.episode,
-            clock.now_ns(),
+            r.clock.now_ns(),
             &serde_json::to_vec(header)?,
             true,
         )?;
@@ -98,6 +108,15 @@ impl Recorder {
         self.write(self.plan, stamp_ns, &serde_json::to_vec(s)?, true)
     }
 
+    /// An act step; flushed with the robot's report that follows it.
+    pub fn act(&mut self, stamp_ns: u64, a: &ActRecord) -> anyhow::Result<()> {
+        self.write(self.act, stamp_ns, &serde_json::to_vec(a)?, false)
+    }
+
+    pub fn robot(&mut self, stamp_ns: u64, r: &RobotReport) -> anyhow::Result<()> {
+        self.write(self.robot, stamp_ns, &serde_json::to_vec(r)?, true)
+    }
+
     pub fn event(&mut self, stamp_ns: u64, text: &str) -> anyhow::Result<()> {
         self.write(
             self.events,
@@ -113,42 +132,85 @@ impl Recorder {
     }
 }
 
-/// Reads an episode log back: its header and its planning steps in order.
-pub fn read(path: &Path) -> anyhow::Result<(EpisodeHeader, Vec<StepRecord>)> {
-    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+pub const PLAN: &str = "/invigorate/plan";
+pub const ACT: &str = "/invigorate/act";
+pub const ROBOT: &str = "/invigorate/robot";
+
+/// An episode log read back.
+pub struct EpisodeLog {
+    pub header: EpisodeHeader,
+    pub steps: Vec<StepRecord>,
+    pub acts: Vec<ActRecord>,
+    pub robot: Vec<RobotReport>,
+}
+
+/// Reads an episode log back; a message that does not parse is an error naming its channel and
+/// sequence number.
+pub fn read_log(path: &Path) -> anyhow::Result<EpisodeLog> {
+    fn parse<T: serde::de::DeserializeOwned>(m: &LoggedMessage) -> anyhow::Result<T> {
+        serde_json::from_slice(&m.data)
+            .with_context(|| format!("{} message {}", m.topic, m.sequence))
+    }
     let mut header = None;
-    let mut steps = vec![];
-    for m in mcap::MessageStream::new(&bytes)
-        .with_context(|| format!("{}: not an MCAP file", path.display()))?
-    {
-        let m = m.with_context(|| format!("{}: corrupt or truncated record", path.display()))?;
-        match m.channel.topic.as_str() {
-            "/invigorate/episode" => {
-                header =
-                    Some(serde_json::from_slice(&m.data).context("/invigorate/episode message")?)
-            }
-            "/invigorate/plan" => steps.push(
-                serde_json::from_slice(&m.data)
-                    .with_context(|| format!("/invigorate/plan message {}", m.sequence))?,
-            ),
+    let (mut steps, mut acts, mut robot) = (vec![], vec![], vec![]);
+    for m in messages(path)? {
+        match m.topic.as_str() {
+            "/invigorate/episode" => header = Some(parse(&m)?),
+            PLAN => steps.push(parse(&m)?),
+            ACT => acts.push(parse(&m)?),
+            ROBOT => robot.push(parse(&m)?),
             _ => {}
         }
     }
-    Ok((
-        header.with_context(|| format!("{}: no /invigorate/episode header", path.display()))?,
+    Ok(EpisodeLog {
+        header: header
+            .with_context(|| format!("{}: no /invigorate/episode header", path.display()))?,
         steps,
-    ))
+        acts,
+        robot,
+    })
+}
+
+/// Reads an episode log back: its header and its planning steps in order.
+pub fn read(path: &Path) -> anyhow::Result<(EpisodeHeader, Vec<StepRecord>)> {
+    let log = read_log(path)?;
+    Ok((log.header, log.steps))
+}
+
+/// One message of a log, as written.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct LoggedMessage {
+    pub topic: String,
+    pub sequence: u32,
+    pub log_time: u64,
+    pub publish_time: u64,
+    pub data: Vec<u8>,
+}
+
+/// Every message of a log, in the order written.
+pub fn messages(path: &Path) -> anyhow::Result<Vec<LoggedMessage>> {
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    mcap::MessageStream::new(&bytes)
+        .with_context(|| format!("{}: not an MCAP file", path.display()))?
+        .map(|m| {
+            let m =
+                m.with_context(|| format!("{}: corrupt or truncated record", path.display()))?;
+            Ok(LoggedMessage {
+                topic: m.channel.topic.clone(),
+                sequence: m.sequence,
+                log_time: m.log_time,
+                publish_time: m.publish_time,
+                data: m.data.into_owned(),
+            })
+        })
+        .collect()
 }
 
 /// The episode's event lines (what the demo printed, health reports included), in order.
 pub fn read_events(path: &Path) -> anyhow::Result<Vec<String>> {
-    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
     let mut lines = vec![];
-    for m in mcap::MessageStream::new(&bytes)
-        .with_context(|| format!("{}: not an MCAP file", path.display()))?
-    {
-        let m = m.with_context(|| format!("{}: corrupt or truncated record", path.display()))?;
-        if m.channel.topic == "/invigorate/events" {
+    for m in messages(path)? {
+        if m.topic == "/invigorate/events" {
             let v: serde_json::Value = serde_json::from_slice(&m.data)
                 .with_context(|| format!("/invigorate/events message {}", m.sequence))?;
             lines.push(v["text"].as_str().unwrap_or_default().to_string());

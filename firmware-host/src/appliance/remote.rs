@@ -226,7 +226,7 @@ fn start_pipeline(
             perceive_id: task.to_string(),
             head: head_rx,
             motion,
-            clock: super::Clock::new(),
+            clock: super::Clock::wall(),
             policy,
             panics: Default::default(),
             // Pictures do not cross the edge.

@@ -1,8 +1,13 @@
 //! The task runtime: the graph file is the graph. `graph` checks the wiring at load; `supervise`
-//! restarts any task the same way.
+//! restarts any task the same way; `task` is the shape of a deterministic task (typed input, typed
+//! output, a context with the clock) and how `replay` stands in for the graph around one.
 
+pub mod clock;
 pub mod graph;
 pub mod supervise;
+pub mod task;
 
+pub use clock::Clock;
 pub use graph::{Edge, Graph, GraphError, MessageType, Node, TaskKind, TaskSpec};
 pub use supervise::{supervise, Health, RestartPolicy};
+pub use task::{Context, Divergence, Recorded, Task};

@@ -41,7 +41,7 @@ pub struct PlannerConfig {
 impl Default for PlannerConfig {
     fn default() -> Self {
         PlannerConfig {
-            depth: 3,
+            depth: 2,
             ask_reward_pointing: -2.0,
             ask_reward_plain: -2.0,
             fail_reward: -10.0,

@@ -36,11 +36,10 @@
 //!
 //! The original's POLICY_TREE_MAX_DEPTH = 3 counts tree levels: its estimate_q_vec asks at levels 0
 //! and 1 and only grasps at level 2, so its tree holds at most 2 questions. Our `depth` counts
-//! questions, and config/planner.toml's `depth = 3` (commented as POLICY_TREE_MAX_DEPTH) looks one
-//! question further: on this golden file it changes the action values of 186 of the 300 states
-//! and the chosen action of 3. These tests therefore run planner.toml with `depth` set to the
-//! original's 2 questions; `shipped_depth_matches_the_original` (ignored, run it with `--ignored`)
-//! keeps the disagreement visible until the shipped value is settled.
+//! questions. config/planner.toml shipped `depth = 3` until this golden file showed that it looked
+//! one question further than the original (the action values of 186 of the 300 states and the
+//! chosen action of 3 differed); it now ships `depth = 2`, and `shipped_depth_matches_the_original`
+//! runs the shipped file unchanged against the golden file.
 //!
 //! ## Differences by design (excluded, with counts in the summary)
 //!
@@ -350,11 +349,10 @@ fn depth_counts_questions_not_tree_levels() {
     assert_eq!(config(&g).depth, 2);
 }
 
-/// The shipped config/planner.toml (depth = 3, commented as the original's POLICY_TREE_MAX_DEPTH)
-/// looks one question further than the original: a known disagreement, kept here so that it is
-/// seen. Run with `--ignored`; it fails while planner.toml says depth = 3 and lists the states.
+/// The shipped config/planner.toml, unchanged but for `clear_before_asking` (ours, off in the
+/// original), chooses the original's actions with its values: it once said depth = 3 (three
+/// questions, one more than the original's POLICY_TREE_MAX_DEPTH = 3 levels allow).
 #[test]
-#[ignore = "known disagreement: planner.toml depth 3 = 3 questions, the original's depth 3 = 2"]
 fn shipped_depth_matches_the_original() {
     let g = golden();
     let mut cfg = PlannerConfig::from_toml(include_str!("../../../config/planner.toml")).unwrap();

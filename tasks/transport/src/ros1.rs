@@ -388,7 +388,7 @@ pub fn decode_gripper_goal(b: &[u8]) -> Result<(GoalId, f64, f64), DecodeError> 
 }
 
 /// What control_msgs/GripperCommandResult reports besides the status.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct GripperState {
     /// Finger opening at the end, metres.
     pub position: f64,

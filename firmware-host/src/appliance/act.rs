@@ -1,0 +1,346 @@
+//! The act task: one decision becomes what the robot does. A question (after a pointing gesture at
+//! the object, when the policy points) or a grasp followed by a hand-over or a put-aside, planned
+//! from the arm's measured configuration. A pure function of its input, so `replay` re-plans a
+//! recorded episode's motions and compares them command by command.
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use invigorate_motion::kinematics::ArmConfig;
+use invigorate_motion::{GraspTarget, MotionPlanner};
+use invigorate_msg::{Action, ControllerCommand, ObjectId, SeenObject};
+use serde::{Deserialize, Serialize};
+
+use crate::runtime::{Context, Recorded, Task, TaskKind};
+
+/// What act is given: the decided action, the object it is about as the percept saw it, and where
+/// the arm and torso are.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ActInput {
+    pub action: Action,
+    pub object: Option<SeenObject>,
+    pub arm: ArmConfig,
+    pub torso: f64,
+}
+
+impl ActInput {
+    /// Whether the plan starts from the arm: then the caller takes a fresh joint state first.
+    pub fn moves_the_arm(action: &Action, object: Option<&SeenObject>) -> bool {
+        let aimed = object.is_some_and(|o| o.grasp_point.is_some());
+        match action {
+            Action::Ask { pointing, .. } => *pointing && aimed,
+            Action::Grasp { .. } => aimed,
+            Action::GiveUp => false,
+        }
+    }
+}
+
+/// What act makes of one decision.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "act")]
+pub enum ActPlan {
+    /// Move through `gesture` (empty: no pointing), then say `question`.
+    Ask {
+        object: ObjectId,
+        pointing: bool,
+        caption: String,
+        question: String,
+        gesture: Vec<ControllerCommand>,
+        arm_after: ArmConfig,
+        /// Why the gesture was left out, if it was.
+        note: Option<String>,
+    },
+    /// Grasp, then open at the hand-over pose or put the object aside.
+    Grasp {
+        object: ObjectId,
+        hand_over: bool,
+        commands: Vec<ControllerCommand>,
+        arm_after: ArmConfig,
+        /// Seconds of arm motion in `commands`.
+        motion_s: f64,
+    },
+    /// The proposal has no points behind it: nothing to grasp, it is dropped from the table.
+    NoPoints {
+        object: ObjectId,
+    },
+    /// No motion reaches the object: the episode stops safely with `reason`.
+    NoMotion {
+        object: ObjectId,
+        reason: String,
+    },
+    GiveUp,
+}
+
+/// The grasp of an object at its grasp point, as the motion layer takes it.
+pub fn grasp_target(position: [f64; 3]) -> GraspTarget {
+    GraspTarget {
+        position,
+        yaw: 0.0,
+        width: 0.05,
+    }
+}
+
+/// Plans one decision.
+pub fn plan(motion: &MotionPlanner, input: &ActInput) -> ActPlan {
+    let (arm, torso) = (&input.arm, input.torso);
+    let point = input.object.as_ref().and_then(|o| o.grasp_point);
+    match input.action {
+        Action::GiveUp => ActPlan::GiveUp,
+        Action::Ask { object, pointing } => {
+            let caption = input
+                .object
+                .as_ref()
+                .map_or_else(|| "this one".to_string(), |o| o.caption.clone());
+            let (mut gesture, mut arm_after, mut note) = (vec![], *arm, None);
+            if let (true, Some(p)) = (pointing, point) {
+                match motion.point_at(arm, torso, p) {
+                    Ok(plan) => {
+                        gesture = plan.commands;
+                        arm_after = *plan.waypoints.last().expect("a pose");
+                    }
+                    Err(e) => {
+                        note = Some(format!(
+                            "cannot point at {object}: {e}; asking without the gesture"
+                        ))
+                    }
+                }
+            }
+            ActPlan::Ask {
+                object,
+                pointing,
+                question: format!("Do you mean {caption}?"),
+                caption,
+                gesture,
+                arm_after,
+                note,
+            }
+        }
+        Action::Grasp {
+            object, hand_over, ..
+        } => {
+            let Some(p) = point else {
+                return ActPlan::NoPoints { object };
+            };
+            let plan = match motion.grasp(arm, torso, &grasp_target(p)) {
+                Ok(plan) => plan,
+                Err(e) => {
+                    return ActPlan::NoMotion {
+                        object,
+                        reason: format!("no motion to object {object}: {e}"),
+                    }
+                }
+            };
+            let mut commands = plan.commands.clone();
+            let mut arm_after = *plan.waypoints.last().expect("hand-over pose");
+            let mut motion_s: f64 = plan.arm.iter().map(|a| a.duration()).sum();
+            if hand_over {
+                commands.push(ControllerCommand::Gripper {
+                    position: motion.kin.cfg.gripper.open,
+                    max_effort: motion.kin.cfg.gripper.max_effort,
+                });
+            } else {
+                match motion.put_aside(&arm_after, torso) {
+                    Ok(aside) => {
+                        motion_s += aside.arm.iter().map(|a| a.duration()).sum::<f64>();
+                        commands.extend(aside.commands);
+                        arm_after = aside.waypoints[0];
+                    }
+                    Err(e) => {
+                        return ActPlan::NoMotion {
+                            object,
+                            reason: format!("no motion to put object {object} aside: {e}"),
+                        }
+                    }
+                }
+            }
+            ActPlan::Grasp {
+                object,
+                hand_over,
+                commands,
+                arm_after,
+                motion_s,
+            }
+        }
+    }
+}
+
+/// How long a command keeps the robot busy: a trajectory its duration, a gripper move one second
+/// (the Fetch's gripper takes about that from open to closed). A driven clock moves on by this.
+pub fn command_duration(c: &ControllerCommand) -> Duration {
+    match c {
+        ControllerCommand::Arm(t) | ControllerCommand::Torso(t) | ControllerCommand::Head(t) => {
+            Duration::from_secs_f64(t.points.last().map_or(0.0, |p| p.time_from_start).max(0.0))
+        }
+        ControllerCommand::Gripper { .. } => Duration::from_secs(1),
+    }
+}
+
+/// The act task for the runtime and for `replay`.
+pub struct Act {
+    pub motion: Arc<MotionPlanner>,
+}
+
+impl Task for Act {
+    const KIND: TaskKind = TaskKind::Act;
+    type Input = ActInput;
+    type Output = ActPlan;
+    fn step(&mut self, _: &Context, input: &ActInput) -> ActPlan {
+        plan(&self.motion, input)
+    }
+}
+
+/// One act step as recorded on `/invigorate/act`.
+pub type ActRecord = Recorded<ActInput, ActPlan>;
+
+/// What the robot task reported for one act step's commands, as recorded on `/invigorate/robot`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RobotReport {
+    /// Commands the robot finished, in order.
+    pub finished: usize,
+    /// Why the rest were not (a controller's refusal or timeout, a shutdown).
+    pub failed: Option<String>,
+    /// The gripper's state after the last close, if there was one.
+    pub gripper: Option<invigorate_transport::ros1::GripperState>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn seen(id: ObjectId, grasp_point: Option<[f64; 3]>) -> SeenObject {
+        SeenObject {
+            id,
+            bbox: [0.0, 0.0, 10.0, 10.0],
+            label: "cup".into(),
+            label_score: 0.9,
+            grasp_point,
+            caption: "the red cup".into(),
+        }
+    }
+
+    fn input(action: Action, object: Option<SeenObject>) -> (Arc<MotionPlanner>, ActInput) {
+        let motion = Arc::new(invigorate_motion::default_planner());
+        let cfg = &motion.kin.cfg.poses;
+        let i = ActInput {
+            action,
+            object,
+            arm: cfg.tuck,
+            torso: cfg.work_torso,
+        };
+        (motion, i)
+    }
+
+    #[test]
+    fn a_hand_over_grasp_ends_with_the_gripper_opening_at_the_hand_over_pose() {
+        let (motion, i) = input(
+            Action::Grasp {
+                object: 3,
+                goal: invigorate_msg::Goal::Object(3),
+                hand_over: true,
+            },
+            Some(seen(3, Some([0.75, 0.05, 0.78]))),
+        );
+        let ActPlan::Grasp {
+            commands,
+            arm_after,
+            motion_s,
+            ..
+        } = plan(&motion, &i)
+        else {
+            panic!("{:?}", plan(&motion, &i))
+        };
+        let open = motion.kin.cfg.gripper.open;
+        assert!(
+            matches!(commands.last(), Some(ControllerCommand::Gripper { position, .. }) if *position == open)
+        );
+        // The gripper closes on the object before it opens for the person.
+        let closes = commands
+            .iter()
+            .filter(|c| matches!(c, ControllerCommand::Gripper { position, .. } if *position < open / 2.0))
+            .count();
+        assert_eq!(closes, 1);
+        // It ends where the hand-over pose is, through the same kinematics the robot runs.
+        let at = motion.kin.forward(i.torso, &arm_after).translation.vector;
+        let h = motion.kin.cfg.poses.handover_position;
+        assert!(
+            (at - nalgebra::Vector3::from(h)).norm() < 0.01,
+            "{at:?} vs {h:?}"
+        );
+        let arm_s: f64 = commands
+            .iter()
+            .filter(|c| matches!(c, ControllerCommand::Arm(_)))
+            .map(|c| command_duration(c).as_secs_f64())
+            .sum();
+        assert!((arm_s - motion_s).abs() < 1e-6, "{arm_s} vs {motion_s}");
+    }
+
+    #[test]
+    fn a_question_without_points_is_asked_without_a_gesture_and_a_grasp_without_them_drops_it() {
+        let (motion, i) = input(
+            Action::Ask {
+                object: 4,
+                pointing: true,
+            },
+            Some(seen(4, None)),
+        );
+        let ActPlan::Ask {
+            gesture,
+            question,
+            arm_after,
+            ..
+        } = plan(&motion, &i)
+        else {
+            panic!()
+        };
+        assert!(gesture.is_empty());
+        assert_eq!(question, "Do you mean the red cup?");
+        assert_eq!(arm_after, i.arm);
+        assert!(!ActInput::moves_the_arm(&i.action, i.object.as_ref()));
+        let (motion, i) = input(
+            Action::Grasp {
+                object: 4,
+                goal: invigorate_msg::Goal::Object(4),
+                hand_over: false,
+            },
+            Some(seen(4, None)),
+        );
+        assert_eq!(plan(&motion, &i), ActPlan::NoPoints { object: 4 });
+    }
+
+    #[test]
+    fn an_object_out_of_reach_is_no_motion_with_the_reason() {
+        let (motion, i) = input(
+            Action::Grasp {
+                object: 5,
+                goal: invigorate_msg::Goal::Object(5),
+                hand_over: true,
+            },
+            Some(seen(5, Some([3.0, 0.0, 0.78]))),
+        );
+        match plan(&motion, &i) {
+            ActPlan::NoMotion { object: 5, reason } => {
+                assert!(reason.starts_with("no motion to object 5: "), "{reason}")
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_recorded_act_step_reads_back_as_it_was_written() {
+        let (motion, i) = input(
+            Action::Ask {
+                object: 3,
+                pointing: true,
+            },
+            Some(seen(3, Some([0.75, 0.05, 0.78]))),
+        );
+        let r = ActRecord {
+            output: plan(&motion, &i),
+            input: i,
+        };
+        let text = serde_json::to_string(&r).unwrap();
+        let back: ActRecord = serde_json::from_str(&text).unwrap();
+        assert_eq!(back, r);
+        assert!(matches!(&back.output, ActPlan::Ask { gesture, .. } if !gesture.is_empty()));
+    }
+}
