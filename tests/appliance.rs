@@ -6,15 +6,15 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use invigorate::appliance::act::ActPlan;
+use invigorate::appliance::camera_run::CameraRun;
 use invigorate::appliance::record;
 use invigorate::appliance::EpisodeEnd;
-use invigorate::demo_cmd::{demo_episode, DemoSpec};
-use invigorate::run_cmd::CameraRun;
+use invigorate::standin::sim_episode::{demo_episode, DemoSpec};
 use invigorate_transport::{keys, ros1, ZenohSettings};
 
 /// Replays a log against itself: (planning steps replayed, each divergence as `replay` prints it).
 fn replay(log: &std::path::Path) -> anyhow::Result<(usize, Vec<String>)> {
-    let r = invigorate::demo_cmd::replay(log, None)?;
+    let r = invigorate::appliance::replay::replay(log, None)?;
     Ok((
         r.replayed[0].1,
         r.divergences.iter().map(|d| d.to_string()).collect(),
@@ -289,12 +289,12 @@ async fn a_real_photo_episode_hands_over_the_named_object() {
         &shared_dir().join("data/real-scenes/nus_single/images/1.jpeg"),
     )
     .unwrap();
-    let mut config = invigorate::demo_cmd::appliance_config(None).unwrap();
+    let mut config = invigorate::appliance::ApplianceConfig::load(None).unwrap();
     config.zenoh.listen = vec!["tcp/127.0.0.1:17514".into()];
     let appliance = config.zenoh.open().await.unwrap();
     let ns = config.zenoh.bridge_namespace.clone();
     let (robot, stop, task) =
-        invigorate::run_cmd::spawn_photo_robot(photo, 17514, ns, Some(vec![]))
+        invigorate::standin::photo_robot::spawn_photo_robot(photo, 17514, ns, Some(vec![]))
             .await
             .unwrap();
     let report = CameraRun::new(config, detector(), "pass me the apple", log("photo"))
@@ -332,7 +332,7 @@ async fn a_real_photo_episode_hands_over_the_named_object() {
 /// and the person hears why.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_unknown_word_is_refused_by_name_and_said() {
-    let mut config = invigorate::demo_cmd::appliance_config(None).unwrap();
+    let mut config = invigorate::appliance::ApplianceConfig::load(None).unwrap();
     config.zenoh.listen = vec!["tcp/127.0.0.1:17515".into()];
     let appliance = config.zenoh.open().await.unwrap();
     let listener = ZenohSettings::peer_connecting_to("tcp/127.0.0.1:17515")
@@ -435,7 +435,7 @@ async fn a_camera_image_over_zenoh_reaches_the_detector_intact() {
 #[test]
 fn the_lexical_grounder_reaches_its_measured_accuracy_on_the_real_scenes() {
     let results =
-        invigorate::ground_cmd::evaluate(&detector(), &shared_dir().join("data/real-scenes"))
+        invigorate::ground_eval::evaluate(&detector(), &shared_dir().join("data/real-scenes"))
             .unwrap();
     assert_eq!(results.len(), 31);
     assert!(results.iter().all(|r| r.error.is_none()));
@@ -601,7 +601,7 @@ async fn the_same_episode_twice_on_the_driven_clock_writes_identical_logs() {
     assert!(a.iter().all(|m| m.log_time >= START_NS));
     let span_s = (a.last().unwrap().log_time - START_NS) as f64 / 1e9;
     assert!(span_s > 3.0 && span_s < 600.0, "{span_s} s");
-    let r = invigorate::demo_cmd::replay(&logs[0], Some(&logs[1])).unwrap();
+    let r = invigorate::appliance::replay::replay(&logs[0], Some(&logs[1])).unwrap();
     assert!(r.divergences.is_empty(), "{:?}", r.divergences);
     assert!(r.replayed.iter().all(|(_, n)| *n > 0), "{:?}", r.replayed);
 }

@@ -57,3 +57,17 @@ pub fn sim_config(path: Option<&Path>) -> anyhow::Result<invigorate_sim::SimConf
         )
     })
 }
+
+/// The simulated world: the simulator's config, the planner's and the observation model (each the
+/// built-in copy unless a path is given).
+pub fn simulated_world(
+    sim: Option<&Path>,
+    config: Option<&Path>,
+    obs: Option<&Path>,
+) -> anyhow::Result<invigorate_sim::World> {
+    Ok(invigorate_sim::World::new(
+        sim_config(sim)?,
+        planner_config(config)?,
+        observation_model(obs)?,
+    ))
+}

@@ -1,19 +1,10 @@
-//! The invigorate appliance as a library: the CLI's commands and the task graph, so integration tests
-//! under tests/ can drive them.
+//! The invigorate appliance as a library: the task runtime, the appliance's tasks, the stand-ins
+//! that answer in place of a Fetch, and the built-in configuration. The command line lives in the
+//! binary (src/cli/, one file per command) and calls into this.
 
 pub mod appliance;
-pub mod bench_cmd;
 pub mod boot;
 pub mod defaults;
-pub mod demo_cmd;
-pub mod detect_cmd;
-pub mod ground_cmd;
-pub mod latency_cmd;
-pub mod motion_cmd;
-pub mod obs_model_cmd;
-pub mod plan_cmd;
-pub mod run_cmd;
+pub mod ground_eval;
 pub mod runtime;
-pub mod serve_cmd;
 pub mod standin;
-pub mod weights_cmd;

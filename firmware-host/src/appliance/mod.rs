@@ -11,12 +11,14 @@ pub mod act;
 pub mod annotate;
 pub mod answer;
 pub mod camera;
+pub mod camera_run;
 pub mod joints;
 pub mod perception;
 pub mod planning;
 pub mod real_perception;
 pub mod record;
 pub mod remote;
+pub mod replay;
 pub mod sim_perception;
 
 use std::path::PathBuf;
@@ -73,6 +75,16 @@ pub struct ApplianceConfig {
 pub const APPLIANCE_TOML: &str = include_str!("../../../config/appliance.toml");
 
 impl ApplianceConfig {
+    /// The graph file at `path`, or the built-in config/appliance.toml.
+    pub fn load(path: Option<&std::path::Path>) -> anyhow::Result<Self> {
+        match path {
+            Some(p) => Self::from_toml(
+                &std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
+            ),
+            None => Self::from_toml(APPLIANCE_TOML),
+        }
+    }
+
     pub fn from_toml(text: &str) -> anyhow::Result<Self> {
         let c: ApplianceConfig = toml::from_str(text).context("appliance config")?;
         c.validate()?;

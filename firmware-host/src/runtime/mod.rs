@@ -4,6 +4,7 @@
 
 pub mod clock;
 pub mod graph;
+pub mod signal;
 pub mod supervise;
 pub mod task;
 

@@ -4,8 +4,10 @@
 //!
 //! - `sim_robot`: the simulated Fetch, table and person (the demo's robot).
 //! - `photo_robot`: one photo streamed as the head camera, every motion accepted (`run --photo`).
+//! - `sim_episode`: one appliance episode against the simulated robot in this process (the demo).
 
 pub mod photo_robot;
+pub mod sim_episode;
 pub mod sim_robot;
 
 use invigorate_transport::{keys, ros1};

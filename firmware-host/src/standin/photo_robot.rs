@@ -177,3 +177,30 @@ impl PhotoRobot {
         Ok(())
     }
 }
+
+/// The photo stand-in robot, connecting to the appliance on loopback `port`; it replies to questions
+/// with `replies` in order, then "no" (None: it leaves the answers to somebody else).
+pub async fn spawn_photo_robot(
+    photo: image::RgbImage,
+    port: u16,
+    namespace: String,
+    replies: Option<Vec<String>>,
+) -> anyhow::Result<(
+    zenoh::Session,
+    tokio::sync::watch::Sender<bool>,
+    tokio::task::JoinHandle<anyhow::Result<()>>,
+)> {
+    let session =
+        invigorate_transport::ZenohSettings::peer_connecting_to(&format!("tcp/127.0.0.1:{port}"))
+            .open()
+            .await?;
+    let robot = PhotoRobot {
+        photo,
+        kin: invigorate_motion::default_planner().kin,
+        replies: replies.map(Into::into),
+        table: TablePlane::default(),
+    };
+    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+    let task = tokio::spawn(robot.run(session.clone(), namespace, stop_rx));
+    Ok((session, stop_tx, task))
+}

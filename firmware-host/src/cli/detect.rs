@@ -113,7 +113,7 @@ fn draw(a: DrawArgs) -> anyhow::Result<()> {
     let mut buf = img.clone().into_raw();
     {
         let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
-        let text = crate::appliance::annotate::font_ready();
+        let text = invigorate::appliance::annotate::font_ready();
         for (k, (p, id)) in frame.proposals.iter().take(a.top).zip(&ids).enumerate() {
             let c = Palette99::pick(k * 7 + 3).to_rgba();
             let col = RGBColor(c.0, c.1, c.2);
@@ -356,7 +356,7 @@ fn bench(a: BenchArgs) -> anyhow::Result<()> {
     let t = Instant::now();
     let f = det.detect(&img)?;
     println!("\nwhole detect() (letterbox, forward, decode, NMS; {} pass(es)) on the photo: {:.1} ms, {} proposals", f.passes, t.elapsed().as_secs_f64() * 1e3, f.proposals.len());
-    if let Some(mb) = crate::latency_cmd::peak_rss_mb() {
+    if let Some(mb) = super::peak_rss_mb() {
         println!("peak memory (VmHWM): {mb:.0} MB");
     }
     Ok(())

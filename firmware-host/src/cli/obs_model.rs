@@ -34,7 +34,7 @@ pub fn run(cmd: ObsModelCmd) -> anyhow::Result<()> {
             sim_config,
         } => {
             // Only the simulated perception runs here; the planner config and model are not used.
-            let world = crate::bench_cmd::world(sim_config.as_deref(), None, None)?;
+            let world = invigorate::defaults::simulated_world(sim_config.as_deref(), None, None)?;
             let s = invigorate_sim::obs_data::collect(&world, seed, scenes, samples);
             invigorate_planner::ObservationModel::fit(&s)?;
             let text = serde_json::to_string(&s)?;

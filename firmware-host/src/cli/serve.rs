@@ -9,9 +9,9 @@ use std::time::Duration;
 use anyhow::Context;
 use invigorate_transport::ZenohSettings;
 
-use crate::appliance::{remote, Backend};
-use crate::demo_cmd::appliance_config;
-use crate::runtime::{RestartPolicy, TaskKind};
+use invigorate::appliance::ApplianceConfig;
+use invigorate::appliance::{remote, Backend};
+use invigorate::runtime::{RestartPolicy, TaskKind};
 
 #[derive(clap::Args)]
 pub struct ServeArgs {
@@ -31,7 +31,7 @@ pub struct ServeArgs {
 }
 
 pub async fn run(a: ServeArgs) -> anyhow::Result<()> {
-    let config = appliance_config(Some(&a.config))?;
+    let config = ApplianceConfig::load(Some(&a.config))?;
     let graph = config.graph()?;
     let node = graph
         .nodes
@@ -51,10 +51,10 @@ pub async fn run(a: ServeArgs) -> anyhow::Result<()> {
     );
     let backend = if a.simulated {
         Backend::Simulated {
-            world: Arc::new(crate::bench_cmd::world(None, None, None)?),
+            world: Arc::new(invigorate::defaults::simulated_world(None, None, None)?),
         }
     } else {
-        let nets = crate::boot::boot_and_report()?;
+        let nets = invigorate::boot::boot_and_report()?;
         Backend::Camera {
             detector: nets
                 .detector
@@ -81,7 +81,7 @@ pub async fn run(a: ServeArgs) -> anyhow::Result<()> {
         max_restarts: config.max_restarts,
         backoff: Duration::from_millis(100),
     };
-    let stop = crate::demo_cmd::shutdown_on_signal();
+    let stop = invigorate::runtime::signal::shutdown_on_signal();
     let r = remote::serve_perceive(
         session.clone(),
         a.task.clone(),

@@ -9,7 +9,7 @@ use invigorate_msg::{Answer, Interpretation, ObjectId, Percept};
 use invigorate_planner::{Belief, Decision, PlanningState, Policy};
 use serde::{Deserialize, Serialize};
 
-use crate::defaults;
+use invigorate::defaults;
 
 pub const FORMAT_HELP: &str = r#"The input is one JSON object; every field but "policy" is optional:
   {

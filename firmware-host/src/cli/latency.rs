@@ -16,8 +16,8 @@ use invigorate_sim::perception::Tracks;
 use invigorate_transport::{keys, ZenohSettings};
 use rand::SeedableRng;
 
-use crate::appliance::planning::{PlanInput, PlanningTask};
-use crate::standin::sim_robot::SimFrame;
+use invigorate::appliance::planning::{PlanInput, PlanningTask};
+use invigorate::standin::sim_robot::SimFrame;
 
 #[derive(clap::Args)]
 pub struct LatencyArgs {
@@ -54,13 +54,6 @@ fn percentile(v: &[f64], q: f64) -> f64 {
     let mut s = v.to_vec();
     s.sort_by(|a, b| a.total_cmp(b));
     s[((s.len() - 1) as f64 * q).round() as usize]
-}
-
-pub fn peak_rss_mb() -> Option<f64> {
-    let s = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
-    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb / 1024.0)
 }
 
 pub async fn run(a: LatencyArgs) -> anyhow::Result<()> {
@@ -103,10 +96,10 @@ fn photos_with_expressions(
 }
 
 async fn run_camera(a: LatencyArgs) -> anyhow::Result<()> {
-    use crate::appliance::real_perception::{CameraFrame, RealPerception};
+    use invigorate::appliance::real_perception::{CameraFrame, RealPerception};
     use invigorate_transport::ros1;
     // The camera backend's observation model, as `invigorate run` plans with it.
-    let world = crate::defaults::camera_world()?;
+    let world = invigorate::defaults::camera_world()?;
     let motion = invigorate_motion::default_planner();
     let detector = std::sync::Arc::new(invigorate_vision::nanodet::Detector::load(&a.weights)?);
     let photos = photos_with_expressions(&a.photos)?;
@@ -142,7 +135,8 @@ async fn run_camera(a: LatencyArgs) -> anyhow::Result<()> {
     for k in 0..a.frames {
         let (photo, expression) = &photos[(k / 10) % photos.len()];
         if k % 10 == 0 {
-            messages = crate::standin::photo_robot::camera_messages(photo, &Default::default());
+            messages =
+                invigorate::standin::photo_robot::camera_messages(photo, &Default::default());
             let e = invigorate_language::Expression::parse(expression)?;
             perception = Some(RealPerception::new(detector.clone(), e, 1));
             task = Some(PlanningTask::new(
@@ -189,7 +183,7 @@ async fn run_camera(a: LatencyArgs) -> anyhow::Result<()> {
         };
         let t1 = Instant::now();
         let cloud = ros1::decode_point_cloud(&c.payload().to_bytes())?;
-        let rgb = crate::appliance::camera::rgb_from_message(&i.payload().to_bytes())?;
+        let rgb = invigorate::appliance::camera::rgb_from_message(&i.payload().to_bytes())?;
         let t2 = Instant::now();
         let frame = CameraFrame {
             stamp_ns: k as u64,
@@ -239,10 +233,10 @@ fn act(
     motion: &invigorate_motion::MotionPlanner,
     tuck: &invigorate_motion::kinematics::ArmConfig,
     torso: f64,
-    rec: &crate::appliance::planning::StepRecord,
+    rec: &invigorate::appliance::planning::StepRecord,
     obs: &invigorate_msg::Observation,
 ) {
-    use crate::appliance::act::{plan, ActInput};
+    use invigorate::appliance::act::{plan, ActInput};
     use invigorate_msg::Action;
     let Some(d) = &rec.output.decision else {
         return;
@@ -280,13 +274,13 @@ fn report(a: &LatencyArgs, names: &[&str], t: &[Vec<f64>], total: &[f64]) {
         "| **total** | **{tm:.2}** | **{:.2}** | |",
         percentile(total, 0.99)
     );
-    if let Some(mb) = peak_rss_mb() {
+    if let Some(mb) = super::peak_rss_mb() {
         println!("\npeak memory (VmHWM): {mb:.0} MB");
     }
 }
 
 async fn run_simulated(a: LatencyArgs) -> anyhow::Result<()> {
-    let world = crate::bench_cmd::world(None, None, None)?;
+    let world = invigorate::defaults::simulated_world(None, None, None)?;
     let motion = invigorate_motion::default_planner();
     let (appliance, robot) = loopback_pair(a.port).await?;
     let sub = appliance

@@ -6,16 +6,14 @@
 //! motion accepted, questions answered on the terminal: the whole real-camera path without a robot.
 
 use std::path::PathBuf;
-use std::sync::Arc;
 
 use anyhow::Context;
 use invigorate_planner::Policy;
-use invigorate_transport::ZenohSettings;
 
-use crate::appliance::{Backend, EpisodeEnd, EpisodeReport, EpisodeSetup};
-use crate::defaults;
-use crate::demo_cmd::appliance_config;
-use crate::standin::photo_robot::{PhotoRobot, TablePlane};
+use invigorate::appliance::camera_run::CameraRun;
+use invigorate::appliance::{ApplianceConfig, EpisodeEnd};
+use invigorate::runtime::signal::shutdown_on_signal;
+use invigorate::standin::photo_robot::spawn_photo_robot;
 
 #[derive(clap::Args)]
 pub struct RunArgs {
@@ -43,101 +41,15 @@ pub struct RunArgs {
     port: u16,
 }
 
-/// One episode on the camera backend, as `run` sets it up.
-pub struct CameraRun {
-    pub config: crate::appliance::ApplianceConfig,
-    /// The booted O-Net.
-    pub detector: Arc<invigorate_vision::nanodet::Detector>,
-    pub say: String,
-    pub policy: Policy,
-    pub seed: u64,
-    pub log: PathBuf,
-    pub print: bool,
-    pub shutdown: tokio::sync::watch::Receiver<bool>,
-    pub networks: Vec<crate::boot::NetworkReady>,
-}
-
-impl CameraRun {
-    /// INVIGORATE, seed 0, quiet, never shut down from outside.
-    pub fn new(
-        config: crate::appliance::ApplianceConfig,
-        detector: Arc<invigorate_vision::nanodet::Detector>,
-        say: &str,
-        log: PathBuf,
-    ) -> Self {
-        CameraRun {
-            config,
-            detector,
-            say: say.to_string(),
-            policy: Policy::Full,
-            seed: 0,
-            log,
-            print: false,
-            shutdown: tokio::sync::watch::channel(false).1,
-            networks: vec![],
-        }
-    }
-
-    pub async fn run(self, session: zenoh::Session) -> anyhow::Result<EpisodeReport> {
-        let world = defaults::camera_world()?;
-        let setup = EpisodeSetup {
-            seed: self.seed,
-            policy: self.policy,
-            log: self.log,
-            planner: world.planner,
-            model: world.model,
-            motion: Arc::new(invigorate_motion::default_planner()),
-            config: self.config,
-            observation_model_json: defaults::OBSERVATION_MODEL_CAMERA_JSON.to_string(),
-            panics: Default::default(),
-            print: self.print,
-            png_dir: None,
-            shutdown: self.shutdown,
-            networks: self.networks,
-            backend: Backend::Camera {
-                detector: self.detector,
-            },
-            clock: crate::runtime::Clock::wall(),
-        };
-        crate::appliance::run_episode(session, setup, &self.say).await
-    }
-}
-
-/// The photo stand-in robot, connecting to the appliance on loopback `port`; it replies to questions
-/// with `replies` in order, then "no" (None: it leaves the answers to somebody else).
-pub async fn spawn_photo_robot(
-    photo: image::RgbImage,
-    port: u16,
-    namespace: String,
-    replies: Option<Vec<String>>,
-) -> anyhow::Result<(
-    zenoh::Session,
-    tokio::sync::watch::Sender<bool>,
-    tokio::task::JoinHandle<anyhow::Result<()>>,
-)> {
-    let session = ZenohSettings::peer_connecting_to(&format!("tcp/127.0.0.1:{port}"))
-        .open()
-        .await?;
-    let robot = PhotoRobot {
-        photo,
-        kin: invigorate_motion::default_planner().kin,
-        replies: replies.map(Into::into),
-        table: TablePlane::default(),
-    };
-    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
-    let task = tokio::spawn(robot.run(session.clone(), namespace, stop_rx));
-    Ok((session, stop_tx, task))
-}
-
 pub async fn run(a: RunArgs) -> anyhow::Result<()> {
     let policy: Policy = a.policy.parse()?;
     // Boot: every weight file present and intact, each network loaded and run once.
-    let nets = crate::boot::boot_and_report()?;
+    let nets = invigorate::boot::boot_and_report()?;
     let detector = nets
         .detector
         .clone()
         .context("weights/manifest.toml lists no detector: the camera backend needs one")?;
-    let mut config = appliance_config(Some(&a.config))?;
+    let mut config = ApplianceConfig::load(Some(&a.config))?;
     let photo = match &a.photo {
         Some(p) => {
             config.zenoh.listen = vec![format!("tcp/127.0.0.1:{}", a.port)];
@@ -155,14 +67,14 @@ pub async fn run(a: RunArgs) -> anyhow::Result<()> {
     if let Some(rgb) = photo {
         let ns = config.zenoh.bridge_namespace.clone();
         let (s, stop, task) = spawn_photo_robot(rgb, a.port, ns, None).await?;
-        crate::standin::answers_from_terminal(s.clone(), &config.zenoh.bridge_namespace);
+        invigorate::standin::answers_from_terminal(s.clone(), &config.zenoh.bridge_namespace);
         stand_in = Some((s, stop, task));
     }
     let mut episode = CameraRun::new(config, detector, &a.say, a.log.clone());
     episode.policy = policy;
     episode.seed = a.seed;
     episode.print = true;
-    episode.shutdown = crate::demo_cmd::shutdown_on_signal();
+    episode.shutdown = shutdown_on_signal();
     episode.networks = nets.ready.clone();
     let report = episode.run(session.clone()).await;
     if let Some((s, stop, task)) = stand_in {

@@ -6,7 +6,7 @@ use anyhow::Context;
 use clap::Subcommand;
 use invigorate_vision::nanodet::{convert, tfjs::GraphModel, Config};
 
-use crate::boot::{self, WeightEntry};
+use invigorate::boot::{self, WeightEntry};
 
 #[derive(Subcommand)]
 pub enum WeightsCmd {

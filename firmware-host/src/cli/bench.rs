@@ -5,9 +5,9 @@ use std::path::PathBuf;
 use anyhow::Context;
 use invigorate_planner::Policy;
 use invigorate_sim::bench::{self, BenchSpec};
-use invigorate_sim::{Split, World};
+use invigorate_sim::Split;
 
-use crate::defaults;
+use invigorate::defaults;
 
 #[derive(clap::Args)]
 pub struct BenchArgs {
@@ -35,18 +35,6 @@ pub struct BenchArgs {
     obs_model: Option<PathBuf>,
 }
 
-pub fn world(
-    sim: Option<&std::path::Path>,
-    config: Option<&std::path::Path>,
-    obs: Option<&std::path::Path>,
-) -> anyhow::Result<World> {
-    Ok(World::new(
-        defaults::sim_config(sim)?,
-        defaults::planner_config(config)?,
-        defaults::observation_model(obs)?,
-    ))
-}
-
 pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     let splits = match a.split.to_ascii_uppercase().as_str() {
         "A" => vec![Split::A],
@@ -62,7 +50,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
             .map(|p| p.parse())
             .collect::<Result<Vec<Policy>, _>>()?
     };
-    let world = world(
+    let world = defaults::simulated_world(
         a.sim_config.as_deref(),
         a.config.as_deref(),
         a.obs_model.as_deref(),

@@ -1,0 +1,70 @@
+//! One episode on the camera backend (NanoDet on the robot's head camera), as `invigorate run` sets
+//! it up: the built-in planner with the observation model measured on the real scenes.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use invigorate_planner::Policy;
+
+use super::{Backend, EpisodeReport, EpisodeSetup};
+use crate::defaults;
+
+/// One episode on the camera backend, as `run` sets it up.
+pub struct CameraRun {
+    pub config: crate::appliance::ApplianceConfig,
+    /// The booted O-Net.
+    pub detector: Arc<invigorate_vision::nanodet::Detector>,
+    pub say: String,
+    pub policy: Policy,
+    pub seed: u64,
+    pub log: PathBuf,
+    pub print: bool,
+    pub shutdown: tokio::sync::watch::Receiver<bool>,
+    pub networks: Vec<crate::boot::NetworkReady>,
+}
+
+impl CameraRun {
+    /// INVIGORATE, seed 0, quiet, never shut down from outside.
+    pub fn new(
+        config: crate::appliance::ApplianceConfig,
+        detector: Arc<invigorate_vision::nanodet::Detector>,
+        say: &str,
+        log: PathBuf,
+    ) -> Self {
+        CameraRun {
+            config,
+            detector,
+            say: say.to_string(),
+            policy: Policy::Full,
+            seed: 0,
+            log,
+            print: false,
+            shutdown: tokio::sync::watch::channel(false).1,
+            networks: vec![],
+        }
+    }
+
+    pub async fn run(self, session: zenoh::Session) -> anyhow::Result<EpisodeReport> {
+        let world = defaults::camera_world()?;
+        let setup = EpisodeSetup {
+            seed: self.seed,
+            policy: self.policy,
+            log: self.log,
+            planner: world.planner,
+            model: world.model,
+            motion: Arc::new(invigorate_motion::default_planner()),
+            config: self.config,
+            observation_model_json: defaults::OBSERVATION_MODEL_CAMERA_JSON.to_string(),
+            panics: Default::default(),
+            print: self.print,
+            png_dir: None,
+            shutdown: self.shutdown,
+            networks: self.networks,
+            backend: Backend::Camera {
+                detector: self.detector,
+            },
+            clock: crate::runtime::Clock::wall(),
+        };
+        crate::appliance::run_episode(session, setup, &self.say).await
+    }
+}

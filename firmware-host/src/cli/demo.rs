@@ -1,0 +1,72 @@
+//! `invigorate demo`: the main job, one episode on the built-in simulated table.
+
+use std::path::PathBuf;
+
+use invigorate::appliance::{ApplianceConfig, EpisodeEnd};
+use invigorate::runtime::signal::shutdown_on_signal;
+use invigorate::standin::sim_episode::{demo_episode, DemoSpec};
+use invigorate_planner::Policy;
+
+#[derive(clap::Args)]
+pub struct DemoArgs {
+    /// Seeds the scene, the person and the perception noise.
+    #[arg(long, default_value_t = 7)]
+    seed: u64,
+    /// What the person says, e.g. "the cup under the box" (must fit an object of the scene; by default
+    /// the simulated person chooses a target and describes it).
+    #[arg(long)]
+    say: Option<String>,
+    #[arg(long, default_value = "full")]
+    policy: String,
+    /// Test B: the person picks the hardest target.
+    #[arg(long)]
+    hard: bool,
+    /// The episode log (MCAP).
+    #[arg(long, default_value = "out/demo/episode.mcap")]
+    log: PathBuf,
+    /// Appliance config (task graph, Zenoh); default: the built-in config/appliance.toml.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Zenoh port on 127.0.0.1 for this demo's two sessions.
+    #[arg(long, default_value_t = 7447)]
+    port: u16,
+    /// Answer the robot's questions yourself on the terminal.
+    #[arg(long)]
+    interactive: bool,
+}
+
+pub async fn run_demo(a: DemoArgs) -> anyhow::Result<()> {
+    let policy: Policy = a.policy.parse()?;
+    // Boot: every weight file present and intact, each network loaded and run once.
+    let nets = invigorate::boot::boot_and_report()?;
+    if nets.detector.is_some() {
+        println!("boot: the simulated table has no photographs, so the detector waits; the simulator's perception stands in");
+    }
+    let config = ApplianceConfig::load(a.config.as_deref())?;
+    let mut spec = DemoSpec::new(a.seed, a.port, a.log.clone())?;
+    spec.say = a.say.clone();
+    spec.policy = policy;
+    spec.hard = a.hard;
+    spec.config = config;
+    spec.print = true;
+    spec.png_dir = a.log.parent().map(|p| p.to_path_buf());
+    spec.interactive = a.interactive;
+    spec.networks = nets.ready.clone();
+    spec.shutdown = Some(shutdown_on_signal());
+    let (report, outcome, target) = demo_episode(spec).await?;
+    let verdict = match (&report.end, outcome.handed_over) {
+        (EpisodeEnd::HandedOver(_), Some(id)) if id == target => {
+            format!("success: handed over object {id}, the person's target")
+        }
+        (EpisodeEnd::HandedOver(_), got) => {
+            format!("failure: handed over {got:?}, the person meant object {target}")
+        }
+        (end, _) => format!("failure: {end:?} (the person meant object {target})"),
+    };
+    println!(
+        "{verdict}; {} questions; log {}",
+        report.questions,
+        report.log.display()
+    );
+    Ok(())
+}

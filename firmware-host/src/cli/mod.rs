@@ -1,0 +1,23 @@
+//! The command line: one file per command, each a thin layer over the library.
+
+pub mod bench;
+pub mod demo;
+pub mod detect;
+pub mod ground;
+pub mod latency;
+pub mod monitor;
+pub mod motion;
+pub mod obs_model;
+pub mod plan;
+pub mod replay;
+pub mod run;
+pub mod serve;
+pub mod weights;
+
+/// The process's peak resident memory (VmHWM), in MB, where /proc tells it.
+pub fn peak_rss_mb() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
+}

@@ -1,0 +1,152 @@
+//! `invigorate monitor`: the appliance's monitoring stream (belief, decisions, questions, health), live.
+
+use invigorate_msg::MonitorEvent;
+use invigorate_transport::{keys, ZenohSettings};
+
+#[derive(clap::Args)]
+pub struct MonitorArgs {
+    /// The appliance's Zenoh endpoint.
+    #[arg(long, default_value = "tcp/127.0.0.1:7447")]
+    connect: String,
+    /// Stop after this many messages (0: run until interrupted).
+    #[arg(long, default_value_t = 0)]
+    count: usize,
+}
+
+/// What the monitor shows: the latest of each stream.
+#[derive(Default)]
+struct MonitorView {
+    objects: String,
+    belief: String,
+    decision: String,
+    question: String,
+    answer: String,
+    health: String,
+    end: String,
+}
+
+impl MonitorView {
+    fn update(&mut self, ev: &MonitorEvent) {
+        match ev {
+            MonitorEvent::Ready {
+                policy, perception, ..
+            } => self.health = format!("ready: {policy}; {perception}"),
+            MonitorEvent::Percept { step, objects } => {
+                let list: Vec<String> = objects
+                    .iter()
+                    .map(|o| format!("#{} {}", o.id, o.label))
+                    .collect();
+                self.objects = format!("step {step}: {}", list.join(", "));
+            }
+            MonitorEvent::Belief { targets } => {
+                let list: Vec<String> = targets
+                    .iter()
+                    .map(|g| {
+                        let who = match g.goal {
+                            invigorate_msg::Goal::Object(id) => format!("#{id}"),
+                            invigorate_msg::Goal::Hidden => "hidden".into(),
+                        };
+                        format!("{who} {:.2}", g.p)
+                    })
+                    .collect();
+                self.belief = list.join("  ");
+            }
+            MonitorEvent::Decision { action, value } => {
+                self.decision = format!("{action:?} (value {value:.2})")
+            }
+            MonitorEvent::Question { text, .. } => self.question = text.clone(),
+            MonitorEvent::Answer { text, .. } => self.answer = text.clone(),
+            MonitorEvent::Timing {
+                perceive_ms,
+                plan_ms,
+            } => self.health = format!("perceive {perceive_ms:.1} ms, plan {plan_ms:.1} ms"),
+            MonitorEvent::Health(h) => self.health = format!("{h:?}"),
+            MonitorEvent::End { end } => self.end = end.clone(),
+        }
+    }
+
+    fn render(&self) -> String {
+        format!(
+            "objects : {}\nbelief  : {}\ndecision: {}\nquestion: {}\nanswer  : {}\nhealth  : {}\nend     : {}\n",
+            self.objects, self.belief, self.decision, self.question, self.answer, self.health, self.end
+        )
+    }
+}
+
+/// Subscribes to the monitoring stream and shows it live: a redrawn panel on a terminal, one line per
+/// message otherwise.
+pub async fn run_monitor(a: MonitorArgs) -> anyhow::Result<()> {
+    use std::io::IsTerminal;
+    let session = ZenohSettings::peer_connecting_to(&a.connect).open().await?;
+    let sub = session
+        .declare_subscriber(format!("{}/**", keys::MONITOR_PREFIX))
+        .await
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    eprintln!(
+        "monitoring {}/** on {} (Ctrl-C to stop)",
+        keys::MONITOR_PREFIX,
+        a.connect
+    );
+    let live = std::io::stdout().is_terminal();
+    let mut view = MonitorView::default();
+    let mut n = 0;
+    loop {
+        tokio::select! {
+            _ = tokio::signal::ctrl_c() => break,
+            s = sub.recv_async() => {
+                let Ok(s) = s else { break };
+                let kind = s.key_expr().as_str().trim_start_matches(keys::MONITOR_PREFIX).trim_start_matches('/').to_string();
+                let bytes = s.payload().to_bytes();
+                let ev: MonitorEvent = match serde_json::from_slice(&bytes) {
+                    Ok(v) => v,
+                    Err(e) => {
+                        eprintln!("[{kind}] malformed monitoring message: {e}");
+                        continue;
+                    }
+                };
+                view.update(&ev);
+                if live {
+                    print!("\x1b[2J\x1b[H{}", view.render());
+                } else {
+                    let body: String = String::from_utf8_lossy(&bytes).chars().take(300).collect();
+                    println!("[{kind}] {body}");
+                }
+                n += 1;
+                if a.count > 0 && n >= a.count {
+                    break;
+                }
+            }
+        }
+    }
+    let _ = session.close().await;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::MonitorView;
+
+    use invigorate_msg::MonitorEvent;
+
+    #[test]
+    fn the_monitor_panel_shows_the_latest_of_each_stream() {
+        // The payloads as they travel: the monitor reads the JSON, not the Rust values.
+        let parse = |s: &str| serde_json::from_str::<MonitorEvent>(s).unwrap();
+        let mut v = MonitorView::default();
+        v.update(&parse(
+            r#"{"kind":"belief","targets":[{"goal":{"object":3},"p":0.75},{"goal":"hidden","p":0.25}]}"#,
+        ));
+        v.update(&parse(
+            r#"{"kind":"question","object":3,"text":"Do you mean the red cup?","pointing":true}"#,
+        ));
+        v.update(&parse(r#"{"kind":"answer","object":3,"text":"yes"}"#));
+        v.update(&parse(
+            r#"{"kind":"percept","step":2,"objects":[{"id":3,"bbox":[0,0,9,9],"label":"cup","label_score":0.8,"caption":"the red cup"}]}"#,
+        ));
+        let r = v.render();
+        assert!(r.contains("belief  : #3 0.75  hidden 0.25"), "{r}");
+        assert!(r.contains("question: Do you mean the red cup?"));
+        assert!(r.contains("answer  : yes"));
+        assert!(r.contains("objects : step 2: #3 cup"), "{r}");
+    }
+}

@@ -1,0 +1,174 @@
+//! One episode of the appliance against the simulated Fetch, table and person in this process: two
+//! Zenoh peers on loopback, the appliance's task graph on one, the simulated robot on the other.
+//! What `invigorate demo` runs, and what the end-to-end tests drive.
+
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+
+use anyhow::Context;
+use invigorate_planner::Policy;
+use invigorate_sim::episode::Case;
+use invigorate_sim::language::Expr;
+use invigorate_transport::ZenohSettings;
+
+use crate::appliance::{ApplianceConfig, Clock, EpisodeSetup};
+use crate::defaults;
+use crate::standin::sim_robot::{SimFaults, SimOutcome, SimRobot};
+
+/// One demo episode's set-up.
+pub struct DemoSpec {
+    pub seed: u64,
+    pub say: Option<String>,
+    pub policy: Policy,
+    pub hard: bool,
+    pub log: PathBuf,
+    pub config: ApplianceConfig,
+    pub port: u16,
+    pub faults: SimFaults,
+    pub panics: crate::appliance::InjectedPanics,
+    pub print: bool,
+    pub png_dir: Option<PathBuf>,
+    /// Answers come from standard input instead of the simulated person.
+    pub interactive: bool,
+    pub shutdown: Option<tokio::sync::watch::Receiver<bool>>,
+    /// The networks boot loaded (reported in the readiness message).
+    pub networks: Vec<crate::boot::NetworkReady>,
+    /// The clock the appliance and the simulated robot share (`Clock::driven` for identical runs).
+    pub clock: Clock,
+}
+
+impl DemoSpec {
+    /// The default demo of `seed` on `port`, logging to `log`.
+    pub fn new(seed: u64, port: u16, log: PathBuf) -> anyhow::Result<Self> {
+        Ok(DemoSpec {
+            seed,
+            say: None,
+            policy: Policy::Full,
+            hard: false,
+            log,
+            config: ApplianceConfig::load(None)?,
+            port,
+            faults: SimFaults::default(),
+            panics: Default::default(),
+            print: false,
+            png_dir: None,
+            interactive: false,
+            shutdown: None,
+            networks: vec![],
+            clock: Clock::wall(),
+        })
+    }
+}
+
+/// Runs one episode against the simulated robot in this process: two Zenoh peers on loopback.
+/// Returns the appliance's report, what the simulated side saw, and the person's target.
+pub async fn demo_episode(
+    spec: DemoSpec,
+) -> anyhow::Result<(crate::appliance::EpisodeReport, SimOutcome, u32)> {
+    let DemoSpec {
+        seed,
+        say,
+        policy,
+        hard,
+        log,
+        mut config,
+        port,
+        faults,
+        panics,
+        print,
+        png_dir,
+        interactive,
+        shutdown,
+        networks,
+        clock,
+    } = spec;
+    let mut faults = faults;
+    faults.mute_human |= interactive;
+    let say = say.as_deref();
+    let world = Arc::new(crate::defaults::simulated_world(None, None, None)?);
+    let case = match say {
+        None => Case::generate(
+            &world,
+            seed,
+            0,
+            if hard {
+                invigorate_sim::Split::B
+            } else {
+                invigorate_sim::Split::A
+            },
+        ),
+        Some(text) => {
+            let base = Case::generate(&world, seed, 0, invigorate_sim::Split::A);
+            let expr = (1..=base.scene.objects.len() as u32)
+                .flat_map(|id| Expr::candidates(&base.scene, id))
+                .find(|e| e.text() == text.trim())
+                .with_context(|| {
+                    let names: Vec<String> = base
+                        .scene
+                        .objects
+                        .iter()
+                        .map(|o| format!("{} {}", o.colour, o.category))
+                        .collect();
+                    format!(
+                        "'{text}' fits nothing the grammar knows in this scene (seed {seed}: {})",
+                        names.join(", ")
+                    )
+                })?;
+            Case::with_expression(&world, seed, base.scene, expr).expect("the expression fits")
+        }
+    };
+    let target = case.human.target;
+    config.zenoh.listen = vec![format!("tcp/127.0.0.1:{port}")];
+    let appliance = config.zenoh.open().await?;
+    let robot_session = ZenohSettings::peer_connecting_to(&format!("tcp/127.0.0.1:{port}"))
+        .open()
+        .await?;
+    let outcome = Arc::new(Mutex::new(SimOutcome::default()));
+    let motion = Arc::new(invigorate_motion::default_planner());
+    let robot = SimRobot {
+        scene: case.scene.clone(),
+        human: case.human.clone(),
+        kin: invigorate_motion::default_planner().kin,
+        torso: motion.kin.cfg.poses.work_torso,
+        arm: motion.kin.cfg.poses.tuck,
+        held: None,
+        faults,
+        outcome: outcome.clone(),
+        clock: clock.clone(),
+    };
+    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+    let ns = config.zenoh.bridge_namespace.clone();
+    let robot_task = tokio::spawn(robot.run(robot_session.clone(), ns, stop_rx));
+    let expression = case.human.utterance.text();
+    let setup = EpisodeSetup {
+        seed,
+        policy,
+        log,
+        planner: world.planner.clone(),
+        model: world.model.clone(),
+        motion,
+        config,
+        observation_model_json: defaults::OBSERVATION_MODEL_JSON.to_string(),
+        panics,
+        print,
+        png_dir,
+        shutdown: shutdown.unwrap_or_else(|| tokio::sync::watch::channel(false).1),
+        networks,
+        backend: crate::appliance::Backend::Simulated { world },
+        clock,
+    };
+    if interactive {
+        crate::standin::answers_from_terminal(
+            robot_session.clone(),
+            &setup.config.zenoh.bridge_namespace,
+        );
+        println!("interactive: answer each question on the terminal (yes / no, optionally with a description)");
+    }
+    let report = crate::appliance::run_episode(appliance.clone(), setup, &expression).await;
+    let _ = stop_tx.send(true);
+    let _ = robot_task.await;
+    let _ = robot_session.close().await;
+    let _ = appliance.close().await;
+    let out = outcome.lock().expect("lock").clone();
+    Ok((report?, out, target))
+}
