@@ -524,6 +524,113 @@ async fn perception_served_by_another_process_gives_the_one_process_decisions() 
     assert!(replay(&two.log).unwrap().1.is_empty());
 }
 
+/// A network namespace joined to this one by a veth pair: `10.201.K.1` here, `10.201.K.2` there.
+/// Deleted (with its end of the pair) when dropped.
+struct NetNs {
+    name: String,
+    here: String,
+}
+
+impl NetNs {
+    /// None where the machine does not allow it (no iproute2, no CAP_NET_ADMIN): said on stderr.
+    fn create(k: u8) -> Option<NetNs> {
+        let pid = std::process::id();
+        let ns = NetNs {
+            name: format!("inv-{pid}-{k}"),
+            here: format!("inva{k}{}", pid % 100_000),
+        };
+        let there = format!("invb{k}{}", pid % 100_000);
+        let ip = |args: &[&str]| {
+            std::process::Command::new("ip")
+                .args(args)
+                .output()
+                .map_err(|e| e.to_string())
+                .and_then(|o| {
+                    if o.status.success() {
+                        Ok(())
+                    } else {
+                        Err(String::from_utf8_lossy(&o.stderr).trim().to_string())
+                    }
+                })
+        };
+        let (a, b) = (format!("10.201.{k}.1/30"), format!("10.201.{k}.2/30"));
+        let steps: [&[&str]; 8] = [
+            &["netns", "add", &ns.name],
+            &[
+                "link", "add", &ns.here, "type", "veth", "peer", "name", &there,
+            ],
+            &["link", "set", &there, "netns", &ns.name],
+            &["addr", "add", &a, "dev", &ns.here],
+            &["link", "set", &ns.here, "up"],
+            &["-n", &ns.name, "addr", "add", &b, "dev", &there],
+            &["-n", &ns.name, "link", "set", &there, "up"],
+            &["-n", &ns.name, "link", "set", "lo", "up"],
+        ];
+        for step in steps {
+            if let Err(e) = ip(step) {
+                eprintln!(
+                    "no network namespaces here (ip {}: {e}); the loopback test stands",
+                    step.join(" ")
+                );
+                return None;
+            }
+        }
+        Some(ns)
+    }
+}
+
+impl Drop for NetNs {
+    fn drop(&mut self) {
+        let _ = std::process::Command::new("ip")
+            .args(["link", "del", &self.here])
+            .output();
+        let _ = std::process::Command::new("ip")
+            .args(["netns", "del", &self.name])
+            .output();
+    }
+}
+
+/// Where the machine allows it, the served perceive task runs on a second host: a network namespace
+/// of its own, reached over a veth pair, so the edge crosses a network interface (its loopback is
+/// not ours). The decisions equal the one-process run's.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn perception_on_a_second_host_across_a_veth_pair_gives_the_one_process_decisions() {
+    let Some(ns) = NetNs::create(1) else { return };
+    let (one, one_outcome, target) =
+        demo_episode(DemoSpec::new(ASKING_SEED, 17529, log("netns-one")).unwrap())
+            .await
+            .unwrap();
+    assert_handed_over(&one, &one_outcome, target);
+    let text = graph_with_remote_perception();
+    let graph_file =
+        std::env::temp_dir().join(format!("invigorate-test-{}-netns.toml", std::process::id()));
+    std::fs::write(&graph_file, &text).unwrap();
+    let mut spec = DemoSpec::new(ASKING_SEED, 17530, log("netns-two")).unwrap();
+    spec.config = invigorate::appliance::ApplianceConfig::from_toml(&text).unwrap();
+    spec.config.zenoh.mode = "router".into();
+    spec.listen_also = vec!["tcp/10.201.1.1:17530".into()];
+    let episode = tokio::spawn(demo_episode(spec));
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let _served = Child(
+        std::process::Command::new("ip")
+            .args(["netns", "exec", &ns.name, env!("CARGO_BIN_EXE_invigorate")])
+            .args(["serve", "--config"])
+            .arg(&graph_file)
+            .args(["--task", "perceive", "--simulated"])
+            .args(["--connect", "tcp/10.201.1.1:17530"])
+            .spawn()
+            .unwrap(),
+    );
+    let (two, two_outcome, _) = episode.await.unwrap().unwrap();
+    assert_handed_over(&two, &two_outcome, target);
+    let events = record::read_events(&two.log).unwrap();
+    assert!(
+        events.contains(&"graph: task 'perceive' is served on host 'gpu'".to_string()),
+        "{events:?}"
+    );
+    assert_eq!(two.steps, one.steps);
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_task_on_a_host_that_never_comes_up_is_reported_and_nothing_moves() {
     let mut spec = DemoSpec::new(ASKING_SEED, 17520, log("unreachable")).unwrap();

@@ -21,6 +21,8 @@ pub struct CameraRun {
     pub print: bool,
     pub shutdown: tokio::sync::watch::Receiver<bool>,
     pub networks: Vec<crate::boot::NetworkReady>,
+    /// Where each planning step's task times go (`invigorate latency`).
+    pub probe: Option<tokio::sync::mpsc::UnboundedSender<super::StepTiming>>,
 }
 
 impl CameraRun {
@@ -41,6 +43,7 @@ impl CameraRun {
             print: false,
             shutdown: tokio::sync::watch::channel(false).1,
             networks: vec![],
+            probe: None,
         }
     }
 
@@ -64,6 +67,7 @@ impl CameraRun {
                 detector: self.detector,
             },
             clock: crate::runtime::Clock::wall(),
+            probe: self.probe,
         };
         crate::appliance::run_episode(session, setup, &self.say).await
     }

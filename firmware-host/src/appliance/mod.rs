@@ -141,6 +141,8 @@ pub struct EpisodeSetup {
     pub backend: Backend,
     /// The time every task reads: the wall clock, or a driven one (the determinism test).
     pub clock: Clock,
+    /// Where each planning step's task times go (`invigorate latency`), if anywhere.
+    pub probe: Option<mpsc::UnboundedSender<StepTiming>>,
 }
 
 /// Panics injected into a task's first incarnation, for the fault tests: perceive at that step,
@@ -172,6 +174,19 @@ pub(crate) struct Perceived {
     pub stamp_ns: u64,
     pub observation: Observation,
     pub picture: Option<Arc<RgbImage>>,
+    /// The perceive side's own time per stage, milliseconds (empty when served elsewhere).
+    pub stages: Vec<(&'static str, f64)>,
+}
+
+/// One planning step's compute times through the graph, each measured by the task itself: what
+/// `invigorate latency` collects from real episodes (`EpisodeSetup::probe`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepTiming {
+    /// camera-in's and perceive's stages, in order, milliseconds.
+    pub perceive: Vec<(&'static str, f64)>,
+    pub plan_ms: f64,
+    /// act's motion planning of the step's first decision (None: nothing to act on).
+    pub act_ms: Option<f64>,
 }
 
 /// The perceive task's requests: one receiver that every incarnation of the task reads in turn.
@@ -234,6 +249,7 @@ pub(crate) async fn camera_perceive_task(
                 .expect("perception is put back after each frame");
             let (p, result) = tokio::task::spawn_blocking(move || {
                 let r = p.observe(&frame);
+                let ms = p.last_ms;
                 (
                     p,
                     r.map(|observation| Perceived {
@@ -241,6 +257,11 @@ pub(crate) async fn camera_perceive_task(
                         stamp_ns: frame.stamp_ns,
                         observation,
                         picture: Some(frame.rgb.clone()),
+                        stages: vec![
+                            ("decode (sensor_msgs/Image)", frame.decode_ms),
+                            ("detect + track (NanoDet, object pool)", ms[0]),
+                            ("relate + ground (stand-ins for R-Net, G-Net)", ms[1]),
+                        ],
                     }),
                 )
             })
@@ -545,6 +566,7 @@ pub async fn run_episode(
             stamp_ns: stamp,
             observation: obs,
             picture,
+            stages,
             ..
         } = loop {
             tokio::select! {
@@ -629,6 +651,12 @@ pub async fn run_episode(
         .await;
         rec.step(stamp, &record)?;
         steps.push(record.clone());
+        // The probe's reading of this step, completed by act's time below.
+        let mut timing = setup.probe.as_ref().map(|_| StepTiming {
+            perceive: stages,
+            plan_ms,
+            act_ms: None,
+        });
 
         // Act on decisions until one needs a new percept.
         loop {
@@ -645,6 +673,9 @@ pub async fn run_episode(
             let Some(decision) = record.output.decision.clone() else {
                 if let Some(r) = &record.output.rejected {
                     log_line(&mut rec, format!("  rejected: {r}"));
+                }
+                if let (Some(t), Some(probe)) = (timing.take(), &setup.probe) {
+                    let _ = probe.send(t);
                 }
                 break;
             };
@@ -703,7 +734,12 @@ pub async fn run_episode(
                 arm,
                 torso,
             };
+            let t_act = std::time::Instant::now();
             let planned = act::plan(&motion, &act_input);
+            if let (Some(mut t), Some(probe)) = (timing.take(), &setup.probe) {
+                t.act_ms = Some(t_act.elapsed().as_secs_f64() * 1e3);
+                let _ = probe.send(t);
+            }
             rec.act(
                 clock.now_ns(),
                 &act::ActRecord {

@@ -34,6 +34,8 @@ pub struct CameraFrame {
     pub cloud: Option<Arc<PointCloud>>,
     /// When the cloud arrived (appliance clock).
     pub cloud_stamp_ns: u64,
+    /// Milliseconds camera-in took to decode the image.
+    pub decode_ms: f64,
 }
 
 impl CameraFrame {
@@ -132,9 +134,11 @@ pub async fn camera_in(
                 if panic_at_frame == Some(n) {
                     panic!("injected camera-in fault at image {n}");
                 }
+                let t0 = std::time::Instant::now();
                 match super::camera::rgb_from_message(&s.payload().to_bytes()) {
                     Ok(rgb) => {
                         let _ = frames.send(Some(CameraFrame {
+                            decode_ms: t0.elapsed().as_secs_f64() * 1e3,
                             stamp_ns: clock.now_ns(),
                             rgb: Arc::new(rgb),
                             cloud_stamp_ns: cloud.as_ref().map_or(0, |c| c.0),
@@ -317,6 +321,7 @@ mod tests {
     #[test]
     fn a_frame_counts_from_the_older_of_image_and_cloud() {
         let mut f = CameraFrame {
+            decode_ms: 0.0,
             stamp_ns: 100,
             rgb: Arc::new(RgbImage::new(2, 2)),
             cloud: None,

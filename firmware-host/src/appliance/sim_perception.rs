@@ -81,6 +81,7 @@ pub(crate) async fn perceive_task(
         if panic_at == Some(req.step) {
             panic!("simulated perception fault at step {}", req.step);
         }
+        let t0 = std::time::Instant::now();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(mix(seed, req.step));
         let sim =
             world
@@ -89,6 +90,7 @@ pub(crate) async fn perceive_task(
         let (captions, interpretations) =
             world.describe(&mut rng, critic_seed(seed, req.step), &frame.scene, &sim);
         let obs = sim.to_msg(&captions, interpretations);
+        let ms = t0.elapsed().as_secs_f64() * 1e3;
         // Rendered only when somebody draws on it (a render per percept is not free).
         let picture = pictures.then(|| Arc::new(picture(&world, &frame.scene)));
         let out = Perceived {
@@ -96,6 +98,7 @@ pub(crate) async fn perceive_task(
             stamp_ns: frame.stamp_ns,
             observation: obs,
             picture,
+            stages: vec![("perceive (simulated O-Net, G-Net, R-Net, Q-Net)", ms)],
         };
         if tx.send(out).await.is_err() {
             return;

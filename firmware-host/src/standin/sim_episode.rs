@@ -35,6 +35,10 @@ pub struct DemoSpec {
     pub networks: Vec<crate::boot::NetworkReady>,
     /// The clock the appliance and the simulated robot share (`Clock::driven` for identical runs).
     pub clock: Clock,
+    /// Endpoints the appliance listens on besides loopback `port` (a test's network namespace).
+    pub listen_also: Vec<String>,
+    /// Where each planning step's task times go (`invigorate latency`).
+    pub probe: Option<tokio::sync::mpsc::UnboundedSender<crate::appliance::StepTiming>>,
 }
 
 impl DemoSpec {
@@ -56,6 +60,8 @@ impl DemoSpec {
             shutdown: None,
             networks: vec![],
             clock: Clock::wall(),
+            probe: None,
+            listen_also: vec![],
         })
     }
 }
@@ -81,6 +87,8 @@ pub async fn demo_episode(
         shutdown,
         networks,
         clock,
+        probe,
+        listen_also,
     } = spec;
     let mut faults = faults;
     faults.mute_human |= interactive;
@@ -119,6 +127,7 @@ pub async fn demo_episode(
     };
     let target = case.human.target;
     config.zenoh.listen = vec![format!("tcp/127.0.0.1:{port}")];
+    config.zenoh.listen.extend(listen_also);
     let appliance = config.zenoh.open().await?;
     let robot_session = ZenohSettings::peer_connecting_to(&format!("tcp/127.0.0.1:{port}"))
         .open()
@@ -156,6 +165,7 @@ pub async fn demo_episode(
         networks,
         backend: crate::appliance::Backend::Simulated { world },
         clock,
+        probe,
     };
     if interactive {
         crate::standin::answers_from_terminal(
