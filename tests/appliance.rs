@@ -76,6 +76,20 @@ async fn an_episode_over_zenoh_hands_over_the_target_and_replays_identically() {
     let full = record::read_log(&report.log).unwrap();
     assert!(!full.acts.is_empty() && full.acts.len() == full.robot.len());
     assert!(full.robot.iter().all(|r| r.failed.is_none()));
+    // Each channel carries its message type's JSON Schema (tools/schemas/validate_log.py checks
+    // every message against it with the reference validator); the plan step's names its fields.
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        let schema = m.channel.schema.as_ref().expect("a schema");
+        assert_eq!(schema.encoding, "jsonschema", "{}", m.channel.topic);
+        let v: serde_json::Value = serde_json::from_slice(&schema.data).unwrap();
+        if m.channel.topic == "/invigorate/plan" {
+            let props = v["properties"].as_object().expect("properties");
+            for field in ["input", "decision", "rejected"] {
+                assert!(props.contains_key(field), "{field}: {v}");
+            }
+        }
+    }
     let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary");
     assert_eq!(
         summary.chunk_indexes.len(),

@@ -15,7 +15,7 @@ use crate::runtime::{Context, Recorded, Task, TaskKind};
 
 /// What act is given: the decided action, the object it is about as the percept saw it, and where
 /// the arm and torso are.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct ActInput {
     pub action: Action,
     pub object: Option<SeenObject>,
@@ -36,7 +36,7 @@ impl ActInput {
 }
 
 /// What act makes of one decision.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case", tag = "act")]
 pub enum ActPlan {
     /// Move through `gesture` (empty: no pointing), then say `question`.
@@ -193,7 +193,7 @@ impl Task for Act {
 pub type ActRecord = Recorded<ActInput, ActPlan>;
 
 /// What the robot task reported for one act step's commands, as recorded on `/invigorate/robot`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct RobotReport {
     /// Commands the robot finished, in order.
     pub finished: usize,

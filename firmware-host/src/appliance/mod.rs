@@ -187,6 +187,9 @@ pub struct StepTiming {
     pub plan_ms: f64,
     /// act's motion planning of the step's first decision (None: nothing to act on).
     pub act_ms: Option<f64>,
+    /// The runtime's own time from the percept's arrival to the first command going out (or the
+    /// step's end), less plan and act: recording, logging, monitoring, channel hand-offs.
+    pub runtime_ms: f64,
 }
 
 /// The perceive task's requests: one receiver that every incarnation of the task reads in turn.
@@ -218,12 +221,21 @@ pub(crate) async fn newest_after<T: Clone>(
 }
 
 /// The perception task on a real camera: detect, track, relate and ground the newest frame valid
-/// after `after_ns`. The networks run on a blocking thread; a frame perception refuses (a damaged
-/// image) is reported and the next one taken. A panic inside ends the task for the supervisor.
+/// after `after_ns`, decoded only then. The networks run on a blocking thread; a frame perception
+/// refuses (a damaged image or cloud) is reported and the next one taken. A panic inside ends the
+/// task for the supervisor.
+/// What the camera backend's perceive task runs: the booted detector, the kinematics that place a
+/// cloud, and the expression it grounds.
+#[derive(Clone)]
+pub(crate) struct CameraNetworks {
+    pub detector: Arc<invigorate_vision::nanodet::Detector>,
+    pub motion: Arc<MotionPlanner>,
+    pub expression: invigorate_language::Expression,
+}
+
 pub(crate) async fn camera_perceive_task(
-    detector: Arc<invigorate_vision::nanodet::Detector>,
-    expression: invigorate_language::Expression,
-    frames: watch::Receiver<Option<real_perception::CameraFrame>>,
+    nets: CameraNetworks,
+    frames: watch::Receiver<Option<real_perception::RawFrame>>,
     rx: Requests,
     tx: mpsc::Sender<Perceived>,
     next_id: Arc<std::sync::atomic::AtomicU32>,
@@ -231,6 +243,11 @@ pub(crate) async fn camera_perceive_task(
 ) {
     use std::sync::atomic::Ordering;
     let first = next_id.load(Ordering::SeqCst);
+    let CameraNetworks {
+        detector,
+        motion,
+        expression,
+    } = nets;
     let mut perception = Some(real_perception::RealPerception::new(
         detector, expression, first,
     ));
@@ -240,25 +257,28 @@ pub(crate) async fn camera_perceive_task(
         }
         let mut frames = frames.clone();
         loop {
-            let Some(frame) = newest_after(&mut frames, req.after_ns, |f| f.valid_from_ns()).await
+            let Some(raw) = newest_after(&mut frames, req.after_ns, |f| f.valid_from_ns()).await
             else {
                 return;
             };
             let mut p = perception
                 .take()
                 .expect("perception is put back after each frame");
+            let motion = motion.clone();
             let (p, result) = tokio::task::spawn_blocking(move || {
-                let r = p.observe(&frame);
+                let r = raw
+                    .decode(&motion.kin)
+                    .and_then(|frame| p.observe(&frame).map(|o| (o, frame)));
                 let ms = p.last_ms;
                 (
                     p,
-                    r.map(|observation| Perceived {
+                    r.map(|(observation, frame)| Perceived {
                         step: req.step,
                         stamp_ns: frame.stamp_ns,
                         observation,
                         picture: Some(frame.rgb.clone()),
                         stages: vec![
-                            ("decode (sensor_msgs/Image)", frame.decode_ms),
+                            ("decode (sensor_msgs/Image, PointCloud2)", frame.decode_ms),
                             ("detect + track (NanoDet, object pool)", ms[0]),
                             ("relate + ground (stand-ins for R-Net, G-Net)", ms[1]),
                         ],
@@ -610,6 +630,7 @@ pub async fn run_episode(
             }
         };
         let perceive_ms = clock.ms_since(t_req);
+        let percept_in = Instant::now();
         let seen: Vec<String> = obs
             .objects
             .iter()
@@ -656,6 +677,7 @@ pub async fn run_episode(
             perceive: stages,
             plan_ms,
             act_ms: None,
+            runtime_ms: 0.0,
         });
 
         // Act on decisions until one needs a new percept.
@@ -674,7 +696,8 @@ pub async fn run_episode(
                 if let Some(r) = &record.output.rejected {
                     log_line(&mut rec, format!("  rejected: {r}"));
                 }
-                if let (Some(t), Some(probe)) = (timing.take(), &setup.probe) {
+                if let (Some(mut t), Some(probe)) = (timing.take(), &setup.probe) {
+                    t.runtime_ms = percept_in.elapsed().as_secs_f64() * 1e3 - t.plan_ms;
                     let _ = probe.send(t);
                 }
                 break;
@@ -736,10 +759,7 @@ pub async fn run_episode(
             };
             let t_act = std::time::Instant::now();
             let planned = act::plan(&motion, &act_input);
-            if let (Some(mut t), Some(probe)) = (timing.take(), &setup.probe) {
-                t.act_ms = Some(t_act.elapsed().as_secs_f64() * 1e3);
-                let _ = probe.send(t);
-            }
+            let act_ms = t_act.elapsed().as_secs_f64() * 1e3;
             rec.act(
                 clock.now_ns(),
                 &act::ActRecord {
@@ -788,6 +808,11 @@ pub async fn run_episode(
                     commands
                 }
             };
+            if let (Some(mut t), Some(probe)) = (timing.take(), &setup.probe) {
+                t.act_ms = Some(act_ms);
+                t.runtime_ms = percept_in.elapsed().as_secs_f64() * 1e3 - t.plan_ms - act_ms;
+                let _ = probe.send(t);
+            }
             // robot: the commands in order; its report goes on the log and back to the planner.
             let report = execute(&mut link, commands, &clock, &setup.shutdown, close_below).await;
             rec.robot(clock.now_ns(), &report)?;

@@ -9,8 +9,8 @@ use tokio::sync::{mpsc, watch};
 use tokio::task::JoinHandle;
 
 use super::{
-    camera_perceive_task, real_perception, sim_perception, Backend, Clock, InjectedPanics,
-    Perceived, Requests,
+    camera_perceive_task, real_perception, sim_perception, Backend, CameraNetworks, Clock,
+    InjectedPanics, Perceived, Requests,
 };
 use crate::runtime::{supervise, Health, RestartPolicy};
 
@@ -91,7 +91,6 @@ where
                 move |k| {
                     real_perception::camera_in(
                         session.clone(),
-                        motion.clone(),
                         clock.clone(),
                         head.clone(),
                         tx.clone(),
@@ -103,8 +102,11 @@ where
             let ids = Arc::new(std::sync::atomic::AtomicU32::new(1));
             let perceive = supervise(s.perceive_id, s.policy, health, done, move |k| {
                 camera_perceive_task(
-                    detector.clone(),
-                    expression.clone(),
+                    CameraNetworks {
+                        detector: detector.clone(),
+                        motion: motion.clone(),
+                        expression: expression.clone(),
+                    },
                     camera_rx.clone(),
                     requests.clone(),
                     percepts.clone(),

@@ -12,7 +12,7 @@ use super::answer::parse_answer;
 use crate::runtime::{Context, Recorded, Task, TaskKind};
 
 /// Everything that reaches the planning task, in the order it arrived.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case", tag = "input")]
 pub enum PlanInput {
     /// A complete percept (never a partial one).
@@ -24,7 +24,7 @@ pub enum PlanInput {
 }
 
 /// What the plan task says to one input.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct PlanOutput {
     pub decision: Option<Decision>,
     /// A rejected input (unknown answer word, contradiction): reported, belief unchanged.

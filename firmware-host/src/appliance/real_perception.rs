@@ -34,7 +34,7 @@ pub struct CameraFrame {
     pub cloud: Option<Arc<PointCloud>>,
     /// When the cloud arrived (appliance clock).
     pub cloud_stamp_ns: u64,
-    /// Milliseconds camera-in took to decode the image.
+    /// Milliseconds it took to decode the image and the cloud.
     pub decode_ms: f64,
 }
 
@@ -105,18 +105,61 @@ fn cloud_in_base(
     ))
 }
 
-/// Camera-in on a real robot: each head-camera image becomes the newest `CameraFrame`, with the
-/// newest cloud (in the base frame) and when it arrived. Damaged messages are reported and skipped.
-/// Runs until the subscriptions end (the supervisor decides what then).
+/// What camera-in keeps of the newest image and cloud: the messages as they came, with their arrival
+/// times and the head joints when the cloud came. Nothing is decoded until perceive takes a frame:
+/// the camera streams faster than perception asks, and only the newest frame is ever used.
+#[derive(Clone)]
+pub struct RawFrame {
+    /// Time of validity (appliance clock) of the image.
+    pub stamp_ns: u64,
+    pub image: zenoh::bytes::ZBytes,
+    /// The newest cloud message, when it arrived, and `[pan, tilt, torso]` then.
+    pub cloud: Option<(u64, zenoh::bytes::ZBytes, Option<[f64; 3]>)>,
+}
+
+impl RawFrame {
+    /// As `CameraFrame::valid_from_ns`: the older of image and cloud; None without a cloud.
+    pub fn valid_from_ns(&self) -> Option<u64> {
+        self.cloud.as_ref().map(|c| self.stamp_ns.min(c.0))
+    }
+
+    /// Decodes both messages and moves the cloud into the base frame; a damaged message is an error
+    /// naming which.
+    pub fn decode(&self, kin: &invigorate_motion::Kinematics) -> anyhow::Result<CameraFrame> {
+        use invigorate_transport::ros1;
+        let t0 = std::time::Instant::now();
+        let rgb = super::camera::rgb_from_message(&self.image.to_bytes())
+            .map_err(|e| anyhow::anyhow!("image: {e:#}"))?;
+        let (cloud_stamp_ns, cloud) = match &self.cloud {
+            None => (0, None),
+            Some((at, bytes, head)) => {
+                let c = ros1::decode_point_cloud(&bytes.to_bytes())
+                    .map_err(|e| e.to_string())
+                    .and_then(|c| cloud_in_base(c, kin, *head))
+                    .map_err(|e| anyhow::anyhow!("point cloud: {e}"))?;
+                (*at, Some(Arc::new(c)))
+            }
+        };
+        Ok(CameraFrame {
+            stamp_ns: self.stamp_ns,
+            rgb: Arc::new(rgb),
+            cloud,
+            cloud_stamp_ns,
+            decode_ms: t0.elapsed().as_secs_f64() * 1e3,
+        })
+    }
+}
+
+/// Camera-in on a real robot: the newest head-camera image and the newest cloud, undecoded, with when
+/// they arrived (`RawFrame`). Runs until the subscriptions end (the supervisor decides what then).
 pub async fn camera_in(
     session: zenoh::Session,
-    motion: Arc<invigorate_motion::MotionPlanner>,
     clock: super::Clock,
     head: tokio::sync::watch::Receiver<Option<[f64; 3]>>,
-    frames: Arc<tokio::sync::watch::Sender<Option<CameraFrame>>>,
+    frames: Arc<tokio::sync::watch::Sender<Option<RawFrame>>>,
     panic_at_frame: Option<u64>,
 ) {
-    use invigorate_transport::{keys, ros1};
+    use invigorate_transport::keys;
     let sub = |topic: &str| session.declare_subscriber(keys::ros_pattern(topic));
     let (images, clouds) = match (
         sub(keys::HEAD_CAMERA_IMAGE).await,
@@ -125,7 +168,7 @@ pub async fn camera_in(
         (Ok(i), Ok(c)) => (i, c),
         (Err(e), _) | (_, Err(e)) => return eprintln!("camera-in: cannot subscribe: {e}"),
     };
-    let mut cloud: Option<(u64, Arc<PointCloud>)> = None;
+    let mut cloud = None;
     let mut n = 0;
     loop {
         tokio::select! {
@@ -134,26 +177,14 @@ pub async fn camera_in(
                 if panic_at_frame == Some(n) {
                     panic!("injected camera-in fault at image {n}");
                 }
-                let t0 = std::time::Instant::now();
-                match super::camera::rgb_from_message(&s.payload().to_bytes()) {
-                    Ok(rgb) => {
-                        let _ = frames.send(Some(CameraFrame {
-                            decode_ms: t0.elapsed().as_secs_f64() * 1e3,
-                            stamp_ns: clock.now_ns(),
-                            rgb: Arc::new(rgb),
-                            cloud_stamp_ns: cloud.as_ref().map_or(0, |c| c.0),
-                            cloud: cloud.as_ref().map(|c| c.1.clone()),
-                        }));
-                    }
-                    Err(e) => eprintln!("camera-in: dropping an image: {e:#}"),
-                }
+                let _ = frames.send(Some(RawFrame {
+                    stamp_ns: clock.now_ns(),
+                    image: s.payload().clone(),
+                    cloud: cloud.clone(),
+                }));
             },
             Ok(s) = clouds.recv_async() => {
-                let decoded = ros1::decode_point_cloud(&s.payload().to_bytes()).map_err(|e| e.to_string());
-                match decoded.and_then(|c| cloud_in_base(c, &motion.kin, *head.borrow())) {
-                    Ok(c) => cloud = Some((clock.now_ns(), Arc::new(c))),
-                    Err(e) => eprintln!("camera-in: dropping a point cloud: {e}"),
-                }
+                cloud = Some((clock.now_ns(), s.payload().clone(), *head.borrow()));
             }
             else => break,
         }

@@ -21,7 +21,7 @@ use super::planning::StepRecord;
 use super::Clock;
 
 /// What a replay needs to rebuild the planning task exactly.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct EpisodeHeader {
     pub seed: u64,
     pub policy: invigorate_planner::Policy,
@@ -53,13 +53,38 @@ impl Recorder {
             .compression(None)
             .profile("invigorate")
             .create(BufWriter::new(file))?;
-        let schema = writer.add_schema("invigorate.json", "jsonschema", br#"{"type":"object"}"#)?;
         let meta = BTreeMap::new();
-        let episode = writer.add_channel(schema, "/invigorate/episode", "json", &meta)?;
-        let plan = writer.add_channel(schema, PLAN, "json", &meta)?;
-        let act = writer.add_channel(schema, ACT, "json", &meta)?;
-        let robot = writer.add_channel(schema, ROBOT, "json", &meta)?;
-        let events = writer.add_channel(schema, "/invigorate/events", "json", &meta)?;
+        // Each channel carries its message type's JSON Schema, so a viewer can show the fields.
+        let mut channel =
+            |topic: &str, name: &str, schema: schemars::Schema| -> anyhow::Result<u16> {
+                let id = writer.add_schema(name, "jsonschema", &serde_json::to_vec(&schema)?)?;
+                Ok(writer.add_channel(id, topic, "json", &meta)?)
+            };
+        let episode = channel(
+            "/invigorate/episode",
+            "invigorate.EpisodeHeader",
+            schemars::schema_for!(EpisodeHeader),
+        )?;
+        let plan = channel(
+            PLAN,
+            "invigorate.plan.Step",
+            schemars::schema_for!(StepRecord),
+        )?;
+        let act = channel(ACT, "invigorate.act.Step", schemars::schema_for!(ActRecord))?;
+        let robot = channel(
+            ROBOT,
+            "invigorate.robot.Report",
+            schemars::schema_for!(RobotReport),
+        )?;
+        let events = channel(
+            "/invigorate/events",
+            "invigorate.Event",
+            schemars::json_schema!({
+                "type": "object",
+                "properties": { "text": { "type": "string" } },
+                "required": ["text"]
+            }),
+        )?;
         let mut r = Recorder {
             writer,
             episode,

@@ -153,11 +153,14 @@ fn report(a: &LatencyArgs, episodes: usize, steps: &[StepTiming]) {
     let mut total = vec![];
     for s in steps {
         let mut sum = 0.0;
-        let rows = s
-            .perceive
-            .iter()
-            .copied()
-            .chain([("plan", s.plan_ms), ("act", s.act_ms.unwrap_or(0.0))]);
+        let rows = s.perceive.iter().copied().chain([
+            ("plan", s.plan_ms),
+            ("act", s.act_ms.unwrap_or(0.0)),
+            (
+                "runtime (recording, logging, monitor, hand-offs)",
+                s.runtime_ms,
+            ),
+        ]);
         for (name, ms) in rows {
             let i = names.iter().position(|n| *n == name).unwrap_or_else(|| {
                 names.push(name);

@@ -23,7 +23,7 @@ pub trait Task {
 }
 
 /// One step of a task as the log holds it: its input and, beside it, its output's fields.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Recorded<I, O> {
     pub input: I,
     #[serde(flatten)]
@@ -166,7 +166,7 @@ mod tests {
 
     /// A running sum: its output depends on every earlier input, as the planner's does.
     struct Sum(i64);
-    #[derive(Serialize, Deserialize, Debug, PartialEq)]
+    #[derive(Serialize, Deserialize, Debug, PartialEq, schemars::JsonSchema)]
     struct Total {
         total: i64,
     }

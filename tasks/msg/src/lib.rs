@@ -15,7 +15,7 @@ pub use monitor::{Health, MonitorEvent, NetworkReady, TargetProbability};
 pub type ObjectId = u32;
 
 /// Every message on a channel or on the wire travels in an envelope.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Envelope<T> {
     /// Monotonic per source.
     pub seq: u64,
@@ -27,7 +27,7 @@ pub struct Envelope<T> {
 }
 
 /// G-Net output for one object: how well it fits the referring expression.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct GroundingScore {
     pub object: ObjectId,
@@ -41,7 +41,7 @@ pub struct GroundingScore {
 
 /// R-Net output for one ordered pair (a, b): `[a is parent of b, a is child of b, no relation]`.
 /// "a is parent of b" means a lies under b, so b must be grasped before a.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct RelationScore {
     pub a: ObjectId,
@@ -57,7 +57,7 @@ pub mod rel {
 }
 
 /// One complete percept of the scene: every tracked object present now, with the network outputs.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Percept {
     /// Ids of all objects present in this frame; objects tracked earlier and missing here are gone.
@@ -71,7 +71,7 @@ pub struct Percept {
 /// One object as perception hands it on: where it is, what the detector calls it, where a grasp or
 /// a pointing gesture aims, and how the robot would name it. No ground truth: a simulator keeps its
 /// truth beside, for scoring only.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct SeenObject {
     pub id: ObjectId,
@@ -89,7 +89,7 @@ pub struct SeenObject {
 
 /// What a perceive task hands the planner for one frame: every object present now, the networks'
 /// scores, and the critic's reading of each caption.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Observation {
     pub objects: Vec<SeenObject>,
@@ -101,6 +101,7 @@ pub struct Observation {
         skip_serializing_if = "BTreeMap::is_empty",
         with = "interpretation_list"
     )]
+    #[schemars(with = "Vec<interpretation_list::Entry>")]
     pub interpretations: BTreeMap<ObjectId, Vec<Interpretation>>,
 }
 
@@ -109,9 +110,9 @@ pub struct Observation {
 mod interpretation_list {
     use super::*;
 
-    #[derive(Serialize, Deserialize)]
+    #[derive(Serialize, Deserialize, schemars::JsonSchema)]
     #[serde(deny_unknown_fields)]
-    struct Entry {
+    pub(super) struct Entry {
         object: ObjectId,
         means: Vec<Interpretation>,
     }
@@ -150,7 +151,7 @@ impl Observation {
 }
 
 /// How a question is put to the person.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Question {
     pub object: ObjectId,
@@ -170,14 +171,14 @@ fn yes() -> bool {
     true
 }
 
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Interpretation {
     pub object: ObjectId,
     pub p: f64,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum Response {
     Yes,
@@ -186,7 +187,7 @@ pub enum Response {
 
 /// The person's answer to a question, already split into the yes/no phrase and any extra description
 /// ("no, the one on the left" -> No + "the one on the left").
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Answer {
     pub question: Question,
@@ -196,7 +197,19 @@ pub struct Answer {
 }
 
 /// What a grasp macro is after: a detected object, or the hidden target (the clearing macro).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    PartialEq,
+    Eq,
+    PartialOrd,
+    Ord,
+    Hash,
+    Serialize,
+    Deserialize,
+    schemars::JsonSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum Goal {
     Object(ObjectId),
@@ -205,7 +218,7 @@ pub enum Goal {
 }
 
 /// The next thing the robot does.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case", tag = "kind")]
 pub enum Action {
     Ask {
@@ -223,7 +236,7 @@ pub enum Action {
 }
 
 /// One sampled point of a joint trajectory (trajectory_msgs/JointTrajectoryPoint without effort).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct TrajectoryPoint {
     pub positions: Vec<f64>,
     pub velocities: Vec<f64>,
@@ -233,14 +246,14 @@ pub struct TrajectoryPoint {
 }
 
 /// A joint trajectory for one controller (trajectory_msgs/JointTrajectory).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct JointTrajectory {
     pub joint_names: Vec<String>,
     pub points: Vec<TrajectoryPoint>,
 }
 
 /// What the motion layer sends to the robot's controllers, in order.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case", tag = "controller")]
 pub enum ControllerCommand {
     /// arm_controller/follow_joint_trajectory.

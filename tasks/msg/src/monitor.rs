@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 use crate::{Action, Goal, ObjectId, SeenObject};
 
 /// A network that passed boot: its file checked, loaded, run once.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct NetworkReady {
     pub name: String,
     pub sha256: String,
@@ -16,14 +16,14 @@ pub struct NetworkReady {
 }
 
 /// P(the target is `goal`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct TargetProbability {
     pub goal: Goal,
     pub p: f64,
 }
 
 /// What a task's supervisor saw happen to it.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case", tag = "event")]
 pub enum Health {
     /// The task failed (`why`: panicked, exited) and was started again, for the `restart`th time.
@@ -48,7 +48,7 @@ impl Health {
     }
 }
 
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case", tag = "kind")]
 pub enum MonitorEvent {
     /// Booted and about to start the episode.

@@ -4,7 +4,7 @@ use crate::error::{check_range, PlanError};
 
 /// The planner's constants. Defaults are the paper's and the original code's values
 /// (see ../shared/design/original-code-facts.md); `config/planner.toml` carries them for the appliance.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct PlannerConfig {
     /// Look-ahead depth of the policy tree (questions in one plan).

@@ -388,7 +388,9 @@ pub fn decode_gripper_goal(b: &[u8]) -> Result<(GoalId, f64, f64), DecodeError> 
 }
 
 /// What control_msgs/GripperCommandResult reports besides the status.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize, schemars::JsonSchema,
+)]
 pub struct GripperState {
     /// Finger opening at the end, metres.
     pub position: f64,
