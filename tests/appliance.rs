@@ -645,6 +645,42 @@ async fn perception_on_a_second_host_across_a_veth_pair_gives_the_one_process_de
     assert_eq!(two.steps, one.steps);
 }
 
+/// A camera that sends nothing is named as the reason no percept came, within perceive's deadline;
+/// nothing moves; the joint states' rate is reported against the graph file's 100 Hz.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_silent_camera_is_named_as_the_reason_no_percept_came() {
+    let mut spec = DemoSpec::new(ASKING_SEED, 17531, log("camera-off")).unwrap();
+    spec.faults.camera_off = true;
+    for t in &mut spec.config.tasks {
+        match t.kind.as_str() {
+            "perceive" => t.deadline_ms = 900,
+            "camera_in" => t.deadline_ms = 300,
+            _ => {}
+        }
+    }
+    let started = std::time::Instant::now();
+    let (report, outcome, _) = demo_episode(spec).await.unwrap();
+    let EpisodeEnd::SafeStop(why) = &report.end else {
+        panic!("{:?}", report.end)
+    };
+    assert!(
+        why.starts_with("no percept within the deadline: camera sent no frame for ")
+            && why.ends_with(" s (its deadline 300 ms)"),
+        "{why}"
+    );
+    assert!(started.elapsed() < Duration::from_secs(5));
+    assert!(report.steps.is_empty());
+    assert_eq!((outcome.handed_over, outcome.removed.len()), (None, 0));
+    let events = record::read_events(&report.log).unwrap();
+    let joints: Vec<&String> = events
+        .iter()
+        .filter(|e| e.starts_with("health: joints: "))
+        .collect();
+    assert_eq!(joints.len(), 1, "{events:?}");
+    assert!(joints[0].contains("(graph file: 100 Hz)"), "{}", joints[0]);
+    assert!(!events.iter().any(|e| e.starts_with("health: camera: ")));
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_task_on_a_host_that_never_comes_up_is_reported_and_nothing_moves() {
     let mut spec = DemoSpec::new(ASKING_SEED, 17520, log("unreachable")).unwrap();

@@ -22,6 +22,7 @@ pub async fn joints_in(
     motion: Arc<invigorate_motion::MotionPlanner>,
     out: JointOutputs,
     panic_at: Option<u64>,
+    meter: Arc<crate::runtime::InputMeter>,
 ) {
     let sub = match session
         .declare_subscriber(keys::ros_pattern(keys::JOINT_STATES))
@@ -38,6 +39,7 @@ pub async fn joints_in(
     ];
     let mut n = 0;
     while let Ok(s) = sub.recv_async().await {
+        meter.saw();
         n += 1;
         if panic_at == Some(n) {
             panic!("injected joints-in fault at message {n}");

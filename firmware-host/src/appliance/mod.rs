@@ -370,6 +370,11 @@ pub async fn run_episode(
         move || over.load(Ordering::SeqCst)
     };
     let injected = setup.panics;
+    // What the input tasks receive, held to the graph file's rates and deadlines.
+    let (camera_meter, joints_meter) = (
+        Arc::new(crate::runtime::InputMeter::default()),
+        Arc::new(crate::runtime::InputMeter::default()),
+    );
     // joints-in: the arm's measured configuration, and the head and torso for camera-in.
     let (joints_tx, mut joints_rx) = watch::channel::<Option<ArmConfig>>(None);
     let (head_tx, head_rx) = watch::channel::<Option<[f64; 3]>>(None);
@@ -382,7 +387,7 @@ pub async fn run_episode(
         .node(TaskKind::JointsIn)
         .map_or("joints".to_string(), |n| n.id.clone());
     let joints_task = {
-        let (s, motion) = (session.clone(), setup.motion.clone());
+        let (s, motion, meter) = (session.clone(), setup.motion.clone(), joints_meter.clone());
         supervise(
             joints_id,
             policy,
@@ -394,6 +399,7 @@ pub async fn run_episode(
                     motion.clone(),
                     joint_outputs.clone(),
                     injected.joints_in_message.filter(|_| k == 0),
+                    meter.clone(),
                 )
             },
         )
@@ -449,6 +455,7 @@ pub async fn run_episode(
                 policy,
                 panics: injected,
                 pictures: setup.png_dir.is_some(),
+                camera_meter: camera_meter.clone(),
             },
             health_tx.clone(),
             done.clone(),
@@ -575,6 +582,7 @@ pub async fn run_episode(
         // perceive: a complete percept valid after the last action, under supervision.
         step_no += 1;
         let t_req = clock.now_ns();
+        let asked = Instant::now();
         let request = PerceiveRequest {
             after_ns,
             step: step_no,
@@ -624,7 +632,20 @@ pub async fn run_episode(
                     log_line(&mut rec, format!("health: perceive missed its {} ms deadline", perceive_deadline.as_millis()));
                     if cfg.on_stale_percept == StalePercept::Stop {
                         link.safe_stop().await;
-                        break 'episode EpisodeEnd::SafeStop("no percept within the deadline".into());
+                        // A silent camera is the reason, when it is one (here, not on another host).
+                        let camera = graph.task(TaskKind::CameraIn);
+                        let silent = camera_meter.silent_for(asked, Instant::now());
+                        let why = if remote_host.is_none() && silent.as_millis() > camera.deadline_ms as u128 {
+                            format!(
+                                "no percept within the deadline: {} sent no frame for {:.1} s (its deadline {} ms)",
+                                camera.id,
+                                silent.as_secs_f64(),
+                                camera.deadline_ms
+                            )
+                        } else {
+                            "no percept within the deadline".into()
+                        };
+                        break 'episode EpisodeEnd::SafeStop(why);
                     }
                 }
             }
@@ -760,6 +781,13 @@ pub async fn run_episode(
             let t_act = std::time::Instant::now();
             let planned = act::plan(&motion, &act_input);
             let act_ms = t_act.elapsed().as_secs_f64() * 1e3;
+            let act_deadline = graph.task(TaskKind::Act).deadline_ms;
+            if act_ms > act_deadline as f64 {
+                log_line(
+                    &mut rec,
+                    format!("health: act took {act_ms:.1} ms, over its {act_deadline} ms deadline"),
+                );
+            }
             rec.act(
                 clock.now_ns(),
                 &act::ActRecord {
@@ -954,6 +982,25 @@ pub async fn run_episode(
     over.store(true, Ordering::SeqCst);
     while let Ok(h) = health_rx.try_recv() {
         log_line(&mut rec, health_text(&h, cfg.max_restarts));
+    }
+    // The input streams against the rates the graph file declares (wall-clock rates: a driven
+    // clock does not move with the streams).
+    let metered = if clock.is_driven() {
+        vec![]
+    } else {
+        vec![
+            (TaskKind::CameraIn, &camera_meter),
+            (TaskKind::JointsIn, &joints_meter),
+        ]
+    };
+    for (kind, meter) in metered {
+        let node = graph.task(kind);
+        if let Some(line) = (node.rate_hz > 0.0)
+            .then(|| meter.report(&node.id, node.rate_hz))
+            .flatten()
+        {
+            log_line(&mut rec, line);
+        }
     }
     log_line(&mut rec, format!("end: {end:?}"));
     publish(MonitorEvent::End {

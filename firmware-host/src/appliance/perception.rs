@@ -32,6 +32,8 @@ pub(crate) struct PerceptionSetup {
     pub panics: InjectedPanics,
     /// Whether percepts carry the picture they were seen in (for the annotated PNGs).
     pub pictures: bool,
+    /// camera-in counts what it receives here.
+    pub camera_meter: Arc<crate::runtime::InputMeter>,
 }
 
 /// Starts camera-in and perceive; perceive reads `requests` and answers on `percepts`. Returns
@@ -54,13 +56,19 @@ where
         Backend::Simulated { world } => {
             let (frame_tx, frame_rx) = watch::channel(None);
             let tx = Arc::new(frame_tx);
+            let meter = s.camera_meter.clone();
             let camera = supervise(
                 s.camera_id,
                 s.policy,
                 health.clone(),
                 done.clone(),
                 move |k| {
-                    sim_perception::camera_in(session.clone(), tx.clone(), first(camera_at, k))
+                    sim_perception::camera_in(
+                        session.clone(),
+                        tx.clone(),
+                        first(camera_at, k),
+                        meter.clone(),
+                    )
                 },
             );
             let (seed, pictures) = (s.seed, s.pictures);
@@ -83,6 +91,7 @@ where
                 .ok_or_else(|| anyhow::anyhow!("the camera backend needs a parsed expression"))?;
             let (camera_tx, camera_rx) = watch::channel(None);
             let (tx, motion, clock, head) = (Arc::new(camera_tx), s.motion, s.clock, s.head);
+            let meter = s.camera_meter.clone();
             let camera = supervise(
                 s.camera_id,
                 s.policy,
@@ -95,6 +104,7 @@ where
                         head.clone(),
                         tx.clone(),
                         first(camera_at, k),
+                        meter.clone(),
                     )
                 },
             );

@@ -158,6 +158,7 @@ pub async fn camera_in(
     head: tokio::sync::watch::Receiver<Option<[f64; 3]>>,
     frames: Arc<tokio::sync::watch::Sender<Option<RawFrame>>>,
     panic_at_frame: Option<u64>,
+    meter: Arc<crate::runtime::InputMeter>,
 ) {
     use invigorate_transport::keys;
     let sub = |topic: &str| session.declare_subscriber(keys::ros_pattern(topic));
@@ -173,6 +174,7 @@ pub async fn camera_in(
     loop {
         tokio::select! {
             Ok(s) = images.recv_async() => {
+                meter.saw();
                 n += 1;
                 if panic_at_frame == Some(n) {
                     panic!("injected camera-in fault at image {n}");

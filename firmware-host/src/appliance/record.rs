@@ -31,7 +31,32 @@ pub struct EpisodeHeader {
     pub observation_model: String,
 }
 
+/// The episode log's writer. The episode hands it each record with its times and goes on; a
+/// thread of its own serialises and writes (the trajectories of one grasp are hundreds of kB of JSON,
+/// which has no business on the path from a frame to a motion). A write that fails is reported by
+/// the next call and by `finish`.
 pub struct Recorder {
+    tx: std::sync::mpsc::Sender<Entry>,
+    writer: Option<std::thread::JoinHandle<anyhow::Result<()>>>,
+    failed: std::sync::Arc<std::sync::Mutex<Option<String>>>,
+    clock: Clock,
+}
+
+enum Body {
+    Step(StepRecord),
+    Act(ActRecord),
+    Robot(RobotReport),
+    Event(String),
+}
+
+struct Entry {
+    log_time: u64,
+    stamp_ns: u64,
+    body: Body,
+}
+
+/// The file and its channels, owned by the writer thread.
+struct LogFile {
     writer: mcap::Writer<BufWriter<File>>,
     episode: u16,
     plan: u16,
@@ -39,11 +64,54 @@ pub struct Recorder {
     robot: u16,
     events: u16,
     seq: u32,
-    clock: Clock,
+}
+
+impl LogFile {
+    /// Logged at `log_time`; published at `stamp_ns` (the message's time of validity: a percept's
+    /// frame). `flush`: end the chunk and push it to the file (planning steps and robot reports;
+    /// events and act steps wait for the next).
+    fn write(
+        &mut self,
+        channel: u16,
+        log_time: u64,
+        stamp_ns: u64,
+        data: &[u8],
+        flush: bool,
+    ) -> anyhow::Result<()> {
+        self.seq += 1;
+        self.writer.write_to_known_channel(
+            &MessageHeader {
+                channel_id: channel,
+                sequence: self.seq,
+                log_time,
+                publish_time: stamp_ns,
+            },
+            data,
+        )?;
+        if flush {
+            self.writer.flush()?;
+        }
+        Ok(())
+    }
+
+    fn entry(&mut self, e: Entry) -> anyhow::Result<()> {
+        let (channel, data, flush) = match &e.body {
+            Body::Step(s) => (self.plan, serde_json::to_vec(s)?, true),
+            Body::Act(a) => (self.act, serde_json::to_vec(a)?, false),
+            Body::Robot(r) => (self.robot, serde_json::to_vec(r)?, true),
+            Body::Event(text) => (
+                self.events,
+                serde_json::to_vec(&serde_json::json!({ "text": text }))?,
+                false,
+            ),
+        };
+        self.write(channel, e.log_time, e.stamp_ns, &data, flush)
+    }
 }
 
 impl Recorder {
-    /// A new log; `clock` (epoch nanoseconds) gives every message its log time.
+    /// A new log with its header written; `clock` (epoch nanoseconds) gives every message its log
+    /// time, read when the episode hands the message over.
     pub fn create(path: &Path, header: &EpisodeHeader, clock: Clock) -> anyhow::Result<Self> {
         if let Some(dir) = path.parent() {
             std::fs::create_dir_all(dir).ok();
@@ -85,7 +153,7 @@ impl Recorder {
                 "required": ["text"]
             }),
         )?;
-        let mut r = Recorder {
+        let mut file = LogFile {
             writer,
             episode,
             plan,
@@ -93,67 +161,74 @@ impl Recorder {
             robot,
             events,
             seq: 0,
-            clock,
         };
-        r.write(
-            r.episode,
-            r.clock.now_ns(),
-            &serde_json::to_vec(header)?,
-            true,
-        )?;
-        Ok(r)
+        let now = clock.now_ns();
+        file.write(file.episode, now, now, &serde_json::to_vec(header)?, true)?;
+        let (tx, rx) = std::sync::mpsc::channel::<Entry>();
+        let failed = std::sync::Arc::new(std::sync::Mutex::new(None));
+        let why = failed.clone();
+        let shown = path.display().to_string();
+        let writer = std::thread::Builder::new()
+            .name("episode-log".into())
+            .spawn(move || -> anyhow::Result<()> {
+                for e in rx {
+                    if let Err(err) = file.entry(e) {
+                        let text = format!("writing {shown}: {err:#}");
+                        *why.lock().expect("log error lock") = Some(text.clone());
+                        anyhow::bail!(text);
+                    }
+                }
+                file.writer.finish()?;
+                Ok(())
+            })?;
+        Ok(Recorder {
+            tx,
+            writer: Some(writer),
+            failed,
+            clock,
+        })
     }
 
-    /// Logged now; published at `stamp_ns` (the message's time of validity: a percept's frame).
-    /// `flush`: end the chunk and push it to the file (planning steps; events wait for the next).
-    fn write(
-        &mut self,
-        channel: u16,
-        stamp_ns: u64,
-        data: &[u8],
-        flush: bool,
-    ) -> anyhow::Result<()> {
-        self.seq += 1;
-        self.writer.write_to_known_channel(
-            &MessageHeader {
-                channel_id: channel,
-                sequence: self.seq,
-                log_time: self.clock.now_ns(),
-                publish_time: stamp_ns,
-            },
-            data,
-        )?;
-        if flush {
-            self.writer.flush()?;
+    fn send(&mut self, stamp_ns: u64, body: Body) -> anyhow::Result<()> {
+        if let Some(why) = self.failed.lock().expect("log error lock").clone() {
+            anyhow::bail!(why);
         }
-        Ok(())
+        let e = Entry {
+            log_time: self.clock.now_ns(),
+            stamp_ns,
+            body,
+        };
+        self.tx
+            .send(e)
+            .map_err(|_| anyhow::anyhow!("the episode log's writer has stopped"))
     }
 
     pub fn step(&mut self, stamp_ns: u64, s: &StepRecord) -> anyhow::Result<()> {
-        self.write(self.plan, stamp_ns, &serde_json::to_vec(s)?, true)
+        self.send(stamp_ns, Body::Step(s.clone()))
     }
 
     /// An act step; flushed with the robot's report that follows it.
     pub fn act(&mut self, stamp_ns: u64, a: &ActRecord) -> anyhow::Result<()> {
-        self.write(self.act, stamp_ns, &serde_json::to_vec(a)?, false)
+        self.send(stamp_ns, Body::Act(a.clone()))
     }
 
     pub fn robot(&mut self, stamp_ns: u64, r: &RobotReport) -> anyhow::Result<()> {
-        self.write(self.robot, stamp_ns, &serde_json::to_vec(r)?, true)
+        self.send(stamp_ns, Body::Robot(r.clone()))
     }
 
     pub fn event(&mut self, stamp_ns: u64, text: &str) -> anyhow::Result<()> {
-        self.write(
-            self.events,
-            stamp_ns,
-            &serde_json::to_vec(&serde_json::json!({ "text": text }))?,
-            false,
-        )
+        self.send(stamp_ns, Body::Event(text.to_string()))
     }
 
+    /// Writes what is queued, the summary and the index, and closes the file.
     pub fn finish(mut self) -> anyhow::Result<()> {
-        self.writer.finish()?;
-        Ok(())
+        let Recorder { tx, writer, .. } = &mut self;
+        drop(std::mem::replace(tx, std::sync::mpsc::channel().0));
+        writer
+            .take()
+            .expect("finished once")
+            .join()
+            .map_err(|_| anyhow::anyhow!("the episode log's writer panicked"))?
     }
 }
 

@@ -214,7 +214,15 @@ fn start_pipeline(
         policy,
         health.clone(),
         done.clone(),
-        move |_| super::joints::joints_in(s.clone(), m.clone(), joints.clone(), None),
+        move |_| {
+            super::joints::joints_in(
+                s.clone(),
+                m.clone(),
+                joints.clone(),
+                None,
+                Default::default(),
+            )
+        },
     )];
     tasks.extend(super::perception::spawn(
         super::perception::PerceptionSetup {
@@ -231,6 +239,7 @@ fn start_pipeline(
             panics: Default::default(),
             // Pictures do not cross the edge.
             pictures: false,
+            camera_meter: Default::default(),
         },
         health,
         done,

@@ -38,6 +38,7 @@ pub async fn camera_in(
     session: zenoh::Session,
     frames: Arc<watch::Sender<Option<SimFrame>>>,
     panic_at_frame: Option<u64>,
+    meter: Arc<crate::runtime::InputMeter>,
 ) {
     let sub = match session.declare_subscriber(keys::SIM_FRAME).await {
         Ok(s) => s,
@@ -45,6 +46,7 @@ pub async fn camera_in(
     };
     let mut n = 0;
     while let Ok(s) = sub.recv_async().await {
+        meter.saw();
         n += 1;
         if panic_at_frame == Some(n) {
             panic!("injected camera-in fault at frame {n}");

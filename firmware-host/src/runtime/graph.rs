@@ -103,10 +103,12 @@ pub struct TaskSpec {
     pub id: String,
     /// A kind name; checked at load (an unknown one is refused with the task named).
     pub kind: String,
-    /// Expected rate (Hz) of a streaming task: a gap of more than three periods is reported.
+    /// Expected rate (Hz) of a streaming task (0: none declared): the episode reports the measured
+    /// rate against it, and a stream below half of it, at its end.
     #[serde(default)]
     pub rate_hz: f64,
-    /// A result later than this is a missed deadline (for controllers, an error).
+    /// A result later than this is a missed deadline (for controllers, an error; for camera-in,
+    /// the longest silence before it is named as the reason a percept did not come).
     pub deadline_ms: u64,
     /// Messages the task's input holds before a sender waits. Every cycle needs one task that
     /// declares it: that is where the loop's messages wait.

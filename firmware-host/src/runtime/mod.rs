@@ -4,11 +4,13 @@
 
 pub mod clock;
 pub mod graph;
+pub mod meter;
 pub mod signal;
 pub mod supervise;
 pub mod task;
 
 pub use clock::Clock;
 pub use graph::{Edge, Graph, GraphError, MessageType, Node, TaskKind, TaskSpec};
+pub use meter::InputMeter;
 pub use supervise::{supervise, Health, RestartPolicy};
 pub use task::{Context, Divergence, Recorded, Task};

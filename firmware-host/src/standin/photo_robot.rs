@@ -115,7 +115,9 @@ impl PhotoRobot {
         let mut arm_q = self.kin.cfg.poses.tuck;
         let mut torso = self.kin.cfg.poses.tuck_torso;
         let mut head_q = [0.0, 0.8];
+        // The camera at 5 Hz (a 5.5 MB image and a 1.8 MB cloud each), joint states at 100 Hz.
         let mut ticker = tokio::time::interval(Duration::from_millis(200));
+        let mut joint_ticker = tokio::time::interval(Duration::from_millis(10));
         let ok = |goal| ActionOutcome {
             goal,
             status: status::SUCCEEDED,
@@ -129,6 +131,9 @@ impl PhotoRobot {
                     let ns = &namespace;
                     put(keys::ros_key(ros1::POINT_CLOUD2, ns, keys::HEAD_CAMERA_POINTS), cloud.clone()).await?;
                     put(keys::ros_key(ros1::IMAGE, ns, keys::HEAD_CAMERA_IMAGE), image.clone()).await?;
+                }
+                _ = joint_ticker.tick() => {
+                    let ns = &namespace;
                     let mut name = self.kin.joint_names();
                     name.extend([self.kin.cfg.torso.name.clone(), "head_pan_joint".into(), "head_tilt_joint".into()]);
                     let mut position = arm_q.to_vec();

@@ -56,6 +56,8 @@ pub struct SimFaults {
     pub mute_human: bool,
     /// The first this many closes on an object find nothing (it slipped away).
     pub empty_closes: u32,
+    /// The head camera sends nothing.
+    pub camera_off: bool,
 }
 
 /// What happened on the simulated side, for tests and the demo's summary.
@@ -164,15 +166,19 @@ impl SimRobot {
         } = RobotInputs::subscribe(&session).await?;
         let result_key =
             |a: keys::ActionTopics| keys::ros_key(a.result, &namespace, &a.result_topic());
+        // The camera at 20 Hz, joint states at 100 Hz (what the Fetch's drivers publish at).
         let mut ticker = tokio::time::interval(Duration::from_millis(50));
+        let mut joint_ticker = tokio::time::interval(Duration::from_millis(10));
         let mut seq = 0u64;
         loop {
             tokio::select! {
                 _ = stop.changed() => break,
-                _ = ticker.tick() => {
+                _ = ticker.tick(), if !self.faults.camera_off => {
                     seq += 1;
                     let f = serde_json::to_vec(&self.frame(seq))?;
                     session.put(keys::SIM_FRAME, f).await.map_err(|e| anyhow::anyhow!("{e}"))?;
+                }
+                _ = joint_ticker.tick() => {
                     let mut name = self.kin.joint_names();
                     name.push(self.kin.cfg.torso.name.clone());
                     let mut position = self.arm.to_vec();
