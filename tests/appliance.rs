@@ -495,49 +495,6 @@ impl Drop for Child {
     }
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn perception_served_by_another_process_gives_the_one_process_decisions() {
-    let (one, one_outcome, target) =
-        demo_episode(DemoSpec::new(ASKING_SEED, 17518, log("one-process")).unwrap())
-            .await
-            .unwrap();
-    assert_handed_over(&one, &one_outcome, target);
-
-    // This process keeps plan, act and the robot link, and routes (so the simulated robot's frames
-    // reach the other process); `invigorate serve` runs perceive and its camera-in.
-    let text = graph_with_remote_perception();
-    let graph_file = std::env::temp_dir().join(format!(
-        "invigorate-test-{}-remote.toml",
-        std::process::id()
-    ));
-    std::fs::write(&graph_file, &text).unwrap();
-    let mut spec = DemoSpec::new(ASKING_SEED, 17519, log("two-process")).unwrap();
-    spec.config = invigorate::appliance::ApplianceConfig::from_toml(&text).unwrap();
-    spec.config.zenoh.mode = "router".into();
-    let episode = tokio::spawn(demo_episode(spec));
-    tokio::time::sleep(Duration::from_millis(300)).await;
-    let _served = Child(
-        std::process::Command::new(env!("CARGO_BIN_EXE_invigorate"))
-            .args(["serve", "--config"])
-            .arg(&graph_file)
-            .args(["--task", "perceive", "--simulated"])
-            .args(["--connect", "tcp/127.0.0.1:17519"])
-            .spawn()
-            .unwrap(),
-    );
-    let (two, two_outcome, target2) = episode.await.unwrap().unwrap();
-    assert_eq!(target2, target);
-    assert_handed_over(&two, &two_outcome, target);
-    let events = record::read_events(&two.log).unwrap();
-    assert!(
-        events.contains(&"graph: task 'perceive' is served on host 'gpu'".to_string()),
-        "{events:?}"
-    );
-    // Every percept, answer and decision as in one process.
-    assert_eq!(two.steps, one.steps);
-    assert!(replay(&two.log).unwrap().1.is_empty());
-}
-
 /// A network namespace joined to this one by a veth pair: `10.201.K.1` here, `10.201.K.2` there.
 /// Deleted (with its end of the pair) when dropped.
 struct NetNs {
@@ -604,45 +561,74 @@ impl Drop for NetNs {
     }
 }
 
-/// Where the machine allows it, the served perceive task runs on a second host: a network namespace
-/// of its own, reached over a veth pair, so the edge crosses a network interface (its loopback is
-/// not ours). The decisions equal the one-process run's.
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn perception_on_a_second_host_across_a_veth_pair_gives_the_one_process_decisions() {
-    let Some(ns) = NetNs::create(1) else { return };
+/// The episode of `ASKING_SEED` in one process, then again with perceive and its camera-in served
+/// by `invigorate serve` in another process (inside the network namespace `ns`, if given) that
+/// connects to this one at `host`:`ports.1`. Asserts both hand over the target, the served run says
+/// where perceive ran, and every percept, answer and decision is the one-process run's.
+async fn served_elsewhere(ports: (u16, u16), name: &str, ns: Option<&NetNs>, host: &str) {
     let (one, one_outcome, target) =
-        demo_episode(DemoSpec::new(ASKING_SEED, 17529, log("netns-one")).unwrap())
+        demo_episode(DemoSpec::new(ASKING_SEED, ports.0, log(&format!("{name}-one"))).unwrap())
             .await
             .unwrap();
     assert_handed_over(&one, &one_outcome, target);
+    // This process keeps plan, act and the robot link, and routes (so the simulated robot's frames
+    // reach the other process); `invigorate serve` runs perceive and its camera-in.
     let text = graph_with_remote_perception();
-    let graph_file =
-        std::env::temp_dir().join(format!("invigorate-test-{}-netns.toml", std::process::id()));
+    let graph_file = std::env::temp_dir().join(format!(
+        "invigorate-test-{}-{name}.toml",
+        std::process::id()
+    ));
     std::fs::write(&graph_file, &text).unwrap();
-    let mut spec = DemoSpec::new(ASKING_SEED, 17530, log("netns-two")).unwrap();
+    let mut spec = DemoSpec::new(ASKING_SEED, ports.1, log(&format!("{name}-two"))).unwrap();
     spec.config = invigorate::appliance::ApplianceConfig::from_toml(&text).unwrap();
     spec.config.zenoh.mode = "router".into();
-    spec.listen_also = vec!["tcp/10.201.1.1:17530".into()];
+    let endpoint = format!("tcp/{host}:{}", ports.1);
+    if host != "127.0.0.1" {
+        spec.listen_also = vec![endpoint.clone()];
+    }
     let episode = tokio::spawn(demo_episode(spec));
     tokio::time::sleep(Duration::from_millis(300)).await;
+    let mut command = match ns {
+        Some(ns) => {
+            let mut c = std::process::Command::new("ip");
+            c.args(["netns", "exec", &ns.name, env!("CARGO_BIN_EXE_invigorate")]);
+            c
+        }
+        None => std::process::Command::new(env!("CARGO_BIN_EXE_invigorate")),
+    };
     let _served = Child(
-        std::process::Command::new("ip")
-            .args(["netns", "exec", &ns.name, env!("CARGO_BIN_EXE_invigorate")])
+        command
             .args(["serve", "--config"])
             .arg(&graph_file)
-            .args(["--task", "perceive", "--simulated"])
-            .args(["--connect", "tcp/10.201.1.1:17530"])
+            .args(["--task", "perceive", "--simulated", "--connect", &endpoint])
             .spawn()
             .unwrap(),
     );
-    let (two, two_outcome, _) = episode.await.unwrap().unwrap();
+    let (two, two_outcome, target2) = episode.await.unwrap().unwrap();
+    assert_eq!(target2, target);
     assert_handed_over(&two, &two_outcome, target);
     let events = record::read_events(&two.log).unwrap();
     assert!(
         events.contains(&"graph: task 'perceive' is served on host 'gpu'".to_string()),
         "{events:?}"
     );
+    // Every percept, answer and decision as in one process.
     assert_eq!(two.steps, one.steps);
+    assert!(replay(&two.log).unwrap().1.is_empty());
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn perception_served_by_another_process_gives_the_one_process_decisions() {
+    served_elsewhere((17518, 17519), "loopback", None, "127.0.0.1").await;
+}
+
+/// Where the machine allows it, the served perceive task runs on a second host: a network namespace
+/// of its own, reached over a veth pair, so the edge crosses a network interface (its loopback is
+/// not ours).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn perception_on_a_second_host_across_a_veth_pair_gives_the_one_process_decisions() {
+    let Some(ns) = NetNs::create(1) else { return };
+    served_elsewhere((17529, 17530), "netns", Some(&ns), "10.201.1.1").await;
 }
 
 /// A camera that sends nothing is named as the reason no percept came, within perceive's deadline;

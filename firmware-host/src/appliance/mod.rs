@@ -182,6 +182,8 @@ pub(crate) struct Perceived {
 /// `invigorate latency` collects from real episodes (`EpisodeSetup::probe`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct StepTiming {
+    /// The episode's percept number (1: its first).
+    pub step: u64,
     /// camera-in's and perceive's stages, in order, milliseconds.
     pub perceive: Vec<(&'static str, f64)>,
     pub plan_ms: f64,
@@ -336,12 +338,20 @@ pub async fn run_episode(
                 .map_err(|e| anyhow::anyhow!("speech out: {e}"))
         }
     };
-    let publish = |ev: MonitorEvent| {
+    // The monitor's stream goes out from a task of its own, in order, off the decision path.
+    let (monitor_tx, mut monitor_rx) = mpsc::unbounded_channel::<MonitorEvent>();
+    let monitor_task = {
         let s = session.clone();
-        let key = keys::monitor(ev.kind());
-        async move {
-            let _ = s.put(key, serde_json::to_vec(&ev).expect("json")).await;
-        }
+        tokio::spawn(async move {
+            while let Some(ev) = monitor_rx.recv().await {
+                let key = keys::monitor(ev.kind());
+                let _ = s.put(key, serde_json::to_vec(&ev).expect("json")).await;
+            }
+        })
+    };
+    let publish = |ev: MonitorEvent| {
+        let _ = monitor_tx.send(ev);
+        std::future::ready(())
     };
 
     // Refused before any task starts: nothing to stop, nothing but the log to close.
@@ -695,6 +705,7 @@ pub async fn run_episode(
         steps.push(record.clone());
         // The probe's reading of this step, completed by act's time below.
         let mut timing = setup.probe.as_ref().map(|_| StepTiming {
+            step: step_no,
             perceive: stages,
             plan_ms,
             act_ms: None,
@@ -1007,6 +1018,8 @@ pub async fn run_episode(
         end: format!("{end:?}"),
     })
     .await;
+    drop(monitor_tx);
+    let _ = monitor_task.await;
     rec.finish()?;
     for t in &perception_tasks {
         t.abort();

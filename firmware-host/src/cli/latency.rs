@@ -193,6 +193,21 @@ fn report(a: &LatencyArgs, episodes: usize, steps: &[StepTiming]) {
         "| **total** | **{tm:.2}** | **{:.2}** | |",
         percentile(&total, 0.99)
     );
+    // Plan's cost follows the belief: an episode's first percept (every candidate about equally
+    // likely) against the later ones.
+    let (first, later): (Vec<&StepTiming>, Vec<&StepTiming>) =
+        steps.iter().partition(|s| s.step == 1);
+    let plan =
+        |v: &[&StepTiming]| percentile(&v.iter().map(|s| s.plan_ms).collect::<Vec<_>>(), 0.5);
+    if !first.is_empty() && !later.is_empty() {
+        println!(
+            "\nplan on an episode's first percept: median {:.2} ms over {}; on later percepts: {:.2} ms over {}",
+            plan(&first),
+            first.len(),
+            plan(&later),
+            later.len()
+        );
+    }
     if let Some(mb) = super::peak_rss_mb() {
         println!("\npeak memory (VmHWM): {mb:.0} MB");
     }
