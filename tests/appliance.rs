@@ -631,6 +631,30 @@ async fn perception_on_a_second_host_across_a_veth_pair_gives_the_one_process_de
     served_elsewhere((17529, 17530), "netns", Some(&ns), "10.201.1.1").await;
 }
 
+/// plan and act are deterministic: a panic in one would come back on the same input, so it is not
+/// restarted: the robot is stopped, the episode ends with the reason, and the log is complete.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_panic_in_act_stops_the_robot_with_the_reason_and_the_log_complete() {
+    let mut spec = DemoSpec::new(ASKING_SEED, 17532, log("act-panic")).unwrap();
+    spec.panics.act_decision = Some(1);
+    let (report, outcome, _) = demo_episode(spec).await.unwrap();
+    let why = "act task panicked: injected act fault at decision 1";
+    assert_eq!(report.end, EpisodeEnd::SafeStop(why.into()));
+    assert_eq!((outcome.handed_over, outcome.removed.len()), (None, 0));
+    let events = record::read_events(&report.log).unwrap();
+    assert!(
+        events.contains(&format!("health: {why}; stopping")),
+        "{events:?}"
+    );
+    assert_eq!(events.last().unwrap(), &format!("end: SafeStop({why:?})"));
+    // The decision it was given is on the log; nothing was acted on.
+    let full = record::read_log(&report.log).unwrap();
+    assert_eq!(full.steps.len(), 1);
+    assert!(full.steps[0].output.decision.is_some());
+    assert!(full.acts.is_empty() && full.robot.is_empty());
+    assert!(replay(&report.log).unwrap().1.is_empty());
+}
+
 /// A camera that sends nothing is named as the reason no percept came, within perceive's deadline;
 /// nothing moves; the joint states' rate is reported against the graph file's 100 Hz.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

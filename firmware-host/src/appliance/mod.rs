@@ -152,6 +152,8 @@ pub struct InjectedPanics {
     pub perceive_step: Option<u64>,
     pub camera_in_frame: Option<u64>,
     pub joints_in_message: Option<u64>,
+    /// act at its n-th decision (1-based).
+    pub act_decision: Option<u64>,
 }
 
 /// Where percepts come from.
@@ -488,6 +490,7 @@ pub async fn run_episode(
     let mut arm: ArmConfig = motion.kin.cfg.poses.tuck;
     let mut steps = vec![];
     let mut step_no = 0u64;
+    let mut acts = 0u64;
     let mut after_ns = 0u64;
     let perceive_deadline = Duration::from_millis(graph.task(TaskKind::Perceive).deadline_ms);
     let answer_timeout = Duration::from_millis(cfg.answer_timeout_ms);
@@ -685,7 +688,14 @@ pub async fn run_episode(
             observation: obs.clone(),
         };
         let t_plan = clock.now_ns();
-        let mut record = planning.on_input(&input);
+        let mut record = match guarded("plan", || planning.on_input(&input)) {
+            Ok(r) => r,
+            Err(why) => {
+                log_line(&mut rec, format!("health: {why}; stopping"));
+                link.safe_stop().await;
+                break 'episode EpisodeEnd::SafeStop(why);
+            }
+        };
         let plan_ms = clock.ms_since(t_plan);
         if plan_ms > graph.task(TaskKind::Plan).deadline_ms as f64 {
             log_line(
@@ -790,7 +800,20 @@ pub async fn run_episode(
                 torso,
             };
             let t_act = std::time::Instant::now();
-            let planned = act::plan(&motion, &act_input);
+            acts += 1;
+            let planned = match guarded("act", || {
+                if injected.act_decision == Some(acts) {
+                    panic!("injected act fault at decision {acts}");
+                }
+                act::plan(&motion, &act_input)
+            }) {
+                Ok(r) => r,
+                Err(why) => {
+                    log_line(&mut rec, format!("health: {why}; stopping"));
+                    link.safe_stop().await;
+                    break 'episode EpisodeEnd::SafeStop(why);
+                }
+            };
             let act_ms = t_act.elapsed().as_secs_f64() * 1e3;
             let act_deadline = graph.task(TaskKind::Act).deadline_ms;
             if act_ms > act_deadline as f64 {
@@ -935,10 +958,18 @@ pub async fn run_episode(
                     })
                     .await;
                     let q = planning.state.question(object, pointing, Some(caption));
-                    record = planning.on_input(&PlanInput::Answer {
+                    let answer = PlanInput::Answer {
                         question: q,
                         text: reply,
-                    });
+                    };
+                    record = match guarded("plan", || planning.on_input(&answer)) {
+                        Ok(r) => r,
+                        Err(why) => {
+                            log_line(&mut rec, format!("health: {why}; stopping"));
+                            link.safe_stop().await;
+                            break 'episode EpisodeEnd::SafeStop(why);
+                        }
+                    };
                     rec.step(clock.now_ns(), &record)?;
                     steps.push(record.clone());
                     if record.output.decision.is_none() {
@@ -973,10 +1004,18 @@ pub async fn run_episode(
                     }
                     // Dropped from the table: an empty proposal, or an object the fingers held.
                     let removed = !matches!(planned, ActPlan::Grasp { .. }) || held;
-                    let acted = planning.on_input(&PlanInput::Acted {
+                    let done = PlanInput::Acted {
                         action: decision.action.clone(),
                         removed,
-                    });
+                    };
+                    let acted = match guarded("plan", || planning.on_input(&done)) {
+                        Ok(r) => r,
+                        Err(why) => {
+                            log_line(&mut rec, format!("health: {why}; stopping"));
+                            link.safe_stop().await;
+                            break 'episode EpisodeEnd::SafeStop(why);
+                        }
+                    };
                     rec.step(clock.now_ns(), &acted)?;
                     steps.push(acted);
                     // Without points behind the box, or after an empty close, nothing to hand over.
@@ -1030,6 +1069,19 @@ pub async fn run_episode(
         questions: planning.questions(),
         steps,
         log: setup.log,
+    })
+}
+
+/// One step of a deterministic task (plan, act). A panic is the reason the episode stops: run again
+/// on the same input it would fail again, so it is not restarted.
+fn guarded<T>(task: &str, step: impl FnOnce() -> T) -> Result<T, String> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(step)).map_err(|p| {
+        let what = p
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| p.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "a panic".into());
+        format!("{task} task panicked: {what}")
     })
 }
 
