@@ -15,8 +15,13 @@ use invigorate_transport::{keys, ros1, ZenohSettings};
 /// Replays a log against itself: (planning steps replayed, each divergence as `replay` prints it).
 fn replay(log: &std::path::Path) -> anyhow::Result<(usize, Vec<String>)> {
     let r = invigorate::appliance::replay::replay(log, None)?;
+    let plan = r
+        .replayed
+        .iter()
+        .find(|(t, _)| *t == "plan")
+        .expect("plan replayed");
     Ok((
-        r.replayed[0].1,
+        plan.1,
         r.divergences.iter().map(|d| d.to_string()).collect(),
     ))
 }
@@ -744,6 +749,7 @@ async fn the_same_episode_twice_on_the_driven_clock_writes_identical_logs() {
             "/invigorate/act",
             "/invigorate/episode",
             "/invigorate/events",
+            "/invigorate/perceive",
             "/invigorate/plan",
             "/invigorate/robot"
         ]
@@ -770,6 +776,8 @@ async fn the_same_episode_twice_on_the_driven_clock_writes_identical_logs() {
     assert!(span_s > 3.0 && span_s < 600.0, "{span_s} s");
     let r = invigorate::appliance::replay::replay(&logs[0], Some(&logs[1])).unwrap();
     assert!(r.divergences.is_empty(), "{:?}", r.divergences);
+    let tasks: Vec<&str> = r.replayed.iter().map(|(t, _)| *t).collect();
+    assert_eq!(tasks, ["perceive", "plan", "act"]);
     assert!(r.replayed.iter().all(|(_, n)| *n > 0), "{:?}", r.replayed);
 }
 

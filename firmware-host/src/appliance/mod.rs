@@ -178,6 +178,9 @@ pub(crate) struct Perceived {
     pub picture: Option<Arc<RgbImage>>,
     /// The perceive side's own time per stage, milliseconds (empty when served elsewhere).
     pub stages: Vec<(&'static str, f64)>,
+    /// The perceive task's input, as recorded on `/invigorate/perceive` for replay (the simulated
+    /// backend's frames; None for camera images, which are not recorded).
+    pub input: Option<serde_json::Value>,
 }
 
 /// One planning step's compute times through the graph, each measured by the task itself: what
@@ -286,6 +289,7 @@ pub(crate) async fn camera_perceive_task(
                             ("detect + track (NanoDet, object pool)", ms[0]),
                             ("relate + ground (stand-ins for R-Net, G-Net)", ms[1]),
                         ],
+                        input: None,
                     }),
                 )
             })
@@ -608,6 +612,7 @@ pub async fn run_episode(
             observation: obs,
             picture,
             stages,
+            input: perceive_input,
             ..
         } = loop {
             tokio::select! {
@@ -664,6 +669,15 @@ pub async fn run_episode(
             }
         };
         let perceive_ms = clock.ms_since(t_req);
+        if let Some(input) = perceive_input {
+            rec.perceive(
+                stamp,
+                &crate::runtime::Recorded {
+                    input,
+                    output: obs.clone(),
+                },
+            )?;
+        }
         let percept_in = Instant::now();
         let seen: Vec<String> = obs
             .objects

@@ -71,11 +71,13 @@ where
                     )
                 },
             );
-            let (seed, pictures) = (s.seed, s.pictures);
+            let pictures = s.pictures;
+            let state = Arc::new(std::sync::Mutex::new(sim_perception::SimPerceive::new(
+                world, s.seed,
+            )));
             let perceive = supervise(s.perceive_id, s.policy, health, done, move |k| {
                 sim_perception::perceive_task(
-                    world.clone(),
-                    seed,
+                    state.clone(),
                     frame_rx.clone(),
                     requests.clone(),
                     percepts.clone(),

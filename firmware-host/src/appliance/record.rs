@@ -42,7 +42,12 @@ pub struct Recorder {
     clock: Clock,
 }
 
+/// One perceive step as recorded on `/invigorate/perceive`: the backend's own input (the simulated
+/// frame) and the observation it gave.
+pub type PerceiveRecord = crate::runtime::Recorded<serde_json::Value, invigorate_msg::Observation>;
+
 enum Body {
+    Perceive(PerceiveRecord),
     Step(StepRecord),
     Act(ActRecord),
     Robot(RobotReport),
@@ -59,6 +64,7 @@ struct Entry {
 struct LogFile {
     writer: mcap::Writer<BufWriter<File>>,
     episode: u16,
+    perceive: u16,
     plan: u16,
     act: u16,
     robot: u16,
@@ -96,6 +102,7 @@ impl LogFile {
 
     fn entry(&mut self, e: Entry) -> anyhow::Result<()> {
         let (channel, data, flush) = match &e.body {
+            Body::Perceive(p) => (self.perceive, serde_json::to_vec(p)?, false),
             Body::Step(s) => (self.plan, serde_json::to_vec(s)?, true),
             Body::Act(a) => (self.act, serde_json::to_vec(a)?, false),
             Body::Robot(r) => (self.robot, serde_json::to_vec(r)?, true),
@@ -133,6 +140,11 @@ impl Recorder {
             "invigorate.EpisodeHeader",
             schemars::schema_for!(EpisodeHeader),
         )?;
+        let perceive = channel(
+            PERCEIVE,
+            "invigorate.perceive.Step",
+            schemars::schema_for!(PerceiveRecord),
+        )?;
         let plan = channel(
             PLAN,
             "invigorate.plan.Step",
@@ -156,6 +168,7 @@ impl Recorder {
         let mut file = LogFile {
             writer,
             episode,
+            perceive,
             plan,
             act,
             robot,
@@ -203,6 +216,11 @@ impl Recorder {
             .map_err(|_| anyhow::anyhow!("the episode log's writer has stopped"))
     }
 
+    /// A perceive step; flushed with the planning step that follows it.
+    pub fn perceive(&mut self, stamp_ns: u64, p: &PerceiveRecord) -> anyhow::Result<()> {
+        self.send(stamp_ns, Body::Perceive(p.clone()))
+    }
+
     pub fn step(&mut self, stamp_ns: u64, s: &StepRecord) -> anyhow::Result<()> {
         self.send(stamp_ns, Body::Step(s.clone()))
     }
@@ -232,6 +250,7 @@ impl Recorder {
     }
 }
 
+pub const PERCEIVE: &str = "/invigorate/perceive";
 pub const PLAN: &str = "/invigorate/plan";
 pub const ACT: &str = "/invigorate/act";
 pub const ROBOT: &str = "/invigorate/robot";
@@ -239,6 +258,7 @@ pub const ROBOT: &str = "/invigorate/robot";
 /// An episode log read back.
 pub struct EpisodeLog {
     pub header: EpisodeHeader,
+    pub percepts: Vec<PerceiveRecord>,
     pub steps: Vec<StepRecord>,
     pub acts: Vec<ActRecord>,
     pub robot: Vec<RobotReport>,
@@ -252,10 +272,11 @@ pub fn read_log(path: &Path) -> anyhow::Result<EpisodeLog> {
             .with_context(|| format!("{} message {}", m.topic, m.sequence))
     }
     let mut header = None;
-    let (mut steps, mut acts, mut robot) = (vec![], vec![], vec![]);
+    let (mut percepts, mut steps, mut acts, mut robot) = (vec![], vec![], vec![], vec![]);
     for m in messages(path)? {
         match m.topic.as_str() {
             "/invigorate/episode" => header = Some(parse(&m)?),
+            PERCEIVE => percepts.push(parse(&m)?),
             PLAN => steps.push(parse(&m)?),
             ACT => acts.push(parse(&m)?),
             ROBOT => robot.push(parse(&m)?),
@@ -265,6 +286,7 @@ pub fn read_log(path: &Path) -> anyhow::Result<EpisodeLog> {
     Ok(EpisodeLog {
         header: header
             .with_context(|| format!("{}: no /invigorate/episode header", path.display()))?,
+        percepts,
         steps,
         acts,
         robot,

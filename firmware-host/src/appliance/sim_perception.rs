@@ -20,13 +20,13 @@ use serde::{Deserialize, Serialize};
 use tokio::sync::{mpsc, watch};
 
 use super::{newest_after, Perceived, Requests};
+use crate::runtime::{Context, Task, TaskKind};
 
 /// A camera frame of the simulated table. It carries the simulator's ground truth (the scene and
 /// the person's utterance) so the simulated networks can produce their noisy outputs from it; a
 /// real robot's frame carries pixels and depth instead.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct SimFrame {
-    pub seq: u64,
     pub stamp_ns: u64,
     pub scene: Scene,
     pub human: Human,
@@ -60,20 +60,68 @@ pub async fn camera_in(
     }
 }
 
-/// The perception task: the simulated networks (O-Net, G-Net, R-Net, Q-Net with its critic) on the
-/// newest frame valid after the request's time. Each step draws from its own stream, seeded by
-/// (episode seed, step), so a replayed episode sees the same noise. `pictures`: also render the
-/// table for the annotated PNGs.
+/// What the simulated perceive task is given: the request's step and the frame it took.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SimPerceiveInput {
+    pub step: u64,
+    pub frame: SimFrame,
+}
+
+/// The simulated networks (O-Net, G-Net, R-Net, Q-Net with its critic) as a deterministic task:
+/// each step draws from its own stream, seeded by (episode seed, step), and the tracks carry over
+/// from step to step, so the same frames in the same order give the same observations (what
+/// `replay` checks on `/invigorate/perceive`).
+pub struct SimPerceive {
+    pub world: Arc<World>,
+    pub seed: u64,
+    pub tracks: Tracks,
+}
+
+impl SimPerceive {
+    pub fn new(world: Arc<World>, seed: u64) -> Self {
+        SimPerceive {
+            world,
+            seed,
+            tracks: Tracks::default(),
+        }
+    }
+}
+
+impl Task for SimPerceive {
+    const KIND: TaskKind = TaskKind::Perceive;
+    type Input = SimPerceiveInput;
+    type Output = invigorate_msg::Observation;
+    fn step(&mut self, _: &Context, input: &SimPerceiveInput) -> invigorate_msg::Observation {
+        let (step, frame) = (input.step, &input.frame);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(mix(self.seed, step));
+        let sim = self.world.perception().observe(
+            &mut rng,
+            &frame.scene,
+            &frame.human.utterance,
+            &mut self.tracks,
+        );
+        let (captions, interpretations) =
+            self.world
+                .describe(&mut rng, critic_seed(self.seed, step), &frame.scene, &sim);
+        sim.to_msg(&captions, interpretations)
+    }
+}
+
+/// The perception task: `SimPerceive` on the newest frame valid after the request's time.
+/// `pictures`: also render the table for the annotated PNGs.
+/// The task's state lives in `task`, shared by its incarnations: a restart keeps the tracks, so
+/// a replay of the recorded frames sees what the live run saw.
 pub(crate) async fn perceive_task(
-    world: Arc<World>,
-    seed: u64,
+    task: Arc<std::sync::Mutex<SimPerceive>>,
     frames: watch::Receiver<Option<SimFrame>>,
     rx: Requests,
     tx: mpsc::Sender<Perceived>,
     panic_at: Option<u64>,
     pictures: bool,
 ) {
-    let mut tracks = Tracks::default();
+    let ctx = Context {
+        clock: crate::runtime::Clock::wall(),
+    };
     while let Some(req) = rx.lock().await.recv().await {
         let mut frames = frames.clone();
         let Some(frame) = newest_after(&mut frames, req.after_ns, |f| Some(f.stamp_ns)).await
@@ -84,23 +132,24 @@ pub(crate) async fn perceive_task(
             panic!("simulated perception fault at step {}", req.step);
         }
         let t0 = std::time::Instant::now();
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(mix(seed, req.step));
-        let sim =
-            world
-                .perception()
-                .observe(&mut rng, &frame.scene, &frame.human.utterance, &mut tracks);
-        let (captions, interpretations) =
-            world.describe(&mut rng, critic_seed(seed, req.step), &frame.scene, &sim);
-        let obs = sim.to_msg(&captions, interpretations);
+        let input = SimPerceiveInput {
+            step: req.step,
+            frame,
+        };
+        let (observation, world) = {
+            let mut t = task.lock().expect("perceive state lock");
+            (t.step(&ctx, &input), t.world.clone())
+        };
         let ms = t0.elapsed().as_secs_f64() * 1e3;
         // Rendered only when somebody draws on it (a render per percept is not free).
-        let picture = pictures.then(|| Arc::new(picture(&world, &frame.scene)));
+        let picture = pictures.then(|| Arc::new(picture(&world, &input.frame.scene)));
         let out = Perceived {
             step: req.step,
-            stamp_ns: frame.stamp_ns,
-            observation: obs,
+            stamp_ns: input.frame.stamp_ns,
+            observation,
             picture,
             stages: vec![("perceive (simulated O-Net, G-Net, R-Net, Q-Net)", ms)],
+            input: Some(serde_json::to_value(&input).expect("a frame serialises")),
         };
         if tx.send(out).await.is_err() {
             return;

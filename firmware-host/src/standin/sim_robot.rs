@@ -141,9 +141,8 @@ impl SimRobot {
         }
     }
 
-    fn frame(&self, seq: u64) -> SimFrame {
+    fn frame(&self) -> SimFrame {
         SimFrame {
-            seq,
             stamp_ns: self.clock.now_ns(),
             scene: self.scene.clone(),
             human: self.human.clone(),
@@ -169,13 +168,11 @@ impl SimRobot {
         // The camera at 20 Hz, joint states at 100 Hz (what the Fetch's drivers publish at).
         let mut ticker = tokio::time::interval(Duration::from_millis(50));
         let mut joint_ticker = tokio::time::interval(Duration::from_millis(10));
-        let mut seq = 0u64;
         loop {
             tokio::select! {
                 _ = stop.changed() => break,
                 _ = ticker.tick(), if !self.faults.camera_off => {
-                    seq += 1;
-                    let f = serde_json::to_vec(&self.frame(seq))?;
+                    let f = serde_json::to_vec(&self.frame())?;
                     session.put(keys::SIM_FRAME, f).await.map_err(|e| anyhow::anyhow!("{e}"))?;
                 }
                 _ = joint_ticker.tick() => {
