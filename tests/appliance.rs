@@ -104,6 +104,40 @@ async fn an_episode_over_zenoh_hands_over_the_target_and_replays_identically() {
     assert!(times.len() > summary.chunk_indexes.len());
 }
 
+/// A bridge built from zenoh-bridge-ros1's main branch with `bridge_namespace = "fetch7"`: the same
+/// setting in the graph file puts every key in that scheme, and the episode runs as with a released
+/// bridge.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_namespaced_bridge_is_served_when_the_graph_file_names_its_namespace() {
+    let watcher = ZenohSettings {
+        listen: vec!["tcp/127.0.0.1:17534".into()],
+        ..Default::default()
+    }
+    .open()
+    .await
+    .unwrap();
+    let released = watcher
+        .declare_subscriber(keys::ros_pattern("", &keys::ARM.goal_topic()))
+        .await
+        .unwrap();
+    let spaced = watcher
+        .declare_subscriber(keys::ros_pattern("fetch7", &keys::ARM.goal_topic()))
+        .await
+        .unwrap();
+    let mut spec = DemoSpec::new(ASKING_SEED, 17533, log("namespaced")).unwrap();
+    spec.config.zenoh.bridge_namespace = "fetch7".into();
+    spec.config.zenoh.connect = vec!["tcp/127.0.0.1:17534".into()];
+    let (report, outcome, target) = demo_episode(spec).await.unwrap();
+    assert_handed_over(&report, &outcome, target);
+    let goal = spaced.try_recv().unwrap().expect("arm goals under fetch7");
+    assert_eq!(
+        goal.key_expr().as_str(),
+        "636f6e74726f6c5f6d7367732f466f6c6c6f774a6f696e745472616a6563746f7279416374696f6e476f616c/\
+         cff5c1d533bf2f82dd0138d57f4304bb/fetch7/arm_controller/follow_joint_trajectory/goal"
+    );
+    assert!(released.try_recv().unwrap().is_none());
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_monitor_receives_the_belief_stream() {
     // The monitor listens; the appliance connects to it as well as listening for the robot.
@@ -359,7 +393,7 @@ async fn an_unknown_word_is_refused_by_name_and_said() {
         .await
         .unwrap();
     let said = listener
-        .declare_subscriber(keys::ros_pattern(keys::SAY))
+        .declare_subscriber(keys::ros_pattern("", keys::SAY))
         .await
         .unwrap();
     tokio::time::sleep(Duration::from_millis(300)).await;
@@ -402,7 +436,7 @@ async fn a_camera_image_over_zenoh_reaches_the_detector_intact() {
     .await
     .unwrap();
     let sub = appliance
-        .declare_subscriber(keys::ros_pattern(keys::HEAD_CAMERA_IMAGE))
+        .declare_subscriber(keys::ros_pattern("", keys::HEAD_CAMERA_IMAGE))
         .await
         .unwrap();
     let robot = ZenohSettings::peer_connecting_to(endpoint)
@@ -426,7 +460,7 @@ async fn a_camera_image_over_zenoh_reaches_the_detector_intact() {
         step: 3 * photo.width(),
         data: bgr,
     });
-    let key = keys::ros_key(ros1::IMAGE, "invigorate", keys::HEAD_CAMERA_IMAGE);
+    let key = keys::ros_key(ros1::IMAGE, "", keys::HEAD_CAMERA_IMAGE);
     robot.put(&key, msg[..1000].to_vec()).await.unwrap();
     robot.put(&key, msg).await.unwrap();
 
@@ -964,11 +998,11 @@ async fn a_shutdown_during_a_motion_cancels_it_within_a_second_and_closes_the_lo
     .await
     .unwrap();
     let goals = watcher
-        .declare_subscriber(keys::ros_pattern(&keys::ARM.goal_topic()))
+        .declare_subscriber(keys::ros_pattern("", &keys::ARM.goal_topic()))
         .await
         .unwrap();
     let cancels = watcher
-        .declare_subscriber(keys::ros_pattern(&keys::ARM.cancel_topic()))
+        .declare_subscriber(keys::ros_pattern("", &keys::ARM.cancel_topic()))
         .await
         .unwrap();
     let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
@@ -977,10 +1011,16 @@ async fn a_shutdown_during_a_motion_cancels_it_within_a_second_and_closes_the_lo
     spec.shutdown = Some(stop_rx);
     spec.config.zenoh.connect = vec!["tcp/127.0.0.1:17528".into()];
     let episode = tokio::spawn(demo_episode(spec));
-    tokio::time::timeout(Duration::from_secs(30), goals.recv_async())
+    let goal = tokio::time::timeout(Duration::from_secs(30), goals.recv_async())
         .await
         .expect("an arm goal")
         .unwrap();
+    // The released zenoh-bridge-ros1's key (the shipped config's scheme), written out.
+    assert_eq!(
+        goal.key_expr().as_str(),
+        "636f6e74726f6c5f6d7367732f466f6c6c6f774a6f696e745472616a6563746f7279416374696f6e476f616c/\
+         cff5c1d533bf2f82dd0138d57f4304bb/arm_controller/follow_joint_trajectory/goal"
+    );
     tokio::time::sleep(Duration::from_millis(200)).await;
     let signalled = std::time::Instant::now();
     stop_tx.send(true).unwrap();

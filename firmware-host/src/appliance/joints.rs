@@ -19,13 +19,14 @@ pub struct JointOutputs {
 /// injected at that message (tests).
 pub async fn joints_in(
     session: zenoh::Session,
+    namespace: String,
     motion: Arc<invigorate_motion::MotionPlanner>,
     out: JointOutputs,
     panic_at: Option<u64>,
     meter: Arc<crate::runtime::InputMeter>,
 ) {
     let sub = match session
-        .declare_subscriber(keys::ros_pattern(keys::JOINT_STATES))
+        .declare_subscriber(keys::ros_pattern(&namespace, keys::JOINT_STATES))
         .await
     {
         Ok(s) => s,

@@ -404,6 +404,7 @@ pub async fn run_episode(
         .map_or("joints".to_string(), |n| n.id.clone());
     let joints_task = {
         let (s, motion, meter) = (session.clone(), setup.motion.clone(), joints_meter.clone());
+        let ns = cfg.zenoh.bridge_namespace.clone();
         supervise(
             joints_id,
             policy,
@@ -412,6 +413,7 @@ pub async fn run_episode(
             move |k| {
                 joints::joints_in(
                     s.clone(),
+                    ns.clone(),
                     motion.clone(),
                     joint_outputs.clone(),
                     injected.joints_in_message.filter(|_| k == 0),
@@ -421,7 +423,7 @@ pub async fn run_episode(
         )
     };
     let answers_sub = session
-        .declare_subscriber(keys::ros_pattern(keys::ANSWER))
+        .declare_subscriber(keys::ros_pattern(&cfg.zenoh.bridge_namespace, keys::ANSWER))
         .await
         .map_err(|e| anyhow::anyhow!("{e}"))?;
 
@@ -472,6 +474,7 @@ pub async fn run_episode(
                 panics: injected,
                 pictures: setup.png_dir.is_some(),
                 camera_meter: camera_meter.clone(),
+                namespace: cfg.zenoh.bridge_namespace.clone(),
             },
             health_tx.clone(),
             done.clone(),

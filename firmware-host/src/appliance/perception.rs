@@ -34,6 +34,8 @@ pub(crate) struct PerceptionSetup {
     pub pictures: bool,
     /// camera-in counts what it receives here.
     pub camera_meter: Arc<crate::runtime::InputMeter>,
+    /// The bridge's namespace chunk ("" for the released bridges' keys).
+    pub namespace: String,
 }
 
 /// Starts camera-in and perceive; perceive reads `requests` and answers on `percepts`. Returns
@@ -93,7 +95,7 @@ where
                 .ok_or_else(|| anyhow::anyhow!("the camera backend needs a parsed expression"))?;
             let (camera_tx, camera_rx) = watch::channel(None);
             let (tx, motion, clock, head) = (Arc::new(camera_tx), s.motion, s.clock, s.head);
-            let meter = s.camera_meter.clone();
+            let (meter, ns) = (s.camera_meter.clone(), s.namespace.clone());
             let camera = supervise(
                 s.camera_id,
                 s.policy,
@@ -102,6 +104,7 @@ where
                 move |k| {
                     real_perception::camera_in(
                         session.clone(),
+                        ns.clone(),
                         clock.clone(),
                         head.clone(),
                         tx.clone(),

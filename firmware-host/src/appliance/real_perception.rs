@@ -154,6 +154,7 @@ impl RawFrame {
 /// they arrived (`RawFrame`). Runs until the subscriptions end (the supervisor decides what then).
 pub async fn camera_in(
     session: zenoh::Session,
+    namespace: String,
     clock: super::Clock,
     head: tokio::sync::watch::Receiver<Option<[f64; 3]>>,
     frames: Arc<tokio::sync::watch::Sender<Option<RawFrame>>>,
@@ -161,7 +162,7 @@ pub async fn camera_in(
     meter: Arc<crate::runtime::InputMeter>,
 ) {
     use invigorate_transport::keys;
-    let sub = |topic: &str| session.declare_subscriber(keys::ros_pattern(topic));
+    let sub = |topic: &str| session.declare_subscriber(keys::ros_pattern(&namespace, topic));
     let (images, clouds) = match (
         sub(keys::HEAD_CAMERA_IMAGE).await,
         sub(keys::HEAD_CAMERA_POINTS).await,

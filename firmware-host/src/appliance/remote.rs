@@ -120,14 +120,23 @@ impl Drop for Pipeline {
 
 /// `invigorate serve --task ID` for a perceive task: serves requests until the session closes or
 /// `stop` is set. A request for another episode (seed or expression) starts a fresh pipeline.
+/// What a served perceive task runs with.
+pub struct Served {
+    /// The task's id in the graph file.
+    pub task: String,
+    pub backend: Backend,
+    pub policy: RestartPolicy,
+    pub motion: Arc<invigorate_motion::MotionPlanner>,
+    /// The bridge's namespace chunk ("" for the released bridges' keys).
+    pub namespace: String,
+}
+
 pub async fn serve_perceive(
     session: zenoh::Session,
-    task: String,
-    backend: Backend,
-    policy: RestartPolicy,
-    motion: Arc<invigorate_motion::MotionPlanner>,
+    served: Served,
     mut stop: watch::Receiver<bool>,
 ) -> anyhow::Result<()> {
+    let task = served.task.clone();
     let _alive = session
         .liveliness()
         .declare_token(keys::graph_alive(&task))
@@ -157,7 +166,7 @@ pub async fn serve_perceive(
                     // The old episode's subscriptions end before the new ones start.
                     drop(pipeline.take());
                     // A request it cannot serve (an expression the grounder refuses) loses only itself.
-                    match start_pipeline(&session, &task, &backend, key, policy, motion.clone(), health_tx.clone()) {
+                    match start_pipeline(&session, &served, key, health_tx.clone()) {
                         Ok(p) => pipeline = Some(p),
                         Err(e) => {
                             eprintln!("serve {task}: refusing request {}: {e:#}", order.seq);
@@ -178,13 +187,12 @@ pub async fn serve_perceive(
 
 fn start_pipeline(
     session: &zenoh::Session,
-    task: &str,
-    backend: &Backend,
+    served: &Served,
     order: (u64, String),
-    policy: RestartPolicy,
-    motion: Arc<invigorate_motion::MotionPlanner>,
     health: mpsc::UnboundedSender<Health>,
 ) -> anyhow::Result<Pipeline> {
+    let (task, backend, policy) = (served.task.as_str(), &served.backend, served.policy);
+    let motion = served.motion.clone();
     let over = Arc::new(AtomicBool::new(false));
     let done = {
         let over = over.clone();
@@ -208,7 +216,7 @@ fn start_pipeline(
         arm: Arc::new(arm_tx),
         head: Arc::new(head_tx),
     };
-    let (s, m) = (session.clone(), motion.clone());
+    let (s, m, ns) = (session.clone(), motion.clone(), served.namespace.clone());
     let mut tasks = vec![supervise(
         "joints",
         policy,
@@ -217,6 +225,7 @@ fn start_pipeline(
         move |_| {
             super::joints::joints_in(
                 s.clone(),
+                ns.clone(),
                 m.clone(),
                 joints.clone(),
                 None,
@@ -239,6 +248,7 @@ fn start_pipeline(
             panics: Default::default(),
             // Pictures do not cross the edge.
             pictures: false,
+            namespace: served.namespace.clone(),
             camera_meter: Default::default(),
         },
         health,

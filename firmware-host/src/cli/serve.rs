@@ -82,15 +82,14 @@ pub async fn run(a: ServeArgs) -> anyhow::Result<()> {
         backoff: Duration::from_millis(100),
     };
     let stop = invigorate::runtime::signal::shutdown_on_signal();
-    let r = remote::serve_perceive(
-        session.clone(),
-        a.task.clone(),
+    let served = remote::Served {
+        task: a.task.clone(),
         backend,
         policy,
-        Arc::new(invigorate_motion::default_planner()),
-        stop,
-    )
-    .await;
+        motion: Arc::new(invigorate_motion::default_planner()),
+        namespace: config.zenoh.bridge_namespace.clone(),
+    };
+    let r = remote::serve_perceive(session.clone(), served, stop).await;
     let _ = session.close().await;
     r
 }

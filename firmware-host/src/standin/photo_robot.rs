@@ -100,7 +100,7 @@ impl PhotoRobot {
             head,
             torso: torso_goals,
             say,
-        } = crate::standin::sim_robot::RobotInputs::subscribe(&session).await?;
+        } = crate::standin::sim_robot::RobotInputs::subscribe(&session, &namespace).await?;
         let result_key =
             |a: keys::ActionTopics| keys::ros_key(a.result, &namespace, &a.result_topic());
         let put = |key: String, payload: Vec<u8>| {

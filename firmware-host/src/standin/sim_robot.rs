@@ -28,11 +28,12 @@ pub struct RobotInputs {
 }
 
 impl RobotInputs {
-    pub async fn subscribe(session: &zenoh::Session) -> anyhow::Result<Self> {
+    pub async fn subscribe(session: &zenoh::Session, namespace: &str) -> anyhow::Result<Self> {
         let sub = |t: String| {
             let s = session.clone();
+            let pattern = keys::ros_pattern(namespace, &t);
             async move {
-                s.declare_subscriber(keys::ros_pattern(&t))
+                s.declare_subscriber(pattern)
                     .await
                     .map_err(|e| anyhow::anyhow!("{e}"))
             }
@@ -162,7 +163,7 @@ impl SimRobot {
             head,
             say,
             ..
-        } = RobotInputs::subscribe(&session).await?;
+        } = RobotInputs::subscribe(&session, &namespace).await?;
         let result_key =
             |a: keys::ActionTopics| keys::ros_key(a.result, &namespace, &a.result_topic());
         // The camera at 20 Hz, joint states at 100 Hz (what the Fetch's drivers publish at).

@@ -1,8 +1,10 @@
 //! Key expressions for everything that crosses the appliance boundary.
 //!
-//! Controller traffic uses zenoh-bridge-ros1's scheme, `{hex(ros type)}/{md5}/{namespace}/{topic}`, so a
-//! stock (ROS 1) Fetch is reached through the bridge with no extra code; the appliance's own streams
-//! live under `invigorate/`.
+//! Controller traffic uses zenoh-bridge-ros1's scheme, so a stock (ROS 1) Fetch is reached through
+//! the bridge with no extra code. Every released bridge (0.10.x up to 1.0.0-rc) relays a topic on
+//! `{hex(ros type)}/{md5}/{topic}`; the bridge's main branch, run with its `bridge_namespace` setting,
+//! puts the namespace between md5 and topic: `{hex(ros type)}/{md5}/{namespace}/{topic}`. An empty
+//! `namespace` here means the released scheme. The appliance's own streams live under `invigorate/`.
 
 use crate::ros1::{self, RosType};
 
@@ -10,20 +12,24 @@ fn hex(s: &str) -> String {
     s.bytes().map(|b| format!("{b:02x}")).collect()
 }
 
-/// The key the bridge uses for a ROS topic of type `ty` (published under `namespace`).
+/// The key the bridge uses for a ROS topic of type `ty`: the released scheme when `namespace` is
+/// empty, the namespaced one otherwise.
 pub fn ros_key(ty: RosType, namespace: &str, topic: &str) -> String {
-    format!(
-        "{}/{}/{}/{}",
-        hex(ty.name),
-        ty.md5,
-        namespace,
-        topic.trim_matches('/')
-    )
+    let topic = topic.trim_matches('/');
+    match namespace.trim_matches('/') {
+        "" => format!("{}/{}/{topic}", hex(ty.name), ty.md5),
+        ns => format!("{}/{}/{ns}/{topic}", hex(ty.name), ty.md5),
+    }
 }
 
-/// A subscription matching a ROS topic whatever the type, checksum and namespace chunks.
-pub fn ros_pattern(topic: &str) -> String {
-    format!("*/*/*/{}", topic.trim_matches('/'))
+/// A subscription matching a ROS topic whatever its type and checksum chunks, in the scheme
+/// `namespace` selects (as `ros_key`).
+pub fn ros_pattern(namespace: &str, topic: &str) -> String {
+    let topic = topic.trim_matches('/');
+    match namespace.trim_matches('/') {
+        "" => format!("*/*/{topic}"),
+        ns => format!("*/*/{ns}/{topic}"),
+    }
 }
 
 /// An actionlib controller: its goal, result and cancel topics and their types.
@@ -110,21 +116,63 @@ pub fn graph_alive(task: &str) -> String {
 mod tests {
     use super::*;
 
+    // Golden strings: the type names hex-encoded and the md5 sums as ROS 1 publishes them
+    // (`rosmsg md5`), written out here rather than computed.
+    const ARM_GOAL_TYPE: &str = "636f6e74726f6c5f6d7367732f466f6c6c6f774a6f696e745472616a6563746f7279416374696f6e476f616c/cff5c1d533bf2f82dd0138d57f4304bb";
+    const IMAGE_TYPE: &str = "73656e736f725f6d7367732f496d616765/060021388200f6f0f447d0fcd9c64743";
+    const JOINT_STATE_TYPE: &str =
+        "73656e736f725f6d7367732f4a6f696e745374617465/3066dcd76a6cfaef579bd0f34173e9fd";
+
     #[test]
-    fn bridge_keys_have_hex_type_md5_namespace_and_topic() {
-        let k = ros_key(
-            ARM.goal,
-            "*",
-            "/arm_controller/follow_joint_trajectory/goal",
+    fn released_bridge_keys_are_hex_type_md5_and_topic() {
+        assert_eq!(
+            ros_key(ARM.goal, "", &ARM.goal_topic()),
+            format!("{ARM_GOAL_TYPE}/arm_controller/follow_joint_trajectory/goal")
         );
         assert_eq!(
-            k,
-            "636f6e74726f6c5f6d7367732f466f6c6c6f774a6f696e745472616a6563746f7279416374696f6e476f616c/\
-             cff5c1d533bf2f82dd0138d57f4304bb/*/arm_controller/follow_joint_trajectory/goal"
+            ros_key(ros1::IMAGE, "", HEAD_CAMERA_IMAGE),
+            format!("{IMAGE_TYPE}/head_camera/rgb/image_raw")
         );
         assert_eq!(
-            ros_pattern(&GRIPPER.result_topic()),
-            "*/*/*/gripper_controller/gripper_action/result"
+            ros_key(ros1::JOINT_STATE, "", "/joint_states"),
+            format!("{JOINT_STATE_TYPE}/joint_states")
         );
+        assert_eq!(
+            ros_pattern("", &GRIPPER.result_topic()),
+            "*/*/gripper_controller/gripper_action/result"
+        );
+    }
+
+    #[test]
+    fn namespaced_bridge_keys_put_the_namespace_between_md5_and_topic() {
+        assert_eq!(
+            ros_key(ARM.goal, "fetch7", &ARM.goal_topic()),
+            format!("{ARM_GOAL_TYPE}/fetch7/arm_controller/follow_joint_trajectory/goal")
+        );
+        assert_eq!(
+            ros_key(ros1::IMAGE, "/fetch7/", HEAD_CAMERA_IMAGE),
+            format!("{IMAGE_TYPE}/fetch7/head_camera/rgb/image_raw")
+        );
+        assert_eq!(
+            ros_key(ros1::JOINT_STATE, "fetch7", JOINT_STATES),
+            format!("{JOINT_STATE_TYPE}/fetch7/joint_states")
+        );
+        assert_eq!(
+            ros_pattern("fetch7", JOINT_STATES),
+            "*/*/fetch7/joint_states"
+        );
+    }
+
+    /// What a subscription of one scheme hears from a publisher of the other: nothing, as with a
+    /// real bridge of the other version. Checked with Zenoh's own key-expression matching.
+    #[test]
+    fn each_scheme_matches_only_its_own_keys() {
+        use zenoh::key_expr::KeyExpr;
+        let released = KeyExpr::try_from(ros_key(ros1::JOINT_STATE, "", JOINT_STATES)).unwrap();
+        let spaced = KeyExpr::try_from(ros_key(ros1::JOINT_STATE, "fetch7", JOINT_STATES)).unwrap();
+        let p_released = KeyExpr::try_from(ros_pattern("", JOINT_STATES)).unwrap();
+        let p_spaced = KeyExpr::try_from(ros_pattern("fetch7", JOINT_STATES)).unwrap();
+        assert!(p_released.intersects(&released) && !p_released.intersects(&spaced));
+        assert!(p_spaced.intersects(&spaced) && !p_spaced.intersects(&released));
     }
 }

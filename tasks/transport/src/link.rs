@@ -51,7 +51,7 @@ impl RobotLink {
         let mut results = HashMap::new();
         for a in [keys::ARM, keys::TORSO, keys::HEAD, keys::GRIPPER] {
             let sub = session
-                .declare_subscriber(keys::ros_pattern(&a.result_topic()))
+                .declare_subscriber(keys::ros_pattern(namespace, &a.result_topic()))
                 .await
                 .map_err(|e| {
                     TransportError::Zenoh(format!("subscribing to {}: {e}", a.result_topic()))

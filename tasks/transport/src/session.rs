@@ -14,7 +14,10 @@ pub struct ZenohSettings {
     pub listen: Vec<String>,
     pub connect: Vec<String>,
     pub multicast_scouting: bool,
-    /// The namespace chunk of zenoh-bridge-ros1 keys the appliance publishes under.
+    /// zenoh-bridge-ros1's namespace chunk: "" for every released bridge (keys
+    /// `{type}/{md5}/{topic}`), the bridge's `bridge_namespace` setting for one built from its main
+    /// branch (keys `{type}/{md5}/{namespace}/{topic}`).
+    #[serde(default)]
     pub bridge_namespace: String,
 }
 
@@ -25,7 +28,7 @@ impl Default for ZenohSettings {
             listen: vec!["tcp/127.0.0.1:7447".into()],
             connect: vec![],
             multicast_scouting: false,
-            bridge_namespace: "invigorate".into(),
+            bridge_namespace: String::new(),
         }
     }
 }
