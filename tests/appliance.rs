@@ -694,6 +694,54 @@ async fn a_panic_in_act_stops_the_robot_with_the_reason_and_the_log_complete() {
     assert!(replay(&report.log).unwrap().1.is_empty());
 }
 
+/// SIGTERM while the robot waits for an answer: the process stops the robot, closes the log and exits
+/// non-zero with the reason (what a service manager sees).
+#[test]
+fn sigterm_ends_the_demo_with_a_non_zero_exit_naming_the_shutdown() {
+    use std::io::BufRead;
+    let log = log("sigterm");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_invigorate"))
+        .args(["demo", "--interactive", "--port", "17535", "--log"])
+        .arg(&log)
+        .args(["--seed", &ASKING_SEED.to_string()])
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Read stdout to its end on a thread of its own (a closed pipe would fail the demo's prints).
+    let stdout = child.stdout.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for line in std::io::BufReader::new(stdout)
+            .lines()
+            .map_while(Result::ok)
+        {
+            let _ = tx.send(line);
+        }
+    });
+    let asked = rx.iter().any(|line| line.contains("robot: \"Do you mean"));
+    assert!(asked, "the demo asked no question");
+    let pid = child.id().to_string();
+    let status = std::process::Command::new("kill")
+        .args(["-TERM", &pid])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("error: safe stop: shut down (SIGINT/SIGTERM)"),
+        "{stderr}"
+    );
+    let events = record::read_events(&log).unwrap();
+    assert_eq!(
+        events.last().map(String::as_str),
+        Some("end: SafeStop(\"shut down (SIGINT/SIGTERM)\")")
+    );
+}
+
 /// A camera that sends nothing is named as the reason no percept came, within perceive's deadline;
 /// nothing moves; the joint states' rate is reported against the graph file's 100 Hz.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

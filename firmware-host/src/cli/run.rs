@@ -93,5 +93,10 @@ pub async fn run(a: RunArgs) -> anyhow::Result<()> {
         report.questions,
         report.log.display()
     );
+    // A safe stop (a shutdown signal, a fault) is the process's failure too, with its reason:
+    // a service manager or a script sees it in the exit status.
+    if let EpisodeEnd::SafeStop(why) = &report.end {
+        anyhow::bail!("safe stop: {why}");
+    }
     Ok(())
 }
