@@ -742,6 +742,39 @@ fn sigterm_ends_the_demo_with_a_non_zero_exit_naming_the_shutdown() {
     );
 }
 
+/// The appliance up before its robot: it waits, says so, and runs once the robot's joint states
+/// flow; with no robot within the bound it stops, naming what it waited for, and nothing moves.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_appliance_up_before_its_robot_waits_bounded_and_then_runs() {
+    let mut spec = DemoSpec::new(ASKING_SEED, 17536, log("late-robot")).unwrap();
+    spec.faults.start_after_ms = 1500;
+    let (report, outcome, target) = demo_episode(spec).await.unwrap();
+    assert_handed_over(&report, &outcome, target);
+    let events = record::read_events(&report.log).unwrap();
+    assert!(events.contains(
+        &"waiting for the robot: no joint state on joint_states yet (up to 10000 ms)".to_string()
+    ));
+    let up = events
+        .iter()
+        .find_map(|e| e.strip_prefix("the robot is up after "))
+        .expect("the robot came up");
+    let ms: u64 = up.trim_end_matches(" ms").parse().unwrap();
+    assert!((1000..10_000).contains(&ms), "{ms}");
+
+    let mut spec = DemoSpec::new(ASKING_SEED, 17537, log("no-robot")).unwrap();
+    spec.faults.start_after_ms = 5000;
+    spec.config.robot_wait_ms = 600;
+    let started = std::time::Instant::now();
+    let (report, outcome, _) = demo_episode(spec).await.unwrap();
+    assert_eq!(
+        report.end,
+        EpisodeEnd::SafeStop("no robot: no joint state on joint_states within 600 ms".into())
+    );
+    assert!(started.elapsed() < Duration::from_secs(4));
+    assert!(report.steps.is_empty());
+    assert_eq!((outcome.handed_over, outcome.removed.len()), (None, 0));
+}
+
 /// A camera that sends nothing is named as the reason no percept came, within perceive's deadline;
 /// nothing moves; the joint states' rate is reported against the graph file's 100 Hz.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

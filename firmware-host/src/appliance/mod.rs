@@ -70,6 +70,14 @@ pub struct ApplianceConfig {
     /// planned for, and the head looks at this base-frame point (the table's centre), if given.
     #[serde(default)]
     pub look_at: Option<[f64; 3]>,
+    /// How long the episode waits at its start for the robot (its first joint state) before it
+    /// stops, saying so.
+    #[serde(default = "default_robot_wait_ms")]
+    pub robot_wait_ms: u64,
+}
+
+fn default_robot_wait_ms() -> u64 {
+    10_000
 }
 
 pub const APPLIANCE_TOML: &str = include_str!("../../../config/appliance.toml");
@@ -529,7 +537,42 @@ pub async fn run_episode(
     })
     .await;
 
-    if let Backend::Camera { .. } = &setup.backend {
+    // The robot must be there (its joint states flowing) before anything is asked of it; bounded.
+    let mut cannot_start = None;
+    let within = Duration::from_millis(cfg.robot_wait_ms);
+    // A robot that answers within half a second is simply there: nothing to report.
+    let grace = Instant::now();
+    while joints_meter.count() == 0 && grace.elapsed() < within.min(Duration::from_millis(500)) {
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+    if joints_meter.count() == 0 {
+        log_line(
+            &mut rec,
+            format!(
+                "waiting for the robot: no joint state on {} yet (up to {} ms)",
+                keys::JOINT_STATES,
+                within.as_millis()
+            ),
+        );
+        let waited = grace;
+        while joints_meter.count() == 0 && waited.elapsed() < within && !*setup.shutdown.borrow() {
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+        if joints_meter.count() == 0 {
+            cannot_start = Some(format!(
+                "no robot: no joint state on {} within {} ms",
+                keys::JOINT_STATES,
+                within.as_millis()
+            ));
+        } else {
+            log_line(
+                &mut rec,
+                format!("the robot is up after {} ms", waited.elapsed().as_millis()),
+            );
+        }
+    }
+
+    if let (Backend::Camera { .. }, None) = (&setup.backend, &cannot_start) {
         // Get ready: the torso to the work height (every grasp is planned for it), the head onto the
         // table; only frames taken after that count.
         let measured = match tokio::time::timeout(
@@ -571,8 +614,7 @@ pub async fn run_episode(
         after_ns = clock.now_ns();
     }
     // A task on another host must be up before the episode starts; bounded by its deadline.
-    let mut unreachable = None;
-    if let Some(host) = &remote_host {
+    if let (Some(host), None) = (&remote_host, &cannot_start) {
         let within = Duration::from_millis(graph.task(TaskKind::Perceive).deadline_ms);
         if remote::wait_alive(&session, &perceive_id, within).await {
             log_line(
@@ -580,7 +622,7 @@ pub async fn run_episode(
                 format!("graph: task '{perceive_id}' is served on host '{host}'"),
             );
         } else {
-            unreachable = Some(format!(
+            cannot_start = Some(format!(
                 "task '{perceive_id}' on host '{host}' did not come up within {} ms (no liveliness on {})",
                 within.as_millis(),
                 keys::graph_alive(&perceive_id)
@@ -589,7 +631,7 @@ pub async fn run_episode(
     }
     let mut shutdown = setup.shutdown.clone();
     let end = 'episode: loop {
-        if let Some(why) = unreachable.take() {
+        if let Some(why) = cannot_start.take() {
             break EpisodeEnd::SafeStop(why);
         }
         if *shutdown.borrow() {

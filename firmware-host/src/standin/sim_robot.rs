@@ -59,6 +59,8 @@ pub struct SimFaults {
     pub empty_closes: u32,
     /// The head camera sends nothing.
     pub camera_off: bool,
+    /// The robot comes up this long after the appliance (it neither listens nor publishes before).
+    pub start_after_ms: u64,
 }
 
 /// What happened on the simulated side, for tests and the demo's summary.
@@ -157,6 +159,10 @@ impl SimRobot {
         namespace: String,
         mut stop: tokio::sync::watch::Receiver<bool>,
     ) -> anyhow::Result<()> {
+        tokio::select! {
+            _ = tokio::time::sleep(Duration::from_millis(self.faults.start_after_ms)) => {}
+            _ = stop.changed() => return Ok(()),
+        }
         let RobotInputs {
             arm,
             gripper,
