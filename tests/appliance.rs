@@ -775,6 +775,64 @@ async fn an_appliance_up_before_its_robot_waits_bounded_and_then_runs() {
     assert_eq!((outcome.handed_over, outcome.removed.len()), (None, 0));
 }
 
+/// A monitor started before the appliance (its first connect fails) shows the episode once the
+/// appliance is up, from its first event ("ready", published before the monitor could hear it) to
+/// its last, each once.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_monitor_started_before_the_appliance_shows_the_whole_episode() {
+    let session = ZenohSettings::peer_connecting_to("tcp/127.0.0.1:17538")
+        .open()
+        .await
+        .unwrap();
+    let mut feed = invigorate::monitor_feed::MonitorFeed::open(session)
+        .await
+        .unwrap();
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    let mut spec = DemoSpec::new(ASKING_SEED, 17538, log("late-monitor")).unwrap();
+    // The robot comes up a second later, so the episode is still running when the monitor's
+    // connect retry gets through.
+    spec.faults.start_after_ms = 1000;
+    let episode = tokio::spawn(demo_episode(spec));
+    let mut kinds = vec![];
+    while kinds.last().map(String::as_str) != Some("end") {
+        let e = tokio::time::timeout(Duration::from_secs(20), feed.next())
+            .await
+            .expect("the episode's events")
+            .unwrap();
+        kinds.push(e.kind);
+    }
+    let (report, outcome, target) = episode.await.unwrap().unwrap();
+    assert_handed_over(&report, &outcome, target);
+    assert_eq!(
+        kinds.first().map(String::as_str),
+        Some("ready"),
+        "{kinds:?}"
+    );
+    for once in ["ready", "end"] {
+        assert_eq!(kinds.iter().filter(|k| *k == once).count(), 1, "{kinds:?}");
+    }
+    // One question asked, one answer heard, one percept per planning step's perception.
+    assert_eq!(
+        kinds.iter().filter(|k| *k == "question").count(),
+        report.questions
+    );
+    assert_eq!(
+        kinds.iter().filter(|k| *k == "answer").count(),
+        report.questions
+    );
+    let percepts = report
+        .steps
+        .iter()
+        .filter(|s| {
+            matches!(
+                s.input,
+                invigorate::appliance::planning::PlanInput::Percept { .. }
+            )
+        })
+        .count();
+    assert_eq!(kinds.iter().filter(|k| *k == "percept").count(), percepts);
+}
+
 /// A camera that sends nothing is named as the reason no percept came, within perceive's deadline;
 /// nothing moves; the joint states' rate is reported against the graph file's 100 Hz.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

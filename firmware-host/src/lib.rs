@@ -6,5 +6,6 @@ pub mod appliance;
 pub mod boot;
 pub mod defaults;
 pub mod ground_eval;
+pub mod monitor_feed;
 pub mod runtime;
 pub mod standin;

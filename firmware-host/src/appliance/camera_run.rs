@@ -23,6 +23,8 @@ pub struct CameraRun {
     pub networks: Vec<crate::boot::NetworkReady>,
     /// Where each planning step's task times go (`invigorate latency`).
     pub probe: Option<tokio::sync::mpsc::UnboundedSender<super::StepTiming>>,
+    /// See `EpisodeSetup::monitor_linger`.
+    pub monitor_linger: std::time::Duration,
 }
 
 impl CameraRun {
@@ -44,6 +46,7 @@ impl CameraRun {
             shutdown: tokio::sync::watch::channel(false).1,
             networks: vec![],
             probe: None,
+            monitor_linger: std::time::Duration::ZERO,
         }
     }
 
@@ -68,6 +71,7 @@ impl CameraRun {
             },
             clock: crate::runtime::Clock::wall(),
             probe: self.probe,
+            monitor_linger: self.monitor_linger,
         };
         crate::appliance::run_episode(session, setup, &self.say).await
     }

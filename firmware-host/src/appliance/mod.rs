@@ -151,6 +151,9 @@ pub struct EpisodeSetup {
     pub clock: Clock,
     /// Where each planning step's task times go (`invigorate latency`), if anywhere.
     pub probe: Option<mpsc::UnboundedSender<StepTiming>>,
+    /// How long the episode's monitor history stays queryable after its end (a process about to
+    /// exit gives a monitor that is still connecting the time to catch up).
+    pub monitor_linger: Duration,
 }
 
 /// Panics injected into a task's first incarnation, for the fault tests: perceive at that step,
@@ -352,14 +355,45 @@ pub async fn run_episode(
                 .map_err(|e| anyhow::anyhow!("speech out: {e}"))
         }
     };
-    // The monitor's stream goes out from a task of its own, in order, off the decision path.
+    // The monitor's stream goes out from a task of its own, in order, off the decision path. Each
+    // event carries (episode, index); a query on the stream's keys is answered with the episode's
+    // events so far, so a monitor that joins late shows it from the start (`monitor_feed`).
     let (monitor_tx, mut monitor_rx) = mpsc::unbounded_channel::<MonitorEvent>();
+    let monitor_id = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64);
+    type History = Arc<std::sync::Mutex<Vec<(String, Vec<u8>, Vec<u8>)>>>;
+    let history: History = Default::default();
     let monitor_task = {
-        let s = session.clone();
+        let (s, history) = (session.clone(), history.clone());
         tokio::spawn(async move {
+            let mut index = 0;
             while let Some(ev) = monitor_rx.recv().await {
+                index += 1;
                 let key = keys::monitor(ev.kind());
-                let _ = s.put(key, serde_json::to_vec(&ev).expect("json")).await;
+                let payload = serde_json::to_vec(&ev).expect("json");
+                let at = crate::monitor_feed::attachment(monitor_id, index);
+                history.lock().expect("history lock").push((
+                    key.clone(),
+                    payload.clone(),
+                    at.clone(),
+                ));
+                let _ = s.put(key, payload).attachment(at).await;
+            }
+        })
+    };
+    let history_queryable = session
+        .declare_queryable(format!("{}/**", keys::MONITOR_PREFIX))
+        .await
+        .map_err(|e| anyhow::anyhow!("the monitor's history: {e}"))?;
+    let history_task = {
+        let history = history.clone();
+        tokio::spawn(async move {
+            while let Ok(q) = history_queryable.recv_async().await {
+                let events = history.lock().expect("history lock").clone();
+                for (key, payload, at) in events {
+                    let _ = q.reply(key, payload).attachment(at).await;
+                }
             }
         })
     };
@@ -1118,6 +1152,8 @@ pub async fn run_episode(
     .await;
     drop(monitor_tx);
     let _ = monitor_task.await;
+    tokio::time::sleep(setup.monitor_linger).await;
+    history_task.abort();
     rec.finish()?;
     for t in &perception_tasks {
         t.abort();

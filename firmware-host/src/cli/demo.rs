@@ -53,6 +53,8 @@ pub async fn run_demo(a: DemoArgs) -> anyhow::Result<()> {
     spec.interactive = a.interactive;
     spec.networks = nets.ready.clone();
     spec.shutdown = Some(shutdown_on_signal());
+    // A monitor started before the demo is still connecting when a simulated episode ends.
+    spec.monitor_linger = std::time::Duration::from_millis(1500);
     let (report, outcome, target) = demo_episode(spec).await?;
     let verdict = match (&report.end, outcome.handed_over) {
         (EpisodeEnd::HandedOver(_), Some(id)) if id == target => {

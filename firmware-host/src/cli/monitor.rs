@@ -78,12 +78,9 @@ impl MonitorView {
 pub async fn run_monitor(a: MonitorArgs) -> anyhow::Result<()> {
     use std::io::IsTerminal;
     let session = ZenohSettings::peer_connecting_to(&a.connect).open().await?;
-    let sub = session
-        .declare_subscriber(format!("{}/**", keys::MONITOR_PREFIX))
-        .await
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut feed = invigorate::monitor_feed::MonitorFeed::open(session.clone()).await?;
     eprintln!(
-        "monitoring {}/** on {} (Ctrl-C to stop)",
+        "monitoring {}/** on {} (Ctrl-C to stop; an episode already running is shown from its start)",
         keys::MONITOR_PREFIX,
         a.connect
     );
@@ -93,14 +90,12 @@ pub async fn run_monitor(a: MonitorArgs) -> anyhow::Result<()> {
     loop {
         tokio::select! {
             _ = tokio::signal::ctrl_c() => break,
-            s = sub.recv_async() => {
-                let Ok(s) = s else { break };
-                let kind = s.key_expr().as_str().trim_start_matches(keys::MONITOR_PREFIX).trim_start_matches('/').to_string();
-                let bytes = s.payload().to_bytes();
-                let ev: MonitorEvent = match serde_json::from_slice(&bytes) {
+            e = feed.next() => {
+                let Some(e) = e else { break };
+                let ev: MonitorEvent = match serde_json::from_slice(&e.payload) {
                     Ok(v) => v,
-                    Err(e) => {
-                        eprintln!("[{kind}] malformed monitoring message: {e}");
+                    Err(err) => {
+                        eprintln!("[{}] malformed monitoring message: {err}", e.kind);
                         continue;
                     }
                 };
@@ -108,8 +103,8 @@ pub async fn run_monitor(a: MonitorArgs) -> anyhow::Result<()> {
                 if live {
                     print!("\x1b[2J\x1b[H{}", view.render());
                 } else {
-                    let body: String = String::from_utf8_lossy(&bytes).chars().take(300).collect();
-                    println!("[{kind}] {body}");
+                    let body: String = String::from_utf8_lossy(&e.payload).chars().take(300).collect();
+                    println!("[{}] {body}", e.kind);
                 }
                 n += 1;
                 if a.count > 0 && n >= a.count {
@@ -118,10 +113,10 @@ pub async fn run_monitor(a: MonitorArgs) -> anyhow::Result<()> {
             }
         }
     }
+    drop(feed);
     let _ = session.close().await;
     Ok(())
 }
-
 #[cfg(test)]
 mod tests {
     use super::MonitorView;

@@ -75,6 +75,7 @@ pub async fn run(a: RunArgs) -> anyhow::Result<()> {
     episode.seed = a.seed;
     episode.print = true;
     episode.shutdown = shutdown_on_signal();
+    episode.monitor_linger = std::time::Duration::from_millis(1500);
     episode.networks = nets.ready.clone();
     let report = episode.run(session.clone()).await;
     if let Some((s, stop, task)) = stand_in {

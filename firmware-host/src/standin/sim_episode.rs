@@ -37,6 +37,8 @@ pub struct DemoSpec {
     pub clock: Clock,
     /// Endpoints the appliance listens on besides loopback `port` (a test's network namespace).
     pub listen_also: Vec<String>,
+    /// See `EpisodeSetup::monitor_linger`.
+    pub monitor_linger: std::time::Duration,
     /// Where each planning step's task times go (`invigorate latency`).
     pub probe: Option<tokio::sync::mpsc::UnboundedSender<crate::appliance::StepTiming>>,
 }
@@ -62,6 +64,7 @@ impl DemoSpec {
             clock: Clock::wall(),
             probe: None,
             listen_also: vec![],
+            monitor_linger: std::time::Duration::ZERO,
         })
     }
 }
@@ -89,6 +92,7 @@ pub async fn demo_episode(
         clock,
         probe,
         listen_also,
+        monitor_linger,
     } = spec;
     let mut faults = faults;
     faults.mute_human |= interactive;
@@ -166,6 +170,7 @@ pub async fn demo_episode(
         backend: crate::appliance::Backend::Simulated { world },
         clock,
         probe,
+        monitor_linger,
     };
     if interactive {
         crate::standin::answers_from_terminal(

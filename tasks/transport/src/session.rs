@@ -72,11 +72,12 @@ impl ZenohSettings {
             "connect/endpoints",
             serde_json::to_string(&self.connect).expect("strings"),
         )?;
-        // Retry a missing peer quickly: the demo starts both sides at once.
+        // Retry a missing peer quickly and keep at it: the demo starts both sides at once, and a monitor
+        // started first must join an episode (seconds long in simulation) while it runs.
         set(
             &mut c,
             "connect/retry",
-            "{period_init_ms: 100, period_max_ms: 1000, period_increase_factor: 2}".into(),
+            "{period_init_ms: 100, period_max_ms: 250, period_increase_factor: 2}".into(),
         )?;
         Ok(c)
     }
