@@ -833,6 +833,27 @@ async fn a_monitor_started_before_the_appliance_shows_the_whole_episode() {
     assert_eq!(kinds.iter().filter(|k| *k == "percept").count(), percepts);
 }
 
+/// The disk fills during the episode: the log's next write fails, the robot is stopped before it
+/// moves again, the episode ends with the write's error as its reason (the process would exit
+/// non-zero with it), and every task is ended.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_log_that_cannot_be_written_stops_the_robot_with_the_error() {
+    let mut spec = DemoSpec::new(ASKING_SEED, 17539, log("disk-full")).unwrap();
+    // The header (49 kB, the observation model) and the channels' schemas (26 kB) fit; the first
+    // percept and planning step do not.
+    spec.log_fails_after = Some(90_000);
+    let (report, outcome, _) = demo_episode(spec).await.unwrap();
+    let EpisodeEnd::SafeStop(why) = &report.end else {
+        panic!("{:?}", report.end)
+    };
+    assert!(
+        why.starts_with("episode log: writing ") && why.contains("no space left after"),
+        "{why}"
+    );
+    // Nothing was handed over or moved off the table after the failure.
+    assert_eq!((outcome.handed_over, outcome.removed.len()), (None, 0));
+}
+
 /// A camera that sends nothing is named as the reason no percept came, within perceive's deadline;
 /// nothing moves; the joint states' rate is reported against the graph file's 100 Hz.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

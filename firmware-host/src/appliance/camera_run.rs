@@ -72,6 +72,7 @@ impl CameraRun {
             clock: crate::runtime::Clock::wall(),
             probe: self.probe,
             monitor_linger: self.monitor_linger,
+            log_fails_after: None,
         };
         crate::appliance::run_episode(session, setup, &self.say).await
     }

@@ -154,6 +154,8 @@ pub struct EpisodeSetup {
     /// How long the episode's monitor history stays queryable after its end (a process about to
     /// exit gives a monitor that is still connecting the time to catch up).
     pub monitor_linger: Duration,
+    /// The log's writes fail once this many bytes are in the file (fault tests: a full disk).
+    pub log_fails_after: Option<u64>,
 }
 
 /// Panics injected into a task's first incarnation, for the fault tests: perceive at that step,
@@ -345,7 +347,8 @@ pub async fn run_episode(
         planner_config: setup.planner.clone(),
         observation_model: setup.observation_model_json.clone(),
     };
-    let mut rec = Recorder::create(&setup.log, &header, clock.clone())?;
+    let mut rec =
+        Recorder::create_failing_after(&setup.log, &header, clock.clone(), setup.log_fails_after)?;
     let say = |text: String| {
         let s = session.clone();
         let key = keys::ros_key(ros1::STRING, &cfg.zenoh.bridge_namespace, keys::SAY);
@@ -640,10 +643,8 @@ pub async fn run_episode(
             .await
             .failed
         {
-            link.safe_stop().await;
-            log_line(&mut rec, format!("end: safe stop: {e}"));
-            rec.finish()?;
-            anyhow::bail!("getting ready: {e}");
+            log_line(&mut rec, format!("  getting ready: {e}"));
+            cannot_start = Some(format!("getting ready: {e}"));
         }
         after_ns = clock.now_ns();
     }
@@ -671,6 +672,10 @@ pub async fn run_episode(
         if *shutdown.borrow() {
             link.safe_stop().await;
             break EpisodeEnd::SafeStop(SHUT_DOWN.into());
+        }
+        if let Some(why) = rec.failure() {
+            link.safe_stop().await;
+            break EpisodeEnd::SafeStop(format!("episode log: {why}"));
         }
         if steps.len() >= cfg.max_steps {
             break EpisodeEnd::StepLimit;
@@ -749,13 +754,13 @@ pub async fn run_episode(
         };
         let perceive_ms = clock.ms_since(t_req);
         if let Some(input) = perceive_input {
-            rec.perceive(
+            let _ = rec.perceive(
                 stamp,
                 &crate::runtime::Recorded {
                     input,
                     output: obs.clone(),
                 },
-            )?;
+            );
         }
         let percept_in = Instant::now();
         let seen: Vec<String> = obs
@@ -804,7 +809,7 @@ pub async fn run_episode(
             plan_ms,
         })
         .await;
-        rec.step(stamp, &record)?;
+        let _ = rec.step(stamp, &record);
         steps.push(record.clone());
         // The probe's reading of this step, completed by act's time below.
         let mut timing = setup.probe.as_ref().map(|_| StepTiming {
@@ -915,13 +920,13 @@ pub async fn run_episode(
                     format!("health: act took {act_ms:.1} ms, over its {act_deadline} ms deadline"),
                 );
             }
-            rec.act(
+            let _ = rec.act(
                 clock.now_ns(),
                 &act::ActRecord {
                     input: act_input,
                     output: planned.clone(),
                 },
-            )?;
+            );
             let commands: &[ControllerCommand] = match &planned {
                 ActPlan::GiveUp => break 'episode EpisodeEnd::GaveUp,
                 ActPlan::NoMotion { object, reason } => {
@@ -968,9 +973,14 @@ pub async fn run_episode(
                 t.runtime_ms = percept_in.elapsed().as_secs_f64() * 1e3 - t.plan_ms - act_ms;
                 let _ = probe.send(t);
             }
+            // Nothing moves while the log cannot be written: the episode would be lost.
+            if let Some(why) = rec.failure() {
+                link.safe_stop().await;
+                break 'episode EpisodeEnd::SafeStop(format!("episode log: {why}"));
+            }
             // robot: the commands in order; its report goes on the log and back to the planner.
             let report = execute(&mut link, commands, &clock, &setup.shutdown, close_below).await;
-            rec.robot(clock.now_ns(), &report)?;
+            let _ = rec.robot(clock.now_ns(), &report);
             if let Some(why) = report.failed {
                 log_line(&mut rec, format!("  safe stop: {why}"));
                 link.safe_stop().await;
@@ -1063,7 +1073,7 @@ pub async fn run_episode(
                             break 'episode EpisodeEnd::SafeStop(why);
                         }
                     };
-                    rec.step(clock.now_ns(), &record)?;
+                    let _ = rec.step(clock.now_ns(), &record);
                     steps.push(record.clone());
                     if record.output.decision.is_none() {
                         if let Some(r) = &record.output.rejected {
@@ -1109,7 +1119,7 @@ pub async fn run_episode(
                             break 'episode EpisodeEnd::SafeStop(why);
                         }
                     };
-                    rec.step(clock.now_ns(), &acted)?;
+                    let _ = rec.step(clock.now_ns(), &acted);
                     steps.push(acted);
                     // Without points behind the box, or after an empty close, nothing to hand over.
                     if hand_over && held {
@@ -1154,11 +1164,17 @@ pub async fn run_episode(
     let _ = monitor_task.await;
     tokio::time::sleep(setup.monitor_linger).await;
     history_task.abort();
-    rec.finish()?;
+    // A log that failed is the reason the episode stopped; its error is in the report.
+    let finished = rec.finish();
     for t in &perception_tasks {
         t.abort();
     }
     joints_task.abort();
+    if let Err(e) = finished {
+        if !matches!(&end, EpisodeEnd::SafeStop(why) if why.starts_with("episode log: ")) {
+            return Err(e);
+        }
+    }
     Ok(EpisodeReport {
         end,
         questions: planning.questions(),

@@ -60,9 +60,42 @@ struct Entry {
     body: Body,
 }
 
+/// The log's file, optionally failing after a number of bytes (the fault tests' full disk).
+struct LogSink {
+    file: BufWriter<File>,
+    written: u64,
+    fail_after: Option<u64>,
+}
+
+impl std::io::Write for LogSink {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        if self
+            .fail_after
+            .is_some_and(|n| self.written + buf.len() as u64 > n)
+        {
+            return Err(std::io::Error::other(format!(
+                "no space left after {} bytes (injected)",
+                self.written
+            )));
+        }
+        let n = self.file.write(buf)?;
+        self.written += n as u64;
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.file.flush()
+    }
+}
+
+impl std::io::Seek for LogSink {
+    fn seek(&mut self, pos: std::io::SeekFrom) -> std::io::Result<u64> {
+        self.file.seek(pos)
+    }
+}
+
 /// The file and its channels, owned by the writer thread.
 struct LogFile {
-    writer: mcap::Writer<BufWriter<File>>,
+    writer: mcap::Writer<LogSink>,
     episode: u16,
     perceive: u16,
     plan: u16,
@@ -120,6 +153,16 @@ impl Recorder {
     /// A new log with its header written; `clock` (epoch nanoseconds) gives every message its log
     /// time, read when the episode hands the message over.
     pub fn create(path: &Path, header: &EpisodeHeader, clock: Clock) -> anyhow::Result<Self> {
+        Self::create_failing_after(path, header, clock, None)
+    }
+
+    /// As `create`, with writes failing once `fail_after` bytes are in the file (fault tests).
+    pub fn create_failing_after(
+        path: &Path,
+        header: &EpisodeHeader,
+        clock: Clock,
+        fail_after: Option<u64>,
+    ) -> anyhow::Result<Self> {
         if let Some(dir) = path.parent() {
             std::fs::create_dir_all(dir).ok();
         }
@@ -127,7 +170,11 @@ impl Recorder {
         let mut writer = mcap::WriteOptions::new()
             .compression(None)
             .profile("invigorate")
-            .create(BufWriter::new(file))?;
+            .create(LogSink {
+                file: BufWriter::new(file),
+                written: 0,
+                fail_after,
+            })?;
         let meta = BTreeMap::new();
         // Each channel carries its message type's JSON Schema, so a viewer can show the fields.
         let mut channel =
@@ -200,6 +247,11 @@ impl Recorder {
             failed,
             clock,
         })
+    }
+
+    /// Why the log can no longer be written, once a write has failed.
+    pub fn failure(&self) -> Option<String> {
+        self.failed.lock().expect("log error lock").clone()
     }
 
     fn send(&mut self, stamp_ns: u64, body: Body) -> anyhow::Result<()> {

@@ -39,6 +39,8 @@ pub struct DemoSpec {
     pub listen_also: Vec<String>,
     /// See `EpisodeSetup::monitor_linger`.
     pub monitor_linger: std::time::Duration,
+    /// See `EpisodeSetup::log_fails_after`.
+    pub log_fails_after: Option<u64>,
     /// Where each planning step's task times go (`invigorate latency`).
     pub probe: Option<tokio::sync::mpsc::UnboundedSender<crate::appliance::StepTiming>>,
 }
@@ -65,6 +67,7 @@ impl DemoSpec {
             probe: None,
             listen_also: vec![],
             monitor_linger: std::time::Duration::ZERO,
+            log_fails_after: None,
         })
     }
 }
@@ -93,6 +96,7 @@ pub async fn demo_episode(
         probe,
         listen_also,
         monitor_linger,
+        log_fails_after,
     } = spec;
     let mut faults = faults;
     faults.mute_human |= interactive;
@@ -171,6 +175,7 @@ pub async fn demo_episode(
         clock,
         probe,
         monitor_linger,
+        log_fails_after,
     };
     if interactive {
         crate::standin::answers_from_terminal(
