@@ -157,11 +157,8 @@ impl RobotLink {
 
     /// Asks the controller to drop a goal (actionlib cancel).
     pub async fn cancel(&self, topics: ActionTopics, goal: &GoalId) {
-        let mut w = ros1::Writer::default();
-        w.time(goal.stamp_ns);
-        w.string(&goal.id);
         let key = keys::ros_key(ros1::GOAL_ID, &self.namespace, &topics.cancel_topic());
-        let _ = self.session.put(key, w.0).await;
+        let _ = self.session.put(key, ros1::encode_goal_id(goal)).await;
     }
 
     /// Safe stop: cancel whatever the arm, torso and head are doing (the gripper keeps its state).

@@ -123,11 +123,12 @@ impl Writer {
         self.u32((ns / 1_000_000_000) as u32);
         self.u32((ns % 1_000_000_000) as u32);
     }
-    /// duration: i32 secs, i32 nsecs (non-negative here).
+    /// duration: i32 secs, i32 nsecs in [0, 1e9), the nanoseconds rounded and carried into the
+    /// seconds (0.9999999999 s is 1 s 0 ns, not 0 s 999999999 ns).
     pub fn duration(&mut self, secs: f64) {
-        let whole = secs.floor();
-        self.i32(whole as i32);
-        self.i32(((secs - whole) * 1e9).round().min(999_999_999.0) as i32);
+        let ns = (secs * 1e9).round() as i64;
+        self.i32(ns.div_euclid(1_000_000_000) as i32);
+        self.i32(ns.rem_euclid(1_000_000_000) as i32);
     }
     /// std_msgs/Header.
     pub fn header(&mut self, seq: u32, stamp_ns: u64, frame: &str) {
@@ -235,6 +236,24 @@ impl<'a> Reader<'a> {
 pub struct GoalId {
     pub stamp_ns: u64,
     pub id: String,
+}
+
+/// actionlib_msgs/GoalID: what a cancel carries (stamp 0 and an empty id: every goal).
+pub fn encode_goal_id(goal: &GoalId) -> Vec<u8> {
+    let mut w = Writer::default();
+    w.time(goal.stamp_ns);
+    w.string(&goal.id);
+    w.0
+}
+
+pub fn decode_goal_id(b: &[u8]) -> Result<GoalId, DecodeError> {
+    let mut r = Reader::new(GOAL_ID.name, b);
+    let goal = GoalId {
+        stamp_ns: r.time("stamp")?,
+        id: r.string("id")?,
+    };
+    r.finish()?;
+    Ok(goal)
 }
 
 /// control_msgs/FollowJointTrajectoryActionGoal (no tolerances: the controller's defaults apply).
