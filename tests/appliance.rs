@@ -854,6 +854,128 @@ async fn a_log_that_cannot_be_written_stops_the_robot_with_the_error() {
     assert_eq!((outcome.handed_over, outcome.removed.len()), (None, 0));
 }
 
+/// Every Fetch controller is a SimpleActionServer: it recalls a goal stamped earlier than the last
+/// one it accepted from any client. Another client's goal stamped with ROS (wall-clock) time comes
+/// first; the episode's goals, stamped the same way, are still accepted. (Stamped with the time
+/// since the appliance started, as they once were, every one would be recalled.)
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn goals_are_accepted_after_another_clients_goal_and_an_older_one_is_recalled() {
+    let mut spec = DemoSpec::new(ASKING_SEED, 17540, log("stamps")).unwrap();
+    // The appliance routes, so the other client reaches the robot through it.
+    spec.config.zenoh.mode = "router".into();
+    spec.faults.start_after_ms = 700;
+    let episode = tokio::spawn(demo_episode(spec));
+    // A client's first connect must find the router listening.
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let other = ZenohSettings {
+        mode: "client".into(),
+        ..ZenohSettings::peer_connecting_to("tcp/127.0.0.1:17540")
+    }
+    .open()
+    .await
+    .unwrap();
+    let results = other
+        .declare_subscriber(keys::ros_pattern("", &keys::ARM.result_topic()))
+        .await
+        .unwrap();
+    // Once the robot is up (its first joint state reaches us), send two goals.
+    let states = other
+        .declare_subscriber(keys::ros_pattern("", keys::JOINT_STATES))
+        .await
+        .unwrap();
+    tokio::time::timeout(Duration::from_secs(10), states.recv_async())
+        .await
+        .expect("the robot comes up")
+        .unwrap();
+    let motion = invigorate_motion::default_planner();
+    let stay = invigorate_msg::JointTrajectory {
+        joint_names: motion.kin.joint_names(),
+        points: vec![invigorate_msg::TrajectoryPoint {
+            positions: motion.kin.cfg.poses.tuck.to_vec(),
+            velocities: vec![0.0; 7],
+            accelerations: vec![0.0; 7],
+            time_from_start: 0.1,
+        }],
+    };
+    let now = invigorate::runtime::Clock::wall().now_ns();
+    let goal_key = keys::ros_key(keys::ARM.goal, "", &keys::ARM.goal_topic());
+    for (stamp, id) in [(now, "other-1"), (now - 3_600_000_000_000, "other-2")] {
+        let g = ros1::GoalId {
+            stamp_ns: stamp,
+            id: id.into(),
+        };
+        other
+            .put(&goal_key, ros1::encode_trajectory_goal(&g, &stay))
+            .await
+            .unwrap();
+        let r = tokio::time::timeout(Duration::from_secs(5), async {
+            loop {
+                let s = results.recv_async().await.unwrap();
+                let o = ros1::decode_trajectory_result(&s.payload().to_bytes()).unwrap();
+                if o.goal.id == id {
+                    return o;
+                }
+            }
+        })
+        .await
+        .expect("a result for the other client's goal");
+        let want = if id == "other-1" {
+            ros1::status::SUCCEEDED
+        } else {
+            ros1::status::RECALLED
+        };
+        assert_eq!(r.status, want, "{id}: {r:?}");
+    }
+    let (report, outcome, target) = episode.await.unwrap().unwrap();
+    assert_handed_over(&report, &outcome, target);
+}
+
+/// The arm controller aborts: a safe stop naming the status and the controller's error, the robot
+/// stopped (cancels on every trajectory controller), nothing handed over.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_aborted_goal_is_a_safe_stop_naming_the_status() {
+    let watcher = ZenohSettings {
+        listen: vec!["tcp/127.0.0.1:17542".into()],
+        ..Default::default()
+    }
+    .open()
+    .await
+    .unwrap();
+    let cancels = watcher
+        .declare_subscriber(keys::ros_pattern("", &keys::ARM.cancel_topic()))
+        .await
+        .unwrap();
+    let mut spec = DemoSpec::new(ASKING_SEED, 17541, log("aborted")).unwrap();
+    spec.faults.abort_arm = true;
+    spec.config.zenoh.connect = vec!["tcp/127.0.0.1:17542".into()];
+    let (report, outcome, _) = demo_episode(spec).await.unwrap();
+    assert_eq!(
+        report.end,
+        EpisodeEnd::SafeStop(
+            "arm_controller/follow_joint_trajectory: ABORTED (status 4), error code -4: \
+             path tolerance violated"
+                .into()
+        )
+    );
+    assert_eq!(outcome.handed_over, None);
+    let cancel = cancels
+        .try_recv()
+        .unwrap()
+        .expect("the arm's goals cancelled");
+    assert_eq!(
+        ros1::decode_goal_id(&cancel.payload().to_bytes()).unwrap(),
+        ros1::GoalId {
+            stamp_ns: 0,
+            id: String::new()
+        }
+    );
+    let events = record::read_events(&report.log).unwrap();
+    assert!(events
+        .last()
+        .unwrap()
+        .starts_with("end: SafeStop(\"arm_controller"));
+}
+
 /// A camera that sends nothing is named as the reason no percept came, within perceive's deadline;
 /// nothing moves; the joint states' rate is reported against the graph file's 100 Hz.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -61,7 +61,36 @@ pub struct SimFaults {
     pub camera_off: bool,
     /// The robot comes up this long after the appliance (it neither listens nor publishes before).
     pub start_after_ms: u64,
+    /// The arm controller aborts every goal (PATH_TOLERANCE_VIOLATED).
+    pub abort_arm: bool,
 }
+
+/// actionlib's SimpleActionServer rule, which every Fetch controller runs: a goal stamped earlier
+/// than the last one it accepted, from any client, is not executed but RECALLED; a zero stamp is
+/// replaced by the server's own time.
+#[derive(Debug, Default)]
+struct Admission {
+    last_ns: u64,
+}
+
+impl Admission {
+    fn admit(&mut self, goal: &ros1::GoalId, now_ns: u64) -> bool {
+        let stamp = if goal.stamp_ns == 0 {
+            now_ns
+        } else {
+            goal.stamp_ns
+        };
+        let ok = stamp >= self.last_ns;
+        if ok {
+            self.last_ns = stamp;
+        }
+        ok
+    }
+}
+
+/// What the SimpleActionServer says of a goal it would not take.
+const RECALLED_TEXT: &str =
+    "This goal was canceled because another goal was received by the simple action server";
 
 /// What happened on the simulated side, for tests and the demo's summary.
 #[derive(Clone, Debug, Default)]
@@ -175,6 +204,17 @@ impl SimRobot {
         // The camera at 20 Hz, joint states at 100 Hz (what the Fetch's drivers publish at).
         let mut ticker = tokio::time::interval(Duration::from_millis(50));
         let mut joint_ticker = tokio::time::interval(Duration::from_millis(10));
+        let (mut arm_admission, mut head_admission, mut gripper_admission) = (
+            Admission::default(),
+            Admission::default(),
+            Admission::default(),
+        );
+        let recalled = |goal| ActionOutcome {
+            goal,
+            status: status::RECALLED,
+            text: RECALLED_TEXT.into(),
+            error_code: 0,
+        };
         loop {
             tokio::select! {
                 _ = stop.changed() => break,
@@ -196,6 +236,15 @@ impl SimRobot {
                     if self.faults.silent_arm {
                         continue;
                     }
+                    if !arm_admission.admit(&goal, self.clock.now_ns()) {
+                        session.put(result_key(keys::ARM), ros1::encode_trajectory_result(&recalled(goal))).await.map_err(|e| anyhow::anyhow!("{e}"))?;
+                        continue;
+                    }
+                    if self.faults.abort_arm {
+                        let o = ActionOutcome { goal, status: status::ABORTED, text: "path tolerance violated".into(), error_code: -4 };
+                        session.put(result_key(keys::ARM), ros1::encode_trajectory_result(&o)).await.map_err(|e| anyhow::anyhow!("{e}"))?;
+                        continue;
+                    }
                     if let Some(last) = traj.points.last() {
                         self.arm = std::array::from_fn(|i| last.positions[i]);
                     }
@@ -211,11 +260,20 @@ impl SimRobot {
                 }
                 Ok(s) = head.recv_async() => {
                     let Ok((goal, _)) = ros1::decode_trajectory_goal(&s.payload().to_bytes()) else { continue };
-                    let o = ActionOutcome { goal, status: status::SUCCEEDED, text: String::new(), error_code: 0 };
+                    let o = if head_admission.admit(&goal, self.clock.now_ns()) {
+                        ActionOutcome { goal, status: status::SUCCEEDED, text: String::new(), error_code: 0 }
+                    } else {
+                        recalled(goal)
+                    };
                     session.put(result_key(keys::HEAD), ros1::encode_trajectory_result(&o)).await.map_err(|e| anyhow::anyhow!("{e}"))?;
                 }
                 Ok(s) = gripper.recv_async() => {
                     let Ok((goal, position, _)) = ros1::decode_gripper_goal(&s.payload().to_bytes()) else { continue };
+                    if !gripper_admission.admit(&goal, self.clock.now_ns()) {
+                        let g = ros1::GripperState { position: 0.0, effort: 0.0, stalled: false, reached_goal: false };
+                        session.put(result_key(keys::GRIPPER), ros1::encode_gripper_result(&recalled(goal), &g)).await.map_err(|e| anyhow::anyhow!("{e}"))?;
+                        continue;
+                    }
                     let closing = position < 0.05;
                     if closing {
                         self.held = self.object_at_gripper();

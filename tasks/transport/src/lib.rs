@@ -16,7 +16,7 @@ pub enum TransportError {
     Zenoh(String),
     #[error("{controller}: no result within {after_ms} ms (goal cancelled, robot stopped)")]
     Timeout { controller: String, after_ms: u64 },
-    #[error("{controller}: failed with status {status}, error code {code}: {text}")]
+    #[error("{controller}: {} (status {status}), error code {code}: {text}", ros1::status::name(*status))]
     ControllerFailed {
         controller: String,
         status: u8,

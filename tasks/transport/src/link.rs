@@ -37,6 +37,10 @@ pub struct RobotLink {
     namespace: String,
     timeout: Duration,
     results: HashMap<&'static str, Subscriber<FifoChannelHandler<Sample>>>,
+    /// Goal ids are `invigorate-{link}-{n}`: `link` the epoch nanoseconds the link was made at, so
+    /// a later episode's goals never share an id with an earlier one's (actionlib tracks goals by
+    /// id, and a stale result would otherwise match).
+    link_id: u64,
     next_goal: u64,
 }
 
@@ -63,6 +67,9 @@ impl RobotLink {
             namespace: namespace.to_string(),
             timeout,
             results,
+            link_id: std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_nanos() as u64),
             next_goal: 0,
         })
     }
@@ -71,7 +78,7 @@ impl RobotLink {
         self.next_goal += 1;
         GoalId {
             stamp_ns,
-            id: format!("invigorate-{}", self.next_goal),
+            id: format!("invigorate-{}-{}", self.link_id, self.next_goal),
         }
     }
 

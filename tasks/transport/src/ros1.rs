@@ -60,12 +60,35 @@ pub const STRING: RosType = RosType {
 };
 
 /// actionlib_msgs/GoalStatus codes.
+/// actionlib_msgs/GoalStatus values.
 pub mod status {
+    pub const PENDING: u8 = 0;
     pub const ACTIVE: u8 = 1;
     pub const PREEMPTED: u8 = 2;
     pub const SUCCEEDED: u8 = 3;
     pub const ABORTED: u8 = 4;
     pub const REJECTED: u8 = 5;
+    pub const PREEMPTING: u8 = 6;
+    pub const RECALLING: u8 = 7;
+    pub const RECALLED: u8 = 8;
+    pub const LOST: u8 = 9;
+
+    /// The constant's name, as actionlib_msgs/GoalStatus spells it.
+    pub fn name(s: u8) -> &'static str {
+        match s {
+            PENDING => "PENDING",
+            ACTIVE => "ACTIVE",
+            PREEMPTED => "PREEMPTED",
+            SUCCEEDED => "SUCCEEDED",
+            ABORTED => "ABORTED",
+            REJECTED => "REJECTED",
+            PREEMPTING => "PREEMPTING",
+            RECALLING => "RECALLING",
+            RECALLED => "RECALLED",
+            LOST => "LOST",
+            _ => "an unknown status",
+        }
+    }
 }
 
 #[derive(Debug, thiserror::Error, PartialEq)]
