@@ -461,8 +461,19 @@ async fn a_camera_image_over_zenoh_reaches_the_detector_intact() {
         data: bgr,
     });
     let key = keys::ros_key(ros1::IMAGE, "", keys::HEAD_CAMERA_IMAGE);
-    robot.put(&key, msg[..1000].to_vec()).await.unwrap();
-    robot.put(&key, msg).await.unwrap();
+    // Blocking, not Zenoh's default of dropping when the queue is full: this test is about the
+    // bytes, and on a loaded machine a 5.5 MB put may otherwise be dropped.
+    let block = zenoh::qos::CongestionControl::Block;
+    robot
+        .put(&key, msg[..1000].to_vec())
+        .congestion_control(block)
+        .await
+        .unwrap();
+    robot
+        .put(&key, msg)
+        .congestion_control(block)
+        .await
+        .unwrap();
 
     let recv = || async {
         let s = tokio::time::timeout(Duration::from_secs(10), sub.recv_async())
@@ -1325,4 +1336,274 @@ async fn a_shutdown_during_a_motion_cancels_it_within_a_second_and_closes_the_lo
     );
     let (_, steps) = record::read(&report.log).unwrap();
     assert_eq!(steps, report.steps);
+}
+
+/// The robot dies on its first arm goal (its Zenoh session closes mid-motion). The appliance waits
+/// for that trajectory's duration plus the margin (1 s here), no longer, then cancels the goal it
+/// sent (seen by a third peer, as the bridge would relay it to the controller) and stops.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_robot_killed_mid_motion_is_a_safe_stop_within_the_motion_and_margin_and_cancelled() {
+    let watcher = ZenohSettings {
+        listen: vec!["tcp/127.0.0.1:17544".into()],
+        ..Default::default()
+    }
+    .open()
+    .await
+    .unwrap();
+    let goals = watcher
+        .declare_subscriber(keys::ros_pattern("", &keys::ARM.goal_topic()))
+        .await
+        .unwrap();
+    let cancels = watcher
+        .declare_subscriber(keys::ros_pattern("", &keys::ARM.cancel_topic()))
+        .await
+        .unwrap();
+    let mut spec = DemoSpec::new(ASKING_SEED, 17543, log("robot-killed")).unwrap();
+    spec.faults.die_at_arm_goal = Some(1);
+    for t in &mut spec.config.tasks {
+        if t.kind.as_str() == "robot" {
+            t.deadline_ms = 1000;
+        }
+    }
+    spec.config.zenoh.connect = vec!["tcp/127.0.0.1:17544".into()];
+    let episode = tokio::spawn(demo_episode(spec));
+    let goal = tokio::time::timeout(Duration::from_secs(30), goals.recv_async())
+        .await
+        .expect("an arm goal")
+        .unwrap();
+    let sent = std::time::Instant::now();
+    let (goal_id, trajectory) = ros1::decode_trajectory_goal(&goal.payload().to_bytes()).unwrap();
+    let duration = trajectory.points.last().unwrap().time_from_start;
+    let deadline = Duration::from_secs_f64(duration) + Duration::from_millis(1000);
+    let cancel = tokio::time::timeout(deadline + Duration::from_secs(2), cancels.recv_async())
+        .await
+        .expect("a cancel of the arm's goal")
+        .unwrap();
+    let cancelled_after = sent.elapsed();
+    assert_eq!(
+        ros1::decode_goal_id(&cancel.payload().to_bytes()).unwrap(),
+        goal_id
+    );
+    // Not cut short, and not much later than the deadline (transport and scheduling).
+    assert!(
+        cancelled_after >= deadline - Duration::from_millis(50)
+            && cancelled_after < deadline + Duration::from_millis(700),
+        "cancelled {cancelled_after:?} after the goal; its deadline {deadline:?}"
+    );
+    let (report, outcome, _) = episode.await.unwrap().unwrap();
+    let _ = watcher.close().await;
+    let EpisodeEnd::SafeStop(why) = &report.end else {
+        panic!("{:?}", report.end)
+    };
+    assert_eq!(
+        why,
+        &format!(
+            "arm_controller/follow_joint_trajectory: no result within {} ms (goal cancelled, robot stopped)",
+            deadline.as_millis()
+        )
+    );
+    assert_eq!(outcome.handed_over, None);
+    let full = record::read_log(&report.log).unwrap();
+    assert_eq!(
+        full.robot.last().unwrap().failed.as_deref(),
+        Some(why.as_str())
+    );
+}
+
+/// A target beyond the arm's reach: no motion is sent for it, and the episode stops naming it.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_target_out_of_the_arm_s_reach_is_a_safe_stop_naming_it() {
+    let mut spec = DemoSpec::new(ASKING_SEED, 17545, log("out-of-reach")).unwrap();
+    // The target 1.2 m in front of the robot (past the table's far edge, in view, beyond the arm: IK
+    // gives up at 1.15 m), at the table's height, nothing on it or under it.
+    spec.arrange = Some(Box::new(|scene, target| {
+        for o in &mut scene.objects {
+            o.rests_on.retain(|&p| p != target);
+        }
+        let z = scene.table.height;
+        let o = scene.objects.iter_mut().find(|o| o.id == target).unwrap();
+        (o.x, o.y, o.z) = (1.2, 0.0, z);
+        o.rests_on.clear();
+    }));
+    let (report, outcome, target) = demo_episode(spec).await.unwrap();
+    let EpisodeEnd::SafeStop(why) = &report.end else {
+        panic!("{:?}", report.end)
+    };
+    assert!(
+        why.starts_with(&format!("no motion to object {target}: ")),
+        "{why}"
+    );
+    assert_eq!(outcome.handed_over, None);
+    let full = record::read_log(&report.log).unwrap();
+    assert!(matches!(
+        &full.acts.last().unwrap().output,
+        ActPlan::NoMotion { object, .. } if *object == target
+    ));
+}
+
+/// An empty table: the robot says it sees nothing, and nothing moves.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_empty_table_is_said_and_nothing_moves() {
+    let listener = ZenohSettings {
+        listen: vec!["tcp/127.0.0.1:17547".into()],
+        ..Default::default()
+    }
+    .open()
+    .await
+    .unwrap();
+    let said = listener
+        .declare_subscriber(keys::ros_pattern("", keys::SAY))
+        .await
+        .unwrap();
+    let goals = listener
+        .declare_subscriber(keys::ros_pattern("", &keys::ARM.goal_topic()))
+        .await
+        .unwrap();
+    let mut spec = DemoSpec::new(ASKING_SEED, 17546, log("empty-table")).unwrap();
+    spec.config.zenoh.connect = vec!["tcp/127.0.0.1:17547".into()];
+    spec.arrange = Some(Box::new(|scene, _| scene.objects.clear()));
+    let (report, outcome, _) = demo_episode(spec).await.unwrap();
+    assert_eq!(report.end, EpisodeEnd::NothingSeen);
+    let s = tokio::time::timeout(Duration::from_secs(5), said.recv_async())
+        .await
+        .unwrap()
+        .unwrap();
+    assert_eq!(
+        ros1::decode_string(&s.payload().to_bytes()).unwrap(),
+        "I don't see anything on the table."
+    );
+    assert!(goals.try_recv().unwrap().is_none());
+    assert_eq!((outcome.handed_over, outcome.removed.len()), (None, 0));
+    let full = record::read_log(&report.log).unwrap();
+    assert!(full.acts.is_empty() && full.robot.is_empty() && full.steps.is_empty());
+    let _ = listener.close().await;
+}
+
+/// The head camera sends one frame and then nothing: the episode stops within the camera's
+/// deadline, naming the camera, before anything moves for a stale frame.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_camera_that_stops_after_its_first_frame_is_a_safe_stop_naming_it() {
+    let mut config = invigorate::appliance::ApplianceConfig::load(None).unwrap();
+    config.zenoh.listen = vec!["tcp/127.0.0.1:17548".into()];
+    for t in &mut config.tasks {
+        match t.kind.as_str() {
+            "perceive" => t.deadline_ms = 900,
+            "camera_in" => t.deadline_ms = 300,
+            _ => {}
+        }
+    }
+    let appliance = config.zenoh.open().await.unwrap();
+    let mut robot = invigorate::standin::photo_robot::PhotoRobot::new(
+        image::RgbImage::from_pixel(640, 480, image::Rgb([120, 110, 100])),
+        Some(vec![]),
+    );
+    robot.camera.frames = Some(1);
+    let ns = config.zenoh.bridge_namespace.clone();
+    let (robot_session, stop, task) = robot.spawn(17548, ns).await.unwrap();
+    let started = std::time::Instant::now();
+    let report = CameraRun::new(config, detector(), "pass me the apple", log("one-frame"))
+        .run(appliance.clone())
+        .await
+        .unwrap();
+    let took = started.elapsed();
+    let _ = stop.send(true);
+    task.await.unwrap().unwrap();
+    let EpisodeEnd::SafeStop(why) = &report.end else {
+        panic!("{:?}", report.end)
+    };
+    assert!(
+        why.starts_with("no percept within the deadline: camera sent no frame for ")
+            && why.ends_with(" s (its deadline 300 ms)"),
+        "{why}"
+    );
+    // Waiting for the robot, getting ready (its motions are instant here), then one perceive deadline.
+    assert!(took < Duration::from_secs(4), "{took:?}");
+    assert!(report.steps.is_empty());
+    let full = record::read_log(&report.log).unwrap();
+    assert!(full.acts.is_empty());
+    let _ = robot_session.close().await;
+    let _ = appliance.close().await;
+}
+
+/// The robot on a second host: `invigorate sim-robot` (motions at 0.3 of their duration) in a
+/// network namespace of its own, reached over a veth pair. 300 ms into the first arm motion the
+/// link goes down for 2 s, then up again. The episode completes (or stops safely), the log is
+/// complete, and nothing hangs.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_robot_link_cut_for_2_s_and_restored_completes_or_stops_safely() {
+    let Some(ns) = NetNs::create(2) else { return };
+    let watcher = ZenohSettings {
+        listen: vec!["tcp/127.0.0.1:17550".into()],
+        ..Default::default()
+    }
+    .open()
+    .await
+    .unwrap();
+    let goals = watcher
+        .declare_subscriber(keys::ros_pattern("", &keys::ARM.goal_topic()))
+        .await
+        .unwrap();
+    let endpoint = "tcp/10.201.2.1:17549";
+    let mut spec = DemoSpec::new(ASKING_SEED, 17549, log("link-cut")).unwrap();
+    spec.robot_elsewhere = true;
+    spec.listen_also = vec![endpoint.into()];
+    spec.config.zenoh.connect = vec!["tcp/127.0.0.1:17550".into()];
+    let episode = tokio::spawn(demo_episode(spec));
+    let mut robot = Child(
+        std::process::Command::new("ip")
+            .args(["netns", "exec", &ns.name, env!("CARGO_BIN_EXE_invigorate")])
+            .args(["sim-robot", "--seed", &ASKING_SEED.to_string()])
+            .args(["--connect", endpoint, "--pace", "0.3"])
+            .stdout(std::process::Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
+    tokio::time::timeout(Duration::from_secs(60), goals.recv_async())
+        .await
+        .expect("an arm goal")
+        .unwrap();
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let ip = |state: &str| {
+        let s = std::process::Command::new("ip")
+            .args(["link", "set", &ns.here, state])
+            .status()
+            .unwrap();
+        assert!(s.success(), "ip link set {} {state}", ns.here);
+    };
+    ip("down");
+    tokio::time::sleep(Duration::from_secs(2)).await;
+    assert!(!episode.is_finished(), "the cut came after the episode");
+    ip("up");
+    let (report, _, target) = tokio::time::timeout(Duration::from_secs(120), episode)
+        .await
+        .expect("the episode ends")
+        .unwrap()
+        .unwrap();
+    // The robot's side of the story, printed as it exits on SIGTERM.
+    sigterm(robot.0.id());
+    let mut out = String::new();
+    std::io::Read::read_to_string(robot.0.stdout.as_mut().unwrap(), &mut out).unwrap();
+    let _ = robot.0.wait();
+    let robot_side: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(robot_side["target"], target);
+    match &report.end {
+        EpisodeEnd::HandedOver(id) => {
+            assert_eq!(*id, target);
+            assert_eq!(robot_side["outcome"]["handed_over"], target);
+        }
+        EpisodeEnd::SafeStop(why) => assert!(why.contains("no result within"), "{why}"),
+        other => panic!("{other:?}"),
+    }
+    let events = record::read_events(&report.log).unwrap();
+    assert!(events.last().unwrap().starts_with("end: "), "{events:?}");
+    let _ = watcher.close().await;
+}
+
+/// SIGTERM to a child process, as `kill` sends it.
+fn sigterm(pid: u32) {
+    let s = std::process::Command::new("kill")
+        .args(["-TERM", &pid.to_string()])
+        .status()
+        .unwrap();
+    assert!(s.success());
 }

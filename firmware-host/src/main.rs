@@ -6,7 +6,7 @@ mod cli;
 
 use cli::{
     bench, demo, detect, ground, latency, monitor, motion, obs_model, plan, replay, run, serve,
-    weights,
+    sim_robot, weights,
 };
 
 #[derive(Parser)]
@@ -30,6 +30,9 @@ enum Cmd {
     /// Run one task of the graph in its own process (the graph file gives it a host): perception on
     /// a GPU box, planning and control on the robot.
     Serve(serve::ServeArgs),
+    /// The demo's simulated Fetch, table and person as a process of its own, for an appliance
+    /// elsewhere (motions in real time by default).
+    SimRobot(sim_robot::SimRobotArgs),
     /// Show the appliance's monitoring stream (belief, decisions, questions, health) live.
     Monitor(monitor::MonitorArgs),
     /// Latency of the task graph: camera frame in -> action out, per task, and peak memory.
@@ -71,6 +74,7 @@ fn main() {
         Cmd::Ground(c) => ground::run(c),
         Cmd::Run(a) => runtime().block_on(run::run(a)),
         Cmd::Serve(a) => runtime().block_on(serve::run(a)),
+        Cmd::SimRobot(a) => runtime().block_on(sim_robot::run(a)),
         Cmd::Monitor(a) => runtime().block_on(monitor::run_monitor(a)),
         Cmd::Replay(a) => replay::run_replay(a),
         Cmd::Latency(a) => runtime().block_on(latency::run(a)),

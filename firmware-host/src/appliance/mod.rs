@@ -115,6 +115,8 @@ impl ApplianceConfig {
 pub enum EpisodeEnd {
     HandedOver(u32),
     GaveUp,
+    /// The camera shows no object on the table: said, and nothing moved for it.
+    NothingSeen,
     StepLimit,
     /// Stopped safely: the reason (a controller timeout, no percept, a silent person, shutdown).
     SafeStop(String),
@@ -294,7 +296,8 @@ pub(crate) async fn camera_perceive_task(
                     p,
                     r.map(|(observation, frame)| Perceived {
                         step: req.step,
-                        stamp_ns: frame.stamp_ns,
+                        // Valid from the older of image and cloud: both must postdate the motion.
+                        stamp_ns: frame.valid_from_ns().unwrap_or(frame.stamp_ns),
                         observation,
                         picture: Some(frame.rgb.clone()),
                         stages: vec![
@@ -353,7 +356,7 @@ pub async fn run_episode(
         let s = session.clone();
         let key = keys::ros_key(ros1::STRING, &cfg.zenoh.bridge_namespace, keys::SAY);
         async move {
-            s.put(key, ros1::encode_string(&text))
+            invigorate_transport::qos::put_control(&s, key, ros1::encode_string(&text))
                 .await
                 .map_err(|e| anyhow::anyhow!("speech out: {e}"))
         }
@@ -639,10 +642,9 @@ pub async fn run_episode(
                 Err(e) => log_line(&mut rec, format!("  head: cannot look at {p:?}: {e}")),
             }
         }
-        if let Some(e) = execute(&mut link, &cmds, &clock, &setup.shutdown, close_below)
-            .await
-            .failed
-        {
+        let ready = execute(&mut link, &cmds, &clock, &setup.shutdown, close_below).await;
+        let _ = rec.robot(clock.now_ns(), &ready);
+        if let Some(e) = ready.failed {
             log_line(&mut rec, format!("  getting ready: {e}"));
             cannot_start = Some(format!("getting ready: {e}"));
         }
@@ -782,6 +784,11 @@ pub async fn run_episode(
             objects: obs.objects.clone(),
         })
         .await;
+        if obs.objects.is_empty() {
+            log_line(&mut rec, "  nothing on the table to hand over".into());
+            say(NOTHING_SEEN.into()).await?;
+            break 'episode EpisodeEnd::NothingSeen;
+        }
         let input = PlanInput::Percept {
             observation: obs.clone(),
         };
@@ -914,7 +921,9 @@ pub async fn run_episode(
             };
             let act_ms = t_act.elapsed().as_secs_f64() * 1e3;
             let act_deadline = graph.task(TaskKind::Act).deadline_ms;
-            if act_ms > act_deadline as f64 {
+            // Measured on the wall clock; a driven clock's run (compared byte for byte) has no
+            // wall-clock overruns in its log, as plan's, timed on the driven clock, has none.
+            if act_ms > act_deadline as f64 && !clock.is_driven() {
                 log_line(
                     &mut rec,
                     format!("health: act took {act_ms:.1} ms, over its {act_deadline} ms deadline"),
@@ -1182,6 +1191,9 @@ pub async fn run_episode(
         log: setup.log,
     })
 }
+
+/// What the robot says when the camera shows no object.
+pub const NOTHING_SEEN: &str = "I don't see anything on the table.";
 
 /// One step of a deterministic task (plan, act). A panic is the reason the episode stops: run again
 /// on the same input it would fail again, so it is not restarted.

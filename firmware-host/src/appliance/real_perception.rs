@@ -17,6 +17,7 @@ use invigorate_vision::nanodet::{labels::COCO, rescore, Detector};
 use invigorate_vision::pool::iou;
 use invigorate_vision::{colour, stacking, ObjectPool, Proposal};
 use nalgebra::{Isometry3, Point3};
+use zenoh::bytes::ZBytes;
 
 /// What the perception stand-ins are, for logs and the readiness message.
 pub const STAND_INS: &str =
@@ -28,7 +29,7 @@ pub const OPTICAL_FRAME: &str = "head_camera_rgb_optical_frame";
 /// One camera frame: the colour image, the registered cloud (if one came) already in the base frame.
 #[derive(Clone)]
 pub struct CameraFrame {
-    /// Time of validity (appliance clock) of the image.
+    /// When the image was taken (its header's stamp; see `taken_at`).
     pub stamp_ns: u64,
     pub rgb: Arc<RgbImage>,
     pub cloud: Option<Arc<PointCloud>>,
@@ -110,10 +111,10 @@ fn cloud_in_base(
 /// the camera streams faster than perception asks, and only the newest frame is ever used.
 #[derive(Clone)]
 pub struct RawFrame {
-    /// Time of validity (appliance clock) of the image.
+    /// When the image was taken (its header's stamp; see `taken_at`).
     pub stamp_ns: u64,
     pub image: zenoh::bytes::ZBytes,
-    /// The newest cloud message, when it arrived, and `[pan, tilt, torso]` then.
+    /// The newest cloud message, when it was taken, and `[pan, tilt, torso]` when it arrived.
     pub cloud: Option<(u64, zenoh::bytes::ZBytes, Option<[f64; 3]>)>,
 }
 
@@ -150,8 +151,31 @@ impl RawFrame {
     }
 }
 
+/// When a camera message was taken: its header's stamp (the camera driver's clock, the robot's ROS
+/// time), or where the driver leaves it zero, when it arrived here. Comparing it with the end of a
+/// motion (this host's clock) needs the two clocks synchronised, as ROS itself does (chrony/NTP on
+/// the Fetch and the appliance's host).
+fn taken_at(msg: &'static str, payload: &ZBytes, arrived_ns: u64, unstamped: &mut bool) -> u64 {
+    // Only the header's first 12 bytes: a large payload may arrive in fragments, and joining them
+    // would copy megabytes.
+    let mut head = [0u8; 12];
+    let n = std::io::Read::read_exact(&mut payload.reader(), &mut head).map_or(0, |_| head.len());
+    match invigorate_transport::ros1::header_stamp(msg, &head[..n]) {
+        Ok(t) if t > 0 => t,
+        _ => {
+            if !std::mem::replace(unstamped, true) {
+                eprintln!("camera-in: {msg} without a header stamp; using its arrival time");
+            }
+            arrived_ns
+        }
+    }
+}
+
 /// Camera-in on a real robot: the newest head-camera image and the newest cloud, undecoded, with when
-/// they arrived (`RawFrame`). Runs until the subscriptions end (the supervisor decides what then).
+/// they were taken (`RawFrame`). Each subscription holds only the newest message (a ring of one), so
+/// a camera faster than perception never grows a queue nor stalls Zenoh's receive path, which also
+/// carries the controllers' results. Runs until the subscriptions end (the supervisor decides what
+/// then).
 pub async fn camera_in(
     session: zenoh::Session,
     namespace: String,
@@ -162,7 +186,12 @@ pub async fn camera_in(
     meter: Arc<crate::runtime::InputMeter>,
 ) {
     use invigorate_transport::keys;
-    let sub = |topic: &str| session.declare_subscriber(keys::ros_pattern(&namespace, topic));
+    use invigorate_transport::ros1::{IMAGE, POINT_CLOUD2};
+    let sub = |topic: &str| {
+        session
+            .declare_subscriber(keys::ros_pattern(&namespace, topic))
+            .with(zenoh::handlers::RingChannel::new(1))
+    };
     let (images, clouds) = match (
         sub(keys::HEAD_CAMERA_IMAGE).await,
         sub(keys::HEAD_CAMERA_POINTS).await,
@@ -172,6 +201,7 @@ pub async fn camera_in(
     };
     let mut cloud = None;
     let mut n = 0;
+    let mut unstamped = false;
     loop {
         tokio::select! {
             Ok(s) = images.recv_async() => {
@@ -180,14 +210,18 @@ pub async fn camera_in(
                 if panic_at_frame == Some(n) {
                     panic!("injected camera-in fault at image {n}");
                 }
+                let image = s.payload().clone();
+                let stamp_ns = taken_at(IMAGE.name, &image, clock.now_ns(), &mut unstamped);
                 let _ = frames.send(Some(RawFrame {
-                    stamp_ns: clock.now_ns(),
-                    image: s.payload().clone(),
+                    stamp_ns,
+                    image,
                     cloud: cloud.clone(),
                 }));
             },
             Ok(s) = clouds.recv_async() => {
-                cloud = Some((clock.now_ns(), s.payload().clone(), *head.borrow()));
+                let bytes = s.payload().clone();
+                let at = taken_at(POINT_CLOUD2.name, &bytes, clock.now_ns(), &mut unstamped);
+                cloud = Some((at, bytes, *head.borrow()));
             }
             else => break,
         }

@@ -12,6 +12,7 @@ pub mod plan;
 pub mod replay;
 pub mod run;
 pub mod serve;
+pub mod sim_robot;
 pub mod weights;
 
 /// The process's peak resident memory (VmHWM), in MB, where /proc tells it.

@@ -8,8 +8,8 @@ use std::time::Duration;
 
 use image::RgbImage;
 use invigorate_motion::Kinematics;
-use invigorate_transport::keys;
 use invigorate_transport::ros1::{self, status, ActionOutcome, PointCloud};
+use invigorate_transport::{keys, qos};
 
 pub struct PhotoRobot {
     pub photo: RgbImage,
@@ -20,6 +20,40 @@ pub struct PhotoRobot {
     /// Table surface seen in the photo (base frame): x from the far edge at the image top to the near
     /// edge at the bottom, y from left to right, everything at height z.
     pub table: TablePlane,
+    pub camera: CameraTiming,
+    /// How long each controller takes to answer a goal.
+    pub result_delay: Duration,
+    /// The capture stamp of every frame sent, in order (what a test checks percepts against).
+    pub frames_sent: std::sync::Arc<std::sync::Mutex<Vec<u64>>>,
+}
+
+/// How the stand-in head camera streams.
+#[derive(Clone, Copy, Debug)]
+pub struct CameraTiming {
+    /// One image and one cloud every `period`.
+    pub period: Duration,
+    /// Each frame was taken this long before it is sent (the driver's and the bridge's latency):
+    /// its header stamp is the time of capture, as a real camera driver's is.
+    pub age: Duration,
+    /// The camera stops after this many frames (None: it never does).
+    pub frames: Option<u64>,
+}
+
+impl Default for CameraTiming {
+    fn default() -> Self {
+        CameraTiming {
+            period: Duration::from_millis(200),
+            age: Duration::ZERO,
+            frames: None,
+        }
+    }
+}
+
+/// Now, as ROS time on the robot: nanoseconds since the Unix epoch.
+fn ros_now_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -111,13 +145,26 @@ impl PhotoRobot {
                     .map_err(|e| anyhow::anyhow!("{e}"))
             }
         };
-        let (image, cloud) = camera_messages(&self.photo, &self.table);
+        // A controller's result, `result_delay` after its goal; the camera and joint states go on
+        // meanwhile, as on the robot.
+        let delay = self.result_delay;
+        let reply = |key: String, payload: Vec<u8>| {
+            let s = session.clone();
+            tokio::spawn(async move {
+                tokio::time::sleep(delay).await;
+                let _ = qos::put_control(&s, key, payload).await;
+            });
+        };
+        let (mut image, mut cloud) = camera_messages(&self.photo, &self.table);
         let mut arm_q = self.kin.cfg.poses.tuck;
         let mut torso = self.kin.cfg.poses.tuck_torso;
         let mut head_q = [0.0, 0.8];
-        // The camera at 5 Hz (a 5.5 MB image and a 1.8 MB cloud each), joint states at 100 Hz.
-        let mut ticker = tokio::time::interval(Duration::from_millis(200));
+        // The camera at 5 Hz by default (a photo's image and a cloud of a 16th of its bytes each),
+        // joint states at 100 Hz.
+        let mut ticker = tokio::time::interval(self.camera.period);
+        ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
         let mut joint_ticker = tokio::time::interval(Duration::from_millis(10));
+        let mut sent = 0u64;
         let ok = |goal| ActionOutcome {
             goal,
             status: status::SUCCEEDED,
@@ -127,10 +174,15 @@ impl PhotoRobot {
         loop {
             tokio::select! {
                 _ = stop.changed() => break,
-                _ = ticker.tick() => {
+                _ = ticker.tick(), if self.camera.frames.is_none_or(|n| sent < n) => {
                     let ns = &namespace;
-                    put(keys::ros_key(ros1::POINT_CLOUD2, ns, keys::HEAD_CAMERA_POINTS), cloud.clone()).await?;
-                    put(keys::ros_key(ros1::IMAGE, ns, keys::HEAD_CAMERA_IMAGE), image.clone()).await?;
+                    let taken = ros_now_ns().saturating_sub(self.camera.age.as_nanos() as u64);
+                    ros1::set_header_stamp(&mut cloud, taken);
+                    ros1::set_header_stamp(&mut image, taken);
+                    qos::put_camera(&session, keys::ros_key(ros1::POINT_CLOUD2, ns, keys::HEAD_CAMERA_POINTS), cloud.clone()).await.map_err(|e| anyhow::anyhow!("{e}"))?;
+                    qos::put_camera(&session, keys::ros_key(ros1::IMAGE, ns, keys::HEAD_CAMERA_IMAGE), image.clone()).await.map_err(|e| anyhow::anyhow!("{e}"))?;
+                    sent += 1;
+                    self.frames_sent.lock().expect("lock").push(taken);
                 }
                 _ = joint_ticker.tick() => {
                     let ns = &namespace;
@@ -146,28 +198,28 @@ impl PhotoRobot {
                     if let Some(last) = traj.points.last() {
                         arm_q = std::array::from_fn(|i| last.positions[i]);
                     }
-                    put(result_key(keys::ARM), ros1::encode_trajectory_result(&ok(goal))).await?;
+                    reply(result_key(keys::ARM), ros1::encode_trajectory_result(&ok(goal)));
                 }
                 Ok(s) = torso_goals.recv_async() => {
                     let Ok((goal, traj)) = ros1::decode_trajectory_goal(&s.payload().to_bytes()) else { continue };
                     if let Some(last) = traj.points.last().filter(|p| p.positions.len() == 1) {
                         torso = last.positions[0];
                     }
-                    put(result_key(keys::TORSO), ros1::encode_trajectory_result(&ok(goal))).await?;
+                    reply(result_key(keys::TORSO), ros1::encode_trajectory_result(&ok(goal)));
                 }
                 Ok(s) = head.recv_async() => {
                     let Ok((goal, traj)) = ros1::decode_trajectory_goal(&s.payload().to_bytes()) else { continue };
                     if let Some(last) = traj.points.last().filter(|p| p.positions.len() == 2) {
                         head_q = [last.positions[0], last.positions[1]];
                     }
-                    put(result_key(keys::HEAD), ros1::encode_trajectory_result(&ok(goal))).await?;
+                    reply(result_key(keys::HEAD), ros1::encode_trajectory_result(&ok(goal)));
                 }
                 Ok(s) = gripper.recv_async() => {
                     let Ok((goal, position, _)) = ros1::decode_gripper_goal(&s.payload().to_bytes()) else { continue };
                     // Every close holds the photographed object, answered the Fetch's way.
                     let closing = position < 0.05;
                     let g = ros1::GripperState { position: if closing { 0.04 } else { position }, effort: 0.0, stalled: closing, reached_goal: !closing };
-                    put(result_key(keys::GRIPPER), ros1::encode_gripper_result(&ok(goal), &g)).await?;
+                    reply(result_key(keys::GRIPPER), ros1::encode_gripper_result(&ok(goal), &g));
                 }
                 Ok(s) = say.recv_async() => {
                     let Ok(text) = ros1::decode_string(&s.payload().to_bytes()) else { continue };
@@ -175,7 +227,7 @@ impl PhotoRobot {
                         continue;
                     };
                     let reply = replies.pop_front().unwrap_or_else(|| "no".into());
-                    put(keys::ros_key(ros1::STRING, &namespace, keys::ANSWER), ros1::encode_string(&reply)).await?;
+                    qos::put_control(&session, keys::ros_key(ros1::STRING, &namespace, keys::ANSWER), ros1::encode_string(&reply)).await.map_err(|e| anyhow::anyhow!("{e}"))?;
                 }
             }
         }
@@ -195,17 +247,40 @@ pub async fn spawn_photo_robot(
     tokio::sync::watch::Sender<bool>,
     tokio::task::JoinHandle<anyhow::Result<()>>,
 )> {
-    let session =
-        invigorate_transport::ZenohSettings::peer_connecting_to(&format!("tcp/127.0.0.1:{port}"))
-            .open()
-            .await?;
-    let robot = PhotoRobot {
-        photo,
-        kin: invigorate_motion::default_planner().kin,
-        replies: replies.map(Into::into),
-        table: TablePlane::default(),
-    };
-    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
-    let task = tokio::spawn(robot.run(session.clone(), namespace, stop_rx));
-    Ok((session, stop_tx, task))
+    PhotoRobot::new(photo, replies).spawn(port, namespace).await
+}
+
+impl PhotoRobot {
+    /// The stand-in for `photo` with the default table, camera (5 Hz) and prompt controllers.
+    pub fn new(photo: image::RgbImage, replies: Option<Vec<String>>) -> Self {
+        PhotoRobot {
+            photo,
+            kin: invigorate_motion::default_planner().kin,
+            replies: replies.map(Into::into),
+            table: TablePlane::default(),
+            camera: CameraTiming::default(),
+            result_delay: Duration::ZERO,
+            frames_sent: Default::default(),
+        }
+    }
+
+    /// Runs it on a session connecting to the appliance on loopback `port`.
+    pub async fn spawn(
+        self,
+        port: u16,
+        namespace: String,
+    ) -> anyhow::Result<(
+        zenoh::Session,
+        tokio::sync::watch::Sender<bool>,
+        tokio::task::JoinHandle<anyhow::Result<()>>,
+    )> {
+        let session = invigorate_transport::ZenohSettings::peer_connecting_to(&format!(
+            "tcp/127.0.0.1:{port}"
+        ))
+        .open()
+        .await?;
+        let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+        let task = tokio::spawn(self.run(session.clone(), namespace, stop_rx));
+        Ok((session, stop_tx, task))
+    }
 }

@@ -3,7 +3,7 @@
 //! What `invigorate demo` runs, and what the end-to-end tests drive.
 
 use std::path::PathBuf;
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 
 use anyhow::Context;
 use invigorate_planner::Policy;
@@ -43,7 +43,14 @@ pub struct DemoSpec {
     pub log_fails_after: Option<u64>,
     /// Where each planning step's task times go (`invigorate latency`).
     pub probe: Option<tokio::sync::mpsc::UnboundedSender<crate::appliance::StepTiming>>,
+    /// Changes the generated table before the episode (the fault tests' out-of-reach target, empty
+    /// table); given the scene and the person's target.
+    pub arrange: Option<Arrange>,
+    /// The simulated robot runs in another process (`invigorate sim-robot`), not in this one.
+    pub robot_elsewhere: bool,
 }
+
+pub type Arrange = Box<dyn FnOnce(&mut invigorate_sim::scene::Scene, u32) + Send>;
 
 impl DemoSpec {
     /// The default demo of `seed` on `port`, logging to `log`.
@@ -68,8 +75,51 @@ impl DemoSpec {
             listen_also: vec![],
             monitor_linger: std::time::Duration::ZERO,
             log_fails_after: None,
+            arrange: None,
+            robot_elsewhere: false,
         })
     }
+}
+
+/// The demo's table and person for `seed`: generated (Test A, or B if `hard`), or with the person
+/// saying `say` (which must fit an object of the seed's scene).
+pub fn demo_case(
+    world: &invigorate_sim::episode::World,
+    seed: u64,
+    say: Option<&str>,
+    hard: bool,
+) -> anyhow::Result<Case> {
+    Ok(match say {
+        None => Case::generate(
+            world,
+            seed,
+            0,
+            if hard {
+                invigorate_sim::Split::B
+            } else {
+                invigorate_sim::Split::A
+            },
+        ),
+        Some(text) => {
+            let base = Case::generate(world, seed, 0, invigorate_sim::Split::A);
+            let expr = (1..=base.scene.objects.len() as u32)
+                .flat_map(|id| Expr::candidates(&base.scene, id))
+                .find(|e| e.text() == text.trim())
+                .with_context(|| {
+                    let names: Vec<String> = base
+                        .scene
+                        .objects
+                        .iter()
+                        .map(|o| format!("{} {}", o.colour, o.category))
+                        .collect();
+                    format!(
+                        "'{text}' fits nothing the grammar knows in this scene (seed {seed}: {})",
+                        names.join(", ")
+                    )
+                })?;
+            Case::with_expression(world, seed, base.scene, expr).expect("the expression fits")
+        }
+    })
 }
 
 /// Runs one episode against the simulated robot in this process: two Zenoh peers on loopback.
@@ -97,42 +147,18 @@ pub async fn demo_episode(
         listen_also,
         monitor_linger,
         log_fails_after,
+        arrange,
+        robot_elsewhere,
     } = spec;
     let mut faults = faults;
     faults.mute_human |= interactive;
     let say = say.as_deref();
     let world = Arc::new(crate::defaults::simulated_world(None, None, None)?);
-    let case = match say {
-        None => Case::generate(
-            &world,
-            seed,
-            0,
-            if hard {
-                invigorate_sim::Split::B
-            } else {
-                invigorate_sim::Split::A
-            },
-        ),
-        Some(text) => {
-            let base = Case::generate(&world, seed, 0, invigorate_sim::Split::A);
-            let expr = (1..=base.scene.objects.len() as u32)
-                .flat_map(|id| Expr::candidates(&base.scene, id))
-                .find(|e| e.text() == text.trim())
-                .with_context(|| {
-                    let names: Vec<String> = base
-                        .scene
-                        .objects
-                        .iter()
-                        .map(|o| format!("{} {}", o.colour, o.category))
-                        .collect();
-                    format!(
-                        "'{text}' fits nothing the grammar knows in this scene (seed {seed}: {})",
-                        names.join(", ")
-                    )
-                })?;
-            Case::with_expression(&world, seed, base.scene, expr).expect("the expression fits")
-        }
-    };
+    let case = demo_case(&world, seed, say, hard)?;
+    let mut case = case;
+    if let Some(arrange) = arrange {
+        arrange(&mut case.scene, case.human.target);
+    }
     let target = case.human.target;
     config.zenoh.listen = vec![format!("tcp/127.0.0.1:{port}")];
     config.zenoh.listen.extend(listen_also);
@@ -140,22 +166,14 @@ pub async fn demo_episode(
     let robot_session = ZenohSettings::peer_connecting_to(&format!("tcp/127.0.0.1:{port}"))
         .open()
         .await?;
-    let outcome = Arc::new(Mutex::new(SimOutcome::default()));
+    let robot = SimRobot::new(&case, faults, clock.clone());
+    let outcome = robot.outcome.clone();
     let motion = Arc::new(invigorate_motion::default_planner());
-    let robot = SimRobot {
-        scene: case.scene.clone(),
-        human: case.human.clone(),
-        kin: invigorate_motion::default_planner().kin,
-        torso: motion.kin.cfg.poses.work_torso,
-        arm: motion.kin.cfg.poses.tuck,
-        held: None,
-        faults,
-        outcome: outcome.clone(),
-        clock: clock.clone(),
-    };
     let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
     let ns = config.zenoh.bridge_namespace.clone();
-    let robot_task = tokio::spawn(robot.run(robot_session.clone(), ns, stop_rx));
+    // A robot elsewhere (`invigorate sim-robot` in another process) answers instead.
+    let robot_task =
+        (!robot_elsewhere).then(|| tokio::spawn(robot.run(robot_session.clone(), ns, stop_rx)));
     let expression = case.human.utterance.text();
     let setup = EpisodeSetup {
         seed,
@@ -186,7 +204,9 @@ pub async fn demo_episode(
     }
     let report = crate::appliance::run_episode(appliance.clone(), setup, &expression).await;
     let _ = stop_tx.send(true);
-    let _ = robot_task.await;
+    if let Some(t) = robot_task {
+        let _ = t.await;
+    }
     let _ = robot_session.close().await;
     let _ = appliance.close().await;
     let out = outcome.lock().expect("lock").clone();

@@ -12,8 +12,8 @@ use invigorate_motion::Kinematics;
 use invigorate_sim::human::Human;
 use invigorate_sim::language::Expr;
 use invigorate_sim::scene::Scene;
-use invigorate_transport::keys;
 use invigorate_transport::ros1::{self, status, ActionOutcome};
+use invigorate_transport::{keys, qos};
 use nalgebra::Vector3;
 
 type Inbox = zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
@@ -63,6 +63,9 @@ pub struct SimFaults {
     pub start_after_ms: u64,
     /// The arm controller aborts every goal (PATH_TOLERANCE_VIOLATED).
     pub abort_arm: bool,
+    /// The robot dies (its Zenoh session closes, nothing more is sent) on receiving its n-th arm
+    /// goal, mid-motion.
+    pub die_at_arm_goal: Option<u32>,
 }
 
 /// actionlib's SimpleActionServer rule, which every Fetch controller runs: a goal stamped earlier
@@ -93,7 +96,7 @@ const RECALLED_TEXT: &str =
     "This goal was canceled because another goal was received by the simple action server";
 
 /// What happened on the simulated side, for tests and the demo's summary.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct SimOutcome {
     pub handed_over: Option<u32>,
     pub removed: Vec<u32>,
@@ -110,9 +113,33 @@ pub struct SimRobot {
     pub faults: SimFaults,
     pub outcome: Arc<Mutex<SimOutcome>>,
     pub clock: crate::appliance::Clock,
+    /// Arm and head results come this many times their trajectory's duration after the goal (0: at
+    /// once; 1: in real time, as on the robot).
+    pub pace: f64,
 }
 
 impl SimRobot {
+    /// The robot of `case` at the work height with the arm tucked, its controllers answering at once.
+    pub fn new(
+        case: &invigorate_sim::episode::Case,
+        faults: SimFaults,
+        clock: crate::appliance::Clock,
+    ) -> Self {
+        let kin = invigorate_motion::default_planner().kin;
+        SimRobot {
+            scene: case.scene.clone(),
+            human: case.human.clone(),
+            torso: kin.cfg.poses.work_torso,
+            arm: kin.cfg.poses.tuck,
+            kin,
+            held: None,
+            faults,
+            outcome: Default::default(),
+            clock,
+            pace: 0.0,
+        }
+    }
+
     fn gripper_pose(&self) -> nalgebra::Isometry3<f64> {
         self.kin.forward(self.torso, &self.arm)
     }
@@ -209,6 +236,25 @@ impl SimRobot {
             Admission::default(),
             Admission::default(),
         );
+        let mut arm_goals = 0u32;
+        // A result `pace` times the motion's duration after its goal; camera, joint states and the
+        // person go on meanwhile.
+        let pace = self.pace;
+        let paced = |key: String, payload: Vec<u8>, motion_s: f64| {
+            let s = session.clone();
+            async move {
+                if pace <= 0.0 {
+                    return qos::put_control(&s, key, payload)
+                        .await
+                        .map_err(|e| anyhow::anyhow!("{e}"));
+                }
+                tokio::spawn(async move {
+                    tokio::time::sleep(Duration::from_secs_f64(motion_s * pace)).await;
+                    let _ = qos::put_control(&s, key, payload).await;
+                });
+                Ok(())
+            }
+        };
         let recalled = |goal| ActionOutcome {
             goal,
             status: status::RECALLED,
@@ -233,16 +279,21 @@ impl SimRobot {
                 }
                 Ok(s) = arm.recv_async() => {
                     let Ok((goal, traj)) = ros1::decode_trajectory_goal(&s.payload().to_bytes()) else { continue };
+                    arm_goals += 1;
+                    if self.faults.die_at_arm_goal == Some(arm_goals) {
+                        let _ = session.close().await;
+                        return Ok(());
+                    }
                     if self.faults.silent_arm {
                         continue;
                     }
                     if !arm_admission.admit(&goal, self.clock.now_ns()) {
-                        session.put(result_key(keys::ARM), ros1::encode_trajectory_result(&recalled(goal))).await.map_err(|e| anyhow::anyhow!("{e}"))?;
+                        qos::put_control(&session, result_key(keys::ARM), ros1::encode_trajectory_result(&recalled(goal))).await.map_err(|e| anyhow::anyhow!("{e}"))?;
                         continue;
                     }
                     if self.faults.abort_arm {
                         let o = ActionOutcome { goal, status: status::ABORTED, text: "path tolerance violated".into(), error_code: -4 };
-                        session.put(result_key(keys::ARM), ros1::encode_trajectory_result(&o)).await.map_err(|e| anyhow::anyhow!("{e}"))?;
+                        qos::put_control(&session, result_key(keys::ARM), ros1::encode_trajectory_result(&o)).await.map_err(|e| anyhow::anyhow!("{e}"))?;
                         continue;
                     }
                     if let Some(last) = traj.points.last() {
@@ -256,22 +307,24 @@ impl SimRobot {
                         }
                     }
                     let o = ActionOutcome { goal, status: status::SUCCEEDED, text: String::new(), error_code: 0 };
-                    session.put(result_key(keys::ARM), ros1::encode_trajectory_result(&o)).await.map_err(|e| anyhow::anyhow!("{e}"))?;
+                    let motion_s = traj.points.last().map_or(0.0, |p| p.time_from_start);
+                    paced(result_key(keys::ARM), ros1::encode_trajectory_result(&o), motion_s).await?;
                 }
                 Ok(s) = head.recv_async() => {
-                    let Ok((goal, _)) = ros1::decode_trajectory_goal(&s.payload().to_bytes()) else { continue };
+                    let Ok((goal, traj)) = ros1::decode_trajectory_goal(&s.payload().to_bytes()) else { continue };
+                    let motion_s = traj.points.last().map_or(0.0, |p| p.time_from_start);
                     let o = if head_admission.admit(&goal, self.clock.now_ns()) {
                         ActionOutcome { goal, status: status::SUCCEEDED, text: String::new(), error_code: 0 }
                     } else {
                         recalled(goal)
                     };
-                    session.put(result_key(keys::HEAD), ros1::encode_trajectory_result(&o)).await.map_err(|e| anyhow::anyhow!("{e}"))?;
+                    paced(result_key(keys::HEAD), ros1::encode_trajectory_result(&o), motion_s).await?;
                 }
                 Ok(s) = gripper.recv_async() => {
                     let Ok((goal, position, _)) = ros1::decode_gripper_goal(&s.payload().to_bytes()) else { continue };
                     if !gripper_admission.admit(&goal, self.clock.now_ns()) {
                         let g = ros1::GripperState { position: 0.0, effort: 0.0, stalled: false, reached_goal: false };
-                        session.put(result_key(keys::GRIPPER), ros1::encode_gripper_result(&recalled(goal), &g)).await.map_err(|e| anyhow::anyhow!("{e}"))?;
+                        qos::put_control(&session, result_key(keys::GRIPPER), ros1::encode_gripper_result(&recalled(goal), &g)).await.map_err(|e| anyhow::anyhow!("{e}"))?;
                         continue;
                     }
                     let closing = position < 0.05;
@@ -294,7 +347,7 @@ impl SimRobot {
                     // (SUCCEEDED, stalled, not reached); an empty one reaches it.
                     let holding = closing && self.held.is_some();
                     let g = ros1::GripperState { position: if holding { 0.04 } else { position }, effort: if holding { 60.0 } else { 0.0 }, stalled: holding, reached_goal: !holding };
-                    session.put(result_key(keys::GRIPPER), ros1::encode_gripper_result(&o, &g)).await.map_err(|e| anyhow::anyhow!("{e}"))?;
+                    qos::put_control(&session, result_key(keys::GRIPPER), ros1::encode_gripper_result(&o, &g)).await.map_err(|e| anyhow::anyhow!("{e}"))?;
                 }
                 Ok(s) = say.recv_async() => {
                     let Ok(text) = ros1::decode_string(&s.payload().to_bytes()) else { continue };
@@ -304,7 +357,7 @@ impl SimRobot {
                     let reply = self.answer(&text);
                     self.outcome.lock().expect("lock").answers.push(reply.clone());
                     let key = keys::ros_key(ros1::STRING, &namespace, keys::ANSWER);
-                    session.put(key, ros1::encode_string(&reply)).await.map_err(|e| anyhow::anyhow!("{e}"))?;
+                    qos::put_control(&session, key, ros1::encode_string(&reply)).await.map_err(|e| anyhow::anyhow!("{e}"))?;
                 }
             }
         }

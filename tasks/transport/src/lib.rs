@@ -2,6 +2,7 @@
 
 pub mod keys;
 pub mod link;
+pub mod qos;
 pub mod ros1;
 pub mod session;
 

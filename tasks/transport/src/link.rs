@@ -102,8 +102,7 @@ impl RobotLink {
             ),
         };
         let key = keys::ros_key(topics.goal, &self.namespace, &topics.goal_topic());
-        self.session
-            .put(key, payload)
+        crate::qos::put_control(&self.session, key, payload)
             .await
             .map_err(|e| TransportError::Zenoh(format!("sending the {} goal: {e}", topics.name)))?;
         let deadline = deadline_for(cmd, self.timeout);
@@ -165,7 +164,7 @@ impl RobotLink {
     /// Asks the controller to drop a goal (actionlib cancel).
     pub async fn cancel(&self, topics: ActionTopics, goal: &GoalId) {
         let key = keys::ros_key(ros1::GOAL_ID, &self.namespace, &topics.cancel_topic());
-        let _ = self.session.put(key, ros1::encode_goal_id(goal)).await;
+        let _ = crate::qos::put_control(&self.session, key, ros1::encode_goal_id(goal)).await;
     }
 
     /// Safe stop: cancel whatever the arm, torso and head are doing (the gripper keeps its state).

@@ -254,6 +254,27 @@ impl<'a> Reader<'a> {
     }
 }
 
+/// The stamp of a message that starts with a std_msgs/Header (Image, PointCloud2, JointState),
+/// read without decoding the rest: a camera frame's time of capture, where its bytes are megabytes.
+/// `msg` names the message in the error.
+pub fn header_stamp(msg: &'static str, b: &[u8]) -> Result<u64, DecodeError> {
+    let mut r = Reader::new(msg, b);
+    r.u32("header.seq")?;
+    r.time("header.stamp")
+}
+
+/// Rewrites the stamp of an encoded message that starts with a std_msgs/Header (a stand-in camera
+/// re-sends one encoded frame with each capture's time). False if `b` is too short to hold one.
+pub fn set_header_stamp(b: &mut [u8], stamp_ns: u64) -> bool {
+    if b.len() < 12 {
+        return false;
+    }
+    let mut w = Writer(Vec::with_capacity(8));
+    w.time(stamp_ns);
+    b[4..12].copy_from_slice(&w.0);
+    true
+}
+
 /// An actionlib goal's identity (actionlib_msgs/GoalID).
 #[derive(Clone, Debug, PartialEq)]
 pub struct GoalId {
@@ -796,6 +817,41 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("sensor_msgs/PointCloud2: truncated"), "{e}");
+    }
+
+    #[test]
+    fn a_header_stamp_is_read_and_rewritten_in_place() {
+        let im = Image {
+            seq: 7,
+            stamp_ns: 1_765_000_000_123_456_789,
+            frame_id: "head_camera_rgb_optical_frame".into(),
+            height: 1,
+            width: 1,
+            encoding: "rgb8".into(),
+            is_bigendian: 0,
+            step: 3,
+            data: vec![1, 2, 3],
+        };
+        let mut b = encode_image(&im);
+        assert_eq!(header_stamp(IMAGE.name, &b).unwrap(), im.stamp_ns);
+        assert!(set_header_stamp(&mut b, 1_765_000_001_000_000_001));
+        let back = decode_image(&b).unwrap();
+        assert_eq!(back.stamp_ns, 1_765_000_001_000_000_001);
+        assert_eq!(
+            Image {
+                stamp_ns: im.stamp_ns,
+                ..back
+            },
+            im
+        );
+        assert!(matches!(
+            header_stamp(IMAGE.name, &b[..10]),
+            Err(DecodeError::Truncated {
+                field: "header.stamp",
+                ..
+            })
+        ));
+        assert!(!set_header_stamp(&mut [0u8; 11], 1));
     }
 
     #[test]
