@@ -1607,3 +1607,66 @@ fn sigterm(pid: u32) {
         .unwrap();
     assert!(s.success());
 }
+
+/// A shutdown while perception waits for a frame (the camera is off, the perceive deadline 5 s):
+/// the robot is stopped (cancels on the arm's key) within a second, the episode ends with the
+/// shutdown as its reason, and the log is complete.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_shutdown_while_perceiving_stops_within_a_second() {
+    let watcher = ZenohSettings {
+        listen: vec!["tcp/127.0.0.1:17552".into()],
+        ..Default::default()
+    }
+    .open()
+    .await
+    .unwrap();
+    let monitor = watcher
+        .declare_subscriber(format!("{}/**", keys::MONITOR_PREFIX))
+        .await
+        .unwrap();
+    let cancels = watcher
+        .declare_subscriber(keys::ros_pattern("", &keys::ARM.cancel_topic()))
+        .await
+        .unwrap();
+    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+    let mut spec = DemoSpec::new(ASKING_SEED, 17551, log("shutdown-perceiving")).unwrap();
+    spec.faults.camera_off = true;
+    spec.shutdown = Some(stop_rx);
+    spec.config.zenoh.connect = vec!["tcp/127.0.0.1:17552".into()];
+    let episode = tokio::spawn(demo_episode(spec));
+    loop {
+        let s = tokio::time::timeout(Duration::from_secs(30), monitor.recv_async())
+            .await
+            .expect("the appliance is ready")
+            .unwrap();
+        let ev: invigorate_msg::MonitorEvent =
+            serde_json::from_slice(&s.payload().to_bytes()).unwrap();
+        if matches!(ev, invigorate_msg::MonitorEvent::Ready { .. }) {
+            break;
+        }
+    }
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let signalled = std::time::Instant::now();
+    stop_tx.send(true).unwrap();
+    tokio::time::timeout(Duration::from_secs(1), cancels.recv_async())
+        .await
+        .expect("the robot stopped within 1 s of the signal")
+        .unwrap();
+    let (report, _, _) = tokio::time::timeout(Duration::from_secs(2), episode)
+        .await
+        .expect("the episode ends")
+        .unwrap()
+        .unwrap();
+    assert!(signalled.elapsed() < Duration::from_secs(2));
+    assert_eq!(
+        report.end,
+        EpisodeEnd::SafeStop("shut down (SIGINT/SIGTERM)".into())
+    );
+    assert!(report.steps.is_empty());
+    let events = record::read_events(&report.log).unwrap();
+    assert_eq!(
+        events.last().map(String::as_str),
+        Some("end: SafeStop(\"shut down (SIGINT/SIGTERM)\")")
+    );
+    let _ = watcher.close().await;
+}

@@ -119,6 +119,11 @@ async fn a_camera_at_200_hz_delays_no_controller_and_no_frame_from_before_a_moti
         "{events:?}"
     );
     let growth_mb = peak_kb.saturating_sub(before_kb) as f64 / 1024.0;
+    let rate = events.iter().find(|e| e.starts_with("health: camera: "));
+    println!(
+        "{}",
+        rate.map_or("(no camera rate reported)", String::as_str)
+    );
     println!(
         "camera at 200 Hz (640x480 rgb8 + 160x120 cloud), controllers at 100 ms: episode {:.1} s, \
          {} motions, {} steps; memory {:.0} MB before the episode, peak {:.0} MB (+{growth_mb:.0} MB)",

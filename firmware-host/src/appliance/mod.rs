@@ -702,6 +702,13 @@ pub async fn run_episode(
             ..
         } = loop {
             tokio::select! {
+                // A shutdown while perception works (or waits for a frame) ends the episode now.
+                Ok(()) = shutdown.changed() => {
+                    if *shutdown.borrow() {
+                        link.safe_stop().await;
+                        break 'episode EpisodeEnd::SafeStop(SHUT_DOWN.into());
+                    }
+                }
                 got = obs_rx.recv() => match got {
                     // A percept for an earlier request (sent again after a restart) is stale.
                     Some(p) if p.step == step_no => break p,
