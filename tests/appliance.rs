@@ -48,6 +48,40 @@ fn assert_handed_over(
     assert_eq!(outcome.handed_over, Some(target));
 }
 
+/// A third peer listening on loopback `port`: the appliance connects to it, so it misses nothing.
+async fn listening_peer(port: u16) -> zenoh::Session {
+    ZenohSettings {
+        listen: vec![format!("tcp/127.0.0.1:{port}")],
+        ..Default::default()
+    }
+    .open()
+    .await
+    .unwrap()
+}
+
+/// `session`'s subscription to the robot-side `topic` (the released bridge's keys).
+async fn hear(
+    session: &zenoh::Session,
+    topic: &str,
+) -> zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>> {
+    session
+        .declare_subscriber(keys::ros_pattern("", topic))
+        .await
+        .unwrap()
+}
+
+/// The episode stopped because the camera (deadline 300 ms) went silent, and says so.
+fn assert_stopped_for_a_silent_camera(end: &EpisodeEnd) {
+    let EpisodeEnd::SafeStop(why) = end else {
+        panic!("{end:?}")
+    };
+    assert!(
+        why.starts_with("no percept within the deadline: camera sent no frame for ")
+            && why.ends_with(" s (its deadline 300 ms)"),
+        "{why}"
+    );
+}
+
 /// Seed 14: the robot clears one object, asks once (pointing) and then grasps the right object. The seed is tied to
 /// the simulator and config/observation-model.json: if either changes, pick a seed that still asks
 /// (`invigorate demo --seed N` prints the questions).
@@ -109,17 +143,8 @@ async fn an_episode_over_zenoh_hands_over_the_target_and_replays_identically() {
 /// bridge.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_namespaced_bridge_is_served_when_the_graph_file_names_its_namespace() {
-    let watcher = ZenohSettings {
-        listen: vec!["tcp/127.0.0.1:17534".into()],
-        ..Default::default()
-    }
-    .open()
-    .await
-    .unwrap();
-    let released = watcher
-        .declare_subscriber(keys::ros_pattern("", &keys::ARM.goal_topic()))
-        .await
-        .unwrap();
+    let watcher = listening_peer(17534).await;
+    let released = hear(&watcher, &keys::ARM.goal_topic()).await;
     let spaced = watcher
         .declare_subscriber(keys::ros_pattern("fetch7", &keys::ARM.goal_topic()))
         .await
@@ -141,13 +166,7 @@ async fn a_namespaced_bridge_is_served_when_the_graph_file_names_its_namespace()
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_monitor_receives_the_belief_stream() {
     // The monitor listens; the appliance connects to it as well as listening for the robot.
-    let monitor = ZenohSettings {
-        listen: vec!["tcp/127.0.0.1:17512".into()],
-        ..Default::default()
-    }
-    .open()
-    .await
-    .unwrap();
+    let monitor = listening_peer(17512).await;
     let sub = monitor
         .declare_subscriber(format!("{}/**", keys::MONITOR_PREFIX))
         .await
@@ -392,10 +411,7 @@ async fn an_unknown_word_is_refused_by_name_and_said() {
         .open()
         .await
         .unwrap();
-    let said = listener
-        .declare_subscriber(keys::ros_pattern("", keys::SAY))
-        .await
-        .unwrap();
+    let said = hear(&listener, keys::SAY).await;
     tokio::time::sleep(Duration::from_millis(300)).await;
     let e = CameraRun::new(config, detector(), "pass me the gizmo", log("unknown-word"))
         .run(appliance.clone())
@@ -435,10 +451,7 @@ async fn a_camera_image_over_zenoh_reaches_the_detector_intact() {
     .open()
     .await
     .unwrap();
-    let sub = appliance
-        .declare_subscriber(keys::ros_pattern("", keys::HEAD_CAMERA_IMAGE))
-        .await
-        .unwrap();
+    let sub = hear(&appliance, keys::HEAD_CAMERA_IMAGE).await;
     let robot = ZenohSettings::peer_connecting_to(endpoint)
         .open()
         .await
@@ -885,15 +898,9 @@ async fn goals_are_accepted_after_another_clients_goal_and_an_older_one_is_recal
     .open()
     .await
     .unwrap();
-    let results = other
-        .declare_subscriber(keys::ros_pattern("", &keys::ARM.result_topic()))
-        .await
-        .unwrap();
+    let results = hear(&other, &keys::ARM.result_topic()).await;
     // Once the robot is up (its first joint state reaches us), send two goals.
-    let states = other
-        .declare_subscriber(keys::ros_pattern("", keys::JOINT_STATES))
-        .await
-        .unwrap();
+    let states = hear(&other, keys::JOINT_STATES).await;
     tokio::time::timeout(Duration::from_secs(10), states.recv_async())
         .await
         .expect("the robot comes up")
@@ -945,17 +952,8 @@ async fn goals_are_accepted_after_another_clients_goal_and_an_older_one_is_recal
 /// stopped (cancels on every trajectory controller), nothing handed over.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_aborted_goal_is_a_safe_stop_naming_the_status() {
-    let watcher = ZenohSettings {
-        listen: vec!["tcp/127.0.0.1:17542".into()],
-        ..Default::default()
-    }
-    .open()
-    .await
-    .unwrap();
-    let cancels = watcher
-        .declare_subscriber(keys::ros_pattern("", &keys::ARM.cancel_topic()))
-        .await
-        .unwrap();
+    let watcher = listening_peer(17542).await;
+    let cancels = hear(&watcher, &keys::ARM.cancel_topic()).await;
     let mut spec = DemoSpec::new(ASKING_SEED, 17541, log("aborted")).unwrap();
     spec.faults.abort_arm = true;
     spec.config.zenoh.connect = vec!["tcp/127.0.0.1:17542".into()];
@@ -1002,14 +1000,7 @@ async fn a_silent_camera_is_named_as_the_reason_no_percept_came() {
     }
     let started = std::time::Instant::now();
     let (report, outcome, _) = demo_episode(spec).await.unwrap();
-    let EpisodeEnd::SafeStop(why) = &report.end else {
-        panic!("{:?}", report.end)
-    };
-    assert!(
-        why.starts_with("no percept within the deadline: camera sent no frame for ")
-            && why.ends_with(" s (its deadline 300 ms)"),
-        "{why}"
-    );
+    assert_stopped_for_a_silent_camera(&report.end);
     assert!(started.elapsed() < Duration::from_secs(5));
     assert!(report.steps.is_empty());
     assert_eq!((outcome.handed_over, outcome.removed.len()), (None, 0));
@@ -1221,13 +1212,7 @@ async fn a_yes_said_before_the_question_is_dropped_and_the_answer_after_it_count
     // The simulated person stays silent; this peer speaks for them: "yes" as soon as the appliance is
     // ready (before any question), then the truthful "no" once the question is asked.
     // The person listens and the appliance connects to it, so no event is missed.
-    let person = ZenohSettings {
-        listen: vec!["tcp/127.0.0.1:17526".into()],
-        ..Default::default()
-    }
-    .open()
-    .await
-    .unwrap();
+    let person = listening_peer(17526).await;
     let monitor = person
         .declare_subscriber(format!("{}/**", keys::MONITOR_PREFIX))
         .await
@@ -1283,21 +1268,9 @@ async fn a_yes_said_before_the_question_is_dropped_and_the_answer_after_it_count
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_shutdown_during_a_motion_cancels_it_within_a_second_and_closes_the_log() {
     // The arm takes the goal and never finishes; SIGINT arrives 200 ms into the motion.
-    let watcher = ZenohSettings {
-        listen: vec!["tcp/127.0.0.1:17528".into()],
-        ..Default::default()
-    }
-    .open()
-    .await
-    .unwrap();
-    let goals = watcher
-        .declare_subscriber(keys::ros_pattern("", &keys::ARM.goal_topic()))
-        .await
-        .unwrap();
-    let cancels = watcher
-        .declare_subscriber(keys::ros_pattern("", &keys::ARM.cancel_topic()))
-        .await
-        .unwrap();
+    let watcher = listening_peer(17528).await;
+    let goals = hear(&watcher, &keys::ARM.goal_topic()).await;
+    let cancels = hear(&watcher, &keys::ARM.cancel_topic()).await;
     let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
     let mut spec = DemoSpec::new(ASKING_SEED, 17527, log("shutdown")).unwrap();
     spec.faults.silent_arm = true;
@@ -1343,21 +1316,9 @@ async fn a_shutdown_during_a_motion_cancels_it_within_a_second_and_closes_the_lo
 /// sent (seen by a third peer, as the bridge would relay it to the controller) and stops.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_robot_killed_mid_motion_is_a_safe_stop_within_the_motion_and_margin_and_cancelled() {
-    let watcher = ZenohSettings {
-        listen: vec!["tcp/127.0.0.1:17544".into()],
-        ..Default::default()
-    }
-    .open()
-    .await
-    .unwrap();
-    let goals = watcher
-        .declare_subscriber(keys::ros_pattern("", &keys::ARM.goal_topic()))
-        .await
-        .unwrap();
-    let cancels = watcher
-        .declare_subscriber(keys::ros_pattern("", &keys::ARM.cancel_topic()))
-        .await
-        .unwrap();
+    let watcher = listening_peer(17544).await;
+    let goals = hear(&watcher, &keys::ARM.goal_topic()).await;
+    let cancels = hear(&watcher, &keys::ARM.cancel_topic()).await;
     let mut spec = DemoSpec::new(ASKING_SEED, 17543, log("robot-killed")).unwrap();
     spec.faults.die_at_arm_goal = Some(1);
     for t in &mut spec.config.tasks {
@@ -1444,21 +1405,9 @@ async fn a_target_out_of_the_arm_s_reach_is_a_safe_stop_naming_it() {
 /// An empty table: the robot says it sees nothing, and nothing moves.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_empty_table_is_said_and_nothing_moves() {
-    let listener = ZenohSettings {
-        listen: vec!["tcp/127.0.0.1:17547".into()],
-        ..Default::default()
-    }
-    .open()
-    .await
-    .unwrap();
-    let said = listener
-        .declare_subscriber(keys::ros_pattern("", keys::SAY))
-        .await
-        .unwrap();
-    let goals = listener
-        .declare_subscriber(keys::ros_pattern("", &keys::ARM.goal_topic()))
-        .await
-        .unwrap();
+    let listener = listening_peer(17547).await;
+    let said = hear(&listener, keys::SAY).await;
+    let goals = hear(&listener, &keys::ARM.goal_topic()).await;
     let mut spec = DemoSpec::new(ASKING_SEED, 17546, log("empty-table")).unwrap();
     spec.config.zenoh.connect = vec!["tcp/127.0.0.1:17547".into()];
     spec.arrange = Some(Box::new(|scene, _| scene.objects.clear()));
@@ -1508,14 +1457,7 @@ async fn a_camera_that_stops_after_its_first_frame_is_a_safe_stop_naming_it() {
     let took = started.elapsed();
     let _ = stop.send(true);
     task.await.unwrap().unwrap();
-    let EpisodeEnd::SafeStop(why) = &report.end else {
-        panic!("{:?}", report.end)
-    };
-    assert!(
-        why.starts_with("no percept within the deadline: camera sent no frame for ")
-            && why.ends_with(" s (its deadline 300 ms)"),
-        "{why}"
-    );
+    assert_stopped_for_a_silent_camera(&report.end);
     // Waiting for the robot, getting ready (its motions are instant here), then one perceive deadline.
     assert!(took < Duration::from_secs(4), "{took:?}");
     assert!(report.steps.is_empty());
@@ -1532,17 +1474,8 @@ async fn a_camera_that_stops_after_its_first_frame_is_a_safe_stop_naming_it() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_robot_link_cut_for_2_s_and_restored_completes_or_stops_safely() {
     let Some(ns) = NetNs::create(2) else { return };
-    let watcher = ZenohSettings {
-        listen: vec!["tcp/127.0.0.1:17550".into()],
-        ..Default::default()
-    }
-    .open()
-    .await
-    .unwrap();
-    let goals = watcher
-        .declare_subscriber(keys::ros_pattern("", &keys::ARM.goal_topic()))
-        .await
-        .unwrap();
+    let watcher = listening_peer(17550).await;
+    let goals = hear(&watcher, &keys::ARM.goal_topic()).await;
     let endpoint = "tcp/10.201.2.1:17549";
     let mut spec = DemoSpec::new(ASKING_SEED, 17549, log("link-cut")).unwrap();
     spec.robot_elsewhere = true;
@@ -1613,21 +1546,12 @@ fn sigterm(pid: u32) {
 /// shutdown as its reason, and the log is complete.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_shutdown_while_perceiving_stops_within_a_second() {
-    let watcher = ZenohSettings {
-        listen: vec!["tcp/127.0.0.1:17552".into()],
-        ..Default::default()
-    }
-    .open()
-    .await
-    .unwrap();
+    let watcher = listening_peer(17552).await;
     let monitor = watcher
         .declare_subscriber(format!("{}/**", keys::MONITOR_PREFIX))
         .await
         .unwrap();
-    let cancels = watcher
-        .declare_subscriber(keys::ros_pattern("", &keys::ARM.cancel_topic()))
-        .await
-        .unwrap();
+    let cancels = hear(&watcher, &keys::ARM.cancel_topic()).await;
     let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
     let mut spec = DemoSpec::new(ASKING_SEED, 17551, log("shutdown-perceiving")).unwrap();
     spec.faults.camera_off = true;

@@ -65,15 +65,5 @@ pub async fn run_demo(a: DemoArgs) -> anyhow::Result<()> {
         }
         (end, _) => format!("failure: {end:?} (the person meant object {target})"),
     };
-    println!(
-        "{verdict}; {} questions; log {}",
-        report.questions,
-        report.log.display()
-    );
-    // A safe stop (a shutdown signal, a fault) is the process's failure too, with its reason:
-    // a service manager or a script sees it in the exit status.
-    if let EpisodeEnd::SafeStop(why) = &report.end {
-        anyhow::bail!("safe stop: {why}");
-    }
-    Ok(())
+    super::report_end(&verdict, &report)
 }

@@ -22,3 +22,20 @@ pub fn peak_rss_mb() -> Option<f64> {
     let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kb / 1024.0)
 }
+
+/// Prints how an episode ended; a safe stop (a shutdown signal, a fault) is the process's failure
+/// too, with its reason, so a service manager or a script sees it in the exit status.
+pub fn report_end(
+    verdict: &str,
+    report: &invigorate::appliance::EpisodeReport,
+) -> anyhow::Result<()> {
+    println!(
+        "{verdict}; {} questions; log {}",
+        report.questions,
+        report.log.display()
+    );
+    if let invigorate::appliance::EpisodeEnd::SafeStop(why) = &report.end {
+        anyhow::bail!("safe stop: {why}");
+    }
+    Ok(())
+}

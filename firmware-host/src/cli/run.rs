@@ -89,15 +89,5 @@ pub async fn run(a: RunArgs) -> anyhow::Result<()> {
         EpisodeEnd::HandedOver(id) => format!("handed over object {id}"),
         end => format!("ended: {end:?}"),
     };
-    println!(
-        "{verdict}; {} questions; log {}",
-        report.questions,
-        report.log.display()
-    );
-    // A safe stop (a shutdown signal, a fault) is the process's failure too, with its reason:
-    // a service manager or a script sees it in the exit status.
-    if let EpisodeEnd::SafeStop(why) = &report.end {
-        anyhow::bail!("safe stop: {why}");
-    }
-    Ok(())
+    super::report_end(&verdict, &report)
 }
