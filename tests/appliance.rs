@@ -340,10 +340,11 @@ async fn malformed_messages_on_every_input_key_are_reported_and_survived() {
     assert!(replay(&report.log).unwrap().1.is_empty());
 }
 
-fn shared_dir() -> PathBuf {
-    std::env::var_os("INVIGORATE_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared"))
+/// The real-scene group's photos (third-party, beside the repository): None after saying `test` is
+/// skipped; a folder named by INVIGORATE_SHARED without them fails by name.
+fn real_scenes(test: &str) -> Option<PathBuf> {
+    let beside = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared");
+    invigorate_vision::real_scenes::for_test(test, &beside)
 }
 
 fn detector() -> std::sync::Arc<invigorate_vision::nanodet::Detector> {
@@ -357,8 +358,11 @@ fn detector() -> std::sync::Arc<invigorate_vision::nanodet::Detector> {
 /// (grounding.json: [757, 574, 1032, 874]), and the log replays with identical decisions.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_real_photo_episode_hands_over_the_named_object() {
+    let Some(scenes) = real_scenes("a_real_photo_episode_hands_over_the_named_object") else {
+        return;
+    };
     let photo = invigorate_vision::nanodet::preprocess::read_image(
-        &shared_dir().join("data/real-scenes/nus_single/images/1.jpeg"),
+        &scenes.join("nus_single/images/1.jpeg"),
     )
     .unwrap();
     let mut config = invigorate::appliance::ApplianceConfig::load(None).unwrap();
@@ -436,8 +440,11 @@ async fn an_unknown_word_is_refused_by_name_and_said() {
 /// damaged message before it is refused by name and loses nothing.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_camera_image_over_zenoh_reaches_the_detector_intact() {
+    let Some(scenes) = real_scenes("a_camera_image_over_zenoh_reaches_the_detector_intact") else {
+        return;
+    };
     let photo = invigorate_vision::nanodet::preprocess::read_image(
-        &shared_dir().join("data/real-scenes/nus_single/images/2.jpeg"),
+        &scenes.join("nus_single/images/2.jpeg"),
     )
     .unwrap();
     let det = detector();
@@ -511,9 +518,12 @@ async fn a_camera_image_over_zenoh_reaches_the_detector_intact() {
 /// right one first for 13.
 #[test]
 fn the_lexical_grounder_reaches_its_measured_accuracy_on_the_real_scenes() {
-    let results =
-        invigorate::ground_eval::evaluate(&detector(), &shared_dir().join("data/real-scenes"))
-            .unwrap();
+    let Some(scenes) =
+        real_scenes("the_lexical_grounder_reaches_its_measured_accuracy_on_the_real_scenes")
+    else {
+        return;
+    };
+    let results = invigorate::ground_eval::evaluate(&detector(), &scenes).unwrap();
     assert_eq!(results.len(), 31);
     assert!(results.iter().all(|r| r.error.is_none()));
     let reachable = results.iter().filter(|r| r.reachable).count();

@@ -20,23 +20,19 @@ fn vm_kb(field: &str) -> u64 {
         .unwrap_or(0)
 }
 
-fn shared_dir() -> PathBuf {
-    std::env::var_os("INVIGORATE_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared"))
-}
-
 /// No controller result is held up by the camera (the act margin is cut to 600 ms, six times the
 /// controllers' 100 ms), memory stays bounded (no queue grows), and no percept is made from a frame
 /// taken before the motion before it ended: each frame is sent 40 ms after it was taken, so the
 /// frames that arrive just after a motion ends were taken during it, and must be skipped.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_camera_at_200_hz_delays_no_controller_and_no_frame_from_before_a_motion_is_used() {
-    let path = shared_dir().join("data/real-scenes/nus_single/images/1.jpeg");
-    if !path.exists() {
-        eprintln!("skipped: {} is not here (the shared data)", path.display());
+    // A real photo (the real-scene group: skipped, and said, where the data is not beside the repo).
+    let beside = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared");
+    let test = "a_camera_at_200_hz_delays_no_controller_and_no_frame_from_before_a_motion_is_used";
+    let Some(scenes) = invigorate_vision::real_scenes::for_test(test, &beside) else {
         return;
-    }
+    };
+    let path = scenes.join("nus_single/images/1.jpeg");
     let photo = invigorate_vision::nanodet::preprocess::read_image(&path).unwrap();
     let photo = image::imageops::resize(&photo, 640, 480, image::imageops::FilterType::Triangle);
     let w = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../weights/nanodet-coco.safetensors");

@@ -7,6 +7,7 @@ pub mod colour;
 pub mod eval;
 pub mod nanodet;
 pub mod pool;
+pub mod real_scenes;
 pub mod resample;
 pub mod stacking;
 

@@ -1,5 +1,6 @@
 //! The candle NanoDet against the original runtime: TF.js (cpu backend) outputs for the same inputs,
-//! every value, from ../shared/design/nanodet (made by that folder's scripts/run.js).
+//! every value (made by ../shared/design/nanodet's scripts/run.js): the synthetic input's from the
+//! repository (tests/data/nanodet), the real photos' from the shared folder (the real-scene group).
 
 mod common;
 
@@ -10,15 +11,15 @@ fn detector() -> Detector {
     Detector::load(&common::weights()).unwrap()
 }
 
-fn reference(name: &str) -> serde_json::Value {
-    let p = common::shared(&format!("design/nanodet/{name}.raw.json"));
-    serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap()
+fn reference(p: &std::path::Path) -> serde_json::Value {
+    serde_json::from_str(&common::read(p)).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
-/// Max |candle - reference| per output, in the graph's output naming.
-fn compare(det: &Detector, input: &[f32], name: &str) -> Vec<(String, f32)> {
+/// Max |candle - reference| per output, in the graph's output naming; `reference`: the TF.js
+/// outputs' file.
+fn compare(det: &Detector, input: &[f32], reference_file: &std::path::Path) -> Vec<(String, f32)> {
     let raw = det.raw(input).unwrap();
-    let r = reference(name);
+    let r = reference(reference_file);
     // Identity, _1, _2: scores at strides 8, 16, 32; Identity_3, _4, _5: box logits.
     let ours = |n: &str| -> &Vec<f32> {
         match n {
@@ -64,16 +65,18 @@ fn synthetic_input_is_bit_exact_and_every_output_matches_tfjs() {
         .iter()
         .map(|b| format!("{b:02x}"))
         .collect();
-    let meta: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(common::shared("design/nanodet/synthetic.input.json")).unwrap(),
-    )
-    .unwrap();
+    let meta: serde_json::Value =
+        serde_json::from_str(&common::read(&common::data("nanodet/synthetic.input.json"))).unwrap();
     assert_eq!(
         sha,
         meta["sha256_f32le"].as_str().unwrap(),
         "preprocessed input differs from the reference's"
     );
-    let diffs = compare(&detector(), &input, "synthetic");
+    let diffs = compare(
+        &detector(),
+        &input,
+        &common::data("nanodet/synthetic.raw.json"),
+    );
     assert_eq!(diffs.len(), 6);
     println!("synthetic: max |diff| per output {diffs:?}");
     for (n, d) in &diffs {
@@ -84,14 +87,20 @@ fn synthetic_input_is_bit_exact_and_every_output_matches_tfjs() {
 
 #[test]
 fn real_photos_match_tfjs_within_the_jpeg_decoder_tolerance() {
+    let Some(scenes) =
+        common::real_scenes("real_photos_match_tfjs_within_the_jpeg_decoder_tolerance")
+    else {
+        return;
+    };
     let det = detector();
     for (name, file) in [
         ("ycb_1", "ycb_single/images/1.jpeg"),
         ("nus_2", "nus_single/images/2.jpeg"),
     ] {
-        let img = preprocess::read_image(&common::shared("data/real-scenes").join(file)).unwrap();
+        let img = preprocess::read_image(&scenes.join(file)).unwrap();
         let input = preprocess::stretch_tf1(&img, 416).unwrap();
-        for (n, d) in compare(&det, &input, name) {
+        let reference = common::beside_scenes(&scenes, &format!("design/nanodet/{name}.raw.json"));
+        for (n, d) in compare(&det, &input, &reference) {
             // REFERENCE.md: another JPEG decoder moves scores by <= 0.017 and box logits by <= 0.24.
             let tol = if ["Identity", "Identity_1", "Identity_2"].contains(&n.as_str()) {
                 0.02

@@ -4,15 +4,9 @@
 
 mod common;
 
-use std::path::PathBuf;
-
 use invigorate_vision::eval::{self, ImageResult};
 use invigorate_vision::nanodet::{preprocess, rescore, Detector};
 use invigorate_vision::{pool, ObjectPool, Proposal};
-
-fn scenes() -> PathBuf {
-    common::shared("data/real-scenes")
-}
 
 fn detector() -> Detector {
     let mut d = Detector::load(&common::weights()).unwrap();
@@ -22,8 +16,13 @@ fn detector() -> Detector {
 
 #[test]
 fn recall_ap_and_false_positives_reach_the_evaluations_figures() {
+    let Some(scenes) =
+        common::real_scenes("recall_ap_and_false_positives_reach_the_evaluations_figures")
+    else {
+        return;
+    };
     let det = detector();
-    let data = eval::load_dataset(&scenes()).unwrap();
+    let data = eval::load_dataset(&scenes).unwrap();
     assert_eq!(data.len(), 20);
     let results: Vec<ImageResult> = data
         .iter()
@@ -68,7 +67,10 @@ fn recall_ap_and_false_positives_reach_the_evaluations_figures() {
 
 #[test]
 fn colour_names_match_most_colour_words() {
-    let c = eval::colour_accuracy(&scenes()).unwrap().unwrap();
+    let Some(scenes) = common::real_scenes("colour_names_match_most_colour_words") else {
+        return;
+    };
+    let c = eval::colour_accuracy(&scenes).unwrap().unwrap();
     let (n, top1, top2) = (c.expressions, c.first, c.first_two);
     println!("colour: {top1}/{n} first, {top2}/{n} first two");
     assert_eq!(n, 15);
@@ -77,8 +79,11 @@ fn colour_names_match_most_colour_words() {
 
 #[test]
 fn rescoring_and_the_pool_keep_ids_across_frames() {
+    let Some(scenes) = common::real_scenes("rescoring_and_the_pool_keep_ids_across_frames") else {
+        return;
+    };
     let det = detector();
-    let img = preprocess::read_image(&scenes().join("nus_single/images/1.jpeg")).unwrap();
+    let img = preprocess::read_image(&scenes.join("nus_single/images/1.jpeg")).unwrap();
     let f = det.detect(&img).unwrap();
     let top: Vec<Proposal> = f
         .proposals

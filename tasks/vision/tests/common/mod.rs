@@ -1,26 +1,44 @@
 //! Paths the vision tests share.
 #![allow(dead_code)]
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// The project's root.
 pub fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-/// `sub` inside the shared folder beside the project (INVIGORATE_SHARED overrides where that is);
-/// the references and the real scenes live there, and a missing one fails the test by name.
-pub fn shared(sub: &str) -> PathBuf {
-    let s = std::env::var_os("INVIGORATE_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| root().join("../shared"));
-    let p = s.join(sub);
+/// A file the repository ships for the tests (tests/data/ of this crate); missing, it fails the
+/// test by name.
+pub fn data(sub: &str) -> PathBuf {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(sub);
+    assert!(p.exists(), "{}: missing from the repository", p.display());
+    p
+}
+
+/// The real-scene group's data: the folder of labelled photos, or None after saying `test` is
+/// skipped (not here and INVIGORATE_SHARED unset); a named folder without them fails by name.
+pub fn real_scenes(test: &str) -> Option<PathBuf> {
+    invigorate_vision::real_scenes::for_test(test, &root().join("../shared"))
+}
+
+/// A file of the shared folder that holds `scenes` (references computed on those photos);
+/// missing, it fails the test by name.
+pub fn beside_scenes(scenes: &Path, sub: &str) -> PathBuf {
+    let p = scenes.join("../..").join(sub);
     assert!(
         p.exists(),
         "{}: missing from the shared folder",
         p.display()
     );
     p
+}
+
+/// Reads a text file, failing with its path.
+pub fn read(p: &Path) -> String {
+    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
 pub fn weights() -> PathBuf {
