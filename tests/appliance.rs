@@ -357,6 +357,10 @@ fn detector() -> std::sync::Arc<invigorate_vision::nanodet::Detector> {
 /// lexical stand-in, grasps and hands over the object whose box is the labelled apple's
 /// (grounding.json: [757, 574, 1032, 874]), and the log replays with identical decisions.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[cfg_attr(
+    not(real_scenes),
+    ignore = "the real-scene group: no ../shared/data/real-scenes beside the repository, INVIGORATE_SHARED unset"
+)]
 async fn a_real_photo_episode_hands_over_the_named_object() {
     let Some(scenes) = real_scenes("a_real_photo_episode_hands_over_the_named_object") else {
         return;
@@ -439,6 +443,10 @@ async fn an_unknown_word_is_refused_by_name_and_said() {
 /// driver can send it) and the real detector finds exactly what it finds on the photo itself; a
 /// damaged message before it is refused by name and loses nothing.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[cfg_attr(
+    not(real_scenes),
+    ignore = "the real-scene group: no ../shared/data/real-scenes beside the repository, INVIGORATE_SHARED unset"
+)]
 async fn a_camera_image_over_zenoh_reaches_the_detector_intact() {
     let Some(scenes) = real_scenes("a_camera_image_over_zenoh_reaches_the_detector_intact") else {
         return;
@@ -517,6 +525,10 @@ async fn a_camera_image_over_zenoh_reaches_the_detector_intact() {
 /// eval`): NanoDet covers 27 of the labelled objects with a proposal, the lexical grounder picks the
 /// right one first for 13.
 #[test]
+#[cfg_attr(
+    not(real_scenes),
+    ignore = "the real-scene group: no ../shared/data/real-scenes beside the repository, INVIGORATE_SHARED unset"
+)]
 fn the_lexical_grounder_reaches_its_measured_accuracy_on_the_real_scenes() {
     let Some(scenes) =
         real_scenes("the_lexical_grounder_reaches_its_measured_accuracy_on_the_real_scenes")

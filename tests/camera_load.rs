@@ -25,6 +25,10 @@ fn vm_kb(field: &str) -> u64 {
 /// taken before the motion before it ended: each frame is sent 40 ms after it was taken, so the
 /// frames that arrive just after a motion ends were taken during it, and must be skipped.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[cfg_attr(
+    not(real_scenes),
+    ignore = "the real-scene group: no ../shared/data/real-scenes beside the repository, INVIGORATE_SHARED unset"
+)]
 async fn a_camera_at_200_hz_delays_no_controller_and_no_frame_from_before_a_motion_is_used() {
     // A real photo (the real-scene group: skipped, and said, where the data is not beside the repo).
     let beside = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared");

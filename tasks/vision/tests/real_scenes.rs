@@ -15,6 +15,10 @@ fn detector() -> Detector {
 }
 
 #[test]
+#[cfg_attr(
+    not(real_scenes),
+    ignore = "the real-scene group: no ../shared/data/real-scenes beside the repository, INVIGORATE_SHARED unset"
+)]
 fn recall_ap_and_false_positives_reach_the_evaluations_figures() {
     let Some(scenes) =
         common::real_scenes("recall_ap_and_false_positives_reach_the_evaluations_figures")
@@ -66,6 +70,10 @@ fn recall_ap_and_false_positives_reach_the_evaluations_figures() {
 }
 
 #[test]
+#[cfg_attr(
+    not(real_scenes),
+    ignore = "the real-scene group: no ../shared/data/real-scenes beside the repository, INVIGORATE_SHARED unset"
+)]
 fn colour_names_match_most_colour_words() {
     let Some(scenes) = common::real_scenes("colour_names_match_most_colour_words") else {
         return;
@@ -78,6 +86,10 @@ fn colour_names_match_most_colour_words() {
 }
 
 #[test]
+#[cfg_attr(
+    not(real_scenes),
+    ignore = "the real-scene group: no ../shared/data/real-scenes beside the repository, INVIGORATE_SHARED unset"
+)]
 fn rescoring_and_the_pool_keep_ids_across_frames() {
     let Some(scenes) = common::real_scenes("rescoring_and_the_pool_keep_ids_across_frames") else {
         return;
