@@ -1616,3 +1616,57 @@ async fn a_shutdown_while_perceiving_stops_within_a_second() {
     );
     let _ = watcher.close().await;
 }
+
+/// Goal ids no other peer can guess, and a result for a goal the appliance never sent is never taken
+/// for its own: the arm stays silent, a third peer answers SUCCEEDED for a made-up id at once, and
+/// the episode still ends at the goal's deadline, naming the arm.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_forged_result_for_a_goal_never_sent_is_ignored() {
+    let forger = listening_peer(17554).await;
+    let goals = hear(&forger, &keys::ARM.goal_topic()).await;
+    let mut spec = DemoSpec::new(ASKING_SEED, 17553, log("forged-result")).unwrap();
+    spec.faults.silent_arm = true;
+    for t in &mut spec.config.tasks {
+        if t.kind.as_str() == "robot" {
+            t.deadline_ms = 500;
+        }
+    }
+    spec.config.zenoh.connect = vec!["tcp/127.0.0.1:17554".into()];
+    let episode = tokio::spawn(demo_episode(spec));
+    let goal = tokio::time::timeout(Duration::from_secs(30), goals.recv_async())
+        .await
+        .expect("an arm goal")
+        .unwrap();
+    let (id, _) = ros1::decode_trajectory_goal(&goal.payload().to_bytes()).unwrap();
+    // invigorate-{32 hex digits}-{n}
+    let parts: Vec<&str> = id.id.split('-').collect();
+    assert_eq!(parts.len(), 3, "{}", id.id);
+    assert_eq!(parts[0], "invigorate");
+    assert!(parts[1].len() == 32 && parts[1].chars().all(|c| c.is_ascii_hexdigit()));
+    let forged = ros1::ActionOutcome {
+        goal: ros1::GoalId {
+            stamp_ns: id.stamp_ns,
+            id: "invigorate-0-1".into(),
+        },
+        status: ros1::status::SUCCEEDED,
+        text: String::new(),
+        error_code: 0,
+    };
+    forger
+        .put(
+            keys::ros_key(keys::ARM.result, "", &keys::ARM.result_topic()),
+            ros1::encode_trajectory_result(&forged),
+        )
+        .await
+        .unwrap();
+    let (report, outcome, _) = episode.await.unwrap().unwrap();
+    let _ = forger.close().await;
+    let EpisodeEnd::SafeStop(why) = &report.end else {
+        panic!("{:?}", report.end)
+    };
+    assert!(
+        why.starts_with("arm_controller/follow_joint_trajectory: no result within "),
+        "{why}"
+    );
+    assert_eq!((outcome.handed_over, outcome.removed.len()), (None, 0));
+}

@@ -26,7 +26,11 @@ pub async fn joints_in(
     meter: Arc<crate::runtime::InputMeter>,
 ) {
     let sub = match session
-        .declare_subscriber(keys::ros_pattern(&namespace, keys::JOINT_STATES))
+        .declare_subscriber(keys::ros_key(
+            ros1::JOINT_STATE,
+            &namespace,
+            keys::JOINT_STATES,
+        ))
         .await
     {
         Ok(s) => s,

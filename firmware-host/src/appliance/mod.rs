@@ -471,7 +471,11 @@ pub async fn run_episode(
         )
     };
     let answers_sub = session
-        .declare_subscriber(keys::ros_pattern(&cfg.zenoh.bridge_namespace, keys::ANSWER))
+        .declare_subscriber(keys::ros_key(
+            ros1::STRING,
+            &cfg.zenoh.bridge_namespace,
+            keys::ANSWER,
+        ))
         .await
         .map_err(|e| anyhow::anyhow!("{e}"))?;
 

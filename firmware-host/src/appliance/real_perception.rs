@@ -187,14 +187,15 @@ pub async fn camera_in(
 ) {
     use invigorate_transport::keys;
     use invigorate_transport::ros1::{IMAGE, POINT_CLOUD2};
-    let sub = |topic: &str| {
+    // Only the message type each decodes, in the configured namespace.
+    let sub = |ty, topic: &str| {
         session
-            .declare_subscriber(keys::ros_pattern(&namespace, topic))
+            .declare_subscriber(keys::ros_key(ty, &namespace, topic))
             .with(zenoh::handlers::RingChannel::new(1))
     };
     let (images, clouds) = match (
-        sub(keys::HEAD_CAMERA_IMAGE).await,
-        sub(keys::HEAD_CAMERA_POINTS).await,
+        sub(IMAGE, keys::HEAD_CAMERA_IMAGE).await,
+        sub(POINT_CLOUD2, keys::HEAD_CAMERA_POINTS).await,
     ) {
         (Ok(i), Ok(c)) => (i, c),
         (Err(e), _) | (_, Err(e)) => return eprintln!("camera-in: cannot subscribe: {e}"),

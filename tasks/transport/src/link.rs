@@ -37,11 +37,25 @@ pub struct RobotLink {
     namespace: String,
     timeout: Duration,
     results: HashMap<&'static str, Subscriber<FifoChannelHandler<Sample>>>,
-    /// Goal ids are `invigorate-{link}-{n}`: `link` the epoch nanoseconds the link was made at, so
+    /// Goal ids are `invigorate-{link}-{n}`: `link` 128 random bits drawn when the link is made, so
     /// a later episode's goals never share an id with an earlier one's (actionlib tracks goals by
-    /// id, and a stale result would otherwise match).
-    link_id: u64,
+    /// id, and a stale result would otherwise match) and no other peer can guess the next one.
+    link_id: String,
     next_goal: u64,
+    /// Results for goals this link never sent, already reported (each once).
+    strangers: std::sync::Mutex<std::collections::HashSet<String>>,
+}
+
+/// 128 bits from the operating system's randomness (std's hasher keys are drawn from it), as hex.
+fn random_token() -> String {
+    use std::hash::{BuildHasher, Hasher};
+    (0..2)
+        .map(|_| {
+            let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+            h.write_u64(0);
+            format!("{:016x}", h.finish())
+        })
+        .collect()
 }
 
 impl RobotLink {
@@ -55,7 +69,7 @@ impl RobotLink {
         let mut results = HashMap::new();
         for a in [keys::ARM, keys::TORSO, keys::HEAD, keys::GRIPPER] {
             let sub = session
-                .declare_subscriber(keys::ros_pattern(namespace, &a.result_topic()))
+                .declare_subscriber(keys::ros_key(a.result, namespace, &a.result_topic()))
                 .await
                 .map_err(|e| {
                     TransportError::Zenoh(format!("subscribing to {}: {e}", a.result_topic()))
@@ -67,10 +81,9 @@ impl RobotLink {
             namespace: namespace.to_string(),
             timeout,
             results,
-            link_id: std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map_or(0, |d| d.as_nanos() as u64),
+            link_id: random_token(),
             next_goal: 0,
+            strangers: Default::default(),
         })
     }
 
@@ -146,7 +159,27 @@ impl RobotLink {
                 }
             };
             if outcome.goal.id != goal.id {
-                continue; // someone else's goal
+                // Another client's goal (the controller answers every client on one topic), an
+                // earlier goal of ours, or a forgery: never taken as this goal's result.
+                let ours = outcome
+                    .goal
+                    .id
+                    .starts_with(&format!("invigorate-{}-", self.link_id));
+                let first = !ours
+                    && self
+                        .strangers
+                        .lock()
+                        .expect("lock")
+                        .insert(outcome.goal.id.clone());
+                if first {
+                    eprintln!(
+                        "warning: {}: ignoring a result (status {}) for goal '{}', which this appliance did not send",
+                        topics.action,
+                        ros1::status::name(outcome.status),
+                        outcome.goal.id
+                    );
+                }
+                continue;
             }
             return if outcome.succeeded() {
                 Ok(Done { outcome, gripper })
