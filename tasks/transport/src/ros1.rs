@@ -241,6 +241,10 @@ impl<'a> Reader<'a> {
     pub fn header(&mut self, f: &'static str) -> Result<(u32, u64, String), DecodeError> {
         Ok((self.u32(f)?, self.time(f)?, self.string(f)?))
     }
+    /// Bytes not read yet.
+    pub fn remaining(&self) -> usize {
+        self.buf.len() - self.at
+    }
     pub fn finish(self) -> Result<(), DecodeError> {
         let extra = self.buf.len() - self.at;
         if extra == 0 {
@@ -337,7 +341,9 @@ pub fn decode_trajectory_goal(b: &[u8]) -> Result<(GoalId, JointTrajectory), Dec
         .map(|_| r.string("goal.trajectory.joint_names"))
         .collect::<Result<_, _>>()?;
     let np = r.count("goal.trajectory.points")?;
-    let mut points = Vec::with_capacity(np.min(4096));
+    // Reserved only for points the bytes left can hold (24 bytes is the smallest: four empty
+    // arrays and a duration), so a corrupt count cannot make a tiny message allocate.
+    let mut points = Vec::with_capacity(np.min(r.remaining() / 24));
     for _ in 0..np {
         let positions = r.f64s("points.positions")?;
         let velocities = r.f64s("points.velocities")?;
