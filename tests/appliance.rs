@@ -340,11 +340,11 @@ async fn malformed_messages_on_every_input_key_are_reported_and_survived() {
     assert!(replay(&report.log).unwrap().1.is_empty());
 }
 
-/// The real-scene group's photos (third-party, beside the repository): None after saying `test` is
-/// skipped; a folder named by INVIGORATE_SHARED without them fails by name.
-fn real_scenes(test: &str) -> Option<PathBuf> {
+/// The real-scene group's photos (third-party, beside the repository, or where INVIGORATE_SHARED
+/// says); the group's tests are ignored where they are not.
+fn real_scenes() -> PathBuf {
     let beside = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared");
-    invigorate_vision::real_scenes::for_test(test, &beside)
+    invigorate_vision::real_scenes::required(&beside)
 }
 
 fn detector() -> std::sync::Arc<invigorate_vision::nanodet::Detector> {
@@ -362,9 +362,7 @@ fn detector() -> std::sync::Arc<invigorate_vision::nanodet::Detector> {
     ignore = "the real-scene group: no ../shared/data/real-scenes beside the repository, INVIGORATE_SHARED unset"
 )]
 async fn a_real_photo_episode_hands_over_the_named_object() {
-    let Some(scenes) = real_scenes("a_real_photo_episode_hands_over_the_named_object") else {
-        return;
-    };
+    let scenes = real_scenes();
     let photo = invigorate_vision::nanodet::preprocess::read_image(
         &scenes.join("nus_single/images/1.jpeg"),
     )
@@ -448,9 +446,7 @@ async fn an_unknown_word_is_refused_by_name_and_said() {
     ignore = "the real-scene group: no ../shared/data/real-scenes beside the repository, INVIGORATE_SHARED unset"
 )]
 async fn a_camera_image_over_zenoh_reaches_the_detector_intact() {
-    let Some(scenes) = real_scenes("a_camera_image_over_zenoh_reaches_the_detector_intact") else {
-        return;
-    };
+    let scenes = real_scenes();
     let photo = invigorate_vision::nanodet::preprocess::read_image(
         &scenes.join("nus_single/images/2.jpeg"),
     )
@@ -530,11 +526,7 @@ async fn a_camera_image_over_zenoh_reaches_the_detector_intact() {
     ignore = "the real-scene group: no ../shared/data/real-scenes beside the repository, INVIGORATE_SHARED unset"
 )]
 fn the_lexical_grounder_reaches_its_measured_accuracy_on_the_real_scenes() {
-    let Some(scenes) =
-        real_scenes("the_lexical_grounder_reaches_its_measured_accuracy_on_the_real_scenes")
-    else {
-        return;
-    };
+    let scenes = real_scenes();
     let results = invigorate::ground_eval::evaluate(&detector(), &scenes).unwrap();
     assert_eq!(results.len(), 31);
     assert!(results.iter().all(|r| r.error.is_none()));

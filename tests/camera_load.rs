@@ -30,12 +30,9 @@ fn vm_kb(field: &str) -> u64 {
     ignore = "the real-scene group: no ../shared/data/real-scenes beside the repository, INVIGORATE_SHARED unset"
 )]
 async fn a_camera_at_200_hz_delays_no_controller_and_no_frame_from_before_a_motion_is_used() {
-    // A real photo (the real-scene group: skipped, and said, where the data is not beside the repo).
+    // A real photo: the real-scene group's (ignored where the data is not beside the repo).
     let beside = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared");
-    let test = "a_camera_at_200_hz_delays_no_controller_and_no_frame_from_before_a_motion_is_used";
-    let Some(scenes) = invigorate_vision::real_scenes::for_test(test, &beside) else {
-        return;
-    };
+    let scenes = invigorate_vision::real_scenes::required(&beside);
     let path = scenes.join("nus_single/images/1.jpeg");
     let photo = invigorate_vision::nanodet::preprocess::read_image(&path).unwrap();
     let photo = image::imageops::resize(&photo, 640, 480, image::imageops::FilterType::Triangle);

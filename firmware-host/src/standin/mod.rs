@@ -26,3 +26,18 @@ pub fn answers_from_terminal(session: zenoh::Session, namespace: &str) {
         }
     });
 }
+
+/// A controller's result, put `after` from now (the motion's time) while the stand-in goes on
+/// publishing its camera and joint states.
+pub fn reply_after(
+    session: &zenoh::Session,
+    key: String,
+    payload: Vec<u8>,
+    after: std::time::Duration,
+) {
+    let s = session.clone();
+    tokio::spawn(async move {
+        tokio::time::sleep(after).await;
+        let _ = invigorate_transport::qos::put_control(&s, key, payload).await;
+    });
+}

@@ -49,13 +49,6 @@ impl Default for CameraTiming {
     }
 }
 
-/// Now, as ROS time on the robot: nanoseconds since the Unix epoch.
-fn ros_now_ns() -> u64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos() as u64)
-}
-
 #[derive(Clone, Copy, Debug)]
 pub struct TablePlane {
     pub x_far: f64,
@@ -148,13 +141,7 @@ impl PhotoRobot {
         // A controller's result, `result_delay` after its goal; the camera and joint states go on
         // meanwhile, as on the robot.
         let delay = self.result_delay;
-        let reply = |key: String, payload: Vec<u8>| {
-            let s = session.clone();
-            tokio::spawn(async move {
-                tokio::time::sleep(delay).await;
-                let _ = qos::put_control(&s, key, payload).await;
-            });
-        };
+        let reply = |key, payload| super::reply_after(&session, key, payload, delay);
         let (mut image, mut cloud) = camera_messages(&self.photo, &self.table);
         let mut arm_q = self.kin.cfg.poses.tuck;
         let mut torso = self.kin.cfg.poses.tuck_torso;
@@ -165,6 +152,8 @@ impl PhotoRobot {
         ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
         let mut joint_ticker = tokio::time::interval(Duration::from_millis(10));
         let mut sent = 0u64;
+        // The robot's ROS time: epoch nanoseconds on its own (synchronised) clock.
+        let ros_time = crate::runtime::Clock::wall();
         let ok = |goal| ActionOutcome {
             goal,
             status: status::SUCCEEDED,
@@ -176,7 +165,7 @@ impl PhotoRobot {
                 _ = stop.changed() => break,
                 _ = ticker.tick(), if self.camera.frames.is_none_or(|n| sent < n) => {
                     let ns = &namespace;
-                    let taken = ros_now_ns().saturating_sub(self.camera.age.as_nanos() as u64);
+                    let taken = ros_time.now_ns().saturating_sub(self.camera.age.as_nanos() as u64);
                     ros1::set_header_stamp(&mut cloud, taken);
                     ros1::set_header_stamp(&mut image, taken);
                     qos::put_camera(&session, keys::ros_key(ros1::POINT_CLOUD2, ns, keys::HEAD_CAMERA_POINTS), cloud.clone()).await.map_err(|e| anyhow::anyhow!("{e}"))?;

@@ -154,8 +154,7 @@ pub async fn demo_episode(
     faults.mute_human |= interactive;
     let say = say.as_deref();
     let world = Arc::new(crate::defaults::simulated_world(None, None, None)?);
-    let case = demo_case(&world, seed, say, hard)?;
-    let mut case = case;
+    let mut case = demo_case(&world, seed, say, hard)?;
     if let Some(arrange) = arrange {
         arrange(&mut case.scene, case.human.target);
     }

@@ -248,10 +248,7 @@ impl SimRobot {
                         .await
                         .map_err(|e| anyhow::anyhow!("{e}"));
                 }
-                tokio::spawn(async move {
-                    tokio::time::sleep(Duration::from_secs_f64(motion_s * pace)).await;
-                    let _ = qos::put_control(&s, key, payload).await;
-                });
+                super::reply_after(&s, key, payload, Duration::from_secs_f64(motion_s * pace));
                 Ok(())
             }
         };

@@ -37,13 +37,14 @@ pub struct RobotLink {
     namespace: String,
     timeout: Duration,
     results: HashMap<&'static str, Subscriber<FifoChannelHandler<Sample>>>,
-    /// Goal ids are `invigorate-{link}-{n}`: `link` 128 random bits drawn when the link is made, so
-    /// a later episode's goals never share an id with an earlier one's (actionlib tracks goals by
-    /// id, and a stale result would otherwise match) and no other peer can guess the next one.
-    link_id: String,
+    /// Goal ids are `invigorate-{link}-{n}`, and this is `invigorate-{link}-`: `link` 128 random
+    /// bits drawn when the link is made, so a later episode's goals never share an id with an earlier
+    /// one's (actionlib tracks goals by id, and a stale result would otherwise match) and no other
+    /// peer can guess the next one.
+    goal_prefix: String,
     next_goal: u64,
     /// Results for goals this link never sent, already reported (each once).
-    strangers: std::sync::Mutex<std::collections::HashSet<String>>,
+    strangers: std::collections::HashSet<String>,
 }
 
 /// 128 bits from the operating system's randomness (std's hasher keys are drawn from it), as hex.
@@ -81,7 +82,7 @@ impl RobotLink {
             namespace: namespace.to_string(),
             timeout,
             results,
-            link_id: random_token(),
+            goal_prefix: format!("invigorate-{}-", random_token()),
             next_goal: 0,
             strangers: Default::default(),
         })
@@ -91,7 +92,7 @@ impl RobotLink {
         self.next_goal += 1;
         GoalId {
             stamp_ns,
-            id: format!("invigorate-{}-{}", self.link_id, self.next_goal),
+            id: format!("{}{}", self.goal_prefix, self.next_goal),
         }
     }
 
@@ -132,7 +133,7 @@ impl RobotLink {
     }
 
     async fn await_result(
-        &self,
+        &mut self,
         topics: ActionTopics,
         goal: &GoalId,
     ) -> Result<Done, TransportError> {
@@ -161,16 +162,8 @@ impl RobotLink {
             if outcome.goal.id != goal.id {
                 // Another client's goal (the controller answers every client on one topic), an
                 // earlier goal of ours, or a forgery: never taken as this goal's result.
-                let ours = outcome
-                    .goal
-                    .id
-                    .starts_with(&format!("invigorate-{}-", self.link_id));
-                let first = !ours
-                    && self
-                        .strangers
-                        .lock()
-                        .expect("lock")
-                        .insert(outcome.goal.id.clone());
+                let ours = outcome.goal.id.starts_with(&self.goal_prefix);
+                let first = !ours && self.strangers.insert(outcome.goal.id.clone());
                 if first {
                     eprintln!(
                         "warning: {}: ignoring a result (status {}) for goal '{}', which this appliance did not send",

@@ -9,8 +9,7 @@ use std::path::{Path, PathBuf};
 pub const SHARED_VAR: &str = "INVIGORATE_SHARED";
 
 /// The real-scene folder: under `$INVIGORATE_SHARED` when set (an error naming the path if it is
-/// not there), else `shared_beside/data/real-scenes` if that exists, else None (the group is
-/// skipped: the caller says so).
+/// not there), else `shared_beside/data/real-scenes` if that exists, else None.
 pub fn locate(shared_beside: &Path) -> Result<Option<PathBuf>, String> {
     match std::env::var_os(SHARED_VAR) {
         Some(s) => {
@@ -31,19 +30,17 @@ pub fn locate(shared_beside: &Path) -> Result<Option<PathBuf>, String> {
     }
 }
 
-/// For the real-scene test group: the folder, or None after saying on stderr that `test` is skipped.
-/// Panics with the path when `INVIGORATE_SHARED` names a folder without the data.
-pub fn for_test(test: &str, shared_beside: &Path) -> Option<PathBuf> {
+/// For the real-scene test group, which runs only where the data is (`cfg(real_scenes)`, set by the
+/// crates' build scripts; elsewhere its tests are ignored with that reason): the folder, or a panic
+/// naming the path it looked at.
+pub fn required(shared_beside: &Path) -> PathBuf {
     match locate(shared_beside) {
-        Ok(Some(p)) => Some(p),
-        Ok(None) => {
-            eprintln!(
-                "{test}: skipped (the real-scene group): no {} here and {SHARED_VAR} is unset",
-                shared_beside.join("data/real-scenes").display()
-            );
-            None
-        }
-        Err(e) => panic!("{test}: {e}"),
+        Ok(Some(p)) => p,
+        Ok(None) => panic!(
+            "{}: missing, and {SHARED_VAR} is unset",
+            shared_beside.join("data/real-scenes").display()
+        ),
+        Err(e) => panic!("{e}"),
     }
 }
 

@@ -91,11 +91,7 @@ fn synthetic_input_is_bit_exact_and_every_output_matches_tfjs() {
     ignore = "the real-scene group: no ../shared/data/real-scenes beside the repository, INVIGORATE_SHARED unset"
 )]
 fn real_photos_match_tfjs_within_the_jpeg_decoder_tolerance() {
-    let Some(scenes) =
-        common::real_scenes("real_photos_match_tfjs_within_the_jpeg_decoder_tolerance")
-    else {
-        return;
-    };
+    let scenes = common::real_scenes();
     let det = detector();
     for (name, file) in [
         ("ycb_1", "ycb_single/images/1.jpeg"),

@@ -20,11 +20,7 @@ fn detector() -> Detector {
     ignore = "the real-scene group: no ../shared/data/real-scenes beside the repository, INVIGORATE_SHARED unset"
 )]
 fn recall_ap_and_false_positives_reach_the_evaluations_figures() {
-    let Some(scenes) =
-        common::real_scenes("recall_ap_and_false_positives_reach_the_evaluations_figures")
-    else {
-        return;
-    };
+    let scenes = common::real_scenes();
     let det = detector();
     let data = eval::load_dataset(&scenes).unwrap();
     assert_eq!(data.len(), 20);
@@ -75,9 +71,7 @@ fn recall_ap_and_false_positives_reach_the_evaluations_figures() {
     ignore = "the real-scene group: no ../shared/data/real-scenes beside the repository, INVIGORATE_SHARED unset"
 )]
 fn colour_names_match_most_colour_words() {
-    let Some(scenes) = common::real_scenes("colour_names_match_most_colour_words") else {
-        return;
-    };
+    let scenes = common::real_scenes();
     let c = eval::colour_accuracy(&scenes).unwrap().unwrap();
     let (n, top1, top2) = (c.expressions, c.first, c.first_two);
     println!("colour: {top1}/{n} first, {top2}/{n} first two");
@@ -91,9 +85,7 @@ fn colour_names_match_most_colour_words() {
     ignore = "the real-scene group: no ../shared/data/real-scenes beside the repository, INVIGORATE_SHARED unset"
 )]
 fn rescoring_and_the_pool_keep_ids_across_frames() {
-    let Some(scenes) = common::real_scenes("rescoring_and_the_pool_keep_ids_across_frames") else {
-        return;
-    };
+    let scenes = common::real_scenes();
     let det = detector();
     let img = preprocess::read_image(&scenes.join("nus_single/images/1.jpeg")).unwrap();
     let f = det.detect(&img).unwrap();

@@ -18,10 +18,10 @@ pub fn data(sub: &str) -> PathBuf {
     p
 }
 
-/// The real-scene group's data: the folder of labelled photos, or None after saying `test` is
-/// skipped (not here and INVIGORATE_SHARED unset); a named folder without them fails by name.
-pub fn real_scenes(test: &str) -> Option<PathBuf> {
-    invigorate_vision::real_scenes::for_test(test, &root().join("../shared"))
+/// The real-scene group's data, the folder of labelled photos (the group's tests are ignored where
+/// it is not); a folder named by INVIGORATE_SHARED without them fails by name.
+pub fn real_scenes() -> PathBuf {
+    invigorate_vision::real_scenes::required(&root().join("../shared"))
 }
 
 /// A file of the shared folder that holds `scenes` (references computed on those photos);
