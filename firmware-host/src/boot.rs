@@ -116,6 +116,8 @@ pub use invigorate_msg::NetworkReady;
 /// The loaded networks.
 pub struct Networks {
     pub detector: Option<std::sync::Arc<invigorate_vision::nanodet::Detector>>,
+    /// G-Net with its objectness and the word vectors it reads (both entries in the manifest).
+    pub grounding: Option<std::sync::Arc<invigorate_gnet::Grounding>>,
     pub ready: Vec<NetworkReady>,
 }
 
@@ -123,8 +125,10 @@ pub struct Networks {
 pub fn boot_networks(manifest: &Path) -> anyhow::Result<Networks> {
     let mut nets = Networks {
         detector: None,
+        grounding: None,
         ready: vec![],
     };
+    let (mut gnet, mut words) = (None, None);
     for Verified { entry, path, bytes } in verify(manifest)? {
         let t = std::time::Instant::now();
         match entry.name.as_str() {
@@ -137,6 +141,18 @@ pub fn boot_networks(manifest: &Path) -> anyhow::Result<Networks> {
                     .map_err(|e| anyhow::anyhow!("{}: warm-up pass failed: {e}", path.display()))?;
                 nets.detector = Some(std::sync::Arc::new(det));
             }
+            "gnet" => {
+                gnet = Some(
+                    invigorate_gnet::GNet::from_bytes(&bytes)
+                        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?,
+                );
+            }
+            "glove-6b-50d" => {
+                words = Some(
+                    invigorate_gnet::WordVectors::from_bytes(&bytes)
+                        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?,
+                );
+            }
             other => anyhow::bail!(
                 "{}: no loader for the network '{other}'",
                 manifest.display()
@@ -148,6 +164,25 @@ pub fn boot_networks(manifest: &Path) -> anyhow::Result<Networks> {
             warmup_ms: t.elapsed().as_secs_f64() * 1e3,
         });
     }
+    nets.grounding = match (gnet, words) {
+        (Some(net), Some(words)) => {
+            let g = invigorate_gnet::Grounding { net, words };
+            // Warm-up: a request parsed and scored on a blank frame's boxes.
+            if let Some(det) = &nets.detector {
+                let grey = image::RgbImage::from_pixel(640, 480, image::Rgb([128, 128, 128]));
+                let frame = det.detect(&grey).map_err(|e| anyhow::anyhow!("G-Net warm-up: {e}"))?;
+                let e = g.parse("the red cup under the box")?;
+                g.scores(&e, &frame, &grey, &[[10.0, 10.0, 200.0, 200.0], [100.0, 100.0, 300.0, 300.0]])
+                    .map_err(|e| anyhow::anyhow!("G-Net warm-up: {e}"))?;
+            }
+            Some(std::sync::Arc::new(g))
+        }
+        (None, None) => None,
+        _ => anyhow::bail!(
+            "{}: G-Net ('gnet') and its word vectors ('glove-6b-50d') come together; the manifest lists only one",
+            manifest.display()
+        ),
+    };
     Ok(nets)
 }
 
@@ -203,9 +238,13 @@ mod tests {
         let m = Path::new(env!("CARGO_MANIFEST_DIR")).join("../weights/manifest.toml");
         verify(&m).unwrap();
         let nets = boot_networks(&m).unwrap();
-        assert!(nets.detector.is_some());
-        assert_eq!(nets.ready.len(), 1);
-        assert_eq!(nets.ready[0].name, "nanodet-coco");
+        assert!(nets.detector.is_some() && nets.grounding.is_some());
+        let names: Vec<&str> = nets.ready.iter().map(|n| n.name.as_str()).collect();
+        assert_eq!(names, ["nanodet-coco", "glove-6b-50d", "gnet"]);
         assert!(nets.ready[0].warmup_ms > 0.0);
+        // G-Net reads what the lexical stand-in refused: an unknown word is listed, not an error.
+        let g = nets.grounding.unwrap();
+        let e = g.parse("pass me the zxqv apple").unwrap();
+        assert_eq!((e.subject.noun.as_str(), e.unknown.clone()), ("apple", vec!["zxqv".to_string()]));
     }
 }

@@ -6,7 +6,7 @@ mod cli;
 
 use cli::{
     bench, demo, detect, ground, latency, monitor, motion, obs_model, plan, replay, run, serve,
-    sim_robot, weights,
+    sim_robot, train, weights,
 };
 
 #[derive(Parser)]
@@ -52,9 +52,12 @@ enum Cmd {
     /// The NanoDet detector on photos: draw, evaluate on the real scenes, time.
     #[command(subcommand)]
     Detect(detect::DetectCmd),
-    /// The lexical grounder (the G-Net stand-in) on the real scenes' referring expressions.
+    /// G-Net (and the lexical grounder it replaced) on the real scenes' referring expressions.
     #[command(subcommand)]
     Ground(ground::GroundCmd),
+    /// Train the networks that no package ships (G-Net, its objectness, the pair model) on the real scenes.
+    #[command(subcommand)]
+    Train(train::TrainCmd),
     /// Observation-model sample files.
     #[command(subcommand)]
     ObsModel(obs_model::ObsModelCmd),
@@ -84,6 +87,7 @@ fn main() {
         Cmd::Bench(a) => bench::run(a),
         Cmd::Motion(c) => motion::run(c),
         Cmd::ObsModel(c) => obs_model::run(c),
+        Cmd::Train(c) => train::run(c),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

@@ -1,34 +1,74 @@
-//! Splits a spoken or typed answer into its yes/no phrase and any extra description (the paper's
-//! Res_p = {yes, yeah, yep, sure}, Res_n = {no, nope}); anything else is refused with the word named.
+//! Splits a spoken or typed answer into its yes/no phrase and any extra description: the paper's
+//! Res_p = {yes, yeah, yep, sure} and Res_n = {no, nope}, and the other ways people confirm or deny
+//! ("correct", "that's it", "yeah, that one", "not that one", "wrong"). Case, apostrophes and
+//! punctuation do not matter. A reply that is neither is refused with its first word named (the
+//! robot asks again; it never guesses).
 
 use invigorate_msg::Response;
 
-pub const POSITIVE: [&str; 4] = ["yes", "yeah", "yep", "sure"];
-pub const NEGATIVE: [&str; 2] = ["no", "nope"];
+pub const POSITIVE: &[&str] = &[
+    "yes", "yeah", "yep", "yup", "sure", "correct", "right", "exactly", "indeed", "affirmative",
+    "thats it", "thats right", "thats the one", "thats correct", "that is it", "that is right",
+    "that is the one", "that one", "this one", "it is", "uh huh", "ok", "okay",
+];
+pub const NEGATIVE: &[&str] = &[
+    "no", "nope", "nah", "wrong", "incorrect", "negative", "not that one", "not this one",
+    "not that", "not it", "thats not it", "thats wrong", "thats not the one", "that is not it",
+    "that is wrong", "it is not", "its not", "it isnt", "no way",
+];
+/// Words after the yes/no that only repeat it ("yeah, that one", "no, not that one").
+const ECHOES: &[&str] = &[
+    "that one", "this one", "thats it", "thats the one", "not that one", "not this one",
+];
+
+/// The words of a reply, lowercased, apostrophes dropped ("that's" -> "thats"), punctuation as spaces.
+fn words(text: &str) -> Vec<String> {
+    text.to_lowercase()
+        .chars()
+        .filter(|c| !matches!(c, '\'' | '\u{2019}'))
+        .map(|c| if c.is_alphanumeric() { c } else { ' ' })
+        .collect::<String>()
+        .split_whitespace()
+        .map(str::to_string)
+        .collect()
+}
+
+/// The longest phrase of `phrases` that `w` starts with: how many words it spans.
+fn starts_with(w: &[String], phrases: &[&str]) -> usize {
+    phrases
+        .iter()
+        .map(|p| p.split(' ').collect::<Vec<_>>())
+        .filter(|p| p.len() <= w.len() && p.iter().zip(w).all(|(a, b)| a == b))
+        .map(|p| p.len())
+        .max()
+        .unwrap_or(0)
+}
 
 pub fn parse_answer(text: &str) -> Result<(Response, Option<String>), String> {
-    let t = text.trim();
-    let (head, rest) = match t.find(|c: char| c == ',' || c == '.' || c == '!' || c.is_whitespace())
-    {
-        Some(i) => (&t[..i], &t[i..]),
-        None => (t, ""),
-    };
-    let word = head.to_lowercase();
-    let response = if POSITIVE.contains(&word.as_str()) {
-        Response::Yes
-    } else if NEGATIVE.contains(&word.as_str()) {
-        Response::No
-    } else if word.is_empty() {
+    let w = words(text);
+    let Some(first) = w.first() else {
         return Err("empty answer: say yes or no".into());
-    } else {
-        return Err(format!(
-            "unknown answer word '{head}': start with yes, yeah, yep, sure, no or nope"
-        ));
     };
-    let extra = rest
-        .trim_start_matches(|c: char| c == ',' || c == '.' || c == '!' || c.is_whitespace())
-        .trim();
-    Ok((response, (!extra.is_empty()).then(|| extra.to_string())))
+    let (yes, no) = (starts_with(&w, POSITIVE), starts_with(&w, NEGATIVE));
+    let (response, mut used) = match (yes, no) {
+        (0, 0) => {
+            return Err(format!(
+                "unknown answer word '{first}': start with yes, yeah, correct, that's it, no, nope, wrong or not that one"
+            ))
+        }
+        // "no" inside "not that one" is the longer phrase's; "it is" vs "it isnt": the longer wins.
+        (y, n) if y > n => (Response::Yes, y),
+        (_, n) => (Response::No, n),
+    };
+    loop {
+        let e = starts_with(&w[used..], ECHOES);
+        if e == 0 {
+            break;
+        }
+        used += e;
+    }
+    let extra = w[used..].join(" ");
+    Ok((response, (!extra.is_empty()).then_some(extra)))
 }
 
 #[cfg(test)]
@@ -45,5 +85,26 @@ mod tests {
         );
         assert!(parse_answer("maybe").unwrap_err().contains("'maybe'"));
         assert!(parse_answer("   ").is_err());
+        assert!(parse_answer("?!").is_err());
+    }
+
+    #[test]
+    fn the_common_phrasings_of_yes_and_no() {
+        for t in ["yes", "YEAH, that one", "Correct.", "That's it!", "that’s the one", "yep", "Sure thing", "right"] {
+            assert_eq!(parse_answer(t).map(|a| a.0), Ok(Response::Yes), "{t}");
+        }
+        for t in ["no", "Not that one", "WRONG", "nope!", "that's not it", "No, not that one.", "it isn't"] {
+            assert_eq!(parse_answer(t).map(|a| a.0), Ok(Response::No), "{t}");
+        }
+        // Echoes of the yes/no are not a description; what follows them is.
+        assert_eq!(parse_answer("yeah, that one"), Ok((Response::Yes, None)));
+        assert_eq!(parse_answer("No, not that one."), Ok((Response::No, None)));
+        assert_eq!(
+            parse_answer("No! The RED cup, please"),
+            Ok((Response::No, Some("the red cup please".into())))
+        );
+        for t in ["the red cup", "hmm", "I don't know"] {
+            assert!(parse_answer(t).is_err(), "{t}");
+        }
     }
 }

@@ -14,6 +14,8 @@ pub struct CameraRun {
     pub config: crate::appliance::ApplianceConfig,
     /// The booted O-Net.
     pub detector: Arc<invigorate_vision::nanodet::Detector>,
+    /// The booted G-Net with its objectness; None: the lexical stand-in grounds.
+    pub grounding: Option<Arc<invigorate_gnet::Grounding>>,
     pub say: String,
     pub policy: Policy,
     pub seed: u64,
@@ -38,6 +40,7 @@ impl CameraRun {
         CameraRun {
             config,
             detector,
+            grounding: None,
             say: say.to_string(),
             policy: Policy::Full,
             seed: 0,
@@ -68,6 +71,7 @@ impl CameraRun {
             networks: self.networks,
             backend: Backend::Camera {
                 detector: self.detector,
+                grounding: self.grounding,
             },
             clock: crate::runtime::Clock::wall(),
             probe: self.probe,

@@ -181,6 +181,8 @@ pub enum Backend {
     /// stand-ins for the networks still to come (`real_perception::STAND_INS`).
     Camera {
         detector: Arc<invigorate_vision::nanodet::Detector>,
+        /// G-Net and its objectness; None: the lexical grounder stands in.
+        grounding: Option<Arc<invigorate_gnet::Grounding>>,
     },
 }
 
@@ -251,6 +253,7 @@ pub(crate) async fn newest_after<T: Clone>(
 #[derive(Clone)]
 pub(crate) struct CameraNetworks {
     pub detector: Arc<invigorate_vision::nanodet::Detector>,
+    pub grounding: Option<Arc<invigorate_gnet::Grounding>>,
     pub motion: Arc<MotionPlanner>,
     pub expression: invigorate_language::Expression,
 }
@@ -267,11 +270,12 @@ pub(crate) async fn camera_perceive_task(
     let first = next_id.load(Ordering::SeqCst);
     let CameraNetworks {
         detector,
+        grounding,
         motion,
         expression,
     } = nets;
     let mut perception = Some(real_perception::RealPerception::new(
-        detector, expression, first,
+        detector, grounding, expression, first,
     ));
     while let Some(req) = rx.lock().await.recv().await {
         if panic_at == Some(req.step) {
@@ -411,7 +415,7 @@ pub async fn run_episode(
     // Refused before any task starts: nothing to stop, nothing but the log to close.
     let parsed = match &setup.backend {
         Backend::Simulated { .. } => None,
-        Backend::Camera { .. } => match invigorate_language::Expression::parse(expression) {
+        Backend::Camera { grounding, .. } => match real_perception::parse_request(expression, grounding.as_deref()) {
             Ok(e) => Some(e),
             Err(e) => {
                 let _ = rec.event(clock.now_ns(), &format!("refused: {e}"));
@@ -564,7 +568,8 @@ pub async fn run_episode(
     };
     let perception_kind = match &setup.backend {
         Backend::Simulated { .. } => "simulated networks (the simulated table has no photographs)",
-        Backend::Camera { .. } => real_perception::STAND_INS,
+        Backend::Camera { grounding: None, .. } => real_perception::STAND_INS,
+        Backend::Camera { grounding: Some(_), .. } => real_perception::NETWORKS,
     };
     log_line(
         &mut rec,
@@ -580,6 +585,24 @@ pub async fn run_episode(
         networks: setup.networks.clone(),
     })
     .await;
+    if let Some(e) = &parsed {
+        if !e.resolved.is_empty() || !e.unknown.is_empty() {
+            log_line(
+                &mut rec,
+                format!(
+                    "request: read {}; left out (unknown): {}",
+                    e.resolved.iter().map(|(w, k)| format!("'{w}' as '{k}'")).collect::<Vec<_>>().join(", "),
+                    e.unknown.join(", ")
+                ),
+            );
+        }
+        publish(MonitorEvent::Request {
+            text: e.text.clone(),
+            resolved: e.resolved.clone(),
+            unknown: e.unknown.clone(),
+        })
+        .await;
+    }
 
     // The robot must be there (its joint states flowing) before anything is asked of it; bounded.
     let mut cannot_start = None;

@@ -89,7 +89,7 @@ where
             });
             [camera, perceive]
         }
-        Backend::Camera { detector } => {
+        Backend::Camera { detector, grounding } => {
             let expression = s
                 .expression
                 .ok_or_else(|| anyhow::anyhow!("the camera backend needs a parsed expression"))?;
@@ -119,6 +119,7 @@ where
                 camera_perceive_task(
                     CameraNetworks {
                         detector: detector.clone(),
+                        grounding: grounding.clone(),
                         motion: motion.clone(),
                         expression: expression.clone(),
                     },

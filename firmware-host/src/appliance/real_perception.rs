@@ -1,10 +1,11 @@
 //! Perception on a real camera: the head camera's image and registered point cloud in, an
 //! `invigorate_msg::Observation` out, the message the simulated backend emits too.
 //!
-//! O-Net is the real network (NanoDet + the object pool with re-scoring). Grounding and blocking
-//! relations have no network yet: the lexical grounder (invigorate-language) and the point-cloud
-//! stacking rule (invigorate_vision::stacking) stand in for G-Net and R-Net, and every output names
-//! them as stand-ins. Grasp and pointing targets are the median cloud point inside each box.
+//! O-Net is the real network (NanoDet + the object pool with re-scoring). G-Net (invigorate-gnet,
+//! trained on the real scenes) keeps the proposals its objectness takes for whole objects and grounds
+//! the request; without its weights the lexical grounder stands in. Blocking relations have no
+//! network yet: the point-cloud stacking rule (invigorate_vision::stacking) stands in for R-Net.
+//! Grasp and pointing targets are the median cloud point inside each box.
 
 use std::sync::Arc;
 
@@ -22,6 +23,22 @@ use zenoh::bytes::ZBytes;
 /// What the perception stand-ins are, for logs and the readiness message.
 pub const STAND_INS: &str =
     "O-Net: NanoDet (real network); G-Net: lexical grounder (stand-in); R-Net: point-cloud stacking rule (stand-in)";
+/// The same with G-Net's weights booted.
+pub const NETWORKS: &str =
+    "O-Net: NanoDet (real network); G-Net with objectness (trained on the real scenes); R-Net: point-cloud stacking rule (stand-in)";
+
+/// What the person said, parsed for the grounder that will score it: G-Net reads any word (an unknown
+/// one is listed in the expression and lowers confidence); the lexical stand-in refuses words outside
+/// its vocabulary by name.
+pub fn parse_request(
+    text: &str,
+    grounding: Option<&invigorate_gnet::Grounding>,
+) -> Result<Expression, invigorate_language::LanguageError> {
+    match grounding {
+        Some(g) => g.parse(text),
+        None => Expression::parse(text),
+    }
+}
 
 /// The frame a head-camera cloud comes in when it is not already in the base frame.
 pub const OPTICAL_FRAME: &str = "head_camera_rgb_optical_frame";
@@ -233,6 +250,7 @@ pub struct RealPerception {
     detector: Arc<Detector>,
     pool: ObjectPool,
     grounder: LexicalGrounder,
+    gnet: Option<Arc<invigorate_gnet::Grounding>>,
     expression: Expression,
     /// Milliseconds of the last `observe`: detect + track, then relate + ground + grasp points.
     pub last_ms: [f64; 2],
@@ -263,11 +281,17 @@ fn colours_of(proposals: &[ObjectProposal], bbox: [f64; 4], rgb: &RgbImage) -> V
 
 impl RealPerception {
     /// `first_id`: the first track id (above every id handed out before a restart).
-    pub fn new(detector: Arc<Detector>, expression: Expression, first_id: u32) -> Self {
+    pub fn new(
+        detector: Arc<Detector>,
+        gnet: Option<Arc<invigorate_gnet::Grounding>>,
+        expression: Expression,
+        first_id: u32,
+    ) -> Self {
         RealPerception {
             detector,
             pool: ObjectPool::starting_at(Default::default(), first_id),
             grounder: LexicalGrounder::new(&COCO),
+            gnet,
             expression,
             last_ms: [0.0; 2],
         }
@@ -287,7 +311,16 @@ impl RealPerception {
             .into_iter()
             .map(|v| v.into_iter().map(f64::from).collect())
             .collect();
-        let proposals: Vec<Proposal> = frame.proposals.iter().map(Proposal::from).collect();
+        // G-Net's objectness keeps the whole objects; the stand-in tracks every proposal.
+        let kept: Vec<&ObjectProposal> = match &self.gnet {
+            Some(g) => g
+                .candidates(&frame, &f.rgb)?
+                .into_iter()
+                .map(|i| &frame.proposals[i])
+                .collect(),
+            None => frame.proposals.iter().collect(),
+        };
+        let proposals: Vec<Proposal> = kept.into_iter().map(Proposal::from).collect();
         let ids = self.pool.update(&proposals, Some(&rescored))?;
         let tracks: Vec<_> = ids
             .iter()
@@ -312,9 +345,21 @@ impl RealPerception {
                 colours: colours_of(&frame.proposals, t.bbox, &f.rgb),
             })
             .collect();
-        let grounding = self
-            .grounder
-            .ground(&self.expression, &candidates, &relations);
+        let grounding = match &self.gnet {
+            Some(g) => g
+                .scores(&self.expression, &frame, &f.rgb, &boxes)?
+                .into_iter()
+                .zip(&ids)
+                .map(|(s, id)| invigorate_msg::GroundingScore {
+                    object: *id,
+                    score: f64::from(s),
+                    subject_class_score: None,
+                })
+                .collect(),
+            None => self
+                .grounder
+                .ground(&self.expression, &candidates, &relations),
+        };
         let objects = tracks
             .iter()
             .zip(&candidates)

@@ -203,8 +203,8 @@ fn start_pipeline(
     let (obs_tx, mut obs_rx) = mpsc::channel::<Perceived>(4);
     let (seed, expression) = order.clone();
     let expression = match backend {
-        Backend::Camera { .. } => Some(
-            invigorate_language::Expression::parse(&expression)
+        Backend::Camera { grounding, .. } => Some(
+            super::real_perception::parse_request(&expression, grounding.as_deref())
                 .map_err(|e| anyhow::anyhow!("serve {task}: {e}"))?,
         ),
         Backend::Simulated { .. } => None,

@@ -9,13 +9,18 @@ use invigorate_vision::nanodet::Detector;
 
 #[derive(clap::Subcommand)]
 pub enum GroundCmd {
-    /// Top-1 accuracy of the lexical grounder on shared/data/real-scenes' grounding.json files.
-    Eval(EvalArgs),
-    /// Observation-model samples for the camera backend: the lexical grounder's (score, truth) pairs on
-    /// the real scenes, with the built-in relation samples.
+    /// G-Net on the people's expressions (grounding.json) and its objectness on every photo:
+    /// leave-one-photo-out on the training photos, or the shipped weights as they are (--weights-as-is)
+    /// on photos outside the training set.
+    Eval(GnetEvalArgs),
+    /// Top-1 accuracy of the lexical grounder (the stand-in G-Net replaced) on the same expressions.
+    EvalLexical(EvalArgs),
+    /// Observation-model samples for the camera backend: G-Net's leave-one-photo-out (score, truth)
+    /// pairs on the real scenes' proposals (the people's expressions and those generated from the
+    /// labels), with the built-in relation samples.
     FitModel {
         #[command(flatten)]
-        eval: EvalArgs,
+        eval: GnetEvalArgs,
         #[arg(long, default_value = "config/observation-model-camera.json")]
         out: PathBuf,
     },
@@ -29,23 +34,161 @@ pub struct EvalArgs {
     data: PathBuf,
 }
 
+#[derive(clap::Args)]
+pub struct GnetEvalArgs {
+    #[arg(long, default_value = "weights/nanodet-coco.safetensors")]
+    detector: PathBuf,
+    #[arg(long, default_value = "weights/glove-6b-50d-top.safetensors")]
+    words: PathBuf,
+    #[arg(long, default_value = "../shared/data/real-scenes")]
+    data: PathBuf,
+    /// Evaluate these trained weights as they are (no retraining): for photos outside their training set.
+    #[arg(long)]
+    weights_as_is: Option<PathBuf>,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Also write the figures and every expression's outcome as JSON.
+    #[arg(long)]
+    json: Option<PathBuf>,
+}
+
+/// Observation-model samples: scores of kept proposals covering the meant object (IoU >= 0.5) and of
+/// those clearly on something else (IoU < 0.3).
+fn samples(exprs: &[invigorate_gnet::eval::ExpressionResult]) -> (Vec<f64>, Vec<f64>) {
+    let all = || exprs.iter().flat_map(|e| e.proposal_scores.iter());
+    (
+        all().filter(|p| p.1 >= 0.5).map(|p| f64::from(p.0)).collect(),
+        all().filter(|p| p.1 < 0.3).map(|p| f64::from(p.0)).collect(),
+    )
+}
+
+type GnetResults = (
+    String,
+    Vec<invigorate_gnet::eval::ExpressionResult>,
+    Vec<invigorate_gnet::eval::CandidateResult>,
+);
+
+fn gnet_results(a: &GnetEvalArgs) -> anyhow::Result<GnetResults> {
+    use invigorate_gnet::eval;
+    let detector = Detector::load(&a.detector)?;
+    let words = invigorate_gnet::WordVectors::load(&a.words)?;
+    let scenes = invigorate_gnet::data::load(&detector, &a.data)?;
+    let (how, exprs, cands) = match &a.weights_as_is {
+        Some(w) => {
+            let net = invigorate_gnet::GNet::load(w)?;
+            let mut exprs = vec![];
+            for s in &scenes {
+                exprs.extend(eval::expression_results(&net, s, &words, true)?);
+            }
+            let cands = scenes.iter().map(|s| eval::candidate_result(&net, s)).collect::<Vec<_>>();
+            (format!("weights {} as they are", w.display()), exprs, cands)
+        }
+        None => {
+            let cfg = invigorate_gnet::TrainConfig { seed: a.seed, ..Default::default() };
+            let (e, c) = eval::leave_one_out(&scenes, &words, &cfg, true, |p| eprintln!("  left out {p}"))?;
+            ("leave-one-photo-out (retrained without each photo)".to_string(), e, c)
+        }
+    };
+    Ok((how, exprs, cands))
+}
+
+fn gnet_eval(a: GnetEvalArgs) -> anyhow::Result<()> {
+    use invigorate_gnet::eval::{self, summarise};
+    let t0 = std::time::Instant::now();
+    let (how, exprs, cands) = gnet_results(&a)?;
+    let said: Vec<&eval::ExpressionResult> = exprs.iter().filter(|e| !e.generated).collect();
+    println!("G-Net on {}: {how}\n", a.data.display());
+    println!("| photo | expression | labelled boxes: top-1 | proposals: one covers it | top-1 | candidates | unknown words |");
+    println!("|---|---|---|---|---|---:|---|");
+    let yn = |b: bool| if b { "yes" } else { "no" };
+    for e in &said {
+        println!(
+            "| {} | {} | {} | {} | {} | {} | {} |",
+            e.photo,
+            e.expression,
+            yn(e.labels_top1),
+            yn(e.proposals_reachable),
+            yn(e.proposals_top1),
+            e.candidates,
+            e.unknown_words.join(" ")
+        );
+    }
+    let all: Vec<&eval::ExpressionResult> = said.clone();
+    let coco: Vec<&eval::ExpressionResult> = said.iter().copied().filter(|e| e.coco_noun).collect();
+    let other: Vec<&eval::ExpressionResult> = said.iter().copied().filter(|e| !e.coco_noun).collect();
+    println!("\n| candidates | nouns | expressions | top-1 | mean accuracy (t = 0.1..0.9) | L1 | all-zero: mean acc / L1 |");
+    println!("|---|---|---:|---:|---:|---:|---|");
+    let mut json = serde_json::Map::new();
+    for (cands_name, on_props) in [("labelled boxes", false), ("proposals", true)] {
+        for (nouns, set) in [("all", &all), ("COCO", &coco), ("non-COCO", &other)] {
+            let s = summarise(set, on_props);
+            let metrics = if on_props {
+                "-".to_string()
+            } else {
+                format!("{:.3} | {:.3} | {:.3} / {:.3}", s.mean_accuracy, s.l1, s.mean_accuracy_all_zero, s.l1_all_zero)
+            };
+            let metrics = if on_props { format!("{metrics} | - | -") } else { metrics };
+            println!("| {cands_name} | {nouns} | {} | {} ({:.1}%) | {metrics} |", s.expressions, s.top1, 100.0 * s.top1_rate);
+            let key = format!("{}{}", if on_props { "proposals" } else { "labels" }, match nouns { "all" => "", "COCO" => "_coco", _ => "_non_coco" });
+            json.insert(key, serde_json::to_value(&s)?);
+        }
+    }
+    let labelled: usize = cands.iter().map(|c| c.labelled).sum();
+    let recalled: usize = cands.iter().map(|c| c.recalled).sum();
+    let reach: usize = cands.iter().map(|c| c.recalled_by_any_proposal).sum();
+    let kept: usize = cands.iter().map(|c| c.candidates).sum();
+    let props: usize = cands.iter().map(|c| c.proposals).sum();
+    let photos = cands.len().max(1) as f64;
+    println!(
+        "\nobjectness on {} photos: recall of labelled objects {recalled}/{labelled} ({:.1}%; any proposal {reach}, {:.1}%), \
+         candidates per photo {:.2} (labelled {:.2}, proposals {:.2}); {:.0} s",
+        cands.len(),
+        100.0 * recalled as f64 / labelled.max(1) as f64,
+        100.0 * reach as f64 / labelled.max(1) as f64,
+        kept as f64 / photos,
+        labelled as f64 / photos,
+        props as f64 / photos,
+        t0.elapsed().as_secs_f64()
+    );
+    if let Some(path) = &a.json {
+        let s = summarise(&all, true);
+        json.insert("expressions".into(), said.len().into());
+        json.insert("top1".into(), s.top1.into());
+        json.insert("top1_rate".into(), s.top1_rate.into());
+        let l = summarise(&all, false);
+        json.insert("mean_accuracy".into(), l.mean_accuracy.into());
+        json.insert("l1".into(), l.l1.into());
+        json.insert("how".into(), how.into());
+        json.insert("objectness".into(), serde_json::json!({
+            "photos": cands.len(), "labelled": labelled, "recalled": recalled, "recall": recalled as f64 / labelled.max(1) as f64,
+            "candidates_per_photo": kept as f64 / photos, "per_photo": cands,
+        }));
+        json.insert("outcomes".into(), serde_json::to_value(&said)?);
+        let (pos, neg) = samples(&exprs);
+        json.insert("observation_samples".into(), serde_json::json!({"positive": pos.len(), "negative": neg.len()}));
+        std::fs::write(path, serde_json::to_string_pretty(&json)? + "\n").with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
+}
+
 pub fn run(cmd: GroundCmd) -> anyhow::Result<()> {
     match cmd {
         GroundCmd::FitModel { eval, out } => {
-            let detector = Detector::load(&eval.weights)?;
-            let results = evaluate(&detector, &eval.data)?;
+            let (how, exprs, _) = gnet_results(&eval)?;
             let mut s: invigorate_planner::ObservationSamples =
                 serde_json::from_str(invigorate::defaults::OBSERVATION_MODEL_JSON)?;
-            s.grounding.positive = results.iter().flat_map(|r| r.positive.clone()).collect();
-            s.grounding.negative = results.iter().flat_map(|r| r.negative.clone()).collect();
+            let (pos, neg) = samples(&exprs);
+            s.grounding.positive = pos;
+            s.grounding.negative = neg;
+            let said = exprs.iter().filter(|e| !e.generated).count();
             s.source = format!(
-                "measured: `invigorate ground fit-model` ran the lexical grounder (the G-Net stand-in) on \
-                 NanoDet's proposals for the {} referring expressions of {}/*/grounding.json; positive = \
-                 scores of proposals covering the labelled object (IoU >= 0.5), negative = proposals with \
-                 IoU < 0.3 to it. Relation samples: the built-in config/observation-model.json's \
-                 (simulated; the photos have no depth for the stacking rule).",
-                results.len(),
-                eval.data.display()
+                "measured: `invigorate ground fit-model` ran G-Net ({how}) on the objectness-kept proposals \
+                 of every photo under {} for {said} people's and {} generated expressions; positive = scores \
+                 of proposals covering the meant object (IoU >= 0.5), negative = proposals with IoU < 0.3 \
+                 to it. Relation samples: the built-in config/observation-model.json's (simulated; the \
+                 photos have no depth for the stacking rule).",
+                eval.data.display(),
+                exprs.len() - said,
             );
             invigorate_planner::ObservationModel::fit(&s)?;
             std::fs::write(&out, serde_json::to_string(&s)? + "\n")
@@ -58,7 +201,8 @@ pub fn run(cmd: GroundCmd) -> anyhow::Result<()> {
             );
             Ok(())
         }
-        GroundCmd::Eval(a) => {
+        GroundCmd::Eval(a) => gnet_eval(a),
+        GroundCmd::EvalLexical(a) => {
             let detector = Detector::load(&a.weights)?;
             let results = evaluate(&detector, &a.data)?;
             println!("| image | expression | proposal covers it | top-1 right | its score | best other |");

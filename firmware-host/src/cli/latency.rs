@@ -33,6 +33,13 @@ pub struct LatencyArgs {
     photos: PathBuf,
     #[arg(long, default_value = "weights/nanodet-coco.safetensors")]
     weights: PathBuf,
+    /// G-Net's weights and word vectors; --no-gnet times the lexical stand-in instead.
+    #[arg(long, default_value = "weights/gnet.safetensors")]
+    gnet: PathBuf,
+    #[arg(long, default_value = "weights/glove-6b-50d-top.safetensors")]
+    words: PathBuf,
+    #[arg(long)]
+    no_gnet: bool,
     /// Demo episodes on generated tables and the simulated networks instead of the photos.
     #[arg(long)]
     simulated: bool,
@@ -66,6 +73,14 @@ pub async fn run(a: LatencyArgs) -> anyhow::Result<()> {
             .to_string()
     } else {
         let detector = Arc::new(invigorate_vision::nanodet::Detector::load(&a.weights)?);
+        let grounding = if a.no_gnet {
+            None
+        } else {
+            Some(Arc::new(invigorate_gnet::Grounding {
+                net: invigorate_gnet::GNet::load(&a.gnet)?,
+                words: invigorate_gnet::WordVectors::load(&a.words)?,
+            }))
+        };
         let photos = photos_with_expressions(&a.photos)?;
         anyhow::ensure!(!photos.is_empty(), "no photos under {}", a.photos.display());
         let mut config = ApplianceConfig::load(None)?;
@@ -81,6 +96,7 @@ pub async fn run(a: LatencyArgs) -> anyhow::Result<()> {
             let mut run =
                 CameraRun::new(config.clone(), detector.clone(), expression, a.log.clone());
             run.seed = a.seed + episodes as u64;
+            run.grounding = grounding.clone();
             run.probe = Some(tx.clone());
             let report = run.run(session.clone()).await;
             let _ = stop.send(true);

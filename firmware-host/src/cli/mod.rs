@@ -12,6 +12,7 @@ pub mod plan;
 pub mod replay;
 pub mod run;
 pub mod serve;
+pub mod train;
 pub mod sim_robot;
 pub mod weights;
 

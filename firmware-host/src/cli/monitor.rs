@@ -16,6 +16,7 @@ pub struct MonitorArgs {
 /// What the monitor shows: the latest of each stream.
 #[derive(Default)]
 struct MonitorView {
+    request: String,
     objects: String,
     belief: String,
     decision: String,
@@ -31,6 +32,20 @@ impl MonitorView {
             MonitorEvent::Ready {
                 policy, perception, ..
             } => self.health = format!("ready: {policy}; {perception}"),
+            MonitorEvent::Request {
+                text,
+                resolved,
+                unknown,
+            } => {
+                let mut s = format!("\"{text}\"");
+                for (w, k) in resolved {
+                    s += &format!("; '{w}' read as '{k}'");
+                }
+                if !unknown.is_empty() {
+                    s += &format!("; not understood (left out): {}", unknown.join(", "));
+                }
+                self.request = s;
+            }
             MonitorEvent::Percept { step, objects } => {
                 let list: Vec<String> = objects
                     .iter()
@@ -67,7 +82,8 @@ impl MonitorView {
 
     fn render(&self) -> String {
         format!(
-            "objects : {}\nbelief  : {}\ndecision: {}\nquestion: {}\nanswer  : {}\nhealth  : {}\nend     : {}\n",
+            "request : {}\nobjects : {}\nbelief  : {}\ndecision: {}\nquestion: {}\nanswer  : {}\nhealth  : {}\nend     : {}\n",
+            self.request,
             self.objects, self.belief, self.decision, self.question, self.answer, self.health, self.end
         )
     }

@@ -71,6 +71,7 @@ pub async fn run(a: RunArgs) -> anyhow::Result<()> {
         stand_in = Some((s, stop, task));
     }
     let mut episode = CameraRun::new(config, detector, &a.say, a.log.clone());
+    episode.grounding = nets.grounding.clone();
     episode.policy = policy;
     episode.seed = a.seed;
     episode.print = true;

@@ -59,6 +59,7 @@ pub async fn run(a: ServeArgs) -> anyhow::Result<()> {
             detector: nets
                 .detector
                 .context("weights/manifest.toml lists no detector: the camera backend needs one")?,
+            grounding: nets.grounding,
         }
     };
     let settings = match &a.connect {

@@ -47,9 +47,39 @@ pub struct Expression {
     pub text: String,
     pub subject: Phrase,
     pub relation: Option<(Relation, Phrase)>,
+    /// Words read as a known word they resemble (`parse_lenient`): (said, read as).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub resolved: Vec<(String, String)>,
+    /// Words neither known nor resembling one, left out of the grounding.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub unknown: Vec<String>,
 }
 
-fn location(word: &str) -> Option<Location> {
+/// How `parse_lenient` reads a word outside the vocabulary: the known word it resembles, if any.
+pub type Resolver<'a> = &'a dyn Fn(&str) -> Option<&'static str>;
+
+/// What the parser does with a word it does not know.
+enum Unknown<'a, 'b> {
+    Refuse,
+    Resolve(Resolver<'a>, &'b mut Vec<(String, String)>, &'b mut Vec<String>),
+}
+
+/// Every word a place is said with, for `resolvable_words`.
+const LOCATION_WORDS: &[&str] = &[
+    "left", "leftmost", "right", "rightmost", "middle", "center", "centre", "central", "top",
+    "topmost", "upper", "uppermost", "front", "nearest", "closest", "back", "farthest", "furthest",
+    "rear",
+];
+
+/// The words an unknown word may be read as (`parse_lenient`): object nouns, colours and places.
+pub fn resolvable_words() -> Vec<&'static str> {
+    let mut v: Vec<&'static str> = vocabulary::NOUNS.iter().flat_map(|n| n.words.iter().copied()).collect();
+    v.extend(vocabulary::COLOURS.iter().map(|c| c.0));
+    v.extend(LOCATION_WORDS);
+    v
+}
+
+pub fn location(word: &str) -> Option<Location> {
     Some(match word {
         "left" | "leftmost" => Location::Left,
         "right" | "rightmost" => Location::Right,
@@ -89,6 +119,23 @@ impl Expression {
     /// Parses what the person said. A word that is neither an object, a colour, a place, a relation
     /// nor a filler is an error naming it: better to ask again than to ground half a sentence.
     pub fn parse(text: &str) -> Result<Expression, LanguageError> {
+        Expression::parse_with(text, Unknown::Refuse)
+    }
+
+    /// Parses what the person said, reading a word outside the vocabulary as the known word
+    /// `resolve` says it resembles (word vectors), and leaving out, listed in `unknown`, a word that
+    /// resembles none: an unknown word lowers confidence, it never ends a request. Only a request
+    /// that names nothing at all is an error.
+    pub fn parse_lenient(text: &str, resolve: Resolver) -> Result<Expression, LanguageError> {
+        let (mut resolved, mut unknown) = (vec![], vec![]);
+        let mut e =
+            Expression::parse_with(text, Unknown::Resolve(resolve, &mut resolved, &mut unknown))?;
+        e.resolved = resolved;
+        e.unknown = unknown;
+        Ok(e)
+    }
+
+    fn parse_with(text: &str, mut unknown: Unknown) -> Result<Expression, LanguageError> {
         let lower = text.to_lowercase();
         // "I'd" -> "id" (a filler), never a stray "d".
         let cleaned: String = lower
@@ -141,20 +188,27 @@ impl Expression {
             Some((i, r, n)) => (&words[..i], Some((r, &words[i + n..]))),
             None => (&words[..], None),
         };
-        let subject = phrase(subject_words, text)?;
+        let subject = phrase(subject_words, text, &mut unknown)?;
         let relation = match relation {
             None => None,
-            Some((r, rest)) => Some((r, phrase(rest, text)?)),
+            // "the cup under the gizmo": the relation's object is unknown, the cup is not.
+            Some((r, rest)) => match phrase(rest, text, &mut unknown) {
+                Ok(p) => Some((r, p)),
+                Err(LanguageError::NoObject(_)) if matches!(unknown, Unknown::Resolve(..)) => None,
+                Err(e) => return Err(e),
+            },
         };
         Ok(Expression {
             text: text.to_string(),
             subject,
             relation,
+            resolved: vec![],
+            unknown: vec![],
         })
     }
 }
 
-fn phrase(words: &[&str], text: &str) -> Result<Phrase, LanguageError> {
+fn phrase(words: &[&str], text: &str, unknown: &mut Unknown) -> Result<Phrase, LanguageError> {
     // "with ..." describes a part of the object: its colours count, its noun does not.
     let (main, with) = match words.iter().position(|w| *w == "with") {
         Some(k) => (&words[..k], &words[k + 1..]),
@@ -171,8 +225,28 @@ fn phrase(words: &[&str], text: &str) -> Result<Phrase, LanguageError> {
     let mut noun: Option<&str> = None;
     let mut colours = vec![];
     let mut loc = None;
-    for (k, w) in content.iter().enumerate() {
+    let mut said_something = false;
+    for (k, said) in content.iter().enumerate() {
         let last = k + 1 == content.len();
+        let known = vocabulary::noun(said).is_some()
+            || vocabulary::colour(said).is_some()
+            || location(said).is_some()
+            || said.chars().all(|c| c.is_ascii_digit());
+        let w: &str = match unknown {
+            _ if known => said,
+            Unknown::Refuse => said,
+            Unknown::Resolve(resolve, ref mut resolved, ref mut left_out) => match resolve(said) {
+                Some(k) => {
+                    resolved.push((said.to_string(), k.to_string()));
+                    k
+                }
+                None => {
+                    left_out.push(said.to_string());
+                    said_something = true;
+                    continue;
+                }
+            },
+        };
         // "orange" is the fruit when it ends the phrase, else a colour; same for "can".
         if let Some(n) = vocabulary::noun(w).filter(|_| last || vocabulary::colour(w).is_none()) {
             noun = Some(n.name);
@@ -192,6 +266,11 @@ fn phrase(words: &[&str], text: &str) -> Result<Phrase, LanguageError> {
     for w in with {
         if let Some(c) = vocabulary::colour(w) {
             colours.push(c.to_string());
+        } else if let Unknown::Resolve(_, _, ref mut left_out) = unknown {
+            // A part's name ("with a metal lid") describes, it does not name the object.
+            if !(FILLERS.contains(w) || vocabulary::noun(w).is_some()) {
+                left_out.push(w.to_string());
+            }
         } else if !(FILLERS.contains(w) || vocabulary::noun(w).is_some()) {
             return Err(LanguageError::UnknownWord {
                 word: w.to_string(),
@@ -201,7 +280,7 @@ fn phrase(words: &[&str], text: &str) -> Result<Phrase, LanguageError> {
     }
     let noun = match noun {
         Some(n) => n.to_string(),
-        None if !colours.is_empty() || loc.is_some() => "object".to_string(),
+        None if !colours.is_empty() || loc.is_some() || said_something => "object".to_string(),
         None => return Err(LanguageError::NoObject(text.to_string())),
     };
     Ok(Phrase {
@@ -269,6 +348,38 @@ mod tests {
         assert_eq!(e.subject.noun, "knife");
         let (r, other) = e.relation.unwrap();
         assert_eq!((r, other.noun.as_str()), (Relation::Near, "apple"));
+    }
+
+    #[test]
+    fn lenient_parsing_reads_unknown_words_as_what_they_resemble_or_leaves_them_out() {
+        let resolve: Resolver = &|w| match w {
+            "tumbler" => Some("cup"),
+            "crimson" => Some("red"),
+            _ => None,
+        };
+        let e = Expression::parse_lenient("The CRIMSON tumbler, please!", resolve).unwrap();
+        assert_eq!((e.subject.noun.as_str(), e.subject.colours.clone()), ("cup", vec!["red".into()]));
+        assert_eq!(e.resolved, vec![("crimson".into(), "red".into()), ("tumbler".into(), "cup".into())]);
+        let e = Expression::parse_lenient("the gizmo", resolve).unwrap();
+        assert_eq!((e.subject.noun.as_str(), e.unknown.clone()), ("object", vec!["gizmo".into()]));
+        let e = Expression::parse_lenient("the metal cup under the doohickey", resolve).unwrap();
+        assert_eq!(e.subject.noun, "cup");
+        // Under something, whatever it is.
+        assert_eq!(e.relation.map(|(r, o)| (r, o.noun)), Some((Relation::Under, "object".into())));
+        let e = Expression::parse_lenient("the cup under", resolve).unwrap();
+        assert!(e.relation.is_none());
+        let e = Expression::parse_lenient("the metal cup under the doohickey", resolve).unwrap();
+        assert_eq!(e.unknown, vec!["metal".to_string(), "doohickey".to_string()]);
+        assert!(matches!(Expression::parse_lenient("?!", resolve), Err(LanguageError::NoObject(_))));
+        assert!(matches!(Expression::parse_lenient("", resolve), Err(LanguageError::NoObject(_))));
+        let words = resolvable_words();
+        for w in ["cup", "mugs", "red", "gray", "leftmost", "rear"] {
+            assert!(words.contains(&w), "{w}");
+        }
+        // Every resolvable word parses on its own (a resolver may return any of them).
+        for w in words {
+            assert!(Expression::parse(&format!("the {w}")).is_ok(), "{w}");
+        }
     }
 
     #[test]

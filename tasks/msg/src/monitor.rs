@@ -57,6 +57,13 @@ pub enum MonitorEvent {
         perception: String,
         networks: Vec<NetworkReady>,
     },
+    /// How the request was read: words taken as a known word they resemble, and words left out
+    /// (unknown: the grounding is less sure).
+    Request {
+        text: String,
+        resolved: Vec<(String, String)>,
+        unknown: Vec<String>,
+    },
     /// What perception saw at a step.
     Percept {
         step: u64,
@@ -97,6 +104,7 @@ impl MonitorEvent {
     pub fn kind(&self) -> &'static str {
         match self {
             MonitorEvent::Ready { .. } => "ready",
+            MonitorEvent::Request { .. } => "request",
             MonitorEvent::Percept { .. } => "percept",
             MonitorEvent::Belief { .. } => "belief",
             MonitorEvent::Decision { .. } => "decision",

@@ -9,6 +9,7 @@ pub mod nanodet;
 pub mod pool;
 pub mod real_scenes;
 pub mod resample;
+pub mod roi;
 pub mod stacking;
 
 pub use assignment::assign;

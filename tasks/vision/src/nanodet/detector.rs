@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 use super::decode::{self, Cell, DecodeConfig, Detection, LevelOutput, ObjectProposal};
 use super::model::{self, Config, NanoDet};
 use super::preprocess::{self, Letterbox};
+use crate::roi::{FeatureMap, FeatureMaps};
 use crate::VisionError;
 
 /// The six raw outputs as plain vectors, finest level first.
@@ -17,6 +18,8 @@ use crate::VisionError;
 pub struct RawLevels {
     pub scores: Vec<Vec<f32>>,
     pub boxes: Vec<Vec<f32>>,
+    /// The PAN feature maps (for region features), finest first.
+    pub features: Vec<FeatureMap>,
 }
 
 /// Everything the detector yields for one image (boxes in image pixels).
@@ -29,6 +32,9 @@ pub struct Frame {
     pub cells: Vec<Cell>,
     pub detections: Vec<Detection>,
     pub proposals: Vec<ObjectProposal>,
+    /// The letterboxed pass's feature maps (region features for the grounding and relation networks);
+    /// None for frames built from cells alone.
+    pub features: Option<FeatureMaps>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -95,18 +101,35 @@ impl Detector {
         let x = Tensor::from_slice(input, (1, 3, s, s), &Device::Cpu)?;
         let out = self.model.forward(&x)?;
         let flat = |t: &Tensor| t.flatten_all().and_then(|t| t.to_vec1::<f32>());
+        let features = out
+            .features
+            .iter()
+            .zip(&self.model.cfg.strides)
+            .map(|(t, &stride)| {
+                let (_, h, w, c) = t.dims4()?;
+                FeatureMap::new(stride, h, w, c, flat(t)?)
+            })
+            .collect::<Result<_, VisionError>>()?;
         Ok(RawLevels {
             scores: out.scores.iter().map(flat).collect::<Result<_, _>>()?,
             boxes: out.boxes.iter().map(flat).collect::<Result<_, _>>()?,
+            features,
         })
     }
 
-    /// The cells of one pass over `img`, in `img`'s pixels.
-    fn pass(&self, img: &RgbImage) -> Result<Vec<Cell>, VisionError> {
+    /// The cells of one pass over `img`, in `img`'s pixels, and the pass's feature maps.
+    fn pass(&self, img: &RgbImage) -> Result<(Vec<Cell>, FeatureMaps), VisionError> {
         let cfg = &self.model.cfg;
-        let (input, lb) = preprocess::letterbox(img, cfg.input_size as u32)?;
+        let (input, letterbox) = preprocess::letterbox(img, cfg.input_size as u32)?;
         let raw = self.raw(&input)?;
-        self.cells(&raw, &lb)
+        let cells = self.cells(&raw, &letterbox)?;
+        Ok((
+            cells,
+            FeatureMaps {
+                levels: raw.features,
+                letterbox,
+            },
+        ))
     }
 
     /// Decodes raw outputs to cells in image pixels.
@@ -153,14 +176,14 @@ impl Detector {
     pub fn detect(&self, img: &RgbImage) -> Result<Frame, VisionError> {
         preprocess::check_nonempty(img)?;
         let (w, h) = (img.width(), img.height());
-        let mut cells = self.pass(img)?;
+        let (mut cells, features) = self.pass(img)?;
         let mut passes = 1;
         if self.cfg.tiles && w > h {
             for x0 in [0, (w - h) / 2, w - h] {
                 let tile = image::imageops::crop_imm(img, x0, 0, h, h).to_image();
                 let e = self.cfg.tile_edge_px;
                 let (left, right) = (x0 as f64, (x0 + h) as f64);
-                for mut c in self.pass(&tile)? {
+                for mut c in self.pass(&tile)?.0 {
                     c.bbox[0] += left;
                     c.bbox[2] += left;
                     let cut =
@@ -173,6 +196,7 @@ impl Detector {
             }
         }
         let mut frame = self.frame(cells, w, h, passes);
+        frame.features = Some(features);
         for p in &mut frame.proposals {
             p.colours = crate::colour::colours(img, p.bbox, self.cfg.colour_min_share);
         }
@@ -196,6 +220,7 @@ impl Detector {
             cells,
             detections,
             proposals,
+            features: None,
         }
     }
 }

@@ -188,6 +188,8 @@ struct Stage {
 pub struct RawOutputs {
     pub scores: Vec<Tensor>,
     pub boxes: Vec<Tensor>,
+    /// The PAN outputs the heads read, `[1, H, W, neck_channels]` (NHWC), finest first.
+    pub features: Vec<Tensor>,
 }
 
 pub struct NanoDet {
@@ -291,7 +293,11 @@ impl NanoDet {
             scores.push(candle_nn::ops::sigmoid(&h.narrow(2, 0, nc)?.contiguous()?)?);
             boxes.push(h.narrow(2, nc, nb)?.contiguous()?);
         }
-        Ok(RawOutputs { scores, boxes })
+        Ok(RawOutputs {
+            scores,
+            boxes,
+            features: out,
+        })
     }
 }
 

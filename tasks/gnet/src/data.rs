@@ -1,0 +1,158 @@
+//! The labelled real scenes as the networks train on them: every photo's labelled objects and the
+//! detector's proposals with their features, what lies on what (obr.json), and the people's referring
+//! expressions (grounding.json).
+
+use std::path::{Path, PathBuf};
+
+use invigorate_vision::eval::load_dataset;
+use invigorate_vision::nanodet::{preprocess, Detector};
+use serde::Deserialize;
+
+use crate::features::{box_features, BoxFeatures};
+use crate::GnetError;
+
+/// How object i stands to object j.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Rel {
+    /// i lies on j.
+    On,
+    /// i lies under j (j lies on i).
+    Under,
+    None,
+}
+
+#[derive(Clone, Debug)]
+pub struct Object {
+    pub class: String,
+    pub feat: BoxFeatures,
+}
+
+#[derive(Clone, Debug)]
+pub struct Proposal {
+    /// The detector's best class score.
+    pub score: f32,
+    pub feat: BoxFeatures,
+}
+
+#[derive(Clone, Debug)]
+pub struct Scene {
+    /// `split/file`, e.g. `nus_single/5.jpeg`.
+    pub name: String,
+    pub size: (u32, u32),
+    pub objects: Vec<Object>,
+    pub proposals: Vec<Proposal>,
+    /// `relations[i][j]` for the labelled objects, where obr.json has the photo.
+    pub relations: Option<Vec<Vec<Rel>>>,
+    /// What people said, with the object they meant (index into `objects`).
+    pub expressions: Vec<(String, usize)>,
+}
+
+#[derive(Deserialize)]
+struct Grounding {
+    file_name: String,
+    bbox: [f64; 4],
+    expr: String,
+}
+
+#[derive(Deserialize)]
+struct Obr {
+    file_name: String,
+    bbox: Vec<[f64; 4]>,
+    rel_mat: Vec<Vec<u8>>,
+}
+
+/// The labelled object a box from another file means (they differ by a pixel or so): the nearest by
+/// corner distance, refused past 12 px.
+fn nearest(objects: &[Object], b: [f64; 4], what: &str) -> Result<usize, GnetError> {
+    let d = |o: &Object| (0..4).map(|k| (o.feat.bbox[k] - b[k]).abs()).fold(0.0, f64::max);
+    let (i, dist) = objects
+        .iter()
+        .enumerate()
+        .map(|(i, o)| (i, d(o)))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .ok_or_else(|| GnetError::Invalid(format!("{what}: the photo has no labelled objects")))?;
+    if dist > 12.0 {
+        return Err(GnetError::Invalid(format!("{what}: box {b:?} matches no labelled object")));
+    }
+    Ok(i)
+}
+
+fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Option<T>, GnetError> {
+    if !path.is_file() {
+        return Ok(None);
+    }
+    let text = std::fs::read_to_string(path).map_err(|e| GnetError::Invalid(format!("{}: {e}", path.display())))?;
+    serde_json::from_str(&text)
+        .map(Some)
+        .map_err(|e| GnetError::Invalid(format!("{}: {e}", path.display())))
+}
+
+/// Every photo under `root` (the real-scenes layout: `<split>/images`, `labels`, optional `obr.json`
+/// and `grounding.json`), with the detector run once on each.
+pub fn load(detector: &Detector, root: &Path) -> Result<Vec<Scene>, GnetError> {
+    let images = load_dataset(root).map_err(|e| GnetError::Invalid(e.to_string()))?;
+    let mut scenes = vec![];
+    let mut side: std::collections::BTreeMap<PathBuf, (Option<Vec<Obr>>, Option<Vec<Grounding>>)> = Default::default();
+    for li in images {
+        let split = li.path.parent().and_then(Path::parent).map(Path::to_path_buf).unwrap_or_default();
+        let file = li.path.file_name().unwrap_or_default().to_string_lossy().to_string();
+        let name = format!("{}/{file}", split.file_name().unwrap_or_default().to_string_lossy());
+        if !side.contains_key(&split) {
+            let obr = read_json::<Vec<Obr>>(&split.join("obr.json"))?;
+            let gr = read_json::<Vec<Grounding>>(&split.join("grounding.json"))?;
+            side.insert(split.clone(), (obr, gr));
+        }
+        let (obr, gr) = &side[&split];
+        let img = preprocess::read_image(&li.path).map_err(|e| GnetError::Invalid(e.to_string()))?;
+        let frame = detector.detect(&img).map_err(|e| GnetError::Invalid(format!("{name}: {e}")))?;
+        let boxes: Vec<[f64; 4]> = li.objects.iter().map(|o| o.bbox).collect();
+        let objects: Vec<Object> = li
+            .objects
+            .iter()
+            .zip(box_features(&frame, &img, &boxes)?)
+            .map(|(o, feat)| Object { class: o.label.clone(), feat })
+            .collect();
+        let pboxes: Vec<[f64; 4]> = frame.proposals.iter().map(|p| p.bbox).collect();
+        let proposals = frame
+            .proposals
+            .iter()
+            .zip(box_features(&frame, &img, &pboxes)?)
+            .map(|(p, feat)| Proposal { score: p.score, feat })
+            .collect();
+        let relations = match obr.as_ref().and_then(|o| o.iter().find(|e| e.file_name == file)) {
+            None => None,
+            Some(e) => {
+                let what = format!("{}/obr.json {file}", split.display());
+                let idx: Vec<usize> =
+                    e.bbox.iter().map(|&b| nearest(&objects, b, &what)).collect::<Result<_, _>>()?;
+                let mut rel = vec![vec![Rel::None; objects.len()]; objects.len()];
+                for (a, row) in e.rel_mat.iter().enumerate() {
+                    for (b, &r) in row.iter().enumerate() {
+                        if a == b {
+                            continue;
+                        }
+                        let (i, j) = (
+                            *idx.get(a).ok_or_else(|| GnetError::Invalid(format!("{what}: rel_mat larger than bbox")))?,
+                            *idx.get(b).ok_or_else(|| GnetError::Invalid(format!("{what}: rel_mat larger than bbox")))?,
+                        );
+                        // VMRN's encoding: 1 = i is the parent (under j), 2 = the child (on j), 3 = none.
+                        rel[i][j] = match r {
+                            1 => Rel::Under,
+                            2 => Rel::On,
+                            3 => Rel::None,
+                            v => return Err(GnetError::Invalid(format!("{what}: relation {v} (1, 2 or 3)"))),
+                        };
+                    }
+                }
+                Some(rel)
+            }
+        };
+        let mut expressions = vec![];
+        for g in gr.iter().flatten().filter(|g| g.file_name == file) {
+            let what = format!("{}/grounding.json {file} \"{}\"", split.display(), g.expr);
+            expressions.push((g.expr.clone(), nearest(&objects, g.bbox, &what)?));
+        }
+        scenes.push(Scene { name, size: (img.width(), img.height()), objects, proposals, relations, expressions });
+    }
+    Ok(scenes)
+}

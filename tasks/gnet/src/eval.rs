@@ -1,0 +1,176 @@
+//! How well G-Net grounds what people said, on photos it was not trained on: leave-one-photo-out
+//! (retrained without the photo of each expression) or with given weights on photos outside the
+//! training set; and how well the objectness keeps the labelled objects among the proposals.
+
+use invigorate_vision::pool::iou;
+use serde::Serialize;
+
+use crate::data::Scene;
+use crate::features::BoxFeatures;
+use crate::query::Query;
+use crate::train::{GNet, TrainConfig};
+use crate::words::WordVectors;
+use crate::GnetError;
+
+#[derive(Clone, Debug, Serialize)]
+pub struct ExpressionResult {
+    pub photo: String,
+    pub expression: String,
+    /// Generated from the photo's labels (not said by a person): observation-model samples only.
+    pub generated: bool,
+    /// The target's label has a COCO class (the detector's hint can help).
+    pub coco_noun: bool,
+    pub unknown_words: Vec<String>,
+    /// Labelled boxes as candidates: the best-scored is the target.
+    pub labels_top1: bool,
+    /// Each labelled box's score and whether it is the target.
+    pub label_scores: Vec<(f32, bool)>,
+    /// Proposals kept by the objectness as candidates: one covers the target (IoU >= 0.5)...
+    pub proposals_reachable: bool,
+    /// ...and the best-scored one does.
+    pub proposals_top1: bool,
+    pub candidates: usize,
+    /// Each kept proposal's score and its IoU with the target.
+    pub proposal_scores: Vec<(f32, f64)>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct CandidateResult {
+    pub photo: String,
+    pub labelled: usize,
+    /// Labelled objects some kept proposal covers (IoU >= 0.5), and that some proposal at all covers.
+    pub recalled: usize,
+    pub recalled_by_any_proposal: usize,
+    pub candidates: usize,
+    pub proposals: usize,
+}
+
+/// The candidates the robot grounds among: the proposals the objectness keeps.
+pub fn candidates<'a>(net: &GNet, scene: &'a Scene) -> Vec<&'a BoxFeatures> {
+    let props: Vec<(&BoxFeatures, f32)> = scene.proposals.iter().map(|p| (&p.feat, p.score)).collect();
+    net.objectness.keep(&props).into_iter().map(|(i, _)| props[i].0).collect()
+}
+
+pub fn candidate_result(net: &GNet, scene: &Scene) -> CandidateResult {
+    let kept = candidates(net, scene);
+    let covered = |boxes: &[&BoxFeatures], o: &BoxFeatures| boxes.iter().any(|b| iou(&b.bbox, &o.bbox) >= 0.5);
+    let all: Vec<&BoxFeatures> = scene.proposals.iter().map(|p| &p.feat).collect();
+    CandidateResult {
+        photo: scene.name.clone(),
+        labelled: scene.objects.len(),
+        recalled: scene.objects.iter().filter(|o| covered(&kept, &o.feat)).count(),
+        recalled_by_any_proposal: scene.objects.iter().filter(|o| covered(&all, &o.feat)).count(),
+        candidates: kept.len(),
+        proposals: scene.proposals.len(),
+    }
+}
+
+fn best(scores: &[f32]) -> Option<usize> {
+    scores.iter().enumerate().fold(None, |b: Option<(usize, f32)>, (i, &s)| match b {
+        Some((_, v)) if v >= s => b,
+        _ => Some((i, s)),
+    }).map(|b| b.0)
+}
+
+/// The photo's expressions grounded by `net` (and, with `generated`, the expressions generated from
+/// its labels that single out one object).
+pub fn expression_results(net: &GNet, scene: &Scene, words: &WordVectors, generated: bool) -> Result<Vec<ExpressionResult>, GnetError> {
+    let labels: Vec<&BoxFeatures> = scene.objects.iter().map(|o| &o.feat).collect();
+    let kept = candidates(net, scene);
+    let mut out = vec![];
+    let said = scene.expressions.iter().map(|(t, i)| (t.clone(), *i, false));
+    let made: Vec<(String, usize, bool)> = if generated {
+        crate::generate::generate(scene)
+            .into_iter()
+            .filter(|g| g.positives.len() == 1)
+            .map(|g| (g.text, g.positives[0], true))
+            .collect()
+    } else {
+        vec![]
+    };
+    for (text, target, generated) in said.chain(made) {
+        let (text, target) = (&text, &target);
+        let q = Query::parse(text, words)?;
+        let s = net.scores(&q, &labels, scene.size)?;
+        let t = &scene.objects[*target].feat.bbox;
+        let p = net.scores(&q, &kept, scene.size)?;
+        let covers: Vec<bool> = kept.iter().map(|k| iou(&k.bbox, t) >= 0.5).collect();
+        out.push(ExpressionResult {
+            photo: scene.name.clone(),
+            expression: text.clone(),
+            generated,
+            coco_noun: invigorate_vision::eval::coco_class(&scene.objects[*target].class).is_some(),
+            unknown_words: q.unknown.clone(),
+            labels_top1: best(&s) == Some(*target),
+            label_scores: s.iter().enumerate().map(|(i, &v)| (v, i == *target)).collect(),
+            proposals_reachable: covers.iter().any(|&c| c),
+            proposals_top1: best(&p).is_some_and(|b| covers[b]),
+            candidates: kept.len(),
+            proposal_scores: p.iter().zip(&kept).map(|(&s, k)| (s, iou(&k.bbox, t))).collect(),
+        });
+    }
+    Ok(out)
+}
+
+/// Leave-one-photo-out over `scenes`: for each photo with expressions (or every photo when
+/// `every_photo`), a network trained on all the others grounds it.
+pub fn leave_one_out(
+    scenes: &[Scene],
+    words: &WordVectors,
+    cfg: &TrainConfig,
+    every_photo: bool,
+    mut progress: impl FnMut(&str),
+) -> Result<(Vec<ExpressionResult>, Vec<CandidateResult>), GnetError> {
+    let (mut exprs, mut cands) = (vec![], vec![]);
+    for (i, s) in scenes.iter().enumerate() {
+        if !every_photo && s.expressions.is_empty() {
+            continue;
+        }
+        let train: Vec<&Scene> = scenes.iter().enumerate().filter(|(k, _)| *k != i).map(|(_, s)| s).collect();
+        let net = GNet::train(&train, words, cfg)?;
+        exprs.extend(expression_results(&net, s, words, every_photo)?);
+        cands.push(candidate_result(&net, s));
+        progress(&s.name);
+    }
+    Ok((exprs, cands))
+}
+
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Summary {
+    pub expressions: usize,
+    pub top1: usize,
+    pub top1_rate: f64,
+    /// The paper's metrics on the labelled boxes: accuracy of "score >= t means target" over every
+    /// candidate, averaged over t = 0.1 .. 0.9; and the mean |score - truth|.
+    pub mean_accuracy: f64,
+    pub l1: f64,
+    /// The same with all-zero scores, the floor these photos set.
+    pub mean_accuracy_all_zero: f64,
+    pub l1_all_zero: f64,
+}
+
+pub fn summarise(r: &[&ExpressionResult], on_proposals: bool) -> Summary {
+    let n = r.len();
+    let top1 = r.iter().filter(|e| if on_proposals { e.proposals_top1 } else { e.labels_top1 }).count();
+    let pairs: Vec<(f32, bool)> = r.iter().flat_map(|e| e.label_scores.iter().copied()).collect();
+    let m = pairs.len().max(1) as f64;
+    let acc = |f: &dyn Fn(f32) -> f32| {
+        (1..=9)
+            .map(|k| {
+                let t = k as f32 / 10.0;
+                pairs.iter().filter(|(s, y)| (f(*s) >= t) == *y).count() as f64 / m
+            })
+            .sum::<f64>()
+            / 9.0
+    };
+    let l1 = |f: &dyn Fn(f32) -> f32| pairs.iter().map(|(s, y)| (f(*s) - if *y { 1.0 } else { 0.0 }).abs() as f64).sum::<f64>() / m;
+    Summary {
+        expressions: n,
+        top1,
+        top1_rate: top1 as f64 / n.max(1) as f64,
+        mean_accuracy: acc(&|s| s),
+        l1: l1(&|s| s),
+        mean_accuracy_all_zero: acc(&|_| 0.0),
+        l1_all_zero: l1(&|_| 0.0),
+    }
+}

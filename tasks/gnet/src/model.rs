@@ -1,0 +1,238 @@
+//! G-Net: MAttNet's three modules over a set of candidates, in candle.
+//! - subject: cosine between a projection of the box's features and a projection of the noun's word
+//!   vector (so a noun never trained on still lands near the ones it resembles), plus the said colours
+//!   against the box's colour shares through a learned colour-word x pixel-colour matrix;
+//! - location: the asked place (left, right, middle, front, back, top) among objects of the same kind,
+//!   "same kind" being the subject module's own distribution over the candidates;
+//! - relation: the context phrase grounded by the subject module, and how well "i <relation> j" holds
+//!   for each context j (the pair model for on/under, box geometry for left of/right of/near).
+//! The logits are the modules' sum scaled by the query's confidence; the score of a candidate is a
+//! calibrated sigmoid of its logit, in [0, 1]. Every operation is symmetric in the candidates, so the
+//! scores do not depend on their order.
+
+use candle_core::{DType, Device, Tensor, D};
+
+use crate::features::COLOURS;
+use crate::nn::{self, Init, Params};
+use crate::query::{noun_input, Geometry, Query};
+use crate::words::DIM;
+use crate::GnetError;
+
+pub const EMBED: usize = 32;
+
+/// The network's parameters.
+#[derive(Clone)]
+pub struct Weights {
+    pub wv: Tensor,
+    pub wn: Tensor,
+    pub kappa: Tensor,
+    pub colour: Tensor,
+    pub w_rel: Tensor,
+    pub w_loc: Tensor,
+    pub a: Tensor,
+    pub b: Tensor,
+    pub w_prior: Tensor,
+}
+
+pub const NAMES: [&str; 9] = ["wv", "wn", "kappa", "colour", "w_rel", "w_loc", "a", "b", "w_prior"];
+
+impl Weights {
+    pub fn init(params: &mut Params, visual: usize, rng: &mut rand_chacha::ChaCha8Rng) -> Result<Weights, GnetError> {
+        let s = |d: usize| Init::Uniform((3.0 / d as f32).sqrt());
+        Ok(Weights {
+            wv: params.add("wv", &[visual, EMBED], s(visual), rng)?,
+            wn: params.add("wn", &[DIM, EMBED], s(DIM), rng)?,
+            kappa: params.add("kappa", &[1], Init::Fill(5.0), rng)?,
+            colour: params.add("colour", &[COLOURS, COLOURS], Init::Identity(4.0), rng)?,
+            w_rel: params.add("w_rel", &[1], Init::Fill(1.0), rng)?,
+            w_loc: params.add("w_loc", &[1], Init::Fill(2.0), rng)?,
+            a: params.add("a", &[1], Init::Fill(1.0), rng)?,
+            b: params.add("b", &[1], Init::Fill(-1.0), rng)?,
+            w_prior: params.add("w_prior", &[1], Init::Fill(0.5), rng)?,
+        })
+    }
+
+    pub fn from_tensors(t: &std::collections::HashMap<String, Tensor>, prefix: &str) -> Result<Weights, GnetError> {
+        let g = |n: &str| {
+            t.get(&format!("{prefix}{n}"))
+                .cloned()
+                .ok_or_else(|| GnetError::Invalid(format!("G-Net weights lack '{prefix}{n}'")))
+        };
+        Ok(Weights {
+            wv: g("wv")?,
+            wn: g("wn")?,
+            kappa: g("kappa")?,
+            colour: g("colour")?,
+            w_rel: g("w_rel")?,
+            w_loc: g("w_loc")?,
+            a: g("a")?,
+            b: g("b")?,
+            w_prior: g("w_prior")?,
+        })
+    }
+
+    pub fn named(&self) -> Vec<(&'static str, &Tensor)> {
+        let v = [&self.wv, &self.wn, &self.kappa, &self.colour, &self.w_rel, &self.w_loc, &self.a, &self.b, &self.w_prior];
+        NAMES.iter().copied().zip(v).collect()
+    }
+}
+
+/// Queries over candidate sets, padded to the largest set. Candidates index a table of boxes (their
+/// standardised visual vectors and colour shares); padding points at an all-zero row.
+pub struct Batch {
+    pub b: usize,
+    pub k: usize,
+    pub index: Tensor,
+    pub mask: Tensor,
+    pub noun: Tensor,
+    pub has_noun: Tensor,
+    pub colours: Tensor,
+    pub ctx_noun: Tensor,
+    pub ctx_has_noun: Tensor,
+    pub ctx_colours: Tensor,
+    pub has_rel: Tensor,
+    pub relation: Tensor,
+    pub place: Tensor,
+    pub place_mode: Tensor,
+    pub confidence: Tensor,
+    /// Each candidate's objectness log-odds.
+    pub prior: Tensor,
+}
+
+/// One query over candidates `rows` of the box table, with its geometry.
+pub struct Item<'a> {
+    pub query: &'a Query,
+    pub rows: Vec<u32>,
+    pub geometry: Geometry,
+    /// The objectness log-odds of each candidate (`Objectness::prior`).
+    pub prior: Vec<f32>,
+}
+
+impl Batch {
+    /// `pad_row`: the table's zero row.
+    pub fn new(items: &[Item], pad_row: u32) -> Result<Batch, GnetError> {
+        let b = items.len();
+        let k = items.iter().map(|i| i.rows.len()).max().unwrap_or(0).max(1);
+        let dev = &Device::Cpu;
+        let mut index = vec![pad_row; b * k];
+        let mut mask = vec![0f32; b * k];
+        let mut prior = vec![0f32; b * k];
+        let (mut noun, mut has_noun, mut colours) = (vec![], vec![], vec![]);
+        let (mut ctx_noun, mut ctx_has, mut ctx_col, mut has_rel) = (vec![], vec![], vec![], vec![]);
+        let mut relation = vec![0f32; b * k * k];
+        let mut place = vec![0f32; b * k * k];
+        let (mut place_mode, mut confidence) = (vec![], vec![]);
+        for (bi, it) in items.iter().enumerate() {
+            let n = it.rows.len();
+            for (c, &r) in it.rows.iter().enumerate() {
+                index[bi * k + c] = r;
+                mask[bi * k + c] = 1.0;
+                prior[bi * k + c] = it.prior.get(c).copied().unwrap_or(0.0);
+            }
+            for i in 0..n {
+                for j in 0..n {
+                    relation[(bi * k + i) * k + j] = it.geometry.relation[i * n + j];
+                    place[(bi * k + i) * k + j] = it.geometry.place[i * n + j];
+                }
+            }
+            let (v, h) = noun_input(&it.query.subject);
+            noun.extend(v);
+            has_noun.push(h);
+            colours.extend(it.query.subject.colours);
+            match &it.query.relation {
+                Some((_, p)) => {
+                    let (v, h) = noun_input(p);
+                    ctx_noun.extend(v);
+                    ctx_has.push(h);
+                    ctx_col.extend(p.colours);
+                    has_rel.push(1.0);
+                }
+                None => {
+                    ctx_noun.extend([0.0; DIM]);
+                    ctx_has.push(0.0);
+                    ctx_col.extend([0.0; COLOURS]);
+                    has_rel.push(0.0);
+                }
+            }
+            place_mode.extend(it.geometry.place_mode);
+            confidence.push(it.query.confidence);
+        }
+        let t = |v: Vec<f32>, s: &[usize]| Tensor::from_vec(v, s, dev);
+        Ok(Batch {
+            b,
+            k,
+            index: Tensor::from_vec(index, b * k, dev)?,
+            mask: t(mask, &[b, k])?,
+            noun: t(noun, &[b, DIM])?,
+            has_noun: t(has_noun, &[b, 1])?,
+            colours: t(colours, &[b, COLOURS])?,
+            ctx_noun: t(ctx_noun, &[b, DIM])?,
+            ctx_has_noun: t(ctx_has, &[b, 1])?,
+            ctx_colours: t(ctx_col, &[b, COLOURS])?,
+            has_rel: t(has_rel, &[b, 1])?,
+            relation: t(relation, &[b, k, k])?,
+            place: t(place, &[b, k, k])?,
+            place_mode: t(place_mode, &[b, 2])?,
+            confidence: t(confidence, &[b, 1])?,
+            prior: t(prior, &[b, k])?,
+        })
+    }
+}
+
+fn normalise(x: &Tensor) -> candle_core::Result<Tensor> {
+    let n = (x.sqr()?.sum_keepdim(D::Minus1)? + 1e-8)?.sqrt()?;
+    x.broadcast_div(&n)
+}
+
+fn masked_softmax(logits: &Tensor, mask: &Tensor) -> candle_core::Result<Tensor> {
+    nn::masked_log_softmax(logits, mask)?.exp()? * mask
+}
+
+/// Logits `[B, K]` and scores `[B, K]` (padding: logit -1e4 after masking in the loss, score 0).
+/// `visual`: `[rows, dims]` standardised, `colour`: `[rows, 11]`, the last row of both zero.
+pub fn forward(w: &Weights, x: &Batch, visual: &Tensor, colour: &Tensor) -> candle_core::Result<(Tensor, Tensor)> {
+    let (b, k) = (x.b, x.k);
+    let e = normalise(&visual.matmul(&w.wv)?)?.index_select(&x.index, 0)?.reshape((b, k, EMBED))?;
+    let col = colour.index_select(&x.index, 0)?.reshape((b, k, COLOURS))?;
+    let subject = |noun: &Tensor, has: &Tensor, said: &Tensor| -> candle_core::Result<Tensor> {
+        let u = normalise(&noun.matmul(&w.wn)?)?.unsqueeze(1)?;
+        let cat = e.broadcast_mul(&u)?.sum(2)?.broadcast_mul(&w.kappa)?.broadcast_mul(has)?;
+        let wanted = said.matmul(&w.colour)?.unsqueeze(1)?;
+        cat + col.broadcast_mul(&wanted)?.sum(2)?
+    };
+    let subj = subject(&x.noun, &x.has_noun, &x.colours)?;
+    let ctx = subject(&x.ctx_noun, &x.ctx_has_noun, &x.ctx_colours)?;
+    let q = masked_softmax(&ctx, &x.mask)?;
+    let held = x.relation.matmul(&q.unsqueeze(2)?)?.squeeze(2)?;
+    let rel = (held + 0.01)?.log()?.broadcast_mul(&x.has_rel)?.broadcast_mul(&w.w_rel)?;
+    // Same kind: the subject module's distribution, as a fixed weighting (MAttNet uses the detector's
+    // category; 43% of these objects have none).
+    let same = masked_softmax(&subj, &x.mask)?.detach();
+    let others = (same.sum_keepdim(1)?.broadcast_sub(&same)? + 1e-6)?;
+    let g = (x.place.matmul(&same.unsqueeze(2)?)?.squeeze(2)? / others)?;
+    let by_rank = g.broadcast_mul(&x.place_mode.narrow(1, 0, 1)?)?;
+    let middle = (1.0 - (g.abs()? * 2.0)?)?.broadcast_mul(&x.place_mode.narrow(1, 1, 1)?)?;
+    let loc = (by_rank + middle)?.broadcast_mul(&w.w_loc)?;
+    // What was said, scaled by how sure the parse is, plus how likely each candidate is an object at all.
+    let said = ((subj + rel)? + loc)?.broadcast_mul(&x.confidence)?;
+    let logits = (said + x.prior.broadcast_mul(&w.w_prior)?)?;
+    let score = candle_nn::ops::sigmoid(&logits.broadcast_mul(&w.a)?.broadcast_add(&w.b)?)? * &x.mask;
+    Ok((logits, score?))
+}
+
+/// The training loss: cross-entropy of the positive set against all candidates (MAttNet's ranking,
+/// several right answers allowed), plus half the binary cross-entropy of the scores (calibration).
+pub fn loss(logits: &Tensor, score: &Tensor, mask: &Tensor, positive: &Tensor) -> candle_core::Result<Tensor> {
+    let lse = |m: &Tensor| (logits + ((m - 1.0)? * 1e4)?)?.log_sum_exp(D::Minus1);
+    // -log sum over the positives of softmax(logits).
+    let ce = (lse(mask)? - lse(&(positive * mask)?)?)?.mean_all()?;
+    let s = score.clamp(1e-5, 1.0 - 1e-5)?;
+    let bce = ((positive * s.log()?)? + ((1.0 - positive)? * (1.0 - &s)?.log()?)?)?.neg()?;
+    let n = mask.sum_all()?;
+    let bce = ((bce * mask)?.sum_all()? / n)?;
+    ce + (bce * 0.5)?
+}
+
+pub fn to_f32(t: &Tensor) -> candle_core::Result<Tensor> {
+    t.to_dtype(DType::F32)
+}

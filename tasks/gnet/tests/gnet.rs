@@ -1,0 +1,172 @@
+//! G-Net's contract on synthetic scenes (no photos needed): deterministic training, scores in [0, 1]
+//! independent of the candidates' order, what it learns carries to a scene it never saw, unknown words
+//! lower confidence without ending the request, and the weights file gives back the same network.
+
+use std::path::PathBuf;
+
+use invigorate_gnet::data::{Object, Proposal, Rel, Scene};
+use invigorate_gnet::features::BoxFeatures;
+use invigorate_gnet::{GNet, Query, TrainConfig, WordVectors};
+use rand::{Rng, SeedableRng};
+
+fn words() -> WordVectors {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../weights/glove-6b-50d-top.safetensors");
+    WordVectors::load(&p).unwrap()
+}
+
+const CLASSES: [&str; 4] = ["cup", "box", "banana", "knife"];
+
+/// A box whose region features carry its class (a fixed random pattern per class plus noise) and
+/// whose colour shares carry its colour.
+fn object(class: usize, colour: usize, bbox: [f64; 4], rng: &mut rand_chacha::ChaCha8Rng) -> BoxFeatures {
+    let mut pattern = rand_chacha::ChaCha8Rng::seed_from_u64(100 + class as u64);
+    let region: Vec<f32> = (0..32).map(|_| pattern.gen_range(-1.0..1.0) + rng.gen_range(-0.3..0.3)).collect();
+    let mut col = [0f32; 11];
+    col[colour] = 0.8;
+    col[1] = 0.2;
+    BoxFeatures {
+        bbox,
+        region,
+        coco: vec![0.0; 4],
+        colour: col,
+        geometry: [(bbox[0] / 640.0) as f32, (bbox[1] / 480.0) as f32, (bbox[2] / 640.0) as f32, (bbox[3] / 480.0) as f32, 0.05],
+    }
+}
+
+fn scene(seed: u64) -> Scene {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut objects = vec![];
+    for k in 0..5 {
+        let class = rng.gen_range(0..CLASSES.len());
+        let colour = [3, 7, 5][rng.gen_range(0..3)];
+        let x = 20.0 + 120.0 * k as f64;
+        let y = rng.gen_range(100.0..300.0);
+        objects.push(Object { class: CLASSES[class].into(), feat: object(class, colour, [x, y, x + 90.0, y + 80.0], &mut rng) });
+    }
+    let proposals = objects
+        .iter()
+        .map(|o| Proposal { score: 0.6, feat: o.feat.clone() })
+        .chain((0..3).map(|k| {
+            let x = 40.0 + 150.0 * k as f64;
+            Proposal { score: 0.2, feat: object(0, 2, [x, 10.0, x + 30.0, 40.0], &mut rng) }
+        }))
+        .collect();
+    let n = objects.len();
+    Scene {
+        name: format!("synthetic/{seed}"),
+        size: (640, 480),
+        objects,
+        proposals,
+        relations: Some(vec![vec![Rel::None; n]; n]),
+        expressions: vec![],
+    }
+}
+
+fn quick() -> TrainConfig {
+    TrainConfig { epochs: 150, ..Default::default() }
+}
+
+#[test]
+fn training_twice_with_one_seed_gives_identical_weights() {
+    let w = words();
+    let scenes: Vec<Scene> = (0..4).map(scene).collect();
+    let refs: Vec<&Scene> = scenes.iter().collect();
+    let a = GNet::train(&refs, &w, &quick()).unwrap();
+    let b = GNet::train(&refs, &w, &quick()).unwrap();
+    for ((n, x), (_, y)) in a.weights.named().into_iter().zip(b.weights.named()) {
+        let (x, y) = (x.flatten_all().unwrap().to_vec1::<f32>().unwrap(), y.flatten_all().unwrap().to_vec1::<f32>().unwrap());
+        assert_eq!(x, y, "{n}");
+    }
+    assert_eq!(a.objectness.w, b.objectness.w);
+    assert_eq!(a.pairs.w1, b.pairs.w1);
+    let c = GNet::train(&refs, &w, &TrainConfig { seed: 2, ..quick() }).unwrap();
+    let (x, y) = (a.weights.wv.flatten_all().unwrap().to_vec1::<f32>().unwrap(), c.weights.wv.flatten_all().unwrap().to_vec1::<f32>().unwrap());
+    assert_ne!(x, y, "another seed draws other weights");
+}
+
+#[test]
+fn what_it_learns_carries_to_a_scene_it_never_saw_and_order_does_not_matter() {
+    let w = words();
+    let train: Vec<Scene> = (0..8).map(scene).collect();
+    let refs: Vec<&Scene> = train.iter().collect();
+    let net = GNet::train(&refs, &w, &quick()).unwrap();
+    let (mut right, mut asked) = (0, 0);
+    for seed in 50..56 {
+        let s = scene(seed);
+        let cands: Vec<&BoxFeatures> = s.objects.iter().map(|o| &o.feat).collect();
+        for (i, o) in s.objects.iter().enumerate() {
+            // Only objects their class singles out.
+            if s.objects.iter().filter(|p| p.class == o.class).count() != 1 {
+                continue;
+            }
+            let q = Query::parse(&format!("the {}", o.class), &w).unwrap();
+            let sc = net.scores(&q, &cands, s.size).unwrap();
+            assert!(sc.iter().all(|v| (0.0..=1.0).contains(v)), "{sc:?}");
+            let best = (0..sc.len()).max_by(|a, b| sc[*a].total_cmp(&sc[*b])).unwrap();
+            asked += 1;
+            right += usize::from(best == i);
+            // Reversed candidates: the same scores, reversed.
+            let rev: Vec<&BoxFeatures> = cands.iter().rev().copied().collect();
+            let sr = net.scores(&q, &rev, s.size).unwrap();
+            for (a, b) in sc.iter().zip(sr.iter().rev()) {
+                assert!((a - b).abs() < 1e-6, "{sc:?} vs reversed {sr:?}");
+            }
+        }
+    }
+    assert!(asked >= 6, "{asked}");
+    assert!(right as f64 >= 0.9 * asked as f64, "{right} of {asked} on unseen scenes");
+}
+
+#[test]
+fn unknown_words_lower_confidence_and_never_end_a_request() {
+    let w = words();
+    // A synonym outside the vocabulary reads as the word it resembles.
+    let q = Query::parse("the mug", &w).unwrap();
+    assert_eq!(q.confidence, 1.0);
+    let q = Query::parse("the jar", &w).unwrap();
+    assert!(q.subject.noun.is_some() && q.unknown.is_empty(), "{q:?}");
+    // Words that resemble nothing known are left out and flatten the scores.
+    let q = Query::parse("the zxqv cup", &w).unwrap();
+    assert_eq!(q.unknown, vec!["zxqv".to_string()]);
+    assert!(q.confidence < 1.0);
+    let scenes: Vec<Scene> = (0..4).map(scene).collect();
+    let refs: Vec<&Scene> = scenes.iter().collect();
+    let net = GNet::train(&refs, &w, &quick()).unwrap();
+    let s = scene(60);
+    let cands: Vec<&BoxFeatures> = s.objects.iter().map(|o| &o.feat).collect();
+    let spread = |t: &str| {
+        // The gap between the best and the worst candidate's logit.
+        let sc = net.scores(&Query::parse(t, &w).unwrap(), &cands, s.size).unwrap();
+        let logit: Vec<f32> = sc.iter().map(|p| (p / (1.0 - p)).ln()).collect();
+        logit.iter().cloned().fold(f32::MIN, f32::max) - logit.iter().cloned().fold(f32::MAX, f32::min)
+    };
+    let (unsure, sure) = (spread("the zxqv cup"), spread("the cup"));
+    assert!((unsure / sure - 0.75).abs() < 0.01, "{unsure} vs {sure}");
+    for bad in ["", "   ", "?!.", "please"] {
+        let e = Query::parse(bad, &w).unwrap_err().to_string();
+        assert!(e.contains("names no object"), "{bad:?}: {e}");
+    }
+}
+
+#[test]
+fn the_weights_file_gives_back_the_same_scores() {
+    let w = words();
+    let scenes: Vec<Scene> = (0..4).map(scene).collect();
+    let refs: Vec<&Scene> = scenes.iter().collect();
+    let net = GNet::train(&refs, &w, &quick()).unwrap();
+    let dir = std::env::temp_dir().join(format!("gnet-file-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("gnet.safetensors");
+    net.to_safetensors(&path, Default::default()).unwrap();
+    let back = GNet::load(&path).unwrap();
+    assert_eq!(back.config, net.config);
+    assert_eq!(back.counts, net.counts);
+    let s = scene(70);
+    let cands: Vec<&BoxFeatures> = s.objects.iter().map(|o| &o.feat).collect();
+    let q = Query::parse("the red box under the knife", &w).unwrap();
+    assert_eq!(net.scores(&q, &cands, s.size).unwrap(), back.scores(&q, &cands, s.size).unwrap());
+    std::fs::write(&path, b"not a weights file").unwrap();
+    let e = GNet::load(&path).err().unwrap().to_string();
+    assert!(e.contains("gnet.safetensors"), "{e}");
+    std::fs::remove_dir_all(&dir).ok();
+}
