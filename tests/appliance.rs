@@ -352,6 +352,95 @@ fn detector() -> std::sync::Arc<invigorate_vision::nanodet::Detector> {
     std::sync::Arc::new(invigorate_vision::nanodet::Detector::load(&w).unwrap())
 }
 
+fn grounding() -> std::sync::Arc<invigorate_gnet::Grounding> {
+    let w = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../weights");
+    std::sync::Arc::new(invigorate_gnet::Grounding {
+        net: invigorate_gnet::GNet::load(&w.join("gnet.safetensors")).unwrap(),
+        words: invigorate_gnet::WordVectors::load(&w.join("glove-6b-50d-top.safetensors")).unwrap(),
+    })
+}
+
+/// G-Net on `run`'s path: a word nobody taught the robot ("zxqv") does not end the request; it is
+/// left out, said on the monitor and in the log, and the robot hands over the yellow cup of
+/// nus_single/4.jpeg (grounding.json: [763, 385, 973, 645]) among the objectness-kept candidates.
+/// The shipped weights were trained on this photo: this checks the wiring, not the accuracy
+/// (`invigorate ground eval` measures that, leave-one-photo-out).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[cfg_attr(
+    not(real_scenes),
+    ignore = "the real-scene group: no ../shared/data/real-scenes beside the repository, INVIGORATE_SHARED unset"
+)]
+async fn with_gnet_an_unknown_word_is_left_out_and_the_named_object_handed_over() {
+    let scenes = real_scenes();
+    let photo = invigorate_vision::nanodet::preprocess::read_image(
+        &scenes.join("nus_single/images/4.jpeg"),
+    )
+    .unwrap();
+    let mut config = invigorate::appliance::ApplianceConfig::load(None).unwrap();
+    config.zenoh.listen = vec!["tcp/127.0.0.1:17555".into()];
+    let appliance = config.zenoh.open().await.unwrap();
+    let ns = config.zenoh.bridge_namespace.clone();
+    let (robot, stop, task) =
+        invigorate::standin::photo_robot::spawn_photo_robot(photo, 17555, ns, Some(vec![]))
+            .await
+            .unwrap();
+    let mut feed = invigorate::monitor_feed::MonitorFeed::open(appliance.clone())
+        .await
+        .unwrap();
+    let mut run = CameraRun::new(
+        config,
+        detector(),
+        "pass me the zxqv yellow cup",
+        log("gnet-unknown"),
+    );
+    run.grounding = Some(grounding());
+    let report = tokio::time::timeout(Duration::from_secs(120), run.run(appliance.clone()))
+        .await
+        .expect("the episode ends")
+        .unwrap();
+    let _ = stop.send(true);
+    task.await.unwrap().unwrap();
+    let EpisodeEnd::HandedOver(id) = report.end else {
+        panic!("{:?}", report.end)
+    };
+    let invigorate::appliance::planning::PlanInput::Percept { observation } =
+        &report.steps[0].input
+    else {
+        panic!("the first step is a percept")
+    };
+    let d = observation.object(id).unwrap();
+    let cup = [763.0, 385.0, 973.0, 645.0];
+    let iou = invigorate_vision::pool::iou(&d.bbox, &cup);
+    assert!(
+        iou >= 0.5,
+        "handed over {d:?}: IoU {iou:.2} with the yellow cup"
+    );
+    // The objectness kept fewer candidates than NanoDet's 20 proposals.
+    assert!(
+        observation.objects.len() < 15,
+        "{} candidates",
+        observation.objects.len()
+    );
+    let mut request = None;
+    while let Ok(Some(e)) = tokio::time::timeout(Duration::from_millis(500), feed.next()).await {
+        if let Ok(invigorate_msg::MonitorEvent::Request { unknown, .. }) =
+            serde_json::from_slice(&e.payload)
+        {
+            request = Some(unknown);
+        }
+    }
+    assert_eq!(request, Some(vec!["zxqv".to_string()]));
+    let events = record::read_events(&report.log).unwrap();
+    assert!(
+        events
+            .iter()
+            .any(|e| e.ends_with("left out (unknown): zxqv")),
+        "the log names the unknown word: {events:?}"
+    );
+    let _ = robot.close().await;
+    let _ = appliance.close().await;
+}
+
 /// `invigorate run`'s path on a real photo: the photo stand-in robot streams nus_single/1.jpeg as the
 /// head camera with a table cloud, the appliance detects, tracks, grounds "the apple" with the
 /// lexical stand-in, grasps and hands over the object whose box is the labelled apple's
@@ -539,17 +628,11 @@ fn the_lexical_grounder_reaches_its_measured_accuracy_on_the_real_scenes() {
         apple.correct && apple.target_score > 0.99 && apple.best_other < 0.7,
         "{apple:?}"
     );
-    // The camera backend's observation model is exactly these samples (`invigorate ground fit-model`).
+    // The camera backend's observation model now comes from G-Net's leave-one-photo-out scores
+    // (`invigorate ground fit-model`), not from these.
     let committed: invigorate_planner::ObservationSamples =
         serde_json::from_str(invigorate::defaults::OBSERVATION_MODEL_CAMERA_JSON).unwrap();
-    let pos: Vec<f64> = results.iter().flat_map(|r| r.positive.clone()).collect();
-    let neg: Vec<f64> = results.iter().flat_map(|r| r.negative.clone()).collect();
-    // Within 1e-6: the detector's float sums may differ in the last bits on another CPU's SIMD path.
-    let near = |a: &[f64], b: &[f64]| {
-        a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-6)
-    };
-    assert!(near(&committed.grounding.positive, &pos), "{pos:?}");
-    assert!(near(&committed.grounding.negative, &neg));
+    assert!(committed.source.contains("G-Net"), "{}", committed.source);
 }
 
 /// The shipped graph with perception (and its camera-in) moved to host "gpu".

@@ -78,7 +78,7 @@ fn every_shipped_weight_and_data_file_has_a_notice_and_every_notice_a_file() {
             .get(&key)
             .unwrap_or_else(|| panic!("THIRD-PARTY-NOTICES.md has no row for {key}"));
         // Every licence the manifest names for it appears in its row.
-        for licence in ["MIT", "Apache-2.0", "BSD"]
+        for licence in ["MIT", "Apache-2.0", "BSD", "PDDL"]
             .iter()
             .filter(|l| w.license.contains(*l))
         {

@@ -245,6 +245,9 @@ mod tests {
         // G-Net reads what the lexical stand-in refused: an unknown word is listed, not an error.
         let g = nets.grounding.unwrap();
         let e = g.parse("pass me the zxqv apple").unwrap();
-        assert_eq!((e.subject.noun.as_str(), e.unknown.clone()), ("apple", vec!["zxqv".to_string()]));
+        assert_eq!(
+            (e.subject.noun.as_str(), e.unknown.clone()),
+            ("apple", vec!["zxqv".to_string()])
+        );
     }
 }

@@ -7,18 +7,59 @@
 use invigorate_msg::Response;
 
 pub const POSITIVE: &[&str] = &[
-    "yes", "yeah", "yep", "yup", "sure", "correct", "right", "exactly", "indeed", "affirmative",
-    "thats it", "thats right", "thats the one", "thats correct", "that is it", "that is right",
-    "that is the one", "that one", "this one", "it is", "uh huh", "ok", "okay",
+    "yes",
+    "yeah",
+    "yep",
+    "yup",
+    "sure",
+    "correct",
+    "right",
+    "exactly",
+    "indeed",
+    "affirmative",
+    "thats it",
+    "thats right",
+    "thats the one",
+    "thats correct",
+    "that is it",
+    "that is right",
+    "that is the one",
+    "that one",
+    "this one",
+    "it is",
+    "uh huh",
+    "ok",
+    "okay",
 ];
 pub const NEGATIVE: &[&str] = &[
-    "no", "nope", "nah", "wrong", "incorrect", "negative", "not that one", "not this one",
-    "not that", "not it", "thats not it", "thats wrong", "thats not the one", "that is not it",
-    "that is wrong", "it is not", "its not", "it isnt", "no way",
+    "no",
+    "nope",
+    "nah",
+    "wrong",
+    "incorrect",
+    "negative",
+    "not that one",
+    "not this one",
+    "not that",
+    "not it",
+    "thats not it",
+    "thats wrong",
+    "thats not the one",
+    "that is not it",
+    "that is wrong",
+    "it is not",
+    "its not",
+    "it isnt",
+    "no way",
 ];
 /// Words after the yes/no that only repeat it ("yeah, that one", "no, not that one").
 const ECHOES: &[&str] = &[
-    "that one", "this one", "thats it", "thats the one", "not that one", "not this one",
+    "that one",
+    "this one",
+    "thats it",
+    "thats the one",
+    "not that one",
+    "not this one",
 ];
 
 /// The words of a reply, lowercased, apostrophes dropped ("that's" -> "thats"), punctuation as spaces.
@@ -90,10 +131,27 @@ mod tests {
 
     #[test]
     fn the_common_phrasings_of_yes_and_no() {
-        for t in ["yes", "YEAH, that one", "Correct.", "That's it!", "that’s the one", "yep", "Sure thing", "right"] {
+        for t in [
+            "yes",
+            "YEAH, that one",
+            "Correct.",
+            "That's it!",
+            "that’s the one",
+            "yep",
+            "Sure thing",
+            "right",
+        ] {
             assert_eq!(parse_answer(t).map(|a| a.0), Ok(Response::Yes), "{t}");
         }
-        for t in ["no", "Not that one", "WRONG", "nope!", "that's not it", "No, not that one.", "it isn't"] {
+        for t in [
+            "no",
+            "Not that one",
+            "WRONG",
+            "nope!",
+            "that's not it",
+            "No, not that one.",
+            "it isn't",
+        ] {
             assert_eq!(parse_answer(t).map(|a| a.0), Ok(Response::No), "{t}");
         }
         // Echoes of the yes/no are not a description; what follows them is.

@@ -415,15 +415,17 @@ pub async fn run_episode(
     // Refused before any task starts: nothing to stop, nothing but the log to close.
     let parsed = match &setup.backend {
         Backend::Simulated { .. } => None,
-        Backend::Camera { grounding, .. } => match real_perception::parse_request(expression, grounding.as_deref()) {
-            Ok(e) => Some(e),
-            Err(e) => {
-                let _ = rec.event(clock.now_ns(), &format!("refused: {e}"));
-                rec.finish()?;
-                say(format!("Sorry, I did not understand: {e}.")).await?;
-                anyhow::bail!("{e}");
+        Backend::Camera { grounding, .. } => {
+            match real_perception::parse_request(expression, grounding.as_deref()) {
+                Ok(e) => Some(e),
+                Err(e) => {
+                    let _ = rec.event(clock.now_ns(), &format!("refused: {e}"));
+                    rec.finish()?;
+                    say(format!("Sorry, I did not understand: {e}.")).await?;
+                    anyhow::bail!("{e}");
+                }
             }
-        },
+        }
     };
     // Every task below runs under the same supervisor: restarted with back-off when it fails, given
     // up on after `max_restarts` (the episode then stops safely with the reason).
@@ -568,8 +570,12 @@ pub async fn run_episode(
     };
     let perception_kind = match &setup.backend {
         Backend::Simulated { .. } => "simulated networks (the simulated table has no photographs)",
-        Backend::Camera { grounding: None, .. } => real_perception::STAND_INS,
-        Backend::Camera { grounding: Some(_), .. } => real_perception::NETWORKS,
+        Backend::Camera {
+            grounding: None, ..
+        } => real_perception::STAND_INS,
+        Backend::Camera {
+            grounding: Some(_), ..
+        } => real_perception::NETWORKS,
     };
     log_line(
         &mut rec,
@@ -591,7 +597,11 @@ pub async fn run_episode(
                 &mut rec,
                 format!(
                     "request: read {}; left out (unknown): {}",
-                    e.resolved.iter().map(|(w, k)| format!("'{w}' as '{k}'")).collect::<Vec<_>>().join(", "),
+                    e.resolved
+                        .iter()
+                        .map(|(w, k)| format!("'{w}' as '{k}'"))
+                        .collect::<Vec<_>>()
+                        .join(", "),
                     e.unknown.join(", ")
                 ),
             );

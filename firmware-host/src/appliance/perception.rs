@@ -89,7 +89,10 @@ where
             });
             [camera, perceive]
         }
-        Backend::Camera { detector, grounding } => {
+        Backend::Camera {
+            detector,
+            grounding,
+        } => {
             let expression = s
                 .expression
                 .ok_or_else(|| anyhow::anyhow!("the camera backend needs a parsed expression"))?;

@@ -57,8 +57,14 @@ pub struct GnetEvalArgs {
 fn samples(exprs: &[invigorate_gnet::eval::ExpressionResult]) -> (Vec<f64>, Vec<f64>) {
     let all = || exprs.iter().flat_map(|e| e.proposal_scores.iter());
     (
-        all().filter(|p| p.1 >= 0.5).map(|p| f64::from(p.0)).collect(),
-        all().filter(|p| p.1 < 0.3).map(|p| f64::from(p.0)).collect(),
+        all()
+            .filter(|p| p.1 >= 0.5)
+            .map(|p| f64::from(p.0))
+            .collect(),
+        all()
+            .filter(|p| p.1 < 0.3)
+            .map(|p| f64::from(p.0))
+            .collect(),
     )
 }
 
@@ -72,7 +78,8 @@ fn gnet_results(a: &GnetEvalArgs) -> anyhow::Result<GnetResults> {
     use invigorate_gnet::eval;
     let detector = Detector::load(&a.detector)?;
     let words = invigorate_gnet::WordVectors::load(&a.words)?;
-    let scenes = invigorate_gnet::data::load(&detector, &a.data)?;
+    // Mirror images augment the training photos; weights evaluated as they are see the photos only.
+    let scenes = invigorate_gnet::data::load(&detector, &a.data, a.weights_as_is.is_none())?;
     let (how, exprs, cands) = match &a.weights_as_is {
         Some(w) => {
             let net = invigorate_gnet::GNet::load(w)?;
@@ -80,13 +87,24 @@ fn gnet_results(a: &GnetEvalArgs) -> anyhow::Result<GnetResults> {
             for s in &scenes {
                 exprs.extend(eval::expression_results(&net, s, &words, true)?);
             }
-            let cands = scenes.iter().map(|s| eval::candidate_result(&net, s)).collect::<Vec<_>>();
+            let cands = scenes
+                .iter()
+                .map(|s| eval::candidate_result(&net, s))
+                .collect::<Vec<_>>();
             (format!("weights {} as they are", w.display()), exprs, cands)
         }
         None => {
-            let cfg = invigorate_gnet::TrainConfig { seed: a.seed, ..Default::default() };
-            let (e, c) = eval::leave_one_out(&scenes, &words, &cfg, true, |p| eprintln!("  left out {p}"))?;
-            ("leave-one-photo-out (retrained without each photo)".to_string(), e, c)
+            let cfg = invigorate_gnet::TrainConfig {
+                seed: a.seed,
+                ..Default::default()
+            };
+            let (e, c) =
+                eval::leave_one_out(&scenes, &words, &cfg, true, |p| eprintln!("  left out {p}"))?;
+            (
+                "leave-one-photo-out (retrained without each photo)".to_string(),
+                e,
+                c,
+            )
         }
     };
     Ok((how, exprs, cands))
@@ -115,7 +133,8 @@ fn gnet_eval(a: GnetEvalArgs) -> anyhow::Result<()> {
     }
     let all: Vec<&eval::ExpressionResult> = said.clone();
     let coco: Vec<&eval::ExpressionResult> = said.iter().copied().filter(|e| e.coco_noun).collect();
-    let other: Vec<&eval::ExpressionResult> = said.iter().copied().filter(|e| !e.coco_noun).collect();
+    let other: Vec<&eval::ExpressionResult> =
+        said.iter().copied().filter(|e| !e.coco_noun).collect();
     println!("\n| candidates | nouns | expressions | top-1 | mean accuracy (t = 0.1..0.9) | L1 | all-zero: mean acc / L1 |");
     println!("|---|---|---:|---:|---:|---:|---|");
     let mut json = serde_json::Map::new();
@@ -125,11 +144,31 @@ fn gnet_eval(a: GnetEvalArgs) -> anyhow::Result<()> {
             let metrics = if on_props {
                 "-".to_string()
             } else {
-                format!("{:.3} | {:.3} | {:.3} / {:.3}", s.mean_accuracy, s.l1, s.mean_accuracy_all_zero, s.l1_all_zero)
+                format!(
+                    "{:.3} | {:.3} | {:.3} / {:.3}",
+                    s.mean_accuracy, s.l1, s.mean_accuracy_all_zero, s.l1_all_zero
+                )
             };
-            let metrics = if on_props { format!("{metrics} | - | -") } else { metrics };
-            println!("| {cands_name} | {nouns} | {} | {} ({:.1}%) | {metrics} |", s.expressions, s.top1, 100.0 * s.top1_rate);
-            let key = format!("{}{}", if on_props { "proposals" } else { "labels" }, match nouns { "all" => "", "COCO" => "_coco", _ => "_non_coco" });
+            let metrics = if on_props {
+                format!("{metrics} | - | -")
+            } else {
+                metrics
+            };
+            println!(
+                "| {cands_name} | {nouns} | {} | {} ({:.1}%) | {metrics} |",
+                s.expressions,
+                s.top1,
+                100.0 * s.top1_rate
+            );
+            let key = format!(
+                "{}{}",
+                if on_props { "proposals" } else { "labels" },
+                match nouns {
+                    "all" => "",
+                    "COCO" => "_coco",
+                    _ => "_non_coco",
+                }
+            );
             json.insert(key, serde_json::to_value(&s)?);
         }
     }
@@ -165,8 +204,12 @@ fn gnet_eval(a: GnetEvalArgs) -> anyhow::Result<()> {
         }));
         json.insert("outcomes".into(), serde_json::to_value(&said)?);
         let (pos, neg) = samples(&exprs);
-        json.insert("observation_samples".into(), serde_json::json!({"positive": pos.len(), "negative": neg.len()}));
-        std::fs::write(path, serde_json::to_string_pretty(&json)? + "\n").with_context(|| format!("writing {}", path.display()))?;
+        json.insert(
+            "observation_samples".into(),
+            serde_json::json!({"positive": pos.len(), "negative": neg.len()}),
+        );
+        std::fs::write(path, serde_json::to_string_pretty(&json)? + "\n")
+            .with_context(|| format!("writing {}", path.display()))?;
     }
     Ok(())
 }

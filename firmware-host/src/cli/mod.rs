@@ -12,8 +12,8 @@ pub mod plan;
 pub mod replay;
 pub mod run;
 pub mod serve;
-pub mod train;
 pub mod sim_robot;
+pub mod train;
 pub mod weights;
 
 /// The process's peak resident memory (VmHWM), in MB, where /proc tells it.

@@ -36,9 +36,13 @@ pub fn run(cmd: TrainCmd) -> anyhow::Result<()> {
             let t0 = std::time::Instant::now();
             let detector = Detector::load(&a.detector)?;
             let words = WordVectors::load(&a.words)?;
-            let scenes = data::load(&detector, &a.data)?;
+            let scenes = data::load(&detector, &a.data, true)?;
             let refs: Vec<&data::Scene> = scenes.iter().collect();
-            let cfg = TrainConfig { seed: a.seed, epochs: a.epochs, ..Default::default() };
+            let cfg = TrainConfig {
+                seed: a.seed,
+                epochs: a.epochs,
+                ..Default::default()
+            };
             let net = GNet::train(&refs, &words, &cfg)?;
             let mut meta = BTreeMap::new();
             meta.insert("data".into(), a.data.display().to_string());

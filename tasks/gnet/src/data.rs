@@ -36,8 +36,11 @@ pub struct Proposal {
 
 #[derive(Clone, Debug)]
 pub struct Scene {
-    /// `split/file`, e.g. `nus_single/5.jpeg`.
+    /// `split/file`, e.g. `nus_single/5.jpeg`; a mirrored copy has the same name (leaving a photo
+    /// out leaves out its copy too).
     pub name: String,
+    /// The photo mirrored left to right (training augmentation; "left" and "right" swap in what was said).
+    pub mirrored: bool,
     pub size: (u32, u32),
     pub objects: Vec<Object>,
     pub proposals: Vec<Proposal>,
@@ -64,7 +67,11 @@ struct Obr {
 /// The labelled object a box from another file means (they differ by a pixel or so): the nearest by
 /// corner distance, refused past 12 px.
 fn nearest(objects: &[Object], b: [f64; 4], what: &str) -> Result<usize, GnetError> {
-    let d = |o: &Object| (0..4).map(|k| (o.feat.bbox[k] - b[k]).abs()).fold(0.0, f64::max);
+    let d = |o: &Object| {
+        (0..4)
+            .map(|k| (o.feat.bbox[k] - b[k]).abs())
+            .fold(0.0, f64::max)
+    };
     let (i, dist) = objects
         .iter()
         .enumerate()
@@ -72,7 +79,9 @@ fn nearest(objects: &[Object], b: [f64; 4], what: &str) -> Result<usize, GnetErr
         .min_by(|a, b| a.1.total_cmp(&b.1))
         .ok_or_else(|| GnetError::Invalid(format!("{what}: the photo has no labelled objects")))?;
     if dist > 12.0 {
-        return Err(GnetError::Invalid(format!("{what}: box {b:?} matches no labelled object")));
+        return Err(GnetError::Invalid(format!(
+            "{what}: box {b:?} matches no labelled object"
+        )));
     }
     Ok(i)
 }
@@ -81,78 +90,158 @@ fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<Option<T>, G
     if !path.is_file() {
         return Ok(None);
     }
-    let text = std::fs::read_to_string(path).map_err(|e| GnetError::Invalid(format!("{}: {e}", path.display())))?;
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| GnetError::Invalid(format!("{}: {e}", path.display())))?;
     serde_json::from_str(&text)
         .map(Some)
         .map_err(|e| GnetError::Invalid(format!("{}: {e}", path.display())))
 }
 
+fn mirror_box(b: [f64; 4], w: u32) -> [f64; 4] {
+    let w = w as f64;
+    [w - b[2], b[1], w - b[0], b[3]]
+}
+
+/// "left" and "right" swapped, for what was said about a mirrored photo.
+pub fn mirror_words(text: &str) -> String {
+    text.split(' ')
+        .map(|w| match w {
+            "left" => "right",
+            "right" => "left",
+            "leftmost" => "rightmost",
+            "rightmost" => "leftmost",
+            other => other,
+        })
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
 /// Every photo under `root` (the real-scenes layout: `<split>/images`, `labels`, optional `obr.json`
-/// and `grounding.json`), with the detector run once on each.
-pub fn load(detector: &Detector, root: &Path) -> Result<Vec<Scene>, GnetError> {
+/// and `grounding.json`), with the detector run once on each; with `mirrored`, each photo's mirror
+/// image follows it.
+pub fn load(detector: &Detector, root: &Path, mirrored: bool) -> Result<Vec<Scene>, GnetError> {
     let images = load_dataset(root).map_err(|e| GnetError::Invalid(e.to_string()))?;
     let mut scenes = vec![];
-    let mut side: std::collections::BTreeMap<PathBuf, (Option<Vec<Obr>>, Option<Vec<Grounding>>)> = Default::default();
+    type SideFiles = (Option<Vec<Obr>>, Option<Vec<Grounding>>);
+    let mut side: std::collections::BTreeMap<PathBuf, SideFiles> = Default::default();
     for li in images {
-        let split = li.path.parent().and_then(Path::parent).map(Path::to_path_buf).unwrap_or_default();
-        let file = li.path.file_name().unwrap_or_default().to_string_lossy().to_string();
-        let name = format!("{}/{file}", split.file_name().unwrap_or_default().to_string_lossy());
+        let split = li
+            .path
+            .parent()
+            .and_then(Path::parent)
+            .map(Path::to_path_buf)
+            .unwrap_or_default();
+        let file = li
+            .path
+            .file_name()
+            .unwrap_or_default()
+            .to_string_lossy()
+            .to_string();
+        let name = format!(
+            "{}/{file}",
+            split.file_name().unwrap_or_default().to_string_lossy()
+        );
         if !side.contains_key(&split) {
             let obr = read_json::<Vec<Obr>>(&split.join("obr.json"))?;
             let gr = read_json::<Vec<Grounding>>(&split.join("grounding.json"))?;
             side.insert(split.clone(), (obr, gr));
         }
         let (obr, gr) = &side[&split];
-        let img = preprocess::read_image(&li.path).map_err(|e| GnetError::Invalid(e.to_string()))?;
-        let frame = detector.detect(&img).map_err(|e| GnetError::Invalid(format!("{name}: {e}")))?;
-        let boxes: Vec<[f64; 4]> = li.objects.iter().map(|o| o.bbox).collect();
-        let objects: Vec<Object> = li
-            .objects
-            .iter()
-            .zip(box_features(&frame, &img, &boxes)?)
-            .map(|(o, feat)| Object { class: o.label.clone(), feat })
-            .collect();
-        let pboxes: Vec<[f64; 4]> = frame.proposals.iter().map(|p| p.bbox).collect();
-        let proposals = frame
-            .proposals
-            .iter()
-            .zip(box_features(&frame, &img, &pboxes)?)
-            .map(|(p, feat)| Proposal { score: p.score, feat })
-            .collect();
-        let relations = match obr.as_ref().and_then(|o| o.iter().find(|e| e.file_name == file)) {
-            None => None,
-            Some(e) => {
-                let what = format!("{}/obr.json {file}", split.display());
-                let idx: Vec<usize> =
-                    e.bbox.iter().map(|&b| nearest(&objects, b, &what)).collect::<Result<_, _>>()?;
-                let mut rel = vec![vec![Rel::None; objects.len()]; objects.len()];
-                for (a, row) in e.rel_mat.iter().enumerate() {
-                    for (b, &r) in row.iter().enumerate() {
-                        if a == b {
-                            continue;
+        let photo =
+            preprocess::read_image(&li.path).map_err(|e| GnetError::Invalid(e.to_string()))?;
+        for mirror in [false, true].into_iter().take(1 + usize::from(mirrored)) {
+            let img = if mirror {
+                image::imageops::flip_horizontal(&photo)
+            } else {
+                photo.clone()
+            };
+            let w = img.width();
+            let flip = |b: [f64; 4]| if mirror { mirror_box(b, w) } else { b };
+            let frame = detector
+                .detect(&img)
+                .map_err(|e| GnetError::Invalid(format!("{name}: {e}")))?;
+            let boxes: Vec<[f64; 4]> = li.objects.iter().map(|o| flip(o.bbox)).collect();
+            let objects: Vec<Object> = li
+                .objects
+                .iter()
+                .zip(box_features(&frame, &img, &boxes)?)
+                .map(|(o, feat)| Object {
+                    class: o.label.clone(),
+                    feat,
+                })
+                .collect();
+            let pboxes: Vec<[f64; 4]> = frame.proposals.iter().map(|p| p.bbox).collect();
+            let proposals = frame
+                .proposals
+                .iter()
+                .zip(box_features(&frame, &img, &pboxes)?)
+                .map(|(p, feat)| Proposal {
+                    score: p.score,
+                    feat,
+                })
+                .collect();
+            let relations = match obr
+                .as_ref()
+                .and_then(|o| o.iter().find(|e| e.file_name == file))
+            {
+                None => None,
+                Some(e) => {
+                    let what = format!("{}/obr.json {file}", split.display());
+                    let idx: Vec<usize> = e
+                        .bbox
+                        .iter()
+                        .map(|&b| nearest(&objects, flip(b), &what))
+                        .collect::<Result<_, _>>()?;
+                    let mut rel = vec![vec![Rel::None; objects.len()]; objects.len()];
+                    for (a, row) in e.rel_mat.iter().enumerate() {
+                        for (b, &r) in row.iter().enumerate() {
+                            if a == b {
+                                continue;
+                            }
+                            let (i, j) = (
+                                *idx.get(a).ok_or_else(|| {
+                                    GnetError::Invalid(format!("{what}: rel_mat larger than bbox"))
+                                })?,
+                                *idx.get(b).ok_or_else(|| {
+                                    GnetError::Invalid(format!("{what}: rel_mat larger than bbox"))
+                                })?,
+                            );
+                            // VMRN's encoding: 1 = i is the parent (under j), 2 = the child (on j), 3 = none.
+                            rel[i][j] = match r {
+                                1 => Rel::Under,
+                                2 => Rel::On,
+                                3 => Rel::None,
+                                v => {
+                                    return Err(GnetError::Invalid(format!(
+                                        "{what}: relation {v} (1, 2 or 3)"
+                                    )))
+                                }
+                            };
                         }
-                        let (i, j) = (
-                            *idx.get(a).ok_or_else(|| GnetError::Invalid(format!("{what}: rel_mat larger than bbox")))?,
-                            *idx.get(b).ok_or_else(|| GnetError::Invalid(format!("{what}: rel_mat larger than bbox")))?,
-                        );
-                        // VMRN's encoding: 1 = i is the parent (under j), 2 = the child (on j), 3 = none.
-                        rel[i][j] = match r {
-                            1 => Rel::Under,
-                            2 => Rel::On,
-                            3 => Rel::None,
-                            v => return Err(GnetError::Invalid(format!("{what}: relation {v} (1, 2 or 3)"))),
-                        };
                     }
+                    Some(rel)
                 }
-                Some(rel)
+            };
+            let mut expressions = vec![];
+            for g in gr.iter().flatten().filter(|g| g.file_name == file) {
+                let what = format!("{}/grounding.json {file} \"{}\"", split.display(), g.expr);
+                let said = if mirror {
+                    mirror_words(&g.expr)
+                } else {
+                    g.expr.clone()
+                };
+                expressions.push((said, nearest(&objects, flip(g.bbox), &what)?));
             }
-        };
-        let mut expressions = vec![];
-        for g in gr.iter().flatten().filter(|g| g.file_name == file) {
-            let what = format!("{}/grounding.json {file} \"{}\"", split.display(), g.expr);
-            expressions.push((g.expr.clone(), nearest(&objects, g.bbox, &what)?));
+            scenes.push(Scene {
+                name: name.clone(),
+                mirrored: mirror,
+                size: (img.width(), img.height()),
+                objects,
+                proposals,
+                relations,
+                expressions,
+            });
         }
-        scenes.push(Scene { name, size: (img.width(), img.height()), objects, proposals, relations, expressions });
     }
     Ok(scenes)
 }

@@ -47,38 +47,65 @@ pub struct CandidateResult {
 
 /// The candidates the robot grounds among: the proposals the objectness keeps.
 pub fn candidates<'a>(net: &GNet, scene: &'a Scene) -> Vec<&'a BoxFeatures> {
-    let props: Vec<(&BoxFeatures, f32)> = scene.proposals.iter().map(|p| (&p.feat, p.score)).collect();
-    net.objectness.keep(&props).into_iter().map(|(i, _)| props[i].0).collect()
+    let props: Vec<(&BoxFeatures, f32)> =
+        scene.proposals.iter().map(|p| (&p.feat, p.score)).collect();
+    net.objectness
+        .keep(&props)
+        .into_iter()
+        .map(|(i, _)| props[i].0)
+        .collect()
 }
 
 pub fn candidate_result(net: &GNet, scene: &Scene) -> CandidateResult {
     let kept = candidates(net, scene);
-    let covered = |boxes: &[&BoxFeatures], o: &BoxFeatures| boxes.iter().any(|b| iou(&b.bbox, &o.bbox) >= 0.5);
+    let covered = |boxes: &[&BoxFeatures], o: &BoxFeatures| {
+        boxes.iter().any(|b| iou(&b.bbox, &o.bbox) >= 0.5)
+    };
     let all: Vec<&BoxFeatures> = scene.proposals.iter().map(|p| &p.feat).collect();
     CandidateResult {
         photo: scene.name.clone(),
         labelled: scene.objects.len(),
-        recalled: scene.objects.iter().filter(|o| covered(&kept, &o.feat)).count(),
-        recalled_by_any_proposal: scene.objects.iter().filter(|o| covered(&all, &o.feat)).count(),
+        recalled: scene
+            .objects
+            .iter()
+            .filter(|o| covered(&kept, &o.feat))
+            .count(),
+        recalled_by_any_proposal: scene
+            .objects
+            .iter()
+            .filter(|o| covered(&all, &o.feat))
+            .count(),
         candidates: kept.len(),
         proposals: scene.proposals.len(),
     }
 }
 
 fn best(scores: &[f32]) -> Option<usize> {
-    scores.iter().enumerate().fold(None, |b: Option<(usize, f32)>, (i, &s)| match b {
-        Some((_, v)) if v >= s => b,
-        _ => Some((i, s)),
-    }).map(|b| b.0)
+    scores
+        .iter()
+        .enumerate()
+        .fold(None, |b: Option<(usize, f32)>, (i, &s)| match b {
+            Some((_, v)) if v >= s => b,
+            _ => Some((i, s)),
+        })
+        .map(|b| b.0)
 }
 
 /// The photo's expressions grounded by `net` (and, with `generated`, the expressions generated from
 /// its labels that single out one object).
-pub fn expression_results(net: &GNet, scene: &Scene, words: &WordVectors, generated: bool) -> Result<Vec<ExpressionResult>, GnetError> {
+pub fn expression_results(
+    net: &GNet,
+    scene: &Scene,
+    words: &WordVectors,
+    generated: bool,
+) -> Result<Vec<ExpressionResult>, GnetError> {
     let labels: Vec<&BoxFeatures> = scene.objects.iter().map(|o| &o.feat).collect();
     let kept = candidates(net, scene);
     let mut out = vec![];
-    let said = scene.expressions.iter().map(|(t, i)| (t.clone(), *i, false));
+    let said = scene
+        .expressions
+        .iter()
+        .map(|(t, i)| (t.clone(), *i, false));
     let made: Vec<(String, usize, bool)> = if generated {
         crate::generate::generate(scene)
             .into_iter()
@@ -102,11 +129,19 @@ pub fn expression_results(net: &GNet, scene: &Scene, words: &WordVectors, genera
             coco_noun: invigorate_vision::eval::coco_class(&scene.objects[*target].class).is_some(),
             unknown_words: q.unknown.clone(),
             labels_top1: best(&s) == Some(*target),
-            label_scores: s.iter().enumerate().map(|(i, &v)| (v, i == *target)).collect(),
+            label_scores: s
+                .iter()
+                .enumerate()
+                .map(|(i, &v)| (v, i == *target))
+                .collect(),
             proposals_reachable: covers.iter().any(|&c| c),
             proposals_top1: best(&p).is_some_and(|b| covers[b]),
             candidates: kept.len(),
-            proposal_scores: p.iter().zip(&kept).map(|(&s, k)| (s, iou(&k.bbox, t))).collect(),
+            proposal_scores: p
+                .iter()
+                .zip(&kept)
+                .map(|(&s, k)| (s, iou(&k.bbox, t)))
+                .collect(),
         });
     }
     Ok(out)
@@ -122,11 +157,12 @@ pub fn leave_one_out(
     mut progress: impl FnMut(&str),
 ) -> Result<(Vec<ExpressionResult>, Vec<CandidateResult>), GnetError> {
     let (mut exprs, mut cands) = (vec![], vec![]);
-    for (i, s) in scenes.iter().enumerate() {
+    for s in scenes.iter().filter(|s| !s.mirrored) {
         if !every_photo && s.expressions.is_empty() {
             continue;
         }
-        let train: Vec<&Scene> = scenes.iter().enumerate().filter(|(k, _)| *k != i).map(|(_, s)| s).collect();
+        // The photo and its mirror image both stay out.
+        let train: Vec<&Scene> = scenes.iter().filter(|t| t.name != s.name).collect();
         let net = GNet::train(&train, words, cfg)?;
         exprs.extend(expression_results(&net, s, words, every_photo)?);
         cands.push(candidate_result(&net, s));
@@ -151,8 +187,20 @@ pub struct Summary {
 
 pub fn summarise(r: &[&ExpressionResult], on_proposals: bool) -> Summary {
     let n = r.len();
-    let top1 = r.iter().filter(|e| if on_proposals { e.proposals_top1 } else { e.labels_top1 }).count();
-    let pairs: Vec<(f32, bool)> = r.iter().flat_map(|e| e.label_scores.iter().copied()).collect();
+    let top1 = r
+        .iter()
+        .filter(|e| {
+            if on_proposals {
+                e.proposals_top1
+            } else {
+                e.labels_top1
+            }
+        })
+        .count();
+    let pairs: Vec<(f32, bool)> = r
+        .iter()
+        .flat_map(|e| e.label_scores.iter().copied())
+        .collect();
     let m = pairs.len().max(1) as f64;
     let acc = |f: &dyn Fn(f32) -> f32| {
         (1..=9)
@@ -163,7 +211,13 @@ pub fn summarise(r: &[&ExpressionResult], on_proposals: bool) -> Summary {
             .sum::<f64>()
             / 9.0
     };
-    let l1 = |f: &dyn Fn(f32) -> f32| pairs.iter().map(|(s, y)| (f(*s) - if *y { 1.0 } else { 0.0 }).abs() as f64).sum::<f64>() / m;
+    let l1 = |f: &dyn Fn(f32) -> f32| {
+        pairs
+            .iter()
+            .map(|(s, y)| (f(*s) - if *y { 1.0 } else { 0.0 }).abs() as f64)
+            .sum::<f64>()
+            / m
+    };
     Summary {
         expressions: n,
         top1,

@@ -44,11 +44,14 @@ pub fn colour_shares(img: &RgbImage, b: [f64; 4]) -> [f32; COLOURS] {
 }
 
 /// Features of `boxes` (image pixels) in a frame the detector made with its feature maps.
-pub fn box_features(frame: &Frame, img: &RgbImage, boxes: &[[f64; 4]]) -> Result<Vec<BoxFeatures>, crate::GnetError> {
-    let maps = frame
-        .features
-        .as_ref()
-        .ok_or_else(|| crate::GnetError::Invalid("the detector's frame has no feature maps".into()))?;
+pub fn box_features(
+    frame: &Frame,
+    img: &RgbImage,
+    boxes: &[[f64; 4]],
+) -> Result<Vec<BoxFeatures>, crate::GnetError> {
+    let maps = frame.features.as_ref().ok_or_else(|| {
+        crate::GnetError::Invalid("the detector's frame has no feature maps".into())
+    })?;
     let coco = rescore(frame, boxes);
     let (w, h) = (img.width() as f64, img.height() as f64);
     Ok(boxes
@@ -84,19 +87,31 @@ impl Standardise {
         let n = rows.len().max(1) as f64;
         let mut mean = vec![0f64; d];
         for r in rows {
-            mean.iter_mut().zip(r).for_each(|(m, &v)| *m += v as f64 / n);
+            mean.iter_mut()
+                .zip(r)
+                .for_each(|(m, &v)| *m += v as f64 / n);
         }
         let mut var = vec![0f64; d];
         for r in rows {
-            var.iter_mut().zip(r).zip(&mean).for_each(|((s, &v), m)| *s += (v as f64 - m).powi(2) / n);
+            var.iter_mut()
+                .zip(r)
+                .zip(&mean)
+                .for_each(|((s, &v), m)| *s += (v as f64 - m).powi(2) / n);
         }
         Standardise {
             mean: mean.iter().map(|&m| m as f32).collect(),
-            scale: var.iter().map(|&v| 1.0 / (v.sqrt() as f32).max(1e-3)).collect(),
+            scale: var
+                .iter()
+                .map(|&v| 1.0 / (v.sqrt() as f32).max(1e-3))
+                .collect(),
         }
     }
 
     pub fn apply(&self, v: &[f32]) -> Vec<f32> {
-        v.iter().zip(&self.mean).zip(&self.scale).map(|((x, m), s)| (x - m) * s).collect()
+        v.iter()
+            .zip(&self.mean)
+            .zip(&self.scale)
+            .map(|((x, m), s)| (x - m) * s)
+            .collect()
     }
 }

@@ -26,7 +26,10 @@ pub fn nouns(class: &str) -> Vec<String> {
 
 fn colour(scene: &Scene, i: usize) -> Option<&'static str> {
     let c = &scene.objects[i].feat.colour;
-    let (k, v) = c.iter().enumerate().fold((0, 0f32), |b, (k, &v)| if v > b.1 { (k, v) } else { b });
+    let (k, v) = c
+        .iter()
+        .enumerate()
+        .fold((0, 0f32), |b, (k, &v)| if v > b.1 { (k, v) } else { b });
     (v >= COLOUR_MIN_SHARE).then(|| invigorate_vision::colour::NAMES[k])
 }
 
@@ -55,7 +58,11 @@ pub fn generate(scene: &Scene) -> Vec<Generated> {
         }
         let w0 = &words[0];
         if let Some(c) = colour(scene, i) {
-            let fits: Vec<usize> = kind.iter().copied().filter(|&k| colour(scene, k) == Some(c)).collect();
+            let fits: Vec<usize> = kind
+                .iter()
+                .copied()
+                .filter(|&k| colour(scene, k) == Some(c))
+                .collect();
             push(format!("the {c} {w0}"), fits);
         }
         if kind.len() >= 2 {
@@ -64,7 +71,11 @@ pub fn generate(scene: &Scene) -> Vec<Generated> {
             let by = |f: &dyn Fn(usize) -> f64, least: bool| {
                 let mut v = kind.clone();
                 v.sort_by(|a, b| f(*a).total_cmp(&f(*b)));
-                if least { v[0] } else { v[v.len() - 1] }
+                if least {
+                    v[0]
+                } else {
+                    v[v.len() - 1]
+                }
             };
             if by(&cx, true) == i {
                 push(format!("the left {w0}"), vec![i]);

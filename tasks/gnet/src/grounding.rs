@@ -27,15 +27,34 @@ impl Grounding {
     pub fn candidates(&self, frame: &Frame, img: &RgbImage) -> Result<Vec<usize>, GnetError> {
         let boxes: Vec<[f64; 4]> = frame.proposals.iter().map(|p| p.bbox).collect();
         let feats = box_features(frame, img, &boxes)?;
-        let props: Vec<(&BoxFeatures, f32)> =
-            feats.iter().zip(&frame.proposals).map(|(f, p)| (f, p.score)).collect();
-        Ok(self.net.objectness.keep(&props).into_iter().map(|(i, _)| i).collect())
+        let props: Vec<(&BoxFeatures, f32)> = feats
+            .iter()
+            .zip(&frame.proposals)
+            .map(|(f, p)| (f, p.score))
+            .collect();
+        Ok(self
+            .net
+            .objectness
+            .keep(&props)
+            .into_iter()
+            .map(|(i, _)| i)
+            .collect())
     }
 
     /// Scores in [0, 1] of `expression` for each of `boxes` (image pixels) in the frame.
-    pub fn scores(&self, expression: &Expression, frame: &Frame, img: &RgbImage, boxes: &[[f64; 4]]) -> Result<Vec<f32>, GnetError> {
+    pub fn scores(
+        &self,
+        expression: &Expression,
+        frame: &Frame,
+        img: &RgbImage,
+        boxes: &[[f64; 4]],
+    ) -> Result<Vec<f32>, GnetError> {
         let feats = box_features(frame, img, boxes)?;
         let refs: Vec<&BoxFeatures> = feats.iter().collect();
-        self.net.scores(&Query::new(expression, &self.words), &refs, (img.width(), img.height()))
+        self.net.scores(
+            &Query::new(expression, &self.words),
+            &refs,
+            (img.width(), img.height()),
+        )
     }
 }

@@ -6,6 +6,7 @@
 //!   "same kind" being the subject module's own distribution over the candidates;
 //! - relation: the context phrase grounded by the subject module, and how well "i <relation> j" holds
 //!   for each context j (the pair model for on/under, box geometry for left of/right of/near).
+//!
 //! The logits are the modules' sum scaled by the query's confidence; the score of a candidate is a
 //! calibrated sigmoid of its logit, in [0, 1]. Every operation is symmetric in the candidates, so the
 //! scores do not depend on their order.
@@ -34,10 +35,16 @@ pub struct Weights {
     pub w_prior: Tensor,
 }
 
-pub const NAMES: [&str; 9] = ["wv", "wn", "kappa", "colour", "w_rel", "w_loc", "a", "b", "w_prior"];
+pub const NAMES: [&str; 9] = [
+    "wv", "wn", "kappa", "colour", "w_rel", "w_loc", "a", "b", "w_prior",
+];
 
 impl Weights {
-    pub fn init(params: &mut Params, visual: usize, rng: &mut rand_chacha::ChaCha8Rng) -> Result<Weights, GnetError> {
+    pub fn init(
+        params: &mut Params,
+        visual: usize,
+        rng: &mut rand_chacha::ChaCha8Rng,
+    ) -> Result<Weights, GnetError> {
         let s = |d: usize| Init::Uniform((3.0 / d as f32).sqrt());
         Ok(Weights {
             wv: params.add("wv", &[visual, EMBED], s(visual), rng)?,
@@ -52,7 +59,10 @@ impl Weights {
         })
     }
 
-    pub fn from_tensors(t: &std::collections::HashMap<String, Tensor>, prefix: &str) -> Result<Weights, GnetError> {
+    pub fn from_tensors(
+        t: &std::collections::HashMap<String, Tensor>,
+        prefix: &str,
+    ) -> Result<Weights, GnetError> {
         let g = |n: &str| {
             t.get(&format!("{prefix}{n}"))
                 .cloned()
@@ -72,7 +82,17 @@ impl Weights {
     }
 
     pub fn named(&self) -> Vec<(&'static str, &Tensor)> {
-        let v = [&self.wv, &self.wn, &self.kappa, &self.colour, &self.w_rel, &self.w_loc, &self.a, &self.b, &self.w_prior];
+        let v = [
+            &self.wv,
+            &self.wn,
+            &self.kappa,
+            &self.colour,
+            &self.w_rel,
+            &self.w_loc,
+            &self.a,
+            &self.b,
+            &self.w_prior,
+        ];
         NAMES.iter().copied().zip(v).collect()
     }
 }
@@ -118,7 +138,8 @@ impl Batch {
         let mut mask = vec![0f32; b * k];
         let mut prior = vec![0f32; b * k];
         let (mut noun, mut has_noun, mut colours) = (vec![], vec![], vec![]);
-        let (mut ctx_noun, mut ctx_has, mut ctx_col, mut has_rel) = (vec![], vec![], vec![], vec![]);
+        let (mut ctx_noun, mut ctx_has, mut ctx_col, mut has_rel) =
+            (vec![], vec![], vec![], vec![]);
         let mut relation = vec![0f32; b * k * k];
         let mut place = vec![0f32; b * k * k];
         let (mut place_mode, mut confidence) = (vec![], vec![]);
@@ -190,13 +211,24 @@ fn masked_softmax(logits: &Tensor, mask: &Tensor) -> candle_core::Result<Tensor>
 
 /// Logits `[B, K]` and scores `[B, K]` (padding: logit -1e4 after masking in the loss, score 0).
 /// `visual`: `[rows, dims]` standardised, `colour`: `[rows, 11]`, the last row of both zero.
-pub fn forward(w: &Weights, x: &Batch, visual: &Tensor, colour: &Tensor) -> candle_core::Result<(Tensor, Tensor)> {
+pub fn forward(
+    w: &Weights,
+    x: &Batch,
+    visual: &Tensor,
+    colour: &Tensor,
+) -> candle_core::Result<(Tensor, Tensor)> {
     let (b, k) = (x.b, x.k);
-    let e = normalise(&visual.matmul(&w.wv)?)?.index_select(&x.index, 0)?.reshape((b, k, EMBED))?;
+    let e = normalise(&visual.matmul(&w.wv)?)?
+        .index_select(&x.index, 0)?
+        .reshape((b, k, EMBED))?;
     let col = colour.index_select(&x.index, 0)?.reshape((b, k, COLOURS))?;
     let subject = |noun: &Tensor, has: &Tensor, said: &Tensor| -> candle_core::Result<Tensor> {
         let u = normalise(&noun.matmul(&w.wn)?)?.unsqueeze(1)?;
-        let cat = e.broadcast_mul(&u)?.sum(2)?.broadcast_mul(&w.kappa)?.broadcast_mul(has)?;
+        let cat = e
+            .broadcast_mul(&u)?
+            .sum(2)?
+            .broadcast_mul(&w.kappa)?
+            .broadcast_mul(has)?;
         let wanted = said.matmul(&w.colour)?.unsqueeze(1)?;
         cat + col.broadcast_mul(&wanted)?.sum(2)?
     };
@@ -204,7 +236,10 @@ pub fn forward(w: &Weights, x: &Batch, visual: &Tensor, colour: &Tensor) -> cand
     let ctx = subject(&x.ctx_noun, &x.ctx_has_noun, &x.ctx_colours)?;
     let q = masked_softmax(&ctx, &x.mask)?;
     let held = x.relation.matmul(&q.unsqueeze(2)?)?.squeeze(2)?;
-    let rel = (held + 0.01)?.log()?.broadcast_mul(&x.has_rel)?.broadcast_mul(&w.w_rel)?;
+    let rel = (held + 0.01)?
+        .log()?
+        .broadcast_mul(&x.has_rel)?
+        .broadcast_mul(&w.w_rel)?;
     // Same kind: the subject module's distribution, as a fixed weighting (MAttNet uses the detector's
     // category; 43% of these objects have none).
     let same = masked_softmax(&subj, &x.mask)?.detach();
@@ -216,13 +251,19 @@ pub fn forward(w: &Weights, x: &Batch, visual: &Tensor, colour: &Tensor) -> cand
     // What was said, scaled by how sure the parse is, plus how likely each candidate is an object at all.
     let said = ((subj + rel)? + loc)?.broadcast_mul(&x.confidence)?;
     let logits = (said + x.prior.broadcast_mul(&w.w_prior)?)?;
-    let score = candle_nn::ops::sigmoid(&logits.broadcast_mul(&w.a)?.broadcast_add(&w.b)?)? * &x.mask;
+    let score =
+        candle_nn::ops::sigmoid(&logits.broadcast_mul(&w.a)?.broadcast_add(&w.b)?)? * &x.mask;
     Ok((logits, score?))
 }
 
 /// The training loss: cross-entropy of the positive set against all candidates (MAttNet's ranking,
 /// several right answers allowed), plus half the binary cross-entropy of the scores (calibration).
-pub fn loss(logits: &Tensor, score: &Tensor, mask: &Tensor, positive: &Tensor) -> candle_core::Result<Tensor> {
+pub fn loss(
+    logits: &Tensor,
+    score: &Tensor,
+    mask: &Tensor,
+    positive: &Tensor,
+) -> candle_core::Result<Tensor> {
     let lse = |m: &Tensor| (logits + ((m - 1.0)? * 1e4)?)?.log_sum_exp(D::Minus1);
     // -log sum over the positives of softmax(logits).
     let ce = (lse(mask)? - lse(&(positive * mask)?)?)?.mean_all()?;

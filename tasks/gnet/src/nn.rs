@@ -18,12 +18,20 @@ pub struct Params {
 
 impl Params {
     /// A `[rows, cols]` (or `[n]` when rows is 0) parameter, uniform in +-scale from `rng`, or `fill`.
-    pub fn add(&mut self, name: &str, shape: &[usize], init: Init, rng: &mut ChaCha8Rng) -> Result<Tensor, GnetError> {
+    pub fn add(
+        &mut self,
+        name: &str,
+        shape: &[usize],
+        init: Init,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<Tensor, GnetError> {
         let n: usize = shape.iter().product();
         let data: Vec<f32> = match init {
             Init::Uniform(s) => (0..n).map(|_| rng.gen_range(-s..s)).collect(),
             Init::Fill(v) => vec![v; n],
-            Init::Identity(v) => (0..n).map(|k| if k / shape[1] == k % shape[1] { v } else { 0.0 }).collect(),
+            Init::Identity(v) => (0..n)
+                .map(|k| if k / shape[1] == k % shape[1] { v } else { 0.0 })
+                .collect(),
         };
         let var = Var::from_tensor(&Tensor::from_vec(data, shape, &Device::Cpu)?)?;
         let t = var.as_tensor().clone();
@@ -36,7 +44,10 @@ impl Params {
     }
 
     pub fn tensors(&self) -> BTreeMap<String, Tensor> {
-        self.vars.iter().map(|(k, v)| (k.clone(), v.as_tensor().clone())).collect()
+        self.vars
+            .iter()
+            .map(|(k, v)| (k.clone(), v.as_tensor().clone()))
+            .collect()
     }
 }
 
@@ -61,7 +72,14 @@ pub fn fit(
     mut loss: impl FnMut() -> candle_core::Result<Tensor>,
 ) -> Result<f32, GnetError> {
     let vars: Vec<Var> = params.vars.values().cloned().collect();
-    let mut opt = AdamW::new(vars, ParamsAdamW { lr, weight_decay, ..Default::default() })?;
+    let mut opt = AdamW::new(
+        vars,
+        ParamsAdamW {
+            lr,
+            weight_decay,
+            ..Default::default()
+        },
+    )?;
     let mut last = f32::NAN;
     for _ in 0..epochs {
         let l = loss()?;
@@ -69,7 +87,9 @@ pub fn fit(
         opt.backward_step(&l)?;
     }
     if !last.is_finite() {
-        return Err(GnetError::Invalid(format!("training diverged (loss {last})")));
+        return Err(GnetError::Invalid(format!(
+            "training diverged (loss {last})"
+        )));
     }
     Ok(last)
 }

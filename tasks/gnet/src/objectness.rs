@@ -53,17 +53,36 @@ impl Objectness {
         // (recalled, candidates) per threshold, summed over the held-out photos.
         let mut tally = vec![(0usize, 0usize); THRESHOLDS.len()];
         let mut labelled = 0;
+        // Folds by photo: a photo's mirror image falls in the photo's fold.
+        let mut names: Vec<&str> = vec![];
+        for s in scenes {
+            if !names.contains(&s.name.as_str()) {
+                names.push(&s.name);
+            }
+        }
+        let fold = |s: &Scene| names.iter().position(|n| *n == s.name).unwrap_or(0) % folds;
         for f in 0..folds {
-            let train: Vec<&Scene> = scenes.iter().enumerate().filter(|(k, _)| k % folds != f).map(|(_, s)| *s).collect();
+            let train: Vec<&Scene> = scenes.iter().copied().filter(|s| fold(s) != f).collect();
             let mut net = Objectness::fit(&train, seed)?;
-            for s in scenes.iter().enumerate().filter(|(k, _)| k % folds == f).map(|(_, s)| *s) {
+            for s in scenes
+                .iter()
+                .copied()
+                .filter(|s| fold(s) == f && !s.mirrored)
+            {
                 labelled += s.objects.len();
-                let props: Vec<(&BoxFeatures, f32)> = s.proposals.iter().map(|p| (&p.feat, p.score)).collect();
+                let props: Vec<(&BoxFeatures, f32)> =
+                    s.proposals.iter().map(|p| (&p.feat, p.score)).collect();
                 for (t, &th) in THRESHOLDS.iter().enumerate() {
                     net.keep = th;
                     let kept = net.keep(&props);
-                    let recalled =
-                        s.objects.iter().filter(|o| kept.iter().any(|(k, _)| iou(&props[*k].0.bbox, &o.feat.bbox) >= 0.5)).count();
+                    let recalled = s
+                        .objects
+                        .iter()
+                        .filter(|o| {
+                            kept.iter()
+                                .any(|(k, _)| iou(&props[*k].0.bbox, &o.feat.bbox) >= 0.5)
+                        })
+                        .count();
                     tally[t].0 += recalled;
                     tally[t].1 += kept.len();
                 }
@@ -82,13 +101,18 @@ impl Objectness {
         let (mut xs, mut ys) = (vec![], vec![]);
         for s in scenes {
             for p in &s.proposals {
-                let whole = s.objects.iter().any(|o| iou(&o.feat.bbox, &p.feat.bbox) >= 0.5);
+                let whole = s
+                    .objects
+                    .iter()
+                    .any(|o| iou(&o.feat.bbox, &p.feat.bbox) >= 0.5);
                 xs.push(input(&p.feat, p.score));
                 ys.push(if whole { 1f32 } else { 0.0 });
             }
         }
         if xs.is_empty() {
-            return Err(GnetError::Invalid("no proposals to train the objectness on".into()));
+            return Err(GnetError::Invalid(
+                "no proposals to train the objectness on".into(),
+            ));
         }
         let standardise = Standardise::fit(&xs);
         let rows: Vec<Vec<f32>> = xs.iter().map(|x| standardise.apply(x)).collect();
@@ -102,10 +126,16 @@ impl Objectness {
         nn::fit(&p, 300, 0.01, 0.0, || {
             let z = x.matmul(&w)?.broadcast_add(&b)?;
             // Mean binary cross-entropy with logits, plus an L2 penalty: 600-odd inputs, 400 photos' boxes.
-            let bce = (z.relu()? - (&z * &y)? + (z.abs()?.neg()?.exp()? + 1.0)?.log()?)?.mean_all()?;
+            let bce =
+                (z.relu()? - (&z * &y)? + (z.abs()?.neg()?.exp()? + 1.0)?.log()?)?.mean_all()?;
             bce + (w.sqr()?.sum_all()? * 0.01)?
         })?;
-        Ok(Objectness { standardise, w: nn::flat(&w)?, b: nn::flat(&b)?[0], keep: 0.5 })
+        Ok(Objectness {
+            standardise,
+            w: nn::flat(&w)?,
+            b: nn::flat(&b)?[0],
+            keep: 0.5,
+        })
     }
 
     /// P(whole object) of one proposal.
@@ -136,7 +166,10 @@ impl Objectness {
         p.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
         let mut kept: Vec<(usize, f32)> = vec![];
         for (i, pr) in p {
-            if kept.iter().all(|(k, _)| iou(&proposals[*k].0.bbox, &proposals[i].0.bbox) < SUPPRESS_IOU) {
+            if kept
+                .iter()
+                .all(|(k, _)| iou(&proposals[*k].0.bbox, &proposals[i].0.bbox) < SUPPRESS_IOU)
+            {
                 kept.push((i, pr));
             }
         }

@@ -45,8 +45,18 @@ pub struct PairModel {
     pub b2: Vec<f32>,
 }
 
-fn forward(x: &Tensor, w1: &Tensor, b1: &Tensor, w2: &Tensor, b2: &Tensor) -> candle_core::Result<Tensor> {
-    x.matmul(w1)?.broadcast_add(b1)?.tanh()?.matmul(w2)?.broadcast_add(b2)
+fn forward(
+    x: &Tensor,
+    w1: &Tensor,
+    b1: &Tensor,
+    w2: &Tensor,
+    b2: &Tensor,
+) -> candle_core::Result<Tensor> {
+    x.matmul(w1)?
+        .broadcast_add(b1)?
+        .tanh()?
+        .matmul(w2)?
+        .broadcast_add(b2)
 }
 
 fn class(r: Rel) -> u32 {
@@ -73,7 +83,9 @@ impl PairModel {
             }
         }
         if xs.is_empty() {
-            return Err(GnetError::Invalid("no labelled relations to train on (obr.json)".into()));
+            return Err(GnetError::Invalid(
+                "no labelled relations to train on (obr.json)".into(),
+            ));
         }
         let x = nn::matrix(&xs)?;
         let y = Tensor::from_vec(ys.clone(), ys.len(), &Device::Cpu)?;
@@ -87,24 +99,44 @@ impl PairModel {
             let logits = forward(&x, &w1, &b1, &w2, &b2)?;
             candle_nn::loss::cross_entropy(&logits, &y)
         })?;
-        Ok(PairModel { w1: nn::flat(&w1)?, b1: nn::flat(&b1)?, w2: nn::flat(&w2)?, b2: nn::flat(&b2)? })
+        Ok(PairModel {
+            w1: nn::flat(&w1)?,
+            b1: nn::flat(&b1)?,
+            w2: nn::flat(&w2)?,
+            b2: nn::flat(&b2)?,
+        })
     }
 
     fn logits(&self, x: &Tensor) -> Result<Tensor, GnetError> {
         let t = |v: &[f32], s: &[usize]| Tensor::from_slice(v, s, &Device::Cpu);
-        Ok(forward(x, &t(&self.w1, &[FEATURES, HIDDEN])?, &t(&self.b1, &[HIDDEN])?, &t(&self.w2, &[HIDDEN, 3])?, &t(&self.b2, &[3])?)?)
+        Ok(forward(
+            x,
+            &t(&self.w1, &[FEATURES, HIDDEN])?,
+            &t(&self.b1, &[HIDDEN])?,
+            &t(&self.w2, &[HIDDEN, 3])?,
+            &t(&self.b2, &[3])?,
+        )?)
     }
 
     /// `[n * n]` rows of `[P(i on j), P(i under j), P(neither)]` for every ordered pair of `boxes`
     /// (zeros on the diagonal).
-    pub fn relations(&self, boxes: &[[f64; 4]], image: (u32, u32)) -> Result<Vec<[f32; 3]>, GnetError> {
+    pub fn relations(
+        &self,
+        boxes: &[[f64; 4]],
+        image: (u32, u32),
+    ) -> Result<Vec<[f32; 3]>, GnetError> {
         let n = boxes.len();
         let mut out = vec![[0f32; 3]; n * n];
         if n < 2 {
             return Ok(out);
         }
-        let rows: Vec<Vec<f32>> = (0..n * n).map(|k| pair_features(boxes[k / n], boxes[k % n], image).to_vec()).collect();
-        let p = nn::flat(&candle_nn::ops::softmax(&self.logits(&nn::matrix(&rows)?)?, D::Minus1)?)?;
+        let rows: Vec<Vec<f32>> = (0..n * n)
+            .map(|k| pair_features(boxes[k / n], boxes[k % n], image).to_vec())
+            .collect();
+        let p = nn::flat(&candle_nn::ops::softmax(
+            &self.logits(&nn::matrix(&rows)?)?,
+            D::Minus1,
+        )?)?;
         for i in 0..n {
             for j in 0..n {
                 if i == j {

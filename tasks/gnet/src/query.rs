@@ -37,7 +37,10 @@ fn phrase(p: &Phrase, words: &WordVectors) -> PhraseQuery {
             colours[k] = 1.0;
         }
     }
-    PhraseQuery { noun: (p.noun != "object").then(|| words.get(&p.noun)).flatten(), colours }
+    PhraseQuery {
+        noun: (p.noun != "object").then(|| words.get(&p.noun)).flatten(),
+        colours,
+    }
 }
 
 impl Query {
@@ -80,13 +83,22 @@ fn sign(v: f64) -> f32 {
     }
 }
 
-pub fn geometry(q: &Query, boxes: &[[f64; 4]], image: (u32, u32), pairs: &PairModel) -> Result<Geometry, GnetError> {
+pub fn geometry(
+    q: &Query,
+    boxes: &[[f64; 4]],
+    image: (u32, u32),
+    pairs: &PairModel,
+) -> Result<Geometry, GnetError> {
     let n = boxes.len();
     let cx = |b: &[f64; 4]| (b[0] + b[2]) / 2.0;
     let cy = |b: &[f64; 4]| (b[1] + b[3]) / 2.0;
     let need_pairs = matches!(q.location, Some(Location::Top))
         || matches!(q.relation, Some((Relation::On | Relation::Under, _)));
-    let rel3 = if need_pairs { pairs.relations(boxes, image)? } else { vec![] };
+    let rel3 = if need_pairs {
+        pairs.relations(boxes, image)?
+    } else {
+        vec![]
+    };
     let w = image.0.max(1) as f64;
     let mut place = vec![0f32; n * n];
     let mut relation = vec![0f32; n * n];
@@ -109,8 +121,12 @@ pub fn geometry(q: &Query, boxes: &[[f64; 4]], image: (u32, u32), pairs: &PairMo
                 None => 0.0,
                 Some(Relation::On) => rel3[i * n + j][0],
                 Some(Relation::Under) => rel3[i * n + j][1],
-                Some(Relation::LeftOf) => 1.0 / (1.0 + (-(cx(b) - cx(a)) / (0.05 * w)).exp()) as f32,
-                Some(Relation::RightOf) => 1.0 / (1.0 + (-(cx(a) - cx(b)) / (0.05 * w)).exp()) as f32,
+                Some(Relation::LeftOf) => {
+                    1.0 / (1.0 + (-(cx(b) - cx(a)) / (0.05 * w)).exp()) as f32
+                }
+                Some(Relation::RightOf) => {
+                    1.0 / (1.0 + (-(cx(a) - cx(b)) / (0.05 * w)).exp()) as f32
+                }
                 Some(Relation::Near) => {
                     let d = ((cx(a) - cx(b)).powi(2) + (cy(a) - cy(b)).powi(2)).sqrt();
                     (-d / (0.15 * w)).exp() as f32
@@ -123,7 +139,11 @@ pub fn geometry(q: &Query, boxes: &[[f64; 4]], image: (u32, u32), pairs: &PairMo
         Some(Location::Middle) => [0.0, 1.0],
         Some(_) => [1.0, 0.0],
     };
-    Ok(Geometry { place, place_mode, relation })
+    Ok(Geometry {
+        place,
+        place_mode,
+        relation,
+    })
 }
 
 /// The noun vector, or zeros, and whether there is one.

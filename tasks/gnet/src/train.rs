@@ -31,7 +31,13 @@ pub struct TrainConfig {
 
 impl Default for TrainConfig {
     fn default() -> Self {
-        TrainConfig { seed: 1, epochs: 300, lr: 0.01, weight_decay: 0.01, on_proposals: true }
+        TrainConfig {
+            seed: 1,
+            epochs: 300,
+            lr: 0.01,
+            weight_decay: 0.01,
+            on_proposals: true,
+        }
     }
 }
 
@@ -39,6 +45,9 @@ impl Default for TrainConfig {
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Counts {
     pub photos: usize,
+    /// Mirror images of the photos (augmentation), trained on like photos.
+    #[serde(default)]
+    pub mirrored_copies: usize,
     pub human_expressions: usize,
     pub generated_expressions: usize,
     /// Queries over candidate sets (each expression over the labelled boxes and over the proposals).
@@ -65,20 +74,29 @@ struct Example {
 }
 
 impl GNet {
-    pub fn train(scenes: &[&Scene], words: &WordVectors, cfg: &TrainConfig) -> Result<GNet, GnetError> {
+    pub fn train(
+        scenes: &[&Scene],
+        words: &WordVectors,
+        cfg: &TrainConfig,
+    ) -> Result<GNet, GnetError> {
         let objectness = Objectness::train(scenes, cfg.seed)?;
         let pairs = PairModel::train(scenes, cfg.seed)?;
         // The box table: every labelled box, then every proposal, of every scene.
         let mut table: Vec<&BoxFeatures> = vec![];
         let mut examples = vec![];
-        let mut counts = Counts { photos: scenes.len(), ..Default::default() };
+        let mut counts = Counts {
+            photos: scenes.iter().filter(|s| !s.mirrored).count(),
+            mirrored_copies: scenes.iter().filter(|s| s.mirrored).count(),
+            ..Default::default()
+        };
         for (si, s) in scenes.iter().enumerate() {
             let base = table.len();
             table.extend(s.objects.iter().map(|o| &o.feat));
             let pbase = table.len();
             table.extend(s.proposals.iter().map(|p| &p.feat));
             let kept: Vec<usize> = if cfg.on_proposals {
-                let props: Vec<(&BoxFeatures, f32)> = s.proposals.iter().map(|p| (&p.feat, p.score)).collect();
+                let props: Vec<(&BoxFeatures, f32)> =
+                    s.proposals.iter().map(|p| (&p.feat, p.score)).collect();
                 objectness.keep(&props).into_iter().map(|k| k.0).collect()
             } else {
                 vec![]
@@ -88,19 +106,37 @@ impl GNet {
             }
             let generated = generate(s);
             counts.generated_expressions += generated.len();
-            counts.human_expressions += s.expressions.len();
+            if !s.mirrored {
+                counts.human_expressions += s.expressions.len();
+            }
             let all = generated
                 .into_iter()
                 .map(|g| (g.text, g.positives))
                 .chain(s.expressions.iter().map(|(t, i)| (t.clone(), vec![*i])));
             for (text, positives) in all {
                 let query = Query::parse(&text, words)?;
-                let on_labels = (0..s.objects.len()).map(|k| positives.contains(&k)).collect();
-                examples.push(Example { query: query.clone(), boxes: (base..pbase).collect(), positive: on_labels, scene: si });
-                let covers = |p: usize| positives.iter().any(|&o| iou(&s.objects[o].feat.bbox, &s.proposals[p].feat.bbox) >= 0.5);
+                let on_labels = (0..s.objects.len())
+                    .map(|k| positives.contains(&k))
+                    .collect();
+                examples.push(Example {
+                    query: query.clone(),
+                    boxes: (base..pbase).collect(),
+                    positive: on_labels,
+                    scene: si,
+                });
+                let covers = |p: usize| {
+                    positives
+                        .iter()
+                        .any(|&o| iou(&s.objects[o].feat.bbox, &s.proposals[p].feat.bbox) >= 0.5)
+                };
                 let on_props: Vec<bool> = kept.iter().map(|&p| covers(p)).collect();
                 if on_props.iter().any(|&x| x) {
-                    examples.push(Example { query, boxes: kept.iter().map(|&p| pbase + p).collect(), positive: on_props, scene: si });
+                    examples.push(Example {
+                        query,
+                        boxes: kept.iter().map(|&p| pbase + p).collect(),
+                        positive: on_props,
+                        scene: si,
+                    });
                 }
             }
         }
@@ -117,7 +153,11 @@ impl GNet {
                     query: &e.query,
                     rows: e.boxes.iter().map(|&b| b as u32).collect(),
                     geometry: geometry(&e.query, &boxes, scenes[e.scene].size, &pairs)?,
-                    prior: e.boxes.iter().map(|&b| objectness.prior(table[b])).collect(),
+                    prior: e
+                        .boxes
+                        .iter()
+                        .map(|&b| objectness.prior(table[b]))
+                        .collect(),
                 })
             })
             .collect::<Result<_, GnetError>>()?;
@@ -136,11 +176,23 @@ impl GNet {
             let (logits, score) = model::forward(&weights, &batch, &visual, &colour)?;
             model::loss(&logits, &score, &batch.mask, &positive)
         })?;
-        Ok(GNet { config: cfg.clone(), counts, standardise, weights, objectness, pairs })
+        Ok(GNet {
+            config: cfg.clone(),
+            counts,
+            standardise,
+            weights,
+            objectness,
+            pairs,
+        })
     }
 
     /// Scores in [0, 1] of `query` for each candidate (boxes of one image of `image` pixels).
-    pub fn scores(&self, query: &Query, candidates: &[&BoxFeatures], image: (u32, u32)) -> Result<Vec<f32>, GnetError> {
+    pub fn scores(
+        &self,
+        query: &Query,
+        candidates: &[&BoxFeatures],
+        image: (u32, u32),
+    ) -> Result<Vec<f32>, GnetError> {
         if candidates.is_empty() {
             return Ok(vec![]);
         }
@@ -150,7 +202,10 @@ impl GNet {
             query,
             rows: (0..candidates.len() as u32).collect(),
             geometry: geometry(query, &boxes, image, &self.pairs)?,
-            prior: candidates.iter().map(|c| self.objectness.prior(c)).collect(),
+            prior: candidates
+                .iter()
+                .map(|c| self.objectness.prior(c))
+                .collect(),
         };
         let batch = Batch::new(&[item], candidates.len() as u32)?;
         let (_, score) = model::forward(&self.weights, &batch, &visual, &colour)?;
@@ -158,24 +213,58 @@ impl GNet {
     }
 
     /// Every tensor, named, and the metadata, for the weights file.
-    pub fn to_safetensors(&self, path: &Path, extra: BTreeMap<String, String>) -> Result<(), GnetError> {
-        let mut t: Vec<(String, Tensor)> = self.weights.named().into_iter().map(|(n, t)| (format!("gnet.{n}"), t.clone())).collect();
+    pub fn to_safetensors(
+        &self,
+        path: &Path,
+        extra: BTreeMap<String, String>,
+    ) -> Result<(), GnetError> {
+        let mut t: Vec<(String, Tensor)> = self
+            .weights
+            .named()
+            .into_iter()
+            .map(|(n, t)| (format!("gnet.{n}"), t.clone()))
+            .collect();
         t.push(("gnet.std_mean".into(), nn::vector(&self.standardise.mean)?));
-        t.push(("gnet.std_scale".into(), nn::vector(&self.standardise.scale)?));
+        t.push((
+            "gnet.std_scale".into(),
+            nn::vector(&self.standardise.scale)?,
+        ));
         t.push(("objectness.w".into(), nn::vector(&self.objectness.w)?));
         t.push(("objectness.b".into(), nn::vector(&[self.objectness.b])?));
-        t.push(("objectness.keep".into(), nn::vector(&[self.objectness.keep])?));
-        t.push(("objectness.std_mean".into(), nn::vector(&self.objectness.standardise.mean)?));
-        t.push(("objectness.std_scale".into(), nn::vector(&self.objectness.standardise.scale)?));
-        for (n, v) in [("w1", &self.pairs.w1), ("b1", &self.pairs.b1), ("w2", &self.pairs.w2), ("b2", &self.pairs.b2)] {
+        t.push((
+            "objectness.keep".into(),
+            nn::vector(&[self.objectness.keep])?,
+        ));
+        t.push((
+            "objectness.std_mean".into(),
+            nn::vector(&self.objectness.standardise.mean)?,
+        ));
+        t.push((
+            "objectness.std_scale".into(),
+            nn::vector(&self.objectness.standardise.scale)?,
+        ));
+        for (n, v) in [
+            ("w1", &self.pairs.w1),
+            ("b1", &self.pairs.b1),
+            ("w2", &self.pairs.w2),
+            ("b2", &self.pairs.b2),
+        ] {
             t.push((format!("pairs.{n}"), nn::vector(v)?));
         }
         let mut meta: HashMap<String, String> = extra.into_iter().collect();
-        meta.insert("config".into(), serde_json::to_string(&self.config).unwrap_or_default());
-        meta.insert("counts".into(), serde_json::to_string(&self.counts).unwrap_or_default());
+        meta.insert(
+            "config".into(),
+            serde_json::to_string(&self.config).unwrap_or_default(),
+        );
+        meta.insert(
+            "counts".into(),
+            serde_json::to_string(&self.counts).unwrap_or_default(),
+        );
         let refs: Vec<(&str, &Tensor)> = t.iter().map(|(n, t)| (n.as_str(), t)).collect();
         safetensors::tensor::serialize_to_file(
-            refs.iter().map(|(n, t)| (*n, SafeView(t))).collect::<Vec<_>>(),
+            refs.iter()
+                .map(|(n, t)| (*n, SafeView(t)))
+                .collect::<Vec<_>>(),
             Some(meta),
             path,
         )
@@ -183,30 +272,48 @@ impl GNet {
     }
 
     pub fn load(path: &Path) -> Result<GNet, GnetError> {
-        let bytes = std::fs::read(path).map_err(|e| GnetError::Invalid(format!("{}: {e}", path.display())))?;
+        let bytes = std::fs::read(path)
+            .map_err(|e| GnetError::Invalid(format!("{}: {e}", path.display())))?;
         GNet::from_bytes(&bytes).map_err(|e| GnetError::Invalid(format!("{}: {e}", path.display())))
     }
 
     pub fn from_bytes(bytes: &[u8]) -> Result<GNet, GnetError> {
         let t = candle_core::safetensors::load_buffer(bytes, &Device::Cpu)?;
-        let (_, meta) = safetensors::SafeTensors::read_metadata(bytes).map_err(|e| GnetError::Invalid(e.to_string()))?;
+        let (_, meta) = safetensors::SafeTensors::read_metadata(bytes)
+            .map_err(|e| GnetError::Invalid(e.to_string()))?;
         let meta = meta.metadata().clone().unwrap_or_default();
         let get = |n: &str| -> Result<Vec<f32>, GnetError> {
-            nn::flat(t.get(n).ok_or_else(|| GnetError::Invalid(format!("no tensor '{n}'")))?)
+            nn::flat(
+                t.get(n)
+                    .ok_or_else(|| GnetError::Invalid(format!("no tensor '{n}'")))?,
+            )
         };
         let json = |k: &str| meta.get(k).cloned().unwrap_or_default();
         Ok(GNet {
-            config: serde_json::from_str(&json("config")).map_err(|e| GnetError::Invalid(format!("metadata 'config': {e}")))?,
-            counts: serde_json::from_str(&json("counts")).map_err(|e| GnetError::Invalid(format!("metadata 'counts': {e}")))?,
-            standardise: Standardise { mean: get("gnet.std_mean")?, scale: get("gnet.std_scale")? },
+            config: serde_json::from_str(&json("config"))
+                .map_err(|e| GnetError::Invalid(format!("metadata 'config': {e}")))?,
+            counts: serde_json::from_str(&json("counts"))
+                .map_err(|e| GnetError::Invalid(format!("metadata 'counts': {e}")))?,
+            standardise: Standardise {
+                mean: get("gnet.std_mean")?,
+                scale: get("gnet.std_scale")?,
+            },
             weights: Weights::from_tensors(&t, "gnet.")?,
             objectness: Objectness {
-                standardise: Standardise { mean: get("objectness.std_mean")?, scale: get("objectness.std_scale")? },
+                standardise: Standardise {
+                    mean: get("objectness.std_mean")?,
+                    scale: get("objectness.std_scale")?,
+                },
                 w: get("objectness.w")?,
                 b: get("objectness.b")?[0],
                 keep: get("objectness.keep")?[0],
             },
-            pairs: PairModel { w1: get("pairs.w1")?, b1: get("pairs.b1")?, w2: get("pairs.w2")?, b2: get("pairs.b2")? },
+            pairs: PairModel {
+                w1: get("pairs.w1")?,
+                b1: get("pairs.b1")?,
+                w2: get("pairs.w2")?,
+                b2: get("pairs.b2")?,
+            },
         })
     }
 }
@@ -217,7 +324,10 @@ fn box_table(st: &Standardise, boxes: &[&BoxFeatures]) -> Result<(Tensor, Tensor
     let mut vis: Vec<Vec<f32>> = boxes.iter().map(|b| st.apply(&b.visual())).collect();
     let d = st.mean.len();
     if let Some(bad) = vis.iter().find(|v| v.len() != d) {
-        return Err(GnetError::Invalid(format!("a box of {} features, the network takes {d}", bad.len())));
+        return Err(GnetError::Invalid(format!(
+            "a box of {} features, the network takes {d}",
+            bad.len()
+        )));
     }
     vis.push(vec![0.0; d]);
     let mut col: Vec<Vec<f32>> = boxes.iter().map(|b| b.colour.to_vec()).collect();
@@ -236,7 +346,11 @@ impl safetensors::View for SafeView<'_> {
         self.0.dims()
     }
     fn data(&self) -> std::borrow::Cow<'_, [u8]> {
-        let v = self.0.flatten_all().and_then(|t| t.to_vec1::<f32>()).unwrap_or_default();
+        let v = self
+            .0
+            .flatten_all()
+            .and_then(|t| t.to_vec1::<f32>())
+            .unwrap_or_default();
         std::borrow::Cow::Owned(v.iter().flat_map(|x| x.to_le_bytes()).collect())
     }
     fn data_len(&self) -> usize {

@@ -23,37 +23,57 @@ pub struct WordVectors {
 
 impl WordVectors {
     pub fn load(path: &Path) -> Result<WordVectors, GnetError> {
-        let bytes = std::fs::read(path).map_err(|e| GnetError::Invalid(format!("{}: {e}", path.display())))?;
-        WordVectors::from_bytes(&bytes).map_err(|e| GnetError::Invalid(format!("{}: {e}", path.display())))
+        let bytes = std::fs::read(path)
+            .map_err(|e| GnetError::Invalid(format!("{}: {e}", path.display())))?;
+        WordVectors::from_bytes(&bytes)
+            .map_err(|e| GnetError::Invalid(format!("{}: {e}", path.display())))
     }
 
     /// From the converter's safetensors: `vectors` F16 `[n, 50]` and `words` U8, newline-joined.
     pub fn from_bytes(bytes: &[u8]) -> Result<WordVectors, GnetError> {
         let t = candle_core::safetensors::load_buffer(bytes, &candle_core::Device::Cpu)?;
         let (Some(v), Some(w)) = (t.get("vectors"), t.get("words")) else {
-            return Err(GnetError::Invalid("word vectors need tensors 'vectors' and 'words'".into()));
+            return Err(GnetError::Invalid(
+                "word vectors need tensors 'vectors' and 'words'".into(),
+            ));
         };
         let (n, d) = v.dims2()?;
         if d != DIM {
-            return Err(GnetError::Invalid(format!("word vectors of {d} dimensions, expected {DIM}")));
+            return Err(GnetError::Invalid(format!(
+                "word vectors of {d} dimensions, expected {DIM}"
+            )));
         }
         let words = String::from_utf8(w.to_vec1::<u8>()?)
             .map_err(|_| GnetError::Invalid("the word list is not UTF-8".into()))?;
         let words: Vec<&str> = words.split('\n').collect();
         if words.len() != n {
-            return Err(GnetError::Invalid(format!("{} words for {n} vectors", words.len())));
+            return Err(GnetError::Invalid(format!(
+                "{} words for {n} vectors",
+                words.len()
+            )));
         }
-        let mut vectors = v.to_dtype(candle_core::DType::F32)?.flatten_all()?.to_vec1::<f32>()?;
+        let mut vectors = v
+            .to_dtype(candle_core::DType::F32)?
+            .flatten_all()?
+            .to_vec1::<f32>()?;
         for row in vectors.chunks_mut(DIM) {
             let norm = row.iter().map(|x| x * x).sum::<f32>().sqrt().max(1e-6);
             row.iter_mut().for_each(|x| *x /= norm);
         }
-        let index: HashMap<String, usize> = words.iter().enumerate().map(|(i, w)| (w.to_string(), i)).collect();
+        let index: HashMap<String, usize> = words
+            .iter()
+            .enumerate()
+            .map(|(i, w)| (w.to_string(), i))
+            .collect();
         let known = invigorate_language::expression::resolvable_words()
             .into_iter()
             .filter_map(|k| index.get(k).map(|&i| (k, i)))
             .collect();
-        Ok(WordVectors { index, vectors, known })
+        Ok(WordVectors {
+            index,
+            vectors,
+            known,
+        })
     }
 
     pub fn len(&self) -> usize {
@@ -68,7 +88,11 @@ impl WordVectors {
     pub fn get(&self, word: &str) -> Option<Vec<f32>> {
         let rows: Vec<&[f32]> = word
             .split(' ')
-            .filter_map(|w| self.index.get(w).map(|&i| &self.vectors[i * DIM..(i + 1) * DIM]))
+            .filter_map(|w| {
+                self.index
+                    .get(w)
+                    .map(|&i| &self.vectors[i * DIM..(i + 1) * DIM])
+            })
             .collect();
         if rows.is_empty() {
             return None;
@@ -89,7 +113,11 @@ impl WordVectors {
         let v = &self.vectors[i * DIM..(i + 1) * DIM];
         let mut best: Option<(f32, &'static str)> = None;
         for &(k, j) in &self.known {
-            let c: f32 = v.iter().zip(&self.vectors[j * DIM..(j + 1) * DIM]).map(|(a, b)| a * b).sum();
+            let c: f32 = v
+                .iter()
+                .zip(&self.vectors[j * DIM..(j + 1) * DIM])
+                .map(|(a, b)| a * b)
+                .sum();
             if best.is_none_or(|b| c > b.0) {
                 best = Some((c, k));
             }

@@ -10,7 +10,8 @@ use invigorate_gnet::{GNet, Query, TrainConfig, WordVectors};
 use rand::{Rng, SeedableRng};
 
 fn words() -> WordVectors {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../weights/glove-6b-50d-top.safetensors");
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../weights/glove-6b-50d-top.safetensors");
     WordVectors::load(&p).unwrap()
 }
 
@@ -18,9 +19,16 @@ const CLASSES: [&str; 4] = ["cup", "box", "banana", "knife"];
 
 /// A box whose region features carry its class (a fixed random pattern per class plus noise) and
 /// whose colour shares carry its colour.
-fn object(class: usize, colour: usize, bbox: [f64; 4], rng: &mut rand_chacha::ChaCha8Rng) -> BoxFeatures {
+fn object(
+    class: usize,
+    colour: usize,
+    bbox: [f64; 4],
+    rng: &mut rand_chacha::ChaCha8Rng,
+) -> BoxFeatures {
     let mut pattern = rand_chacha::ChaCha8Rng::seed_from_u64(100 + class as u64);
-    let region: Vec<f32> = (0..32).map(|_| pattern.gen_range(-1.0..1.0) + rng.gen_range(-0.3..0.3)).collect();
+    let region: Vec<f32> = (0..32)
+        .map(|_| pattern.gen_range(-1.0..1.0) + rng.gen_range(-0.3..0.3))
+        .collect();
     let mut col = [0f32; 11];
     col[colour] = 0.8;
     col[1] = 0.2;
@@ -29,7 +37,13 @@ fn object(class: usize, colour: usize, bbox: [f64; 4], rng: &mut rand_chacha::Ch
         region,
         coco: vec![0.0; 4],
         colour: col,
-        geometry: [(bbox[0] / 640.0) as f32, (bbox[1] / 480.0) as f32, (bbox[2] / 640.0) as f32, (bbox[3] / 480.0) as f32, 0.05],
+        geometry: [
+            (bbox[0] / 640.0) as f32,
+            (bbox[1] / 480.0) as f32,
+            (bbox[2] / 640.0) as f32,
+            (bbox[3] / 480.0) as f32,
+            0.05,
+        ],
     }
 }
 
@@ -41,19 +55,29 @@ fn scene(seed: u64) -> Scene {
         let colour = [3, 7, 5][rng.gen_range(0..3)];
         let x = 20.0 + 120.0 * k as f64;
         let y = rng.gen_range(100.0..300.0);
-        objects.push(Object { class: CLASSES[class].into(), feat: object(class, colour, [x, y, x + 90.0, y + 80.0], &mut rng) });
+        objects.push(Object {
+            class: CLASSES[class].into(),
+            feat: object(class, colour, [x, y, x + 90.0, y + 80.0], &mut rng),
+        });
     }
     let proposals = objects
         .iter()
-        .map(|o| Proposal { score: 0.6, feat: o.feat.clone() })
+        .map(|o| Proposal {
+            score: 0.6,
+            feat: o.feat.clone(),
+        })
         .chain((0..3).map(|k| {
             let x = 40.0 + 150.0 * k as f64;
-            Proposal { score: 0.2, feat: object(0, 2, [x, 10.0, x + 30.0, 40.0], &mut rng) }
+            Proposal {
+                score: 0.2,
+                feat: object(0, 2, [x, 10.0, x + 30.0, 40.0], &mut rng),
+            }
         }))
         .collect();
     let n = objects.len();
     Scene {
         name: format!("synthetic/{seed}"),
+        mirrored: false,
         size: (640, 480),
         objects,
         proposals,
@@ -63,7 +87,10 @@ fn scene(seed: u64) -> Scene {
 }
 
 fn quick() -> TrainConfig {
-    TrainConfig { epochs: 150, ..Default::default() }
+    TrainConfig {
+        epochs: 150,
+        ..Default::default()
+    }
 }
 
 #[test]
@@ -74,13 +101,29 @@ fn training_twice_with_one_seed_gives_identical_weights() {
     let a = GNet::train(&refs, &w, &quick()).unwrap();
     let b = GNet::train(&refs, &w, &quick()).unwrap();
     for ((n, x), (_, y)) in a.weights.named().into_iter().zip(b.weights.named()) {
-        let (x, y) = (x.flatten_all().unwrap().to_vec1::<f32>().unwrap(), y.flatten_all().unwrap().to_vec1::<f32>().unwrap());
+        let (x, y) = (
+            x.flatten_all().unwrap().to_vec1::<f32>().unwrap(),
+            y.flatten_all().unwrap().to_vec1::<f32>().unwrap(),
+        );
         assert_eq!(x, y, "{n}");
     }
     assert_eq!(a.objectness.w, b.objectness.w);
     assert_eq!(a.pairs.w1, b.pairs.w1);
     let c = GNet::train(&refs, &w, &TrainConfig { seed: 2, ..quick() }).unwrap();
-    let (x, y) = (a.weights.wv.flatten_all().unwrap().to_vec1::<f32>().unwrap(), c.weights.wv.flatten_all().unwrap().to_vec1::<f32>().unwrap());
+    let (x, y) = (
+        a.weights
+            .wv
+            .flatten_all()
+            .unwrap()
+            .to_vec1::<f32>()
+            .unwrap(),
+        c.weights
+            .wv
+            .flatten_all()
+            .unwrap()
+            .to_vec1::<f32>()
+            .unwrap(),
+    );
     assert_ne!(x, y, "another seed draws other weights");
 }
 
@@ -102,7 +145,9 @@ fn what_it_learns_carries_to_a_scene_it_never_saw_and_order_does_not_matter() {
             let q = Query::parse(&format!("the {}", o.class), &w).unwrap();
             let sc = net.scores(&q, &cands, s.size).unwrap();
             assert!(sc.iter().all(|v| (0.0..=1.0).contains(v)), "{sc:?}");
-            let best = (0..sc.len()).max_by(|a, b| sc[*a].total_cmp(&sc[*b])).unwrap();
+            let best = (0..sc.len())
+                .max_by(|a, b| sc[*a].total_cmp(&sc[*b]))
+                .unwrap();
             asked += 1;
             right += usize::from(best == i);
             // Reversed candidates: the same scores, reversed.
@@ -114,7 +159,10 @@ fn what_it_learns_carries_to_a_scene_it_never_saw_and_order_does_not_matter() {
         }
     }
     assert!(asked >= 6, "{asked}");
-    assert!(right as f64 >= 0.9 * asked as f64, "{right} of {asked} on unseen scenes");
+    assert!(
+        right as f64 >= 0.9 * asked as f64,
+        "{right} of {asked} on unseen scenes"
+    );
 }
 
 #[test]
@@ -136,9 +184,12 @@ fn unknown_words_lower_confidence_and_never_end_a_request() {
     let cands: Vec<&BoxFeatures> = s.objects.iter().map(|o| &o.feat).collect();
     let spread = |t: &str| {
         // The gap between the best and the worst candidate's logit.
-        let sc = net.scores(&Query::parse(t, &w).unwrap(), &cands, s.size).unwrap();
+        let sc = net
+            .scores(&Query::parse(t, &w).unwrap(), &cands, s.size)
+            .unwrap();
         let logit: Vec<f32> = sc.iter().map(|p| (p / (1.0 - p)).ln()).collect();
-        logit.iter().cloned().fold(f32::MIN, f32::max) - logit.iter().cloned().fold(f32::MAX, f32::min)
+        logit.iter().cloned().fold(f32::MIN, f32::max)
+            - logit.iter().cloned().fold(f32::MAX, f32::min)
     };
     let (unsure, sure) = (spread("the zxqv cup"), spread("the cup"));
     assert!((unsure / sure - 0.75).abs() < 0.01, "{unsure} vs {sure}");
@@ -164,7 +215,10 @@ fn the_weights_file_gives_back_the_same_scores() {
     let s = scene(70);
     let cands: Vec<&BoxFeatures> = s.objects.iter().map(|o| &o.feat).collect();
     let q = Query::parse("the red box under the knife", &w).unwrap();
-    assert_eq!(net.scores(&q, &cands, s.size).unwrap(), back.scores(&q, &cands, s.size).unwrap());
+    assert_eq!(
+        net.scores(&q, &cands, s.size).unwrap(),
+        back.scores(&q, &cands, s.size).unwrap()
+    );
     std::fs::write(&path, b"not a weights file").unwrap();
     let e = GNet::load(&path).err().unwrap().to_string();
     assert!(e.contains("gnet.safetensors"), "{e}");

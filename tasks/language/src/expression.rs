@@ -61,19 +61,42 @@ pub type Resolver<'a> = &'a dyn Fn(&str) -> Option<&'static str>;
 /// What the parser does with a word it does not know.
 enum Unknown<'a, 'b> {
     Refuse,
-    Resolve(Resolver<'a>, &'b mut Vec<(String, String)>, &'b mut Vec<String>),
+    Resolve(
+        Resolver<'a>,
+        &'b mut Vec<(String, String)>,
+        &'b mut Vec<String>,
+    ),
 }
 
 /// Every word a place is said with, for `resolvable_words`.
 const LOCATION_WORDS: &[&str] = &[
-    "left", "leftmost", "right", "rightmost", "middle", "center", "centre", "central", "top",
-    "topmost", "upper", "uppermost", "front", "nearest", "closest", "back", "farthest", "furthest",
+    "left",
+    "leftmost",
+    "right",
+    "rightmost",
+    "middle",
+    "center",
+    "centre",
+    "central",
+    "top",
+    "topmost",
+    "upper",
+    "uppermost",
+    "front",
+    "nearest",
+    "closest",
+    "back",
+    "farthest",
+    "furthest",
     "rear",
 ];
 
 /// The words an unknown word may be read as (`parse_lenient`): object nouns, colours and places.
 pub fn resolvable_words() -> Vec<&'static str> {
-    let mut v: Vec<&'static str> = vocabulary::NOUNS.iter().flat_map(|n| n.words.iter().copied()).collect();
+    let mut v: Vec<&'static str> = vocabulary::NOUNS
+        .iter()
+        .flat_map(|n| n.words.iter().copied())
+        .collect();
     v.extend(vocabulary::COLOURS.iter().map(|c| c.0));
     v.extend(LOCATION_WORDS);
     v
@@ -358,20 +381,44 @@ mod tests {
             _ => None,
         };
         let e = Expression::parse_lenient("The CRIMSON tumbler, please!", resolve).unwrap();
-        assert_eq!((e.subject.noun.as_str(), e.subject.colours.clone()), ("cup", vec!["red".into()]));
-        assert_eq!(e.resolved, vec![("crimson".into(), "red".into()), ("tumbler".into(), "cup".into())]);
+        assert_eq!(
+            (e.subject.noun.as_str(), e.subject.colours.clone()),
+            ("cup", vec!["red".into()])
+        );
+        assert_eq!(
+            e.resolved,
+            vec![
+                ("crimson".into(), "red".into()),
+                ("tumbler".into(), "cup".into())
+            ]
+        );
         let e = Expression::parse_lenient("the gizmo", resolve).unwrap();
-        assert_eq!((e.subject.noun.as_str(), e.unknown.clone()), ("object", vec!["gizmo".into()]));
+        assert_eq!(
+            (e.subject.noun.as_str(), e.unknown.clone()),
+            ("object", vec!["gizmo".into()])
+        );
         let e = Expression::parse_lenient("the metal cup under the doohickey", resolve).unwrap();
         assert_eq!(e.subject.noun, "cup");
         // Under something, whatever it is.
-        assert_eq!(e.relation.map(|(r, o)| (r, o.noun)), Some((Relation::Under, "object".into())));
+        assert_eq!(
+            e.relation.map(|(r, o)| (r, o.noun)),
+            Some((Relation::Under, "object".into()))
+        );
         let e = Expression::parse_lenient("the cup under", resolve).unwrap();
         assert!(e.relation.is_none());
         let e = Expression::parse_lenient("the metal cup under the doohickey", resolve).unwrap();
-        assert_eq!(e.unknown, vec!["metal".to_string(), "doohickey".to_string()]);
-        assert!(matches!(Expression::parse_lenient("?!", resolve), Err(LanguageError::NoObject(_))));
-        assert!(matches!(Expression::parse_lenient("", resolve), Err(LanguageError::NoObject(_))));
+        assert_eq!(
+            e.unknown,
+            vec!["metal".to_string(), "doohickey".to_string()]
+        );
+        assert!(matches!(
+            Expression::parse_lenient("?!", resolve),
+            Err(LanguageError::NoObject(_))
+        ));
+        assert!(matches!(
+            Expression::parse_lenient("", resolve),
+            Err(LanguageError::NoObject(_))
+        ));
         let words = resolvable_words();
         for w in ["cup", "mugs", "red", "gray", "leftmost", "rear"] {
             assert!(words.contains(&w), "{w}");

@@ -19,14 +19,26 @@ pub struct FeatureMap {
 }
 
 impl FeatureMap {
-    pub fn new(stride: usize, h: usize, w: usize, c: usize, data: Vec<f32>) -> Result<Self, VisionError> {
+    pub fn new(
+        stride: usize,
+        h: usize,
+        w: usize,
+        c: usize,
+        data: Vec<f32>,
+    ) -> Result<Self, VisionError> {
         if data.len() != h * w * c || h == 0 || w == 0 || c == 0 || stride == 0 {
             return Err(VisionError::Invalid(format!(
                 "a {h}x{w}x{c} feature map (stride {stride}) cannot hold {} values",
                 data.len()
             )));
         }
-        Ok(FeatureMap { stride, h, w, c, data })
+        Ok(FeatureMap {
+            stride,
+            h,
+            w,
+            c,
+            data,
+        })
     }
 
     /// Bilinear value of every channel at continuous map coordinates (cell centres at k + 0.5 - 0.5 =
@@ -111,7 +123,9 @@ impl FeatureMaps {
     /// FPN's level rule on the input's scale: level = floor(log2(sqrt(w h) / base)) clamped, where the
     /// finest level takes boxes up to `base` = 8 cells of its stride on a side.
     pub fn level_for(&self, input_box: [f64; 4]) -> usize {
-        let side = ((input_box[2] - input_box[0]).max(1.0) * (input_box[3] - input_box[1]).max(1.0)).sqrt();
+        let side = ((input_box[2] - input_box[0]).max(1.0)
+            * (input_box[3] - input_box[1]).max(1.0))
+        .sqrt();
         let base = 8.0 * self.levels[0].stride as f64;
         let l = (side / base).log2().floor();
         (l.max(0.0) as usize).min(self.levels.len() - 1)
@@ -168,7 +182,10 @@ mod tests {
                 for (k, c) in coef.iter().enumerate() {
                     let want = c[0] as f64 * x + c[1] as f64 * y + c[2] as f64;
                     let got = out[(by * 2 + bx) * 2 + k] as f64;
-                    assert!((got - want).abs() < 1e-4, "bin {by},{bx} ch {k}: {got} vs {want}");
+                    assert!(
+                        (got - want).abs() < 1e-4,
+                        "bin {by},{bx} ch {k}: {got} vs {want}"
+                    );
                 }
             }
         }
@@ -178,7 +195,10 @@ mod tests {
     fn points_past_the_edge_clamp_and_far_points_are_zero() {
         let (m, _) = linear_map(4, 4, 1);
         // Entirely more than one cell outside: nothing.
-        assert!(m.roi_align([-10.0, -10.0, -6.0, -6.0], 1, 2).iter().all(|&v| v == 0.0));
+        assert!(m
+            .roi_align([-10.0, -10.0, -6.0, -6.0], 1, 2)
+            .iter()
+            .all(|&v| v == 0.0));
         // Just outside the last cell: the edge value (torchvision clamps within one cell).
         let edge = m.roi_align([4.0, 4.0, 4.2, 4.2], 1, 1);
         let last = &m.data[(3 * 4 + 3) * 2..(3 * 4 + 3) * 2 + 2];
@@ -187,9 +207,27 @@ mod tests {
 
     #[test]
     fn larger_boxes_pool_from_coarser_levels() {
-        let lb = Letterbox { scale: 1.0, tx: 0.0, ty: 0.0, image_w: 416, image_h: 416 };
-        let level = |s| FeatureMap::new(s, 416 / s, 416 / s, 1, vec![s as f32; (416 / s) * (416 / s)]).unwrap();
-        let maps = FeatureMaps { levels: vec![level(8), level(16), level(32)], letterbox: lb };
+        let lb = Letterbox {
+            scale: 1.0,
+            tx: 0.0,
+            ty: 0.0,
+            image_w: 416,
+            image_h: 416,
+        };
+        let level = |s| {
+            FeatureMap::new(
+                s,
+                416 / s,
+                416 / s,
+                1,
+                vec![s as f32; (416 / s) * (416 / s)],
+            )
+            .unwrap()
+        };
+        let maps = FeatureMaps {
+            levels: vec![level(8), level(16), level(32)],
+            letterbox: lb,
+        };
         assert_eq!(maps.level_for([0.0, 0.0, 40.0, 40.0]), 0);
         assert_eq!(maps.level_for([0.0, 0.0, 100.0, 100.0]), 1);
         assert_eq!(maps.level_for([0.0, 0.0, 300.0, 300.0]), 2);
