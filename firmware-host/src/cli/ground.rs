@@ -13,6 +13,16 @@ pub enum GroundCmd {
     /// leave-one-photo-out on the training photos, or the shipped weights as they are (--weights-as-is)
     /// on photos outside the training set.
     Eval(GnetEvalArgs),
+    /// Time per frame of the candidates (features + objectness) and G-Net's scores over them, after the
+    /// detector, on every photo's 20 proposals; the lexical stand-in on the same proposals beside it.
+    Speed {
+        #[command(flatten)]
+        eval: GnetEvalArgs,
+        #[arg(long, default_value = "weights/gnet.safetensors")]
+        gnet: PathBuf,
+        #[arg(long, default_value_t = 20)]
+        repeats: usize,
+    },
     /// Top-1 accuracy of the lexical grounder (the stand-in G-Net replaced) on the same expressions.
     EvalLexical(EvalArgs),
     /// Observation-model samples for the camera backend: G-Net's leave-one-photo-out (score, truth)
@@ -50,6 +60,98 @@ pub struct GnetEvalArgs {
     /// Also write the figures and every expression's outcome as JSON.
     #[arg(long)]
     json: Option<PathBuf>,
+    /// Also write the observation-model samples of the same run (what `fit-model` writes).
+    #[arg(long)]
+    observation_model: Option<PathBuf>,
+}
+
+fn write_observation_model(
+    eval: &GnetEvalArgs,
+    how: &str,
+    exprs: &[invigorate_gnet::eval::ExpressionResult],
+    out: &std::path::Path,
+) -> anyhow::Result<()> {
+    let mut s: invigorate_planner::ObservationSamples =
+        serde_json::from_str(invigorate::defaults::OBSERVATION_MODEL_JSON)?;
+    let (pos, neg) = samples(exprs);
+    s.grounding.positive = pos;
+    s.grounding.negative = neg;
+    let said = exprs.iter().filter(|e| !e.generated).count();
+    s.source = format!(
+                "measured: `invigorate ground fit-model` ran G-Net ({how}) on the objectness-kept proposals \
+                 of every photo under {} for {said} people's and {} generated expressions; positive = scores \
+                 of proposals covering the meant object (IoU >= 0.5), negative = proposals with IoU < 0.3 \
+                 to it. Relation samples: the built-in config/observation-model.json's (simulated; the \
+                 photos have no depth for the stacking rule).",
+                eval.data.display(),
+                exprs.len() - said,
+            );
+    invigorate_planner::ObservationModel::fit(&s)?;
+    std::fs::write(out, serde_json::to_string(&s)? + "\n")
+        .with_context(|| format!("writing {}", out.display()))?;
+    eprintln!(
+        "wrote {}: {} positive and {} negative grounding samples",
+        out.display(),
+        s.grounding.positive.len(),
+        s.grounding.negative.len()
+    );
+    Ok(())
+}
+
+fn speed(a: GnetEvalArgs, gnet: PathBuf, repeats: usize) -> anyhow::Result<()> {
+    use invigorate_language::{Candidate, LexicalGrounder};
+    use invigorate_vision::nanodet::labels::COCO;
+    let detector = Detector::load(&a.detector)?;
+    let g = invigorate_gnet::Grounding {
+        net: invigorate_gnet::GNet::load(&gnet)?,
+        words: invigorate_gnet::WordVectors::load(&a.words)?,
+    };
+    let lexical = LexicalGrounder::new(&COCO);
+    let images = invigorate_vision::eval::load_dataset(&a.data)?;
+    let said = "the red box under the knife";
+    let e = g.parse(said)?;
+    let e_lex = invigorate_language::Expression::parse(said)?;
+    let (mut ours, mut stand_in, mut kept_n) = (vec![], vec![], vec![]);
+    for li in &images {
+        let img = invigorate_vision::nanodet::preprocess::read_image(&li.path)?;
+        let frame = detector.detect(&img)?;
+        for _ in 0..repeats {
+            let t = std::time::Instant::now();
+            let kept = g.candidates(&frame, &img)?;
+            let boxes: Vec<[f64; 4]> = kept.iter().map(|&i| frame.proposals[i].bbox).collect();
+            let s = g.scores(&e, &frame, &img, &boxes)?;
+            ours.push(t.elapsed().as_secs_f64() * 1e3);
+            kept_n.push(s.len());
+            let t = std::time::Instant::now();
+            let cands: Vec<Candidate> = frame
+                .proposals
+                .iter()
+                .enumerate()
+                .map(|(i, p)| Candidate {
+                    id: i as u32 + 1,
+                    bbox: p.bbox,
+                    class_scores: p.class_scores.iter().map(|&v| f64::from(v)).collect(),
+                    colours: p.colours.iter().map(|c| c.name.clone()).collect(),
+                })
+                .collect();
+            std::hint::black_box(lexical.ground(&e_lex, &cands, &[]));
+            stand_in.push(t.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let (m, l) = (median(&mut ours), median(&mut stand_in));
+    let mean_kept = kept_n.iter().sum::<usize>() as f64 / kept_n.len().max(1) as f64;
+    println!(
+        "\"{said}\" on {} photos x {repeats}, after the detector (its proposals as input):\n",
+        images.len()
+    );
+    println!("| | median ms per frame |\n|---|---:|");
+    println!("| G-Net: features of 20 proposals + objectness + scores over the kept ({mean_kept:.1} on average) | {m:.2} |");
+    println!("| lexical stand-in over the 20 proposals (same process) | {l:.3} |");
+    Ok(())
 }
 
 /// Observation-model samples: scores of kept proposals covering the meant object (IoU >= 0.5) and of
@@ -189,6 +291,9 @@ fn gnet_eval(a: GnetEvalArgs) -> anyhow::Result<()> {
         props as f64 / photos,
         t0.elapsed().as_secs_f64()
     );
+    if let Some(out) = &a.observation_model {
+        write_observation_model(&a, &how, &exprs, out)?;
+    }
     if let Some(path) = &a.json {
         let s = summarise(&all, true);
         json.insert("expressions".into(), said.len().into());
@@ -218,33 +323,14 @@ pub fn run(cmd: GroundCmd) -> anyhow::Result<()> {
     match cmd {
         GroundCmd::FitModel { eval, out } => {
             let (how, exprs, _) = gnet_results(&eval)?;
-            let mut s: invigorate_planner::ObservationSamples =
-                serde_json::from_str(invigorate::defaults::OBSERVATION_MODEL_JSON)?;
-            let (pos, neg) = samples(&exprs);
-            s.grounding.positive = pos;
-            s.grounding.negative = neg;
-            let said = exprs.iter().filter(|e| !e.generated).count();
-            s.source = format!(
-                "measured: `invigorate ground fit-model` ran G-Net ({how}) on the objectness-kept proposals \
-                 of every photo under {} for {said} people's and {} generated expressions; positive = scores \
-                 of proposals covering the meant object (IoU >= 0.5), negative = proposals with IoU < 0.3 \
-                 to it. Relation samples: the built-in config/observation-model.json's (simulated; the \
-                 photos have no depth for the stacking rule).",
-                eval.data.display(),
-                exprs.len() - said,
-            );
-            invigorate_planner::ObservationModel::fit(&s)?;
-            std::fs::write(&out, serde_json::to_string(&s)? + "\n")
-                .with_context(|| format!("writing {}", out.display()))?;
-            eprintln!(
-                "wrote {}: {} positive and {} negative grounding samples",
-                out.display(),
-                s.grounding.positive.len(),
-                s.grounding.negative.len()
-            );
-            Ok(())
+            write_observation_model(&eval, &how, &exprs, &out)
         }
         GroundCmd::Eval(a) => gnet_eval(a),
+        GroundCmd::Speed {
+            eval,
+            gnet,
+            repeats,
+        } => speed(eval, gnet, repeats),
         GroundCmd::EvalLexical(a) => {
             let detector = Detector::load(&a.weights)?;
             let results = evaluate(&detector, &a.data)?;
