@@ -352,6 +352,33 @@ fn detector() -> std::sync::Arc<invigorate_vision::nanodet::Detector> {
     std::sync::Arc::new(invigorate_vision::nanodet::Detector::load(&w).unwrap())
 }
 
+/// A real-scene photo (nus_single/images/`file`) streamed as the head camera by the photo stand-in
+/// robot on `port`, with the appliance's config and session listening there.
+async fn photo_table(
+    file: &str,
+    port: u16,
+) -> (
+    invigorate::appliance::ApplianceConfig,
+    zenoh::Session,
+    zenoh::Session,
+    tokio::sync::watch::Sender<bool>,
+    tokio::task::JoinHandle<anyhow::Result<()>>,
+) {
+    let photo = invigorate_vision::nanodet::preprocess::read_image(
+        &real_scenes().join("nus_single/images").join(file),
+    )
+    .unwrap();
+    let mut config = invigorate::appliance::ApplianceConfig::load(None).unwrap();
+    config.zenoh.listen = vec![format!("tcp/127.0.0.1:{port}")];
+    let appliance = config.zenoh.open().await.unwrap();
+    let ns = config.zenoh.bridge_namespace.clone();
+    let (robot, stop, task) =
+        invigorate::standin::photo_robot::spawn_photo_robot(photo, port, ns, Some(vec![]))
+            .await
+            .unwrap();
+    (config, appliance, robot, stop, task)
+}
+
 fn grounding() -> std::sync::Arc<invigorate_gnet::Grounding> {
     let w = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../weights");
     std::sync::Arc::new(invigorate_gnet::Grounding {
@@ -371,19 +398,7 @@ fn grounding() -> std::sync::Arc<invigorate_gnet::Grounding> {
     ignore = "the real-scene group: no ../shared/data/real-scenes beside the repository, INVIGORATE_SHARED unset"
 )]
 async fn with_gnet_an_unknown_word_is_left_out_and_the_named_object_handed_over() {
-    let scenes = real_scenes();
-    let photo = invigorate_vision::nanodet::preprocess::read_image(
-        &scenes.join("nus_single/images/4.jpeg"),
-    )
-    .unwrap();
-    let mut config = invigorate::appliance::ApplianceConfig::load(None).unwrap();
-    config.zenoh.listen = vec!["tcp/127.0.0.1:17555".into()];
-    let appliance = config.zenoh.open().await.unwrap();
-    let ns = config.zenoh.bridge_namespace.clone();
-    let (robot, stop, task) =
-        invigorate::standin::photo_robot::spawn_photo_robot(photo, 17555, ns, Some(vec![]))
-            .await
-            .unwrap();
+    let (config, appliance, robot, stop, task) = photo_table("4.jpeg", 17555).await;
     let mut feed = invigorate::monitor_feed::MonitorFeed::open(appliance.clone())
         .await
         .unwrap();
@@ -451,19 +466,7 @@ async fn with_gnet_an_unknown_word_is_left_out_and_the_named_object_handed_over(
     ignore = "the real-scene group: no ../shared/data/real-scenes beside the repository, INVIGORATE_SHARED unset"
 )]
 async fn a_real_photo_episode_hands_over_the_named_object() {
-    let scenes = real_scenes();
-    let photo = invigorate_vision::nanodet::preprocess::read_image(
-        &scenes.join("nus_single/images/1.jpeg"),
-    )
-    .unwrap();
-    let mut config = invigorate::appliance::ApplianceConfig::load(None).unwrap();
-    config.zenoh.listen = vec!["tcp/127.0.0.1:17514".into()];
-    let appliance = config.zenoh.open().await.unwrap();
-    let ns = config.zenoh.bridge_namespace.clone();
-    let (robot, stop, task) =
-        invigorate::standin::photo_robot::spawn_photo_robot(photo, 17514, ns, Some(vec![]))
-            .await
-            .unwrap();
+    let (config, appliance, robot, stop, task) = photo_table("1.jpeg", 17514).await;
     let report = CameraRun::new(config, detector(), "pass me the apple", log("photo"))
         .run(appliance.clone())
         .await
