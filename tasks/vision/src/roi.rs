@@ -120,8 +120,8 @@ pub const BINS: usize = 2;
 pub const SAMPLES: usize = 2;
 
 impl FeatureMaps {
-    /// FPN's level rule on the input's scale: level = floor(log2(sqrt(w h) / base)) clamped, where the
-    /// finest level takes boxes up to `base` = 8 cells of its stride on a side.
+    /// FPN's level rule on the input's scale: level = floor(log2(sqrt(w h) / base)) clamped, with
+    /// `base` = 8 cells of the finest stride: the finest level takes boxes under 2 `base` on a side.
     pub fn level_for(&self, input_box: [f64; 4]) -> usize {
         let side = ((input_box[2] - input_box[0]).max(1.0)
             * (input_box[3] - input_box[1]).max(1.0))
@@ -229,7 +229,8 @@ mod tests {
             letterbox: lb,
         };
         assert_eq!(maps.level_for([0.0, 0.0, 40.0, 40.0]), 0);
-        assert_eq!(maps.level_for([0.0, 0.0, 100.0, 100.0]), 1);
+        assert_eq!(maps.level_for([0.0, 0.0, 100.0, 100.0]), 0);
+        assert_eq!(maps.level_for([0.0, 0.0, 150.0, 150.0]), 1);
         assert_eq!(maps.level_for([0.0, 0.0, 300.0, 300.0]), 2);
         assert_eq!(maps.region([0.0, 0.0, 300.0, 300.0]), vec![32.0; 4]);
         assert!(FeatureMap::new(8, 2, 2, 3, vec![0.0; 11]).is_err());
