@@ -379,6 +379,29 @@ async fn photo_table(
     (config, appliance, robot, stop, task)
 }
 
+/// The episode handed over the object whose box covers `labelled` (IoU >= 0.5); its first percept
+/// and that object.
+fn handed_over_the_object_at(
+    report: &invigorate::appliance::EpisodeReport,
+    labelled: [f64; 4],
+) -> (invigorate_msg::Observation, invigorate_msg::SeenObject) {
+    let EpisodeEnd::HandedOver(id) = report.end else {
+        panic!("{:?}", report.end)
+    };
+    let invigorate::appliance::planning::PlanInput::Percept { observation } =
+        &report.steps[0].input
+    else {
+        panic!("the first step is a percept")
+    };
+    let d = observation.object(id).unwrap().clone();
+    let iou = invigorate_vision::pool::iou(&d.bbox, &labelled);
+    assert!(
+        iou >= 0.5,
+        "handed over {d:?}: IoU {iou:.2} with {labelled:?}"
+    );
+    (observation.clone(), d)
+}
+
 fn grounding() -> std::sync::Arc<invigorate_gnet::Grounding> {
     let w = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../weights");
     std::sync::Arc::new(invigorate_gnet::Grounding {
@@ -415,21 +438,7 @@ async fn with_gnet_an_unknown_word_is_left_out_and_the_named_object_handed_over(
         .unwrap();
     let _ = stop.send(true);
     task.await.unwrap().unwrap();
-    let EpisodeEnd::HandedOver(id) = report.end else {
-        panic!("{:?}", report.end)
-    };
-    let invigorate::appliance::planning::PlanInput::Percept { observation } =
-        &report.steps[0].input
-    else {
-        panic!("the first step is a percept")
-    };
-    let d = observation.object(id).unwrap();
-    let cup = [763.0, 385.0, 973.0, 645.0];
-    let iou = invigorate_vision::pool::iou(&d.bbox, &cup);
-    assert!(
-        iou >= 0.5,
-        "handed over {d:?}: IoU {iou:.2} with the yellow cup"
-    );
+    let (observation, _) = handed_over_the_object_at(&report, [763.0, 385.0, 973.0, 645.0]);
     // The objectness kept fewer candidates than NanoDet's 20 proposals.
     assert!(
         observation.objects.len() < 15,
@@ -473,18 +482,7 @@ async fn a_real_photo_episode_hands_over_the_named_object() {
         .unwrap();
     let _ = stop.send(true);
     task.await.unwrap().unwrap();
-    let EpisodeEnd::HandedOver(id) = report.end else {
-        panic!("{:?}", report.end)
-    };
-    let invigorate::appliance::planning::PlanInput::Percept { observation } =
-        &report.steps[0].input
-    else {
-        panic!("the first step is a percept")
-    };
-    let d = observation.object(id).unwrap();
-    let apple = [757.0, 574.0, 1032.0, 874.0];
-    let iou = invigorate_vision::pool::iou(&d.bbox, &apple);
-    assert!(iou >= 0.5, "handed over {d:?}: IoU {iou:.2} with the apple");
+    let (_, d) = handed_over_the_object_at(&report, [757.0, 574.0, 1032.0, 874.0]);
     // The grasp aimed at the table cloud under the apple's box: the stand-in's table plane.
     let g = d.grasp_point.expect("cloud points behind the box");
     assert!(
