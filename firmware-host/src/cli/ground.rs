@@ -243,18 +243,14 @@ fn gnet_eval(a: GnetEvalArgs) -> anyhow::Result<()> {
     for (cands_name, on_props) in [("labelled boxes", false), ("proposals", true)] {
         for (nouns, set) in [("all", &all), ("COCO", &coco), ("non-COCO", &other)] {
             let s = summarise(set, on_props);
+            // The paper's metrics need a score for every labelled box: labelled candidates only.
             let metrics = if on_props {
-                "-".to_string()
+                "- | - | -".to_string()
             } else {
                 format!(
                     "{:.3} | {:.3} | {:.3} / {:.3}",
                     s.mean_accuracy, s.l1, s.mean_accuracy_all_zero, s.l1_all_zero
                 )
-            };
-            let metrics = if on_props {
-                format!("{metrics} | - | -")
-            } else {
-                metrics
             };
             println!(
                 "| {cands_name} | {nouns} | {} | {} ({:.1}%) | {metrics} |",

@@ -47,12 +47,10 @@ pub struct CandidateResult {
 
 /// The candidates the robot grounds among: the proposals the objectness keeps.
 pub fn candidates<'a>(net: &GNet, scene: &'a Scene) -> Vec<&'a BoxFeatures> {
-    let props: Vec<(&BoxFeatures, f32)> =
-        scene.proposals.iter().map(|p| (&p.feat, p.score)).collect();
     net.objectness
-        .keep(&props)
+        .keep_scene(scene)
         .into_iter()
-        .map(|(i, _)| props[i].0)
+        .map(|i| &scene.proposals[i].feat)
         .collect()
 }
 

@@ -11,7 +11,7 @@
 //! calibrated sigmoid of its logit, in [0, 1]. Every operation is symmetric in the candidates, so the
 //! scores do not depend on their order.
 
-use candle_core::{DType, Device, Tensor, D};
+use candle_core::{Device, Tensor, D};
 
 use crate::features::COLOURS;
 use crate::nn::{self, Init, Params};
@@ -272,8 +272,4 @@ pub fn loss(
     let n = mask.sum_all()?;
     let bce = ((bce * mask)?.sum_all()? / n)?;
     ce + (bce * 0.5)?
-}
-
-pub fn to_f32(t: &Tensor) -> candle_core::Result<Tensor> {
-    t.to_dtype(DType::F32)
 }

@@ -17,7 +17,7 @@ pub struct Params {
 }
 
 impl Params {
-    /// A `[rows, cols]` (or `[n]` when rows is 0) parameter, uniform in +-scale from `rng`, or `fill`.
+    /// A parameter of `shape`, initialised by `init` (uniform draws from `rng`, a constant, a scaled identity).
     pub fn add(
         &mut self,
         name: &str,
@@ -37,17 +37,6 @@ impl Params {
         let t = var.as_tensor().clone();
         self.vars.insert(name.to_string(), var);
         Ok(t)
-    }
-
-    pub fn get(&self, name: &str) -> Tensor {
-        self.vars[name].as_tensor().clone()
-    }
-
-    pub fn tensors(&self) -> BTreeMap<String, Tensor> {
-        self.vars
-            .iter()
-            .map(|(k, v)| (k.clone(), v.as_tensor().clone()))
-            .collect()
     }
 }
 

@@ -70,17 +70,15 @@ impl Objectness {
                 .filter(|s| fold(s) == f && !s.mirrored)
             {
                 labelled += s.objects.len();
-                let props: Vec<(&BoxFeatures, f32)> =
-                    s.proposals.iter().map(|p| (&p.feat, p.score)).collect();
                 for (t, &th) in THRESHOLDS.iter().enumerate() {
                     net.keep = th;
-                    let kept = net.keep(&props);
+                    let kept = net.keep_scene(s);
                     let recalled = s
                         .objects
                         .iter()
                         .filter(|o| {
                             kept.iter()
-                                .any(|(k, _)| iou(&props[*k].0.bbox, &o.feat.bbox) >= 0.5)
+                                .any(|&k| iou(&s.proposals[k].feat.bbox, &o.feat.bbox) >= 0.5)
                         })
                         .count();
                     tally[t].0 += recalled;
@@ -153,6 +151,13 @@ impl Objectness {
     pub fn prior(&self, f: &BoxFeatures) -> f32 {
         let score = f.coco.iter().copied().fold(0.0, f32::max);
         self.logit(f, score).clamp(-6.0, 6.0)
+    }
+
+    /// Indices of a labelled scene's proposals kept as candidates, most likely first.
+    pub fn keep_scene(&self, s: &Scene) -> Vec<usize> {
+        let props: Vec<(&BoxFeatures, f32)> =
+            s.proposals.iter().map(|p| (&p.feat, p.score)).collect();
+        self.keep(&props).into_iter().map(|k| k.0).collect()
     }
 
     /// The proposals kept as candidates, most likely first, with their probabilities.

@@ -95,9 +95,7 @@ impl GNet {
             let pbase = table.len();
             table.extend(s.proposals.iter().map(|p| &p.feat));
             let kept: Vec<usize> = if cfg.on_proposals {
-                let props: Vec<(&BoxFeatures, f32)> =
-                    s.proposals.iter().map(|p| (&p.feat, p.score)).collect();
-                objectness.keep(&props).into_iter().map(|k| k.0).collect()
+                objectness.keep_scene(s)
             } else {
                 vec![]
             };

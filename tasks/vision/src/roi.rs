@@ -142,10 +142,6 @@ impl FeatureMaps {
         ];
         self.levels[self.level_for(b)].roi_align(b, BINS, SAMPLES)
     }
-
-    pub fn region_len(&self) -> usize {
-        BINS * BINS * self.levels[0].c
-    }
 }
 
 #[cfg(test)]
