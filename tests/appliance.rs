@@ -404,10 +404,10 @@ fn handed_over_the_object_at(
 
 fn grounding() -> std::sync::Arc<invigorate_gnet::Grounding> {
     let w = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../weights");
-    std::sync::Arc::new(invigorate_gnet::Grounding {
-        net: invigorate_gnet::GNet::load(&w.join("gnet.safetensors")).unwrap(),
-        words: invigorate_gnet::WordVectors::load(&w.join("glove-6b-50d-top.safetensors")).unwrap(),
-    })
+    std::sync::Arc::new(invigorate_gnet::Grounding::new(
+        invigorate_gnet::GNet::load(&w.join("gnet.safetensors")).unwrap(),
+        invigorate_gnet::WordVectors::load(&w.join("glove-6b-50d-top.safetensors")).unwrap(),
+    ))
 }
 
 /// G-Net on `run`'s path: a word nobody taught the robot ("zxqv") does not end the request; it is

@@ -166,14 +166,21 @@ pub fn boot_networks(manifest: &Path) -> anyhow::Result<Networks> {
     }
     nets.grounding = match (gnet, words) {
         (Some(net), Some(words)) => {
-            let g = invigorate_gnet::Grounding { net, words };
-            // Warm-up: a request parsed and scored on a blank frame's boxes.
+            let g = invigorate_gnet::Grounding::new(net, words);
+            // Warm-up: a request parsed, scored and captioned on a blank frame's boxes.
             if let Some(det) = &nets.detector {
                 let grey = image::RgbImage::from_pixel(640, 480, image::Rgb([128, 128, 128]));
                 let frame = det.detect(&grey).map_err(|e| anyhow::anyhow!("G-Net warm-up: {e}"))?;
                 let e = g.parse("the red cup under the box")?;
-                g.scores(&e, &frame, &grey, &[[10.0, 10.0, 200.0, 200.0], [100.0, 100.0, 300.0, 300.0]])
-                    .map_err(|e| anyhow::anyhow!("G-Net warm-up: {e}"))?;
+                let warm = || -> Result<(), invigorate_gnet::GnetError> {
+                    let seen = g.see(&frame, &grey)?;
+                    let boxes = [[10.0, 10.0, 200.0, 200.0], [100.0, 100.0, 300.0, 300.0]];
+                    let feats = g.features(&frame, &grey, &seen, &boxes)?;
+                    g.scores(&e, &feats, seen.image)?;
+                    g.captions(&feats, seen.image)?;
+                    Ok(())
+                };
+                warm().map_err(|e| anyhow::anyhow!("G-Net warm-up: {e}"))?;
             }
             Some(std::sync::Arc::new(g))
         }

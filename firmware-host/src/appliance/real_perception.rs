@@ -312,13 +312,17 @@ impl RealPerception {
             .map(|v| v.into_iter().map(f64::from).collect())
             .collect();
         // G-Net's objectness keeps the whole objects; the stand-in tracks every proposal.
-        let kept: Vec<&ObjectProposal> = match &self.gnet {
-            Some(g) => g
-                .candidates(&frame, &f.rgb)?
+        let seen = match &self.gnet {
+            Some(g) => Some(g.see(&frame, &f.rgb)?),
+            None => None,
+        };
+        let kept: Vec<&ObjectProposal> = match (&self.gnet, &seen) {
+            (Some(g), Some(seen)) => g
+                .candidates(&frame, seen)
                 .into_iter()
                 .map(|i| &frame.proposals[i])
                 .collect(),
-            None => frame.proposals.iter().collect(),
+            _ => frame.proposals.iter().collect(),
         };
         let proposals: Vec<Proposal> = kept.into_iter().map(Proposal::from).collect();
         let ids = self.pool.update(&proposals, Some(&rescored))?;
@@ -345,14 +349,22 @@ impl RealPerception {
                 colours: colours_of(&frame.proposals, t.bbox, &f.rgb),
             })
             .collect();
-        let grounding = match &self.gnet {
-            Some(g) => g
-                .scores(&self.expression, &frame, &f.rgb, &boxes)?
-                .into_iter()
+        // G-Net's scores and Q-Net's critiqued captions, or the stand-in's scores.
+        let networks = match (&self.gnet, &seen) {
+            (Some(g), Some(seen)) => {
+                let feats = g.features(&frame, &f.rgb, seen, &boxes)?;
+                let scores = g.scores(&self.expression, &feats, seen.image)?;
+                Some((scores, g.captions(&feats, seen.image)?))
+            }
+            _ => None,
+        };
+        let grounding = match &networks {
+            Some((scores, _)) => scores
+                .iter()
                 .zip(&ids)
                 .map(|(s, id)| invigorate_msg::GroundingScore {
                     object: *id,
-                    score: f64::from(s),
+                    score: f64::from(*s),
                     subject_class_score: None,
                 })
                 .collect(),
@@ -360,20 +372,31 @@ impl RealPerception {
                 .grounder
                 .ground(&self.expression, &candidates, &relations),
         };
+        let interpretations = match &networks {
+            Some((_, captions)) => ids
+                .iter()
+                .zip(captions)
+                .map(|(id, c)| (*id, interpretation(&ids, &c.critiqued.interpretation)))
+                .collect(),
+            // The stand-in's captions are taken to mean their own object.
+            None => Default::default(),
+        };
         let objects = tracks
             .iter()
             .zip(&candidates)
             .zip(&grasp)
-            .map(|((t, c), g)| {
+            .enumerate()
+            .map(|(i, ((t, c), g))| {
                 let (k, s) = t
                     .scores
                     .iter()
                     .enumerate()
                     .fold((0, f64::MIN), |b, (k, &s)| if s > b.1 { (k, s) } else { b });
                 let label = if s >= 0.3 { COCO[k] } else { "object" };
-                let caption = match c.colours.first() {
-                    Some(col) => format!("the {col} {label}"),
-                    None => format!("the {label}"),
+                let caption = match (&networks, c.colours.first()) {
+                    (Some((_, captions)), _) => captions[i].critiqued.text.clone(),
+                    (None, Some(col)) => format!("the {col} {label}"),
+                    (None, None) => format!("the {label}"),
                 };
                 SeenObject {
                     id: t.id,
@@ -396,10 +419,22 @@ impl RealPerception {
                 grounding,
                 relations,
             },
-            // No critic yet: each caption is taken to mean its own object.
-            interpretations: Default::default(),
+            interpretations,
         })
     }
+}
+
+/// A caption's listener distribution over the candidates as the planner reads it (object -> p),
+/// the negligible shares left out.
+fn interpretation(ids: &[u32], p: &[f32]) -> Vec<invigorate_msg::Interpretation> {
+    ids.iter()
+        .zip(p)
+        .filter(|(_, &p)| p >= 1e-3)
+        .map(|(&object, &p)| invigorate_msg::Interpretation {
+            object,
+            p: f64::from(p),
+        })
+        .collect()
 }
 
 #[cfg(test)]

@@ -102,26 +102,38 @@ fn speed(a: GnetEvalArgs, gnet: PathBuf, repeats: usize) -> anyhow::Result<()> {
     use invigorate_language::{Candidate, LexicalGrounder};
     use invigorate_vision::nanodet::labels::COCO;
     let detector = Detector::load(&a.detector)?;
-    let g = invigorate_gnet::Grounding {
-        net: invigorate_gnet::GNet::load(&gnet)?,
-        words: invigorate_gnet::WordVectors::load(&a.words)?,
-    };
+    let g = invigorate_gnet::Grounding::new(
+        invigorate_gnet::GNet::load(&gnet)?,
+        invigorate_gnet::WordVectors::load(&a.words)?,
+    );
     let lexical = LexicalGrounder::new(&COCO);
     let images = invigorate_vision::eval::load_dataset(&a.data)?;
     let said = "the red box under the knife";
     let e = g.parse(said)?;
     let e_lex = invigorate_language::Expression::parse(said)?;
-    let (mut ours, mut stand_in, mut kept_n) = (vec![], vec![], vec![]);
+    let (mut ground, mut qnet, mut both, mut stand_in) = (vec![], vec![], vec![], vec![]);
+    let (mut kept_n, mut considered) = (vec![], vec![]);
     for li in &images {
         let img = invigorate_vision::nanodet::preprocess::read_image(&li.path)?;
         let frame = detector.detect(&img)?;
         for _ in 0..repeats {
             let t = std::time::Instant::now();
-            let kept = g.candidates(&frame, &img)?;
-            let boxes: Vec<[f64; 4]> = kept.iter().map(|&i| frame.proposals[i].bbox).collect();
-            let s = g.scores(&e, &frame, &img, &boxes)?;
-            ours.push(t.elapsed().as_secs_f64() * 1e3);
+            let seen = g.see(&frame, &img)?;
+            let kept: Vec<[f64; 4]> = g
+                .candidates(&frame, &seen)
+                .iter()
+                .map(|&i| frame.proposals[i].bbox)
+                .collect();
+            let feats = g.features(&frame, &img, &seen, &kept)?;
+            let s = g.scores(&e, &feats, seen.image)?;
+            let t1 = std::time::Instant::now();
+            let c = g.captions(&feats, seen.image)?;
+            let t2 = std::time::Instant::now();
+            ground.push((t1 - t).as_secs_f64() * 1e3);
+            qnet.push((t2 - t1).as_secs_f64() * 1e3);
+            both.push((t2 - t).as_secs_f64() * 1e3);
             kept_n.push(s.len());
+            considered.push(c.iter().map(|c| c.considered).sum::<usize>());
             let t = std::time::Instant::now();
             let cands: Vec<Candidate> = frame
                 .proposals
@@ -142,15 +154,29 @@ fn speed(a: GnetEvalArgs, gnet: PathBuf, repeats: usize) -> anyhow::Result<()> {
         v.sort_by(f64::total_cmp);
         v[v.len() / 2]
     };
-    let (m, l) = (median(&mut ours), median(&mut stand_in));
-    let mean_kept = kept_n.iter().sum::<usize>() as f64 / kept_n.len().max(1) as f64;
+    let mean = |v: &[usize]| v.iter().sum::<usize>() as f64 / v.len().max(1) as f64;
+    let (mean_kept, mean_considered) = (mean(&kept_n), mean(&considered));
     println!(
         "\"{said}\" on {} photos x {repeats}, after the detector (its proposals as input):\n",
         images.len()
     );
     println!("| | median ms per frame |\n|---|---:|");
-    println!("| G-Net: features of 20 proposals + objectness + scores over the kept ({mean_kept:.1} on average) | {m:.2} |");
-    println!("| lexical stand-in over the 20 proposals (same process) | {l:.3} |");
+    println!(
+        "| G-Net: features of the proposals + objectness + scores over the kept ({mean_kept:.1} on average) | {:.2} |",
+        median(&mut ground)
+    );
+    println!(
+        "| Q-Net: captions of the kept + critic ({mean_considered:.1} captions grounded per frame) | {:.2} |",
+        median(&mut qnet)
+    );
+    println!(
+        "| both, candidates to critiqued captions | {:.2} |",
+        median(&mut both)
+    );
+    println!(
+        "| lexical stand-in over the proposals (same process) | {:.3} |",
+        median(&mut stand_in)
+    );
     Ok(())
 }
 

@@ -76,10 +76,10 @@ pub async fn run(a: LatencyArgs) -> anyhow::Result<()> {
         let grounding = if a.no_gnet {
             None
         } else {
-            Some(Arc::new(invigorate_gnet::Grounding {
-                net: invigorate_gnet::GNet::load(&a.gnet)?,
-                words: invigorate_gnet::WordVectors::load(&a.words)?,
-            }))
+            Some(Arc::new(invigorate_gnet::Grounding::new(
+                invigorate_gnet::GNet::load(&a.gnet)?,
+                invigorate_gnet::WordVectors::load(&a.words)?,
+            )))
         };
         let photos = photos_with_expressions(&a.photos)?;
         anyhow::ensure!(!photos.is_empty(), "no photos under {}", a.photos.display());

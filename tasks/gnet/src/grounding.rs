@@ -1,10 +1,12 @@
-//! G-Net as the appliance runs it on a camera frame: the objectness picks the candidates among the
-//! detector's proposals, and every tracked object is scored against what the person said.
+//! G-Net and Q-Net as the appliance runs them on a camera frame: the features of every proposal are
+//! pooled once, the objectness picks the candidates among them, every tracked object is scored
+//! against what the person said, and each gets a critiqued caption for the robot's questions.
 
 use image::RgbImage;
 use invigorate_language::{Expression, LanguageError};
 use invigorate_vision::nanodet::Frame;
 
+use crate::caption::{self, Captioned, Nouns};
 use crate::features::{box_features, BoxFeatures};
 use crate::query::Query;
 use crate::train::GNet;
@@ -14,47 +16,95 @@ use crate::GnetError;
 pub struct Grounding {
     pub net: GNet,
     pub words: WordVectors,
+    nouns: Nouns,
+}
+
+/// What the networks see of one frame: the features of each of the detector's proposals.
+pub struct Seen {
+    pub proposals: Vec<BoxFeatures>,
+    pub image: (u32, u32),
 }
 
 impl Grounding {
+    pub fn new(net: GNet, words: WordVectors) -> Grounding {
+        let nouns = Nouns::new(&words);
+        Grounding { net, words, nouns }
+    }
+
     /// What the person said, any word accepted (an unknown one is listed and lowers confidence); only
     /// an empty or punctuation-only request is refused.
     pub fn parse(&self, text: &str) -> Result<Expression, LanguageError> {
         Expression::parse_lenient(text, &|w| self.words.resolve(w))
     }
 
-    /// Indices of the frame's proposals kept as candidates (most likely first).
-    pub fn candidates(&self, frame: &Frame, img: &RgbImage) -> Result<Vec<usize>, GnetError> {
+    /// Pools the features of every proposal of the frame (once per frame).
+    pub fn see(&self, frame: &Frame, img: &RgbImage) -> Result<Seen, GnetError> {
         let boxes: Vec<[f64; 4]> = frame.proposals.iter().map(|p| p.bbox).collect();
-        let feats = box_features(frame, img, &boxes)?;
-        let props: Vec<(&BoxFeatures, f32)> = feats
+        Ok(Seen {
+            proposals: box_features(frame, img, &boxes)?,
+            image: (img.width(), img.height()),
+        })
+    }
+
+    /// Indices of the frame's proposals kept as candidates (most likely first).
+    pub fn candidates(&self, frame: &Frame, seen: &Seen) -> Vec<usize> {
+        let props: Vec<(&BoxFeatures, f32)> = seen
+            .proposals
             .iter()
             .zip(&frame.proposals)
             .map(|(f, p)| (f, p.score))
             .collect();
-        Ok(self
-            .net
+        self.net
             .objectness
             .keep(&props)
             .into_iter()
             .map(|(i, _)| i)
-            .collect())
+            .collect()
     }
 
-    /// Scores in [0, 1] of `expression` for each of `boxes` (image pixels) in the frame.
+    /// Features of `boxes` (image pixels): a proposal's own where the box is one, pooled otherwise.
+    pub fn features(
+        &self,
+        frame: &Frame,
+        img: &RgbImage,
+        seen: &Seen,
+        boxes: &[[f64; 4]],
+    ) -> Result<Vec<BoxFeatures>, GnetError> {
+        let missing: Vec<[f64; 4]> = boxes
+            .iter()
+            .filter(|b| !seen.proposals.iter().any(|p| p.bbox == **b))
+            .copied()
+            .collect();
+        let mut pooled = box_features(frame, img, &missing)?.into_iter();
+        Ok(boxes
+            .iter()
+            .map(|b| match seen.proposals.iter().find(|p| p.bbox == *b) {
+                Some(p) => Some(p.clone()),
+                None => pooled.next(),
+            })
+            .collect::<Option<Vec<_>>>()
+            .unwrap_or_default())
+    }
+
+    /// Scores in [0, 1] of `expression` for each candidate.
     pub fn scores(
         &self,
         expression: &Expression,
-        frame: &Frame,
-        img: &RgbImage,
-        boxes: &[[f64; 4]],
+        candidates: &[BoxFeatures],
+        image: (u32, u32),
     ) -> Result<Vec<f32>, GnetError> {
-        let feats = box_features(frame, img, boxes)?;
-        let refs: Vec<&BoxFeatures> = feats.iter().collect();
-        self.net.scores(
-            &Query::new(expression, &self.words),
-            &refs,
-            (img.width(), img.height()),
-        )
+        let refs: Vec<&BoxFeatures> = candidates.iter().collect();
+        self.net
+            .scores(&Query::new(expression, &self.words), &refs, image)
+    }
+
+    /// A critiqued caption for each candidate, with how the person is expected to take it.
+    pub fn captions(
+        &self,
+        candidates: &[BoxFeatures],
+        image: (u32, u32),
+    ) -> Result<Vec<Captioned>, GnetError> {
+        let refs: Vec<&BoxFeatures> = candidates.iter().collect();
+        caption::captions(&self.net, &self.words, &self.nouns, &refs, image)
     }
 }

@@ -3,6 +3,7 @@
 //! candidate out, deterministic and independent of the candidates' order. The language side reads
 //! any word through GloVe vectors (a registry package's, converted by tools/weights/convert_glove.py).
 
+pub mod caption;
 pub mod data;
 pub mod eval;
 pub mod features;
@@ -16,7 +17,7 @@ pub mod query;
 pub mod train;
 pub mod words;
 
-pub use grounding::Grounding;
+pub use grounding::{Grounding, Seen};
 pub use query::Query;
 pub use train::{GNet, TrainConfig};
 pub use words::WordVectors;

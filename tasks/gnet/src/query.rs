@@ -83,22 +83,47 @@ fn sign(v: f64) -> f32 {
     }
 }
 
+impl Query {
+    /// Whether the query reads the pair model (on, under, top).
+    pub fn needs_pairs(&self) -> bool {
+        matches!(self.location, Some(Location::Top))
+            || matches!(self.relation, Some((Relation::On | Relation::Under, _)))
+    }
+}
+
 pub fn geometry(
     q: &Query,
     boxes: &[[f64; 4]],
     image: (u32, u32),
     pairs: &PairModel,
 ) -> Result<Geometry, GnetError> {
-    let n = boxes.len();
-    let cx = |b: &[f64; 4]| (b[0] + b[2]) / 2.0;
-    let cy = |b: &[f64; 4]| (b[1] + b[3]) / 2.0;
-    let need_pairs = matches!(q.location, Some(Location::Top))
-        || matches!(q.relation, Some((Relation::On | Relation::Under, _)));
-    let rel3 = if need_pairs {
+    let rel3 = if q.needs_pairs() {
         pairs.relations(boxes, image)?
     } else {
         vec![]
     };
+    geometry_with(q, boxes, image, &rel3)
+}
+
+/// `geometry` with the pair model's output over `boxes` already computed (`PairModel::relations`;
+/// may be empty when `q` does not need it), for many queries over one candidate set.
+pub fn geometry_with(
+    q: &Query,
+    boxes: &[[f64; 4]],
+    image: (u32, u32),
+    rel3: &[[f32; 3]],
+) -> Result<Geometry, GnetError> {
+    let n = boxes.len();
+    let cx = |b: &[f64; 4]| (b[0] + b[2]) / 2.0;
+    let cy = |b: &[f64; 4]| (b[1] + b[3]) / 2.0;
+    if q.needs_pairs() && rel3.len() != n * n {
+        return Err(GnetError::Invalid(format!(
+            "pair relations for {} pairs, the query's {n} candidates make {}",
+            rel3.len(),
+            n * n
+        )));
+    }
+    let pair = |i: usize, j: usize, k: usize| rel3.get(i * n + j).map_or(0.0, |r| r[k]);
     let w = image.0.max(1) as f64;
     let mut place = vec![0f32; n * n];
     let mut relation = vec![0f32; n * n];
@@ -115,12 +140,12 @@ pub fn geometry(
                 // Nearest the robot: lowest in the head camera's image.
                 Some(Location::Front) => sign(a[3] - b[3]),
                 Some(Location::Back) => sign(b[3] - a[3]),
-                Some(Location::Top) => rel3[i * n + j][0] - rel3[j * n + i][0],
+                Some(Location::Top) => pair(i, j, 0) - pair(j, i, 0),
             };
             relation[i * n + j] = match q.relation.as_ref().map(|r| r.0) {
                 None => 0.0,
-                Some(Relation::On) => rel3[i * n + j][0],
-                Some(Relation::Under) => rel3[i * n + j][1],
+                Some(Relation::On) => pair(i, j, 0),
+                Some(Relation::Under) => pair(i, j, 1),
                 Some(Relation::LeftOf) => {
                     1.0 / (1.0 + (-(cx(b) - cx(a)) / (0.05 * w)).exp()) as f32
                 }

@@ -15,7 +15,7 @@ use crate::model::{self, Batch, Item, Weights};
 use crate::nn::{self, Params};
 use crate::objectness::Objectness;
 use crate::pairs::PairModel;
-use crate::query::{geometry, Query};
+use crate::query::{geometry, geometry_with, Query};
 use crate::words::WordVectors;
 use crate::GnetError;
 
@@ -191,23 +191,72 @@ impl GNet {
         candidates: &[&BoxFeatures],
         image: (u32, u32),
     ) -> Result<Vec<f32>, GnetError> {
-        if candidates.is_empty() {
-            return Ok(vec![]);
+        let mut out = self.forward_many(std::slice::from_ref(query), candidates, image)?;
+        Ok(out.pop().map(|(_, s)| s).unwrap_or_default())
+    }
+
+    /// Logits and scores (`[query][candidate]` each) of several queries over one candidate set in
+    /// one forward pass; the pair model runs once. A listener's choice among the candidates is the
+    /// softmax of a query's logits.
+    pub fn forward_many(
+        &self,
+        queries: &[Query],
+        candidates: &[&BoxFeatures],
+        image: (u32, u32),
+    ) -> Result<Vec<(Vec<f32>, Vec<f32>)>, GnetError> {
+        let k = candidates.len();
+        if k == 0 || queries.is_empty() {
+            return Ok(queries.iter().map(|_| (vec![], vec![])).collect());
         }
         let (visual, colour) = box_table(&self.standardise, candidates)?;
         let boxes: Vec<[f64; 4]> = candidates.iter().map(|c| c.bbox).collect();
-        let item = Item {
-            query,
-            rows: (0..candidates.len() as u32).collect(),
-            geometry: geometry(query, &boxes, image, &self.pairs)?,
-            prior: candidates
-                .iter()
-                .map(|c| self.objectness.prior(c))
-                .collect(),
+        let rel3 = if queries.iter().any(Query::needs_pairs) {
+            self.pairs.relations(&boxes, image)?
+        } else {
+            vec![]
         };
-        let batch = Batch::new(&[item], candidates.len() as u32)?;
-        let (_, score) = model::forward(&self.weights, &batch, &visual, &colour)?;
-        nn::flat(&score)
+        let prior: Vec<f32> = candidates
+            .iter()
+            .map(|c| self.objectness.prior(c))
+            .collect();
+        let items: Vec<Item> = queries
+            .iter()
+            .map(|q| {
+                Ok(Item {
+                    query: q,
+                    rows: (0..k as u32).collect(),
+                    geometry: geometry_with(q, &boxes, image, &rel3)?,
+                    prior: prior.clone(),
+                })
+            })
+            .collect::<Result<_, GnetError>>()?;
+        let batch = Batch::new(&items, k as u32)?;
+        let (logits, score) = model::forward(&self.weights, &batch, &visual, &colour)?;
+        let (logits, score) = (nn::flat(&logits)?, nn::flat(&score)?);
+        Ok(logits
+            .chunks(k)
+            .zip(score.chunks(k))
+            .map(|(l, s)| (l.to_vec(), s.to_vec()))
+            .collect())
+    }
+
+    /// How well each candidate matches each noun in the subject module: `[candidate][noun]`, the
+    /// cosine of their projections (in [-1, 1]). `nouns`: unit word vectors.
+    pub fn noun_affinity(
+        &self,
+        candidates: &[&BoxFeatures],
+        nouns: &[Vec<f32>],
+    ) -> Result<Vec<Vec<f32>>, GnetError> {
+        if candidates.is_empty() || nouns.is_empty() {
+            return Ok(candidates.iter().map(|_| vec![]).collect());
+        }
+        let (visual, _) = box_table(&self.standardise, candidates)?;
+        let a = model::noun_affinity(&self.weights, &visual, &nn::matrix(nouns)?)?;
+        let a = nn::flat(&a)?;
+        Ok(a.chunks(nouns.len())
+            .take(candidates.len())
+            .map(<[f32]>::to_vec)
+            .collect())
     }
 
     /// Every tensor, named, and the metadata, for the weights file.

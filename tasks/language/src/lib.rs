@@ -2,6 +2,7 @@
 //! location, a relation to another object), and the lexical grounder that stands in for G-Net on real
 //! images until the grounding network lands. Both are pure and deterministic.
 
+pub mod cider;
 pub mod expression;
 pub mod lexical;
 pub mod vocabulary;

@@ -1,0 +1,242 @@
+//! Q-Net: what the robot says about a candidate when it asks ("the blue box under the knife"), and the
+//! paper's critic. For each candidate the captioner lists what could be said of it: the kind (the two
+//! nouns the subject module matches best), its colour, its place among candidates of the same kind,
+//! and what it lies on or under (the pair model). G-Net then listens to every caption over all the
+//! candidates, and the caption that singles its object out best wins, a shorter one unless a longer
+//! one is clearly better. The listener's distribution for the winner is the caption's interpretation
+//! vector: how the person is expected to take it, which the planner's no-pointing questions read.
+
+use invigorate_language::vocabulary::NOUNS;
+
+use crate::features::BoxFeatures;
+use crate::generate::{nouns, COLOUR_MIN_SHARE};
+use crate::query::Query;
+use crate::train::GNet;
+use crate::words::WordVectors;
+use crate::GnetError;
+
+/// Nouns considered for each candidate (the subject module's best matches).
+pub const NOUNS_PER_OBJECT: usize = 2;
+/// A longer caption wins only if the listener's probability of the right object rises by this much.
+pub const LONGER_MARGIN: f32 = 0.02;
+/// A relation is said when the pair model gives it at least this probability.
+pub const RELATION_MIN: f32 = 0.5;
+
+/// One caption with how the listener takes it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Caption {
+    pub text: String,
+    /// The listener's distribution over the candidates (softmax of G-Net's logits), in their order.
+    pub interpretation: Vec<f32>,
+}
+
+impl Caption {
+    /// The listener's probability of candidate `i`.
+    pub fn p(&self, i: usize) -> f32 {
+        self.interpretation.get(i).copied().unwrap_or(0.0)
+    }
+}
+
+/// A candidate's captions: the critic's choice, and the plain one said without a critic (colour and
+/// best noun), for comparison.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Captioned {
+    pub critiqued: Caption,
+    pub plain: Caption,
+    /// How many captions the critic weighed.
+    pub considered: usize,
+}
+
+/// The object nouns the captioner may say: (the word spoken, the vector G-Net reads for it).
+pub struct Nouns(Vec<(String, Vec<f32>)>);
+
+impl Nouns {
+    pub fn new(words: &WordVectors) -> Nouns {
+        Nouns(
+            NOUNS
+                .iter()
+                .filter(|n| n.name != "object")
+                .filter_map(|n| {
+                    let spoken = nouns(n.name).into_iter().next()?;
+                    Some((spoken, words.get(n.name)?))
+                })
+                .collect(),
+        )
+    }
+}
+
+fn top_colour(f: &BoxFeatures) -> Option<&'static str> {
+    let (k, v) = f
+        .colour
+        .iter()
+        .enumerate()
+        .fold((0, 0f32), |b, (k, &v)| if v > b.1 { (k, v) } else { b });
+    (v >= COLOUR_MIN_SHARE).then(|| invigorate_vision::colour::NAMES[k])
+}
+
+/// The place word that singles `t` out among `kind` (indices of the same kind, `t` among them).
+fn places(t: usize, kind: &[usize], boxes: &[[f64; 4]]) -> Vec<&'static str> {
+    if kind.len() < 2 {
+        return vec![];
+    }
+    let cx = |k: usize| boxes[k][0] + boxes[k][2];
+    let y2 = |k: usize| boxes[k][3];
+    let extreme = |f: &dyn Fn(usize) -> f64, most: bool| {
+        kind.iter()
+            .copied()
+            .all(|k| k == t || if most { f(k) < f(t) } else { f(k) > f(t) })
+    };
+    let mut out = vec![];
+    if extreme(&cx, false) {
+        out.push("left");
+    }
+    if extreme(&cx, true) {
+        out.push("right");
+    }
+    // Nearest the robot: lowest in the head camera's image.
+    if extreme(&y2, true) {
+        out.push("front");
+    }
+    if extreme(&y2, false) {
+        out.push("back");
+    }
+    if kind.len() == 3 {
+        let mut v = kind.to_vec();
+        v.sort_by(|a, b| cx(*a).total_cmp(&cx(*b)));
+        if v[1] == t {
+            out.push("middle");
+        }
+    }
+    out
+}
+
+/// Everything that could be said of each candidate, simplest first; the first is the plain caption.
+pub fn options(
+    net: &GNet,
+    nouns: &Nouns,
+    candidates: &[&BoxFeatures],
+    image: (u32, u32),
+) -> Result<Vec<Vec<String>>, GnetError> {
+    let n = candidates.len();
+    let vectors: Vec<Vec<f32>> = nouns.0.iter().map(|(_, v)| v.clone()).collect();
+    let affinity = net.noun_affinity(candidates, &vectors)?;
+    // Each candidate's nouns, best first.
+    let ranked: Vec<Vec<usize>> = affinity
+        .iter()
+        .map(|a| {
+            let mut k: Vec<usize> = (0..a.len()).collect();
+            k.sort_by(|x, y| a[*y].total_cmp(&a[*x]).then(x.cmp(y)));
+            k.truncate(NOUNS_PER_OBJECT);
+            k
+        })
+        .collect();
+    let word = |noun: usize| nouns.0[noun].0.as_str();
+    let best = |i: usize| ranked[i].first().map_or("object", |&k| word(k));
+    let boxes: Vec<[f64; 4]> = candidates.iter().map(|c| c.bbox).collect();
+    let rel3 = net.pairs.relations(&boxes, image)?;
+    let mut out = vec![];
+    for t in 0..n {
+        let colour = top_colour(candidates[t]);
+        let mut said: Vec<String> = vec![];
+        let mut push = |s: String| {
+            if !said.contains(&s) {
+                said.push(s);
+            }
+        };
+        let names: Vec<&str> = if ranked[t].is_empty() {
+            vec!["object"]
+        } else {
+            ranked[t].iter().map(|&k| word(k)).collect()
+        };
+        for w in names {
+            let with_colour = match colour {
+                Some(c) => format!("{c} {w}"),
+                None => w.to_string(),
+            };
+            push(format!("the {with_colour}"));
+            push(format!("the {w}"));
+            let kind: Vec<usize> = (0..n).filter(|&k| k == t || best(k) == w).collect();
+            for p in places(t, &kind, &boxes) {
+                push(format!("the {p} {w}"));
+            }
+            for j in (0..n).filter(|&j| j != t) {
+                let [on, under, _] = rel3[t * n + j];
+                for (p, word) in [(on, "on"), (under, "under")] {
+                    if p >= RELATION_MIN {
+                        push(format!("the {w} {word} the {}", best(j)));
+                        push(format!("the {with_colour} {word} the {}", best(j)));
+                    }
+                }
+            }
+        }
+        out.push(said);
+    }
+    Ok(out)
+}
+
+fn softmax(logits: &[f32]) -> Vec<f32> {
+    let m = logits.iter().copied().fold(f32::MIN, f32::max);
+    let e: Vec<f32> = logits.iter().map(|&l| (l - m).exp()).collect();
+    let z: f32 = e.iter().sum();
+    e.into_iter().map(|v| v / z.max(1e-30)).collect()
+}
+
+/// The critic over `options` (one list per candidate, as `options` makes them): every caption
+/// grounded over all the candidates in one pass, the best at singling out its own candidate kept.
+pub fn critique(
+    net: &GNet,
+    words: &WordVectors,
+    candidates: &[&BoxFeatures],
+    image: (u32, u32),
+    options: &[Vec<String>],
+) -> Result<Vec<Captioned>, GnetError> {
+    if options.len() != candidates.len() {
+        return Err(GnetError::Invalid(format!(
+            "captions for {} candidates, {} candidates",
+            options.len(),
+            candidates.len()
+        )));
+    }
+    let texts: Vec<&String> = options.iter().flatten().collect();
+    let queries: Vec<Query> = texts
+        .iter()
+        .map(|t| Query::parse(t, words))
+        .collect::<Result<_, _>>()?;
+    let heard = net.forward_many(&queries, candidates, image)?;
+    let mut at = 0;
+    let mut out = vec![];
+    for (t, opts) in options.iter().enumerate() {
+        let caption = |k: usize| Caption {
+            text: opts[k].clone(),
+            interpretation: softmax(&heard[at + k].0),
+        };
+        let mut best = caption(0);
+        for k in 1..opts.len() {
+            let c = caption(k);
+            let longer = opts[k].split(' ').count() > best.text.split(' ').count();
+            let margin = if longer { LONGER_MARGIN } else { 0.0 };
+            if c.p(t) > best.p(t) + margin {
+                best = c;
+            }
+        }
+        out.push(Captioned {
+            critiqued: best,
+            plain: caption(0),
+            considered: opts.len(),
+        });
+        at += opts.len();
+    }
+    Ok(out)
+}
+
+/// Captions for every candidate, critiqued.
+pub fn captions(
+    net: &GNet,
+    words: &WordVectors,
+    nouns: &Nouns,
+    candidates: &[&BoxFeatures],
+    image: (u32, u32),
+) -> Result<Vec<Captioned>, GnetError> {
+    let opts = options(net, nouns, candidates, image)?;
+    critique(net, words, candidates, image, &opts)
+}
