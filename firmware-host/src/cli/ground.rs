@@ -23,6 +23,11 @@ pub enum GroundCmd {
         #[arg(long, default_value_t = 20)]
         repeats: usize,
     },
+    /// Q-Net's captions of every labelled object, critiqued by G-Net (leave-one-photo-out, or
+    /// --weights-as-is), resolved by an independent listener (the lexical grounder on the labelled
+    /// boxes, true relations) against the plain captions without the critic; CIDEr-D against what
+    /// people said about the same objects.
+    Captions(GnetEvalArgs),
     /// Top-1 accuracy of the lexical grounder (the stand-in G-Net replaced) on the same expressions.
     EvalLexical(EvalArgs),
     /// Observation-model samples for the camera backend: G-Net's leave-one-photo-out (score, truth)
@@ -341,8 +346,89 @@ fn gnet_eval(a: GnetEvalArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+fn caption_eval(a: GnetEvalArgs) -> anyhow::Result<()> {
+    use invigorate_gnet::caption_eval::{caption_results, summarise_captions, CaptionResult};
+    let t0 = std::time::Instant::now();
+    let detector = Detector::load(&a.detector)?;
+    let words = invigorate_gnet::WordVectors::load(&a.words)?;
+    let scenes = invigorate_gnet::data::load(&detector, &a.data, a.weights_as_is.is_none())?;
+    let (how, results): (String, Vec<CaptionResult>) = match &a.weights_as_is {
+        Some(w) => {
+            let net = invigorate_gnet::GNet::load(w)?;
+            let mut r = vec![];
+            for s in &scenes {
+                r.extend(caption_results(&net, &words, s)?);
+            }
+            (format!("weights {} as they are", w.display()), r)
+        }
+        None => {
+            let cfg = invigorate_gnet::TrainConfig {
+                seed: a.seed,
+                ..Default::default()
+            };
+            let per = invigorate_gnet::eval::held_out(
+                &scenes,
+                &words,
+                &cfg,
+                |_| true,
+                |p| eprintln!("  left out {p}"),
+                |net, s| caption_results(net, &words, s),
+            )?;
+            (
+                "leave-one-photo-out (the critic retrained without each photo)".to_string(),
+                per.into_iter().flatten().collect(),
+            )
+        }
+    };
+    let sum = summarise_captions(&results)?;
+    println!("Q-Net captions on {}: {how}\n", a.data.display());
+    println!("| photo | object | class | critiqued | resolved | plain | resolved | people said |");
+    println!("|---|---:|---|---|---|---|---|---|");
+    let yn = |b: bool| if b { "yes" } else { "no" };
+    for r in &results {
+        println!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} |",
+            r.photo,
+            r.object,
+            r.class,
+            r.critiqued,
+            yn(r.critiqued_resolved),
+            r.plain,
+            yn(r.plain_resolved),
+            r.human.join("; ")
+        );
+    }
+    println!(
+        "\n| captions | resolved by the listener | CIDEr-D vs people ({} objects) |",
+        sum.cider_objects
+    );
+    println!("|---|---:|---:|");
+    println!(
+        "| critiqued (Q-Net + critic) | {}/{} ({:.1}%) | {:.3} |",
+        sum.critiqued_resolved,
+        sum.objects,
+        100.0 * sum.critiqued_resolved_rate,
+        sum.cider_d_critiqued
+    );
+    println!(
+        "| plain (colour + best noun, no critic) | {}/{} ({:.1}%) | {:.3} |",
+        sum.plain_resolved,
+        sum.objects,
+        100.0 * sum.plain_resolved_rate,
+        sum.cider_d_plain
+    );
+    println!("\n{:.0} s", t0.elapsed().as_secs_f64());
+    if let Some(path) = &a.json {
+        let json = serde_json::json!({"how": how, "summary": sum, "captions": results});
+        std::fs::write(path, serde_json::to_string_pretty(&json)? + "\n")
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
+}
+
 pub fn run(cmd: GroundCmd) -> anyhow::Result<()> {
     match cmd {
+        GroundCmd::Captions(a) => caption_eval(a),
         GroundCmd::FitModel { eval, out } => {
             let (how, exprs, _) = gnet_results(&eval)?;
             write_observation_model(&eval, &how, &exprs, &out)

@@ -1,12 +1,13 @@
 //! Q-Net: what the robot says about a candidate when it asks ("the blue box under the knife"), and the
 //! paper's critic. For each candidate the captioner lists what could be said of it: the kind (the two
-//! nouns the subject module matches best), its colour, its place among candidates of the same kind,
+//! classes its category head finds likeliest, and the noun the detector's COCO class is called by), its colour, its place among candidates of the same kind,
 //! and what it lies on or under (the pair model). G-Net then listens to every caption over all the
 //! candidates, and the caption that singles its object out best wins, a shorter one unless a longer
 //! one is clearly better. The listener's distribution for the winner is the caption's interpretation
 //! vector: how the person is expected to take it, which the planner's no-pointing questions read.
 
 use invigorate_language::vocabulary::NOUNS;
+use invigorate_vision::nanodet::labels::COCO;
 
 use crate::features::BoxFeatures;
 use crate::generate::{nouns, COLOUR_MIN_SHARE};
@@ -15,7 +16,7 @@ use crate::train::GNet;
 use crate::words::WordVectors;
 use crate::GnetError;
 
-/// Nouns considered for each candidate (the subject module's best matches).
+/// Classes considered for each candidate (the category head's likeliest).
 pub const NOUNS_PER_OBJECT: usize = 2;
 /// A longer caption wins only if the listener's probability of the right object rises by this much.
 pub const LONGER_MARGIN: f32 = 0.02;
@@ -47,22 +48,50 @@ pub struct Captioned {
     pub considered: usize,
 }
 
-/// The object nouns the captioner may say: (the word spoken, the vector G-Net reads for it).
-pub struct Nouns(Vec<(String, Vec<f32>)>);
+/// The COCO classes each vocabulary noun covers, for the detector's hint.
+pub struct Nouns(Vec<(&'static str, &'static [&'static str])>);
+
+/// The detector's class counts as a hint for the caption's noun from this score.
+pub const COCO_HINT_MIN: f32 = 0.3;
 
 impl Nouns {
-    pub fn new(words: &WordVectors) -> Nouns {
+    pub fn new() -> Nouns {
         Nouns(
             NOUNS
                 .iter()
                 .filter(|n| n.name != "object")
-                .filter_map(|n| {
-                    let spoken = nouns(n.name).into_iter().next()?;
-                    Some((spoken, words.get(n.name)?))
-                })
+                .map(|n| (n.name, n.coco))
                 .collect(),
         )
     }
+
+    /// The noun the detector's best COCO class (at `COCO_HINT_MIN` or more) is called by.
+    fn hinted(&self, f: &BoxFeatures) -> Option<&'static str> {
+        let (k, v) = f
+            .coco
+            .iter()
+            .enumerate()
+            .fold((0, 0f32), |b, (k, &v)| if v > b.1 { (k, v) } else { b });
+        let class = COCO.get(k).filter(|_| v >= COCO_HINT_MIN)?;
+        self.0
+            .iter()
+            .find(|(_, coco)| coco.contains(class))
+            .map(|(n, _)| *n)
+    }
+}
+
+impl Default for Nouns {
+    fn default() -> Self {
+        Nouns::new()
+    }
+}
+
+/// The word a caption says for a class ("cup" for cup, "notebook" for notebook).
+fn spoken(class: &str) -> String {
+    nouns(class)
+        .into_iter()
+        .next()
+        .unwrap_or_else(|| class.to_string())
 }
 
 fn top_colour(f: &BoxFeatures) -> Option<&'static str> {
@@ -118,20 +147,24 @@ pub fn options(
     image: (u32, u32),
 ) -> Result<Vec<Vec<String>>, GnetError> {
     let n = candidates.len();
-    let vectors: Vec<Vec<f32>> = nouns.0.iter().map(|(_, v)| v.clone()).collect();
-    let affinity = net.noun_affinity(candidates, &vectors)?;
-    // Each candidate's nouns, best first.
-    let ranked: Vec<Vec<usize>> = affinity
+    // Each candidate's nouns: the category head's best, then the detector's hint.
+    let ranked: Vec<Vec<String>> = candidates
         .iter()
-        .map(|a| {
-            let mut k: Vec<usize> = (0..a.len()).collect();
-            k.sort_by(|x, y| a[*y].total_cmp(&a[*x]).then(x.cmp(y)));
-            k.truncate(NOUNS_PER_OBJECT);
+        .map(|f| {
+            let mut k: Vec<String> = net
+                .category
+                .ranked(f)
+                .into_iter()
+                .take(NOUNS_PER_OBJECT)
+                .map(|(c, _)| spoken(c))
+                .collect();
+            if let Some(h) = nouns.hinted(f).map(spoken).filter(|h| !k.contains(h)) {
+                k.push(h);
+            }
             k
         })
         .collect();
-    let word = |noun: usize| nouns.0[noun].0.as_str();
-    let best = |i: usize| ranked[i].first().map_or("object", |&k| word(k));
+    let best = |i: usize| ranked[i].first().map_or("object", String::as_str);
     let boxes: Vec<[f64; 4]> = candidates.iter().map(|c| c.bbox).collect();
     let rel3 = net.pairs.relations(&boxes, image)?;
     let mut out = vec![];
@@ -146,7 +179,7 @@ pub fn options(
         let names: Vec<&str> = if ranked[t].is_empty() {
             vec!["object"]
         } else {
-            ranked[t].iter().map(|&k| word(k)).collect()
+            ranked[t].iter().map(String::as_str).collect()
         };
         for w in names {
             let with_colour = match colour {

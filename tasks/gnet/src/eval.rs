@@ -152,21 +152,48 @@ pub fn leave_one_out(
     words: &WordVectors,
     cfg: &TrainConfig,
     every_photo: bool,
-    mut progress: impl FnMut(&str),
+    progress: impl FnMut(&str),
 ) -> Result<(Vec<ExpressionResult>, Vec<CandidateResult>), GnetError> {
+    let per_photo = held_out(
+        scenes,
+        words,
+        cfg,
+        |s| every_photo || !s.expressions.is_empty(),
+        progress,
+        |net, s| {
+            Ok((
+                expression_results(net, s, words, every_photo)?,
+                candidate_result(net, s),
+            ))
+        },
+    )?;
     let (mut exprs, mut cands) = (vec![], vec![]);
-    for s in scenes.iter().filter(|s| !s.mirrored) {
-        if !every_photo && s.expressions.is_empty() {
-            continue;
-        }
+    for (e, c) in per_photo {
+        exprs.extend(e);
+        cands.push(c);
+    }
+    Ok((exprs, cands))
+}
+
+/// For each photo `which` picks (its mirror image never a photo of its own), `test` on it with a
+/// network trained on all the other photos (and their mirror images).
+pub fn held_out<T>(
+    scenes: &[Scene],
+    words: &WordVectors,
+    cfg: &TrainConfig,
+    which: impl Fn(&Scene) -> bool,
+    mut progress: impl FnMut(&str),
+    mut test: impl FnMut(&GNet, &Scene) -> Result<T, GnetError>,
+) -> Result<Vec<T>, GnetError> {
+    let mut out = vec![];
+    for s in scenes.iter().filter(|s| !s.mirrored && which(s)) {
         // The photo and its mirror image both stay out.
         let train: Vec<&Scene> = scenes.iter().filter(|t| t.name != s.name).collect();
         let net = GNet::train(&train, words, cfg)?;
-        exprs.extend(expression_results(&net, s, words, every_photo)?);
-        cands.push(candidate_result(&net, s));
+        out.push(test(&net, s)?);
         progress(&s.name);
     }
-    Ok((exprs, cands))
+    Ok(out)
 }
 
 #[derive(Clone, Debug, Default, Serialize)]

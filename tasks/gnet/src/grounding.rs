@@ -27,7 +27,7 @@ pub struct Seen {
 
 impl Grounding {
     pub fn new(net: GNet, words: WordVectors) -> Grounding {
-        let nouns = Nouns::new(&words);
+        let nouns = Nouns::new();
         Grounding { net, words, nouns }
     }
 

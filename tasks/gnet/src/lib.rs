@@ -4,6 +4,8 @@
 //! any word through GloVe vectors (a registry package's, converted by tools/weights/convert_glove.py).
 
 pub mod caption;
+pub mod caption_eval;
+pub mod category;
 pub mod data;
 pub mod eval;
 pub mod features;

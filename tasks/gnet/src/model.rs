@@ -256,14 +256,6 @@ pub fn forward(
     Ok((logits, score?))
 }
 
-/// The subject module's cosine between each row of `visual` (standardised) and each row of `nouns`
-/// (word vectors): `[rows, nouns]`.
-pub fn noun_affinity(w: &Weights, visual: &Tensor, nouns: &Tensor) -> candle_core::Result<Tensor> {
-    let e = normalise(&visual.matmul(&w.wv)?)?;
-    let u = normalise(&nouns.matmul(&w.wn)?)?;
-    e.matmul(&u.t()?)
-}
-
 /// The training loss: cross-entropy of the positive set against all candidates (MAttNet's ranking,
 /// several right answers allowed), plus half the binary cross-entropy of the scores (calibration).
 pub fn loss(

@@ -8,6 +8,7 @@ use candle_core::{Device, Tensor};
 use invigorate_vision::pool::iou;
 use serde::{Deserialize, Serialize};
 
+use crate::category::Category;
 use crate::data::Scene;
 use crate::features::{BoxFeatures, Standardise, COLOURS};
 use crate::generate::generate;
@@ -63,6 +64,8 @@ pub struct GNet {
     pub weights: Weights,
     pub objectness: Objectness,
     pub pairs: PairModel,
+    /// Q-Net's category head (the kind a caption names).
+    pub category: Category,
 }
 
 /// One query over one candidate set, with the right answers.
@@ -81,6 +84,7 @@ impl GNet {
     ) -> Result<GNet, GnetError> {
         let objectness = Objectness::train(scenes, cfg.seed)?;
         let pairs = PairModel::train(scenes, cfg.seed)?;
+        let category = Category::train(scenes, cfg.seed)?;
         // The box table: every labelled box, then every proposal, of every scene.
         let mut table: Vec<&BoxFeatures> = vec![];
         let mut examples = vec![];
@@ -181,6 +185,7 @@ impl GNet {
             weights,
             objectness,
             pairs,
+            category,
         })
     }
 
@@ -240,25 +245,6 @@ impl GNet {
             .collect())
     }
 
-    /// How well each candidate matches each noun in the subject module: `[candidate][noun]`, the
-    /// cosine of their projections (in [-1, 1]). `nouns`: unit word vectors.
-    pub fn noun_affinity(
-        &self,
-        candidates: &[&BoxFeatures],
-        nouns: &[Vec<f32>],
-    ) -> Result<Vec<Vec<f32>>, GnetError> {
-        if candidates.is_empty() || nouns.is_empty() {
-            return Ok(candidates.iter().map(|_| vec![]).collect());
-        }
-        let (visual, _) = box_table(&self.standardise, candidates)?;
-        let a = model::noun_affinity(&self.weights, &visual, &nn::matrix(nouns)?)?;
-        let a = nn::flat(&a)?;
-        Ok(a.chunks(nouns.len())
-            .take(candidates.len())
-            .map(<[f32]>::to_vec)
-            .collect())
-    }
-
     /// Every tensor, named, and the metadata, for the weights file.
     pub fn to_safetensors(
         &self,
@@ -298,7 +284,21 @@ impl GNet {
         ] {
             t.push((format!("pairs.{n}"), nn::vector(v)?));
         }
+        t.push(("category.w".into(), nn::vector(&self.category.w)?));
+        t.push(("category.b".into(), nn::vector(&self.category.b)?));
+        t.push((
+            "category.std_mean".into(),
+            nn::vector(&self.category.standardise.mean)?,
+        ));
+        t.push((
+            "category.std_scale".into(),
+            nn::vector(&self.category.standardise.scale)?,
+        ));
         let mut meta: HashMap<String, String> = extra.into_iter().collect();
+        meta.insert(
+            "category_classes".into(),
+            serde_json::to_string(&self.category.classes).unwrap_or_default(),
+        );
         meta.insert(
             "config".into(),
             serde_json::to_string(&self.config).unwrap_or_default(),
@@ -336,7 +336,7 @@ impl GNet {
             )
         };
         let json = |k: &str| meta.get(k).cloned().unwrap_or_default();
-        Ok(GNet {
+        let net = GNet {
             config: serde_json::from_str(&json("config"))
                 .map_err(|e| GnetError::Invalid(format!("metadata 'config': {e}")))?,
             counts: serde_json::from_str(&json("counts"))
@@ -361,7 +361,19 @@ impl GNet {
                 w2: get("pairs.w2")?,
                 b2: get("pairs.b2")?,
             },
-        })
+            category: Category {
+                classes: serde_json::from_str(&json("category_classes"))
+                    .map_err(|e| GnetError::Invalid(format!("metadata 'category_classes': {e}")))?,
+                standardise: Standardise {
+                    mean: get("category.std_mean")?,
+                    scale: get("category.std_scale")?,
+                },
+                w: get("category.w")?,
+                b: get("category.b")?,
+            },
+        };
+        net.category.check()?;
+        Ok(net)
     }
 }
 

@@ -109,6 +109,7 @@ fn training_twice_with_one_seed_gives_identical_weights() {
     }
     assert_eq!(a.objectness.w, b.objectness.w);
     assert_eq!(a.pairs.w1, b.pairs.w1);
+    assert_eq!(a.category, b.category);
     let c = GNet::train(&refs, &w, &TrainConfig { seed: 2, ..quick() }).unwrap();
     let (x, y) = (
         a.weights
@@ -217,6 +218,7 @@ fn the_weights_file_gives_back_the_same_scores() {
     let back = GNet::load(&path).unwrap();
     assert_eq!(back.config, net.config);
     assert_eq!(back.counts, net.counts);
+    assert_eq!(back.category, net.category);
     let s = scene(70);
     let cands: Vec<&BoxFeatures> = s.objects.iter().map(|o| &o.feat).collect();
     let q = Query::parse("the red box under the knife", &w).unwrap();
@@ -228,4 +230,70 @@ fn the_weights_file_gives_back_the_same_scores() {
     let e = GNet::load(&path).err().unwrap().to_string();
     assert!(e.contains("gnet.safetensors"), "{e}");
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Q-Net on scenes it never saw: every caption's interpretation is a distribution over the
+/// candidates, the critic's caption names the object's kind and is heard as its own object, the
+/// captions do not depend on the candidates' order, and where two cups differ only in colour the
+/// critic says the colour.
+#[test]
+fn the_critic_picks_the_caption_that_singles_out_its_object() {
+    use invigorate_gnet::caption::{captions, critique, Nouns};
+    let w = words();
+    let train: Vec<Scene> = (0..8).map(scene).collect();
+    let refs: Vec<&Scene> = train.iter().collect();
+    let net = GNet::train(&refs, &w, &quick()).unwrap();
+    let nouns = Nouns::new();
+    let (mut named, mut heard_right, mut objects) = (0, 0, 0);
+    for seed in 50..56 {
+        let s = scene(seed);
+        let cands: Vec<&BoxFeatures> = s.objects.iter().map(|o| &o.feat).collect();
+        let c = captions(&net, &w, &nouns, &cands, s.size).unwrap();
+        assert_eq!(c.len(), cands.len());
+        for (i, (o, c)) in s.objects.iter().zip(&c).enumerate() {
+            let sum: f32 = c.critiqued.interpretation.iter().sum();
+            assert!((sum - 1.0).abs() < 1e-4, "{sum}");
+            assert_eq!(c.critiqued.interpretation.len(), cands.len());
+            assert!(c.considered >= 2, "{c:?}");
+            objects += 1;
+            named += usize::from(c.critiqued.text.split(' ').any(|t| t == o.class));
+            let best = (0..cands.len())
+                .max_by(|a, b| c.critiqued.p(*a).total_cmp(&c.critiqued.p(*b)))
+                .unwrap();
+            heard_right += usize::from(best == i);
+        }
+        let rev: Vec<&BoxFeatures> = cands.iter().rev().copied().collect();
+        let r = captions(&net, &w, &nouns, &rev, s.size).unwrap();
+        let forward: Vec<&str> = c.iter().map(|c| c.critiqued.text.as_str()).collect();
+        let backward: Vec<&str> = r.iter().rev().map(|c| c.critiqued.text.as_str()).collect();
+        assert_eq!(forward, backward);
+    }
+    assert!(
+        named as f64 >= 0.8 * objects as f64,
+        "{named} of {objects} name the kind"
+    );
+    assert!(
+        heard_right as f64 >= 0.9 * objects as f64,
+        "{heard_right} of {objects}"
+    );
+
+    // Two cups that differ only in colour (one red-ish, one of another colour), and a knife.
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let a = object(0, 3, [40.0, 200.0, 130.0, 280.0], &mut rng);
+    let b = object(0, 7, [300.0, 200.0, 390.0, 280.0], &mut rng);
+    let k = object(3, 5, [500.0, 100.0, 590.0, 180.0], &mut rng);
+    let cands = [&a, &b, &k];
+    let colour = |i: usize| invigorate_vision::colour::NAMES[i];
+    let options = vec![
+        vec!["the cup".to_string(), format!("the {} cup", colour(3))],
+        vec!["the cup".to_string(), format!("the {} cup", colour(7))],
+        vec!["the knife".to_string()],
+    ];
+    let c = critique(&net, &w, &cands, (640, 480), &options).unwrap();
+    assert_eq!(c[0].critiqued.text, format!("the {} cup", colour(3)));
+    assert_eq!(c[1].critiqued.text, format!("the {} cup", colour(7)));
+    // "the cup" leaves the person guessing between the two; the colour settles it.
+    assert!(c[0].plain.p(0) < 0.7 && c[0].critiqued.p(0) > 0.8, "{c:?}");
+    assert_eq!(c[2].considered, 1);
+    assert!(critique(&net, &w, &cands, (640, 480), &options[..2]).is_err());
 }

@@ -1,0 +1,126 @@
+//! Q-Net's category head: which kind of object a box shows, among the classes of the labelled
+//! training objects (softmax regression on the box's features). It names the kind in the robot's
+//! captions; grounding never reads it (G-Net matches boxes with any noun through word vectors).
+
+use candle_core::{Device, Tensor};
+use invigorate_vision::pool::iou;
+use serde::{Deserialize, Serialize};
+
+use crate::data::Scene;
+use crate::features::{BoxFeatures, Standardise};
+use crate::nn::{self, Init, Params};
+use crate::GnetError;
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Category {
+    /// The class names, sorted; the order of the outputs.
+    pub classes: Vec<String>,
+    pub standardise: Standardise,
+    /// `[inputs, classes]`, row-major.
+    pub w: Vec<f32>,
+    pub b: Vec<f32>,
+}
+
+impl Category {
+    /// Trained on every labelled box of `scenes` and every proposal covering one (IoU >= 0.5).
+    pub fn train(scenes: &[&Scene], seed: u64) -> Result<Category, GnetError> {
+        let mut classes: Vec<String> = scenes
+            .iter()
+            .flat_map(|s| s.objects.iter().map(|o| o.class.clone()))
+            .collect();
+        classes.sort();
+        classes.dedup();
+        if classes.is_empty() {
+            return Err(GnetError::Invalid(
+                "no labelled objects to train the category head on".into(),
+            ));
+        }
+        let (mut xs, mut ys) = (vec![], vec![]);
+        for s in scenes {
+            for o in &s.objects {
+                let k = classes.iter().position(|c| *c == o.class).unwrap_or(0);
+                xs.push(o.feat.visual());
+                ys.push(k);
+                for p in &s.proposals {
+                    if iou(&p.feat.bbox, &o.feat.bbox) >= 0.5 {
+                        xs.push(p.feat.visual());
+                        ys.push(k);
+                    }
+                }
+            }
+        }
+        let standardise = Standardise::fit(&xs);
+        let rows: Vec<Vec<f32>> = xs.iter().map(|x| standardise.apply(x)).collect();
+        let (n, d, c) = (rows.len(), rows[0].len(), classes.len());
+        let x = nn::matrix(&rows)?;
+        let mut onehot = vec![0f32; n * c];
+        for (i, &k) in ys.iter().enumerate() {
+            onehot[i * c + k] = 1.0;
+        }
+        let y = Tensor::from_vec(onehot, (n, c), &Device::Cpu)?;
+        let mut rng = nn::rng(seed);
+        let mut p = Params::default();
+        let w = p.add("w", &[d, c], Init::Uniform(0.01), &mut rng)?;
+        let b = p.add("b", &[c], Init::Fill(0.0), &mut rng)?;
+        nn::fit(&p, 300, 0.01, 0.0, || {
+            let z = x.matmul(&w)?.broadcast_add(&b)?;
+            let ce = (candle_nn::ops::log_softmax(&z, candle_core::D::Minus1)? * &y)?
+                .sum_all()?
+                .neg()?
+                / n as f64;
+            ce? + (w.sqr()?.sum_all()? * 0.01)?
+        })?;
+        Ok(Category {
+            classes,
+            standardise,
+            w: nn::flat(&w)?,
+            b: nn::flat(&b)?,
+        })
+    }
+
+    /// The shapes agree (a weights file read back).
+    pub fn check(&self) -> Result<(), GnetError> {
+        let (d, c) = (self.standardise.mean.len(), self.classes.len());
+        if c == 0 || self.w.len() != d * c || self.b.len() != c || self.standardise.scale.len() != d
+        {
+            return Err(GnetError::Invalid(format!(
+                "category head: {} classes, {} weights and {} biases for {d} inputs",
+                c,
+                self.w.len(),
+                self.b.len()
+            )));
+        }
+        Ok(())
+    }
+
+    /// P(class) of one box, in the order of `classes`.
+    pub fn probabilities(&self, f: &BoxFeatures) -> Vec<f32> {
+        let x = self.standardise.apply(&f.visual());
+        let c = self.classes.len();
+        let z: Vec<f32> = (0..c)
+            .map(|k| {
+                x.iter()
+                    .enumerate()
+                    .map(|(i, v)| v * self.w.get(i * c + k).copied().unwrap_or(0.0))
+                    .sum::<f32>()
+                    + self.b[k]
+            })
+            .collect();
+        let m = z.iter().copied().fold(f32::MIN, f32::max);
+        let e: Vec<f32> = z.iter().map(|v| (v - m).exp()).collect();
+        let s: f32 = e.iter().sum();
+        e.into_iter().map(|v| v / s).collect()
+    }
+
+    /// The classes of one box, most likely first, with their probabilities.
+    pub fn ranked(&self, f: &BoxFeatures) -> Vec<(&str, f32)> {
+        let mut r: Vec<(&str, f32)> = self
+            .classes
+            .iter()
+            .map(String::as_str)
+            .zip(self.probabilities(f))
+            .collect();
+        r.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(b.0)));
+        r
+    }
+}
