@@ -1364,6 +1364,69 @@ async fn a_yes_said_before_the_question_is_dropped_and_the_answer_after_it_count
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn it_isnt_here_ends_the_episode_with_the_robot_saying_so_and_nothing_grasped() {
+    // The person answers the first question with "It isn't here." (a peer speaks for them).
+    let person = listening_peer(17557).await;
+    let monitor = person
+        .declare_subscriber(format!("{}/**", keys::MONITOR_PREFIX))
+        .await
+        .unwrap();
+    let mut spec = DemoSpec::new(ASKING_SEED, 17556, log("not-here")).unwrap();
+    spec.faults.mute_human = true;
+    spec.config.zenoh.connect = vec!["tcp/127.0.0.1:17557".into()];
+    let ns = spec.config.zenoh.bridge_namespace.clone();
+    let said = person
+        .declare_subscriber(keys::ros_key(ros1::STRING, &ns, keys::SAY))
+        .await
+        .unwrap();
+    let episode = tokio::spawn(demo_episode(spec));
+    let answer_key = keys::ros_key(ros1::STRING, &ns, keys::ANSWER);
+    loop {
+        let s = tokio::time::timeout(Duration::from_secs(60), monitor.recv_async())
+            .await
+            .unwrap()
+            .unwrap();
+        if let Ok(invigorate_msg::MonitorEvent::Question { .. }) =
+            serde_json::from_slice(&s.payload().to_bytes())
+        {
+            person
+                .put(&answer_key, ros1::encode_string("It isn't here."))
+                .await
+                .unwrap();
+            break;
+        }
+    }
+    let (report, _, _) = episode.await.unwrap().unwrap();
+    assert_eq!(report.end, EpisodeEnd::NotHere);
+    // The robot said so, after its question.
+    let mut spoken = vec![];
+    while let Ok(Some(s)) = said.try_recv() {
+        spoken.push(ros1::decode_string(&s.payload().to_bytes()).unwrap());
+    }
+    person.close().await.unwrap();
+    assert_eq!(
+        spoken.last().map(String::as_str),
+        Some(invigorate::appliance::NOT_HERE),
+        "{spoken:?}"
+    );
+    // The answer was the last input: no grasp, no motion for it afterwards.
+    let last = report.steps.last().unwrap();
+    assert!(matches!(
+        last.input,
+        invigorate::appliance::planning::PlanInput::Answer { .. }
+    ));
+    assert_eq!(
+        last.output.heard,
+        Some(invigorate::appliance::planning::Heard::NotHere)
+    );
+    let events = record::read_events(&report.log).unwrap();
+    assert!(
+        events.contains(&"  the person says it is not on the table".to_string()),
+        "{events:?}"
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_shutdown_during_a_motion_cancels_it_within_a_second_and_closes_the_log() {
     // The arm takes the goal and never finishes; SIGINT arrives 200 ms into the motion.
     let watcher = listening_peer(17528).await;

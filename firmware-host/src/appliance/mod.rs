@@ -117,6 +117,8 @@ pub enum EpisodeEnd {
     GaveUp,
     /// The camera shows no object on the table: said, and nothing moved for it.
     NothingSeen,
+    /// The person said the object is not on the table: said back, nothing more moved for it.
+    NotHere,
     StepLimit,
     /// Stopped safely: the reason (a controller timeout, no percept, a silent person, shutdown).
     SafeStop(String),
@@ -219,10 +221,12 @@ pub struct StepTiming {
 /// The perceive task's requests: one receiver that every incarnation of the task reads in turn.
 pub(crate) type Requests = Arc<tokio::sync::Mutex<mpsc::Receiver<PerceiveRequest>>>;
 
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub(crate) struct PerceiveRequest {
     after_ns: u64,
     step: u64,
+    /// The person's descriptions since the request, in order (grounded with it).
+    descriptions: Vec<String>,
 }
 
 /// The newest frame valid at or after `after_ns` (waiting for one; `valid_from` None: a frame that
@@ -290,6 +294,7 @@ pub(crate) async fn camera_perceive_task(
             let mut p = perception
                 .take()
                 .expect("perception is put back after each frame");
+            p.describe(&req.descriptions);
             let motion = motion.clone();
             let (p, result) = tokio::task::spawn_blocking(move || {
                 let r = raw
@@ -726,8 +731,9 @@ pub async fn run_episode(
         let request = PerceiveRequest {
             after_ns,
             step: step_no,
+            descriptions: planning.descriptions.clone(),
         };
-        if req_tx.send(request).await.is_err() {
+        if req_tx.send(request.clone()).await.is_err() {
             break 'episode EpisodeEnd::SafeStop(format!("{perceive_id} task gone"));
         }
         let Perceived {
@@ -772,7 +778,7 @@ pub async fn run_episode(
                         break 'episode EpisodeEnd::SafeStop(why);
                     }
                     // The request the failed incarnation took is asked again.
-                    if h.task() == perceive_id && req_tx.send(request).await.is_err() {
+                    if h.task() == perceive_id && req_tx.send(request.clone()).await.is_err() {
                         break 'episode EpisodeEnd::SafeStop(format!("{perceive_id} task gone"));
                     }
                 }
@@ -1128,6 +1134,18 @@ pub async fn run_episode(
                     };
                     let _ = rec.step(clock.now_ns(), &record);
                     steps.push(record.clone());
+                    match &record.output.heard {
+                        Some(planning::Heard::NotHere) => {
+                            log_line(&mut rec, "  the person says it is not on the table".into());
+                            say(NOT_HERE.into()).await?;
+                            break 'episode EpisodeEnd::NotHere;
+                        }
+                        Some(planning::Heard::Description(d)) => log_line(
+                            &mut rec,
+                            format!("  description: \"{d}\" (grounded with the request from the next percept)"),
+                        ),
+                        None => {}
+                    }
                     if record.output.decision.is_none() {
                         if let Some(r) = &record.output.rejected {
                             log_line(&mut rec, format!("  rejected: {r}"));
@@ -1238,6 +1256,8 @@ pub async fn run_episode(
 
 /// What the robot says when the camera shows no object.
 pub const NOTHING_SEEN: &str = "I don't see anything on the table.";
+/// Said when the person says the object is not on the table.
+pub const NOT_HERE: &str = "All right: it is not on the table, so I will stop looking.";
 
 /// One step of a deterministic task (plan, act). A panic is the reason the episode stops: run again
 /// on the same input it would fail again, so it is not restarted.

@@ -8,7 +8,7 @@ use invigorate_planner::{
 };
 use serde::{Deserialize, Serialize};
 
-use super::answer::parse_answer;
+use super::answer::{parse_reply, Reply};
 use crate::runtime::{Context, Recorded, Task, TaskKind};
 
 /// Everything that reaches the planning task, in the order it arrived.
@@ -29,6 +29,17 @@ pub struct PlanOutput {
     pub decision: Option<Decision>,
     /// A rejected input (unknown answer word, contradiction): reported, belief unchanged.
     pub rejected: Option<String>,
+    /// A reply that was no yes or no: a description to ground on the next percept, or "it isn't
+    /// here" (the episode ends).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub heard: Option<Heard>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum Heard {
+    Description(String),
+    NotHere,
 }
 
 /// One planning step as recorded on `/invigorate/plan`: the input and the plan task's output.
@@ -40,7 +51,10 @@ pub struct PlanningTask {
     cfg: PlannerConfig,
     model: ObservationModel,
     pub state: PlanningState,
+    /// What the person asked for, with every later description appended (for the log).
     pub expression: String,
+    /// The person's descriptions after the request, in order: perception folds them into it.
+    pub descriptions: Vec<String>,
 }
 
 impl PlanningTask {
@@ -56,6 +70,7 @@ impl PlanningTask {
             model,
             state: PlanningState::new(policy, seed),
             expression: expression.to_string(),
+            descriptions: vec![],
         }
     }
 
@@ -74,8 +89,14 @@ impl PlanningTask {
         }
     }
 
+    fn describe(&mut self, d: &str) {
+        self.expression = format!("{}, {d}", self.expression);
+        self.descriptions.push(d.to_string());
+    }
+
     /// Applies one input; returns the next decision, if the input calls for one.
     pub fn on_input(&mut self, input: &PlanInput) -> StepRecord {
+        let mut heard = None;
         let (decision, rejected) = match input {
             PlanInput::Percept { observation } => match self.state.observe(
                 &self.cfg,
@@ -86,13 +107,25 @@ impl PlanningTask {
                 Ok(()) => self.decide(),
                 Err(e) => (None, Some(e.to_string())),
             },
-            PlanInput::Answer { question, text } => match parse_answer(text) {
+            PlanInput::Answer { question, text } => match parse_reply(text) {
                 Err(e) => {
                     // Asked and not understood: it still spent a question.
                     self.state.questions_asked += 1;
                     (None, Some(e))
                 }
-                Ok((response, extra)) => {
+                Ok(Reply::NotHere) => {
+                    self.state.questions_asked += 1;
+                    heard = Some(Heard::NotHere);
+                    (None, None)
+                }
+                Ok(Reply::Describes(d)) => {
+                    // No yes or no: nothing for the belief until the description is grounded.
+                    self.state.questions_asked += 1;
+                    self.describe(&d);
+                    heard = Some(Heard::Description(d));
+                    (None, None)
+                }
+                Ok(Reply::YesNo(response, extra)) => {
                     let a = Answer {
                         question: question.clone(),
                         response,
@@ -101,7 +134,8 @@ impl PlanningTask {
                     match self.state.answer(&self.cfg, &a) {
                         Ok(reground) => {
                             if let Some(r) = reground {
-                                self.expression = format!("{}, {r}", self.expression);
+                                self.describe(&r);
+                                heard = Some(Heard::Description(r));
                             }
                             self.decide()
                         }
@@ -118,7 +152,11 @@ impl PlanningTask {
         };
         StepRecord {
             input: input.clone(),
-            output: PlanOutput { decision, rejected },
+            output: PlanOutput {
+                decision,
+                rejected,
+                heard,
+            },
         }
     }
 }

@@ -251,7 +251,10 @@ pub struct RealPerception {
     pool: ObjectPool,
     grounder: LexicalGrounder,
     gnet: Option<Arc<invigorate_gnet::Grounding>>,
+    /// What the person asked for, and with their later descriptions folded in.
+    base: Expression,
     expression: Expression,
+    descriptions: Vec<String>,
     /// Milliseconds of the last `observe`: detect + track, then relate + ground + grasp points.
     pub last_ms: [f64; 2],
 }
@@ -292,9 +295,32 @@ impl RealPerception {
             pool: ObjectPool::starting_at(Default::default(), first_id),
             grounder: LexicalGrounder::new(&COCO),
             gnet,
+            base: expression.clone(),
             expression,
+            descriptions: vec![],
             last_ms: [0.0; 2],
         }
+    }
+
+    /// Folds the person's later descriptions into the request ("the box", then "the blue one"); a
+    /// description that names nothing leaves it as it was.
+    pub fn describe(&mut self, descriptions: &[String]) {
+        if descriptions == self.descriptions.as_slice() {
+            return;
+        }
+        self.descriptions = descriptions.to_vec();
+        self.expression = descriptions
+            .iter()
+            .filter_map(|d| match &self.gnet {
+                Some(g) => g.parse(d).ok(),
+                None => Expression::parse_lenient(d, &|_| None).ok(),
+            })
+            .fold(self.base.clone(), |e, d| e.merged(&d));
+    }
+
+    /// What the networks ground now: the request with every description folded in.
+    pub fn expression(&self) -> &Expression {
+        &self.expression
     }
 
     /// The id the next new track gets.
@@ -449,6 +475,33 @@ mod tests {
             width: w,
             points: vec![[0.0, 0.0, 1.0]; (w * h) as usize],
         }
+    }
+
+    #[test]
+    fn a_later_description_is_grounded_with_the_request() {
+        let w = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../weights");
+        let detector = Arc::new(Detector::load(&w.join("nanodet-coco.safetensors")).unwrap());
+        let e = Expression::parse("the box under the knife").unwrap();
+        let mut p = RealPerception::new(detector, None, e.clone(), 1);
+        p.describe(&["the blue one".to_string()]);
+        let now = p.expression();
+        assert_eq!(
+            (now.subject.noun.as_str(), now.subject.colours.clone()),
+            ("box", vec!["blue".to_string()])
+        );
+        assert_eq!(
+            now.relation.as_ref().map(|r| r.1.noun.as_str()),
+            Some("knife")
+        );
+        // A second one folds in after the first; words that name nothing change nothing.
+        p.describe(&["the blue one".into(), "on the left".into(), "hmm".into()]);
+        assert_eq!(
+            p.expression().subject.location,
+            Some(invigorate_language::Location::Left)
+        );
+        assert_eq!(p.expression().subject.colours, vec!["blue".to_string()]);
+        p.describe(&[]);
+        assert_eq!(p.expression(), &e);
     }
 
     #[test]

@@ -30,6 +30,9 @@ pub struct PerceiveOrder {
     pub expression: String,
     /// Only a frame valid at or after this time (epoch ns) counts.
     pub after_ns: u64,
+    /// The person's descriptions since the request, in order.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub descriptions: Vec<String>,
 }
 
 /// Waits (bounded) for the served task's liveliness token.
@@ -76,7 +79,12 @@ pub(crate) async fn perceive_proxy(
                     seq: r.step,
                     stamp_ns: r.after_ns,
                     source: "plan".into(),
-                    body: PerceiveOrder { episode_seed, expression: expression.clone(), after_ns: r.after_ns },
+                    body: PerceiveOrder {
+                        episode_seed,
+                        expression: expression.clone(),
+                        after_ns: r.after_ns,
+                        descriptions: r.descriptions.clone(),
+                    },
                 };
                 let bytes = serde_json::to_vec(&order).expect("json");
                 if let Err(e) = session.put(keys::graph_edge(&task, "in"), bytes).await {
@@ -174,7 +182,11 @@ pub async fn serve_perceive(
                         }
                     }
                 }
-                let req = PerceiveRequest { after_ns: order.body.after_ns, step: order.seq };
+                let req = PerceiveRequest {
+                    after_ns: order.body.after_ns,
+                    step: order.seq,
+                    descriptions: order.body.descriptions.clone(),
+                };
                 let p = pipeline.as_ref().expect("started");
                 if p.requests.send(req).await.is_err() {
                     eprintln!("serve {task}: perception is gone; starting again with the next request");

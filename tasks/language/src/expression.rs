@@ -139,6 +139,37 @@ fn relation_at(w: &[&str], i: usize) -> Option<(Relation, usize)> {
 }
 
 impl Expression {
+    /// The request with a later description of the same object folded in ("the cup", then "the red
+    /// one"): what the later one says of the subject (noun, colours, place) and its relation replace
+    /// the earlier's, what it leaves unsaid stays. Unknown words of both count.
+    pub fn merged(&self, later: &Expression) -> Expression {
+        let (a, b) = (&self.subject, &later.subject);
+        let subject = Phrase {
+            noun: if b.noun == "object" {
+                a.noun.clone()
+            } else {
+                b.noun.clone()
+            },
+            colours: if b.colours.is_empty() {
+                a.colours.clone()
+            } else {
+                b.colours.clone()
+            },
+            location: b.location.or(a.location),
+        };
+        let mut unknown = self.unknown.clone();
+        unknown.extend(later.unknown.iter().cloned());
+        let mut resolved = self.resolved.clone();
+        resolved.extend(later.resolved.iter().cloned());
+        Expression {
+            text: format!("{}, {}", self.text, later.text),
+            subject,
+            relation: later.relation.clone().or_else(|| self.relation.clone()),
+            resolved,
+            unknown,
+        }
+    }
+
     /// Parses what the person said. A word that is neither an object, a colour, a place, a relation
     /// nor a filler is an error naming it: better to ask again than to ground half a sentence.
     pub fn parse(text: &str) -> Result<Expression, LanguageError> {
@@ -316,6 +347,32 @@ fn phrase(words: &[&str], text: &str, unknown: &mut Unknown) -> Result<Phrase, L
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_later_description_folds_into_the_request() {
+        let first = Expression::parse("the box under the knife").unwrap();
+        // "the blue one": the colour joins; the noun and the relation stay.
+        let m = first.merged(&Expression::parse("the blue one").unwrap());
+        assert_eq!(m.subject.noun, "box");
+        assert_eq!(m.subject.colours, vec!["blue"]);
+        assert_eq!(
+            m.relation.as_ref().map(|r| (r.0, r.1.noun.as_str())),
+            Some((Relation::Under, "knife"))
+        );
+        // A new place and relation replace the old; a new noun too.
+        let m = m.merged(&Expression::parse("the cup on the left next to the bottle").unwrap());
+        assert_eq!(m.subject.noun, "cup");
+        assert_eq!(m.subject.colours, vec!["blue"]);
+        assert_eq!(m.subject.location, Some(Location::Left));
+        assert_eq!(
+            m.relation.as_ref().map(|r| (r.0, r.1.noun.as_str())),
+            Some((Relation::Near, "bottle"))
+        );
+        assert_eq!(
+            m.text,
+            "the box under the knife, the blue one, the cup on the left next to the bottle"
+        );
+    }
 
     #[test]
     fn the_papers_examples_parse() {
