@@ -7,5 +7,6 @@ pub mod boot;
 pub mod defaults;
 pub mod ground_eval;
 pub mod monitor_feed;
+pub mod photo_bench;
 pub mod runtime;
 pub mod standin;

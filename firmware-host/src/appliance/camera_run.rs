@@ -27,6 +27,9 @@ pub struct CameraRun {
     pub probe: Option<tokio::sync::mpsc::UnboundedSender<super::StepTiming>>,
     /// See `EpisodeSetup::monitor_linger`.
     pub monitor_linger: std::time::Duration,
+    /// Observation-model samples (the JSON of config/observation-model-camera.json) instead of the
+    /// built-in ones (`bench --photos` leaves the episode's photo out of them).
+    pub observation_model_json: Option<String>,
 }
 
 impl CameraRun {
@@ -50,11 +53,19 @@ impl CameraRun {
             networks: vec![],
             probe: None,
             monitor_linger: std::time::Duration::ZERO,
+            observation_model_json: None,
         }
     }
 
     pub async fn run(self, session: zenoh::Session) -> anyhow::Result<EpisodeReport> {
-        let world = defaults::camera_world()?;
+        let mut world = defaults::camera_world()?;
+        let model_json = match self.observation_model_json {
+            Some(json) => {
+                world.model = invigorate_planner::ObservationModel::from_json(&json)?;
+                json
+            }
+            None => defaults::OBSERVATION_MODEL_CAMERA_JSON.to_string(),
+        };
         let setup = EpisodeSetup {
             seed: self.seed,
             policy: self.policy,
@@ -63,7 +74,7 @@ impl CameraRun {
             model: world.model,
             motion: Arc::new(invigorate_motion::default_planner()),
             config: self.config,
-            observation_model_json: defaults::OBSERVATION_MODEL_CAMERA_JSON.to_string(),
+            observation_model_json: model_json,
             panics: Default::default(),
             print: self.print,
             png_dir: None,

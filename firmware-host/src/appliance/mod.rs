@@ -278,6 +278,12 @@ pub(crate) async fn camera_perceive_task(
         motion,
         expression,
     } = nets;
+    // What the second stage runs: the stacking rule stands in for R-Net until it lands.
+    let stage = if grounding.is_some() {
+        "relate + ground + caption (stacking stand-in for R-Net, G-Net, Q-Net)"
+    } else {
+        "relate + ground (stand-ins for R-Net, G-Net)"
+    };
     let mut perception = Some(real_perception::RealPerception::new(
         detector, grounding, expression, first,
     ));
@@ -312,7 +318,7 @@ pub(crate) async fn camera_perceive_task(
                         stages: vec![
                             ("decode (sensor_msgs/Image, PointCloud2)", frame.decode_ms),
                             ("detect + track (NanoDet, object pool)", ms[0]),
-                            ("relate + ground (stand-ins for R-Net, G-Net)", ms[1]),
+                            (stage, ms[1]),
                         ],
                         input: None,
                     }),

@@ -33,9 +33,53 @@ pub struct BenchArgs {
     config: Option<PathBuf>,
     #[arg(long)]
     obs_model: Option<PathBuf>,
+    /// Whole episodes on the labelled real photos under this folder (the real-scenes layout) instead
+    /// of the simulated cases: one per person's expression and policy, through `run`'s graph with a
+    /// scripted person (default policies: full, no_interaction, greedy).
+    #[arg(long)]
+    photos: Option<PathBuf>,
+    /// With --photos: these G-Net weights as they are, instead of leave-one-photo-out retraining.
+    #[arg(long)]
+    weights_as_is: Option<PathBuf>,
+    /// With --photos: the figures and every episode's outcome as JSON.
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// With --photos: the loopback port of the appliance and the photo robot.
+    #[arg(long, default_value_t = 7494)]
+    port: u16,
+    #[arg(long, default_value = "weights/nanodet-coco.safetensors")]
+    detector: PathBuf,
+    #[arg(long, default_value = "weights/glove-6b-50d-top.safetensors")]
+    words: PathBuf,
 }
 
 pub fn run(a: BenchArgs) -> anyhow::Result<()> {
+    if let Some(photos) = a.photos.clone() {
+        let names = if a.policies.is_empty() {
+            vec!["full".to_string(), "no_interaction".into(), "greedy".into()]
+        } else {
+            a.policies.clone()
+        };
+        let policies = names
+            .iter()
+            .map(|p| p.parse())
+            .collect::<Result<Vec<Policy>, _>>()?;
+        let args = super::bench_photos::PhotoBenchArgs {
+            photos,
+            policies,
+            detector: a.detector,
+            words: a.words,
+            weights_as_is: a.weights_as_is,
+            json: a.json,
+            port: a.port,
+            seed: a.seed,
+            log: a.out.join("photo-episode.mcap"),
+        };
+        return tokio::runtime::Builder::new_multi_thread()
+            .enable_all()
+            .build()?
+            .block_on(super::bench_photos::run(args));
+    }
     let splits = match a.split.to_ascii_uppercase().as_str() {
         "A" => vec![Split::A],
         "B" => vec![Split::B],

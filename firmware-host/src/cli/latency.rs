@@ -121,9 +121,14 @@ pub async fn run(a: LatencyArgs) -> anyhow::Result<()> {
         }
         format!(
             "{} real photos from {} streamed by the photo robot, each with its first labelled \
-             expression; grounding and relations are the stand-ins until their networks land",
+             expression; {}",
             photos.len(),
-            a.photos.display()
+            a.photos.display(),
+            if a.no_gnet {
+                "grounding and relations are the stand-ins (--no-gnet)"
+            } else {
+                "G-Net grounds, Q-Net captions; the stacking rule stands in for R-Net"
+            }
         )
     };
     steps.truncate(a.frames);

@@ -1,6 +1,7 @@
 //! The command line: one file per command, each a thin layer over the library.
 
 pub mod bench;
+pub mod bench_photos;
 pub mod demo;
 pub mod detect;
 pub mod ground;

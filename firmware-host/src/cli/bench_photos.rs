@@ -1,0 +1,364 @@
+//! `invigorate bench --photos DIR`: whole episodes on real photos through the same graph as `run`
+//! (the photo as the head camera from the photo robot, every motion accepted), one per person's
+//! expression and policy, with a scripted person who answers from the labels
+//! (`invigorate::photo_bench`). Leave-one-photo-out by default: G-Net, its objectness, pair model and
+//! category head retrained without the episode's photo, and the grounding observation model fitted
+//! on the other photos' held-out scores only.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use anyhow::Context;
+use invigorate::appliance::camera_run::CameraRun;
+use invigorate::appliance::planning::PlanInput;
+use invigorate::appliance::{ApplianceConfig, EpisodeEnd};
+use invigorate::photo_bench::{self, Grasp, Verdict};
+use invigorate::standin::photo_robot::spawn_photo_robot;
+use invigorate_gnet::data::Scene;
+use invigorate_gnet::{GNet, Grounding, TrainConfig, WordVectors};
+use invigorate_msg::{Action, MonitorEvent};
+use invigorate_planner::Policy;
+use invigorate_transport::{keys, ros1};
+use invigorate_vision::nanodet::Detector;
+use serde::Serialize;
+
+pub struct PhotoBenchArgs {
+    pub photos: PathBuf,
+    pub policies: Vec<Policy>,
+    pub detector: PathBuf,
+    pub words: PathBuf,
+    pub weights_as_is: Option<PathBuf>,
+    pub json: Option<PathBuf>,
+    pub port: u16,
+    pub seed: u64,
+    pub log: PathBuf,
+}
+
+#[derive(Clone, Debug, Serialize)]
+struct Outcome {
+    photo: String,
+    expression: String,
+    policy: String,
+    success: bool,
+    #[serde(flatten)]
+    verdict: Verdict,
+    questions: usize,
+    reward: f64,
+    seconds: f64,
+}
+
+#[derive(Clone, Debug, Default, Serialize)]
+struct PolicyRow {
+    episodes: usize,
+    success: f64,
+    questions: f64,
+    reward: f64,
+    wrong_hand_overs: usize,
+}
+
+/// The scripted person on the robot's own keys: it watches the monitor for what the robot sees and
+/// asks, and answers each question from the labels.
+async fn scripted_person(
+    session: zenoh::Session,
+    namespace: String,
+    target: [f64; 4],
+    mut stop: tokio::sync::watch::Receiver<bool>,
+) -> anyhow::Result<()> {
+    let monitor = session
+        .declare_subscriber(format!("{}/**", keys::MONITOR_PREFIX))
+        .await
+        .map_err(|e| anyhow::anyhow!("scripted person: {e}"))?;
+    let answer_key = keys::ros_key(ros1::STRING, &namespace, keys::ANSWER);
+    let mut boxes: BTreeMap<u32, [f64; 4]> = BTreeMap::new();
+    loop {
+        tokio::select! {
+            _ = stop.changed() => return Ok(()),
+            s = monitor.recv_async() => {
+                let Ok(s) = s else { return Ok(()) };
+                match serde_json::from_slice::<MonitorEvent>(&s.payload().to_bytes()) {
+                    Ok(MonitorEvent::Percept { objects, .. }) => {
+                        boxes = objects.iter().map(|o| (o.id, o.bbox)).collect();
+                    }
+                    Ok(MonitorEvent::Question { object, .. }) => {
+                        let reply = photo_bench::answer(boxes.get(&object).copied(), target);
+                        session
+                            .put(&answer_key, ros1::encode_string(reply))
+                            .await
+                            .map_err(|e| anyhow::anyhow!("scripted person: {e}"))?;
+                    }
+                    _ => {}
+                }
+            }
+        }
+    }
+}
+
+/// The grounding observation-model samples of one photo's held-out scores (as `ground fit-model`).
+fn photo_samples(
+    net: &GNet,
+    s: &Scene,
+    words: &WordVectors,
+) -> anyhow::Result<(Vec<f64>, Vec<f64>)> {
+    let exprs = invigorate_gnet::eval::expression_results(net, s, words, true)?;
+    let all = || exprs.iter().flat_map(|e| e.proposal_scores.iter());
+    Ok((
+        all()
+            .filter(|p| p.1 >= 0.5)
+            .map(|p| f64::from(p.0))
+            .collect(),
+        all()
+            .filter(|p| p.1 < 0.3)
+            .map(|p| f64::from(p.0))
+            .collect(),
+    ))
+}
+
+fn model_json(samples: &[(Vec<f64>, Vec<f64>)], source: String) -> anyhow::Result<String> {
+    let mut s: invigorate_planner::ObservationSamples =
+        serde_json::from_str(invigorate::defaults::OBSERVATION_MODEL_JSON)?;
+    s.grounding.positive = samples.iter().flat_map(|x| x.0.iter().copied()).collect();
+    s.grounding.negative = samples.iter().flat_map(|x| x.1.iter().copied()).collect();
+    s.source = source;
+    invigorate_planner::ObservationModel::fit(&s)?;
+    Ok(serde_json::to_string(&s)?)
+}
+
+fn image_of(root: &Path, name: &str) -> anyhow::Result<image::RgbImage> {
+    let (split, file) = name
+        .split_once('/')
+        .with_context(|| format!("photo name '{name}' is not split/file"))?;
+    Ok(invigorate_vision::nanodet::preprocess::read_image(
+        &root.join(split).join("images").join(file),
+    )?)
+}
+
+pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
+    let t0 = std::time::Instant::now();
+    let detector = Arc::new(Detector::load(&a.detector)?);
+    let words = WordVectors::load(&a.words)?;
+    let lopo = a.weights_as_is.is_none();
+    let scenes = invigorate_gnet::data::load(&detector, &a.photos, lopo)?;
+    let photos: Vec<&Scene> = scenes
+        .iter()
+        .filter(|s| !s.mirrored && !s.expressions.is_empty())
+        .collect();
+    anyhow::ensure!(
+        !photos.is_empty(),
+        "no photo with people's expressions under {}",
+        a.photos.display()
+    );
+    // The networks for each photo's episodes, and each photo's held-out grounding samples.
+    let mut nets: Vec<GNet> = vec![];
+    let mut samples = vec![];
+    let how;
+    match &a.weights_as_is {
+        Some(w) => {
+            how = format!(
+                "weights {} as they are (in-sample where they were trained on these photos), the built-in observation model",
+                w.display()
+            );
+            for _ in &photos {
+                nets.push(GNet::load(w)?);
+            }
+        }
+        None => {
+            how = "leave-one-photo-out: G-Net, objectness, pair model and category head retrained without \
+                   the episode's photo (and its mirror image); the grounding observation model fitted on the \
+                   other photos' held-out scores (networks that did see this photo made those)"
+                .to_string();
+            let cfg = TrainConfig {
+                seed: a.seed,
+                ..Default::default()
+            };
+            for p in &photos {
+                let train: Vec<&Scene> = scenes.iter().filter(|t| t.name != p.name).collect();
+                let net = GNet::train(&train, &words, &cfg)?;
+                samples.push(photo_samples(&net, p, &words)?);
+                nets.push(net);
+                eprintln!("  trained without {}", p.name);
+            }
+        }
+    }
+    let mut config = ApplianceConfig::load(None)?;
+    config.zenoh.listen = vec![format!("tcp/127.0.0.1:{}", a.port)];
+    config.zenoh.connect = vec![];
+    let session = config.zenoh.open().await?;
+    let ns = config.zenoh.bridge_namespace.clone();
+    let planner = invigorate::defaults::planner_config(None)?;
+    let mut outcomes: Vec<Outcome> = vec![];
+    for (pi, (p, net)) in photos.iter().zip(nets).enumerate() {
+        let photo = image_of(&a.photos, &p.name)?;
+        let model = if lopo {
+            let others: Vec<(Vec<f64>, Vec<f64>)> = samples
+                .iter()
+                .enumerate()
+                .filter(|(k, _)| *k != pi)
+                .map(|(_, s)| s.clone())
+                .collect();
+            Some(model_json(
+                &others,
+                format!(
+                    "bench --photos: held-out G-Net scores of every photo but {}",
+                    p.name
+                ),
+            )?)
+        } else {
+            None
+        };
+        let grounding = Arc::new(Grounding::new(net, WordVectors::load(&a.words)?));
+        for (text, target) in &p.expressions {
+            let target_box = p.objects[*target].feat.bbox;
+            for &policy in &a.policies {
+                let t = std::time::Instant::now();
+                let (robot, stop, task) =
+                    spawn_photo_robot(photo.clone(), a.port, ns.clone(), None).await?;
+                let person = tokio::spawn(scripted_person(
+                    robot.clone(),
+                    ns.clone(),
+                    target_box,
+                    stop.subscribe(),
+                ));
+                let mut run = CameraRun::new(config.clone(), detector.clone(), text, a.log.clone());
+                run.grounding = Some(grounding.clone());
+                run.policy = policy;
+                run.seed = a.seed;
+                run.observation_model_json = model.clone();
+                let report = run.run(session.clone()).await;
+                let _ = stop.send(true);
+                let _ = task.await;
+                let _ = person.await;
+                let _ = robot.close().await;
+                let report = report.with_context(|| format!("{}: \"{text}\"", p.name))?;
+                // The grasps in order, each with the grasped candidate's box in the percept before it.
+                let (mut boxes, mut grasps, mut questions, mut reward) =
+                    (BTreeMap::new(), vec![], 0usize, 0.0);
+                for s in &report.steps {
+                    match &s.input {
+                        PlanInput::Percept { observation } => {
+                            boxes = observation.objects.iter().map(|o| (o.id, o.bbox)).collect();
+                        }
+                        PlanInput::Answer { question, .. } => {
+                            questions += 1;
+                            reward += if question.pointing {
+                                planner.ask_reward_pointing
+                            } else {
+                                planner.ask_reward_plain
+                            };
+                        }
+                        PlanInput::Acted {
+                            action:
+                                Action::Grasp {
+                                    object, hand_over, ..
+                                },
+                            ..
+                        } => {
+                            if let Some(b) = boxes.get(object) {
+                                grasps.push(Grasp {
+                                    bbox: *b,
+                                    hand_over: *hand_over,
+                                });
+                            }
+                        }
+                        PlanInput::Acted { .. } => {}
+                    }
+                }
+                let ended = match &report.end {
+                    EpisodeEnd::HandedOver(_) => "handed over".to_string(),
+                    other => format!("{other:?}"),
+                };
+                let verdict = photo_bench::judge(p, *target, &grasps, &ended);
+                if !verdict.success() {
+                    reward += planner.fail_reward;
+                }
+                let o = Outcome {
+                    photo: p.name.clone(),
+                    expression: text.clone(),
+                    policy: policy_name(&policy),
+                    success: verdict.success(),
+                    verdict,
+                    questions,
+                    reward,
+                    seconds: t.elapsed().as_secs_f64(),
+                };
+                eprintln!(
+                    "  {} \"{}\" {}: {:?}, {} questions",
+                    o.photo, o.expression, o.policy, o.verdict, o.questions
+                );
+                outcomes.push(o);
+            }
+        }
+    }
+    let _ = session.close().await;
+    print_and_write(&a, &how, &outcomes, t0.elapsed().as_secs_f64())
+}
+
+fn policy_name(p: &Policy) -> String {
+    serde_json::to_value(p)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_string))
+        .unwrap_or_else(|| format!("{p:?}"))
+}
+
+fn print_and_write(
+    a: &PhotoBenchArgs,
+    how: &str,
+    outcomes: &[Outcome],
+    seconds: f64,
+) -> anyhow::Result<()> {
+    println!("Whole episodes on {}: {how}\n", a.photos.display());
+    println!("| photo | expression | policy | outcome | questions | reward |");
+    println!("|---|---|---|---|---:|---:|");
+    for o in outcomes {
+        println!(
+            "| {} | {} | {} | {} | {} | {:.0} |",
+            o.photo,
+            o.expression,
+            o.policy,
+            serde_json::to_value(&o.verdict)?["verdict"]
+                .as_str()
+                .unwrap_or("?"),
+            o.questions,
+            o.reward
+        );
+    }
+    let mut rows = serde_json::Map::new();
+    println!(
+        "\n| policy | episodes | success | questions per episode | reward | wrong hand-overs |"
+    );
+    println!("|---|---:|---:|---:|---:|---:|");
+    for p in &a.policies {
+        let mine: Vec<&Outcome> = outcomes
+            .iter()
+            .filter(|o| o.policy == policy_name(p))
+            .collect();
+        let n = mine.len().max(1) as f64;
+        let row = PolicyRow {
+            episodes: mine.len(),
+            success: mine.iter().filter(|o| o.success).count() as f64 / n,
+            questions: mine.iter().map(|o| o.questions as f64).sum::<f64>() / n,
+            reward: mine.iter().map(|o| o.reward).sum::<f64>() / n,
+            wrong_hand_overs: mine
+                .iter()
+                .filter(|o| matches!(o.verdict, Verdict::WrongObject { .. } | Verdict::Unlabelled))
+                .count(),
+        };
+        println!(
+            "| {} | {} | {:.3} | {:.2} | {:.2} | {} |",
+            policy_name(p),
+            row.episodes,
+            row.success,
+            row.questions,
+            row.reward,
+            row.wrong_hand_overs
+        );
+        rows.insert(policy_name(p), serde_json::to_value(&row)?);
+    }
+    println!("\n{seconds:.0} s");
+    if let Some(path) = &a.json {
+        let json = serde_json::json!({"how": how, "policies": rows, "outcomes": outcomes});
+        std::fs::write(path, serde_json::to_string_pretty(&json)? + "\n")
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
+}

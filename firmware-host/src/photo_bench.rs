@@ -1,0 +1,233 @@
+//! The rules of whole episodes on a labelled photo (`invigorate bench --photos`): the scripted
+//! person's answers and what each grasp means for the episode.
+//!
+//! - A question about a candidate whose box covers the target (IoU >= 0.5) is answered yes, any
+//!   other no.
+//! - A grasp of the target with nothing on it (obr.json) that hands it over succeeds.
+//! - A grasp (not a hand-over) of something lying on the target (or on what lies on it) clears it; the episode would go
+//!   on with it removed from the photo and the cloud. The photo robot cannot remove an object from
+//!   its photo yet, so such an episode is reported as `ClearedBlocker` and counted as not a success
+//!   (on photos the stand-in relations never say anything lies on anything, so no policy clears yet).
+//! - Any other grasp, or a grasp of the target while something lies on it, fails.
+
+use invigorate_gnet::data::{Rel, Scene};
+use invigorate_vision::pool::iou;
+use serde::Serialize;
+
+/// A box covers a labelled object at this IoU.
+pub const COVERS_IOU: f64 = 0.5;
+
+/// A grasp the robot made: the grasped candidate's box in the image, and whether it was handed over.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Grasp {
+    pub bbox: [f64; 4],
+    pub hand_over: bool,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case", tag = "verdict")]
+pub enum Verdict {
+    HandedOverTarget,
+    /// Handed over (or grasped) a labelled object other than the target and not on it.
+    WrongObject {
+        class: String,
+    },
+    /// Grasped the target while something lay on it.
+    TargetUnderAnother {
+        on_it: String,
+    },
+    /// The grasped box covers no labelled object.
+    Unlabelled,
+    /// Cleared something lying on the target: the episode cannot go on on a photo yet.
+    ClearedBlocker {
+        class: String,
+    },
+    /// The episode ended without a grasp: gave up, nothing seen, "it isn't here", a safe stop.
+    Ended {
+        reason: String,
+    },
+}
+
+impl Verdict {
+    pub fn success(&self) -> bool {
+        *self == Verdict::HandedOverTarget
+    }
+}
+
+/// The scripted person's reply to a question about the candidate with box `asked`.
+pub fn answer(asked: Option<[f64; 4]>, target: [f64; 4]) -> &'static str {
+    match asked {
+        Some(b) if iou(&b, &target) >= COVERS_IOU => "yes",
+        _ => "no",
+    }
+}
+
+/// The labelled objects lying on `target`, and on those, and so on (obr.json: `i` on `j`).
+pub fn lying_on(scene: &Scene, target: usize) -> Vec<usize> {
+    let Some(rel) = &scene.relations else {
+        return vec![];
+    };
+    let mut found: Vec<usize> = vec![];
+    let mut frontier = vec![target];
+    while let Some(t) = frontier.pop() {
+        for (i, row) in rel.iter().enumerate() {
+            if row.get(t) == Some(&Rel::On) && i != target && !found.contains(&i) {
+                found.push(i);
+                frontier.push(i);
+            }
+        }
+    }
+    found.sort();
+    found
+}
+
+/// The labelled object a box covers best (IoU >= 0.5), if any.
+pub fn covered(scene: &Scene, bbox: [f64; 4]) -> Option<usize> {
+    scene
+        .objects
+        .iter()
+        .enumerate()
+        .map(|(k, o)| (k, iou(&o.feat.bbox, &bbox)))
+        .filter(|(_, v)| *v >= COVERS_IOU)
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(k, _)| k)
+}
+
+/// What the episode's grasps, in order, come to; `ended` says why an episode without a deciding
+/// grasp stopped.
+pub fn judge(scene: &Scene, target: usize, grasps: &[Grasp], ended: &str) -> Verdict {
+    let blockers = lying_on(scene, target);
+    for g in grasps {
+        let Some(k) = covered(scene, g.bbox) else {
+            return Verdict::Unlabelled;
+        };
+        if k == target {
+            return match blockers.first() {
+                Some(&b) => Verdict::TargetUnderAnother {
+                    on_it: scene.objects[b].class.clone(),
+                },
+                None if g.hand_over => Verdict::HandedOverTarget,
+                None => Verdict::Ended {
+                    reason: "moved the target without handing it over".into(),
+                },
+            };
+        }
+        let class = scene.objects[k].class.clone();
+        return if blockers.contains(&k) && !g.hand_over {
+            Verdict::ClearedBlocker { class }
+        } else {
+            Verdict::WrongObject { class }
+        };
+    }
+    Verdict::Ended {
+        reason: ended.to_string(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use invigorate_gnet::data::Object;
+    use invigorate_gnet::features::BoxFeatures;
+
+    fn obj(class: &str, bbox: [f64; 4]) -> Object {
+        Object {
+            class: class.into(),
+            feat: BoxFeatures {
+                bbox,
+                region: vec![],
+                coco: vec![],
+                colour: [0.0; 11],
+                geometry: [0.0; 5],
+            },
+        }
+    }
+
+    /// A remote under a book under a cup; a knife beside them.
+    fn table() -> Scene {
+        let objects = vec![
+            obj("remote", [100.0, 100.0, 300.0, 160.0]),
+            obj("notebook", [90.0, 80.0, 320.0, 200.0]),
+            obj("cup", [150.0, 60.0, 220.0, 140.0]),
+            obj("knife", [500.0, 100.0, 600.0, 130.0]),
+        ];
+        let mut rel = vec![vec![Rel::None; 4]; 4];
+        rel[1][0] = Rel::On; // the book on the remote
+        rel[0][1] = Rel::Under;
+        rel[2][1] = Rel::On; // the cup on the book
+        rel[1][2] = Rel::Under;
+        Scene {
+            name: "t/1.jpeg".into(),
+            mirrored: false,
+            size: (640, 480),
+            objects,
+            proposals: vec![],
+            relations: Some(rel),
+            expressions: vec![],
+        }
+    }
+
+    #[test]
+    fn grasps_are_judged_by_the_labels_and_what_lies_on_what() {
+        let s = table();
+        let g = |b: [f64; 4], hand_over| Grasp { bbox: b, hand_over };
+        assert_eq!(lying_on(&s, 0), vec![1, 2]);
+        assert!(lying_on(&s, 3).is_empty());
+        // The knife, free: handed over, success; a box a little off still covers it.
+        let knife = g([505.0, 98.0, 598.0, 133.0], true);
+        assert_eq!(
+            judge(&s, 3, &[knife.clone()], ""),
+            Verdict::HandedOverTarget
+        );
+        // The remote under the book: grasping it fails, naming what lay on it.
+        let remote = g([100.0, 100.0, 300.0, 160.0], true);
+        assert_eq!(
+            judge(&s, 0, &[remote], ""),
+            Verdict::TargetUnderAnother {
+                on_it: "notebook".into()
+            }
+        );
+        // The cup on the book on the remote: clearing it is clearing a blocker of the remote.
+        let cup = g([150.0, 60.0, 220.0, 140.0], false);
+        assert_eq!(
+            judge(&s, 0, &[cup.clone()], ""),
+            Verdict::ClearedBlocker {
+                class: "cup".into()
+            }
+        );
+        // Handing the cup over as if it were the remote is a wrong hand-over, not a clearing.
+        assert_eq!(
+            judge(&s, 0, &[g(cup.bbox, true)], ""),
+            Verdict::WrongObject {
+                class: "cup".into()
+            }
+        );
+        // The knife when the remote was meant: wrong; a box over nothing labelled: unlabelled.
+        assert_eq!(
+            judge(&s, 0, &[knife], ""),
+            Verdict::WrongObject {
+                class: "knife".into()
+            }
+        );
+        assert_eq!(
+            judge(&s, 3, &[g([0.0, 300.0, 50.0, 350.0], true)], ""),
+            Verdict::Unlabelled
+        );
+        assert_eq!(
+            judge(&s, 3, &[], "gave up"),
+            Verdict::Ended {
+                reason: "gave up".into()
+            }
+        );
+        // The person: yes only for a box covering the target.
+        assert_eq!(
+            answer(Some([505.0, 98.0, 598.0, 133.0]), s.objects[3].feat.bbox),
+            "yes"
+        );
+        assert_eq!(
+            answer(Some(s.objects[0].feat.bbox), s.objects[3].feat.bbox),
+            "no"
+        );
+        assert_eq!(answer(None, s.objects[3].feat.bbox), "no");
+    }
+}
