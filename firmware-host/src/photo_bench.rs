@@ -93,34 +93,34 @@ pub fn covered(scene: &Scene, bbox: [f64; 4]) -> Option<usize> {
         .map(|(k, _)| k)
 }
 
-/// What the episode's grasps, in order, come to; `ended` says why an episode without a deciding
-/// grasp stopped.
+/// What the episode's grasps, in order, come to; `ended` says why an episode without a grasp
+/// stopped. The first grasp decides: a clearing cannot go on on a photo yet (see the module's note).
 pub fn judge(scene: &Scene, target: usize, grasps: &[Grasp], ended: &str) -> Verdict {
-    let blockers = lying_on(scene, target);
-    for g in grasps {
-        let Some(k) = covered(scene, g.bbox) else {
-            return Verdict::Unlabelled;
+    let Some(g) = grasps.first() else {
+        return Verdict::Ended {
+            reason: ended.to_string(),
         };
-        if k == target {
-            return match blockers.first() {
-                Some(&b) => Verdict::TargetUnderAnother {
-                    on_it: scene.objects[b].class.clone(),
-                },
-                None if g.hand_over => Verdict::HandedOverTarget,
-                None => Verdict::Ended {
-                    reason: "moved the target without handing it over".into(),
-                },
-            };
-        }
-        let class = scene.objects[k].class.clone();
-        return if blockers.contains(&k) && !g.hand_over {
-            Verdict::ClearedBlocker { class }
-        } else {
-            Verdict::WrongObject { class }
+    };
+    let blockers = lying_on(scene, target);
+    let Some(k) = covered(scene, g.bbox) else {
+        return Verdict::Unlabelled;
+    };
+    if k == target {
+        return match blockers.first() {
+            Some(&b) => Verdict::TargetUnderAnother {
+                on_it: scene.objects[b].class.clone(),
+            },
+            None if g.hand_over => Verdict::HandedOverTarget,
+            None => Verdict::Ended {
+                reason: "moved the target without handing it over".into(),
+            },
         };
     }
-    Verdict::Ended {
-        reason: ended.to_string(),
+    let class = scene.objects[k].class.clone();
+    if blockers.contains(&k) && !g.hand_over {
+        Verdict::ClearedBlocker { class }
+    } else {
+        Verdict::WrongObject { class }
     }
 }
 
@@ -176,7 +176,7 @@ mod tests {
         // The knife, free: handed over, success; a box a little off still covers it.
         let knife = g([505.0, 98.0, 598.0, 133.0], true);
         assert_eq!(
-            judge(&s, 3, &[knife.clone()], ""),
+            judge(&s, 3, std::slice::from_ref(&knife), ""),
             Verdict::HandedOverTarget
         );
         // The remote under the book: grasping it fails, naming what lay on it.
@@ -190,7 +190,7 @@ mod tests {
         // The cup on the book on the remote: clearing it is clearing a blocker of the remote.
         let cup = g([150.0, 60.0, 220.0, 140.0], false);
         assert_eq!(
-            judge(&s, 0, &[cup.clone()], ""),
+            judge(&s, 0, std::slice::from_ref(&cup), ""),
             Verdict::ClearedBlocker {
                 class: "cup".into()
             }

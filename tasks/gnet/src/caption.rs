@@ -239,14 +239,17 @@ pub fn critique(
     let mut at = 0;
     let mut out = vec![];
     for (t, opts) in options.iter().enumerate() {
+        if opts.is_empty() {
+            return Err(GnetError::Invalid(format!("no caption for candidate {t}")));
+        }
         let caption = |k: usize| Caption {
             text: opts[k].clone(),
             interpretation: softmax(&heard[at + k].0),
         };
         let mut best = caption(0);
-        for k in 1..opts.len() {
+        for (k, text) in opts.iter().enumerate().skip(1) {
             let c = caption(k);
-            let longer = opts[k].split(' ').count() > best.text.split(' ').count();
+            let longer = text.split(' ').count() > best.text.split(' ').count();
             let margin = if longer { LONGER_MARGIN } else { 0.0 };
             if c.p(t) > best.p(t) + margin {
                 best = c;

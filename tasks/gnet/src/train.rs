@@ -56,6 +56,9 @@ pub struct Counts {
     pub relation_pairs: usize,
 }
 
+/// One query's logits and scores over the candidates.
+pub type LogitsAndScores = (Vec<f32>, Vec<f32>);
+
 /// A trained G-Net with everything it needs at run time.
 pub struct GNet {
     pub config: TrainConfig,
@@ -208,7 +211,7 @@ impl GNet {
         queries: &[Query],
         candidates: &[&BoxFeatures],
         image: (u32, u32),
-    ) -> Result<Vec<(Vec<f32>, Vec<f32>)>, GnetError> {
+    ) -> Result<Vec<LogitsAndScores>, GnetError> {
         let k = candidates.len();
         if k == 0 || queries.is_empty() {
             return Ok(queries.iter().map(|_| (vec![], vec![])).collect());

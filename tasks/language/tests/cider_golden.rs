@@ -27,7 +27,7 @@ fn cider_d_matches_pycocoevalcap() {
     let (mean, scores) = cider_d(&items).unwrap();
     assert_eq!(scores.len(), g.scores.len());
     // Some items score 0, some above 1; a non-trivial spread is what makes the comparison worth it.
-    assert!(g.scores.iter().any(|&s| s == 0.0) && g.scores.iter().any(|&s| s > 1.0));
+    assert!(g.scores.contains(&0.0) && g.scores.iter().any(|&s| s > 1.0));
     for (k, (a, b)) in scores.iter().zip(&g.scores).enumerate() {
         assert!((a - b).abs() < 1e-9, "item {k}: {a} vs pycocoevalcap {b}");
     }
