@@ -439,6 +439,13 @@ async fn with_gnet_an_unknown_word_is_left_out_and_the_named_object_handed_over(
     let _ = stop.send(true);
     task.await.unwrap().unwrap();
     let (observation, _) = handed_over_the_object_at(&report, [763.0, 385.0, 973.0, 645.0]);
+    // Q-Net captioned every candidate, and its critic's listener distribution reached the planner.
+    assert_eq!(observation.interpretations.len(), observation.objects.len());
+    for o in &observation.objects {
+        let p: f64 = observation.interpretations[&o.id].iter().map(|i| i.p).sum();
+        assert!(p > 0.95 && p <= 1.0 + 1e-6, "{}: {p}", o.caption);
+        assert!(o.caption.starts_with("the "), "{}", o.caption);
+    }
     // The objectness kept fewer candidates than NanoDet's 20 proposals.
     assert!(
         observation.objects.len() < 15,

@@ -101,17 +101,7 @@ fn photo_samples(
     words: &WordVectors,
 ) -> anyhow::Result<(Vec<f64>, Vec<f64>)> {
     let exprs = invigorate_gnet::eval::expression_results(net, s, words, true)?;
-    let all = || exprs.iter().flat_map(|e| e.proposal_scores.iter());
-    Ok((
-        all()
-            .filter(|p| p.1 >= 0.5)
-            .map(|p| f64::from(p.0))
-            .collect(),
-        all()
-            .filter(|p| p.1 < 0.3)
-            .map(|p| f64::from(p.0))
-            .collect(),
-    ))
+    Ok(invigorate_gnet::eval::observation_samples(&exprs))
 }
 
 fn model_json(samples: &[(Vec<f64>, Vec<f64>)], source: String) -> anyhow::Result<String> {

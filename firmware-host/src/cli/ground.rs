@@ -78,7 +78,7 @@ fn write_observation_model(
 ) -> anyhow::Result<()> {
     let mut s: invigorate_planner::ObservationSamples =
         serde_json::from_str(invigorate::defaults::OBSERVATION_MODEL_JSON)?;
-    let (pos, neg) = samples(exprs);
+    let (pos, neg) = invigorate_gnet::eval::observation_samples(exprs);
     s.grounding.positive = pos;
     s.grounding.negative = neg;
     let said = exprs.iter().filter(|e| !e.generated).count();
@@ -183,22 +183,6 @@ fn speed(a: GnetEvalArgs, gnet: PathBuf, repeats: usize) -> anyhow::Result<()> {
         median(&mut stand_in)
     );
     Ok(())
-}
-
-/// Observation-model samples: scores of kept proposals covering the meant object (IoU >= 0.5) and of
-/// those clearly on something else (IoU < 0.3).
-fn samples(exprs: &[invigorate_gnet::eval::ExpressionResult]) -> (Vec<f64>, Vec<f64>) {
-    let all = || exprs.iter().flat_map(|e| e.proposal_scores.iter());
-    (
-        all()
-            .filter(|p| p.1 >= 0.5)
-            .map(|p| f64::from(p.0))
-            .collect(),
-        all()
-            .filter(|p| p.1 < 0.3)
-            .map(|p| f64::from(p.0))
-            .collect(),
-    )
 }
 
 type GnetResults = (
@@ -335,7 +319,7 @@ fn gnet_eval(a: GnetEvalArgs) -> anyhow::Result<()> {
             "candidates_per_photo": kept as f64 / photos, "per_photo": cands,
         }));
         json.insert("outcomes".into(), serde_json::to_value(&said)?);
-        let (pos, neg) = samples(&exprs);
+        let (pos, neg) = invigorate_gnet::eval::observation_samples(&exprs);
         json.insert(
             "observation_samples".into(),
             serde_json::json!({"positive": pos.len(), "negative": neg.len()}),

@@ -196,6 +196,22 @@ pub fn held_out<T>(
     Ok(out)
 }
 
+/// Observation-model samples: scores of kept proposals covering the meant object (IoU >= 0.5) and of
+/// those clearly on something else (IoU < 0.3); boxes in between are neither.
+pub fn observation_samples(exprs: &[ExpressionResult]) -> (Vec<f64>, Vec<f64>) {
+    let all = || exprs.iter().flat_map(|e| e.proposal_scores.iter());
+    (
+        all()
+            .filter(|p| p.1 >= 0.5)
+            .map(|p| f64::from(p.0))
+            .collect(),
+        all()
+            .filter(|p| p.1 < 0.3)
+            .map(|p| f64::from(p.0))
+            .collect(),
+    )
+}
+
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct Summary {
     pub expressions: usize,
