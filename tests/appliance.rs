@@ -432,6 +432,12 @@ async fn with_gnet_an_unknown_word_is_left_out_and_the_named_object_handed_over(
         log("gnet-unknown"),
     );
     run.grounding = Some(grounding());
+    let pictures = std::env::temp_dir().join(format!(
+        "invigorate-test-{}-gnet-pictures",
+        std::process::id()
+    ));
+    std::fs::create_dir_all(&pictures).unwrap();
+    run.png_dir = Some(pictures.clone());
     let report = tokio::time::timeout(Duration::from_secs(120), run.run(appliance.clone()))
         .await
         .expect("the episode ends")
@@ -439,6 +445,14 @@ async fn with_gnet_an_unknown_word_is_left_out_and_the_named_object_handed_over(
     let _ = stop.send(true);
     task.await.unwrap().unwrap();
     let (observation, _) = handed_over_the_object_at(&report, [763.0, 385.0, 973.0, 645.0]);
+    // A picture of the decision on the camera image (the photo with its side and foot panels).
+    if invigorate::appliance::annotate::font_ready() {
+        let (w, h) =
+            image::image_dimensions(real_scenes().join("nus_single/images/4.jpeg")).unwrap();
+        let png = image::open(pictures.join("step-01.png")).unwrap();
+        assert_eq!((png.width(), png.height()), (w + 320, h + 60));
+    }
+    std::fs::remove_dir_all(&pictures).ok();
     // Q-Net captioned every candidate, and its critic's listener distribution reached the planner.
     assert_eq!(observation.interpretations.len(), observation.objects.len());
     for o in &observation.objects {

@@ -1,4 +1,4 @@
-//! One annotated PNG per step: the camera view with the proposals (track ids, labels), the believed
+//! One annotated PNG per step: the camera view with the candidates (track ids, captions), the believed
 //! blocking relations as arrows, the target belief as bars, and the question or grasp.
 
 use std::path::Path;
@@ -91,7 +91,11 @@ fn draw_overlays(
             style,
         ))?;
         root.draw(&Text::new(
-            format!("#{} {}", d.id, d.label),
+            format!(
+                "#{} {}",
+                d.id,
+                d.caption.strip_prefix("the ").unwrap_or(&d.caption)
+            ),
             (b[0] as i32 + 2, b[1] as i32 + 2),
             label.clone(),
         ))?;

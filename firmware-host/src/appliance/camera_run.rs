@@ -30,6 +30,9 @@ pub struct CameraRun {
     /// Observation-model samples (the JSON of config/observation-model-camera.json) instead of the
     /// built-in ones (`bench --photos` leaves the episode's photo out of them).
     pub observation_model_json: Option<String>,
+    /// An annotated picture per decision goes here (`step-NN.png`: the camera image with the
+    /// candidates, their track ids and captions, the target belief, the question or grasp).
+    pub png_dir: Option<PathBuf>,
 }
 
 impl CameraRun {
@@ -54,6 +57,7 @@ impl CameraRun {
             probe: None,
             monitor_linger: std::time::Duration::ZERO,
             observation_model_json: None,
+            png_dir: None,
         }
     }
 
@@ -77,7 +81,7 @@ impl CameraRun {
             observation_model_json: model_json,
             panics: Default::default(),
             print: self.print,
-            png_dir: None,
+            png_dir: self.png_dir,
             shutdown: self.shutdown,
             networks: self.networks,
             backend: Backend::Camera {

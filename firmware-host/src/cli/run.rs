@@ -78,6 +78,8 @@ pub async fn run(a: RunArgs) -> anyhow::Result<()> {
     episode.shutdown = shutdown_on_signal();
     episode.monitor_linger = std::time::Duration::from_millis(1500);
     episode.networks = nets.ready.clone();
+    // What the demo draws, on the camera image: a picture per decision beside the log.
+    episode.png_dir = a.log.parent().map(|p| p.to_path_buf());
     let report = episode.run(session.clone()).await;
     if let Some((s, stop, task)) = stand_in {
         let _ = stop.send(true);
