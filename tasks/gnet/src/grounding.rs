@@ -83,7 +83,7 @@ impl Grounding {
                 None => pooled.next(),
             })
             .collect::<Option<Vec<_>>>()
-            .unwrap_or_default())
+            .ok_or_else(|| GnetError::Invalid("fewer pooled features than boxes".into()))?)
     }
 
     /// Scores in [0, 1] of `expression` for each candidate.
