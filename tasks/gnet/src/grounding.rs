@@ -76,14 +76,14 @@ impl Grounding {
             .copied()
             .collect();
         let mut pooled = box_features(frame, img, &missing)?.into_iter();
-        Ok(boxes
+        boxes
             .iter()
             .map(|b| match seen.proposals.iter().find(|p| p.bbox == *b) {
                 Some(p) => Some(p.clone()),
                 None => pooled.next(),
             })
             .collect::<Option<Vec<_>>>()
-            .ok_or_else(|| GnetError::Invalid("fewer pooled features than boxes".into()))?)
+            .ok_or_else(|| GnetError::Invalid("fewer pooled features than boxes".into()))
     }
 
     /// Scores in [0, 1] of `expression` for each candidate.
