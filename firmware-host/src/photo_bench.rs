@@ -4,10 +4,9 @@
 //! - A question about a candidate whose box covers the target (IoU >= 0.5) is answered yes, any
 //!   other no.
 //! - A grasp of the target with nothing on it (obr.json) that hands it over succeeds.
-//! - A grasp (not a hand-over) of something lying on the target (or on what lies on it) clears it; the episode would go
-//!   on with it removed from the photo and the cloud. The photo robot cannot remove an object from
-//!   its photo yet, so such an episode is reported as `ClearedBlocker` and counted as not a success
-//!   (on photos the stand-in relations never say anything lies on anything, so no policy clears yet).
+//! - A grasp (not a hand-over) of something lying on the target (or on what lies on it) clears it:
+//!   the photo robot paints it out of the photo (`standin::photo_robot::erase`; the cloud is a flat
+//!   table either way) and the episode goes on.
 //! - Any other grasp, or a grasp of the target while something lies on it, fails.
 
 use invigorate_gnet::data::{Rel, Scene};
@@ -38,11 +37,8 @@ pub enum Verdict {
     },
     /// The grasped box covers no labelled object.
     Unlabelled,
-    /// Cleared something lying on the target: the episode cannot go on on a photo yet.
-    ClearedBlocker {
-        class: String,
-    },
-    /// The episode ended without a grasp: gave up, nothing seen, "it isn't here", a safe stop.
+    /// The episode ended without a deciding grasp: gave up, nothing seen, "it isn't here", a safe
+    /// stop.
     Ended {
         reason: String,
     },
@@ -93,34 +89,55 @@ pub fn covered(scene: &Scene, bbox: [f64; 4]) -> Option<usize> {
         .map(|(k, _)| k)
 }
 
-/// What the episode's grasps, in order, come to; `ended` says why an episode without a grasp
-/// stopped. The first grasp decides: a clearing cannot go on on a photo yet (see the module's note).
+/// The labelled objects `i` lies on, and what those lie on, and so on.
+pub fn beneath(scene: &Scene, i: usize) -> Vec<usize> {
+    let Some(rel) = &scene.relations else {
+        return vec![];
+    };
+    let mut found: Vec<usize> = vec![];
+    let mut frontier = vec![i];
+    while let Some(t) = frontier.pop() {
+        for (j, r) in rel[t].iter().enumerate() {
+            if *r == Rel::On && j != i && !found.contains(&j) {
+                found.push(j);
+                frontier.push(j);
+            }
+        }
+    }
+    found.sort();
+    found
+}
+
+/// What the episode's grasps, in order, come to; `ended` says why an episode without a deciding
+/// grasp stopped. A clearing grasp (no hand-over) of something lying on the target takes it off
+/// the table (the photo robot paints it out) and the episode goes on.
 pub fn judge(scene: &Scene, target: usize, grasps: &[Grasp], ended: &str) -> Verdict {
-    let Some(g) = grasps.first() else {
-        return Verdict::Ended {
-            reason: ended.to_string(),
+    let mut blockers = lying_on(scene, target);
+    for g in grasps {
+        let Some(k) = covered(scene, g.bbox) else {
+            return Verdict::Unlabelled;
         };
-    };
-    let blockers = lying_on(scene, target);
-    let Some(k) = covered(scene, g.bbox) else {
-        return Verdict::Unlabelled;
-    };
-    if k == target {
-        return match blockers.first() {
-            Some(&b) => Verdict::TargetUnderAnother {
-                on_it: scene.objects[b].class.clone(),
-            },
-            None if g.hand_over => Verdict::HandedOverTarget,
-            None => Verdict::Ended {
-                reason: "moved the target without handing it over".into(),
-            },
+        if k == target {
+            return match blockers.first() {
+                Some(&b) => Verdict::TargetUnderAnother {
+                    on_it: scene.objects[b].class.clone(),
+                },
+                None if g.hand_over => Verdict::HandedOverTarget,
+                None => Verdict::Ended {
+                    reason: "moved the target without handing it over".into(),
+                },
+            };
+        }
+        if blockers.contains(&k) && !g.hand_over {
+            blockers.retain(|&b| b != k);
+            continue;
+        }
+        return Verdict::WrongObject {
+            class: scene.objects[k].class.clone(),
         };
     }
-    let class = scene.objects[k].class.clone();
-    if blockers.contains(&k) && !g.hand_over {
-        Verdict::ClearedBlocker { class }
-    } else {
-        Verdict::WrongObject { class }
+    Verdict::Ended {
+        reason: ended.to_string(),
     }
 }
 
@@ -187,14 +204,30 @@ mod tests {
                 on_it: "notebook".into()
             }
         );
-        // The cup on the book on the remote: clearing it is clearing a blocker of the remote.
+        // The cup on the book on the remote: clearing it, then the book, frees the remote.
         let cup = g([150.0, 60.0, 220.0, 140.0], false);
+        let book = g([90.0, 80.0, 320.0, 200.0], false);
+        let remote_out = g([100.0, 100.0, 300.0, 160.0], true);
         assert_eq!(
-            judge(&s, 0, std::slice::from_ref(&cup), ""),
-            Verdict::ClearedBlocker {
-                class: "cup".into()
+            judge(&s, 0, &[cup.clone(), book.clone(), remote_out.clone()], ""),
+            Verdict::HandedOverTarget
+        );
+        // The cup cleared but the book still on it: grasping the remote fails.
+        assert_eq!(
+            judge(&s, 0, &[cup.clone(), remote_out], ""),
+            Verdict::TargetUnderAnother {
+                on_it: "notebook".into()
             }
         );
+        // A clearing and then nothing decisive: the episode's own end.
+        assert_eq!(
+            judge(&s, 0, std::slice::from_ref(&cup), "gave up"),
+            Verdict::Ended {
+                reason: "gave up".into()
+            }
+        );
+        assert_eq!(beneath(&s, 2), vec![0, 1]);
+        assert!(beneath(&s, 3).is_empty());
         // Handing the cup over as if it were the remote is a wrong hand-over, not a clearing.
         assert_eq!(
             judge(&s, 0, &[g(cup.bbox, true)], ""),

@@ -14,7 +14,7 @@ use invigorate::appliance::camera_run::CameraRun;
 use invigorate::appliance::planning::PlanInput;
 use invigorate::appliance::{ApplianceConfig, EpisodeEnd};
 use invigorate::photo_bench::{self, Grasp, Verdict};
-use invigorate::standin::photo_robot::spawn_photo_robot;
+use invigorate::standin::photo_robot::{PhotoRobot, Removable};
 use invigorate_gnet::data::Scene;
 use invigorate_gnet::{GNet, Grounding, TrainConfig, WordVectors};
 use invigorate_msg::{Action, MonitorEvent};
@@ -44,6 +44,8 @@ struct Outcome {
     #[serde(flatten)]
     verdict: Verdict,
     questions: usize,
+    /// Objects lying on the target that grasps took off the photo.
+    cleared: usize,
     reward: f64,
     seconds: f64,
 }
@@ -201,8 +203,21 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
             let target_box = p.objects[*target].feat.bbox;
             for &policy in &a.policies {
                 let t = std::time::Instant::now();
-                let (robot, stop, task) =
-                    spawn_photo_robot(photo.clone(), a.port, ns.clone(), None).await?;
+                // What lies on the target can be taken off the photo by a grasp; what it lies on
+                // stays in the picture.
+                let mut robot = PhotoRobot::new(photo.clone(), None);
+                robot.removable = photo_bench::lying_on(p, *target)
+                    .into_iter()
+                    .map(|b| Removable {
+                        bbox: p.objects[b].feat.bbox,
+                        keep: photo_bench::beneath(p, b)
+                            .into_iter()
+                            .map(|k| p.objects[k].feat.bbox)
+                            .collect(),
+                    })
+                    .collect();
+                let removed = robot.removed.clone();
+                let (robot, stop, task) = robot.spawn(a.port, ns.clone()).await?;
                 let person = tokio::spawn(scripted_person(
                     robot.clone(),
                     ns.clone(),
@@ -258,6 +273,7 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
                     other => format!("{other:?}"),
                 };
                 let verdict = photo_bench::judge(p, *target, &grasps, &ended);
+                let taken_off = removed.lock().map(|r| r.len()).unwrap_or(0);
                 if !verdict.success() {
                     reward += planner.fail_reward;
                 }
@@ -268,12 +284,13 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
                     success: verdict.success(),
                     verdict,
                     questions,
+                    cleared: taken_off,
                     reward,
                     seconds: t.elapsed().as_secs_f64(),
                 };
                 eprintln!(
-                    "  {} \"{}\" {}: {:?}, {} questions",
-                    o.photo, o.expression, o.policy, o.verdict, o.questions
+                    "  {} \"{}\" {}: {:?}, {} questions, {} cleared",
+                    o.photo, o.expression, o.policy, o.verdict, o.questions, o.cleared
                 );
                 outcomes.push(o);
             }
@@ -297,11 +314,11 @@ fn print_and_write(
     seconds: f64,
 ) -> anyhow::Result<()> {
     println!("Whole episodes on {}: {how}\n", a.photos.display());
-    println!("| photo | expression | policy | outcome | questions | reward |");
-    println!("|---|---|---|---|---:|---:|");
+    println!("| photo | expression | policy | outcome | questions | cleared | reward |");
+    println!("|---|---|---|---|---:|---:|---:|");
     for o in outcomes {
         println!(
-            "| {} | {} | {} | {} | {} | {:.0} |",
+            "| {} | {} | {} | {} | {} | {} | {:.0} |",
             o.photo,
             o.expression,
             o.policy,
@@ -309,6 +326,7 @@ fn print_and_write(
                 .as_str()
                 .unwrap_or("?"),
             o.questions,
+            o.cleared,
             o.reward
         );
     }

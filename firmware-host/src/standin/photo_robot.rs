@@ -25,6 +25,59 @@ pub struct PhotoRobot {
     pub result_delay: Duration,
     /// The capture stamp of every frame sent, in order (what a test checks percepts against).
     pub frames_sent: std::sync::Arc<std::sync::Mutex<Vec<u64>>>,
+    /// Objects a grasp takes off the photo (`bench --photos`): when the gripper closes over one, it
+    /// is painted out of the image from then on. Empty: every grasp leaves the photo as it is.
+    pub removable: Vec<Removable>,
+    /// The boxes taken off so far, in order.
+    pub removed: std::sync::Arc<std::sync::Mutex<Vec<[f64; 4]>>>,
+}
+
+/// An object a grasp can take off the photo: its box (image pixels), and the boxes inside it that
+/// stay (what it lies on shows once it is gone).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Removable {
+    pub bbox: [f64; 4],
+    pub keep: Vec<[f64; 4]>,
+}
+
+fn inside(b: &[f64; 4], x: f64, y: f64) -> bool {
+    x >= b[0] && x < b[2] && y >= b[1] && y < b[3]
+}
+
+/// Paints `r.bbox` out of `photo` with the median colour of a ring just outside it (the table
+/// around the object), leaving the pixels of `r.keep`.
+pub fn erase(photo: &mut RgbImage, r: &Removable) {
+    let (w, h) = (photo.width() as i64, photo.height() as i64);
+    let b = r.bbox;
+    let (x0, y0) = ((b[0] as i64).max(0), (b[1] as i64).max(0));
+    let (x1, y1) = ((b[2].ceil() as i64).min(w), (b[3].ceil() as i64).min(h));
+    let ring = 6;
+    let mut ch: [Vec<u8>; 3] = Default::default();
+    for y in (y0 - ring).max(0)..(y1 + ring).min(h) {
+        for x in (x0 - ring).max(0)..(x1 + ring).min(w) {
+            if x >= x0 && x < x1 && y >= y0 && y < y1 {
+                continue;
+            }
+            let p = photo.get_pixel(x as u32, y as u32).0;
+            (0..3).for_each(|k| ch[k].push(p[k]));
+        }
+    }
+    if ch[0].is_empty() {
+        return;
+    }
+    let fill = image::Rgb(std::array::from_fn(|k| {
+        let v = &mut ch[k];
+        v.sort_unstable();
+        v[v.len() / 2]
+    }));
+    for y in y0..y1 {
+        for x in x0..x1 {
+            let (cx, cy) = (x as f64 + 0.5, y as f64 + 0.5);
+            if !r.keep.iter().any(|k| inside(k, cx, cy)) {
+                photo.put_pixel(x as u32, y as u32, fill);
+            }
+        }
+    }
 }
 
 /// How the stand-in head camera streams.
@@ -56,6 +109,15 @@ pub struct TablePlane {
     pub y_left: f64,
     pub y_right: f64,
     pub z: f64,
+}
+
+impl TablePlane {
+    /// The image pixel a base-frame point on the table shows at (the inverse of `table_cloud`).
+    pub fn pixel_of(&self, x: f64, y: f64, (w, h): (u32, u32)) -> (f64, f64) {
+        let fu = (y - self.y_left) / (self.y_right - self.y_left);
+        let fv = (x - self.x_far) / (self.x_near - self.x_far);
+        (fu * w as f64, fv * h as f64)
+    }
 }
 
 impl Default for TablePlane {
@@ -207,6 +269,9 @@ impl PhotoRobot {
                     let Ok((goal, position, _)) = ros1::decode_gripper_goal(&s.payload().to_bytes()) else { continue };
                     // Every close holds the photographed object, answered the Fetch's way.
                     let closing = position < 0.05;
+                    if closing && self.take_off_the_photo(torso, &arm_q) {
+                        (image, cloud) = camera_messages(&self.photo, &self.table);
+                    }
                     let g = ros1::GripperState { position: if closing { 0.04 } else { position }, effort: 0.0, stalled: closing, reached_goal: !closing };
                     reply(result_key(keys::GRIPPER), ros1::encode_gripper_result(&ok(goal), &g));
                 }
@@ -221,6 +286,34 @@ impl PhotoRobot {
             }
         }
         Ok(())
+    }
+}
+
+impl PhotoRobot {
+    /// The removable object under the closing gripper (the smallest box holding the point below
+    /// it) leaves the photo; whether one did.
+    fn take_off_the_photo(
+        &mut self,
+        torso: f64,
+        arm_q: &invigorate_motion::kinematics::ArmConfig,
+    ) -> bool {
+        let p = self.kin.forward(torso, arm_q).translation.vector;
+        let (u, v) = self
+            .table
+            .pixel_of(p.x, p.y, (self.photo.width(), self.photo.height()));
+        let area = |b: &[f64; 4]| (b[2] - b[0]) * (b[3] - b[1]);
+        let Some(k) = (0..self.removable.len())
+            .filter(|&k| inside(&self.removable[k].bbox, u, v))
+            .min_by(|a, b| {
+                area(&self.removable[*a].bbox).total_cmp(&area(&self.removable[*b].bbox))
+            })
+        else {
+            return false;
+        };
+        let r = self.removable.remove(k);
+        erase(&mut self.photo, &r);
+        self.removed.lock().expect("lock").push(r.bbox);
+        true
     }
 }
 
@@ -250,6 +343,8 @@ impl PhotoRobot {
             camera: CameraTiming::default(),
             result_delay: Duration::ZERO,
             frames_sent: Default::default(),
+            removable: vec![],
+            removed: Default::default(),
         }
     }
 
@@ -271,5 +366,50 @@ impl PhotoRobot {
         let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
         let task = tokio::spawn(self.run(session.clone(), namespace, stop_rx));
         Ok((session, stop_tx, task))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_point_of_the_table_cloud_maps_back_to_its_pixel() {
+        let t = TablePlane::default();
+        let (w, h) = (64, 48);
+        let c = table_cloud(&t, w, h);
+        for (u, v) in [(0u32, 0u32), (10, 7), (63, 47)] {
+            let p = c.points[(v * w + u) as usize];
+            let (x, y) = t.pixel_of(p[0] as f64, p[1] as f64, (w, h));
+            assert!((x - (u as f64 + 0.5)).abs() < 1e-3 && (y - (v as f64 + 0.5)).abs() < 1e-3);
+        }
+    }
+
+    #[test]
+    fn an_erased_object_takes_the_table_s_colour_and_what_it_lay_on_stays() {
+        // A grey table, a red block on a blue block.
+        let mut img = RgbImage::from_pixel(100, 80, image::Rgb([120, 120, 120]));
+        for y in 20..60 {
+            for x in 20..70 {
+                let c = if (30..50).contains(&x) && (30..50).contains(&y) {
+                    [0, 0, 200]
+                } else {
+                    [200, 0, 0]
+                };
+                img.put_pixel(x, y, image::Rgb(c));
+            }
+        }
+        let r = Removable {
+            bbox: [20.0, 20.0, 70.0, 60.0],
+            keep: vec![[30.0, 30.0, 50.0, 50.0]],
+        };
+        erase(&mut img, &r);
+        assert_eq!(img.get_pixel(25, 25).0, [120, 120, 120]);
+        assert_eq!(img.get_pixel(69, 59).0, [120, 120, 120]);
+        assert_eq!(img.get_pixel(40, 40).0, [0, 0, 200]);
+        // Outside the box nothing changed.
+        assert_eq!(img.get_pixel(19, 19).0, [120, 120, 120]);
+        let red = img.pixels().filter(|p| p.0 == [200, 0, 0]).count();
+        assert_eq!(red, 0);
     }
 }
