@@ -60,14 +60,23 @@ pub fn answer(asked: Option<[f64; 4]>, target: [f64; 4]) -> &'static str {
 
 /// The labelled objects lying on `target`, and on those, and so on (obr.json: `i` on `j`).
 pub fn lying_on(scene: &Scene, target: usize) -> Vec<usize> {
+    stacked(scene, target, |rel, t, i| rel[i][t] == Rel::On)
+}
+
+/// Every object reached from `start` through `edge(rel, from, to)`, sorted, `start` left out.
+fn stacked(
+    scene: &Scene,
+    start: usize,
+    edge: impl Fn(&[Vec<Rel>], usize, usize) -> bool,
+) -> Vec<usize> {
     let Some(rel) = &scene.relations else {
         return vec![];
     };
     let mut found: Vec<usize> = vec![];
-    let mut frontier = vec![target];
+    let mut frontier = vec![start];
     while let Some(t) = frontier.pop() {
-        for (i, row) in rel.iter().enumerate() {
-            if row.get(t) == Some(&Rel::On) && i != target && !found.contains(&i) {
+        for i in 0..rel.len() {
+            if i != start && !found.contains(&i) && edge(rel, t, i) {
                 found.push(i);
                 frontier.push(i);
             }
@@ -91,21 +100,7 @@ pub fn covered(scene: &Scene, bbox: [f64; 4]) -> Option<usize> {
 
 /// The labelled objects `i` lies on, and what those lie on, and so on.
 pub fn beneath(scene: &Scene, i: usize) -> Vec<usize> {
-    let Some(rel) = &scene.relations else {
-        return vec![];
-    };
-    let mut found: Vec<usize> = vec![];
-    let mut frontier = vec![i];
-    while let Some(t) = frontier.pop() {
-        for (j, r) in rel[t].iter().enumerate() {
-            if *r == Rel::On && j != i && !found.contains(&j) {
-                found.push(j);
-                frontier.push(j);
-            }
-        }
-    }
-    found.sort();
-    found
+    stacked(scene, i, |rel, t, j| rel[t][j] == Rel::On)
 }
 
 /// What the episode's grasps, in order, come to; `ended` says why an episode without a deciding
