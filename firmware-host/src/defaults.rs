@@ -14,6 +14,24 @@ pub const SIM_TOML: &str = include_str!("../../config/sim.toml");
 pub const OBSERVATION_MODEL_CAMERA_JSON: &str =
     include_str!("../../config/observation-model-camera.json");
 
+/// Observation-model samples for the camera backend: these grounding scores of proposals covering
+/// the meant object (`positive`) and clearly on something else (`negative`), with the built-in
+/// relation samples (the photos have no depth for the stacking rule); checked to fit.
+pub fn camera_observation_samples(
+    positive: Vec<f64>,
+    negative: Vec<f64>,
+    source: String,
+) -> anyhow::Result<invigorate_planner::ObservationSamples> {
+    let mut s: invigorate_planner::ObservationSamples =
+        serde_json::from_str(OBSERVATION_MODEL_JSON)
+            .context("built-in config/observation-model.json")?;
+    s.grounding.positive = positive;
+    s.grounding.negative = negative;
+    s.source = source;
+    ObservationModel::fit(&s)?;
+    Ok(s)
+}
+
 /// The world the camera backend plans in: the built-in planner and simulator config, and the
 /// observation model measured on the real scenes.
 pub fn camera_world() -> anyhow::Result<invigorate_sim::World> {

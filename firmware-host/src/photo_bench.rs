@@ -9,9 +9,39 @@
 //!   table either way) and the episode goes on.
 //! - Any other grasp, or a grasp of the target while something lies on it, fails.
 
+use std::collections::BTreeMap;
+
 use invigorate_gnet::data::{Rel, Scene};
+use invigorate_msg::Action;
+
+use crate::appliance::planning::{PlanInput, StepRecord};
 use invigorate_vision::pool::iou;
 use serde::Serialize;
+
+/// What an episode's planning steps did: each grasp with the grasped candidate's box in the
+/// percept before it, and whether each question was asked pointing.
+pub fn grasps_and_questions(steps: &[StepRecord]) -> (Vec<Grasp>, Vec<bool>) {
+    let (mut boxes, mut grasps, mut questions) = (BTreeMap::new(), vec![], vec![]);
+    for s in steps {
+        match &s.input {
+            PlanInput::Percept { observation } => {
+                boxes = observation.objects.iter().map(|o| (o.id, o.bbox)).collect();
+            }
+            PlanInput::Answer { question, .. } => questions.push(question.pointing),
+            PlanInput::Acted {
+                action: Action::Grasp {
+                    object, hand_over, ..
+                },
+                ..
+            } => grasps.extend(boxes.get(object).map(|b| Grasp {
+                bbox: *b,
+                hand_over: *hand_over,
+            })),
+            PlanInput::Acted { .. } => {}
+        }
+    }
+    (grasps, questions)
+}
 
 /// A box covers a labelled object at this IoU.
 pub const COVERS_IOU: f64 = 0.5;
@@ -170,6 +200,7 @@ mod tests {
         rel[1][2] = Rel::Under;
         Scene {
             name: "t/1.jpeg".into(),
+            path: "t/images/1.jpeg".into(),
             mirrored: false,
             size: (640, 480),
             objects,

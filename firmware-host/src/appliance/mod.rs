@@ -921,7 +921,7 @@ pub async fn run_episode(
                     belief: planning.belief(),
                     decision: Some(&decision),
                     caption,
-                    expression: &planning.expression,
+                    expression: &planning.expression(),
                 };
                 let path = dir.join(format!("step-{:02}.png", steps.len()));
                 if let Err(e) = annotate::draw(&frame, &path) {

@@ -51,8 +51,8 @@ pub struct PlanningTask {
     cfg: PlannerConfig,
     model: ObservationModel,
     pub state: PlanningState,
-    /// What the person asked for, with every later description appended (for the log).
-    pub expression: String,
+    /// What the person asked for.
+    pub request: String,
     /// The person's descriptions after the request, in order: perception folds them into it.
     pub descriptions: Vec<String>,
 }
@@ -69,7 +69,7 @@ impl PlanningTask {
             cfg,
             model,
             state: PlanningState::new(policy, seed),
-            expression: expression.to_string(),
+            request: expression.to_string(),
             descriptions: vec![],
         }
     }
@@ -89,9 +89,13 @@ impl PlanningTask {
         }
     }
 
-    fn describe(&mut self, d: &str) {
-        self.expression = format!("{}, {d}", self.expression);
-        self.descriptions.push(d.to_string());
+    /// The request with every later description after it ("the box, the blue one"), as said.
+    pub fn expression(&self) -> String {
+        std::iter::once(&self.request)
+            .chain(&self.descriptions)
+            .map(String::as_str)
+            .collect::<Vec<_>>()
+            .join(", ")
     }
 
     /// Applies one input; returns the next decision, if the input calls for one.
@@ -121,7 +125,7 @@ impl PlanningTask {
                 Ok(Reply::Describes(d)) => {
                     // No yes or no: nothing for the belief until the description is grounded.
                     self.state.questions_asked += 1;
-                    self.describe(&d);
+                    self.descriptions.push(d.clone());
                     heard = Some(Heard::Description(d));
                     (None, None)
                 }
@@ -134,7 +138,7 @@ impl PlanningTask {
                     match self.state.answer(&self.cfg, &a) {
                         Ok(reground) => {
                             if let Some(r) = reground {
-                                self.describe(&r);
+                                self.descriptions.push(r.clone());
                                 heard = Some(Heard::Description(r));
                             }
                             self.decide()

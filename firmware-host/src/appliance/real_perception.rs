@@ -338,17 +338,17 @@ impl RealPerception {
             .map(|v| v.into_iter().map(f64::from).collect())
             .collect();
         // G-Net's objectness keeps the whole objects; the stand-in tracks every proposal.
-        let seen = match &self.gnet {
-            Some(g) => Some(g.see(&frame, &f.rgb)?),
+        let gnet = match &self.gnet {
+            Some(g) => Some((g, g.see(&frame, &f.rgb)?)),
             None => None,
         };
-        let kept: Vec<&ObjectProposal> = match (&self.gnet, &seen) {
-            (Some(g), Some(seen)) => g
+        let kept: Vec<&ObjectProposal> = match &gnet {
+            Some((g, seen)) => g
                 .candidates(&frame, seen)
                 .into_iter()
                 .map(|i| &frame.proposals[i])
                 .collect(),
-            _ => frame.proposals.iter().collect(),
+            None => frame.proposals.iter().collect(),
         };
         let proposals: Vec<Proposal> = kept.into_iter().map(Proposal::from).collect();
         let ids = self.pool.update(&proposals, Some(&rescored))?;
@@ -376,13 +376,13 @@ impl RealPerception {
             })
             .collect();
         // G-Net's scores and Q-Net's critiqued captions, or the stand-in's scores.
-        let networks = match (&self.gnet, &seen) {
-            (Some(g), Some(seen)) => {
+        let networks = match &gnet {
+            Some((g, seen)) => {
                 let feats = g.features(&frame, &f.rgb, seen, &boxes)?;
                 let scores = g.scores(&self.expression, &feats, seen.image)?;
                 Some((scores, g.captions(&feats, seen.image)?))
             }
-            _ => None,
+            None => None,
         };
         let grounding = match &networks {
             Some((scores, _)) => scores

@@ -6,18 +6,17 @@
 //! on the other photos' held-out scores only.
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::Arc;
 
 use anyhow::Context;
 use invigorate::appliance::camera_run::CameraRun;
-use invigorate::appliance::planning::PlanInput;
 use invigorate::appliance::{ApplianceConfig, EpisodeEnd};
-use invigorate::photo_bench::{self, Grasp, Verdict};
+use invigorate::photo_bench::{self, Verdict};
 use invigorate::standin::photo_robot::{PhotoRobot, Removable};
 use invigorate_gnet::data::Scene;
 use invigorate_gnet::{GNet, Grounding, TrainConfig, WordVectors};
-use invigorate_msg::{Action, MonitorEvent};
+use invigorate_msg::MonitorEvent;
 use invigorate_planner::Policy;
 use invigorate_transport::{keys, ros1};
 use invigorate_vision::nanodet::Detector;
@@ -96,33 +95,13 @@ async fn scripted_person(
     }
 }
 
-/// The grounding observation-model samples of one photo's held-out scores (as `ground fit-model`).
-fn photo_samples(
-    net: &GNet,
-    s: &Scene,
-    words: &WordVectors,
-) -> anyhow::Result<(Vec<f64>, Vec<f64>)> {
-    let exprs = invigorate_gnet::eval::expression_results(net, s, words, true)?;
-    Ok(invigorate_gnet::eval::observation_samples(&exprs))
-}
-
 fn model_json(samples: &[(Vec<f64>, Vec<f64>)], source: String) -> anyhow::Result<String> {
-    let mut s: invigorate_planner::ObservationSamples =
-        serde_json::from_str(invigorate::defaults::OBSERVATION_MODEL_JSON)?;
-    s.grounding.positive = samples.iter().flat_map(|x| x.0.iter().copied()).collect();
-    s.grounding.negative = samples.iter().flat_map(|x| x.1.iter().copied()).collect();
-    s.source = source;
-    invigorate_planner::ObservationModel::fit(&s)?;
+    let s = invigorate::defaults::camera_observation_samples(
+        samples.iter().flat_map(|x| x.0.iter().copied()).collect(),
+        samples.iter().flat_map(|x| x.1.iter().copied()).collect(),
+        source,
+    )?;
     Ok(serde_json::to_string(&s)?)
-}
-
-fn image_of(root: &Path, name: &str) -> anyhow::Result<image::RgbImage> {
-    let (split, file) = name
-        .split_once('/')
-        .with_context(|| format!("photo name '{name}' is not split/file"))?;
-    Ok(invigorate_vision::nanodet::preprocess::read_image(
-        &root.join(split).join("images").join(file),
-    )?)
 }
 
 pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
@@ -141,37 +120,49 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
         a.photos.display()
     );
     // The networks for each photo's episodes, and each photo's held-out grounding samples.
-    let mut nets: Vec<GNet> = vec![];
-    let mut samples = vec![];
-    let how;
-    match &a.weights_as_is {
+    type Samples = (Vec<f64>, Vec<f64>);
+    let (how, nets, samples): (String, Vec<Arc<Grounding>>, Vec<Samples>) = match &a.weights_as_is {
         Some(w) => {
-            how = format!(
-                "weights {} as they are (in-sample where they were trained on these photos), the built-in observation model",
-                w.display()
-            );
-            for _ in &photos {
-                nets.push(GNet::load(w)?);
-            }
+            let shipped = Arc::new(Grounding::new(GNet::load(w)?, words.clone()));
+            (
+                format!(
+                    "weights {} as they are (in-sample where they were trained on these photos), the built-in observation model",
+                    w.display()
+                ),
+                vec![shipped; photos.len()],
+                vec![],
+            )
         }
         None => {
-            how = "leave-one-photo-out: G-Net, objectness, pair model and category head retrained without \
-                   the episode's photo (and its mirror image); the grounding observation model fitted on the \
-                   other photos' held-out scores (networks that did see this photo made those)"
-                .to_string();
             let cfg = TrainConfig {
                 seed: a.seed,
                 ..Default::default()
             };
-            for p in &photos {
-                let train: Vec<&Scene> = scenes.iter().filter(|t| t.name != p.name).collect();
-                let net = GNet::train(&train, &words, &cfg)?;
-                samples.push(photo_samples(&net, p, &words)?);
-                nets.push(net);
-                eprintln!("  trained without {}", p.name);
-            }
+            let (samples, nets) = invigorate_gnet::eval::held_out(
+                &scenes,
+                &words,
+                &cfg,
+                |s| !s.expressions.is_empty(),
+                |p| eprintln!("  trained without {p}"),
+                |net, p| {
+                    // The photo's held-out grounding samples, as `ground fit-model` takes them.
+                    let e = invigorate_gnet::eval::expression_results(&net, p, &words, true)?;
+                    let s = invigorate_gnet::eval::observation_samples(&e);
+                    Ok((s, Arc::new(Grounding::new(net, words.clone()))))
+                },
+            )?
+            .into_iter()
+            .unzip();
+            (
+                "leave-one-photo-out: G-Net, objectness, pair model and category head retrained without \
+                 the episode's photo (and its mirror image); the grounding observation model fitted on the \
+                 other photos' held-out scores (networks that did see this photo made those)"
+                    .to_string(),
+                nets,
+                samples,
+            )
         }
-    }
+    };
     let mut config = ApplianceConfig::load(None)?;
     config.zenoh.listen = vec![format!("tcp/127.0.0.1:{}", a.port)];
     config.zenoh.connect = vec![];
@@ -179,8 +170,8 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
     let ns = config.zenoh.bridge_namespace.clone();
     let planner = invigorate::defaults::planner_config(None)?;
     let mut outcomes: Vec<Outcome> = vec![];
-    for (pi, (p, net)) in photos.iter().zip(nets).enumerate() {
-        let photo = image_of(&a.photos, &p.name)?;
+    for (pi, (p, grounding)) in photos.iter().zip(nets).enumerate() {
+        let photo = invigorate_vision::nanodet::preprocess::read_image(&p.path)?;
         let model = if lopo {
             let others: Vec<(Vec<f64>, Vec<f64>)> = samples
                 .iter()
@@ -198,7 +189,6 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
         } else {
             None
         };
-        let grounding = Arc::new(Grounding::new(net, WordVectors::load(&a.words)?));
         for (text, target) in &p.expressions {
             let target_box = p.objects[*target].feat.bbox;
             for &policy in &a.policies {
@@ -235,39 +225,18 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
                 let _ = person.await;
                 let _ = robot.close().await;
                 let report = report.with_context(|| format!("{}: \"{text}\"", p.name))?;
-                // The grasps in order, each with the grasped candidate's box in the percept before it.
-                let (mut boxes, mut grasps, mut questions, mut reward) =
-                    (BTreeMap::new(), vec![], 0usize, 0.0);
-                for s in &report.steps {
-                    match &s.input {
-                        PlanInput::Percept { observation } => {
-                            boxes = observation.objects.iter().map(|o| (o.id, o.bbox)).collect();
+                let (grasps, asked) = photo_bench::grasps_and_questions(&report.steps);
+                let questions = asked.len();
+                let mut reward: f64 = asked
+                    .iter()
+                    .map(|&pointing| {
+                        if pointing {
+                            planner.ask_reward_pointing
+                        } else {
+                            planner.ask_reward_plain
                         }
-                        PlanInput::Answer { question, .. } => {
-                            questions += 1;
-                            reward += if question.pointing {
-                                planner.ask_reward_pointing
-                            } else {
-                                planner.ask_reward_plain
-                            };
-                        }
-                        PlanInput::Acted {
-                            action:
-                                Action::Grasp {
-                                    object, hand_over, ..
-                                },
-                            ..
-                        } => {
-                            if let Some(b) = boxes.get(object) {
-                                grasps.push(Grasp {
-                                    bbox: *b,
-                                    hand_over: *hand_over,
-                                });
-                            }
-                        }
-                        PlanInput::Acted { .. } => {}
-                    }
-                }
+                    })
+                    .sum();
                 let ended = match &report.end {
                     EpisodeEnd::HandedOver(_) => "handed over".to_string(),
                     other => format!("{other:?}"),

@@ -76,13 +76,9 @@ fn write_observation_model(
     exprs: &[invigorate_gnet::eval::ExpressionResult],
     out: &std::path::Path,
 ) -> anyhow::Result<()> {
-    let mut s: invigorate_planner::ObservationSamples =
-        serde_json::from_str(invigorate::defaults::OBSERVATION_MODEL_JSON)?;
     let (pos, neg) = invigorate_gnet::eval::observation_samples(exprs);
-    s.grounding.positive = pos;
-    s.grounding.negative = neg;
     let said = exprs.iter().filter(|e| !e.generated).count();
-    s.source = format!(
+    let source = format!(
                 "measured: `invigorate ground fit-model` ran G-Net ({how}) on the objectness-kept proposals \
                  of every photo under {} for {said} people's and {} generated expressions; positive = scores \
                  of proposals covering the meant object (IoU >= 0.5), negative = proposals with IoU < 0.3 \
@@ -91,7 +87,7 @@ fn write_observation_model(
                 eval.data.display(),
                 exprs.len() - said,
             );
-    invigorate_planner::ObservationModel::fit(&s)?;
+    let s = invigorate::defaults::camera_observation_samples(pos, neg, source)?;
     std::fs::write(out, serde_json::to_string(&s)? + "\n")
         .with_context(|| format!("writing {}", out.display()))?;
     eprintln!(
@@ -191,39 +187,56 @@ type GnetResults = (
     Vec<invigorate_gnet::eval::CandidateResult>,
 );
 
-fn gnet_results(a: &GnetEvalArgs) -> anyhow::Result<GnetResults> {
-    use invigorate_gnet::eval;
+/// `test` on every photo under `--data`: the `--weights-as-is` weights as they are, or
+/// leave-one-photo-out (mirror images augment the training photos then); and how it was run.
+fn per_photo<T>(
+    a: &GnetEvalArgs,
+    mut test: impl FnMut(
+        &invigorate_gnet::GNet,
+        &invigorate_gnet::data::Scene,
+        &invigorate_gnet::WordVectors,
+    ) -> Result<T, invigorate_gnet::GnetError>,
+) -> anyhow::Result<(String, Vec<T>)> {
     let detector = Detector::load(&a.detector)?;
     let words = invigorate_gnet::WordVectors::load(&a.words)?;
-    // Mirror images augment the training photos; weights evaluated as they are see the photos only.
     let scenes = invigorate_gnet::data::load(&detector, &a.data, a.weights_as_is.is_none())?;
-    let (how, exprs, cands) = match &a.weights_as_is {
-        Some(w) => {
-            let net = invigorate_gnet::GNet::load(w)?;
-            let mut exprs = vec![];
-            for s in &scenes {
-                exprs.extend(eval::expression_results(&net, s, &words, true)?);
-            }
-            let cands = scenes
-                .iter()
-                .map(|s| eval::candidate_result(&net, s))
-                .collect::<Vec<_>>();
-            (format!("weights {} as they are", w.display()), exprs, cands)
-        }
-        None => {
-            let cfg = invigorate_gnet::TrainConfig {
-                seed: a.seed,
-                ..Default::default()
-            };
-            let (e, c) =
-                eval::leave_one_out(&scenes, &words, &cfg, true, |p| eprintln!("  left out {p}"))?;
-            (
-                "leave-one-photo-out (retrained without each photo)".to_string(),
-                e,
-                c,
-            )
-        }
+    let cfg = invigorate_gnet::TrainConfig {
+        seed: a.seed,
+        ..Default::default()
     };
+    let as_is = a
+        .weights_as_is
+        .as_deref()
+        .map(invigorate_gnet::GNet::load)
+        .transpose()?;
+    let results = invigorate_gnet::eval::per_photo(
+        &scenes,
+        &words,
+        &cfg,
+        as_is.as_ref(),
+        |p| eprintln!("  left out {p}"),
+        |net, s| test(net, s, &words),
+    )?;
+    let how = match &a.weights_as_is {
+        Some(w) => format!("weights {} as they are", w.display()),
+        None => "leave-one-photo-out (retrained without each photo)".to_string(),
+    };
+    Ok((how, results))
+}
+
+fn gnet_results(a: &GnetEvalArgs) -> anyhow::Result<GnetResults> {
+    use invigorate_gnet::eval;
+    let (how, per) = per_photo(a, |net, s, words| {
+        Ok((
+            eval::expression_results(net, s, words, true)?,
+            eval::candidate_result(net, s),
+        ))
+    })?;
+    let (mut exprs, mut cands) = (vec![], vec![]);
+    for (e, c) in per {
+        exprs.extend(e);
+        cands.push(c);
+    }
     Ok((how, exprs, cands))
 }
 
@@ -333,37 +346,8 @@ fn gnet_eval(a: GnetEvalArgs) -> anyhow::Result<()> {
 fn caption_eval(a: GnetEvalArgs) -> anyhow::Result<()> {
     use invigorate_gnet::caption_eval::{caption_results, summarise_captions, CaptionResult};
     let t0 = std::time::Instant::now();
-    let detector = Detector::load(&a.detector)?;
-    let words = invigorate_gnet::WordVectors::load(&a.words)?;
-    let scenes = invigorate_gnet::data::load(&detector, &a.data, a.weights_as_is.is_none())?;
-    let (how, results): (String, Vec<CaptionResult>) = match &a.weights_as_is {
-        Some(w) => {
-            let net = invigorate_gnet::GNet::load(w)?;
-            let mut r = vec![];
-            for s in &scenes {
-                r.extend(caption_results(&net, &words, s)?);
-            }
-            (format!("weights {} as they are", w.display()), r)
-        }
-        None => {
-            let cfg = invigorate_gnet::TrainConfig {
-                seed: a.seed,
-                ..Default::default()
-            };
-            let per = invigorate_gnet::eval::held_out(
-                &scenes,
-                &words,
-                &cfg,
-                |_| true,
-                |p| eprintln!("  left out {p}"),
-                |net, s| caption_results(net, &words, s),
-            )?;
-            (
-                "leave-one-photo-out (the critic retrained without each photo)".to_string(),
-                per.into_iter().flatten().collect(),
-            )
-        }
-    };
+    let (how, per) = per_photo(&a, |net, s, words| caption_results(net, words, s))?;
+    let results: Vec<CaptionResult> = per.into_iter().flatten().collect();
     let sum = summarise_captions(&results)?;
     println!("Q-Net captions on {}: {how}\n", a.data.display());
     println!("| photo | object | class | critiqued | resolved | plain | resolved | people said |");

@@ -10,7 +10,8 @@ use invigorate_language::vocabulary::NOUNS;
 use invigorate_vision::nanodet::labels::COCO;
 
 use crate::features::BoxFeatures;
-use crate::generate::{nouns, COLOUR_MIN_SHARE};
+use crate::generate::{nouns, said_colour};
+use crate::nn;
 use crate::query::Query;
 use crate::train::GNet;
 use crate::words::WordVectors;
@@ -48,42 +49,21 @@ pub struct Captioned {
     pub considered: usize,
 }
 
-/// The COCO classes each vocabulary noun covers, for the detector's hint.
-pub struct Nouns(Vec<(&'static str, &'static [&'static str])>);
-
 /// The detector's class counts as a hint for the caption's noun from this score.
 pub const COCO_HINT_MIN: f32 = 0.3;
 
-impl Nouns {
-    pub fn new() -> Nouns {
-        Nouns(
-            NOUNS
-                .iter()
-                .filter(|n| n.name != "object")
-                .map(|n| (n.name, n.coco))
-                .collect(),
-        )
-    }
-
-    /// The noun the detector's best COCO class (at `COCO_HINT_MIN` or more) is called by.
-    fn hinted(&self, f: &BoxFeatures) -> Option<&'static str> {
-        let (k, v) = f
-            .coco
-            .iter()
-            .enumerate()
-            .fold((0, 0f32), |b, (k, &v)| if v > b.1 { (k, v) } else { b });
-        let class = COCO.get(k).filter(|_| v >= COCO_HINT_MIN)?;
-        self.0
-            .iter()
-            .find(|(_, coco)| coco.contains(class))
-            .map(|(n, _)| *n)
-    }
-}
-
-impl Default for Nouns {
-    fn default() -> Self {
-        Nouns::new()
-    }
+/// The vocabulary noun the detector's best COCO class (at `COCO_HINT_MIN` or more) is called by.
+fn hinted(f: &BoxFeatures) -> Option<&'static str> {
+    let (k, v) = f
+        .coco
+        .iter()
+        .enumerate()
+        .fold((0, 0f32), |b, (k, &v)| if v > b.1 { (k, v) } else { b });
+    let class = COCO.get(k).filter(|_| v >= COCO_HINT_MIN)?;
+    NOUNS
+        .iter()
+        .find(|n| n.name != "object" && n.coco.contains(class))
+        .map(|n| n.name)
 }
 
 /// The word a caption says for a class ("cup" for cup, "notebook" for notebook).
@@ -92,15 +72,6 @@ fn spoken(class: &str) -> String {
         .into_iter()
         .next()
         .unwrap_or_else(|| class.to_string())
-}
-
-fn top_colour(f: &BoxFeatures) -> Option<&'static str> {
-    let (k, v) = f
-        .colour
-        .iter()
-        .enumerate()
-        .fold((0, 0f32), |b, (k, &v)| if v > b.1 { (k, v) } else { b });
-    (v >= COLOUR_MIN_SHARE).then(|| invigorate_vision::colour::NAMES[k])
 }
 
 /// The place word that singles `t` out among `kind` (indices of the same kind, `t` among them).
@@ -140,12 +111,8 @@ fn places(t: usize, kind: &[usize], boxes: &[[f64; 4]]) -> Vec<&'static str> {
 }
 
 /// Everything that could be said of each candidate, simplest first; the first is the plain caption.
-pub fn options(
-    net: &GNet,
-    nouns: &Nouns,
-    candidates: &[&BoxFeatures],
-    image: (u32, u32),
-) -> Result<Vec<Vec<String>>, GnetError> {
+/// `rel3`: the pair model over the candidates (`PairModel::relations`).
+pub fn options(net: &GNet, candidates: &[&BoxFeatures], rel3: &[[f32; 3]]) -> Vec<Vec<String>> {
     let n = candidates.len();
     // Each candidate's nouns: the category head's best, then the detector's hint.
     let ranked: Vec<Vec<String>> = candidates
@@ -158,7 +125,7 @@ pub fn options(
                 .take(NOUNS_PER_OBJECT)
                 .map(|(c, _)| spoken(c))
                 .collect();
-            if let Some(h) = nouns.hinted(f).map(spoken).filter(|h| !k.contains(h)) {
+            if let Some(h) = hinted(f).map(spoken).filter(|h| !k.contains(h)) {
                 k.push(h);
             }
             k
@@ -166,10 +133,9 @@ pub fn options(
         .collect();
     let best = |i: usize| ranked[i].first().map_or("object", String::as_str);
     let boxes: Vec<[f64; 4]> = candidates.iter().map(|c| c.bbox).collect();
-    let rel3 = net.pairs.relations(&boxes, image)?;
     let mut out = vec![];
     for t in 0..n {
-        let colour = top_colour(candidates[t]);
+        let colour = said_colour(candidates[t]);
         let mut said: Vec<String> = vec![];
         let mut push = |s: String| {
             if !said.contains(&s) {
@@ -204,24 +170,19 @@ pub fn options(
         }
         out.push(said);
     }
-    Ok(out)
-}
-
-fn softmax(logits: &[f32]) -> Vec<f32> {
-    let m = logits.iter().copied().fold(f32::MIN, f32::max);
-    let e: Vec<f32> = logits.iter().map(|&l| (l - m).exp()).collect();
-    let z: f32 = e.iter().sum();
-    e.into_iter().map(|v| v / z.max(1e-30)).collect()
+    out
 }
 
 /// The critic over `options` (one list per candidate, as `options` makes them): every caption
 /// grounded over all the candidates in one pass, the best at singling out its own candidate kept.
+/// `rel3`: the pair model over the candidates, if already computed.
 pub fn critique(
     net: &GNet,
     words: &WordVectors,
     candidates: &[&BoxFeatures],
     image: (u32, u32),
     options: &[Vec<String>],
+    rel3: Option<&[[f32; 3]]>,
 ) -> Result<Vec<Captioned>, GnetError> {
     if options.len() != candidates.len() {
         return Err(GnetError::Invalid(format!(
@@ -235,7 +196,7 @@ pub fn critique(
         .iter()
         .map(|t| Query::parse(t, words))
         .collect::<Result<_, _>>()?;
-    let heard = net.forward_many(&queries, candidates, image)?;
+    let heard = net.forward_many(&queries, candidates, image, rel3)?;
     let mut at = 0;
     let mut out = vec![];
     for (t, opts) in options.iter().enumerate() {
@@ -244,7 +205,7 @@ pub fn critique(
         }
         let caption = |k: usize| Caption {
             text: opts[k].clone(),
-            interpretation: softmax(&heard[at + k].0),
+            interpretation: nn::softmax(&heard[at + k].0),
         };
         let mut best = caption(0);
         for (k, text) in opts.iter().enumerate().skip(1) {
@@ -269,10 +230,12 @@ pub fn critique(
 pub fn captions(
     net: &GNet,
     words: &WordVectors,
-    nouns: &Nouns,
     candidates: &[&BoxFeatures],
     image: (u32, u32),
 ) -> Result<Vec<Captioned>, GnetError> {
-    let opts = options(net, nouns, candidates, image)?;
-    critique(net, words, candidates, image, &opts)
+    // The pair model once, for the relations said and for the critic hearing them.
+    let boxes: Vec<[f64; 4]> = candidates.iter().map(|c| c.bbox).collect();
+    let rel3 = net.pairs.relations(&boxes, image)?;
+    let opts = options(net, candidates, &rel3);
+    critique(net, words, candidates, image, &opts, Some(&rel3))
 }

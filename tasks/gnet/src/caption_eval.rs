@@ -11,7 +11,7 @@ use invigorate_msg::RelationScore;
 use invigorate_vision::nanodet::labels::COCO;
 use serde::Serialize;
 
-use crate::caption::{captions, Nouns};
+use crate::caption::captions;
 use crate::data::{Rel, Scene};
 use crate::features::BoxFeatures;
 use crate::train::GNet;
@@ -98,7 +98,7 @@ pub fn caption_results(
     scene: &Scene,
 ) -> Result<Vec<CaptionResult>, GnetError> {
     let boxes: Vec<&BoxFeatures> = scene.objects.iter().map(|o| &o.feat).collect();
-    let made = captions(net, words, &Nouns::new(), &boxes, scene.size)?;
+    let made = captions(net, words, &boxes, scene.size)?;
     Ok(made
         .into_iter()
         .enumerate()

@@ -106,10 +106,7 @@ impl Category {
                     + self.b[k]
             })
             .collect();
-        let m = z.iter().copied().fold(f32::MIN, f32::max);
-        let e: Vec<f32> = z.iter().map(|v| (v - m).exp()).collect();
-        let s: f32 = e.iter().sum();
-        e.into_iter().map(|v| v / s).collect()
+        nn::softmax(&z)
     }
 
     /// The classes of one box, most likely first, with their probabilities.

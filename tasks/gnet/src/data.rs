@@ -39,6 +39,8 @@ pub struct Scene {
     /// `split/file`, e.g. `nus_single/5.jpeg`; a mirrored copy has the same name (leaving a photo
     /// out leaves out its copy too).
     pub name: String,
+    /// The photo's file.
+    pub path: PathBuf,
     /// The photo mirrored left to right (training augmentation; "left" and "right" swap in what was said).
     pub mirrored: bool,
     pub size: (u32, u32),
@@ -234,6 +236,7 @@ pub fn load(detector: &Detector, root: &Path, mirrored: bool) -> Result<Vec<Scen
             }
             scenes.push(Scene {
                 name: name.clone(),
+                path: li.path.clone(),
                 mirrored: mirror,
                 size: (img.width(), img.height()),
                 objects,

@@ -145,55 +145,52 @@ pub fn expression_results(
     Ok(out)
 }
 
-/// Leave-one-photo-out over `scenes`: for each photo with expressions (or every photo when
-/// `every_photo`), a network trained on all the others grounds it.
-pub fn leave_one_out(
-    scenes: &[Scene],
-    words: &WordVectors,
-    cfg: &TrainConfig,
-    every_photo: bool,
-    progress: impl FnMut(&str),
-) -> Result<(Vec<ExpressionResult>, Vec<CandidateResult>), GnetError> {
-    let per_photo = held_out(
-        scenes,
-        words,
-        cfg,
-        |s| every_photo || !s.expressions.is_empty(),
-        progress,
-        |net, s| {
-            Ok((
-                expression_results(net, s, words, every_photo)?,
-                candidate_result(net, s),
-            ))
-        },
-    )?;
-    let (mut exprs, mut cands) = (vec![], vec![]);
-    for (e, c) in per_photo {
-        exprs.extend(e);
-        cands.push(c);
-    }
-    Ok((exprs, cands))
-}
-
 /// For each photo `which` picks (its mirror image never a photo of its own), `test` on it with a
-/// network trained on all the other photos (and their mirror images).
+/// network trained on all the other photos (and their mirror images); `test` keeps the network.
 pub fn held_out<T>(
     scenes: &[Scene],
     words: &WordVectors,
     cfg: &TrainConfig,
     which: impl Fn(&Scene) -> bool,
     mut progress: impl FnMut(&str),
-    mut test: impl FnMut(&GNet, &Scene) -> Result<T, GnetError>,
+    mut test: impl FnMut(GNet, &Scene) -> Result<T, GnetError>,
 ) -> Result<Vec<T>, GnetError> {
     let mut out = vec![];
     for s in scenes.iter().filter(|s| !s.mirrored && which(s)) {
         // The photo and its mirror image both stay out.
         let train: Vec<&Scene> = scenes.iter().filter(|t| t.name != s.name).collect();
         let net = GNet::train(&train, words, cfg)?;
-        out.push(test(&net, s)?);
+        out.push(test(net, s)?);
         progress(&s.name);
     }
     Ok(out)
+}
+
+/// `test` on every photo: with `as_is`, those weights as they are (photos outside their training
+/// set); without, leave-one-photo-out (`held_out`).
+pub fn per_photo<T>(
+    scenes: &[Scene],
+    words: &WordVectors,
+    cfg: &TrainConfig,
+    as_is: Option<&GNet>,
+    progress: impl FnMut(&str),
+    mut test: impl FnMut(&GNet, &Scene) -> Result<T, GnetError>,
+) -> Result<Vec<T>, GnetError> {
+    match as_is {
+        Some(net) => scenes
+            .iter()
+            .filter(|s| !s.mirrored)
+            .map(|s| test(net, s))
+            .collect(),
+        None => held_out(
+            scenes,
+            words,
+            cfg,
+            |_| true,
+            progress,
+            |net, s| test(&net, s),
+        ),
+    }
 }
 
 /// Observation-model samples: scores of kept proposals covering the meant object (IoU >= 0.5) and of

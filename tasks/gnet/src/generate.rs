@@ -6,6 +6,7 @@
 use invigorate_language::vocabulary;
 
 use crate::data::{Rel, Scene};
+use crate::features::BoxFeatures;
 
 /// A colour is said when it covers at least this share of the box's object pixels.
 pub const COLOUR_MIN_SHARE: f32 = 0.3;
@@ -24,13 +25,18 @@ pub fn nouns(class: &str) -> Vec<String> {
     }
 }
 
-fn colour(scene: &Scene, i: usize) -> Option<&'static str> {
-    let c = &scene.objects[i].feat.colour;
-    let (k, v) = c
+/// The colour a person would say of a box: its commonest, if it covers `COLOUR_MIN_SHARE`.
+pub fn said_colour(f: &BoxFeatures) -> Option<&'static str> {
+    let (k, v) = f
+        .colour
         .iter()
         .enumerate()
         .fold((0, 0f32), |b, (k, &v)| if v > b.1 { (k, v) } else { b });
     (v >= COLOUR_MIN_SHARE).then(|| invigorate_vision::colour::NAMES[k])
+}
+
+fn colour(scene: &Scene, i: usize) -> Option<&'static str> {
+    said_colour(&scene.objects[i].feat)
 }
 
 #[derive(Clone, Debug, PartialEq)]

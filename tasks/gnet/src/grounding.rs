@@ -6,7 +6,7 @@ use image::RgbImage;
 use invigorate_language::{Expression, LanguageError};
 use invigorate_vision::nanodet::Frame;
 
-use crate::caption::{self, Captioned, Nouns};
+use crate::caption::{self, Captioned};
 use crate::features::{box_features, BoxFeatures};
 use crate::query::Query;
 use crate::train::GNet;
@@ -16,7 +16,6 @@ use crate::GnetError;
 pub struct Grounding {
     pub net: GNet,
     pub words: WordVectors,
-    nouns: Nouns,
 }
 
 /// What the networks see of one frame: the features of each of the detector's proposals.
@@ -27,8 +26,7 @@ pub struct Seen {
 
 impl Grounding {
     pub fn new(net: GNet, words: WordVectors) -> Grounding {
-        let nouns = Nouns::new();
-        Grounding { net, words, nouns }
+        Grounding { net, words }
     }
 
     /// What the person said, any word accepted (an unknown one is listed and lowers confidence); only
@@ -105,6 +103,6 @@ impl Grounding {
         image: (u32, u32),
     ) -> Result<Vec<Captioned>, GnetError> {
         let refs: Vec<&BoxFeatures> = candidates.iter().collect();
-        caption::captions(&self.net, &self.words, &self.nouns, &refs, image)
+        caption::captions(&self.net, &self.words, &refs, image)
     }
 }

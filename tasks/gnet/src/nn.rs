@@ -99,6 +99,14 @@ pub fn flat(t: &Tensor) -> Result<Vec<f32>, GnetError> {
     Ok(t.to_dtype(DType::F32)?.flatten_all()?.to_vec1::<f32>()?)
 }
 
+/// Softmax of a few logits (one candidate set, one class vector).
+pub fn softmax(logits: &[f32]) -> Vec<f32> {
+    let m = logits.iter().copied().fold(f32::MIN, f32::max);
+    let e: Vec<f32> = logits.iter().map(|&l| (l - m).exp()).collect();
+    let z: f32 = e.iter().sum();
+    e.into_iter().map(|v| v / z.max(1e-30)).collect()
+}
+
 /// Log-softmax over the last axis where `mask` is 1 (masked entries get a large negative logit).
 pub fn masked_log_softmax(logits: &Tensor, mask: &Tensor) -> candle_core::Result<Tensor> {
     let big = ((mask - 1.0)? * 1e4)?;

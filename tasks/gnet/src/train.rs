@@ -199,18 +199,20 @@ impl GNet {
         candidates: &[&BoxFeatures],
         image: (u32, u32),
     ) -> Result<Vec<f32>, GnetError> {
-        let mut out = self.forward_many(std::slice::from_ref(query), candidates, image)?;
+        let mut out = self.forward_many(std::slice::from_ref(query), candidates, image, None)?;
         Ok(out.pop().map(|(_, s)| s).unwrap_or_default())
     }
 
     /// Logits and scores (`[query][candidate]` each) of several queries over one candidate set in
-    /// one forward pass; the pair model runs once. A listener's choice among the candidates is the
+    /// one forward pass; the pair model runs at most once (not at all when `pairs` brings its output
+    /// over the candidates, `PairModel::relations`). A listener's choice among the candidates is the
     /// softmax of a query's logits.
     pub fn forward_many(
         &self,
         queries: &[Query],
         candidates: &[&BoxFeatures],
         image: (u32, u32),
+        pairs: Option<&[[f32; 3]]>,
     ) -> Result<Vec<LogitsAndScores>, GnetError> {
         let k = candidates.len();
         if k == 0 || queries.is_empty() {
@@ -218,10 +220,14 @@ impl GNet {
         }
         let (visual, colour) = box_table(&self.standardise, candidates)?;
         let boxes: Vec<[f64; 4]> = candidates.iter().map(|c| c.bbox).collect();
-        let rel3 = if queries.iter().any(Query::needs_pairs) {
-            self.pairs.relations(&boxes, image)?
-        } else {
-            vec![]
+        let computed;
+        let rel3 = match pairs {
+            Some(r) => r,
+            None if queries.iter().any(Query::needs_pairs) => {
+                computed = self.pairs.relations(&boxes, image)?;
+                &computed[..]
+            }
+            None => &[],
         };
         let prior: Vec<f32> = candidates
             .iter()
@@ -233,7 +239,7 @@ impl GNet {
                 Ok(Item {
                     query: q,
                     rows: (0..k as u32).collect(),
-                    geometry: geometry_with(q, &boxes, image, &rel3)?,
+                    geometry: geometry_with(q, &boxes, image, rel3)?,
                     prior: prior.clone(),
                 })
             })

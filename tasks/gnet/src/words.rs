@@ -13,6 +13,7 @@ pub const DIM: usize = 50;
 /// (a fixed choice, not tuned: GloVe 50d synonyms such as mug/cup sit near 0.7, unrelated words below 0.4).
 pub const RESOLVE_MIN_COSINE: f32 = 0.6;
 
+#[derive(Clone)]
 pub struct WordVectors {
     index: HashMap<String, usize>,
     /// Unit-length rows.

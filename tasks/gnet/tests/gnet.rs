@@ -77,6 +77,7 @@ fn scene(seed: u64) -> Scene {
     let n = objects.len();
     Scene {
         name: format!("synthetic/{seed}"),
+        path: PathBuf::from(format!("synthetic/images/{seed}.jpeg")),
         mirrored: false,
         size: (640, 480),
         objects,
@@ -238,17 +239,16 @@ fn the_weights_file_gives_back_the_same_scores() {
 /// critic says the colour.
 #[test]
 fn the_critic_picks_the_caption_that_singles_out_its_object() {
-    use invigorate_gnet::caption::{captions, critique, Nouns};
+    use invigorate_gnet::caption::{captions, critique};
     let w = words();
     let train: Vec<Scene> = (0..8).map(scene).collect();
     let refs: Vec<&Scene> = train.iter().collect();
     let net = GNet::train(&refs, &w, &quick()).unwrap();
-    let nouns = Nouns::new();
     let (mut named, mut heard_right, mut objects) = (0, 0, 0);
     for seed in 50..56 {
         let s = scene(seed);
         let cands: Vec<&BoxFeatures> = s.objects.iter().map(|o| &o.feat).collect();
-        let c = captions(&net, &w, &nouns, &cands, s.size).unwrap();
+        let c = captions(&net, &w, &cands, s.size).unwrap();
         assert_eq!(c.len(), cands.len());
         for (i, (o, c)) in s.objects.iter().zip(&c).enumerate() {
             let sum: f32 = c.critiqued.interpretation.iter().sum();
@@ -263,7 +263,7 @@ fn the_critic_picks_the_caption_that_singles_out_its_object() {
             heard_right += usize::from(best == i);
         }
         let rev: Vec<&BoxFeatures> = cands.iter().rev().copied().collect();
-        let r = captions(&net, &w, &nouns, &rev, s.size).unwrap();
+        let r = captions(&net, &w, &rev, s.size).unwrap();
         let forward: Vec<&str> = c.iter().map(|c| c.critiqued.text.as_str()).collect();
         let backward: Vec<&str> = r.iter().rev().map(|c| c.critiqued.text.as_str()).collect();
         assert_eq!(forward, backward);
@@ -289,11 +289,11 @@ fn the_critic_picks_the_caption_that_singles_out_its_object() {
         vec!["the cup".to_string(), format!("the {} cup", colour(7))],
         vec!["the knife".to_string()],
     ];
-    let c = critique(&net, &w, &cands, (640, 480), &options).unwrap();
+    let c = critique(&net, &w, &cands, (640, 480), &options, None).unwrap();
     assert_eq!(c[0].critiqued.text, format!("the {} cup", colour(3)));
     assert_eq!(c[1].critiqued.text, format!("the {} cup", colour(7)));
     // "the cup" leaves the person guessing between the two; the colour settles it.
     assert!(c[0].plain.p(0) < 0.7 && c[0].critiqued.p(0) > 0.8, "{c:?}");
     assert_eq!(c[2].considered, 1);
-    assert!(critique(&net, &w, &cands, (640, 480), &options[..2]).is_err());
+    assert!(critique(&net, &w, &cands, (640, 480), &options[..2], None).is_err());
 }
