@@ -17,9 +17,11 @@ pub const OBSERVATION_MODEL_CAMERA_JSON: &str =
 /// Observation-model samples for the camera backend: these grounding scores of proposals covering
 /// the meant object (`positive`) and clearly on something else (`negative`), with the built-in
 /// relation samples (the photos have no depth for the stacking rule); checked to fit.
+/// `open`: (asked, resolved) of the open question (`invigorate_gnet::eval::open_question_counts`).
 pub fn camera_observation_samples(
     positive: Vec<f64>,
     negative: Vec<f64>,
+    open: Option<(usize, usize)>,
     source: String,
 ) -> anyhow::Result<invigorate_planner::ObservationSamples> {
     let mut s: invigorate_planner::ObservationSamples =
@@ -27,6 +29,8 @@ pub fn camera_observation_samples(
             .context("built-in config/observation-model.json")?;
     s.grounding.positive = positive;
     s.grounding.negative = negative;
+    s.open_question =
+        open.map(|(asked, resolved)| invigorate_planner::OpenQuestionSamples { asked, resolved });
     s.source = source;
     ObservationModel::fit(&s)?;
     Ok(s)

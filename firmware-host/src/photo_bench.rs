@@ -18,16 +18,30 @@ use crate::appliance::planning::{PlanInput, StepRecord};
 use invigorate_vision::pool::iou;
 use serde::Serialize;
 
+/// How a question was put.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Asked {
+    Pointing,
+    Plain,
+    /// "Which one do you mean?"
+    Open,
+}
+
 /// What an episode's planning steps did: each grasp with the grasped candidate's box in the
-/// percept before it, and whether each question was asked pointing.
-pub fn grasps_and_questions(steps: &[StepRecord]) -> (Vec<Grasp>, Vec<bool>) {
+/// percept before it, and how each question was asked.
+pub fn grasps_and_questions(steps: &[StepRecord]) -> (Vec<Grasp>, Vec<Asked>) {
     let (mut boxes, mut grasps, mut questions) = (BTreeMap::new(), vec![], vec![]);
     for s in steps {
         match &s.input {
             PlanInput::Percept { observation } => {
                 boxes = observation.objects.iter().map(|o| (o.id, o.bbox)).collect();
             }
-            PlanInput::Answer { question, .. } => questions.push(question.pointing),
+            PlanInput::Answer { question, .. } => questions.push(if question.pointing {
+                Asked::Pointing
+            } else {
+                Asked::Plain
+            }),
+            PlanInput::OpenAnswer { .. } => questions.push(Asked::Open),
             PlanInput::Acted {
                 action: Action::Grasp {
                     object, hand_over, ..

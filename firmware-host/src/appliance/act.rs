@@ -30,7 +30,7 @@ impl ActInput {
         match action {
             Action::Ask { pointing, .. } => *pointing && aimed,
             Action::Grasp { .. } => aimed,
-            Action::GiveUp => false,
+            Action::AskOpen | Action::GiveUp => false,
         }
     }
 }
@@ -49,6 +49,10 @@ pub enum ActPlan {
         arm_after: ArmConfig,
         /// Why the gesture was left out, if it was.
         note: Option<String>,
+    },
+    /// Say `question` (no gesture): the open question, answered with a description.
+    AskOpen {
+        question: String,
     },
     /// Grasp, then open at the hand-over pose or put the object aside.
     Grasp {
@@ -71,6 +75,9 @@ pub enum ActPlan {
     GiveUp,
 }
 
+/// The open question, as the robot says it.
+pub const OPEN_QUESTION: &str = "Which one do you mean? Please tell me more about it.";
+
 /// The grasp of an object at its grasp point, as the motion layer takes it.
 pub fn grasp_target(position: [f64; 3]) -> GraspTarget {
     GraspTarget {
@@ -86,6 +93,9 @@ pub fn plan(motion: &MotionPlanner, input: &ActInput) -> ActPlan {
     let point = input.object.as_ref().and_then(|o| o.grasp_point);
     match input.action {
         Action::GiveUp => ActPlan::GiveUp,
+        Action::AskOpen => ActPlan::AskOpen {
+            question: OPEN_QUESTION.to_string(),
+        },
         Action::Ask { object, pointing } => {
             let caption = input
                 .object

@@ -134,6 +134,7 @@ fn draw_overlays(
             "Do you mean {c}?{}",
             if *pointing { "  (pointing)" } else { "" }
         ),
+        (Some(Action::AskOpen), _) => crate::appliance::act::OPEN_QUESTION.to_string(),
         (
             Some(Action::Grasp {
                 object,

@@ -949,7 +949,7 @@ pub async fn run_episode(
                 Action::Ask { object, .. } | Action::Grasp { object, .. } => {
                     obs.object(*object).cloned()
                 }
-                Action::GiveUp => None,
+                Action::AskOpen | Action::GiveUp => None,
             };
             if act::ActInput::moves_the_arm(&decision.action, object.as_ref()) {
                 arm = refresh(&mut joints_rx, arm, &mut |t| log_line(&mut rec, t)).await;
@@ -1012,6 +1012,7 @@ pub async fn run_episode(
                     }
                     gesture
                 }
+                ActPlan::AskOpen { .. } => &[],
                 ActPlan::Grasp {
                     object,
                     hand_over,
@@ -1057,15 +1058,23 @@ pub async fn run_episode(
             }
             match planned {
                 ActPlan::GiveUp | ActPlan::NoMotion { .. } => unreachable!("ended above"),
-                ActPlan::Ask {
-                    object,
-                    pointing,
-                    caption,
-                    question,
-                    arm_after,
-                    ..
-                } => {
-                    arm = arm_after;
+                ActPlan::Ask { .. } | ActPlan::AskOpen { .. } => {
+                    // A question about one object, or the open question (no object, no gesture).
+                    let (object, pointing, caption, question) = match planned {
+                        ActPlan::Ask {
+                            object,
+                            pointing,
+                            caption,
+                            question,
+                            arm_after,
+                            ..
+                        } => {
+                            arm = arm_after;
+                            (Some(object), pointing, Some(caption), question)
+                        }
+                        ActPlan::AskOpen { question } => (None, false, None, question),
+                        _ => unreachable!("a question plan"),
+                    };
                     // Only a reply to this question counts: whatever was said before it is dropped.
                     while let Ok(Some(s)) = answers_sub.try_recv() {
                         let said = ros1::decode_string(&s.payload().to_bytes())
@@ -1125,10 +1134,12 @@ pub async fn run_episode(
                         text: reply.clone(),
                     })
                     .await;
-                    let q = planning.state.question(object, pointing, Some(caption));
-                    let answer = PlanInput::Answer {
-                        question: q,
-                        text: reply,
+                    let answer = match object {
+                        Some(object) => PlanInput::Answer {
+                            question: planning.state.question(object, pointing, caption),
+                            text: reply,
+                        },
+                        None => PlanInput::OpenAnswer { text: reply },
                     };
                     record = match guarded("plan", || planning.on_input(&answer)) {
                         Ok(r) => r,

@@ -19,6 +19,8 @@ pub enum PlanInput {
     Percept { observation: Observation },
     /// The person's reply to `question`, as said.
     Answer { question: Question, text: String },
+    /// The person's reply to the open question ("Which one do you mean?"), as said.
+    OpenAnswer { text: String },
     /// An action finished on the robot: for a grasp, whether the object left the table.
     Acted { action: Action, removed: bool },
 }
@@ -67,10 +69,10 @@ impl PlanningTask {
     ) -> Self {
         PlanningTask {
             cfg,
-            model,
-            state: PlanningState::new(policy, seed),
+            state: PlanningState::with_model(policy, seed, &model),
             request: expression.to_string(),
             descriptions: vec![],
+            model,
         }
     }
 
@@ -147,6 +149,34 @@ impl PlanningTask {
                     }
                 }
             },
+            PlanInput::OpenAnswer { text } => match parse_reply(text) {
+                Ok(Reply::NotHere) => {
+                    self.state.answered_open();
+                    heard = Some(Heard::NotHere);
+                    (None, None)
+                }
+                // "That one, the red cup": a description, with or without a yes in front.
+                Ok(Reply::Describes(d)) | Ok(Reply::YesNo(_, Some(d))) => {
+                    self.state.answered_open();
+                    self.descriptions.push(d.clone());
+                    heard = Some(Heard::Description(d));
+                    (None, None)
+                }
+                // A bare yes or no says nothing about which one: asked again, never guessed.
+                Ok(Reply::YesNo(_, None)) => {
+                    self.state.questions_asked += 1;
+                    (
+                        None,
+                        Some(format!(
+                            "\"{text}\" answers no open question: a description of the object was expected"
+                        )),
+                    )
+                }
+                Err(e) => {
+                    self.state.questions_asked += 1;
+                    (None, Some(e))
+                }
+            },
             PlanInput::Acted { action, removed } => {
                 if let Action::Grasp { object, .. } = action {
                     self.state.grasped(*object, *removed);
@@ -172,5 +202,69 @@ impl Task for PlanningTask {
     /// No clock inside: the same inputs give the same decisions, whenever they arrive.
     fn step(&mut self, _: &Context, input: &PlanInput) -> PlanOutput {
         self.on_input(input).output
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn task(model: ObservationModel) -> PlanningTask {
+        let cfg = crate::defaults::planner_config(None).unwrap();
+        PlanningTask::new(cfg, model, Policy::Full, 1, "the cup")
+    }
+
+    fn open(t: &mut PlanningTask, said: &str) -> PlanOutput {
+        t.on_input(&PlanInput::OpenAnswer { text: said.into() })
+            .output
+    }
+
+    #[test]
+    fn a_reply_to_the_open_question_is_a_description_for_the_request_or_the_end() {
+        let mut t = task(crate::defaults::observation_model(None).unwrap());
+        // The simulator's model measures no resolution rate: the planner is offered none.
+        assert_eq!(t.state.open_question_resolves, None);
+        let out = open(&mut t, "The red one, please.");
+        assert_eq!(
+            out.heard,
+            Some(Heard::Description("the red one please".into()))
+        );
+        assert_eq!((out.decision, out.rejected), (None, None));
+        assert_eq!(t.expression(), "the cup, the red one please");
+        assert_eq!(
+            (t.state.questions_asked, t.state.open_questions_asked),
+            (1, 1)
+        );
+        // A yes or no in front of a description: the description counts.
+        let out = open(&mut t, "no, the one on the left");
+        assert_eq!(
+            out.heard,
+            Some(Heard::Description("the one on the left".into()))
+        );
+        // A bare yes says nothing about which one: refused, and it spends no open question.
+        let out = open(&mut t, "yes");
+        assert!(out.rejected.unwrap().contains("description"));
+        assert_eq!(out.heard, None);
+        assert_eq!(
+            (t.state.questions_asked, t.state.open_questions_asked),
+            (3, 2)
+        );
+        assert_eq!(t.descriptions.len(), 2);
+        // "It isn't here" ends the episode, as after any question.
+        assert_eq!(open(&mut t, "It isn't here.").heard, Some(Heard::NotHere));
+    }
+
+    #[test]
+    fn the_camera_model_offers_the_open_question_at_its_measured_rate() {
+        let text = crate::defaults::OBSERVATION_MODEL_CAMERA_JSON;
+        let samples: invigorate_planner::ObservationSamples = serde_json::from_str(text).unwrap();
+        let o = samples.open_question.expect("measured by ground fit-model");
+        let t = task(ObservationModel::from_json(text).unwrap());
+        let r = t.state.open_question_resolves.unwrap();
+        assert!(
+            (r - (o.resolved as f64 + 1.0) / (o.asked as f64 + 2.0)).abs() < 1e-12,
+            "{r}"
+        );
+        assert_eq!(t.state.request().open_question_resolves, Some(r));
     }
 }

@@ -12,7 +12,7 @@ use std::sync::Arc;
 use anyhow::Context;
 use invigorate::appliance::camera_run::CameraRun;
 use invigorate::appliance::{ApplianceConfig, EpisodeEnd};
-use invigorate::photo_bench::{self, Verdict};
+use invigorate::photo_bench::{self, Asked, Verdict};
 use invigorate::standin::photo_robot::{PhotoRobot, Removable};
 use invigorate_gnet::data::Scene;
 use invigorate_gnet::{GNet, Grounding, TrainConfig, WordVectors};
@@ -43,6 +43,8 @@ struct Outcome {
     #[serde(flatten)]
     verdict: Verdict,
     questions: usize,
+    /// Of the questions, open ones ("Which one do you mean?").
+    open_questions: usize,
     /// Objects lying on the target that grasps took off the photo.
     cleared: usize,
     reward: f64,
@@ -54,6 +56,7 @@ struct PolicyRow {
     episodes: usize,
     success: f64,
     questions: f64,
+    open_questions: f64,
     reward: f64,
     wrong_hand_overs: usize,
 }
@@ -64,6 +67,7 @@ async fn scripted_person(
     session: zenoh::Session,
     namespace: String,
     target: [f64; 4],
+    description: String,
     mut stop: tokio::sync::watch::Receiver<bool>,
 ) -> anyhow::Result<()> {
     let monitor = session
@@ -82,7 +86,11 @@ async fn scripted_person(
                         boxes = objects.iter().map(|o| (o.id, o.bbox)).collect();
                     }
                     Ok(MonitorEvent::Question { object, .. }) => {
-                        let reply = photo_bench::answer(boxes.get(&object).copied(), target);
+                        let reply = match object {
+                            Some(o) => photo_bench::answer(boxes.get(&o).copied(), target),
+                            // "Which one do you mean?": a description from the labels.
+                            None => description.as_str(),
+                        };
                         session
                             .put(&answer_key, ros1::encode_string(reply))
                             .await
@@ -95,10 +103,18 @@ async fn scripted_person(
     }
 }
 
-fn model_json(samples: &[(Vec<f64>, Vec<f64>)], source: String) -> anyhow::Result<String> {
+/// One photo's held-out samples: grounding scores of the meant and of other objects, and the open
+/// question's (asked, resolved).
+type Samples = (Vec<f64>, Vec<f64>, (usize, usize));
+
+fn model_json(samples: &[&Samples], source: String) -> anyhow::Result<String> {
+    let (asked, resolved) = samples
+        .iter()
+        .fold((0, 0), |t, x| (t.0 + x.2 .0, t.1 + x.2 .1));
     let s = invigorate::defaults::camera_observation_samples(
         samples.iter().flat_map(|x| x.0.iter().copied()).collect(),
         samples.iter().flat_map(|x| x.1.iter().copied()).collect(),
+        (asked > 0).then_some((asked, resolved)),
         source,
     )?;
     Ok(serde_json::to_string(&s)?)
@@ -120,7 +136,6 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
         a.photos.display()
     );
     // The networks for each photo's episodes, and each photo's held-out grounding samples.
-    type Samples = (Vec<f64>, Vec<f64>);
     let (how, nets, samples): (String, Vec<Arc<Grounding>>, Vec<Samples>) = match &a.weights_as_is {
         Some(w) => {
             let shipped = Arc::new(Grounding::new(GNet::load(w)?, words.clone()));
@@ -147,8 +162,12 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
                 |net, p| {
                     // The photo's held-out grounding samples, as `ground fit-model` takes them.
                     let e = invigorate_gnet::eval::expression_results(&net, p, &words, true)?;
-                    let s = invigorate_gnet::eval::observation_samples(&e);
-                    Ok((s, Arc::new(Grounding::new(net, words.clone()))))
+                    let (pos, neg) = invigorate_gnet::eval::observation_samples(&e);
+                    let open = invigorate_gnet::eval::open_question_counts(&e);
+                    Ok((
+                        (pos, neg, open),
+                        Arc::new(Grounding::new(net, words.clone())),
+                    ))
                 },
             )?
             .into_iter()
@@ -173,11 +192,11 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
     for (pi, (p, grounding)) in photos.iter().zip(nets).enumerate() {
         let photo = invigorate_vision::nanodet::preprocess::read_image(&p.path)?;
         let model = if lopo {
-            let others: Vec<(Vec<f64>, Vec<f64>)> = samples
+            let others: Vec<&Samples> = samples
                 .iter()
                 .enumerate()
                 .filter(|(k, _)| *k != pi)
-                .map(|(_, s)| s.clone())
+                .map(|(_, s)| s)
                 .collect();
             Some(model_json(
                 &others,
@@ -212,6 +231,8 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
                     robot.clone(),
                     ns.clone(),
                     target_box,
+                    invigorate_gnet::generate::describe(p, *target, text)
+                        .unwrap_or_else(|| "I don't know".to_string()),
                     stop.subscribe(),
                 ));
                 let mut run = CameraRun::new(config.clone(), detector.clone(), text, a.log.clone());
@@ -229,14 +250,13 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
                 let questions = asked.len();
                 let mut reward: f64 = asked
                     .iter()
-                    .map(|&pointing| {
-                        if pointing {
-                            planner.ask_reward_pointing
-                        } else {
-                            planner.ask_reward_plain
-                        }
+                    .map(|a| match a {
+                        Asked::Pointing => planner.ask_reward_pointing,
+                        Asked::Plain => planner.ask_reward_plain,
+                        Asked::Open => planner.ask_reward_open,
                     })
                     .sum();
+                let open_questions = asked.iter().filter(|a| **a == Asked::Open).count();
                 let ended = match &report.end {
                     EpisodeEnd::HandedOver(_) => "handed over".to_string(),
                     other => format!("{other:?}"),
@@ -253,6 +273,7 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
                     success: verdict.success(),
                     verdict,
                     questions,
+                    open_questions,
                     cleared: taken_off,
                     reward,
                     seconds: t.elapsed().as_secs_f64(),
@@ -283,11 +304,11 @@ fn print_and_write(
     seconds: f64,
 ) -> anyhow::Result<()> {
     println!("Whole episodes on {}: {how}\n", a.photos.display());
-    println!("| photo | expression | policy | outcome | questions | cleared | reward |");
+    println!("| photo | expression | policy | outcome | questions (open) | cleared | reward |");
     println!("|---|---|---|---|---:|---:|---:|");
     for o in outcomes {
         println!(
-            "| {} | {} | {} | {} | {} | {} | {:.0} |",
+            "| {} | {} | {} | {} | {} ({}) | {} | {:.0} |",
             o.photo,
             o.expression,
             o.policy,
@@ -295,13 +316,14 @@ fn print_and_write(
                 .as_str()
                 .unwrap_or("?"),
             o.questions,
+            o.open_questions,
             o.cleared,
             o.reward
         );
     }
     let mut rows = serde_json::Map::new();
     println!(
-        "\n| policy | episodes | success | questions per episode | reward | wrong hand-overs |"
+        "\n| policy | episodes | success | questions per episode (open) | reward | wrong hand-overs |"
     );
     println!("|---|---:|---:|---:|---:|---:|");
     for p in &a.policies {
@@ -314,6 +336,7 @@ fn print_and_write(
             episodes: mine.len(),
             success: mine.iter().filter(|o| o.success).count() as f64 / n,
             questions: mine.iter().map(|o| o.questions as f64).sum::<f64>() / n,
+            open_questions: mine.iter().map(|o| o.open_questions as f64).sum::<f64>() / n,
             reward: mine.iter().map(|o| o.reward).sum::<f64>() / n,
             wrong_hand_overs: mine
                 .iter()
@@ -321,11 +344,12 @@ fn print_and_write(
                 .count(),
         };
         println!(
-            "| {} | {} | {:.3} | {:.2} | {:.2} | {} |",
+            "| {} | {} | {:.3} | {:.2} ({:.2}) | {:.2} | {} |",
             policy_name(p),
             row.episodes,
             row.success,
             row.questions,
+            row.open_questions,
             row.reward,
             row.wrong_hand_overs
         );

@@ -78,16 +78,21 @@ fn write_observation_model(
 ) -> anyhow::Result<()> {
     let (pos, neg) = invigorate_gnet::eval::observation_samples(exprs);
     let said = exprs.iter().filter(|e| !e.generated).count();
+    let (asked, resolved) = invigorate_gnet::eval::open_question_counts(exprs);
     let source = format!(
                 "measured: `invigorate ground fit-model` ran G-Net ({how}) on the objectness-kept proposals \
                  of every photo under {} for {said} people's and {} generated expressions; positive = scores \
                  of proposals covering the meant object (IoU >= 0.5), negative = proposals with IoU < 0.3 \
-                 to it. Relation samples: the built-in config/observation-model.json's (simulated; the \
-                 photos have no depth for the stacking rule).",
+                 to it. Open question: of the {asked} people's expressions whose best-scored proposal missed \
+                 the object, {resolved} were put right by the second description generated from the labels \
+                 (the shortest that singles the object out) folded into the request. Relation samples: the \
+                 built-in config/observation-model.json's (simulated; the photos have no depth for the \
+                 stacking rule).",
                 eval.data.display(),
                 exprs.len() - said,
             );
-    let s = invigorate::defaults::camera_observation_samples(pos, neg, source)?;
+    let open = (asked > 0).then_some((asked, resolved));
+    let s = invigorate::defaults::camera_observation_samples(pos, neg, open, source)?;
     std::fs::write(out, serde_json::to_string(&s)? + "\n")
         .with_context(|| format!("writing {}", out.display()))?;
     eprintln!(
@@ -314,6 +319,20 @@ fn gnet_eval(a: GnetEvalArgs) -> anyhow::Result<()> {
         labelled as f64 / photos,
         props as f64 / photos,
         t0.elapsed().as_secs_f64()
+    );
+    let (asked, resolved) = eval::open_question_counts(&exprs);
+    let second_right = said.iter().filter(|e| e.second_top1 == Some(true)).count();
+    println!(
+        "open question (the second description from the labels folded into the request): of {asked} \
+         expressions whose best proposal missed the object, {resolved} put right ({:.1}%); top-1 over all \
+         {} with it {second_right} ({:.1}%)",
+        100.0 * resolved as f64 / asked.max(1) as f64,
+        said.len(),
+        100.0 * second_right as f64 / said.len().max(1) as f64
+    );
+    json.insert(
+        "open_question".into(),
+        serde_json::json!({"asked": asked, "resolved": resolved, "top1_with_second": second_right}),
     );
     if let Some(out) = &a.observation_model {
         write_observation_model(&a, &how, &exprs, out)?;

@@ -50,6 +50,9 @@ pub struct PlanFile {
     pub decisions: u64,
     #[serde(default)]
     pub questions_asked: usize,
+    /// Open questions already answered in the episode.
+    #[serde(default)]
+    pub open_questions_asked: usize,
     #[serde(default)]
     pub belief: Option<Belief>,
     #[serde(default)]
@@ -103,8 +106,9 @@ pub fn run_step(
     let mut state = PlanningState {
         belief,
         questions_asked: input.questions_asked,
+        open_questions_asked: input.open_questions_asked,
         decisions: input.decisions,
-        ..PlanningState::new(input.policy, input.seed)
+        ..PlanningState::with_model(input.policy, input.seed, model)
     };
     match &input.percept {
         Some(p) => state.observe(cfg, model, p, input.interpretations)?,

@@ -32,6 +32,12 @@ pub struct ExpressionResult {
     pub candidates: usize,
     /// Each kept proposal's score and its IoU with the target.
     pub proposal_scores: Vec<(f32, f64)>,
+    /// For what a person said: the answer to "Which one do you mean?" (`generate::describe`)...
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub second_description: Option<String>,
+    /// ...and whether, folded into the request, the best-scored kept proposal covers the target.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub second_top1: Option<bool>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -120,6 +126,18 @@ pub fn expression_results(
         let t = &scene.objects[*target].feat.bbox;
         let p = net.scores(&q, &kept, scene.size)?;
         let covers: Vec<bool> = kept.iter().map(|k| iou(&k.bbox, t) >= 0.5).collect();
+        let second = match generated {
+            true => None,
+            false => crate::generate::describe(scene, *target, text),
+        };
+        let second_top1 = match &second {
+            Some(d) => {
+                let q2 = Query::parse_merged(&[text.as_str(), d.as_str()], words)?;
+                let p2 = net.scores(&q2, &kept, scene.size)?;
+                Some(best(&p2).is_some_and(|b| covers[b]))
+            }
+            None => None,
+        };
         out.push(ExpressionResult {
             photo: scene.name.clone(),
             expression: text.clone(),
@@ -140,6 +158,8 @@ pub fn expression_results(
                 .zip(&kept)
                 .map(|(&s, k)| (s, iou(&k.bbox, t)))
                 .collect(),
+            second_description: second,
+            second_top1,
         });
     }
     Ok(out)
@@ -191,6 +211,17 @@ pub fn per_photo<T>(
             |net, s| test(&net, s),
         ),
     }
+}
+
+/// The open question's samples: what people said whose best-scored kept proposal missed the target
+/// and had a second description, and how many of those the second description put right.
+pub fn open_question_counts(exprs: &[ExpressionResult]) -> (usize, usize) {
+    let asked: Vec<&ExpressionResult> = exprs
+        .iter()
+        .filter(|e| !e.generated && !e.proposals_top1 && e.second_top1.is_some())
+        .collect();
+    let resolved = asked.iter().filter(|e| e.second_top1 == Some(true)).count();
+    (asked.len(), resolved)
 }
 
 /// Observation-model samples: scores of kept proposals covering the meant object (IoU >= 0.5) and of

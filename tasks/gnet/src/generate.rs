@@ -122,3 +122,79 @@ pub fn generate(scene: &Scene) -> Vec<Generated> {
     }
     out
 }
+
+/// What a person says when asked "Which one do you mean?": the shortest generated expression that
+/// fits the target alone (people say no more than they must), other than what they already said;
+/// where none fits it alone, the one that fits the fewest objects with it. Ties: the order generated.
+pub fn describe(scene: &Scene, target: usize, said: &str) -> Option<String> {
+    let said = said.trim().to_lowercase();
+    generate(scene)
+        .into_iter()
+        .filter(|g| g.positives.contains(&target) && g.text != said)
+        .min_by_key(|g| (g.positives.len(), g.text.split_whitespace().count()))
+        .map(|g| g.text)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::data::Object;
+
+    fn obj(class: &str, bbox: [f64; 4], colour: Option<usize>) -> Object {
+        let mut c = [0f32; crate::features::COLOURS];
+        if let Some(k) = colour {
+            c[k] = 0.8;
+        }
+        Object {
+            class: class.into(),
+            feat: BoxFeatures {
+                bbox,
+                region: vec![],
+                coco: vec![],
+                colour: c,
+                geometry: [0.0; 5],
+            },
+        }
+    }
+
+    /// A red box on the left, a blue box on the right with a knife on it.
+    fn table() -> Scene {
+        let objects = vec![
+            obj("box", [10.0, 100.0, 110.0, 200.0], Some(3)),
+            obj("box", [300.0, 100.0, 400.0, 200.0], Some(7)),
+            obj("knife", [310.0, 120.0, 390.0, 140.0], None),
+        ];
+        let mut rel = vec![vec![Rel::None; 3]; 3];
+        rel[2][1] = Rel::On;
+        rel[1][2] = Rel::Under;
+        Scene {
+            name: "t/1.jpeg".into(),
+            path: "t/images/1.jpeg".into(),
+            mirrored: false,
+            size: (640, 480),
+            objects,
+            proposals: vec![],
+            relations: Some(rel),
+            expressions: vec![],
+        }
+    }
+
+    #[test]
+    fn the_second_description_is_the_shortest_that_singles_the_object_out() {
+        let s = table();
+        // "the box" fits both; "the blue box" and "the right box" fit the blue one alone, and the
+        // colour comes first; what lies on it takes more words.
+        assert_eq!(describe(&s, 1, "the box").as_deref(), Some("the blue box"));
+        assert_eq!(describe(&s, 0, "the box").as_deref(), Some("the red box"));
+        // Whatever was said is not said again.
+        assert_eq!(
+            describe(&s, 1, "The blue box ").as_deref(),
+            Some("the right box")
+        );
+        // The only knife: after "the knife", where it lies.
+        assert_eq!(
+            describe(&s, 2, "the knife").as_deref(),
+            Some("the knife on the box")
+        );
+    }
+}

@@ -52,6 +52,22 @@ impl Query {
         Ok(Query::new(&e, words))
     }
 
+    /// The request followed by later descriptions of the same object, folded together as the robot
+    /// grounds them (`Expression::merged`).
+    pub fn parse_merged(texts: &[&str], words: &WordVectors) -> Result<Query, GnetError> {
+        let mut merged: Option<Expression> = None;
+        for t in texts {
+            let e = Expression::parse_lenient(t, &|w| words.resolve(w))
+                .map_err(|e| GnetError::Invalid(e.to_string()))?;
+            merged = Some(match merged {
+                Some(m) => m.merged(&e),
+                None => e,
+            });
+        }
+        let e = merged.ok_or_else(|| GnetError::Invalid("no expression".into()))?;
+        Ok(Query::new(&e, words))
+    }
+
     pub fn new(e: &Expression, words: &WordVectors) -> Query {
         Query {
             subject: phrase(&e.subject, words),

@@ -231,6 +231,9 @@ pub enum Action {
         goal: Goal,
         hand_over: bool,
     },
+    /// An open question ("Which one do you mean?"): no object pointed at, the answer is a
+    /// description to ground with the request.
+    AskOpen,
     /// Nothing is left to grasp and nothing to ask: the episode ends without a hand-over.
     GiveUp,
 }

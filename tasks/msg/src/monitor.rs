@@ -77,13 +77,14 @@ pub enum MonitorEvent {
         action: Action,
         value: f64,
     },
+    /// A question about `object`, or an open question (`object` null: "Which one do you mean?").
     Question {
-        object: ObjectId,
+        object: Option<ObjectId>,
         text: String,
         pointing: bool,
     },
     Answer {
-        object: ObjectId,
+        object: Option<ObjectId>,
         text: String,
     },
     /// How long the step's perception and planning took.

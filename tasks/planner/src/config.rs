@@ -13,6 +13,12 @@ pub struct PlannerConfig {
     pub ask_reward_pointing: f64,
     /// Reward of a question asked without pointing.
     pub ask_reward_plain: f64,
+    /// Reward of an open question ("Which one do you mean?"). Its value also needs the rate at which
+    /// a second description resolves the target, which the observation model carries (measured for
+    /// the camera's networks; the simulator's model has none, so the simulated robot never asks one).
+    pub ask_reward_open: f64,
+    /// Open questions allowed in one episode (within `max_questions`).
+    pub max_open_questions: usize,
     /// Reward of a failed task (wrong object handed over, target cleared away).
     pub fail_reward: f64,
     /// Epsilon of the textual observation model: P(yes | i not the target, a question about another object).
@@ -44,6 +50,8 @@ impl Default for PlannerConfig {
             depth: 2,
             ask_reward_pointing: -2.0,
             ask_reward_plain: -2.0,
+            ask_reward_open: -2.0,
+            max_open_questions: 1,
             fail_reward: -10.0,
             epsilon: 0.01,
             mc_samples: 1000,
@@ -87,6 +95,7 @@ impl PlannerConfig {
         }
         check_range("ask_reward_pointing", self.ask_reward_pointing, -1e6, 0.0)?;
         check_range("ask_reward_plain", self.ask_reward_plain, -1e6, 0.0)?;
+        check_range("ask_reward_open", self.ask_reward_open, -1e6, 0.0)?;
         check_range("fail_reward", self.fail_reward, -1e6, -1e-9)?;
         check_range("epsilon", self.epsilon, 0.0, 0.5)?;
         if self.mc_samples == 0 {

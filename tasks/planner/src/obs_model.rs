@@ -14,6 +14,26 @@ pub struct ObservationSamples {
     pub source: String,
     pub grounding: GroundingSamples,
     pub relation: RelationSamples,
+    /// How often a second description resolves the target (absent: no open question is asked).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub open_question: Option<OpenQuestionSamples>,
+}
+
+/// Requests whose grounding alone did not single out the target, and how many of them did once a
+/// second description of the target was folded in (the answer to "Which one do you mean?").
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OpenQuestionSamples {
+    pub asked: usize,
+    pub resolved: usize,
+}
+
+impl OpenQuestionSamples {
+    /// P(resolved): the rule of succession, (resolved + 1) / (asked + 2), so that a handful of
+    /// samples never makes the open question certain or worthless.
+    pub fn rate(&self) -> f64 {
+        (self.resolved as f64 + 1.0) / (self.asked as f64 + 2.0)
+    }
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -66,6 +86,7 @@ impl ObservationSamples {
                 child,
                 none,
             },
+            open_question: None,
         }
     }
 }
@@ -77,6 +98,7 @@ pub struct ObservationModel {
     ground_neg: Kde,
     relation: [Kde; 3],
     clamp_min: f64,
+    open_question: Option<f64>,
 }
 
 impl ObservationModel {
@@ -94,6 +116,17 @@ impl ObservationModel {
             trimmed(g.negative.clone(), g.trim),
             "grounding.negative",
         )?;
+        if let Some(o) = &s.open_question {
+            if o.asked == 0 || o.resolved > o.asked {
+                return Err(PlanError::invalid(
+                    "open_question",
+                    format!(
+                        "needs 1 or more asked and resolved <= asked (asked {}, resolved {})",
+                        o.asked, o.resolved
+                    ),
+                ));
+            }
+        }
         let r = &s.relation;
         if !(0.0..1.0 / 3.0).contains(&r.clamp_min) {
             return Err(PlanError::invalid(
@@ -122,7 +155,13 @@ impl ObservationModel {
                 fit3(&r.none, &r.none, "none")?,
             ],
             clamp_min: r.clamp_min,
+            open_question: s.open_question.as_ref().map(OpenQuestionSamples::rate),
         })
+    }
+
+    /// P(a second description singles out the target), if measured.
+    pub fn open_question_resolves(&self) -> Option<f64> {
+        self.open_question
     }
 
     pub fn from_json(text: &str) -> Result<Self, PlanError> {
@@ -307,5 +346,29 @@ mod tests {
         )
         .unwrap_err();
         assert!(e.to_string().contains("relation.parent[0]"), "{e}");
+    }
+
+    #[test]
+    fn the_open_question_rate_is_the_rule_of_succession_and_bad_counts_are_refused() {
+        let mut s = synthetic::ScoreNoise::default().samples(1, 300);
+        assert_eq!(
+            ObservationModel::fit(&s).unwrap().open_question_resolves(),
+            None
+        );
+        s.open_question = Some(OpenQuestionSamples {
+            asked: 18,
+            resolved: 5,
+        });
+        // (5 + 1) / (18 + 2)
+        let r = ObservationModel::fit(&s).unwrap().open_question_resolves();
+        assert!((r.unwrap() - 0.3).abs() < 1e-12, "{r:?}");
+        // It reads back from the samples file as written.
+        let back = ObservationModel::from_json(&serde_json::to_string(&s).unwrap()).unwrap();
+        assert_eq!(back.open_question_resolves(), r);
+        for (asked, resolved) in [(0, 0), (3, 4)] {
+            s.open_question = Some(OpenQuestionSamples { asked, resolved });
+            let e = ObservationModel::fit(&s).unwrap_err().to_string();
+            assert!(e.contains("open_question"), "{e}");
+        }
     }
 }

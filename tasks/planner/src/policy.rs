@@ -7,9 +7,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::belief::{interpretation_vector, Belief, Memory};
 use crate::config::PlannerConfig;
-use crate::error::PlanError;
+use crate::error::{check_range, PlanError};
 use crate::grasp_macros::{first_grasp, GraphSamples};
-use crate::search::{AskOption, TreeSearch};
+use crate::search::{AskOption, OpenOption, TreeSearch};
 use crate::targets::target_distribution;
 
 #[derive(
@@ -114,6 +114,13 @@ pub struct PlanRequest {
     /// interpretation over the objects). Objects missing here are assumed understood as themselves.
     #[serde(default)]
     pub interpretations: BTreeMap<ObjectId, Vec<Interpretation>>,
+    /// P(a second description singles out the target), from the observation model; None: the
+    /// open question is not an option.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub open_question_resolves: Option<f64>,
+    /// Open questions already asked in this episode (the budget is `max_open_questions`).
+    #[serde(default)]
+    pub open_questions_asked: usize,
 }
 
 impl PlanRequest {
@@ -123,6 +130,8 @@ impl PlanRequest {
             seed,
             questions_asked: 0,
             interpretations: BTreeMap::new(),
+            open_question_resolves: None,
+            open_questions_asked: 0,
         }
     }
 }
@@ -131,6 +140,7 @@ impl PlanRequest {
 #[serde(rename_all = "snake_case", tag = "kind")]
 pub enum Choice {
     Ask { object: ObjectId, pointing: bool },
+    AskOpen,
     GraspMacro { goal: Goal },
 }
 
@@ -181,6 +191,9 @@ pub fn plan(
 ) -> Result<Decision, PlanError> {
     cfg.validate()?;
     belief.validate()?;
+    if let Some(r) = req.open_question_resolves {
+        check_range("request.open_question_resolves", r, 0.0, 1.0)?;
+    }
     let ids = belief.ids();
     let n = ids.len();
     let pi = target_distribution(
@@ -224,8 +237,22 @@ pub fn plan(
     } else {
         vec![]
     };
+    // The paper's heuristic (w/o tree search) knows no open question.
+    let open = req
+        .open_question_resolves
+        .filter(|_| {
+            req.policy.asks()
+                && req.policy != Policy::NoTreeSearch
+                && questions_left > 0
+                && req.open_questions_asked < cfg.max_open_questions
+        })
+        .map(|resolves| OpenOption {
+            reward: cfg.ask_reward_open,
+            resolves,
+        });
     let search = TreeSearch {
         asks: &asks,
+        open,
         fail_reward: cfg.fail_reward,
         leaf_tolerance: cfg.leaf_tolerance,
     };
@@ -247,6 +274,12 @@ pub fn plan(
             value: search.ask_value(&pi, a, d),
         });
     }
+    if let Some(value) = search.open_value(&pi, depth.max(1)) {
+        action_values.push(ActionValue {
+            choice: Choice::AskOpen,
+            value,
+        });
+    }
     for (t, &v) in grasp_values.iter().enumerate() {
         if t == n && n == 0 {
             break; // nothing to clear
@@ -263,7 +296,7 @@ pub fn plan(
         _ => best(&action_values),
     };
     let chosen = match chosen {
-        Some(Choice::Ask { .. })
+        Some(Choice::Ask { .. } | Choice::AskOpen)
             if cfg.clear_before_asking && !matches!(req.policy, Policy::NoTreeSearch) =>
         {
             clearing_first(cfg, &pi, &macros, belief).or(chosen)
@@ -278,6 +311,13 @@ pub fn plan(
                 .find(|v| v.choice == Choice::Ask { object, pointing })
                 .map_or(0.0, |v| v.value);
             (Action::Ask { object, pointing }, value, vec![])
+        }
+        Some(Choice::AskOpen) => {
+            let value = action_values
+                .iter()
+                .find(|v| v.choice == Choice::AskOpen)
+                .map_or(0.0, |v| v.value);
+            (Action::AskOpen, value, vec![])
         }
         Some(Choice::GraspMacro { goal }) => {
             let t = match goal {

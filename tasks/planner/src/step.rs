@@ -45,6 +45,13 @@ pub struct PlanningState {
     /// the no-pointing policy asks by caption alone, so only it reads them.
     #[serde(default)]
     pub interpretations: BTreeMap<ObjectId, Vec<Interpretation>>,
+    /// Open questions the person answered with a description (or with "it isn't here").
+    #[serde(default)]
+    pub open_questions_asked: usize,
+    /// The observation model's P(a second description singles out the target): set where the
+    /// model measured it, and only then is the open question an option.
+    #[serde(default)]
+    pub open_question_resolves: Option<f64>,
 }
 
 impl PlanningState {
@@ -56,6 +63,16 @@ impl PlanningState {
             questions_asked: 0,
             decisions: 0,
             interpretations: BTreeMap::new(),
+            open_questions_asked: 0,
+            open_question_resolves: None,
+        }
+    }
+
+    /// A state whose open question is valued with `model`'s measured resolution rate, if it has one.
+    pub fn with_model(policy: Policy, episode_seed: u64, model: &ObservationModel) -> Self {
+        PlanningState {
+            open_question_resolves: model.open_question_resolves(),
+            ..Self::new(policy, episode_seed)
         }
     }
 
@@ -95,6 +112,13 @@ impl PlanningState {
         self.belief.answer(cfg, answer, self.policy.memory())
     }
 
+    /// The person answered the open question with a description (to re-ground with the request) or
+    /// with "it isn't here".
+    pub fn answered_open(&mut self) {
+        self.questions_asked += 1;
+        self.open_questions_asked += 1;
+    }
+
     /// A grasp finished: an object that left the table (or that the gripper found nothing behind)
     /// leaves the belief. The next decision waits for a new percept, so the old captions go too.
     pub fn grasped(&mut self, object: ObjectId, gone: bool) {
@@ -112,6 +136,8 @@ impl PlanningState {
             decision_seed(self.episode_seed, self.decisions),
         );
         req.questions_asked = self.questions_asked;
+        req.open_questions_asked = self.open_questions_asked;
+        req.open_question_resolves = self.open_question_resolves;
         if !self.policy.points() {
             req.interpretations = self.interpretations.clone();
         }

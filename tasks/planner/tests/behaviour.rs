@@ -504,3 +504,83 @@ fn decisions_are_bit_identical_for_the_same_seed() {
     let c = serde_json::to_string(&decide(&b, Policy::Full)).unwrap();
     assert_eq!(a, c);
 }
+
+fn with_open(policy: Policy, resolves: Option<f64>) -> PlanRequest {
+    let mut req = PlanRequest::new(policy, 5);
+    req.open_question_resolves = resolves;
+    req
+}
+
+#[test]
+fn a_belief_spread_over_many_objects_asks_the_open_question_when_its_rate_is_measured() {
+    let cfg = PlannerConfig::default();
+    // Eight look-alikes: no pointed question narrows that down much.
+    let b = belief(&[0.5; 8], &[]);
+    let open = plan(&cfg, &b, &with_open(Policy::Full, Some(0.5))).unwrap();
+    assert_eq!(open.action, Action::AskOpen);
+    let q_open = open
+        .action_values
+        .iter()
+        .find(|v| v.choice == Choice::AskOpen)
+        .unwrap()
+        .value;
+    assert!(open
+        .action_values
+        .iter()
+        .all(|v| v.choice == Choice::AskOpen || v.value < q_open));
+    assert_eq!(open.value, q_open);
+    // Without a measured rate (the simulator's model), it is no option at all.
+    let closed = plan(&cfg, &b, &with_open(Policy::Full, None)).unwrap();
+    assert!(closed
+        .action_values
+        .iter()
+        .all(|v| v.choice != Choice::AskOpen));
+    assert_ne!(closed.action, Action::AskOpen);
+    // Asked once already (the budget is one), or by policies that do not ask it.
+    let mut again = with_open(Policy::Full, Some(0.5));
+    again.open_questions_asked = cfg.max_open_questions;
+    for (req, why) in [
+        (again, "budget spent"),
+        (with_open(Policy::NoInteraction, Some(0.5)), "never asks"),
+        (with_open(Policy::Greedy, Some(0.5)), "never asks"),
+        (
+            with_open(Policy::NoTreeSearch, Some(0.5)),
+            "the paper's heuristic",
+        ),
+    ] {
+        let d = plan(&cfg, &b, &req).unwrap();
+        assert!(
+            d.action_values.iter().all(|v| v.choice != Choice::AskOpen),
+            "{why}"
+        );
+    }
+}
+
+#[test]
+fn the_open_question_is_worth_its_cost_plus_the_unresolved_share_of_grasping_now() {
+    // One question of look-ahead: Q(open) = reward + r * 0 + (1 - r) * (fail * (1 - max pi)).
+    let cfg = PlannerConfig {
+        depth: 1,
+        ..PlannerConfig::default()
+    };
+    let b = belief(&[0.5, 0.4, 0.3, 0.3, 0.2], &[]);
+    for r in [0.0, 0.3, 0.9] {
+        let d = plan(&cfg, &b, &with_open(Policy::Full, Some(r))).unwrap();
+        let max_pi = d.targets.iter().map(|t| t.p).fold(0.0, f64::max);
+        let expect = cfg.ask_reward_open + (1.0 - r) * cfg.fail_reward * (1.0 - max_pi);
+        let got = d
+            .action_values
+            .iter()
+            .find(|v| v.choice == Choice::AskOpen)
+            .unwrap()
+            .value;
+        assert!((got - expect).abs() < 1e-12, "r {r}: {got} vs {expect}");
+    }
+    // A confident belief grasps: nothing is worth asking.
+    let sure = belief(&[0.97, 0.02, 0.02], &[]);
+    let d = plan(&cfg, &sure, &with_open(Policy::Full, Some(0.9))).unwrap();
+    assert!(matches!(d.action, Action::Grasp { .. }), "{:?}", d.action);
+    // A rate outside [0, 1] is refused by name.
+    let e = plan(&cfg, &b, &with_open(Policy::Full, Some(1.5))).unwrap_err();
+    assert!(e.to_string().contains("open_question_resolves"), "{e}");
+}

@@ -217,6 +217,9 @@ fn ours(cfg: &PlannerConfig, s: &State) -> Ours {
                 assert!(pointing, "policy Full points");
                 q[1 + object as usize] = v.value;
             }
+            Choice::AskOpen => {
+                panic!("the original has no open question, nor a request that offers one")
+            }
         }
     }
     assert!(q.iter().all(|v| v.is_finite()), "state {}: {q:?}", s.id);
@@ -267,6 +270,7 @@ fn ours_as_orig(a: &Action) -> Orig {
             }
         }
         Action::GiveUp => panic!("gave up with objects present"),
+        Action::AskOpen => panic!("no open question without a measured resolution rate"),
     }
 }
 
@@ -339,6 +343,7 @@ fn depth_counts_questions_not_tree_levels() {
         .collect();
     let t = TreeSearch {
         asks: &asks,
+        open: None,
         fail_reward: -10.0,
         leaf_tolerance: 0.01,
     };

@@ -173,6 +173,8 @@ pub enum Event {
         /// Set when the planner rejected the answer (it contradicted earlier ones).
         rejected: Option<String>,
     },
+    /// An open question, answered with the request said again.
+    AskedOpen { step: usize, said: String },
     Grasped {
         step: usize,
         object: ObjectId,
@@ -220,7 +222,7 @@ pub fn caption(rng: &mut impl Rng, scene: &Scene, d: &Detection, quality: f64) -
 pub fn run_episode(world: &World, case: &Case, policy: Policy) -> EpisodeResult {
     let mut scene = case.scene.clone();
     let mut human = case.human.clone();
-    let mut state = PlanningState::new(policy, case.seed);
+    let mut state = PlanningState::with_model(policy, case.seed, &world.model);
     let perception = world.perception();
     let cfg = &world.planner;
     let mut tracks = crate::perception::Tracks::default();
@@ -329,6 +331,18 @@ pub fn run_episode(world: &World, case: &Case, policy: Policy) -> EpisodeResult 
                     end = Some((step, EndReason::HandedOverWrongObject));
                 }
                 state.grasped(object, removed || truth.is_none());
+                observation = None;
+            }
+            Action::AskOpen => {
+                // Only a model with a measured resolution rate offers the open question (the
+                // simulator's synthetic one has none). The simulated person has no other words for
+                // the target: they say the request again, which re-grounds to what it was.
+                reward += cfg.ask_reward_open;
+                state.answered_open();
+                log.push(Event::AskedOpen {
+                    step,
+                    said: human.utterance.text(),
+                });
                 observation = None;
             }
             Action::GiveUp => end = Some((step, EndReason::GaveUp)),
