@@ -1447,6 +1447,123 @@ async fn it_isnt_here_ends_the_episode_with_the_robot_saying_so_and_nothing_gras
     );
 }
 
+/// The open question on `run`'s path: "pass me that thing" names nothing G-Net can tell apart on
+/// nus_single/6.jpeg, the belief stays spread over its nine candidates, and with the camera model's
+/// measured resolution rate the robot asks "Which one do you mean?" (no object, no gesture) where it
+/// would otherwise hand over a candidate at 14%. A peer answers "the pink knife"; the description is
+/// folded into the request, grounded from the next percept, and the robot hands over the pink knife
+/// (grounding.json: [921, 418, 1127, 499]). Pointed questions after it are answered from that box.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[cfg_attr(
+    not(real_scenes),
+    ignore = "the real-scene group: no ../shared/data/real-scenes beside the repository, INVIGORATE_SHARED unset"
+)]
+async fn a_vague_request_gets_the_open_question_and_the_description_finds_the_object() {
+    let knife = [921.0, 418.0, 1127.0, 499.0];
+    let (config, appliance, robot, stop, task) = photo_table("6.jpeg", 17558).await;
+    let ns = config.zenoh.bridge_namespace.clone();
+    let monitor = robot
+        .declare_subscriber(format!("{}/**", keys::MONITOR_PREFIX))
+        .await
+        .unwrap();
+    let answer_key = keys::ros_key(ros1::STRING, &ns, keys::ANSWER);
+    let mut run = CameraRun::new(config, detector(), "pass me that thing", log("open-question"));
+    run.grounding = Some(grounding());
+    let session = appliance.clone();
+    let episode = tokio::spawn(async move { run.run(session).await });
+    let mut boxes = std::collections::BTreeMap::new();
+    let mut questions = vec![];
+    while !episode.is_finished() {
+        let Ok(Ok(s)) = tokio::time::timeout(Duration::from_millis(500), monitor.recv_async()).await
+        else {
+            continue;
+        };
+        match serde_json::from_slice(&s.payload().to_bytes()) {
+            Ok(invigorate_msg::MonitorEvent::Percept { objects, .. }) => {
+                boxes = objects.iter().map(|o| (o.id, o.bbox)).collect();
+            }
+            Ok(invigorate_msg::MonitorEvent::Question {
+                object,
+                text,
+                pointing,
+            }) => {
+                let reply = match object {
+                    None => "the pink knife",
+                    Some(o) => invigorate::photo_bench::answer(boxes.get(&o).copied(), knife),
+                };
+                questions.push((object, text, pointing));
+                robot
+                    .put(&answer_key, ros1::encode_string(reply))
+                    .await
+                    .unwrap();
+            }
+            _ => {}
+        }
+    }
+    let report = tokio::time::timeout(Duration::from_secs(120), episode)
+        .await
+        .expect("the episode ends")
+        .unwrap()
+        .unwrap();
+    let _ = stop.send(true);
+    task.await.unwrap().unwrap();
+    // The first question was the open one, asked without pointing.
+    assert_eq!(
+        questions.first(),
+        Some(&(
+            None,
+            invigorate::appliance::act::OPEN_QUESTION.to_string(),
+            false
+        )),
+        "{questions:?}"
+    );
+    // Its answer reached the planner as a description, and the next percept grounded it.
+    let at = report
+        .steps
+        .iter()
+        .position(|s| {
+            matches!(
+                s.input,
+                invigorate::appliance::planning::PlanInput::OpenAnswer { .. }
+            )
+        })
+        .expect("an open answer step");
+    assert_eq!(
+        report.steps[at].output.heard,
+        Some(invigorate::appliance::planning::Heard::Description(
+            "the pink knife".into()
+        ))
+    );
+    assert!(matches!(
+        report.steps[at + 1].input,
+        invigorate::appliance::planning::PlanInput::Percept { .. }
+    ));
+    let EpisodeEnd::HandedOver(id) = report.end else {
+        panic!("{:?}", report.end)
+    };
+    let last_percept = report
+        .steps
+        .iter()
+        .rev()
+        .find_map(|s| match &s.input {
+            invigorate::appliance::planning::PlanInput::Percept { observation } => {
+                Some(observation.clone())
+            }
+            _ => None,
+        })
+        .unwrap();
+    let handed = last_percept.object(id).unwrap();
+    let iou = invigorate_vision::pool::iou(&handed.bbox, &knife);
+    assert!(iou >= 0.5, "handed over {handed:?}: IoU {iou:.2}");
+    let events = record::read_events(&report.log).unwrap();
+    assert!(
+        events.iter().any(|e| e.starts_with("  description: \"the pink knife\"")),
+        "{events:?}"
+    );
+    let _ = robot.close().await;
+    let _ = appliance.close().await;
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_shutdown_during_a_motion_cancels_it_within_a_second_and_closes_the_log() {
     // The arm takes the goal and never finishes; SIGINT arrives 200 ms into the motion.

@@ -83,9 +83,9 @@ fn write_observation_model(
                 "measured: `invigorate ground fit-model` ran G-Net ({how}) on the objectness-kept proposals \
                  of every photo under {} for {said} people's and {} generated expressions; positive = scores \
                  of proposals covering the meant object (IoU >= 0.5), negative = proposals with IoU < 0.3 \
-                 to it. Open question: of the {asked} people's expressions whose best-scored proposal missed \
-                 the object, {resolved} were put right by the second description generated from the labels \
-                 (the shortest that singles the object out) folded into the request. Relation samples: the \
+                 to it. Open question: of the {asked} people's expressions, {resolved} single out the object \
+                 (the best-scored proposal covers it) with the second description generated from the labels \
+                 (the shortest that singles it out, other than what was said) folded in. Relation samples: the \
                  built-in config/observation-model.json's (simulated; the photos have no depth for the \
                  stacking rule).",
                 eval.data.display(),
@@ -321,18 +321,20 @@ fn gnet_eval(a: GnetEvalArgs) -> anyhow::Result<()> {
         t0.elapsed().as_secs_f64()
     );
     let (asked, resolved) = eval::open_question_counts(&exprs);
-    let second_right = said.iter().filter(|e| e.second_top1 == Some(true)).count();
+    let missed: Vec<_> = said.iter().filter(|e| !e.proposals_top1).collect();
+    let put_right = missed
+        .iter()
+        .filter(|e| e.second_top1 == Some(true))
+        .count();
     println!(
-        "open question (the second description from the labels folded into the request): of {asked} \
-         expressions whose best proposal missed the object, {resolved} put right ({:.1}%); top-1 over all \
-         {} with it {second_right} ({:.1}%)",
+        "open question (the second description from the labels folded into the request): proposals top-1 \
+         {resolved}/{asked} ({:.1}%) with it; of the {} the request alone missed, {put_right} put right",
         100.0 * resolved as f64 / asked.max(1) as f64,
-        said.len(),
-        100.0 * second_right as f64 / said.len().max(1) as f64
+        missed.len(),
     );
     json.insert(
         "open_question".into(),
-        serde_json::json!({"asked": asked, "resolved": resolved, "top1_with_second": second_right}),
+        serde_json::json!({"asked": asked, "resolved": resolved, "missed_alone": missed.len(), "put_right": put_right}),
     );
     if let Some(out) = &a.observation_model {
         write_observation_model(&a, &how, &exprs, out)?;

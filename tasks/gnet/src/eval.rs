@@ -213,12 +213,15 @@ pub fn per_photo<T>(
     }
 }
 
-/// The open question's samples: what people said whose best-scored kept proposal missed the target
-/// and had a second description, and how many of those the second description put right.
+/// The open question's samples: what people said that has a second description, and how often the
+/// request with it folded in singles out the target (the best-scored kept proposal covers it). All
+/// of them, not only those the request alone missed: the open question is asked where the belief is
+/// spread thin, mostly after a request that names little, and the requests G-Net missed are the
+/// harder objects, whatever is said of them.
 pub fn open_question_counts(exprs: &[ExpressionResult]) -> (usize, usize) {
     let asked: Vec<&ExpressionResult> = exprs
         .iter()
-        .filter(|e| !e.generated && !e.proposals_top1 && e.second_top1.is_some())
+        .filter(|e| !e.generated && e.second_top1.is_some())
         .collect();
     let resolved = asked.iter().filter(|e| e.second_top1 == Some(true)).count();
     (asked.len(), resolved)

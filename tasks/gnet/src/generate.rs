@@ -127,12 +127,22 @@ pub fn generate(scene: &Scene) -> Vec<Generated> {
 /// fits the target alone (people say no more than they must), other than what they already said;
 /// where none fits it alone, the one that fits the fewest objects with it. Ties: the order generated.
 pub fn describe(scene: &Scene, target: usize, said: &str) -> Option<String> {
-    let said = said.trim().to_lowercase();
+    let said = content_words(said);
     generate(scene)
         .into_iter()
-        .filter(|g| g.positives.contains(&target) && g.text != said)
+        .filter(|g| g.positives.contains(&target) && content_words(&g.text) != said)
         .min_by_key(|g| (g.positives.len(), g.text.split_whitespace().count()))
         .map(|g| g.text)
+}
+
+/// The words of `text` without articles or punctuation, lower case: "Blue box." says what "the blue
+/// box" says.
+fn content_words(text: &str) -> Vec<String> {
+    text.split(|c: char| !c.is_alphanumeric())
+        .filter(|w| !w.is_empty())
+        .map(str::to_lowercase)
+        .filter(|w| !matches!(w.as_str(), "the" | "a" | "an"))
+        .collect()
 }
 
 #[cfg(test)]
@@ -186,11 +196,10 @@ mod tests {
         // colour comes first; what lies on it takes more words.
         assert_eq!(describe(&s, 1, "the box").as_deref(), Some("the blue box"));
         assert_eq!(describe(&s, 0, "the box").as_deref(), Some("the red box"));
-        // Whatever was said is not said again.
-        assert_eq!(
-            describe(&s, 1, "The blue box ").as_deref(),
-            Some("the right box")
-        );
+        // Whatever was said is not said again, with or without its article.
+        for said in ["The blue box ", "blue box."] {
+            assert_eq!(describe(&s, 1, said).as_deref(), Some("the right box"));
+        }
         // The only knife: after "the knife", where it lies.
         assert_eq!(
             describe(&s, 2, "the knife").as_deref(),

@@ -19,8 +19,8 @@ pub struct ObservationSamples {
     pub open_question: Option<OpenQuestionSamples>,
 }
 
-/// Requests whose grounding alone did not single out the target, and how many of them did once a
-/// second description of the target was folded in (the answer to "Which one do you mean?").
+/// Requests, and how many of them single out the target once a second description of it (the
+/// answer to "Which one do you mean?") is folded in.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct OpenQuestionSamples {
