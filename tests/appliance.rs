@@ -1467,14 +1467,20 @@ async fn a_vague_request_gets_the_open_question_and_the_description_finds_the_ob
         .await
         .unwrap();
     let answer_key = keys::ros_key(ros1::STRING, &ns, keys::ANSWER);
-    let mut run = CameraRun::new(config, detector(), "pass me that thing", log("open-question"));
+    let mut run = CameraRun::new(
+        config,
+        detector(),
+        "pass me that thing",
+        log("open-question"),
+    );
     run.grounding = Some(grounding());
     let session = appliance.clone();
     let episode = tokio::spawn(async move { run.run(session).await });
     let mut boxes = std::collections::BTreeMap::new();
     let mut questions = vec![];
     while !episode.is_finished() {
-        let Ok(Ok(s)) = tokio::time::timeout(Duration::from_millis(500), monitor.recv_async()).await
+        let Ok(Ok(s)) =
+            tokio::time::timeout(Duration::from_millis(500), monitor.recv_async()).await
         else {
             continue;
         };
@@ -1557,7 +1563,9 @@ async fn a_vague_request_gets_the_open_question_and_the_description_finds_the_ob
     assert!(iou >= 0.5, "handed over {handed:?}: IoU {iou:.2}");
     let events = record::read_events(&report.log).unwrap();
     assert!(
-        events.iter().any(|e| e.starts_with("  description: \"the pink knife\"")),
+        events
+            .iter()
+            .any(|e| e.starts_with("  description: \"the pink knife\"")),
         "{events:?}"
     );
     let _ = robot.close().await;

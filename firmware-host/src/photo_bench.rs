@@ -184,19 +184,9 @@ pub fn judge(scene: &Scene, target: usize, grasps: &[Grasp], ended: &str) -> Ver
 mod tests {
     use super::*;
     use invigorate_gnet::data::Object;
-    use invigorate_gnet::features::BoxFeatures;
 
     fn obj(class: &str, bbox: [f64; 4]) -> Object {
-        Object {
-            class: class.into(),
-            feat: BoxFeatures {
-                bbox,
-                region: vec![],
-                coco: vec![],
-                colour: [0.0; 11],
-                geometry: [0.0; 5],
-            },
-        }
+        Object::boxed(class, bbox, [0.0; 11])
     }
 
     /// A remote under a book under a cup; a knife beside them.
@@ -207,21 +197,8 @@ mod tests {
             obj("cup", [150.0, 60.0, 220.0, 140.0]),
             obj("knife", [500.0, 100.0, 600.0, 130.0]),
         ];
-        let mut rel = vec![vec![Rel::None; 4]; 4];
-        rel[1][0] = Rel::On; // the book on the remote
-        rel[0][1] = Rel::Under;
-        rel[2][1] = Rel::On; // the cup on the book
-        rel[1][2] = Rel::Under;
-        Scene {
-            name: "t/1.jpeg".into(),
-            path: "t/images/1.jpeg".into(),
-            mirrored: false,
-            size: (640, 480),
-            objects,
-            proposals: vec![],
-            relations: Some(rel),
-            expressions: vec![],
-        }
+        // The book on the remote, the cup on the book.
+        Scene::labelled(objects, &[(1, 0), (2, 1)])
     }
 
     #[test]

@@ -4,6 +4,7 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
+use anyhow::Context;
 use invigorate_planner::Policy;
 
 use super::{Backend, EpisodeReport, EpisodeSetup};
@@ -63,13 +64,19 @@ impl CameraRun {
 
     pub async fn run(self, session: zenoh::Session) -> anyhow::Result<EpisodeReport> {
         let mut world = defaults::camera_world()?;
-        let model_json = match self.observation_model_json {
-            Some(json) => {
-                world.model = invigorate_planner::ObservationModel::from_json(&json)?;
-                json
-            }
-            None => defaults::OBSERVATION_MODEL_CAMERA_JSON.to_string(),
-        };
+        let given = self
+            .observation_model_json
+            .as_deref()
+            .unwrap_or(defaults::OBSERVATION_MODEL_CAMERA_JSON);
+        let mut samples: invigorate_planner::ObservationSamples =
+            serde_json::from_str(given).context("the camera observation model")?;
+        if self.grounding.is_none() {
+            // The open question's rate was measured for G-Net's re-grounding of a description;
+            // the lexical stand-in has none measured, so it is not offered the open question.
+            samples.open_question = None;
+        }
+        world.model = invigorate_planner::ObservationModel::fit(&samples)?;
+        let model_json = serde_json::to_string(&samples)?;
         let setup = EpisodeSetup {
             seed: self.seed,
             policy: self.policy,

@@ -52,6 +52,45 @@ pub struct Scene {
     pub expressions: Vec<(String, usize)>,
 }
 
+impl Object {
+    /// A labelled object known by its box and its colour shares alone (a scripted table).
+    pub fn boxed(class: &str, bbox: [f64; 4], colour: [f32; crate::features::COLOURS]) -> Object {
+        Object {
+            class: class.into(),
+            feat: BoxFeatures {
+                bbox,
+                region: vec![],
+                coco: vec![],
+                colour,
+                geometry: [0.0; crate::features::GEOMETRY],
+            },
+        }
+    }
+}
+
+impl Scene {
+    /// A 640 x 480 photo's labels alone (no proposals, nothing said), where `(i, j)` in `on` says
+    /// object i lies on object j.
+    pub fn labelled(objects: Vec<Object>, on: &[(usize, usize)]) -> Scene {
+        let n = objects.len();
+        let mut rel = vec![vec![Rel::None; n]; n];
+        for &(i, j) in on {
+            rel[i][j] = Rel::On;
+            rel[j][i] = Rel::Under;
+        }
+        Scene {
+            name: "t/1.jpeg".into(),
+            path: "t/images/1.jpeg".into(),
+            mirrored: false,
+            size: (640, 480),
+            objects,
+            proposals: vec![],
+            relations: Some(rel),
+            expressions: vec![],
+        }
+    }
+}
+
 #[derive(Deserialize)]
 struct Grounding {
     file_name: String,

@@ -155,16 +155,7 @@ mod tests {
         if let Some(k) = colour {
             c[k] = 0.8;
         }
-        Object {
-            class: class.into(),
-            feat: BoxFeatures {
-                bbox,
-                region: vec![],
-                coco: vec![],
-                colour: c,
-                geometry: [0.0; 5],
-            },
-        }
+        Object::boxed(class, bbox, c)
     }
 
     /// A red box on the left, a blue box on the right with a knife on it.
@@ -174,19 +165,7 @@ mod tests {
             obj("box", [300.0, 100.0, 400.0, 200.0], Some(7)),
             obj("knife", [310.0, 120.0, 390.0, 140.0], None),
         ];
-        let mut rel = vec![vec![Rel::None; 3]; 3];
-        rel[2][1] = Rel::On;
-        rel[1][2] = Rel::Under;
-        Scene {
-            name: "t/1.jpeg".into(),
-            path: "t/images/1.jpeg".into(),
-            mirrored: false,
-            size: (640, 480),
-            objects,
-            proposals: vec![],
-            relations: Some(rel),
-            expressions: vec![],
-        }
+        Scene::labelled(objects, &[(2, 1)])
     }
 
     #[test]
