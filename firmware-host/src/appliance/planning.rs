@@ -100,6 +100,12 @@ impl PlanningTask {
             .join(", ")
     }
 
+    /// A description the person gave: perception grounds it with the request from the next percept.
+    fn described(&mut self, d: String) -> Heard {
+        self.descriptions.push(d.clone());
+        Heard::Description(d)
+    }
+
     /// Applies one input; returns the next decision, if the input calls for one.
     pub fn on_input(&mut self, input: &PlanInput) -> StepRecord {
         let mut heard = None;
@@ -127,8 +133,7 @@ impl PlanningTask {
                 Ok(Reply::Describes(d)) => {
                     // No yes or no: nothing for the belief until the description is grounded.
                     self.state.questions_asked += 1;
-                    self.descriptions.push(d.clone());
-                    heard = Some(Heard::Description(d));
+                    heard = Some(self.described(d));
                     (None, None)
                 }
                 Ok(Reply::YesNo(response, extra)) => {
@@ -140,8 +145,7 @@ impl PlanningTask {
                     match self.state.answer(&self.cfg, &a) {
                         Ok(reground) => {
                             if let Some(r) = reground {
-                                self.descriptions.push(r.clone());
-                                heard = Some(Heard::Description(r));
+                                heard = Some(self.described(r));
                             }
                             self.decide()
                         }
@@ -158,8 +162,7 @@ impl PlanningTask {
                 // "That one, the red cup": a description, with or without a yes in front.
                 Ok(Reply::Describes(d)) | Ok(Reply::YesNo(_, Some(d))) => {
                     self.state.answered_open();
-                    self.descriptions.push(d.clone());
-                    heard = Some(Heard::Description(d));
+                    heard = Some(self.described(d));
                     (None, None)
                 }
                 // A bare yes or no says nothing about which one: asked again, never guessed.

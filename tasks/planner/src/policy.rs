@@ -303,22 +303,19 @@ pub fn plan(
         }
         c => c,
     };
+    // A question's value is the one the tree gave it.
+    let valued = |c: &Choice| {
+        action_values
+            .iter()
+            .find(|v| v.choice == *c)
+            .map_or(0.0, |v| v.value)
+    };
     let (action, value, sequence) = match chosen {
         None => (Action::GiveUp, 0.0, vec![]),
-        Some(Choice::Ask { object, pointing }) => {
-            let value = action_values
-                .iter()
-                .find(|v| v.choice == Choice::Ask { object, pointing })
-                .map_or(0.0, |v| v.value);
-            (Action::Ask { object, pointing }, value, vec![])
+        Some(c @ Choice::Ask { object, pointing }) => {
+            (Action::Ask { object, pointing }, valued(&c), vec![])
         }
-        Some(Choice::AskOpen) => {
-            let value = action_values
-                .iter()
-                .find(|v| v.choice == Choice::AskOpen)
-                .map_or(0.0, |v| v.value);
-            (Action::AskOpen, value, vec![])
-        }
+        Some(c @ Choice::AskOpen) => (Action::AskOpen, valued(&c), vec![]),
         Some(Choice::GraspMacro { goal }) => {
             let t = match goal {
                 Goal::Object(id) => belief.index_of(id).expect("own id"),
