@@ -128,7 +128,7 @@ pub fn boot_networks(manifest: &Path) -> anyhow::Result<Networks> {
         grounding: None,
         ready: vec![],
     };
-    let (mut gnet, mut words) = (None, None);
+    let (mut gnet, mut words, mut rnet) = (None, None, None);
     for Verified { entry, path, bytes } in verify(manifest)? {
         let t = std::time::Instant::now();
         match entry.name.as_str() {
@@ -144,6 +144,12 @@ pub fn boot_networks(manifest: &Path) -> anyhow::Result<Networks> {
             "gnet" => {
                 gnet = Some(
                     invigorate_gnet::GNet::from_bytes(&bytes)
+                        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?,
+                );
+            }
+            "rnet" => {
+                rnet = Some(
+                    invigorate_gnet::rnet::RNet::from_bytes(&bytes)
                         .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?,
                 );
             }
@@ -166,7 +172,10 @@ pub fn boot_networks(manifest: &Path) -> anyhow::Result<Networks> {
     }
     nets.grounding = match (gnet, words) {
         (Some(net), Some(words)) => {
-            let g = invigorate_gnet::Grounding::new(net, words);
+            let mut g = invigorate_gnet::Grounding::new(net, words);
+            if let Some(r) = rnet.take() {
+                g = g.with_rnet(r);
+            }
             // Warm-up: a request parsed, scored and captioned on a blank frame's boxes.
             if let Some(det) = &nets.detector {
                 let grey = image::RgbImage::from_pixel(640, 480, image::Rgb([128, 128, 128]));
@@ -178,6 +187,7 @@ pub fn boot_networks(manifest: &Path) -> anyhow::Result<Networks> {
                     let feats = g.features(&frame, &grey, &seen, &boxes)?;
                     g.scores(&e, &feats, seen.image)?;
                     g.captions(&feats, seen.image)?;
+                    g.relations(&frame, &grey, &boxes, &feats).transpose()?;
                     Ok(())
                 };
                 warm().map_err(|e| anyhow::anyhow!("G-Net warm-up: {e}"))?;
@@ -190,6 +200,12 @@ pub fn boot_networks(manifest: &Path) -> anyhow::Result<Networks> {
             manifest.display()
         ),
     };
+    if rnet.is_some() {
+        anyhow::bail!(
+            "{}: R-Net ('rnet') reads the features G-Net's boot pools; the manifest lists no G-Net",
+            manifest.display()
+        );
+    }
     Ok(nets)
 }
 
@@ -247,10 +263,11 @@ mod tests {
         let nets = boot_networks(&m).unwrap();
         assert!(nets.detector.is_some() && nets.grounding.is_some());
         let names: Vec<&str> = nets.ready.iter().map(|n| n.name.as_str()).collect();
-        assert_eq!(names, ["nanodet-coco", "glove-6b-50d", "gnet"]);
+        assert_eq!(names, ["nanodet-coco", "glove-6b-50d", "gnet", "rnet"]);
         assert!(nets.ready[0].warmup_ms > 0.0);
         // G-Net reads what the lexical stand-in refused: an unknown word is listed, not an error.
         let g = nets.grounding.unwrap();
+        assert!(g.rnet.is_some(), "R-Net boots with G-Net");
         let e = g.parse("pass me the zxqv apple").unwrap();
         assert_eq!(
             (e.subject.noun.as_str(), e.unknown.clone()),

@@ -15,13 +15,15 @@ pub const OBSERVATION_MODEL_CAMERA_JSON: &str =
     include_str!("../../config/observation-model-camera.json");
 
 /// Observation-model samples for the camera backend: these grounding scores of proposals covering
-/// the meant object (`positive`) and clearly on something else (`negative`), with the built-in
-/// relation samples (the photos have no depth for the stacking rule); checked to fit.
+/// the meant object (`positive`) and clearly on something else (`negative`), and R-Net's score
+/// vectors of pairs truly parent / child / none (`relation`; None: the built-in simulated samples,
+/// what the stacking rule stands in with); checked to fit.
 /// `open`: (asked, resolved) of the open question (`invigorate_gnet::eval::open_question_counts`).
 pub fn camera_observation_samples(
     positive: Vec<f64>,
     negative: Vec<f64>,
     open: Option<(usize, usize)>,
+    relation: Option<[Vec<[f64; 3]>; 3]>,
     source: String,
 ) -> anyhow::Result<invigorate_planner::ObservationSamples> {
     let mut s: invigorate_planner::ObservationSamples =
@@ -29,6 +31,11 @@ pub fn camera_observation_samples(
             .context("built-in config/observation-model.json")?;
     s.grounding.positive = positive;
     s.grounding.negative = negative;
+    if let Some([parent, child, none]) = relation {
+        s.relation.parent = parent;
+        s.relation.child = child;
+        s.relation.none = none;
+    }
     s.open_question =
         open.map(|(asked, resolved)| invigorate_planner::OpenQuestionSamples { asked, resolved });
     s.source = source;

@@ -5,7 +5,7 @@ use clap::{Parser, Subcommand};
 mod cli;
 
 use cli::{
-    bench, demo, detect, ground, latency, monitor, motion, obs_model, plan, replay, run, serve,
+    bench, demo, detect, grasp, ground, latency, monitor, motion, obs_model, plan, relate, replay, run, serve,
     sim_robot, train, weights,
 };
 
@@ -55,6 +55,12 @@ enum Cmd {
     /// G-Net (and the lexical grounder it replaced) on the real scenes' referring expressions.
     #[command(subcommand)]
     Ground(ground::GroundCmd),
+    /// Grasps fitted to point clouds, judged on the simulator's tables.
+    #[command(subcommand)]
+    Grasp(grasp::GraspCmd),
+    /// R-Net on the real scenes' relations (obr.json).
+    #[command(subcommand)]
+    Relate(relate::RelateCmd),
     /// Train the networks that no package ships (G-Net, its objectness, the pair model) on the real scenes.
     #[command(subcommand)]
     Train(train::TrainCmd),
@@ -88,6 +94,8 @@ fn main() {
         Cmd::Motion(c) => motion::run(c),
         Cmd::ObsModel(c) => obs_model::run(c),
         Cmd::Train(c) => train::run(c),
+        Cmd::Relate(c) => relate::run(c),
+        Cmd::Grasp(c) => grasp::run(c),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

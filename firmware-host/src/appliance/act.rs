@@ -78,7 +78,8 @@ pub enum ActPlan {
 /// The open question, as the robot says it.
 pub const OPEN_QUESTION: &str = "Which one do you mean? Please tell me more about it.";
 
-/// The grasp of an object at its grasp point, as the motion layer takes it.
+/// The grasp of an object known by its grasp point alone (the simulated table's axis-aligned
+/// objects), as the motion layer takes it.
 pub fn grasp_target(position: [f64; 3]) -> GraspTarget {
     GraspTarget {
         position,
@@ -128,10 +129,26 @@ pub fn plan(motion: &MotionPlanner, input: &ActInput) -> ActPlan {
         Action::Grasp {
             object, hand_over, ..
         } => {
-            let Some(p) = point else {
-                return ActPlan::NoPoints { object };
+            let fitted = input.object.as_ref().and_then(|o| o.grasp.as_ref());
+            let no_grasp = input.object.as_ref().and_then(|o| o.no_grasp.clone());
+            let target = match (fitted, point, no_grasp) {
+                (Some(g), _, _) => GraspTarget {
+                    position: g.position,
+                    yaw: g.yaw,
+                    width: g.width,
+                },
+                (None, None, _) => return ActPlan::NoPoints { object },
+                // Perception looked for a grasp and none fits: nothing moves.
+                (None, Some(_), Some(why)) => {
+                    return ActPlan::NoMotion {
+                        object,
+                        reason: format!("no grasp fits object {object}: {why}"),
+                    }
+                }
+                // The simulated table's objects carry a grasp point alone.
+                (None, Some(p), None) => grasp_target(p),
             };
-            let plan = match motion.grasp(arm, torso, &grasp_target(p)) {
+            let plan = match motion.grasp(arm, torso, &target) {
                 Ok(plan) => plan,
                 Err(e) => {
                     return ActPlan::NoMotion {
@@ -224,6 +241,8 @@ mod tests {
             label: "cup".into(),
             label_score: 0.9,
             grasp_point,
+            grasp: None,
+            no_grasp: None,
             caption: "the red cup".into(),
         }
     }
@@ -333,6 +352,60 @@ mod tests {
             }
             other => panic!("{other:?}"),
         }
+    }
+
+    #[test]
+    fn a_fitted_grasp_is_the_one_planned_and_an_object_no_grasp_fits_moves_nothing() {
+        let grasp = |o: SeenObject| {
+            input(
+                Action::Grasp {
+                    object: 6,
+                    goal: invigorate_msg::Goal::Object(6),
+                    hand_over: false,
+                },
+                Some(o),
+            )
+        };
+        // The fitted grasp's point, not the grasp point, is where the gripper goes.
+        let mut o = seen(6, Some([0.70, 0.0, 0.78]));
+        o.grasp = Some(invigorate_msg::GraspPose {
+            position: [0.75, 0.10, 0.76],
+            yaw: 0.6,
+            width: 0.03,
+        });
+        let (motion, i) = grasp(o.clone());
+        let ActPlan::Grasp { commands, .. } = plan(&motion, &i) else {
+            panic!("{:?}", plan(&motion, &i))
+        };
+        let want = motion
+            .grasp(
+                &i.arm,
+                i.torso,
+                &GraspTarget {
+                    position: [0.75, 0.10, 0.76],
+                    yaw: 0.6,
+                    width: 0.03,
+                },
+            )
+            .unwrap();
+        assert_eq!(&commands[..want.commands.len()], &want.commands[..]);
+        let point = motion.grasp(&i.arm, i.torso, &grasp_target([0.70, 0.0, 0.78])).unwrap();
+        assert_ne!(&commands[..point.commands.len().min(commands.len())], &point.commands[..point.commands.len().min(commands.len())]);
+        // No grasp fits (too wide): nothing moves, and the reason names the object and why.
+        o.grasp = None;
+        o.no_grasp = Some("the object is 0.140 m across its narrowest side, the gripper opens to 0.100 m".into());
+        let (motion, i) = grasp(o.clone());
+        match plan(&motion, &i) {
+            ActPlan::NoMotion { object: 6, reason } => assert_eq!(
+                reason,
+                "no grasp fits object 6: the object is 0.140 m across its narrowest side, the gripper opens to 0.100 m"
+            ),
+            other => panic!("{other:?}"),
+        }
+        // No cloud points at all: no points, whatever else is said.
+        o.grasp_point = None;
+        let (motion, i) = grasp(o);
+        assert_eq!(plan(&motion, &i), ActPlan::NoPoints { object: 6 });
     }
 
     #[test]

@@ -75,6 +75,14 @@ impl CameraRun {
             // the lexical stand-in has none measured, so it is not offered the open question.
             samples.open_question = None;
         }
+        if !self.grounding.as_ref().is_some_and(|g| g.rnet.is_some()) {
+            // The relation samples were measured for R-Net; the stacking rule that stands in for
+            // it keeps the built-in model's.
+            let built_in: invigorate_planner::ObservationSamples =
+                serde_json::from_str(defaults::OBSERVATION_MODEL_JSON)
+                    .context("built-in config/observation-model.json")?;
+            samples.relation = built_in.relation;
+        }
         world.model = invigorate_planner::ObservationModel::fit(&samples)?;
         let model_json = serde_json::to_string(&samples)?;
         let setup = EpisodeSetup {

@@ -585,6 +585,9 @@ pub async fn run_episode(
             grounding: None, ..
         } => real_perception::STAND_INS,
         Backend::Camera {
+            grounding: Some(g), ..
+        } if g.rnet.is_some() => real_perception::NETWORKS_WITH_RNET,
+        Backend::Camera {
             grounding: Some(_), ..
         } => real_perception::NETWORKS,
     };

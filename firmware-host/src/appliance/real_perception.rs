@@ -3,9 +3,11 @@
 //!
 //! O-Net is the real network (NanoDet + the object pool with re-scoring). G-Net (invigorate-gnet,
 //! trained on the real scenes) keeps the proposals its objectness takes for whole objects and grounds
-//! the request; without its weights the lexical grounder stands in. Blocking relations have no
-//! network yet: the point-cloud stacking rule (invigorate_vision::stacking) stands in for R-Net.
-//! Grasp and pointing targets are the median cloud point inside each box.
+//! the request; without its weights the lexical grounder stands in. R-Net (trained on obr.json) says
+//! what lies on what where its weights are booted with G-Net's; otherwise the point-cloud stacking
+//! rule (invigorate_vision::stacking) stands in.
+//! Grasps are fitted to each object's points above the table (invigorate_vision::grasp); pointing
+//! aims at their centroid.
 
 use std::sync::Arc;
 
@@ -23,6 +25,9 @@ use zenoh::bytes::ZBytes;
 /// What the perception stand-ins are, for logs and the readiness message.
 pub const STAND_INS: &str =
     "O-Net: NanoDet (real network); G-Net: lexical grounder (stand-in); R-Net: point-cloud stacking rule (stand-in)";
+/// G-Net and R-Net booted.
+pub const NETWORKS_WITH_RNET: &str =
+    "O-Net: NanoDet (real network); G-Net with objectness (trained on the real scenes); R-Net (trained on the real scenes' obr.json)";
 /// The same with G-Net's weights booted.
 pub const NETWORKS: &str =
     "O-Net: NanoDet (real network); G-Net with objectness (trained on the real scenes); R-Net: point-cloud stacking rule (stand-in)";
@@ -259,6 +264,97 @@ pub struct RealPerception {
     pub last_ms: [f64; 2],
 }
 
+/// R-Net's `[on, under, none]` rows (`[i * n + j]`) as the planner's relation scores of every pair
+/// `i < j`: `[i under j (parent), i on j (child), none]`.
+pub fn relation_scores(ids: &[u32], p: &[[f32; 3]]) -> Vec<invigorate_msg::RelationScore> {
+    let n = ids.len();
+    let mut out = vec![];
+    for i in 0..n {
+        for j in i + 1..n {
+            let [on, under, none] = p[i * n + j].map(f64::from);
+            out.push(invigorate_msg::RelationScore {
+                a: ids[i],
+                b: ids[j],
+                scores: [under, on, none],
+            });
+        }
+    }
+    out
+}
+
+/// What the cloud gives one object: the centroid of its points above the table, and the grasp
+/// fitted to them or why none fits (both None where nothing of it stands above the table: a flat
+/// cloud like the photo robot's, or a table the cloud does not show).
+#[derive(Clone, Debug, Default)]
+pub struct Fitted {
+    pub centroid: Option<[f64; 3]>,
+    pub grasp: Option<invigorate_msg::GraspPose>,
+    pub no_grasp: Option<String>,
+}
+
+/// Points stand above the table from this height (metres): the plane fit's tolerance and the
+/// depth noise of a head camera at a metre.
+const ABOVE_TABLE_M: f64 = 0.01;
+
+/// The table fitted once to the view (every second pixel), then for each box the points above it
+/// inside the box as the object and every other point above it as what the fingers must miss.
+pub fn fit_grasps(c: &PointCloud, boxes: &[[f64; 4]], image: (u32, u32)) -> Vec<Fitted> {
+    use invigorate_vision::grasp;
+    let (w, h) = (c.width as usize, c.height as usize);
+    let mut view = vec![];
+    for y in (0..h).step_by(2) {
+        for x in (0..w).step_by(2) {
+            let p = c.points[y * w + x].map(f64::from);
+            if p.iter().all(|v| v.is_finite()) {
+                view.push((x, y, p));
+            }
+        }
+    }
+    let pts: Vec<[f64; 3]> = view.iter().map(|v| v.2).collect();
+    let Some(table) = grasp::fit_table(&pts, ABOVE_TABLE_M) else {
+        return vec![Fitted::default(); boxes.len()];
+    };
+    let above: Vec<&(usize, usize, [f64; 3])> = view
+        .iter()
+        .filter(|v| table.height(&v.2) > ABOVE_TABLE_M)
+        .collect();
+    let gripper = grasp::Gripper::default();
+    boxes
+        .iter()
+        .map(|&b| {
+            let px = to_cloud_px(b, image, c);
+            let inside = |x: usize, y: usize| {
+                (x as f64) >= px[0] && (x as f64) < px[2] && (y as f64) >= px[1] && (y as f64) < px[3]
+            };
+            let (object, others): (Vec<&(usize, usize, [f64; 3])>, Vec<_>) =
+                above.iter().partition(|(x, y, _)| inside(*x, *y));
+            let object: Vec<[f64; 3]> = object.iter().map(|v| v.2).collect();
+            let others: Vec<[f64; 3]> = others.iter().map(|v| v.2).collect();
+            if object.len() < 3 {
+                return Fitted::default();
+            }
+            let n = object.len() as f64;
+            let centroid = [0, 1, 2].map(|k| object.iter().map(|p| p[k]).sum::<f64>() / n);
+            match grasp::plan_grasp(&object, &others, &table, &gripper) {
+                Ok(g) => Fitted {
+                    centroid: Some(centroid),
+                    grasp: Some(invigorate_msg::GraspPose {
+                        position: g.position,
+                        yaw: g.yaw,
+                        width: g.width,
+                    }),
+                    no_grasp: None,
+                },
+                Err(e) => Fitted {
+                    centroid: Some(centroid),
+                    grasp: None,
+                    no_grasp: Some(e.to_string()),
+                },
+            }
+        })
+        .collect()
+}
+
 /// A cloud registered to the image may have a lower resolution: image boxes scale to its pixels.
 fn to_cloud_px(b: [f64; 4], image: (u32, u32), c: &PointCloud) -> [f64; 4] {
     let sx = c.width as f64 / image.0 as f64;
@@ -362,10 +458,33 @@ impl RealPerception {
         // The median cloud point behind an image box: grasp target, and its height for stacking.
         let centre = |b: [f64; 4]| cloud.and_then(|c| c.box_centre(to_cloud_px(b, size, c)));
         let boxes: Vec<[f64; 4]> = tracks.iter().map(|t| t.bbox).collect();
-        let grasp: Vec<Option<[f64; 3]>> = boxes.iter().map(|&b| centre(b)).collect();
-        let heights: Vec<Option<f64>> = grasp.iter().map(|g| g.map(|p| p[2])).collect();
+        let median: Vec<Option<[f64; 3]>> = boxes.iter().map(|&b| centre(b)).collect();
+        let heights: Vec<Option<f64>> = median.iter().map(|g| g.map(|p| p[2])).collect();
+        let fitted = match cloud {
+            Some(c) => fit_grasps(c, &boxes, size),
+            None => vec![Fitted::default(); boxes.len()],
+        };
+        // Pointing aims at the centroid of the object's points above the table (the median point
+        // of the box where none stand above it).
+        let grasp: Vec<Option<[f64; 3]>> = median
+            .iter()
+            .zip(&fitted)
+            .map(|(m, f)| f.centroid.or(*m))
+            .collect();
         let overlap_height = |b: [f64; 4]| centre(b).map(|p| p[2]);
-        let relations = stacking::stacked_relations(&ids, &boxes, &heights, &overlap_height);
+        let feats = match &gnet {
+            Some((g, seen)) => Some(g.features(&frame, &f.rgb, seen, &boxes)?),
+            None => None,
+        };
+        // R-Net where it is booted; the point-cloud stacking rule stands in otherwise.
+        let learned = match (&gnet, &feats) {
+            (Some((g, _)), Some(feats)) => g.relations(&frame, &f.rgb, &boxes, feats).transpose()?,
+            _ => None,
+        };
+        let relations = match learned {
+            Some(p) => relation_scores(&ids, &p),
+            None => stacking::stacked_relations(&ids, &boxes, &heights, &overlap_height),
+        };
         let candidates: Vec<Candidate> = tracks
             .iter()
             .map(|t| Candidate {
@@ -376,13 +495,12 @@ impl RealPerception {
             })
             .collect();
         // G-Net's scores and Q-Net's critiqued captions, or the stand-in's scores.
-        let networks = match &gnet {
-            Some((g, seen)) => {
-                let feats = g.features(&frame, &f.rgb, seen, &boxes)?;
-                let scores = g.scores(&self.expression, &feats, seen.image)?;
-                Some((scores, g.captions(&feats, seen.image)?))
+        let networks = match (&gnet, &feats) {
+            (Some((g, seen)), Some(feats)) => {
+                let scores = g.scores(&self.expression, feats, seen.image)?;
+                Some((scores, g.captions(feats, seen.image)?))
             }
-            None => None,
+            _ => None,
         };
         let grounding = match &networks {
             Some((scores, _)) => scores
@@ -430,6 +548,8 @@ impl RealPerception {
                     label: label.to_string(),
                     label_score: s,
                     grasp_point: *g,
+                    grasp: fitted[i].grasp.clone(),
+                    no_grasp: fitted[i].no_grasp.clone(),
                     caption,
                 }
             })

@@ -41,6 +41,9 @@ pub struct BenchArgs {
     /// With --photos: these G-Net weights as they are, instead of leave-one-photo-out retraining.
     #[arg(long)]
     weights_as_is: Option<PathBuf>,
+    /// With --photos and --weights-as-is: R-Net's weights, as they are.
+    #[arg(long, default_value = "weights/rnet.safetensors")]
+    rnet_weights: PathBuf,
     /// With --photos: the figures and every episode's outcome as JSON.
     #[arg(long)]
     json: Option<PathBuf>,
@@ -69,6 +72,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
             policies,
             detector: a.detector,
             words: a.words,
+            rnet_as_is: a.weights_as_is.is_some().then(|| a.rnet_weights.clone()),
             weights_as_is: a.weights_as_is,
             json: a.json,
             port: a.port,

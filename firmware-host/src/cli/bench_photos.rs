@@ -15,6 +15,8 @@ use invigorate::appliance::{ApplianceConfig, EpisodeEnd};
 use invigorate::photo_bench::{self, Asked, Verdict};
 use invigorate::standin::photo_robot::{PhotoRobot, Removable};
 use invigorate_gnet::data::Scene;
+use invigorate_gnet::relate::{self, RelPhoto};
+use invigorate_gnet::rnet::{RNet, RNetConfig};
 use invigorate_gnet::{GNet, Grounding, TrainConfig, WordVectors};
 use invigorate_msg::MonitorEvent;
 use invigorate_planner::Policy;
@@ -28,6 +30,8 @@ pub struct PhotoBenchArgs {
     pub detector: PathBuf,
     pub words: PathBuf,
     pub weights_as_is: Option<PathBuf>,
+    /// R-Net's weights as they are (with `weights_as_is`).
+    pub rnet_as_is: Option<PathBuf>,
     pub json: Option<PathBuf>,
     pub port: u16,
     pub seed: u64,
@@ -45,6 +49,8 @@ struct Outcome {
     questions: usize,
     /// Of the questions, open ones ("Which one do you mean?").
     open_questions: usize,
+    /// Something lies on the target (obr.json): it must be cleared first.
+    blocked: bool,
     /// Objects lying on the target that grasps took off the photo.
     cleared: usize,
     reward: f64,
@@ -59,6 +65,9 @@ struct PolicyRow {
     open_questions: f64,
     reward: f64,
     wrong_hand_overs: usize,
+    /// Episodes whose target has something lying on it, and the share of them that succeeded.
+    blocked_episodes: usize,
+    blocked_success: f64,
 }
 
 /// The scripted person on the robot's own keys: it watches the monitor for what the robot sees and
@@ -107,7 +116,11 @@ async fn scripted_person(
 /// question's (asked, resolved).
 type Samples = (Vec<f64>, Vec<f64>, (usize, usize));
 
-fn model_json(samples: &[&Samples], source: String) -> anyhow::Result<String> {
+fn model_json(
+    samples: &[&Samples],
+    relation: Option<[Vec<[f64; 3]>; 3]>,
+    source: String,
+) -> anyhow::Result<String> {
     let (asked, resolved) = samples
         .iter()
         .fold((0, 0), |t, x| (t.0 + x.2 .0, t.1 + x.2 .1));
@@ -115,9 +128,47 @@ fn model_json(samples: &[&Samples], source: String) -> anyhow::Result<String> {
         samples.iter().flat_map(|x| x.0.iter().copied()).collect(),
         samples.iter().flat_map(|x| x.1.iter().copied()).collect(),
         (asked > 0).then_some((asked, resolved)),
+        relation,
         source,
     )?;
     Ok(serde_json::to_string(&s)?)
+}
+
+/// R-Net for each photo's episodes, and each photo's held-out relation outcomes (empty as they are).
+fn relation_nets(
+    a: &PhotoBenchArgs,
+    scenes: &[Scene],
+    photos: &[RelPhoto],
+) -> anyhow::Result<BTreeMap<String, (RNet, Vec<relate::PairOutcome>)>> {
+    match &a.rnet_as_is {
+        Some(w) => {
+            let net = RNet::load(w)?;
+            Ok(scenes
+                .iter()
+                .map(|s| (s.name.clone(), (net.clone(), vec![])))
+                .collect())
+        }
+        None => {
+            let base = RNetConfig {
+                seed: a.seed,
+                ..Default::default()
+            };
+            // Only the photos with episodes: the relation samples of each come from the others'.
+            let with_episodes = |name: &str| {
+                scenes
+                    .iter()
+                    .any(|s| s.name == name && !s.expressions.is_empty())
+            };
+            Ok(
+                relate::held_out(scenes, photos, &base, with_episodes, |p| {
+                    eprintln!("  R-Net without {p}")
+                })?
+                    .into_iter()
+                    .map(|h| (h.photo, (h.net, h.labelled)))
+                    .collect(),
+            )
+        }
+    }
 }
 
 pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
@@ -125,7 +176,8 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
     let detector = Arc::new(Detector::load(&a.detector)?);
     let words = WordVectors::load(&a.words)?;
     let lopo = a.weights_as_is.is_none();
-    let scenes = invigorate_gnet::data::load(&detector, &a.photos, lopo)?;
+    let (scenes, rel_photos) = relate::load(&detector, &a.photos, lopo)?;
+    let rnets = relation_nets(&a, &scenes, &rel_photos)?;
     let photos: Vec<&Scene> = scenes
         .iter()
         .filter(|s| !s.mirrored && !s.expressions.is_empty())
@@ -138,13 +190,22 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
     // The networks for each photo's episodes, and each photo's held-out grounding samples.
     let (how, nets, samples): (String, Vec<Arc<Grounding>>, Vec<Samples>) = match &a.weights_as_is {
         Some(w) => {
-            let shipped = Arc::new(Grounding::new(GNet::load(w)?, words.clone()));
+            let nets = photos
+                .iter()
+                .map(|p| {
+                    let g = Grounding::new(GNet::load(w)?, words.clone());
+                    Ok(Arc::new(match rnets.get(&p.name) {
+                        Some((r, _)) => g.with_rnet(r.clone()),
+                        None => g,
+                    }))
+                })
+                .collect::<anyhow::Result<Vec<_>>>()?;
             (
                 format!(
                     "weights {} as they are (in-sample where they were trained on these photos), the built-in observation model",
                     w.display()
                 ),
-                vec![shipped; photos.len()],
+                nets,
                 vec![],
             )
         }
@@ -164,18 +225,23 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
                     let e = invigorate_gnet::eval::expression_results(&net, p, &words, true)?;
                     let (pos, neg) = invigorate_gnet::eval::observation_samples(&e);
                     let open = invigorate_gnet::eval::open_question_counts(&e);
+                    let g = Grounding::new(net, words.clone());
                     Ok((
                         (pos, neg, open),
-                        Arc::new(Grounding::new(net, words.clone())),
+                        Arc::new(match rnets.get(&p.name) {
+                            Some((r, _)) => g.with_rnet(r.clone()),
+                            None => g,
+                        }),
                     ))
                 },
             )?
             .into_iter()
             .unzip();
             (
-                "leave-one-photo-out: G-Net, objectness, pair model and category head retrained without \
-                 the episode's photo (and its mirror image); the grounding observation model fitted on the \
-                 other photos' held-out scores (networks that did see this photo made those)"
+                "leave-one-photo-out: G-Net, objectness, pair model, category head and R-Net (its setting \
+                 chosen by cross-validation inside the other photos) retrained without the episode's photo \
+                 (and its mirror image); the grounding and relation observation model fitted on the other \
+                 episode photos' held-out scores (networks that did see this photo made those)"
                     .to_string(),
                 nets,
                 samples,
@@ -198,8 +264,16 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
                 .filter(|(k, _)| *k != pi)
                 .map(|(_, s)| s)
                 .collect();
+            let relation = relate::observation_samples(
+                &rnets
+                    .iter()
+                    .filter(|(name, _)| **name != p.name)
+                    .flat_map(|(_, (_, o))| o.clone())
+                    .collect::<Vec<_>>(),
+            );
             Some(model_json(
                 &others,
+                Some(relation),
                 format!(
                     "bench --photos: held-out G-Net scores of every photo but {}",
                     p.name
@@ -274,6 +348,7 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
                     verdict,
                     questions,
                     open_questions,
+                    blocked: !photo_bench::lying_on(p, *target).is_empty(),
                     cleared: taken_off,
                     reward,
                     seconds: t.elapsed().as_secs_f64(),
@@ -323,9 +398,9 @@ fn print_and_write(
     }
     let mut rows = serde_json::Map::new();
     println!(
-        "\n| policy | episodes | success | questions per episode (open) | reward | wrong hand-overs |"
+        "\n| policy | episodes | success | questions per episode (open) | reward | wrong hand-overs | blocked targets: episodes, success |"
     );
-    println!("|---|---:|---:|---:|---:|---:|");
+    println!("|---|---:|---:|---:|---:|---:|---:|");
     for p in &a.policies {
         let mine: Vec<&Outcome> = outcomes
             .iter()
@@ -342,16 +417,21 @@ fn print_and_write(
                 .iter()
                 .filter(|o| matches!(o.verdict, Verdict::WrongObject { .. } | Verdict::Unlabelled))
                 .count(),
+            blocked_episodes: mine.iter().filter(|o| o.blocked).count(),
+            blocked_success: mine.iter().filter(|o| o.blocked && o.success).count() as f64
+                / mine.iter().filter(|o| o.blocked).count().max(1) as f64,
         };
         println!(
-            "| {} | {} | {:.3} | {:.2} ({:.2}) | {:.2} | {} |",
+            "| {} | {} | {:.3} | {:.2} ({:.2}) | {:.2} | {} | {}, {:.3} |",
             policy_name(p),
             row.episodes,
             row.success,
             row.questions,
             row.open_questions,
             row.reward,
-            row.wrong_hand_overs
+            row.wrong_hand_overs,
+            row.blocked_episodes,
+            row.blocked_success
         );
         rows.insert(policy_name(p), serde_json::to_value(&row)?);
     }

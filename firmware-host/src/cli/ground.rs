@@ -79,20 +79,41 @@ fn write_observation_model(
     let (pos, neg) = invigorate_gnet::eval::observation_samples(exprs);
     let said = exprs.iter().filter(|e| !e.generated).count();
     let (asked, resolved) = invigorate_gnet::eval::open_question_counts(exprs);
-    let source = format!(
+    // `relate eval --observation-model` measured the relation samples: an existing file keeps them.
+    let existing = std::fs::read_to_string(out)
+        .ok()
+        .and_then(|t| serde_json::from_str::<invigorate_planner::ObservationSamples>(&t).ok())
+        .filter(|s| s.source.contains("Relation samples: measured"));
+    let mut source = format!(
                 "measured: `invigorate ground fit-model` ran G-Net ({how}) on the objectness-kept proposals \
                  of every photo under {} for {said} people's and {} generated expressions; positive = scores \
                  of proposals covering the meant object (IoU >= 0.5), negative = proposals with IoU < 0.3 \
                  to it. Open question: of the {asked} people's expressions, {resolved} single out the object \
                  (the best-scored proposal covers it) with the second description generated from the labels \
-                 (the shortest that singles it out, other than what was said) folded in. Relation samples: the \
-                 built-in config/observation-model.json's (simulated; the photos have no depth for the \
-                 stacking rule).",
+                 (the shortest that singles it out, other than what was said) folded in.",
                 eval.data.display(),
                 exprs.len() - said,
             );
+    let relation = match &existing {
+        Some(e) => {
+            let part = e.source.split("Relation samples:").nth(1).unwrap_or("");
+            source = format!("{source} Relation samples:{part}");
+            Some([
+                e.relation.parent.clone(),
+                e.relation.child.clone(),
+                e.relation.none.clone(),
+            ])
+        }
+        None => {
+            source.push_str(
+                " Relation samples: the built-in config/observation-model.json's (simulated; \
+                 `invigorate relate eval --observation-model` replaces them with R-Net's).",
+            );
+            None
+        }
+    };
     let open = (asked > 0).then_some((asked, resolved));
-    let s = invigorate::defaults::camera_observation_samples(pos, neg, open, source)?;
+    let s = invigorate::defaults::camera_observation_samples(pos, neg, open, relation, source)?;
     std::fs::write(out, serde_json::to_string(&s)? + "\n")
         .with_context(|| format!("writing {}", out.display()))?;
     eprintln!(

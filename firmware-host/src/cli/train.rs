@@ -12,6 +12,76 @@ use invigorate_vision::nanodet::Detector;
 pub enum TrainCmd {
     /// G-Net, its objectness and the pair model, on every photo under --data.
     Gnet(GnetArgs),
+    /// R-Net on every obr.json photo under --data (and its mirror image), its setting chosen by
+    /// cross-validation over the photos.
+    Rnet(RnetArgs),
+}
+
+#[derive(clap::Args)]
+pub struct RnetArgs {
+    #[arg(long, default_value = "../shared/data/real-scenes")]
+    pub data: PathBuf,
+    #[arg(long, default_value = "weights/nanodet-coco.safetensors")]
+    pub detector: PathBuf,
+    #[arg(long, default_value = "weights/rnet.safetensors")]
+    pub out: PathBuf,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+}
+
+fn train_rnet(a: RnetArgs) -> anyhow::Result<()> {
+    use invigorate_gnet::relate;
+    use invigorate_gnet::rnet::{RNet, RNetConfig};
+    let t0 = std::time::Instant::now();
+    let detector = Detector::load(&a.detector)?;
+    let (_, photos) = relate::load(&detector, &a.data, true)?;
+    let refs: Vec<&relate::RelPhoto> = photos.iter().collect();
+    let base = RNetConfig {
+        seed: a.seed,
+        ..Default::default()
+    };
+    let (chosen, scored) = relate::select(&refs, &base)?;
+    let sets: Vec<_> = refs.iter().map(|p| &p.labelled).collect();
+    let net = RNet::train(&sets, &chosen)?;
+    let pairs: usize = sets.iter().map(|s| s.len() * s.len().saturating_sub(1)).sum();
+    let related: usize = sets
+        .iter()
+        .flat_map(|s| s.truth.iter().flatten())
+        .filter(|r| **r != data::Rel::None)
+        .count();
+    let mut meta = BTreeMap::new();
+    meta.insert("data".into(), a.data.display().to_string());
+    meta.insert(
+        "detector_sha256".into(),
+        invigorate_vision::nanodet::convert::sha256_hex(&std::fs::read(&a.detector)?),
+    );
+    meta.insert(
+        "counts".into(),
+        format!(
+            "{} photos with their mirror images, {pairs} ordered pairs ({related} related)",
+            photos.iter().filter(|p| !p.mirrored).count()
+        ),
+    );
+    meta.insert(
+        "selection".into(),
+        serde_json::to_string(&scored.iter().map(|(c, s)| (c, s)).collect::<Vec<_>>())?,
+    );
+    net.to_safetensors(&a.out, meta)?;
+    let sha = invigorate_vision::nanodet::convert::sha256_hex(&std::fs::read(&a.out)?);
+    for (c, s) in &scored {
+        eprintln!(
+            "  project {} related weight {}: cross-validated score {s:.3}",
+            c.project, c.related_weight
+        );
+    }
+    eprintln!(
+        "trained on {pairs} ordered pairs ({related} related) with project {} related weight {} in {:.1} s",
+        chosen.project,
+        chosen.related_weight,
+        t0.elapsed().as_secs_f64()
+    );
+    println!("wrote {} sha256 {sha}", a.out.display());
+    Ok(())
 }
 
 #[derive(clap::Args)]
@@ -32,6 +102,7 @@ pub struct GnetArgs {
 
 pub fn run(cmd: TrainCmd) -> anyhow::Result<()> {
     match cmd {
+        TrainCmd::Rnet(a) => train_rnet(a),
         TrainCmd::Gnet(a) => {
             let t0 = std::time::Instant::now();
             let detector = Detector::load(&a.detector)?;

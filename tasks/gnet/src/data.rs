@@ -5,7 +5,8 @@
 use std::path::{Path, PathBuf};
 
 use invigorate_vision::eval::load_dataset;
-use invigorate_vision::nanodet::{preprocess, Detector};
+use image::RgbImage;
+use invigorate_vision::nanodet::{preprocess, Detector, Frame};
 use serde::Deserialize;
 
 use crate::features::{box_features, BoxFeatures};
@@ -161,6 +162,17 @@ pub fn mirror_words(text: &str) -> String {
 /// and `grounding.json`), with the detector run once on each; with `mirrored`, each photo's mirror
 /// image follows it.
 pub fn load(detector: &Detector, root: &Path, mirrored: bool) -> Result<Vec<Scene>, GnetError> {
+    load_with(detector, root, mirrored, |_, _, _| Ok(()))
+}
+
+/// `load`, with `each` shown every scene together with the detector's frame and the image it was
+/// built from (what a network needs beyond the boxes' own features: regions between boxes).
+pub fn load_with(
+    detector: &Detector,
+    root: &Path,
+    mirrored: bool,
+    mut each: impl FnMut(&Frame, &RgbImage, &Scene) -> Result<(), GnetError>,
+) -> Result<Vec<Scene>, GnetError> {
     let images = load_dataset(root).map_err(|e| GnetError::Invalid(e.to_string()))?;
     let mut scenes = vec![];
     type SideFiles = (Option<Vec<Obr>>, Option<Vec<Grounding>>);
@@ -273,7 +285,7 @@ pub fn load(detector: &Detector, root: &Path, mirrored: bool) -> Result<Vec<Scen
                 };
                 expressions.push((said, nearest(&objects, flip(g.bbox), &what)?));
             }
-            scenes.push(Scene {
+            let scene = Scene {
                 name: name.clone(),
                 path: li.path.clone(),
                 mirrored: mirror,
@@ -282,7 +294,9 @@ pub fn load(detector: &Detector, root: &Path, mirrored: bool) -> Result<Vec<Scen
                 proposals,
                 relations,
                 expressions,
-            });
+            };
+            each(&frame, &img, &scene)?;
+            scenes.push(scene);
         }
     }
     Ok(scenes)

@@ -8,7 +8,9 @@ use invigorate_vision::nanodet::Frame;
 
 use crate::caption::{self, Captioned};
 use crate::features::{box_features, BoxFeatures};
+use crate::data::Rel;
 use crate::query::Query;
+use crate::rnet::{PairSet, RNet};
 use crate::train::GNet;
 use crate::words::WordVectors;
 use crate::GnetError;
@@ -16,6 +18,8 @@ use crate::GnetError;
 pub struct Grounding {
     pub net: GNet,
     pub words: WordVectors,
+    /// R-Net, where its weights are booted: what lies on what among the tracked objects.
+    pub rnet: Option<RNet>,
 }
 
 /// What the networks see of one frame: the features of each of the detector's proposals.
@@ -26,7 +30,42 @@ pub struct Seen {
 
 impl Grounding {
     pub fn new(net: GNet, words: WordVectors) -> Grounding {
-        Grounding { net, words }
+        Grounding {
+            net,
+            words,
+            rnet: None,
+        }
+    }
+
+    pub fn with_rnet(mut self, rnet: RNet) -> Grounding {
+        self.rnet = Some(rnet);
+        self
+    }
+
+    /// R-Net's `[P(i on j), P(i under j), P(neither)]` for every ordered pair of `boxes` (`feats`:
+    /// their features, from `features`), `[i * n + j]`; None without R-Net.
+    pub fn relations(
+        &self,
+        frame: &Frame,
+        img: &RgbImage,
+        boxes: &[[f64; 4]],
+        feats: &[BoxFeatures],
+    ) -> Option<Result<Vec<[f32; 3]>, GnetError>> {
+        let rnet = self.rnet.as_ref()?;
+        let Some(maps) = frame.features.as_ref() else {
+            return Some(Err(GnetError::Invalid(
+                "the detector's frame has no feature maps".into(),
+            )));
+        };
+        let n = boxes.len();
+        let set = PairSet::new(
+            maps,
+            img,
+            boxes.to_vec(),
+            feats.iter().map(BoxFeatures::visual).collect(),
+            vec![vec![Rel::None; n]; n],
+        );
+        Some(rnet.relations(&set))
     }
 
     /// What the person said, any word accepted (an unknown one is listed and lowers confidence); only

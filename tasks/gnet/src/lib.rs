@@ -16,6 +16,8 @@ pub mod nn;
 pub mod objectness;
 pub mod pairs;
 pub mod query;
+pub mod relate;
+pub mod rnet;
 pub mod train;
 pub mod words;
 

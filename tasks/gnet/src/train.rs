@@ -404,7 +404,7 @@ fn box_table(st: &Standardise, boxes: &[&BoxFeatures]) -> Result<(Tensor, Tensor
 }
 
 /// A candle tensor as a safetensors view.
-struct SafeView<'a>(&'a Tensor);
+pub(crate) struct SafeView<'a>(pub(crate) &'a Tensor);
 
 impl safetensors::View for SafeView<'_> {
     fn dtype(&self) -> safetensors::Dtype {

@@ -80,11 +80,28 @@ pub struct SeenObject {
     /// The detector's most likely class name ("object" when it has none) and its score.
     pub label: String,
     pub label_score: f64,
-    /// Where a grasp or a pointing gesture aims, in the base frame; None without points behind the box.
+    /// Where a pointing gesture aims (and a grasp, where no grasp was fitted), in the base frame;
+    /// None without points behind the box.
     #[serde(default)]
     pub grasp_point: Option<[f64; 3]>,
+    /// The grasp fitted to the object's points (absent where perception fits none: see `no_grasp`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub grasp: Option<GraspPose>,
+    /// Why no grasp fits the object ("the object is 0.140 m across its narrowest side, ...").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub no_grasp: Option<String>,
     /// Q-Net's caption for a question about this object ("the blue box under the knife").
     pub caption: String,
+}
+
+/// A top-down grasp: the finger pads' centre (base frame), the yaw of the direction the fingers
+/// close along, and the opening to close from (metres).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct GraspPose {
+    pub position: [f64; 3],
+    pub yaw: f64,
+    pub width: f64,
 }
 
 /// What a perceive task hands the planner for one frame: every object present now, the networks'

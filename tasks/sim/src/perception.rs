@@ -91,6 +91,8 @@ impl SimObservation {
                     label: d.label.clone(),
                     label_score: d.label_score,
                     grasp_point: d.grasp_point,
+                    grasp: None,
+                    no_grasp: None,
                     caption: captions
                         .iter()
                         .find(|c| c.0 == d.track)

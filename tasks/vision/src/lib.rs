@@ -10,6 +10,7 @@ pub mod pool;
 pub mod real_scenes;
 pub mod resample;
 pub mod roi;
+pub mod grasp;
 pub mod stacking;
 
 pub use assignment::assign;

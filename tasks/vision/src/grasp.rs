@@ -1,0 +1,580 @@
+//! Grasps from the point cloud, per object (base frame, metres): the table plane fitted once per view,
+//! the object's principal axes from a decomposition of its points (faer), a top-down grasp closing
+//! across the narrow axis, refined by a local search over (x, y, z, width, yaw) that maximises the
+//! object's points between the finger pads, and rejected where a finger would land on a neighbour's
+//! points, on the object itself or in the table. The opening stays within the Fetch gripper's 0-0.1 m.
+
+use faer::{Mat, Side};
+use serde::{Deserialize, Serialize};
+
+/// The parallel gripper, as the grasp sees it: two pads closing along one axis.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Gripper {
+    /// Widest opening (Fetch: fingers 0-0.05 m each).
+    pub max_width: f64,
+    /// Pad extent along the jaw (across the closing axis).
+    pub pad_length: f64,
+    /// Pad extent along the fingers (vertical for a top-down grasp).
+    pub pad_height: f64,
+    /// Finger thickness along the closing axis: the volume that must be free outside the opening.
+    pub finger_thickness: f64,
+    /// How far above the pads the fingers and the gripper body reach (the volume that must be free).
+    pub body_height: f64,
+    /// Opening beyond the object's extent on each side.
+    pub clearance: f64,
+    /// Fingertips at least this far above the table.
+    pub table_clearance: f64,
+    /// Free space kept around each finger beyond the points seen: neighbours' far sides are hidden.
+    pub margin: f64,
+}
+
+impl Default for Gripper {
+    fn default() -> Self {
+        Gripper {
+            max_width: 0.10,
+            pad_length: 0.02,
+            pad_height: 0.03,
+            finger_thickness: 0.012,
+            body_height: 0.12,
+            clearance: 0.01,
+            table_clearance: 0.004,
+            margin: 0.006,
+        }
+    }
+}
+
+/// `normal . p + offset = 0`, normal of unit length pointing up.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Plane {
+    pub normal: [f64; 3],
+    pub offset: f64,
+}
+
+impl Plane {
+    /// Height of `p` above the plane.
+    pub fn height(&self, p: &[f64; 3]) -> f64 {
+        self.normal[0] * p[0] + self.normal[1] * p[1] + self.normal[2] * p[2] + self.offset
+    }
+
+    /// The horizontal plane at height `z`.
+    pub fn level(z: f64) -> Plane {
+        Plane {
+            normal: [0.0, 0.0, 1.0],
+            offset: -z,
+        }
+    }
+}
+
+/// Centroid, principal axes (largest spread first, unit length) and the spread (standard
+/// deviation) along each.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Axes {
+    pub centroid: [f64; 3],
+    pub axes: [[f64; 3]; 3],
+    pub spread: [f64; 3],
+}
+
+/// The eigendecomposition of the points' covariance (faer); None under 3 points.
+pub fn principal_axes(points: &[[f64; 3]]) -> Option<Axes> {
+    if points.len() < 3 {
+        return None;
+    }
+    let n = points.len() as f64;
+    let mut c = [0.0; 3];
+    for p in points {
+        (0..3).for_each(|k| c[k] += p[k] / n);
+    }
+    let cov = Mat::<f64>::from_fn(3, 3, |i, j| {
+        points
+            .iter()
+            .map(|p| (p[i] - c[i]) * (p[j] - c[j]))
+            .sum::<f64>()
+            / n
+    });
+    let e = cov.self_adjoint_eigen(Side::Lower).ok()?;
+    let (s, u) = (e.S(), e.U());
+    // faer sorts eigenvalues ascending: the largest spread is the last column.
+    let col = |k: usize| [u[(0, k)], u[(1, k)], u[(2, k)]];
+    Some(Axes {
+        centroid: c,
+        axes: [col(2), col(1), col(0)],
+        spread: [s[2], s[1], s[0]].map(|v: f64| v.max(0.0).sqrt()),
+    })
+}
+
+/// The least-squares plane through the points (normal: the axis of least spread, turned up).
+pub fn fit_plane(points: &[[f64; 3]]) -> Option<Plane> {
+    let a = principal_axes(points)?;
+    let mut n = a.axes[2];
+    if n[2] < 0.0 {
+        n = n.map(|v| -v);
+    }
+    Some(Plane {
+        normal: n,
+        offset: -(n[0] * a.centroid[0] + n[1] * a.centroid[1] + n[2] * a.centroid[2]),
+    })
+}
+
+/// The table: the plane (normal within 25 degrees of vertical) that the most points lie within
+/// `tolerance` of, by RANSAC over point triples from a fixed seed, refitted on its inliers; None
+/// when no such plane holds a fifth of the points.
+pub fn fit_table(points: &[[f64; 3]], tolerance: f64) -> Option<Plane> {
+    let pts: Vec<[f64; 3]> = points
+        .iter()
+        .filter(|p| p.iter().all(|v| v.is_finite()))
+        .copied()
+        .collect();
+    if pts.len() < 3 {
+        return None;
+    }
+    // Inlier counts on at most ~4000 points: the table is most of the view.
+    let step = (pts.len() / 4000).max(1);
+    let sample: Vec<[f64; 3]> = pts.iter().step_by(step).copied().collect();
+    let mut state = 0x9E37_79B9_7F4A_7C15u64;
+    let mut next = |m: usize| {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state % m as u64) as usize
+    };
+    let inliers = |pl: &Plane| {
+        sample
+            .iter()
+            .filter(|p| pl.height(p).abs() < tolerance)
+            .count()
+    };
+    let mut best: Option<(usize, Plane)> = None;
+    for _ in 0..300 {
+        let (a, b, c) = (
+            sample[next(sample.len())],
+            sample[next(sample.len())],
+            sample[next(sample.len())],
+        );
+        let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+        let v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
+        let mut n = [
+            u[1] * v[2] - u[2] * v[1],
+            u[2] * v[0] - u[0] * v[2],
+            u[0] * v[1] - u[1] * v[0],
+        ];
+        let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+        if len < 1e-9 {
+            continue;
+        }
+        n = n.map(|x| x / len);
+        if n[2] < 0.0 {
+            n = n.map(|x| -x);
+        }
+        if n[2] < 25f64.to_radians().cos() {
+            continue;
+        }
+        let pl = Plane {
+            normal: n,
+            offset: -(n[0] * a[0] + n[1] * a[1] + n[2] * a[2]),
+        };
+        let k = inliers(&pl);
+        if best.as_ref().is_none_or(|(b, _)| k > *b) {
+            best = Some((k, pl));
+        }
+    }
+    let (k, pl) = best?;
+    if k * 5 < sample.len() {
+        return None;
+    }
+    let on: Vec<[f64; 3]> = pts
+        .iter()
+        .filter(|p| pl.height(p).abs() < tolerance)
+        .copied()
+        .collect();
+    fit_plane(&on).filter(|p| p.normal[2] >= 25f64.to_radians().cos())
+}
+
+/// A top-down grasp: the pads' centre, the yaw of the closing direction (radians, base frame), the
+/// opening to close from, and how it holds the object's points.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Grasp {
+    pub position: [f64; 3],
+    pub yaw: f64,
+    pub width: f64,
+    /// The object's points between the pads.
+    pub held: usize,
+    /// Of the object's points, the share between the pads.
+    pub held_share: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum NoGrasp {
+    #[error("no points of the object above the table")]
+    NoPoints,
+    #[error("the object is {0:.3} m across its narrowest side, the gripper opens to {1:.3} m")]
+    TooWide(f64, f64),
+    #[error("every grasp within reach of the object's axes puts a finger on a neighbour, on the object or in the table")]
+    Blocked,
+}
+
+/// A candidate grasp in the search: centre (x, y), pads' centre height above the table, width, yaw.
+#[derive(Clone, Copy, Debug)]
+struct Pose {
+    x: f64,
+    y: f64,
+    h: f64,
+    width: f64,
+    yaw: f64,
+}
+
+/// Where a point stands to the gripper at `pose`: across the closing axis (a), along the jaw (b),
+/// height above the table.
+fn local(p: &[f64; 3], pose: &Pose, table: &Plane) -> (f64, f64, f64) {
+    let (c, s) = (pose.yaw.cos(), pose.yaw.sin());
+    let (dx, dy) = (p[0] - pose.x, p[1] - pose.y);
+    (dx * c + dy * s, -dx * s + dy * c, table.height(p))
+}
+
+/// Object points between the pads; None where a finger would hit the table, a neighbour's point or
+/// the object's own.
+fn evaluate(
+    object: &[[f64; 3]],
+    others: &[[f64; 3]],
+    table: &Plane,
+    g: &Gripper,
+    pose: &Pose,
+) -> Option<usize> {
+    let bottom = pose.h - g.pad_height / 2.0;
+    if bottom < g.table_clearance || pose.width > g.max_width || pose.width <= 0.0 {
+        return None;
+    }
+    let finger = |(a, b, h): (f64, f64, f64)| {
+        a.abs() > pose.width / 2.0
+            && a.abs() <= pose.width / 2.0 + g.finger_thickness + g.margin
+            && b.abs() <= g.pad_length / 2.0 + g.margin
+            && h >= bottom
+            && h <= bottom + g.body_height
+    };
+    if others.iter().chain(object).any(|p| finger(local(p, pose, table))) {
+        return None;
+    }
+    Some(
+        object
+            .iter()
+            .filter(|p| {
+                let (a, b, h) = local(p, pose, table);
+                a.abs() <= pose.width / 2.0
+                    && b.abs() <= g.pad_length / 2.0
+                    && h >= bottom
+                    && h <= bottom + g.pad_height
+            })
+            .count(),
+    )
+}
+
+/// The grasp of `object`'s points (those above the table) among `others` (every other point above
+/// the table the fingers could meet).
+pub fn plan_grasp(
+    object: &[[f64; 3]],
+    others: &[[f64; 3]],
+    table: &Plane,
+    g: &Gripper,
+) -> Result<Grasp, NoGrasp> {
+    let object: Vec<[f64; 3]> = object
+        .iter()
+        .filter(|p| p.iter().all(|v| v.is_finite()) && table.height(p) > 0.0)
+        .copied()
+        .collect();
+    let axes = principal_axes(&object).ok_or(NoGrasp::NoPoints)?;
+    // At most ~600 of the object's points, and only the neighbours' points a finger could reach.
+    let full = object;
+    let object: Vec<[f64; 3]> = full
+        .iter()
+        .step_by((full.len() / 600).max(1))
+        .copied()
+        .collect();
+    let radius = object
+        .iter()
+        .map(|p| (p[0] - axes.centroid[0]).hypot(p[1] - axes.centroid[1]))
+        .fold(0.0, f64::max)
+        + g.max_width
+        + g.finger_thickness;
+    let others: Vec<[f64; 3]> = others
+        .iter()
+        .filter(|p| {
+            p.iter().all(|v| v.is_finite())
+                && (p[0] - axes.centroid[0]).hypot(p[1] - axes.centroid[1]) <= radius
+        })
+        .copied()
+        .collect();
+    // The horizontal direction of least spread closes the fingers: the narrow side.
+    let major = axes.axes[0];
+    let yaw_major = major[1].atan2(major[0]);
+    let top = full
+        .iter()
+        .map(|p| table.height(p))
+        .fold(f64::MIN, f64::max);
+    let extent = |yaw: f64| {
+        let pose = Pose {
+            x: axes.centroid[0],
+            y: axes.centroid[1],
+            h: 0.0,
+            width: 0.0,
+            yaw,
+        };
+        // Over every point: the extremes decide whether the fingers clear the object.
+        let (lo, hi) = full.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| {
+            let a = local(p, &pose, table).0;
+            (lo.min(a), hi.max(a))
+        });
+        (lo, hi)
+    };
+    let mut starts = vec![];
+    for yaw in [
+        yaw_major + std::f64::consts::FRAC_PI_2,
+        yaw_major,
+    ] {
+        let (lo, hi) = extent(yaw);
+        let width = hi - lo + 2.0 * g.clearance;
+        let (c, s) = (yaw.cos(), yaw.sin());
+        let mid = 0.5 * (lo + hi);
+        starts.push(Pose {
+            x: axes.centroid[0] + mid * c,
+            y: axes.centroid[1] + mid * s,
+            // Pads over the object's top 3 cm, or down to just above the table for a low object.
+            h: (top - g.pad_height / 2.0).max(g.table_clearance + g.pad_height / 2.0),
+            width,
+            yaw,
+        });
+    }
+    let narrowest = starts.iter().map(|p| p.width).fold(f64::MAX, f64::min);
+    if narrowest - 2.0 * g.clearance > g.max_width {
+        return Err(NoGrasp::TooWide(narrowest - 2.0 * g.clearance, g.max_width));
+    }
+    // Seeds slid along the jaw over the object's length (1 cm steps); the local search climbs from
+    // the three best that no finger collides in.
+    let mut seeds: Vec<(usize, Pose)> = vec![];
+    for start in &starts {
+        let jaw = start.yaw + std::f64::consts::FRAC_PI_2;
+        let (lo, hi) = extent(jaw);
+        let (c, s) = (jaw.cos(), jaw.sin());
+        let steps = ((hi - lo) / 2.0 / 0.01).floor() as i64;
+        for k in -steps..=steps {
+            let d = 0.5 * (lo + hi) + k as f64 * 0.01;
+            let pose = Pose {
+                x: start.x + d * c,
+                y: start.y + d * s,
+                width: start.width.min(g.max_width),
+                ..*start
+            };
+            if let Some(v) = evaluate(&object, &others, table, g, &pose) {
+                seeds.push((v, pose));
+            }
+        }
+    }
+    seeds.sort_by(|a, b| b.0.cmp(&a.0));
+    let mut best: Option<(usize, Pose)> = None;
+    for &(v, start) in seeds.iter().take(3) {
+        let (mut pose, mut score) = (start, v);
+        // Coordinate ascent on the object's points between the pads.
+        for _ in 0..60 {
+            let mut improved = false;
+            for (k, step) in [
+                (0, 0.005),
+                (0, -0.005),
+                (1, 0.005),
+                (1, -0.005),
+                (2, 0.005),
+                (2, -0.005),
+                (3, 0.005),
+                (3, -0.005),
+                (4, 5f64.to_radians()),
+                (4, -(5f64.to_radians())),
+            ] {
+                let mut p = pose;
+                let (c, s) = (pose.yaw.cos(), pose.yaw.sin());
+                match k {
+                    0 => (p.x, p.y) = (p.x + step * c, p.y + step * s),
+                    1 => (p.x, p.y) = (p.x - step * s, p.y + step * c),
+                    2 => p.h += step,
+                    3 => p.width += step,
+                    _ => p.yaw += step,
+                }
+                let Some(v) = evaluate(&object, &others, table, g, &p) else {
+                    continue;
+                };
+                // Strictly more points only: narrowing the opening onto what the camera saw would
+                // put a finger on the side it did not see.
+                if v > score {
+                    (pose, score, improved) = (p, v, true);
+                    break;
+                }
+            }
+            if !improved {
+                break;
+            }
+        }
+        if score > 0 && best.as_ref().is_none_or(|(b, _)| score > *b) {
+            best = Some((score, pose));
+        }
+    }
+    let (held, pose) = best.ok_or(NoGrasp::Blocked)?;
+    // The pads' centre in the base frame: the plane point under (x, y) raised by h along the normal.
+    let n = table.normal;
+    let below = -(n[0] * pose.x + n[1] * pose.y + table.offset) / n[2];
+    Ok(Grasp {
+        position: [
+            pose.x + n[0] * pose.h,
+            pose.y + n[1] * pose.h,
+            below + n[2] * pose.h,
+        ],
+        yaw: wrap(pose.yaw),
+        width: pose.width,
+        held,
+        held_share: held as f64 / object.len() as f64,
+    })
+}
+
+/// An angle in (-pi/2, pi/2]: a parallel gripper closes the same way at yaw and yaw + pi.
+fn wrap(yaw: f64) -> f64 {
+    let pi = std::f64::consts::PI;
+    let mut y = yaw.rem_euclid(pi);
+    if y > pi / 2.0 {
+        y -= pi;
+    }
+    y
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The visible surface of a box lying on the table at height `z0`: a grid of points on its
+    /// top and on its sides, the box turned by `yaw` about the vertical.
+    fn bar(centre: [f64; 2], size: [f64; 3], yaw: f64, z0: f64) -> Vec<[f64; 3]> {
+        let (c, s) = (yaw.cos(), yaw.sin());
+        let mut out = vec![];
+        let step = 0.004;
+        let n = |l: f64| (l / step).round().max(1.0) as usize;
+        let to_base = |u: f64, v: f64, h: f64| {
+            [centre[0] + u * c - v * s, centre[1] + u * s + v * c, z0 + h]
+        };
+        for i in 0..=n(size[0]) {
+            let u = -size[0] / 2.0 + size[0] * i as f64 / n(size[0]) as f64;
+            for j in 0..=n(size[1]) {
+                let v = -size[1] / 2.0 + size[1] * j as f64 / n(size[1]) as f64;
+                out.push(to_base(u, v, size[2]));
+            }
+            for k in 0..n(size[2]) {
+                let h = size[2] * k as f64 / n(size[2]) as f64;
+                out.push(to_base(u, -size[1] / 2.0, h));
+                out.push(to_base(u, size[1] / 2.0, h));
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn principal_axes_of_a_turned_bar_follow_it() {
+        let yaw = 30f64.to_radians();
+        let pts = bar([0.6, 0.1], [0.20, 0.03, 0.02], yaw, 0.75);
+        let a = principal_axes(&pts).unwrap();
+        // The long axis is the bar's, to a degree.
+        let along = (a.axes[0][0] * yaw.cos() + a.axes[0][1] * yaw.sin()).abs();
+        assert!(along > 1f64.to_radians().cos(), "{:?}", a.axes[0]);
+        // A uniform spread over 0.2 m has a standard deviation of 0.2 / sqrt(12).
+        assert!((a.spread[0] - 0.2 / 12f64.sqrt()).abs() < 0.004, "{:?}", a.spread);
+        assert!((a.centroid[0] - 0.6).abs() < 1e-3 && (a.centroid[1] - 0.1).abs() < 1e-3);
+        assert!(principal_axes(&pts[..2]).is_none());
+    }
+
+    #[test]
+    fn the_table_is_found_under_the_objects_and_the_noise() {
+        // A table tilted by 2 degrees about y at 0.75 m, 2 mm noise, a box and stray points above.
+        let tilt = 2f64.to_radians();
+        let mut pts = vec![];
+        let mut s = 1u64;
+        let mut noise = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((s >> 33) as f64 / (1u64 << 31) as f64 - 0.5) * 0.004
+        };
+        for i in 0..60 {
+            for j in 0..60 {
+                let (x, y) = (0.4 + i as f64 * 0.01, -0.3 + j as f64 * 0.01);
+                pts.push([x, y, 0.75 + (x - 0.4) * tilt.tan() + noise()]);
+            }
+        }
+        pts.extend(bar([0.6, 0.0], [0.1, 0.1, 0.1], 0.0, 0.76));
+        pts.extend((0..200).map(|k| [0.5 + k as f64 * 1e-3, 0.2, 1.2]));
+        let t = fit_table(&pts, 0.01).unwrap();
+        let want = [-tilt.sin(), 0.0, tilt.cos()];
+        let dot: f64 = (0..3).map(|k| t.normal[k] * want[k]).sum();
+        assert!(dot > 0.3f64.to_radians().cos(), "{:?}", t.normal);
+        assert!(t.height(&[0.4, 0.0, 0.75]).abs() < 0.002, "{t:?}");
+        assert!(t.height(&[0.6, 0.0, 0.86]) > 0.09);
+        // A wall (vertical points) is no table.
+        let wall: Vec<[f64; 3]> = (0..400)
+            .map(|k| [1.0, (k % 20) as f64 * 0.01, 0.5 + (k / 20) as f64 * 0.01])
+            .collect();
+        assert!(fit_table(&wall, 0.01).is_none());
+    }
+
+    #[test]
+    fn a_knife_is_grasped_across_its_blade_wherever_it_points() {
+        let table = Plane::level(0.75);
+        let g = Gripper::default();
+        for deg in [0.0, 40.0, 90.0, -65.0] {
+            let yaw = f64::to_radians(deg);
+            let knife = bar([0.7, -0.05], [0.20, 0.02, 0.015], yaw, 0.75);
+            let grasp = plan_grasp(&knife, &[], &table, &g).unwrap();
+            // Closing across the blade: the closing direction is perpendicular to the knife.
+            let across = (grasp.yaw - yaw - std::f64::consts::FRAC_PI_2).rem_euclid(std::f64::consts::PI);
+            let off = across.min(std::f64::consts::PI - across);
+            assert!(off < 6f64.to_radians(), "{deg}: yaw {}", grasp.yaw.to_degrees());
+            assert!(grasp.width >= 0.02 && grasp.width <= 0.02 + 2.0 * g.clearance + 0.011, "{}", grasp.width);
+            // Low object: the fingertips stay above the table.
+            assert!(grasp.position[2] - g.pad_height / 2.0 >= 0.75 + g.table_clearance - 1e-9);
+            assert!(grasp.held > 10);
+        }
+    }
+
+    #[test]
+    fn too_wide_and_empty_objects_get_no_grasp_and_say_why() {
+        let table = Plane::level(0.75);
+        let g = Gripper::default();
+        let wide = bar([0.7, 0.0], [0.16, 0.14, 0.05], 0.0, 0.75);
+        match plan_grasp(&wide, &[], &table, &g) {
+            Err(NoGrasp::TooWide(w, max)) => assert!((w - 0.14).abs() < 0.01 && max == 0.1, "{w}"),
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(plan_grasp(&[], &[], &table, &g), Err(NoGrasp::NoPoints));
+        // Points under the table are not the object's.
+        assert_eq!(
+            plan_grasp(&[[0.7, 0.0, 0.7]; 10], &[], &table, &g),
+            Err(NoGrasp::NoPoints)
+        );
+    }
+
+    #[test]
+    fn fingers_keep_off_a_neighbour() {
+        let table = Plane::level(0.75);
+        let g = Gripper::default();
+        // A 4 cm wide box, 12 cm long along y: fingers close along x. A neighbour stands 1 cm
+        // to its +x side over the box's middle: the grasp moves along the box past the neighbour.
+        let object = bar([0.7, 0.0], [0.04, 0.12, 0.06], 0.0, 0.75);
+        let neighbour = bar([0.74, 0.0], [0.02, 0.04, 0.08], 0.0, 0.75);
+        let grasp = plan_grasp(&object, &neighbour, &table, &g).unwrap();
+        assert!(grasp.yaw.abs() < 6f64.to_radians(), "{}", grasp.yaw);
+        let pose = Pose {
+            x: grasp.position[0],
+            y: grasp.position[1],
+            h: table.height(&grasp.position),
+            width: grasp.width,
+            yaw: grasp.yaw,
+        };
+        assert!(evaluate(&object, &neighbour, &table, &g, &pose).is_some());
+        // The jaw left the neighbour's 4 cm (|y| < 0.02 + pad/2 would put the finger on it).
+        assert!(grasp.position[1].abs() >= 0.02 + g.pad_length / 2.0 - 1e-9, "{:?}", grasp.position);
+        // Walled in on both sides along its whole length: no grasp.
+        let mut walls = bar([0.74, 0.0], [0.02, 0.2, 0.08], 0.0, 0.75);
+        walls.extend(bar([0.66, 0.0], [0.02, 0.2, 0.08], 0.0, 0.75));
+        walls.extend(bar([0.7, 0.075], [0.1, 0.02, 0.08], 0.0, 0.75));
+        walls.extend(bar([0.7, -0.075], [0.1, 0.02, 0.08], 0.0, 0.75));
+        assert_eq!(plan_grasp(&object, &walls, &table, &g), Err(NoGrasp::Blocked));
+    }
+}
