@@ -5,8 +5,8 @@ use clap::{Parser, Subcommand};
 mod cli;
 
 use cli::{
-    bench, demo, detect, grasp, ground, latency, monitor, motion, obs_model, plan, relate, replay, run, serve,
-    sim_robot, train, weights,
+    bench, demo, detect, grasp, ground, latency, monitor, motion, obs_model, plan, relate, replay,
+    run, serve, sim_robot, train, weights,
 };
 
 #[derive(Parser)]

@@ -367,7 +367,7 @@ mod tests {
             )
         };
         // The fitted grasp's point, not the grasp point, is where the gripper goes.
-        let mut o = seen(6, Some([0.70, 0.0, 0.78]));
+        let mut o = seen(6, Some([0.75, 0.05, 0.78]));
         o.grasp = Some(invigorate_msg::GraspPose {
             position: [0.75, 0.10, 0.76],
             yaw: 0.6,
@@ -389,11 +389,18 @@ mod tests {
             )
             .unwrap();
         assert_eq!(&commands[..want.commands.len()], &want.commands[..]);
-        let point = motion.grasp(&i.arm, i.torso, &grasp_target([0.70, 0.0, 0.78])).unwrap();
-        assert_ne!(&commands[..point.commands.len().min(commands.len())], &point.commands[..point.commands.len().min(commands.len())]);
+        let point = motion
+            .grasp(&i.arm, i.torso, &grasp_target([0.75, 0.05, 0.78]))
+            .unwrap();
+        assert_ne!(
+            &commands[..point.commands.len().min(commands.len())],
+            &point.commands[..point.commands.len().min(commands.len())]
+        );
         // No grasp fits (too wide): nothing moves, and the reason names the object and why.
         o.grasp = None;
-        o.no_grasp = Some("the object is 0.140 m across its narrowest side, the gripper opens to 0.100 m".into());
+        o.no_grasp = Some(
+            "the object is 0.140 m across its narrowest side, the gripper opens to 0.100 m".into(),
+        );
         let (motion, i) = grasp(o.clone());
         match plan(&motion, &i) {
             ActPlan::NoMotion { object: 6, reason } => assert_eq!(

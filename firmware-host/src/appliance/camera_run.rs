@@ -75,7 +75,7 @@ impl CameraRun {
             // the lexical stand-in has none measured, so it is not offered the open question.
             samples.open_question = None;
         }
-        if !self.grounding.as_ref().is_some_and(|g| g.rnet.is_some()) {
+        if self.grounding.as_ref().is_none_or(|g| g.rnet.is_none()) {
             // The relation samples were measured for R-Net; the stacking rule that stands in for
             // it keeps the built-in model's.
             let built_in: invigorate_planner::ObservationSamples =

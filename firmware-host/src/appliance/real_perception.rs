@@ -324,12 +324,19 @@ pub fn fit_grasps(c: &PointCloud, boxes: &[[f64; 4]], image: (u32, u32)) -> Vec<
         .map(|&b| {
             let px = to_cloud_px(b, image, c);
             let inside = |x: usize, y: usize| {
-                (x as f64) >= px[0] && (x as f64) < px[2] && (y as f64) >= px[1] && (y as f64) < px[3]
+                (x as f64) >= px[0]
+                    && (x as f64) < px[2]
+                    && (y as f64) >= px[1]
+                    && (y as f64) < px[3]
             };
-            let (object, others): (Vec<&(usize, usize, [f64; 3])>, Vec<_>) =
-                above.iter().partition(|(x, y, _)| inside(*x, *y));
-            let object: Vec<[f64; 3]> = object.iter().map(|v| v.2).collect();
-            let others: Vec<[f64; 3]> = others.iter().map(|v| v.2).collect();
+            let (mut object, mut others) = (vec![], vec![]);
+            for (x, y, p) in &above {
+                if inside(*x, *y) {
+                    object.push(*p);
+                } else {
+                    others.push(*p);
+                }
+            }
             if object.len() < 3 {
                 return Fitted::default();
             }
@@ -478,7 +485,9 @@ impl RealPerception {
         };
         // R-Net where it is booted; the point-cloud stacking rule stands in otherwise.
         let learned = match (&gnet, &feats) {
-            (Some((g, _)), Some(feats)) => g.relations(&frame, &f.rgb, &boxes, feats).transpose()?,
+            (Some((g, _)), Some(feats)) => {
+                g.relations(&frame, &f.rgb, &boxes, feats).transpose()?
+            }
             _ => None,
         };
         let relations = match learned {

@@ -159,14 +159,12 @@ fn relation_nets(
                     .iter()
                     .any(|s| s.name == name && !s.expressions.is_empty())
             };
-            Ok(
-                relate::held_out(scenes, photos, &base, with_episodes, |p| {
-                    eprintln!("  R-Net without {p}")
-                })?
-                    .into_iter()
-                    .map(|h| (h.photo, (h.net, h.labelled)))
-                    .collect(),
-            )
+            Ok(relate::held_out(scenes, photos, &base, with_episodes, |p| {
+                eprintln!("  R-Net without {p}")
+            })?
+            .into_iter()
+            .map(|h| (h.photo, (h.net, h.labelled)))
+            .collect())
         }
     }
 }

@@ -201,9 +201,7 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
                         Judged::Collides => t.collides += 1,
                     }
                     if j != Judged::Holds {
-                        *reasons
-                            .entry(format!("{}: {j:?}", o.category))
-                            .or_default() += 1;
+                        *reasons.entry(format!("{}: {j:?}", o.category)).or_default() += 1;
                     }
                     drawn.push((gr, j));
                 }
@@ -219,9 +217,7 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
     }
     times.sort_by(f64::total_cmp);
     let share = |t: &Tally| t.holds as f64 / t.objects.max(1) as f64;
-    println!(
-        "grasps on {scenes} simulated tables (seed {seed}), judged against the true boxes:\n"
-    );
+    println!("grasps on {scenes} simulated tables (seed {seed}), judged against the true boxes:\n");
     println!("| objects | count | holds | no grasp | not between the pads | too high or low | collides | wider than the gripper opens |");
     println!("|---|---:|---:|---:|---:|---:|---:|---:|");
     for (name, t) in [("unblocked", &unblocked), ("something on them", &blocked)] {

@@ -57,7 +57,12 @@ fn speed(
             .features
             .as_ref()
             .context("the detector's frame has no feature maps")?;
-        let boxes: Vec<[f64; 4]> = frame.proposals.iter().take(objects).map(|p| p.bbox).collect();
+        let boxes: Vec<[f64; 4]> = frame
+            .proposals
+            .iter()
+            .take(objects)
+            .map(|p| p.bbox)
+            .collect();
         let feats = invigorate_gnet::features::box_features(&frame, &img, &boxes)?;
         let n = boxes.len();
         sizes.push(n);
@@ -280,7 +285,8 @@ fn write_relation_samples(
     how: &str,
     a: &RelateEvalArgs,
 ) -> anyhow::Result<()> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     let mut s: invigorate_planner::ObservationSamples =
         serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
     let [parent, child, none] = relate::observation_samples(labelled);
@@ -315,7 +321,10 @@ fn write_relation_samples(
     invigorate_planner::ObservationModel::fit(&s)?;
     std::fs::write(path, serde_json::to_string(&s)? + "\n")
         .with_context(|| format!("writing {}", path.display()))?;
-    eprintln!("wrote {}: relation samples {np} / {nc} / {nn}", path.display());
+    eprintln!(
+        "wrote {}: relation samples {np} / {nc} / {nn}",
+        path.display()
+    );
     Ok(())
 }
 

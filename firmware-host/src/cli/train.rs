@@ -43,7 +43,10 @@ fn train_rnet(a: RnetArgs) -> anyhow::Result<()> {
     let (chosen, scored) = relate::select(&refs, &base)?;
     let sets: Vec<_> = refs.iter().map(|p| &p.labelled).collect();
     let net = RNet::train(&sets, &chosen)?;
-    let pairs: usize = sets.iter().map(|s| s.len() * s.len().saturating_sub(1)).sum();
+    let pairs: usize = sets
+        .iter()
+        .map(|s| s.len() * s.len().saturating_sub(1))
+        .sum();
     let related: usize = sets
         .iter()
         .flat_map(|s| s.truth.iter().flatten())

@@ -4,8 +4,8 @@
 
 use std::path::{Path, PathBuf};
 
-use invigorate_vision::eval::load_dataset;
 use image::RgbImage;
+use invigorate_vision::eval::load_dataset;
 use invigorate_vision::nanodet::{preprocess, Detector, Frame};
 use serde::Deserialize;
 

@@ -7,8 +7,8 @@ use invigorate_language::{Expression, LanguageError};
 use invigorate_vision::nanodet::Frame;
 
 use crate::caption::{self, Captioned};
-use crate::features::{box_features, BoxFeatures};
 use crate::data::Rel;
+use crate::features::{box_features, BoxFeatures};
 use crate::query::Query;
 use crate::rnet::{PairSet, RNet};
 use crate::train::GNet;

@@ -62,9 +62,10 @@ pub fn load(
         let Some(rel) = &s.relations else {
             return Ok(());
         };
-        let maps = frame.features.as_ref().ok_or_else(|| {
-            GnetError::Invalid("the detector's frame has no feature maps".into())
-        })?;
+        let maps = frame
+            .features
+            .as_ref()
+            .ok_or_else(|| GnetError::Invalid("the detector's frame has no feature maps".into()))?;
         let labelled = PairSet::new(
             maps,
             img,
@@ -74,13 +75,18 @@ pub fn load(
         );
         let pboxes: Vec<[f64; 4]> = s.proposals.iter().map(|p| p.feat.bbox).collect();
         let matched = match_proposals(&labelled.boxes, &pboxes);
-        let stands_for: Vec<usize> = (0..matched.len()).filter(|&i| matched[i].is_some()).collect();
+        let stands_for: Vec<usize> = (0..matched.len())
+            .filter(|&i| matched[i].is_some())
+            .collect();
         let props: Vec<usize> = stands_for.iter().filter_map(|&i| matched[i]).collect();
         let detected = PairSet::new(
             maps,
             img,
             props.iter().map(|&k| pboxes[k]).collect(),
-            props.iter().map(|&k| s.proposals[k].feat.visual()).collect(),
+            props
+                .iter()
+                .map(|&k| s.proposals[k].feat.visual())
+                .collect(),
             stands_for
                 .iter()
                 .map(|&i| stands_for.iter().map(|&j| rel[i][j]).collect())
@@ -352,7 +358,13 @@ mod tests {
     fn figures_count_related_pairs_by_their_direction() {
         use Rel::*;
         // 2 related pairs: one found, one called the wrong way; one "none" called related.
-        let f = figures(&[(On, On), (Under, On), (None, None), (None, Under), (None, None)]);
+        let f = figures(&[
+            (On, On),
+            (Under, On),
+            (None, None),
+            (None, Under),
+            (None, None),
+        ]);
         assert_eq!(f.pairs, 5);
         assert!((f.pairwise_accuracy - 0.6).abs() < 1e-12);
         assert_eq!(f.related_pairs, 2);
@@ -366,10 +378,21 @@ mod tests {
 
     #[test]
     fn proposals_stand_for_one_label_each_best_overlap_first() {
-        let labels = [[0.0, 0.0, 10.0, 10.0], [1.0, 0.0, 11.0, 10.0], [50.0, 50.0, 60.0, 60.0]];
+        let labels = [
+            [0.0, 0.0, 10.0, 10.0],
+            [1.0, 0.0, 11.0, 10.0],
+            [50.0, 50.0, 60.0, 60.0],
+        ];
         // Proposal 0 is the best for both first labels (IoU 1 and 0.82); label 1 takes it, label 0
         // gets its second best, proposal 1 (IoU 0.7); nothing stands for label 2.
-        let props = [[1.0, 0.0, 11.0, 10.0], [0.0, 0.0, 10.0, 7.0], [80.0, 80.0, 90.0, 90.0]];
-        assert_eq!(match_proposals(&labels, &props), vec![Some(1), Some(0), None]);
+        let props = [
+            [1.0, 0.0, 11.0, 10.0],
+            [0.0, 0.0, 10.0, 7.0],
+            [80.0, 80.0, 90.0, 90.0],
+        ];
+        assert_eq!(
+            match_proposals(&labels, &props),
+            vec![Some(1), Some(0), None]
+        );
     }
 }

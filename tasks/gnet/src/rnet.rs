@@ -78,7 +78,12 @@ pub fn outside_part(a: [f64; 4], inner: [f64; 4]) -> Option<[f64; 4]> {
 /// R-Net's input for the ordered pair (a, b), boxes in image pixels.
 pub fn pair_input(maps: &FeatureMaps, img: &RgbImage, a: [f64; 4], b: [f64; 4]) -> PairInput {
     let mut cues = pair_features(a, b, (img.width(), img.height())).to_vec();
-    let union = [a[0].min(b[0]), a[1].min(b[1]), a[2].max(b[2]), a[3].max(b[3])];
+    let union = [
+        a[0].min(b[0]),
+        a[1].min(b[1]),
+        a[2].max(b[2]),
+        a[3].max(b[3]),
+    ];
     match invigorate_vision::stacking::intersection(&a, &b) {
         None => cues.extend([0.0; 7]),
         Some(i) => {
@@ -296,9 +301,8 @@ impl RNet {
                 "no pairs of labelled objects to train R-Net on (obr.json)".into(),
             ));
         }
-        let pair = |&(s, i, j): &(usize, usize, usize)| {
-            sets[s].pairs[i * sets[s].len() + j].as_ref()
-        };
+        let pair =
+            |&(s, i, j): &(usize, usize, usize)| sets[s].pairs[i * sets[s].len() + j].as_ref();
         let cues: Vec<Vec<f32>> = rows
             .iter()
             .filter_map(|r| pair(r).map(|p| p.cues.clone()))
@@ -357,7 +361,8 @@ impl RNet {
         ));
         t.push(("b2".into(), p.add("b2", &[3], Init::Fill(0.0), &mut rng)?));
         nn::fit(&p, cfg.epochs, cfg.lr, cfg.weight_decay, || {
-            let logits = forward(&t, cfg.project, &x).map_err(|e| candle_core::Error::Msg(e.to_string()))?;
+            let logits =
+                forward(&t, cfg.project, &x).map_err(|e| candle_core::Error::Msg(e.to_string()))?;
             let nll = candle_nn::ops::log_softmax(&logits, D::Minus1)?
                 .gather(&y, 1)?
                 .squeeze(1)?
@@ -531,11 +536,17 @@ mod tests {
     /// features then tell colours apart the way the detector's tell objects apart.
     fn colour_maps(img: &RgbImage) -> FeatureMaps {
         let level = |stride: usize| {
-            let (w, h) = (img.width() as usize / stride, img.height() as usize / stride);
+            let (w, h) = (
+                img.width() as usize / stride,
+                img.height() as usize / stride,
+            );
             let mut data = vec![];
             for y in 0..h {
                 for x in 0..w {
-                    let p = img.get_pixel((x * stride + stride / 2) as u32, (y * stride + stride / 2) as u32);
+                    let p = img.get_pixel(
+                        (x * stride + stride / 2) as u32,
+                        (y * stride + stride / 2) as u32,
+                    );
                     data.extend(p.0.map(|v| v as f32 / 255.0));
                 }
             }
@@ -570,14 +581,32 @@ mod tests {
         for _ in 0..2 {
             let (w, h) = (rng.gen_range(50.0..110.0), rng.gen_range(50.0..110.0));
             let (x, y) = (rng.gen_range(20.0..190.0), rng.gen_range(20.0..125.0));
-            boxes.push([f64::floor(x), f64::floor(y), f64::floor(x + w), f64::floor(y + h)]);
+            boxes.push([
+                f64::floor(x),
+                f64::floor(y),
+                f64::floor(x + w),
+                f64::floor(y + h),
+            ]);
         }
-        let colours = [[220u8, 30, 30], [30, 30, 220], [30, 180, 30], [240, 200, 20]];
+        let colours = [
+            [220u8, 30, 30],
+            [30, 30, 220],
+            [30, 180, 30],
+            [240, 200, 20],
+        ];
         let (ca, cb) = (rng.gen_range(0..4), rng.gen_range(0..4));
         let cb = if cb == ca { (ca + 1) % 4 } else { cb };
         let top = rng.gen_range(0..2);
-        paint(&mut img, boxes[1 - top], colours[if top == 0 { cb } else { ca }]);
-        paint(&mut img, boxes[top], colours[if top == 0 { ca } else { cb }]);
+        paint(
+            &mut img,
+            boxes[1 - top],
+            colours[if top == 0 { cb } else { ca }],
+        );
+        paint(
+            &mut img,
+            boxes[top],
+            colours[if top == 0 { ca } else { cb }],
+        );
         let overlap = invigorate_vision::stacking::intersection(&boxes[0], &boxes[1]).is_some();
         let mut truth = vec![vec![Rel::None; 2]; 2];
         if overlap {
@@ -616,16 +645,29 @@ mod tests {
         // The coin toss of which lies on top is read from the overlap's look: far above the 50%
         // that geometry alone allows on the stacked pairs.
         assert!(stacked >= 30, "{stacked} stacked test pairs");
-        assert!(stacked_right as f64 >= 0.85 * stacked as f64, "{stacked_right} of {stacked} stacked pairs");
-        assert!(right as f64 >= 0.85 * test.len() as f64, "{right} of {}", test.len());
+        assert!(
+            stacked_right as f64 >= 0.85 * stacked as f64,
+            "{stacked_right} of {stacked} stacked pairs"
+        );
+        assert!(
+            right as f64 >= 0.85 * test.len() as f64,
+            "{right} of {}",
+            test.len()
+        );
     }
 
     #[test]
     fn degenerate_boxes_and_tiny_scenes_give_finite_scores_not_errors() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         let train: Vec<PairSet> = (0..30).map(|_| scene(&mut rng)).collect();
-        let net = RNet::train(&train.iter().collect::<Vec<_>>(), &RNetConfig { epochs: 50, ..Default::default() })
-            .unwrap();
+        let net = RNet::train(
+            &train.iter().collect::<Vec<_>>(),
+            &RNetConfig {
+                epochs: 50,
+                ..Default::default()
+            },
+        )
+        .unwrap();
         let img = RgbImage::from_pixel(320, 240, Rgb([90, 90, 90]));
         let maps = colour_maps(&img);
         // Outside the image, zero area, and a box inside another.
@@ -640,9 +682,18 @@ mod tests {
         let set = PairSet::new(&maps, &img, boxes, visual, vec![vec![Rel::None; 5]; 5]);
         let r = net.relations(&set).unwrap();
         assert_eq!(r.len(), 25);
-        assert!(r.iter().flatten().all(|v| v.is_finite() && (0.0..=1.0).contains(v)));
+        assert!(r
+            .iter()
+            .flatten()
+            .all(|v| v.is_finite() && (0.0..=1.0).contains(v)));
         // One object: nothing to relate; none: nothing at all.
-        let one = PairSet::new(&maps, &img, vec![[10.0, 10.0, 50.0, 50.0]], vec![maps.region([10.0, 10.0, 50.0, 50.0])], vec![vec![Rel::None]]);
+        let one = PairSet::new(
+            &maps,
+            &img,
+            vec![[10.0, 10.0, 50.0, 50.0]],
+            vec![maps.region([10.0, 10.0, 50.0, 50.0])],
+            vec![vec![Rel::None]],
+        );
         assert_eq!(net.relations(&one).unwrap(), vec![[0.0; 3]]);
         let none = PairSet::new(&maps, &img, vec![], vec![], vec![]);
         assert!(net.relations(&none).unwrap().is_empty());
@@ -657,17 +708,29 @@ mod tests {
     fn weights_file_round_trip_and_a_wrong_one_is_refused() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
         let train: Vec<PairSet> = (0..20).map(|_| scene(&mut rng)).collect();
-        let net = RNet::train(&train.iter().collect::<Vec<_>>(), &RNetConfig { epochs: 30, ..Default::default() })
-            .unwrap();
+        let net = RNet::train(
+            &train.iter().collect::<Vec<_>>(),
+            &RNetConfig {
+                epochs: 30,
+                ..Default::default()
+            },
+        )
+        .unwrap();
         let dir = std::env::temp_dir().join(format!("rnet-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("rnet.safetensors");
         net.to_safetensors(&path, Default::default()).unwrap();
         let back = RNet::load(&path).unwrap();
         assert_eq!(back.config, net.config);
-        assert_eq!(net.relations(&train[0]).unwrap(), back.relations(&train[0]).unwrap());
+        assert_eq!(
+            net.relations(&train[0]).unwrap(),
+            back.relations(&train[0]).unwrap()
+        );
         std::fs::write(&path, b"not weights").unwrap();
-        assert!(RNet::load(&path).unwrap_err().to_string().contains("rnet.safetensors"));
+        assert!(RNet::load(&path)
+            .unwrap_err()
+            .to_string()
+            .contains("rnet.safetensors"));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
@@ -679,6 +742,9 @@ mod tests {
             Some([0.0, 0.0, 70.0, 50.0])
         );
         // Covered but for a sliver under a tenth of the box: no part outside.
-        assert_eq!(outside_part([0.0, 0.0, 100.0, 50.0], [5.0, 0.0, 100.0, 50.0]), None);
+        assert_eq!(
+            outside_part([0.0, 0.0, 100.0, 50.0], [5.0, 0.0, 100.0, 50.0]),
+            None
+        );
     }
 }

@@ -250,7 +250,11 @@ fn evaluate(
             && h >= bottom
             && h <= bottom + g.body_height
     };
-    if others.iter().chain(object).any(|p| finger(local(p, pose, table))) {
+    if others
+        .iter()
+        .chain(object)
+        .any(|p| finger(local(p, pose, table)))
+    {
         return None;
     }
     Some(
@@ -325,10 +329,7 @@ pub fn plan_grasp(
         (lo, hi)
     };
     let mut starts = vec![];
-    for yaw in [
-        yaw_major + std::f64::consts::FRAC_PI_2,
-        yaw_major,
-    ] {
+    for yaw in [yaw_major + std::f64::consts::FRAC_PI_2, yaw_major] {
         let (lo, hi) = extent(yaw);
         let width = hi - lo + 2.0 * g.clearance;
         let (c, s) = (yaw.cos(), yaw.sin());
@@ -367,7 +368,7 @@ pub fn plan_grasp(
             }
         }
     }
-    seeds.sort_by(|a, b| b.0.cmp(&a.0));
+    seeds.sort_by_key(|s| std::cmp::Reverse(s.0));
     let mut best: Option<(usize, Pose)> = None;
     for &(v, start) in seeds.iter().take(3) {
         let (mut pose, mut score) = (start, v);
@@ -451,9 +452,8 @@ mod tests {
         let mut out = vec![];
         let step = 0.004;
         let n = |l: f64| (l / step).round().max(1.0) as usize;
-        let to_base = |u: f64, v: f64, h: f64| {
-            [centre[0] + u * c - v * s, centre[1] + u * s + v * c, z0 + h]
-        };
+        let to_base =
+            |u: f64, v: f64, h: f64| [centre[0] + u * c - v * s, centre[1] + u * s + v * c, z0 + h];
         for i in 0..=n(size[0]) {
             let u = -size[0] / 2.0 + size[0] * i as f64 / n(size[0]) as f64;
             for j in 0..=n(size[1]) {
@@ -478,7 +478,11 @@ mod tests {
         let along = (a.axes[0][0] * yaw.cos() + a.axes[0][1] * yaw.sin()).abs();
         assert!(along > 1f64.to_radians().cos(), "{:?}", a.axes[0]);
         // A uniform spread over 0.2 m has a standard deviation of 0.2 / sqrt(12).
-        assert!((a.spread[0] - 0.2 / 12f64.sqrt()).abs() < 0.004, "{:?}", a.spread);
+        assert!(
+            (a.spread[0] - 0.2 / 12f64.sqrt()).abs() < 0.004,
+            "{:?}",
+            a.spread
+        );
         assert!((a.centroid[0] - 0.6).abs() < 1e-3 && (a.centroid[1] - 0.1).abs() < 1e-3);
         assert!(principal_axes(&pts[..2]).is_none());
     }
@@ -490,7 +494,9 @@ mod tests {
         let mut pts = vec![];
         let mut s = 1u64;
         let mut noise = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             ((s >> 33) as f64 / (1u64 << 31) as f64 - 0.5) * 0.004
         };
         for i in 0..60 {
@@ -523,10 +529,19 @@ mod tests {
             let knife = bar([0.7, -0.05], [0.20, 0.02, 0.015], yaw, 0.75);
             let grasp = plan_grasp(&knife, &[], &table, &g).unwrap();
             // Closing across the blade: the closing direction is perpendicular to the knife.
-            let across = (grasp.yaw - yaw - std::f64::consts::FRAC_PI_2).rem_euclid(std::f64::consts::PI);
+            let across =
+                (grasp.yaw - yaw - std::f64::consts::FRAC_PI_2).rem_euclid(std::f64::consts::PI);
             let off = across.min(std::f64::consts::PI - across);
-            assert!(off < 6f64.to_radians(), "{deg}: yaw {}", grasp.yaw.to_degrees());
-            assert!(grasp.width >= 0.02 && grasp.width <= 0.02 + 2.0 * g.clearance + 0.011, "{}", grasp.width);
+            assert!(
+                off < 6f64.to_radians(),
+                "{deg}: yaw {}",
+                grasp.yaw.to_degrees()
+            );
+            assert!(
+                grasp.width >= 0.02 && grasp.width <= 0.02 + 2.0 * g.clearance + 0.011,
+                "{}",
+                grasp.width
+            );
             // Low object: the fingertips stay above the table.
             assert!(grasp.position[2] - g.pad_height / 2.0 >= 0.75 + g.table_clearance - 1e-9);
             assert!(grasp.held > 10);
@@ -569,12 +584,19 @@ mod tests {
         };
         assert!(evaluate(&object, &neighbour, &table, &g, &pose).is_some());
         // The jaw left the neighbour's 4 cm (|y| < 0.02 + pad/2 would put the finger on it).
-        assert!(grasp.position[1].abs() >= 0.02 + g.pad_length / 2.0 - 1e-9, "{:?}", grasp.position);
+        assert!(
+            grasp.position[1].abs() >= 0.02 + g.pad_length / 2.0 - 1e-9,
+            "{:?}",
+            grasp.position
+        );
         // Walled in on both sides along its whole length: no grasp.
         let mut walls = bar([0.74, 0.0], [0.02, 0.2, 0.08], 0.0, 0.75);
         walls.extend(bar([0.66, 0.0], [0.02, 0.2, 0.08], 0.0, 0.75));
         walls.extend(bar([0.7, 0.075], [0.1, 0.02, 0.08], 0.0, 0.75));
         walls.extend(bar([0.7, -0.075], [0.1, 0.02, 0.08], 0.0, 0.75));
-        assert_eq!(plan_grasp(&object, &walls, &table, &g), Err(NoGrasp::Blocked));
+        assert_eq!(
+            plan_grasp(&object, &walls, &table, &g),
+            Err(NoGrasp::Blocked)
+        );
     }
 }

@@ -5,12 +5,12 @@
 pub mod assignment;
 pub mod colour;
 pub mod eval;
+pub mod grasp;
 pub mod nanodet;
 pub mod pool;
 pub mod real_scenes;
 pub mod resample;
 pub mod roi;
-pub mod grasp;
 pub mod stacking;
 
 pub use assignment::assign;
