@@ -23,6 +23,18 @@ pub struct WeightEntry {
     pub license: String,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub metrics: Option<String>,
+    /// Whether the appliance loads it at boot (false: verified and documented, used by the
+    /// benchmarks by path, kept out of the robot until it beats what stands in for it).
+    #[serde(default = "yes", skip_serializing_if = "is_yes")]
+    pub boot: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+fn is_yes(b: &bool) -> bool {
+    *b
 }
 
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -130,6 +142,9 @@ pub fn boot_networks(manifest: &Path) -> anyhow::Result<Networks> {
     };
     let (mut gnet, mut words, mut rnet) = (None, None, None);
     for Verified { entry, path, bytes } in verify(manifest)? {
+        if !entry.boot {
+            continue;
+        }
         let t = std::time::Instant::now();
         match entry.name.as_str() {
             "nanodet-coco" => {
@@ -257,17 +272,43 @@ mod tests {
     }
 
     #[test]
+    fn rnet_boots_with_gnet_where_the_manifest_says_so_and_not_without_it() {
+        let weights = Path::new(env!("CARGO_MANIFEST_DIR")).join("../weights");
+        let text = std::fs::read_to_string(weights.join("manifest.toml")).unwrap();
+        let mut m: Manifest = toml::from_str(&text).unwrap();
+        for w in &mut m.weights {
+            w.file = weights.join(&w.file).display().to_string();
+            w.boot = true;
+        }
+        let dir = std::env::temp_dir().join(format!("boot-rnet-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("manifest.toml");
+        std::fs::write(&path, toml::to_string(&m).unwrap()).unwrap();
+        let nets = boot_networks(&path).unwrap();
+        assert!(nets.grounding.unwrap().rnet.is_some());
+        assert!(nets.ready.iter().any(|n| n.name == "rnet"));
+        m.weights
+            .retain(|w| w.name == "rnet" || w.name == "nanodet-coco");
+        std::fs::write(&path, toml::to_string(&m).unwrap()).unwrap();
+        let e = boot_networks(&path).err().unwrap().to_string();
+        assert!(e.contains("R-Net ('rnet') reads the features"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
     fn the_projects_manifest_verifies_and_its_networks_boot() {
         let m = Path::new(env!("CARGO_MANIFEST_DIR")).join("../weights/manifest.toml");
         verify(&m).unwrap();
         let nets = boot_networks(&m).unwrap();
         assert!(nets.detector.is_some() && nets.grounding.is_some());
         let names: Vec<&str> = nets.ready.iter().map(|n| n.name.as_str()).collect();
-        assert_eq!(names, ["nanodet-coco", "glove-6b-50d", "gnet", "rnet"]);
+        // R-Net is verified but not booted (`boot = false`: it loses to the stacking rule in whole
+        // episodes on the photos, BENCHMARKS.md).
+        assert_eq!(names, ["nanodet-coco", "glove-6b-50d", "gnet"]);
         assert!(nets.ready[0].warmup_ms > 0.0);
         // G-Net reads what the lexical stand-in refused: an unknown word is listed, not an error.
         let g = nets.grounding.unwrap();
-        assert!(g.rnet.is_some(), "R-Net boots with G-Net");
+        assert!(g.rnet.is_none());
         let e = g.parse("pass me the zxqv apple").unwrap();
         assert_eq!(
             (e.subject.noun.as_str(), e.unknown.clone()),

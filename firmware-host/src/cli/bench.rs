@@ -41,7 +41,11 @@ pub struct BenchArgs {
     /// With --photos: these G-Net weights as they are, instead of leave-one-photo-out retraining.
     #[arg(long)]
     weights_as_is: Option<PathBuf>,
-    /// With --photos and --weights-as-is: R-Net's weights, as they are.
+    /// With --photos: R-Net for what lies on what (retrained per photo, or --rnet-weights as they
+    /// are), instead of the stacking rule the appliance boots with.
+    #[arg(long)]
+    rnet: bool,
+    /// With --photos, --rnet and --weights-as-is: R-Net's weights, as they are.
     #[arg(long, default_value = "weights/rnet.safetensors")]
     rnet_weights: PathBuf,
     /// With --photos: the figures and every episode's outcome as JSON.
@@ -72,6 +76,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
             policies,
             detector: a.detector,
             words: a.words,
+            rnet: a.rnet,
             rnet_as_is: a.weights_as_is.is_some().then(|| a.rnet_weights.clone()),
             weights_as_is: a.weights_as_is,
             json: a.json,

@@ -30,6 +30,8 @@ pub struct PhotoBenchArgs {
     pub detector: PathBuf,
     pub words: PathBuf,
     pub weights_as_is: Option<PathBuf>,
+    /// R-Net instead of the stacking rule.
+    pub rnet: bool,
     /// R-Net's weights as they are (with `weights_as_is`).
     pub rnet_as_is: Option<PathBuf>,
     pub json: Option<PathBuf>,
@@ -140,6 +142,9 @@ fn relation_nets(
     scenes: &[Scene],
     photos: &[RelPhoto],
 ) -> anyhow::Result<BTreeMap<String, (RNet, Vec<relate::PairOutcome>)>> {
+    if !a.rnet {
+        return Ok(BTreeMap::new());
+    }
     match &a.rnet_as_is {
         Some(w) => {
             let net = RNet::load(w)?;
@@ -236,8 +241,8 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
             .into_iter()
             .unzip();
             (
-                "leave-one-photo-out: G-Net, objectness, pair model, category head and R-Net (its setting \
-                 chosen by cross-validation inside the other photos) retrained without the episode's photo \
+                "leave-one-photo-out: G-Net, objectness, pair model, category head (and with --rnet R-Net, its \
+                 setting chosen by cross-validation inside the other photos) retrained without the episode's photo \
                  (and its mirror image); the grounding and relation observation model fitted on the other \
                  episode photos' held-out scores (networks that did see this photo made those)"
                     .to_string(),
@@ -262,16 +267,18 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
                 .filter(|(k, _)| *k != pi)
                 .map(|(_, s)| s)
                 .collect();
-            let relation = relate::observation_samples(
-                &rnets
-                    .iter()
-                    .filter(|(name, _)| **name != p.name)
-                    .flat_map(|(_, (_, o))| o.clone())
-                    .collect::<Vec<_>>(),
-            );
+            let relation = (!rnets.is_empty()).then(|| {
+                relate::observation_samples(
+                    &rnets
+                        .iter()
+                        .filter(|(name, _)| **name != p.name)
+                        .flat_map(|(_, (_, o))| o.clone())
+                        .collect::<Vec<_>>(),
+                )
+            });
             Some(model_json(
                 &others,
-                Some(relation),
+                relation,
                 format!(
                     "bench --photos: held-out G-Net scores of every photo but {}",
                     p.name

@@ -83,6 +83,7 @@ pub fn convert_nanodet(path: &Path, out: &Path, manifest: &Path) -> anyhow::Resu
             convert::sha256_hex(&bin_bytes)
         ),
         license: convert::LICENSE.into(),
+        boot: true,
         metrics: None,
     };
     // Keep the recorded metrics of an earlier conversion when the bytes are the same.
