@@ -202,7 +202,7 @@ pub fn boot_networks(manifest: &Path) -> anyhow::Result<Networks> {
                     let feats = g.features(&frame, &grey, &seen, &boxes)?;
                     g.scores(&e, &feats, seen.image)?;
                     g.captions(&feats, seen.image)?;
-                    g.relations(&frame, &grey, &boxes, &feats).transpose()?;
+                    g.relations(&frame, &grey, &feats).transpose()?;
                     Ok(())
                 };
                 warm().map_err(|e| anyhow::anyhow!("G-Net warm-up: {e}"))?;

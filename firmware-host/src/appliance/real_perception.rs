@@ -485,9 +485,7 @@ impl RealPerception {
         };
         // R-Net where it is booted; the point-cloud stacking rule stands in otherwise.
         let learned = match (&gnet, &feats) {
-            (Some((g, _)), Some(feats)) => {
-                g.relations(&frame, &f.rgb, &boxes, feats).transpose()?
-            }
+            (Some((g, _)), Some(feats)) => g.relations(&frame, &f.rgb, feats).transpose()?,
             _ => None,
         };
         let relations = match learned {

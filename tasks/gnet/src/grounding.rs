@@ -42,13 +42,12 @@ impl Grounding {
         self
     }
 
-    /// R-Net's `[P(i on j), P(i under j), P(neither)]` for every ordered pair of `boxes` (`feats`:
-    /// their features, from `features`), `[i * n + j]`; None without R-Net.
+    /// R-Net's `[P(i on j), P(i under j), P(neither)]` for every ordered pair of the boxes of
+    /// `feats` (from `features`), `[i * n + j]`; None without R-Net.
     pub fn relations(
         &self,
         frame: &Frame,
         img: &RgbImage,
-        boxes: &[[f64; 4]],
         feats: &[BoxFeatures],
     ) -> Option<Result<Vec<[f32; 3]>, GnetError>> {
         let rnet = self.rnet.as_ref()?;
@@ -57,11 +56,11 @@ impl Grounding {
                 "the detector's frame has no feature maps".into(),
             )));
         };
-        let n = boxes.len();
+        let n = feats.len();
         let set = PairSet::new(
             maps,
             img,
-            boxes.to_vec(),
+            feats.iter().map(|f| f.bbox).collect(),
             feats.iter().map(BoxFeatures::visual).collect(),
             vec![vec![Rel::None; n]; n],
         );

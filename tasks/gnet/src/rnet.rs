@@ -190,12 +190,11 @@ pub struct RNet {
     pub tensors: Vec<(String, Tensor)>,
 }
 
-/// Standardised inputs of a batch of ordered pairs.
+/// Standardised inputs of a batch of ordered pairs: the cues, and with projection the two boxes'
+/// visual vectors and the union's features.
 struct Inputs {
     cues: Tensor,
-    a: Tensor,
-    b: Tensor,
-    union: Tensor,
+    projected: Option<[Tensor; 3]>,
 }
 
 fn class(r: Rel) -> u32 {
@@ -214,19 +213,20 @@ fn get<'a>(t: &'a [(String, Tensor)], name: &str) -> Result<&'a Tensor, GnetErro
 }
 
 fn forward(t: &[(String, Tensor)], project: usize, x: &Inputs) -> Result<Tensor, GnetError> {
-    let h = if project > 0 {
-        let (wv, wu) = (get(t, "wv")?, get(t, "wu")?);
-        Tensor::cat(
-            &[
-                x.cues.clone(),
-                x.a.matmul(wv)?,
-                x.b.matmul(wv)?,
-                x.union.matmul(wu)?,
-            ],
-            1,
-        )?
-    } else {
-        x.cues.clone()
+    let h = match (&x.projected, project) {
+        (Some([a, b, union]), p) if p > 0 => {
+            let (wv, wu) = (get(t, "wv")?, get(t, "wu")?);
+            Tensor::cat(
+                &[
+                    x.cues.clone(),
+                    a.matmul(wv)?,
+                    b.matmul(wv)?,
+                    union.matmul(wu)?,
+                ],
+                1,
+            )?
+        }
+        _ => x.cues.clone(),
     };
     Ok(h.matmul(get(t, "w1")?)?
         .broadcast_add(get(t, "b1")?)?
@@ -274,22 +274,26 @@ impl RNet {
                 )))
             }
         };
+        // Without projection the boxes' and the union's features are not read: not built either.
+        let project = self.config.project > 0;
         let mut cues = vec![];
-        let mut union = vec![];
-        let mut a = vec![];
-        let mut b = vec![];
+        let (mut a, mut b, mut union) = (vec![], vec![], vec![]);
         for r in rows {
             let p = pair(r)?;
             cues.push(check(&p.cues, &self.std_cues, "pair cues")?);
-            union.push(check(&p.union, &self.std_union, "union features")?);
-            a.push(check(&sets[r.0].visual[r.1], &self.std_visual, "a box")?);
-            b.push(check(&sets[r.0].visual[r.2], &self.std_visual, "a box")?);
+            if project {
+                union.push(check(&p.union, &self.std_union, "union features")?);
+                a.push(check(&sets[r.0].visual[r.1], &self.std_visual, "a box")?);
+                b.push(check(&sets[r.0].visual[r.2], &self.std_visual, "a box")?);
+            }
         }
         Ok(Inputs {
             cues: nn::matrix(&cues)?,
-            a: nn::matrix(&a)?,
-            b: nn::matrix(&b)?,
-            union: nn::matrix(&union)?,
+            projected: if project {
+                Some([nn::matrix(&a)?, nn::matrix(&b)?, nn::matrix(&union)?])
+            } else {
+                None
+            },
         })
     }
 
