@@ -224,11 +224,32 @@ pub fn boot_networks(manifest: &Path) -> anyhow::Result<Networks> {
     Ok(nets)
 }
 
-/// Boot from the manifest next to the binary's sources, printing each verified network's line.
+/// Where the weights are: `$INVIGORATE_WEIGHTS` (a folder holding manifest.toml), else the
+/// package's folder beside the binary (`/usr/bin/invigorate` reads `/usr/share/invigorate/weights`),
+/// else the source tree's weights/ (a binary run from its build folder).
+pub fn default_manifest() -> PathBuf {
+    if let Some(dir) = std::env::var_os("INVIGORATE_WEIGHTS") {
+        return PathBuf::from(dir).join("manifest.toml");
+    }
+    let packaged = std::env::current_exe().ok().and_then(|exe| {
+        let m = exe
+            .parent()?
+            .parent()?
+            .join("share/invigorate/weights/manifest.toml");
+        m.is_file().then_some(m)
+    });
+    packaged
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../weights/manifest.toml"))
+}
+
+/// Boot from the default manifest, printing each verified network's line.
 pub fn boot_and_report() -> anyhow::Result<Networks> {
-    let manifest =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../weights/manifest.toml");
-    let nets = boot_networks(&manifest)?;
+    boot_and_report_from(&default_manifest())
+}
+
+/// Boot from `manifest`, printing each verified network's line.
+pub fn boot_and_report_from(manifest: &Path) -> anyhow::Result<Networks> {
+    let nets = boot_networks(manifest)?;
     for n in &nets.ready {
         println!(
             "boot: {} verified (sha256 {}...) and warmed up in {:.0} ms",

@@ -9,4 +9,5 @@ pub mod ground_eval;
 pub mod monitor_feed;
 pub mod photo_bench;
 pub mod runtime;
+pub mod service;
 pub mod standin;

@@ -6,7 +6,7 @@ mod cli;
 
 use cli::{
     bench, demo, detect, grasp, ground, latency, monitor, motion, obs_model, plan, relate, replay,
-    run, serve, sim_robot, train, weights,
+    run, serve, service, sim_robot, train, weights,
 };
 
 #[derive(Parser)]
@@ -27,6 +27,9 @@ enum Cmd {
     /// The same task graph against a robot's Zenoh endpoints and its real head camera (or, with
     /// --photo, a photo streamed as the camera by an in-process stand-in robot).
     Run(run::RunArgs),
+    /// The appliance as the robot's systemd service: bounded boot waits reported to systemd, READY
+    /// once the robot is there, an episode per request on invigorate/request, the watchdog.
+    Service(service::ServiceArgs),
     /// Run one task of the graph in its own process (the graph file gives it a host): perception on
     /// a GPU box, planning and control on the robot.
     Serve(serve::ServeArgs),
@@ -83,6 +86,7 @@ fn main() {
         Cmd::Ground(c) => ground::run(c),
         Cmd::Run(a) => runtime().block_on(run::run(a)),
         Cmd::Serve(a) => runtime().block_on(serve::run(a)),
+        Cmd::Service(a) => runtime().block_on(service::run(a)),
         Cmd::SimRobot(a) => runtime().block_on(sim_robot::run(a)),
         Cmd::Monitor(a) => runtime().block_on(monitor::run_monitor(a)),
         Cmd::Replay(a) => replay::run_replay(a),

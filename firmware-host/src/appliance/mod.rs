@@ -74,6 +74,9 @@ pub struct ApplianceConfig {
     /// stops, saying so.
     #[serde(default = "default_robot_wait_ms")]
     pub robot_wait_ms: u64,
+    /// `invigorate service` on the robot: its boot waits, episode logs and policy.
+    #[serde(default)]
+    pub service: crate::service::ServiceConfig,
 }
 
 fn default_robot_wait_ms() -> u64 {

@@ -15,6 +15,7 @@ pub mod relate;
 pub mod replay;
 pub mod run;
 pub mod serve;
+pub mod service;
 pub mod sim_robot;
 pub mod train;
 pub mod weights;

@@ -5,9 +5,11 @@
 pub mod clock;
 pub mod graph;
 pub mod meter;
+pub mod notify;
 pub mod signal;
 pub mod supervise;
 pub mod task;
+pub mod watchdog;
 
 pub use clock::Clock;
 pub use graph::{Edge, Graph, GraphError, MessageType, Node, TaskKind, TaskSpec};

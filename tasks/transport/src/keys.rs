@@ -94,6 +94,9 @@ pub const HEAD_CAMERA_POINTS: &str = "head_camera/depth_registered/points";
 pub const SAY: &str = "invigorate/say";
 /// The person's answers in (std_msgs/String from a speech-to-text node, or typed).
 pub const ANSWER: &str = "invigorate/answer";
+/// What the person asks for, which starts an episode of `invigorate service` (std_msgs/String,
+/// e.g. "pass me the remote under the book").
+pub const REQUEST: &str = "invigorate/request";
 
 /// The appliance's own streams (JSON payloads).
 pub const MONITOR_PREFIX: &str = "invigorate/monitor";

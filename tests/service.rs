@@ -1,0 +1,327 @@
+//! `invigorate service` as systemd runs it: a fake service manager (a Unix datagram socket named by
+//! NOTIFY_SOCKET) hears its STATUS lines, READY=1 and WATCHDOG=1. Zenoh on 127.0.0.1, ports
+//! 17561-17563 (no other test uses them).
+
+use std::os::unix::net::UnixDatagram;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use invigorate::appliance::{record, ApplianceConfig, APPLIANCE_TOML};
+use invigorate::runtime::notify::Notifier;
+use invigorate::service::{ServiceEnd, ServiceSetup};
+use invigorate_transport::{keys, ros1};
+
+/// What the fake service manager heard, with when.
+#[derive(Clone, Default)]
+struct Heard(Arc<Mutex<Vec<(Instant, String)>>>);
+
+impl Heard {
+    fn listen(path: &Path) -> Self {
+        let _ = std::fs::remove_file(path);
+        let socket = UnixDatagram::bind(path).unwrap();
+        let heard = Heard::default();
+        let h = heard.clone();
+        std::thread::spawn(move || {
+            let mut buf = vec![0u8; 4096];
+            while let Ok(n) = socket.recv(&mut buf) {
+                let m = String::from_utf8_lossy(&buf[..n]).to_string();
+                h.0.lock().unwrap().push((Instant::now(), m));
+            }
+        });
+        heard
+    }
+
+    fn all(&self) -> Vec<(Instant, String)> {
+        self.0.lock().unwrap().clone()
+    }
+
+    fn first(&self, pred: impl Fn(&str) -> bool) -> Option<Instant> {
+        self.all()
+            .into_iter()
+            .find(|(_, m)| pred(m))
+            .map(|(t, _)| t)
+    }
+
+    /// Waits up to `within` for a message `pred` accepts.
+    fn wait(&self, within: Duration, what: &str, pred: impl Fn(&str) -> bool) -> Instant {
+        let t0 = Instant::now();
+        loop {
+            if let Some(t) = self.first(&pred) {
+                return t;
+            }
+            assert!(
+                t0.elapsed() < within,
+                "no {what} within {within:?}; heard {:#?}",
+                self.all().iter().map(|(_, m)| m).collect::<Vec<_>>()
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    fn pets_between(&self, from: Instant, to: Instant) -> usize {
+        self.all()
+            .iter()
+            .filter(|(t, m)| m == "WATCHDOG=1" && *t >= from && *t < to)
+            .count()
+    }
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("invigorate-service-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// The built-in graph file listening on `port`, with `[service]` logging under `logs`.
+fn robot_toml(port: u16, logs: &Path, bridge_wait_ms: u64) -> String {
+    let listen = "listen = [\"tcp/127.0.0.1:7447\"]";
+    assert!(APPLIANCE_TOML.contains(listen));
+    format!(
+        "{}\n[service]\nlog_dir = \"{}\"\nbridge_wait_ms = {bridge_wait_ms}\njoints_wait_ms = 20000\ncamera_wait_ms = 20000\n",
+        APPLIANCE_TOML.replace(listen, &format!("listen = [\"tcp/127.0.0.1:{port}\"]")),
+        logs.display()
+    )
+}
+
+/// A plain grey photo: the camera and joint states flow, and NanoDet sees no object on it.
+fn grey() -> image::RgbImage {
+    image::RgbImage::from_pixel(640, 480, image::Rgb([128, 128, 128]))
+}
+
+#[test]
+fn under_a_service_manager_ready_comes_after_the_boot_checks_and_sigterm_stops_it_cleanly() {
+    use std::io::BufRead;
+    let dir = scratch("binary");
+    let heard = Heard::listen(&dir.join("notify.sock"));
+    let logs = dir.join("logs");
+    std::fs::write(dir.join("robot.toml"), robot_toml(17561, &logs, 120_000)).unwrap();
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_invigorate"))
+        .args(["service", "--config"])
+        .arg(dir.join("robot.toml"))
+        .env("NOTIFY_SOCKET", dir.join("notify.sock"))
+        .env("WATCHDOG_USEC", "600000")
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::inherit())
+        .spawn()
+        .unwrap();
+    let stdout = child.stdout.take().unwrap();
+    let lines = Arc::new(Mutex::new(Vec::<String>::new()));
+    let l = lines.clone();
+    std::thread::spawn(move || {
+        for line in std::io::BufReader::new(stdout)
+            .lines()
+            .map_while(Result::ok)
+        {
+            l.lock().unwrap().push(line);
+        }
+    });
+
+    // No bridge yet: it says what it waits for, and is not ready.
+    let waiting = heard.wait(Duration::from_secs(300), "bridge status", |m| {
+        m.starts_with("STATUS=waiting for the bridge: no Zenoh peer or router yet")
+            && m.contains("tcp/127.0.0.1:17561")
+    });
+    std::thread::sleep(Duration::from_millis(1500));
+    assert!(heard.first(|m| m == "READY=1").is_none());
+    assert_eq!(heard.pets_between(waiting, Instant::now()), 0);
+    let booting = heard
+        .first(|m| m.starts_with("STATUS=booting: verifying"))
+        .expect("a boot status");
+    assert!(booting < waiting);
+
+    // The robot comes up: joint states and the camera flow, then READY.
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    let robot_up = Instant::now();
+    let (robot, stop, task) = rt
+        .block_on(invigorate::standin::photo_robot::spawn_photo_robot(
+            grey(),
+            17561,
+            String::new(),
+            Some(vec![]),
+        ))
+        .unwrap();
+    let ready = heard.wait(Duration::from_secs(60), "READY=1", |m| m == "READY=1");
+    assert!(ready > robot_up);
+    let joints = heard
+        .first(|m| m.starts_with("STATUS=waiting for joint states on joint_states"))
+        .expect("a joint-state status");
+    let camera = heard
+        .first(|m| m.starts_with("STATUS=waiting for the head camera on head_camera/rgb/image_raw"))
+        .expect("a camera status");
+    assert!(waiting < joints && joints < camera && camera < ready);
+    heard.wait(Duration::from_secs(5), "the idle status", |m| {
+        m == "STATUS=ready: waiting for a request on invigorate/request"
+    });
+    // Pets every 300 ms (half of WATCHDOG_USEC) from READY on.
+    std::thread::sleep(Duration::from_millis(2000));
+    let pets = heard.pets_between(ready, ready + Duration::from_millis(2000));
+    assert!((4..=8).contains(&pets), "{pets} pets in 2 s");
+
+    // A request starts an episode, logged under [service] log_dir.
+    rt.block_on(async {
+        robot
+            .put(
+                keys::ros_key(ros1::STRING, "", keys::REQUEST),
+                ros1::encode_string("the red cup"),
+            )
+            .await
+            .unwrap();
+    });
+    let t0 = Instant::now();
+    while !lines
+        .lock()
+        .unwrap()
+        .iter()
+        .any(|l| l.starts_with("service: episode 1 ended"))
+    {
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "no episode end: {:#?}",
+            lines.lock().unwrap()
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let episodes: Vec<PathBuf> = std::fs::read_dir(&logs)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(episodes.len(), 1, "{episodes:?}");
+    let name = episodes[0]
+        .file_name()
+        .unwrap()
+        .to_str()
+        .unwrap()
+        .to_string();
+    assert!(
+        name.starts_with("episode-") && name.ends_with("Z-1"),
+        "{name}"
+    );
+    let events = record::read_events(&episodes[0].join("episode.mcap")).unwrap();
+    assert_eq!(
+        events.last().map(String::as_str),
+        Some("end: NothingSeen"),
+        "{events:#?}"
+    );
+
+    // SIGTERM: a clean stop, STOPPING=1 said, exit 0.
+    let status = std::process::Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let exit = child.wait().unwrap();
+    assert_eq!(exit.code(), Some(0));
+    heard.wait(Duration::from_secs(2), "STOPPING=1", |m| m == "STOPPING=1");
+    std::thread::sleep(Duration::from_millis(200));
+    assert!(lines
+        .lock()
+        .unwrap()
+        .iter()
+        .any(|l| l == "service: stopped after 1 episodes"));
+    rt.block_on(async {
+        let _ = stop.send(true);
+        let _ = task.await;
+        let _ = robot.close().await;
+    });
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+fn setup(
+    dir: &Path,
+    port: u16,
+    bridge_wait_ms: u64,
+    watchdog: Option<Duration>,
+    stall: Option<(Duration, Duration)>,
+) -> (ServiceSetup, Heard, tokio::sync::watch::Sender<bool>) {
+    let socket = dir.join("notify.sock");
+    let heard = Heard::listen(&socket);
+    let config =
+        ApplianceConfig::from_toml(&robot_toml(port, &dir.join("logs"), bridge_wait_ms)).unwrap();
+    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+    let notifier = Arc::new(Notifier::to_socket(socket.to_str().unwrap(), watchdog).unwrap());
+    (
+        ServiceSetup {
+            config,
+            notifier,
+            shutdown: stop_rx,
+            stall_after_ready: stall,
+        },
+        heard,
+        stop_tx,
+    )
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_stalled_control_loop_stops_the_watchdog_pets_until_it_turns_again() {
+    let dir = scratch("stall");
+    // Pets every 200 ms; the loop stalls 1.5 s from READY for 1.5 s.
+    let (setup, heard, stop) = setup(
+        &dir,
+        17562,
+        60_000,
+        Some(Duration::from_millis(400)),
+        Some((Duration::from_millis(1500), Duration::from_millis(1500))),
+    );
+    let service = tokio::spawn(invigorate::service::run(setup));
+    let (robot, robot_stop, robot_task) = invigorate::standin::photo_robot::spawn_photo_robot(
+        grey(),
+        17562,
+        String::new(),
+        Some(vec![]),
+    )
+    .await
+    .unwrap();
+    let h = heard.clone();
+    let ready = tokio::task::spawn_blocking(move || {
+        h.wait(Duration::from_secs(300), "READY=1", |m| m == "READY=1")
+    })
+    .await
+    .unwrap();
+    tokio::time::sleep(Duration::from_millis(3500)).await;
+    let ms = |n| ready + Duration::from_millis(n);
+    let running = heard.pets_between(ready, ms(1400));
+    // The stall starts at 1.5 s; one pet may still fall within the 200 ms the beat stays fresh.
+    let stalled = heard.pets_between(ms(1800), ms(3000));
+    let after = heard.pets_between(ms(3100), ms(3500));
+    assert!(running >= 5, "{running} pets before the stall");
+    assert_eq!(stalled, 0, "pets while the control loop stalled");
+    assert!(after >= 1, "no pets once the loop turned again");
+    stop.send(true).unwrap();
+    let end = service.await.unwrap().unwrap();
+    assert_eq!(end, ServiceEnd { episodes: 0 });
+    assert!(heard.first(|m| m == "STOPPING=1").is_some());
+    let _ = robot_stop.send(true);
+    let _ = robot_task.await;
+    let _ = robot.close().await;
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn with_no_bridge_the_boot_wait_ends_failed_naming_what_it_waited_for() {
+    let dir = scratch("no-bridge");
+    let (setup, heard, _stop) = setup(&dir, 17563, 1500, None, None);
+    let e = invigorate::service::run(setup)
+        .await
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.starts_with("no bridge within 1500 ms: no Zenoh peer or router")
+            && e.contains("tcp/127.0.0.1:17563"),
+        "{e}"
+    );
+    assert!(heard.first(|m| m == "READY=1").is_none());
+    let failed = heard
+        .first(|m| m.starts_with("STATUS=boot failed: no bridge within 1500 ms"))
+        .expect("a failed status");
+    let waited = heard
+        .first(|m| m.starts_with("STATUS=waiting for the bridge"))
+        .expect("a waiting status");
+    assert!(waited < failed);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
