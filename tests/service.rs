@@ -1,6 +1,6 @@
 //! `invigorate service` as systemd runs it: a fake service manager (a Unix datagram socket named by
 //! NOTIFY_SOCKET) hears its STATUS lines, READY=1 and WATCHDOG=1. Zenoh on 127.0.0.1, ports
-//! 17561-17563 (no other test uses them).
+//! 17561-17565 (no other test uses them; 17564 is packaging/check-deb.sh's).
 
 use std::os::unix::net::UnixDatagram;
 use std::path::{Path, PathBuf};
@@ -138,14 +138,10 @@ fn under_a_service_manager_ready_comes_after_the_boot_checks_and_sigterm_stops_i
         .build()
         .unwrap();
     let robot_up = Instant::now();
-    let (robot, stop, task) = rt
-        .block_on(invigorate::standin::photo_robot::spawn_photo_robot(
-            grey(),
-            17561,
-            String::new(),
-            Some(vec![]),
-        ))
-        .unwrap();
+    // Controllers that take 60 s per goal: the episode is still getting ready when SIGTERM comes.
+    let mut slow = invigorate::standin::photo_robot::PhotoRobot::new(grey(), Some(vec![]));
+    slow.result_delay = Duration::from_secs(60);
+    let (robot, stop, task) = rt.block_on(slow.spawn(17561, String::new())).unwrap();
     let ready = heard.wait(Duration::from_secs(60), "READY=1", |m| m == "READY=1");
     assert!(ready > robot_up);
     let joints = heard
@@ -178,15 +174,19 @@ fn under_a_service_manager_ready_comes_after_the_boot_checks_and_sigterm_stops_i
         .lock()
         .unwrap()
         .iter()
-        .any(|l| l.starts_with("service: episode 1 ended"))
+        .any(|l| l.starts_with("service: episode 1: \"the red cup\""))
     {
         assert!(
-            t0.elapsed() < Duration::from_secs(120),
-            "no episode end: {:#?}",
+            t0.elapsed() < Duration::from_secs(60),
+            "no episode: {:#?}",
             lines.lock().unwrap()
         );
         std::thread::sleep(Duration::from_millis(50));
     }
+    heard.wait(Duration::from_secs(5), "the episode status", |m| {
+        m == "STATUS=running an episode: \"the red cup\""
+    });
+    std::thread::sleep(Duration::from_millis(1500));
     let episodes: Vec<PathBuf> = std::fs::read_dir(&logs)
         .unwrap()
         .map(|e| e.unwrap().path())
@@ -202,14 +202,17 @@ fn under_a_service_manager_ready_comes_after_the_boot_checks_and_sigterm_stops_i
         name.starts_with("episode-") && name.ends_with("Z-1"),
         "{name}"
     );
-    let events = record::read_events(&episodes[0].join("episode.mcap")).unwrap();
-    assert_eq!(
-        events.last().map(String::as_str),
-        Some("end: NothingSeen"),
-        "{events:#?}"
-    );
 
-    // SIGTERM: a clean stop, STOPPING=1 said, exit 0.
+    // SIGTERM mid-episode (its get-ready motion under way): the robot is stopped, the episode's log
+    // closed with the reason, STOPPING=1 said, exit 0.
+    let cancels: Vec<_> = [keys::ARM, keys::TORSO, keys::HEAD]
+        .iter()
+        .map(|c| {
+            let key = keys::ros_key(ros1::GOAL_ID, "", &c.cancel_topic());
+            rt.block_on(async { robot.declare_subscriber(key).await })
+                .unwrap()
+        })
+        .collect();
     let status = std::process::Command::new("kill")
         .args(["-TERM", &child.id().to_string()])
         .status()
@@ -218,12 +221,36 @@ fn under_a_service_manager_ready_comes_after_the_boot_checks_and_sigterm_stops_i
     let exit = child.wait().unwrap();
     assert_eq!(exit.code(), Some(0));
     heard.wait(Duration::from_secs(2), "STOPPING=1", |m| m == "STOPPING=1");
+    assert!(heard
+        .first(|m| m.starts_with("STATUS=stopping: the running episode stops the robot"))
+        .is_some());
+    let events = record::read_events(&episodes[0].join("episode.mcap")).unwrap();
+    assert_eq!(
+        events.last().map(String::as_str),
+        Some("end: SafeStop(\"getting ready: shut down (SIGINT/SIGTERM)\")"),
+        "{events:#?}"
+    );
+    // Every controller was told to stop.
+    for (c, sub) in [keys::ARM, keys::TORSO, keys::HEAD].iter().zip(&cancels) {
+        assert!(
+            sub.try_recv().unwrap().is_some(),
+            "no cancel on {}",
+            c.cancel_topic()
+        );
+    }
     std::thread::sleep(Duration::from_millis(200));
-    assert!(lines
-        .lock()
-        .unwrap()
-        .iter()
-        .any(|l| l == "service: stopped after 1 episodes"));
+    let lines = lines.lock().unwrap().clone();
+    assert!(
+        lines
+            .iter()
+            .any(|l| l
+                .starts_with("service: episode 1 ended: SafeStop(\"getting ready: shut down")),
+        "{lines:#?}"
+    );
+    assert_eq!(
+        lines.last().map(String::as_str),
+        Some("service: stopped after 1 episodes")
+    );
     rt.block_on(async {
         let _ = stop.send(true);
         let _ = task.await;
@@ -232,7 +259,7 @@ fn under_a_service_manager_ready_comes_after_the_boot_checks_and_sigterm_stops_i
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-fn setup(
+fn service_setup(
     dir: &Path,
     port: u16,
     bridge_wait_ms: u64,
@@ -261,7 +288,7 @@ fn setup(
 async fn a_stalled_control_loop_stops_the_watchdog_pets_until_it_turns_again() {
     let dir = scratch("stall");
     // Pets every 200 ms; the loop stalls 1.5 s from READY for 1.5 s.
-    let (setup, heard, stop) = setup(
+    let (setup, heard, stop) = service_setup(
         &dir,
         17562,
         60_000,
@@ -292,9 +319,47 @@ async fn a_stalled_control_loop_stops_the_watchdog_pets_until_it_turns_again() {
     assert!(running >= 5, "{running} pets before the stall");
     assert_eq!(stalled, 0, "pets while the control loop stalled");
     assert!(after >= 1, "no pets once the loop turned again");
+    // Then a request: a whole episode (nothing on the grey table) and back to waiting.
+    robot
+        .put(
+            keys::ros_key(ros1::STRING, "", keys::REQUEST),
+            ros1::encode_string("the red cup"),
+        )
+        .await
+        .unwrap();
+    let h = heard.clone();
+    tokio::task::spawn_blocking(move || {
+        h.wait(Duration::from_secs(120), "the return to waiting", |m| {
+            m == "STATUS=running an episode: \"the red cup\""
+        });
+        let t0 = Instant::now();
+        while h
+            .all()
+            .iter()
+            .filter(|(_, m)| m == "STATUS=ready: waiting for a request on invigorate/request")
+            .count()
+            < 2
+        {
+            assert!(
+                t0.elapsed() < Duration::from_secs(120),
+                "the episode never ended"
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    })
+    .await
+    .unwrap();
+    let folder = std::fs::read_dir(dir.join("logs"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    let events = record::read_events(&folder.join("episode.mcap")).unwrap();
+    assert_eq!(events.last().map(String::as_str), Some("end: NothingSeen"));
     stop.send(true).unwrap();
     let end = service.await.unwrap().unwrap();
-    assert_eq!(end, ServiceEnd { episodes: 0 });
+    assert_eq!(end, ServiceEnd { episodes: 1 });
     assert!(heard.first(|m| m == "STOPPING=1").is_some());
     let _ = robot_stop.send(true);
     let _ = robot_task.await;
@@ -305,7 +370,7 @@ async fn a_stalled_control_loop_stops_the_watchdog_pets_until_it_turns_again() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn with_no_bridge_the_boot_wait_ends_failed_naming_what_it_waited_for() {
     let dir = scratch("no-bridge");
-    let (setup, heard, _stop) = setup(&dir, 17563, 1500, None, None);
+    let (setup, heard, _stop) = service_setup(&dir, 17563, 1500, None, None);
     let e = invigorate::service::run(setup)
         .await
         .unwrap_err()
@@ -323,5 +388,25 @@ async fn with_no_bridge_the_boot_wait_ends_failed_naming_what_it_waited_for() {
         .first(|m| m.starts_with("STATUS=waiting for the bridge"))
         .expect("a waiting status");
     assert!(waited < failed);
+    std::fs::remove_dir_all(&dir).unwrap();
+
+    // As on the robot: a client of the bridge, which is not there, so the session cannot open.
+    let dir = scratch("no-bridge-client");
+    let (mut setup, heard, _stop) = service_setup(&dir, 17565, 2500, None, None);
+    setup.config.zenoh.mode = "client".into();
+    setup.config.zenoh.connect = std::mem::take(&mut setup.config.zenoh.listen);
+    let e = invigorate::service::run(setup)
+        .await
+        .unwrap_err()
+        .to_string();
+    assert!(e.starts_with("no bridge within 2500 ms: "), "{e}");
+    let retries = heard
+        .all()
+        .iter()
+        .filter(|(_, m)| m.starts_with("STATUS=waiting for the bridge: zenoh: opening a session"))
+        .count();
+    // One attempt a second for 2.5 s.
+    assert!((2..=4).contains(&retries), "{retries} attempts");
+    assert!(heard.first(|m| m == "READY=1").is_none());
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -102,9 +102,16 @@ pub async fn run(setup: ServiceSetup) -> anyhow::Result<ServiceEnd> {
     ));
     let nets = {
         let m = manifest.clone();
-        tokio::task::spawn_blocking(move || crate::boot::boot_and_report_from(&m))
+        let booted = tokio::task::spawn_blocking(move || crate::boot::boot_and_report_from(&m))
             .await
-            .context("boot panicked")??
+            .context("boot panicked")?;
+        match booted {
+            Ok(n) => n,
+            Err(e) => {
+                notifier.status(&format!("boot failed: {e:#}"));
+                return Err(e);
+            }
+        }
     };
     let detector = nets
         .detector
@@ -303,6 +310,7 @@ async fn close(
     notifier: &Notifier,
     episodes: usize,
 ) -> anyhow::Result<ServiceEnd> {
+    notifier.status("stopping: closing the Zenoh session");
     notifier.stopping();
     let _ = session.close().await;
     println!("service: stopped after {episodes} episodes");
@@ -571,6 +579,38 @@ mod tests {
         assert_eq!(gone, [dir.join("episode-x-3")]);
         assert!(dir.join("episode-x-4/episode.mcap").is_file());
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// The unit's start timeout must outlast the boot waits robot.toml allows, or systemd kills a
+    /// boot that is still within its bounds; and it must start the config the package installs.
+    #[test]
+    fn the_units_timeouts_hold_the_robots_boot_waits() {
+        let unit = include_str!("../../packaging/invigorate.service");
+        let key = |k: &str| {
+            unit.lines()
+                .find_map(|l| l.strip_prefix(&format!("{k}=")))
+                .unwrap_or_else(|| panic!("the unit has no {k}="))
+        };
+        let secs = |k: &str| key(k).parse::<u64>().unwrap();
+        let c = ApplianceConfig::from_toml(include_str!("../../config/robot.toml")).unwrap();
+        let s = &c.service;
+        let waits_ms = s.bridge_wait_ms + s.joints_wait_ms + s.camera_wait_ms;
+        // A minute for the networks' verification and warm-up on the robot's CPU.
+        assert!(
+            secs("TimeoutStartSec") * 1000 >= waits_ms + 60_000,
+            "TimeoutStartSec {} s < boot waits {waits_ms} ms + 60 s",
+            secs("TimeoutStartSec")
+        );
+        assert_eq!(key("Type"), "notify");
+        assert!(secs("WatchdogSec") >= 2);
+        assert_eq!(
+            key("ExecStart"),
+            "/usr/bin/invigorate service --config /etc/invigorate/robot.toml"
+        );
+        let conffiles = include_str!("../../packaging/debian/conffiles");
+        assert_eq!(conffiles.trim(), "/etc/invigorate/robot.toml");
+        assert_eq!(s.log_dir, PathBuf::from("/var/log/invigorate"));
+        assert_eq!(key("LogsDirectory"), "invigorate");
     }
 
     #[test]

@@ -700,6 +700,8 @@ pub async fn run_episode(
         let _ = rec.robot(clock.now_ns(), &ready);
         if let Some(e) = ready.failed {
             log_line(&mut rec, format!("  getting ready: {e}"));
+            // Whatever cut the motion short (a shutdown, a timeout), every controller stops.
+            link.safe_stop().await;
             cannot_start = Some(format!("getting ready: {e}"));
         }
         after_ns = clock.now_ns();
