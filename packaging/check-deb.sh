@@ -5,8 +5,8 @@
 #    (`--version`, `weights verify` against the packaged weights, the service booting its networks
 #    and waiting, bounded, for a bridge that is not there);
 #  - `systemd-analyze verify` accepts the unit in that tree;
-#  - with --install (root, a scratch machine: CI): install, reinstall over an edited config (an
-#    upgrade's paths), remove and purge for real, checking what each leaves.
+#  - with --install (root, a scratch machine: CI): install, upgrade to a newer version over an
+#    edited config, remove and purge for real, checking what each leaves.
 #
 #   packaging/check-deb.sh target/deb/invigorate_0.1.0_amd64.deb [--install]
 set -euo pipefail
@@ -63,12 +63,17 @@ s.bind(path)
 s.settimeout(0.2)
 env = dict(os.environ, NOTIFY_SOCKET=path)
 env.pop("INVIGORATE_WEIGHTS", None)
+import time
+t0 = time.monotonic()
+booted = None
 p = subprocess.Popen([binary, "service", "--config", os.path.join(scratch, "robot.toml")],
                      env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 heard = []
 while p.poll() is None:
     try:
         heard.append(s.recv(4096).decode())
+        if booted is None and heard[-1] == "STATUS=opening the Zenoh session":
+            booted = time.monotonic() - t0
     except socket.timeout:
         pass
 out, err = p.communicate()
@@ -78,7 +83,9 @@ assert "READY=1" not in heard, heard
 assert any(m.startswith("STATUS=booting: verifying") and "/usr/share/invigorate/weights" in m for m in statuses), statuses
 assert any("no Zenoh peer or router" in m or "waiting for the bridge" in m for m in statuses), statuses
 assert "no bridge within 3000 ms" in err, err
-print("check-deb: the unpacked service booted its networks and gave up on the absent bridge:")
+assert booted is not None, heard
+print(f"check-deb: the unpacked service verified and warmed up its networks in {booted:.2f} s "
+      "(process start to opening Zenoh), then gave up on the absent bridge:")
 print("  " + statuses[-1])
 EOF
 
@@ -108,10 +115,17 @@ if [ "$install_too" = "--install" ]; then
     *) fail "the installed binary does not verify the installed weights: $verified" ;;
   esac
   verify_unit /lib/systemd/system/invigorate.service
-  # The person edits the config; an upgrade (here: the same package again) keeps the edit.
+  # The person edits the config; an upgrade to a newer version (this package repacked as one)
+  # keeps the edit.
   sed -i 's|^max_log_mb = .*|max_log_mb = 512|' /etc/invigorate/robot.toml
-  dpkg -i "$deb"
-  grep -qx 'max_log_mb = 512' /etc/invigorate/robot.toml || fail "reinstalling lost the edited config"
+  dpkg-deb -R "$deb" "$scratch/next"
+  next="$(dpkg-deb --field "$deb" Version)+check1"
+  sed -i "s/^Version: .*/Version: $next/" "$scratch/next/DEBIAN/control"
+  dpkg-deb --root-owner-group -Zgzip -z1 --build "$scratch/next" "$scratch/next.deb" >/dev/null
+  dpkg -i "$scratch/next.deb"
+  [ "$(dpkg-query -W -f='${Version}' invigorate)" = "$next" ] || fail "the upgrade did not take"
+  grep -qx 'max_log_mb = 512' /etc/invigorate/robot.toml || fail "the upgrade lost the edited config"
+  getent passwd invigorate >/dev/null || fail "the upgrade lost the user"
   dpkg -r invigorate
   [ ! -e /usr/bin/invigorate ] && [ ! -e /lib/systemd/system/invigorate.service ] || fail "remove left files"
   [ -f /etc/invigorate/robot.toml ] && getent passwd invigorate >/dev/null ||
@@ -119,6 +133,6 @@ if [ "$install_too" = "--install" ]; then
   dpkg -P invigorate
   [ ! -e /etc/invigorate/robot.toml ] && [ ! -e /var/log/invigorate ] || fail "purge left the config or the logs"
   ! getent passwd invigorate >/dev/null || fail "purge left the invigorate user"
-  echo "check-deb: install, reinstall over an edited config, remove and purge leave what they should"
+  echo "check-deb: install, upgrade over an edited config, remove and purge leave what they should"
 fi
 echo "check-deb: $deb passes"
