@@ -1,6 +1,6 @@
 //! `invigorate service` as systemd runs it: a fake service manager (a Unix datagram socket named by
 //! NOTIFY_SOCKET) hears its STATUS lines, READY=1 and WATCHDOG=1. Zenoh on 127.0.0.1, ports
-//! 17561-17565 (no other test uses them; 17564 is packaging/check-deb.sh's).
+//! 17561-17566 (no other test uses them; 17564 is packaging/check-deb.sh's).
 
 use std::os::unix::net::UnixDatagram;
 use std::path::{Path, PathBuf};
@@ -408,5 +408,52 @@ async fn with_no_bridge_the_boot_wait_ends_failed_naming_what_it_waited_for() {
     // One attempt a second for 2.5 s.
     assert!((2..=4).contains(&retries), "{retries} attempts");
     assert!(heard.first(|m| m == "READY=1").is_none());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn joint_states_without_a_camera_end_the_boot_naming_the_camera() {
+    let dir = scratch("no-camera");
+    let (mut setup, heard, _stop) = service_setup(&dir, 17566, 60_000, None, None);
+    setup.config.service.camera_wait_ms = 1500;
+    let service = tokio::spawn(invigorate::service::run(setup));
+    // A robot whose driver runs but whose camera does not: joint states only.
+    let robot = invigorate_transport::ZenohSettings::peer_connecting_to("tcp/127.0.0.1:17566")
+        .open()
+        .await
+        .unwrap();
+    let js = ros1::JointState {
+        stamp_ns: 0,
+        name: vec!["torso_lift_joint".into()],
+        position: vec![0.1],
+        velocity: vec![0.0],
+    };
+    let key = keys::ros_key(ros1::JOINT_STATE, "", keys::JOINT_STATES);
+    let e = loop {
+        if service.is_finished() {
+            break service.await.unwrap().unwrap_err().to_string();
+        }
+        robot
+            .put(&key, ros1::encode_joint_state(&js))
+            .await
+            .unwrap();
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    };
+    assert_eq!(
+        e,
+        "no head camera image on head_camera/rgb/image_raw within 1500 ms"
+    );
+    let joints = heard
+        .first(|m| m.starts_with("STATUS=waiting for joint states"))
+        .unwrap();
+    let camera = heard
+        .first(|m| m.starts_with("STATUS=waiting for the head camera"))
+        .unwrap();
+    let failed = heard
+        .first(|m| m == "STATUS=boot failed: no head camera image on head_camera/rgb/image_raw within 1500 ms")
+        .unwrap();
+    assert!(joints < camera && camera < failed);
+    assert!(heard.first(|m| m == "READY=1").is_none());
+    let _ = robot.close().await;
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -137,11 +137,13 @@ pub async fn run(setup: ServiceSetup) -> anyhow::Result<ServiceEnd> {
     };
     let joints = latest(keys::JOINT_STATES, ros1::JOINT_STATE).await?;
     let camera = latest(keys::HEAD_CAMERA_IMAGE, ros1::IMAGE).await?;
+    // (subscriber, topic, what is awaited, what is missing past the bound, who sends it, bound)
     let waits = [
         (
             &joints,
             keys::JOINT_STATES,
             "joint states",
+            "no joint state",
             "the robot's driver",
             svc.joints_wait_ms,
         ),
@@ -149,11 +151,12 @@ pub async fn run(setup: ServiceSetup) -> anyhow::Result<ServiceEnd> {
             &camera,
             keys::HEAD_CAMERA_IMAGE,
             "the head camera",
+            "no head camera image",
             "the camera's driver",
             svc.camera_wait_ms,
         ),
     ];
-    for (sub, topic, what, who, within) in waits {
+    for (sub, topic, what, missing, who, within) in waits {
         let seen = wait_for_first(
             sub,
             &notifier,
@@ -166,7 +169,7 @@ pub async fn run(setup: ServiceSetup) -> anyhow::Result<ServiceEnd> {
             Waited::Seen => println!("service: {what} on {topic}"),
             Waited::Shutdown => return close(session, &notifier, 0).await,
             Waited::TimedOut => {
-                let why = format!("no {what} on {topic} within {within} ms");
+                let why = format!("{missing} on {topic} within {within} ms");
                 notifier.status(&format!("boot failed: {why}"));
                 let _ = session.close().await;
                 anyhow::bail!("{why}");
