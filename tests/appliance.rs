@@ -120,6 +120,11 @@ async fn an_episode_over_zenoh_hands_over_the_target_and_replays_identically() {
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
         let schema = m.channel.schema.as_ref().expect("a schema");
+        if schema.name.starts_with("foxglove.") {
+            // The viewer channels: Foxglove's schemas (the next test reads them).
+            assert_eq!(schema.encoding, "protobuf", "{}", m.channel.topic);
+            continue;
+        }
         assert_eq!(schema.encoding, "jsonschema", "{}", m.channel.topic);
         let v: serde_json::Value = serde_json::from_slice(&schema.data).unwrap();
         if m.channel.topic == "/invigorate/plan" {
@@ -136,6 +141,83 @@ async fn an_episode_over_zenoh_hands_over_the_target_and_replays_identically() {
         "the header, one per planning step and robot report, the closing events"
     );
     assert!(times.len() > summary.chunk_indexes.len());
+}
+
+/// The demo's log opens in Foxglove: the camera picture of each decision as foxglove.CompressedImage,
+/// the candidates on it as foxglove.ImageAnnotations, every event line as foxglove.Log, the belief as
+/// plottable JSON; one message per decision (per event line for the log), each decoding with
+/// foxglove's own types. (tools/schemas/validate_log.py decodes the same from the log's own
+/// descriptors, with PyPI's mcap-protobuf-support.)
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_demo_log_carries_the_foxglove_channels_one_message_per_decision() {
+    use foxglove::messages::{CompressedImage, ImageAnnotations, Log};
+    use prost::Message;
+    let pictures = log("foxglove-pictures");
+    let _ = std::fs::remove_dir_all(&pictures);
+    std::fs::create_dir_all(&pictures).unwrap();
+    let mut spec = DemoSpec::new(ASKING_SEED, 17559, log("foxglove")).unwrap();
+    spec.png_dir = Some(pictures.clone());
+    let (report, _, _) = demo_episode(spec).await.unwrap();
+    let decisions = report
+        .steps
+        .iter()
+        .filter(|s| s.output.decision.is_some())
+        .count();
+    assert!(decisions >= 3, "{decisions} decisions");
+    let bytes = std::fs::read(&report.log).unwrap();
+    let mut by_topic: std::collections::BTreeMap<String, (String, Vec<Vec<u8>>)> =
+        Default::default();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        let schema = m.channel.schema.as_ref().unwrap().name.clone();
+        by_topic
+            .entry(m.channel.topic.clone())
+            .or_insert((schema, vec![]))
+            .1
+            .push(m.data.into_owned());
+    }
+    let channel = |topic: &str, schema: &str| {
+        let (name, messages) = by_topic.get(topic).unwrap_or_else(|| panic!("no {topic}"));
+        assert_eq!(name, schema, "{topic}");
+        messages.clone()
+    };
+    let images = channel("/camera/image", "foxglove.CompressedImage");
+    let boxes = channel("/camera/annotations", "foxglove.ImageAnnotations");
+    let beliefs = channel("/invigorate/belief", "invigorate.Belief");
+    let lines = channel("/invigorate/log", "foxglove.Log");
+    assert_eq!(
+        (images.len(), boxes.len(), beliefs.len()),
+        (decisions, decisions, decisions)
+    );
+    // The picture drawn beside the log is the picture in it.
+    let png = image::open(pictures.join("step-01.png")).unwrap().to_rgb8();
+    for (i, b) in images.iter().zip(&boxes) {
+        let image = CompressedImage::decode(i.as_slice()).unwrap();
+        assert_eq!(image.format, "jpeg");
+        let jpeg = image::load_from_memory(&image.data).unwrap().to_rgb8();
+        assert!(jpeg.width() < png.width() && jpeg.height() < png.height());
+        let a = ImageAnnotations::decode(b.as_slice()).unwrap();
+        assert!(!a.points.is_empty() && a.points.len() == a.texts.len());
+        // One box stands out: the object asked about or grasped.
+        assert_eq!(a.points.iter().filter(|p| p.thickness > 2.0).count(), 1);
+    }
+    for b in &beliefs {
+        let v: serde_json::Value = serde_json::from_slice(b).unwrap();
+        let total: f64 = v["targets"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|t| t["p"].as_f64().unwrap())
+            .sum::<f64>()
+            + v["hidden"].as_f64().unwrap();
+        assert!((total - 1.0).abs() < 1e-6, "{v}");
+    }
+    let events = record::read_events(&report.log).unwrap();
+    let logged: Vec<String> = lines
+        .iter()
+        .map(|l| Log::decode(l.as_slice()).unwrap().message)
+        .collect();
+    assert_eq!(logged, events);
 }
 
 /// A bridge built from zenoh-bridge-ros1's main branch with `bridge_namespace = "fetch7"`: the same

@@ -20,6 +20,7 @@ pub mod record;
 pub mod remote;
 pub mod replay;
 pub mod sim_perception;
+pub mod viz;
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -935,6 +936,19 @@ pub async fn run_episode(
                 if let Err(e) = annotate::draw(&frame, &path) {
                     log_line(&mut rec, format!("  (no picture: {e})"));
                 }
+            }
+            if let Some(picture) = &picture {
+                let _ = rec.viz(
+                    stamp,
+                    viz::VizStep {
+                        step: steps.len(),
+                        picture: picture.clone(),
+                        observation: obs.clone(),
+                        targets: decision.targets.iter().map(|g| (g.goal, g.p)).collect(),
+                        action: decision.action.clone(),
+                        value: decision.value,
+                    },
+                );
             }
             publish(MonitorEvent::Belief {
                 targets: decision

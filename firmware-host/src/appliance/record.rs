@@ -52,6 +52,8 @@ enum Body {
     Act(ActRecord),
     Robot(RobotReport),
     Event(String),
+    /// A decision for the viewer channels (`viz`), its picture encoded on the writer's thread.
+    Viz(Box<super::viz::VizStep>),
 }
 
 struct Entry {
@@ -102,6 +104,11 @@ struct LogFile {
     act: u16,
     robot: u16,
     events: u16,
+    /// Foxglove's schemas: the camera image, its annotations, the log lines; the belief (JSON).
+    image: u16,
+    annotations: u16,
+    log: u16,
+    belief: u16,
     seq: u32,
 }
 
@@ -134,16 +141,28 @@ impl LogFile {
     }
 
     fn entry(&mut self, e: Entry) -> anyhow::Result<()> {
+        use super::viz;
         let (channel, data, flush) = match &e.body {
+            Body::Event(text) => {
+                let line = viz::log_message(text, e.log_time);
+                self.write(self.log, e.log_time, e.stamp_ns, &line, false)?;
+                (
+                    self.events,
+                    serde_json::to_vec(&serde_json::json!({ "text": text }))?,
+                    false,
+                )
+            }
+            Body::Viz(v) => {
+                let image = viz::image_message(&v.picture, e.stamp_ns)?;
+                self.write(self.image, e.log_time, e.stamp_ns, &image, false)?;
+                let boxes = viz::annotations_message(v, e.stamp_ns);
+                self.write(self.annotations, e.log_time, e.stamp_ns, &boxes, false)?;
+                (self.belief, serde_json::to_vec(&viz::belief(v))?, false)
+            }
             Body::Perceive(p) => (self.perceive, serde_json::to_vec(p)?, false),
             Body::Step(s) => (self.plan, serde_json::to_vec(s)?, true),
             Body::Act(a) => (self.act, serde_json::to_vec(a)?, false),
             Body::Robot(r) => (self.robot, serde_json::to_vec(r)?, true),
-            Body::Event(text) => (
-                self.events,
-                serde_json::to_vec(&serde_json::json!({ "text": text }))?,
-                false,
-            ),
         };
         self.write(channel, e.log_time, e.stamp_ns, &data, flush)
     }
@@ -212,6 +231,21 @@ impl Recorder {
                 "required": ["text"]
             }),
         )?;
+        let [(image_topic, image_schema), (boxes_topic, boxes_schema), (log_topic, log_schema)] =
+            super::viz::schemas();
+        let mut protobuf = |topic: &str, s: super::viz::ChannelSchema| -> anyhow::Result<u16> {
+            let id = writer.add_schema(&s.name, s.encoding, &s.data)?;
+            Ok(writer.add_channel(id, topic, "protobuf", &meta)?)
+        };
+        let image = protobuf(image_topic, image_schema)?;
+        let annotations = protobuf(boxes_topic, boxes_schema)?;
+        let log = protobuf(log_topic, log_schema)?;
+        let id = writer.add_schema(
+            "invigorate.Belief",
+            "jsonschema",
+            &serde_json::to_vec(&schemars::schema_for!(super::viz::BeliefMessage))?,
+        )?;
+        let belief = writer.add_channel(id, super::viz::BELIEF, "json", &meta)?;
         let mut file = LogFile {
             writer,
             episode,
@@ -220,6 +254,10 @@ impl Recorder {
             act,
             robot,
             events,
+            image,
+            annotations,
+            log,
+            belief,
             seq: 0,
         };
         let now = clock.now_ns();
@@ -288,6 +326,11 @@ impl Recorder {
 
     pub fn event(&mut self, stamp_ns: u64, text: &str) -> anyhow::Result<()> {
         self.send(stamp_ns, Body::Event(text.to_string()))
+    }
+
+    /// A decision on the viewer channels: the picture (JPEG), the candidates drawn on it, the belief.
+    pub fn viz(&mut self, stamp_ns: u64, v: super::viz::VizStep) -> anyhow::Result<()> {
+        self.send(stamp_ns, Body::Viz(Box::new(v)))
     }
 
     /// Writes what is queued, the summary and the index, and closes the file.
