@@ -220,6 +220,112 @@ async fn a_demo_log_carries_the_foxglove_channels_one_message_per_decision() {
     assert_eq!(logged, events);
 }
 
+/// The live view: a Foxglove WebSocket client connected before a simulated episode is advertised
+/// every channel of the log (no client publishing offered), and receives on each exactly the
+/// messages the log holds, each decoding against its schema.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_foxglove_client_receives_every_channel_of_the_log_live() {
+    use foxglove::messages::{CompressedImage, ImageAnnotations, Log};
+    use futures_util::{SinkExt, StreamExt};
+    use prost::Message as _;
+    use tokio_tungstenite::tungstenite::{client::IntoClientRequest, Message};
+    let live = invigorate::appliance::live::LiveView::start("127.0.0.1", 0)
+        .await
+        .unwrap();
+    let mut request = format!("ws://127.0.0.1:{}", live.port())
+        .into_client_request()
+        .unwrap();
+    request
+        .headers_mut()
+        .insert("sec-websocket-protocol", "foxglove.sdk.v1".parse().unwrap());
+    let (mut ws, _) = tokio_tungstenite::connect_async(request).await.unwrap();
+    let mut advertised = vec![];
+    let mut capabilities = None;
+    while advertised.len() < 10 {
+        let Message::Text(t) = ws.next().await.unwrap().unwrap() else {
+            continue;
+        };
+        let v: serde_json::Value = serde_json::from_str(&t).unwrap();
+        match v["op"].as_str() {
+            Some("serverInfo") => capabilities = Some(v["capabilities"].clone()),
+            Some("advertise") => advertised.extend(v["channels"].as_array().unwrap().clone()),
+            _ => {}
+        }
+    }
+    let capabilities = capabilities.expect("a serverInfo first");
+    assert!(
+        !capabilities.to_string().contains("clientPublish"),
+        "{capabilities}"
+    );
+    let subscriptions: Vec<serde_json::Value> = advertised
+        .iter()
+        .enumerate()
+        .map(|(i, c)| serde_json::json!({ "id": i, "channelId": c["id"] }))
+        .collect();
+    ws.send(Message::Text(
+        serde_json::json!({ "op": "subscribe", "subscriptions": subscriptions })
+            .to_string()
+            .into(),
+    ))
+    .await
+    .unwrap();
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let received = tokio::spawn(async move {
+        let mut got: Vec<(u32, Vec<u8>)> = vec![];
+        while let Ok(Some(Ok(m))) = tokio::time::timeout(Duration::from_secs(20), ws.next()).await {
+            if let Message::Binary(b) = m {
+                // Opcode 1 (message data), subscription id, log time, payload.
+                if b[0] == 1 {
+                    let id = u32::from_le_bytes(b[1..5].try_into().unwrap());
+                    got.push((id, b[13..].to_vec()));
+                }
+            }
+        }
+        got
+    });
+    let pictures = log("live-pictures");
+    std::fs::create_dir_all(&pictures).unwrap();
+    let mut spec = DemoSpec::new(ASKING_SEED, 17567, log("live")).unwrap();
+    spec.png_dir = Some(pictures);
+    spec.live = Some(live.clone());
+    let (report, _, _) = demo_episode(spec).await.unwrap();
+    live.stop();
+    let got = received.await.unwrap();
+    let mut in_log: std::collections::BTreeMap<String, usize> = Default::default();
+    for m in record::messages(&report.log).unwrap() {
+        *in_log.entry(m.topic).or_default() += 1;
+    }
+    let mut live_counts: std::collections::BTreeMap<String, usize> = Default::default();
+    for (sub, payload) in &got {
+        let c = &advertised[*sub as usize];
+        let topic = c["topic"].as_str().unwrap().to_string();
+        match c["schemaName"].as_str().unwrap() {
+            "foxglove.CompressedImage" => {
+                assert_eq!(
+                    CompressedImage::decode(payload.as_slice()).unwrap().format,
+                    "jpeg"
+                )
+            }
+            "foxglove.ImageAnnotations" => {
+                assert!(!ImageAnnotations::decode(payload.as_slice())
+                    .unwrap()
+                    .points
+                    .is_empty())
+            }
+            "foxglove.Log" => {
+                Log::decode(payload.as_slice()).unwrap();
+            }
+            name => {
+                assert_eq!(c["encoding"], "json", "{name}");
+                serde_json::from_slice::<serde_json::Value>(payload).unwrap();
+            }
+        }
+        *live_counts.entry(topic).or_default() += 1;
+    }
+    assert_eq!(in_log.len(), 10, "{in_log:?}");
+    assert_eq!(live_counts, in_log);
+}
+
 /// A bridge built from zenoh-bridge-ros1's main branch with `bridge_namespace = "fetch7"`: the same
 /// setting in the graph file puts every key in that scheme, and the episode runs as with a released
 /// bridge.

@@ -31,6 +31,8 @@ pub struct CameraRun {
     /// Observation-model samples (the JSON of config/observation-model-camera.json) instead of the
     /// built-in ones (`bench --photos` leaves the episode's photo out of them).
     pub observation_model_json: Option<String>,
+    /// The live view (Foxglove WebSocket) the episode's log also goes to.
+    pub live: Option<Arc<super::live::LiveView>>,
     /// An annotated picture per decision goes here (`step-NN.png`: the camera image with the
     /// candidates, their track ids and captions, the target belief, the question or grasp).
     pub png_dir: Option<PathBuf>,
@@ -59,6 +61,7 @@ impl CameraRun {
             monitor_linger: std::time::Duration::ZERO,
             observation_model_json: None,
             png_dir: None,
+            live: None,
         }
     }
 
@@ -107,6 +110,7 @@ impl CameraRun {
             probe: self.probe,
             monitor_linger: self.monitor_linger,
             log_fails_after: None,
+            live: self.live.clone(),
         };
         crate::appliance::run_episode(session, setup, &self.say).await
     }

@@ -13,6 +13,7 @@ pub mod answer;
 pub mod camera;
 pub mod camera_run;
 pub mod joints;
+pub mod live;
 pub mod perception;
 pub mod planning;
 pub mod real_perception;
@@ -164,6 +165,8 @@ pub struct EpisodeSetup {
     pub monitor_linger: Duration,
     /// The log's writes fail once this many bytes are in the file (fault tests: a full disk).
     pub log_fails_after: Option<u64>,
+    /// The live view (Foxglove WebSocket) that gets every message of the log, if one is served.
+    pub live: Option<Arc<live::LiveView>>,
 }
 
 /// Panics injected into a task's first incarnation, for the fault tests: perceive at that step,
@@ -369,8 +372,13 @@ pub async fn run_episode(
         planner_config: setup.planner.clone(),
         observation_model: setup.observation_model_json.clone(),
     };
-    let mut rec =
-        Recorder::create_failing_after(&setup.log, &header, clock.clone(), setup.log_fails_after)?;
+    let mut rec = Recorder::create_with(
+        &setup.log,
+        &header,
+        clock.clone(),
+        setup.log_fails_after,
+        setup.live.clone(),
+    )?;
     let say = |text: String| {
         let s = session.clone();
         let key = keys::ros_key(ros1::STRING, &cfg.zenoh.bridge_namespace, keys::SAY);

@@ -110,6 +110,8 @@ struct LogFile {
     log: u16,
     belief: u16,
     seq: u32,
+    /// The live view (Foxglove WebSocket), which gets every message the file gets.
+    live: Option<std::sync::Arc<super::live::LiveView>>,
 }
 
 impl LogFile {
@@ -125,6 +127,26 @@ impl LogFile {
         flush: bool,
     ) -> anyhow::Result<()> {
         self.seq += 1;
+        if let Some(live) = &self.live {
+            let [a, b, c, d, e, f, g, h, i, j] = [
+                self.episode,
+                self.perceive,
+                self.plan,
+                self.act,
+                self.robot,
+                self.events,
+                self.image,
+                self.annotations,
+                self.log,
+                self.belief,
+            ];
+            if let Some(index) = [a, b, c, d, e, f, g, h, i, j]
+                .iter()
+                .position(|&k| k == channel)
+            {
+                live.log(index, data, log_time);
+            }
+        }
         self.writer.write_to_known_channel(
             &MessageHeader {
                 channel_id: channel,
@@ -172,15 +194,17 @@ impl Recorder {
     /// A new log with its header written; `clock` (epoch nanoseconds) gives every message its log
     /// time, read when the episode hands the message over.
     pub fn create(path: &Path, header: &EpisodeHeader, clock: Clock) -> anyhow::Result<Self> {
-        Self::create_failing_after(path, header, clock, None)
+        Self::create_with(path, header, clock, None, None)
     }
 
-    /// As `create`, with writes failing once `fail_after` bytes are in the file (fault tests).
-    pub fn create_failing_after(
+    /// As `create`, with writes failing once `fail_after` bytes are in the file (fault tests), and
+    /// every message also going to `live` (the Foxglove WebSocket view), if given.
+    pub fn create_with(
         path: &Path,
         header: &EpisodeHeader,
         clock: Clock,
         fail_after: Option<u64>,
+        live: Option<std::sync::Arc<super::live::LiveView>>,
     ) -> anyhow::Result<Self> {
         if let Some(dir) = path.parent() {
             std::fs::create_dir_all(dir).ok();
@@ -195,57 +219,15 @@ impl Recorder {
                 fail_after,
             })?;
         let meta = BTreeMap::new();
-        // Each channel carries its message type's JSON Schema, so a viewer can show the fields.
-        let mut channel =
-            |topic: &str, name: &str, schema: schemars::Schema| -> anyhow::Result<u16> {
-                let id = writer.add_schema(name, "jsonschema", &serde_json::to_vec(&schema)?)?;
-                Ok(writer.add_channel(id, topic, "json", &meta)?)
-            };
-        let episode = channel(
-            "/invigorate/episode",
-            "invigorate.EpisodeHeader",
-            schemars::schema_for!(EpisodeHeader),
-        )?;
-        let perceive = channel(
-            PERCEIVE,
-            "invigorate.perceive.Step",
-            schemars::schema_for!(PerceiveRecord),
-        )?;
-        let plan = channel(
-            PLAN,
-            "invigorate.plan.Step",
-            schemars::schema_for!(StepRecord),
-        )?;
-        let act = channel(ACT, "invigorate.act.Step", schemars::schema_for!(ActRecord))?;
-        let robot = channel(
-            ROBOT,
-            "invigorate.robot.Report",
-            schemars::schema_for!(RobotReport),
-        )?;
-        let events = channel(
-            "/invigorate/events",
-            "invigorate.Event",
-            schemars::json_schema!({
-                "type": "object",
-                "properties": { "text": { "type": "string" } },
-                "required": ["text"]
-            }),
-        )?;
-        let [(image_topic, image_schema), (boxes_topic, boxes_schema), (log_topic, log_schema)] =
-            super::viz::schemas();
-        let mut protobuf = |topic: &str, s: super::viz::ChannelSchema| -> anyhow::Result<u16> {
-            let id = writer.add_schema(&s.name, s.encoding, &s.data)?;
-            Ok(writer.add_channel(id, topic, "protobuf", &meta)?)
-        };
-        let image = protobuf(image_topic, image_schema)?;
-        let annotations = protobuf(boxes_topic, boxes_schema)?;
-        let log = protobuf(log_topic, log_schema)?;
-        let id = writer.add_schema(
-            "invigorate.Belief",
-            "jsonschema",
-            &serde_json::to_vec(&schemars::schema_for!(super::viz::BeliefMessage))?,
-        )?;
-        let belief = writer.add_channel(id, super::viz::BELIEF, "json", &meta)?;
+        let mut ids = vec![];
+        for c in log_channels()? {
+            let id = writer.add_schema(&c.schema_name, c.schema_encoding, &c.schema)?;
+            ids.push(writer.add_channel(id, c.topic, c.message_encoding, &meta)?);
+        }
+        let [episode, perceive, plan, act, robot, events, image, annotations, log, belief]: [u16;
+            10] = ids
+            .try_into()
+            .map_err(|_| anyhow::anyhow!("log_channels lists ten channels"))?;
         let mut file = LogFile {
             writer,
             episode,
@@ -259,6 +241,7 @@ impl Recorder {
             log,
             belief,
             seq: 0,
+            live,
         };
         let now = clock.now_ns();
         file.write(file.episode, now, now, &serde_json::to_vec(header)?, true)?;
@@ -343,6 +326,76 @@ impl Recorder {
             .join()
             .map_err(|_| anyhow::anyhow!("the episode log's writer panicked"))?
     }
+}
+
+/// One channel of the episode log (and of the live view), with its schema.
+pub struct LogChannel {
+    pub topic: &'static str,
+    pub schema_name: String,
+    pub schema_encoding: &'static str,
+    pub schema: Vec<u8>,
+    pub message_encoding: &'static str,
+}
+
+/// Every channel of the log, in the order of their ids (1, 2, ...): the replay channels, each with
+/// its message type's JSON Schema, then the viewer channels (`viz`).
+pub fn log_channels() -> anyhow::Result<Vec<LogChannel>> {
+    let json = |topic, name: &str, schema: schemars::Schema| -> anyhow::Result<LogChannel> {
+        Ok(LogChannel {
+            topic,
+            schema_name: name.into(),
+            schema_encoding: "jsonschema",
+            schema: serde_json::to_vec(&schema)?,
+            message_encoding: "json",
+        })
+    };
+    let mut channels = vec![
+        json(
+            "/invigorate/episode",
+            "invigorate.EpisodeHeader",
+            schemars::schema_for!(EpisodeHeader),
+        )?,
+        json(
+            PERCEIVE,
+            "invigorate.perceive.Step",
+            schemars::schema_for!(PerceiveRecord),
+        )?,
+        json(
+            PLAN,
+            "invigorate.plan.Step",
+            schemars::schema_for!(StepRecord),
+        )?,
+        json(ACT, "invigorate.act.Step", schemars::schema_for!(ActRecord))?,
+        json(
+            ROBOT,
+            "invigorate.robot.Report",
+            schemars::schema_for!(RobotReport),
+        )?,
+        json(
+            "/invigorate/events",
+            "invigorate.Event",
+            schemars::json_schema!({
+                "type": "object",
+                "properties": { "text": { "type": "string" } },
+                "required": ["text"]
+            }),
+        )?,
+    ];
+    for (topic, s) in super::viz::schemas() {
+        channels.push(LogChannel {
+            topic,
+            schema_name: s.name,
+            schema_encoding: s.encoding,
+            schema: s.data,
+            message_encoding: "protobuf",
+        });
+    }
+    channels.push(json(
+        super::viz::BELIEF,
+        "invigorate.Belief",
+        schemars::schema_for!(super::viz::BeliefMessage),
+    )?);
+    Ok(channels)
 }
 
 pub const PERCEIVE: &str = "/invigorate/perceive";

@@ -33,6 +33,13 @@ pub struct DemoArgs {
     /// Answer the robot's questions yourself on the terminal.
     #[arg(long)]
     interactive: bool,
+    /// Serve the episode live over the Foxglove WebSocket protocol on 127.0.0.1:PORT (open
+    /// ws://127.0.0.1:PORT in Foxglove or Lichtblick); the demo then waits --foxglove-wait seconds
+    /// before it starts, for a viewer to connect.
+    #[arg(long)]
+    foxglove: Option<u16>,
+    #[arg(long, default_value_t = 0.0)]
+    foxglove_wait: f64,
 }
 
 pub async fn run_demo(a: DemoArgs) -> anyhow::Result<()> {
@@ -55,6 +62,15 @@ pub async fn run_demo(a: DemoArgs) -> anyhow::Result<()> {
     spec.shutdown = Some(shutdown_on_signal());
     // A monitor started before the demo is still connecting when a simulated episode ends.
     spec.monitor_linger = std::time::Duration::from_millis(1500);
+    if let Some(port) = a.foxglove {
+        let live = invigorate::appliance::live::LiveView::start("127.0.0.1", port).await?;
+        println!(
+            "live view: ws://127.0.0.1:{} (Foxglove WebSocket)",
+            live.port()
+        );
+        tokio::time::sleep(std::time::Duration::from_secs_f64(a.foxglove_wait.max(0.0))).await;
+        spec.live = Some(live);
+    }
     let (report, outcome, target) = demo_episode(spec).await?;
     let verdict = match (&report.end, outcome.handed_over) {
         (EpisodeEnd::HandedOver(_), Some(id)) if id == target => {

@@ -41,6 +41,8 @@ pub struct DemoSpec {
     pub monitor_linger: std::time::Duration,
     /// See `EpisodeSetup::log_fails_after`.
     pub log_fails_after: Option<u64>,
+    /// See `EpisodeSetup::live`.
+    pub live: Option<std::sync::Arc<crate::appliance::live::LiveView>>,
     /// Where each planning step's task times go (`invigorate latency`).
     pub probe: Option<tokio::sync::mpsc::UnboundedSender<crate::appliance::StepTiming>>,
     /// Changes the generated table before the episode (the fault tests' out-of-reach target, empty
@@ -75,6 +77,7 @@ impl DemoSpec {
             listen_also: vec![],
             monitor_linger: std::time::Duration::ZERO,
             log_fails_after: None,
+            live: None,
             arrange: None,
             robot_elsewhere: false,
         })
@@ -147,6 +150,7 @@ pub async fn demo_episode(
         listen_also,
         monitor_linger,
         log_fails_after,
+        live,
         arrange,
         robot_elsewhere,
     } = spec;
@@ -193,6 +197,7 @@ pub async fn demo_episode(
         probe,
         monitor_linger,
         log_fails_after,
+        live,
     };
     if interactive {
         crate::standin::answers_from_terminal(
