@@ -118,6 +118,19 @@ pub async fn run(setup: ServiceSetup) -> anyhow::Result<ServiceEnd> {
         .clone()
         .with_context(|| format!("{} lists no detector", manifest.display()))?;
 
+    let live = match &config.live {
+        Some(l) => {
+            notifier.status(&format!("starting the live view on {}:{}", l.host, l.port));
+            match l.start().await {
+                Ok(v) => Some(v),
+                Err(e) => {
+                    notifier.status(&format!("boot failed: {e:#}"));
+                    return Err(e);
+                }
+            }
+        }
+        None => None,
+    };
     let Some(session) = open_and_find_bridge(&config, &notifier, &shutdown).await? else {
         return Ok(ServiceEnd { episodes: 0 });
     };
@@ -252,6 +265,7 @@ pub async fn run(setup: ServiceSetup) -> anyhow::Result<ServiceEnd> {
                 episode.shutdown = shutdown.clone();
                 episode.networks = nets.ready.clone();
                 episode.png_dir = svc.pictures.then(|| dir.clone());
+                episode.live = live.clone();
                 running = Some(tokio::spawn(episode.run(session.clone())));
             }
             r = async { running.as_mut().expect("guarded").await }, if running.is_some() => {

@@ -87,3 +87,47 @@ impl Drop for LiveView {
         self.stop();
     }
 }
+
+#[cfg(test)]
+mod tests {
+    /// The layout in the repo arranges panels on the log's channels only: every topic it names is
+    /// one the log (and the live view) carries, and every panel it configures is placed.
+    #[test]
+    fn the_layout_names_only_channels_the_log_has_and_places_every_panel() {
+        let layout: serde_json::Value =
+            serde_json::from_str(include_str!("../../../config/foxglove-layout.json")).unwrap();
+        let topics: Vec<&str> = super::super::record::log_channels()
+            .unwrap()
+            .iter()
+            .map(|c| c.topic)
+            .collect();
+        let text = layout["configById"].to_string();
+        let named: Vec<String> = text
+            .split('"')
+            .filter(|t| t.starts_with('/'))
+            .map(|t| t.split(['.', '{']).next().unwrap().to_string())
+            .collect();
+        assert!(named.len() >= 5, "{named:?}");
+        for t in &named {
+            assert!(
+                topics.contains(&t.as_str()),
+                "the layout names {t}, not a channel"
+            );
+        }
+        for shown in [
+            "/camera/image",
+            "/camera/annotations",
+            "/invigorate/log",
+            "/invigorate/belief",
+        ] {
+            assert!(named.iter().any(|t| t == shown), "{shown} has no panel");
+        }
+        let placed = layout["layout"].to_string();
+        for id in layout["configById"].as_object().unwrap().keys() {
+            assert!(
+                placed.contains(&format!("\"{id}\"")),
+                "panel {id} is not placed"
+            );
+        }
+    }
+}

@@ -79,6 +79,35 @@ pub struct ApplianceConfig {
     /// `invigorate service` on the robot: its boot waits, episode logs and policy.
     #[serde(default)]
     pub service: crate::service::ServiceConfig,
+    /// The live view (Foxglove WebSocket) that `run` and `service` serve, if any.
+    #[serde(default)]
+    pub live: Option<LiveConfig>,
+}
+
+/// `[live]`: where the Foxglove WebSocket live view listens (read-only: viewers subscribe, nothing
+/// more).
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct LiveConfig {
+    #[serde(default = "loopback")]
+    pub host: String,
+    pub port: u16,
+}
+
+fn loopback() -> String {
+    "127.0.0.1".into()
+}
+
+impl LiveConfig {
+    pub async fn start(&self) -> anyhow::Result<Arc<live::LiveView>> {
+        let view = live::LiveView::start(&self.host, self.port).await?;
+        println!(
+            "live view: ws://{}:{} (Foxglove WebSocket, read-only)",
+            self.host,
+            view.port()
+        );
+        Ok(view)
+    }
 }
 
 fn default_robot_wait_ms() -> u64 {

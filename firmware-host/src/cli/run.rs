@@ -70,7 +70,12 @@ pub async fn run(a: RunArgs) -> anyhow::Result<()> {
         invigorate::standin::answers_from_terminal(s.clone(), &config.zenoh.bridge_namespace);
         stand_in = Some((s, stop, task));
     }
+    let live = match &config.live {
+        Some(l) => Some(l.start().await?),
+        None => None,
+    };
     let mut episode = CameraRun::new(config, detector, &a.say, a.log.clone());
+    episode.live = live;
     episode.grounding = nets.grounding.clone();
     episode.policy = policy;
     episode.seed = a.seed;
