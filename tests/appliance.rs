@@ -1374,6 +1374,7 @@ async fn the_same_episode_twice_on_the_driven_clock_writes_identical_logs() {
             "/invigorate/act",
             "/invigorate/episode",
             "/invigorate/events",
+            "/invigorate/log",
             "/invigorate/perceive",
             "/invigorate/plan",
             "/invigorate/robot"

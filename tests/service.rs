@@ -85,6 +85,17 @@ fn robot_toml(port: u16, logs: &Path, bridge_wait_ms: u64) -> String {
     )
 }
 
+/// What a speech-to-text node would put: the person's request.
+async fn request(robot: &zenoh::Session, text: &str) {
+    robot
+        .put(
+            keys::ros_key(ros1::STRING, "", keys::REQUEST),
+            ros1::encode_string(text),
+        )
+        .await
+        .unwrap();
+}
+
 /// A plain grey photo: the camera and joint states flow, and NanoDet sees no object on it.
 fn grey() -> image::RgbImage {
     image::RgbImage::from_pixel(640, 480, image::Rgb([128, 128, 128]))
@@ -160,15 +171,7 @@ fn under_a_service_manager_ready_comes_after_the_boot_checks_and_sigterm_stops_i
     assert!((4..=8).contains(&pets), "{pets} pets in 2 s");
 
     // A request starts an episode, logged under [service] log_dir.
-    rt.block_on(async {
-        robot
-            .put(
-                keys::ros_key(ros1::STRING, "", keys::REQUEST),
-                ros1::encode_string("the red cup"),
-            )
-            .await
-            .unwrap();
-    });
+    rt.block_on(request(&robot, "the red cup"));
     let t0 = Instant::now();
     while !lines
         .lock()
@@ -320,13 +323,7 @@ async fn a_stalled_control_loop_stops_the_watchdog_pets_until_it_turns_again() {
     assert_eq!(stalled, 0, "pets while the control loop stalled");
     assert!(after >= 1, "no pets once the loop turned again");
     // Then a request: a whole episode (nothing on the grey table) and back to waiting.
-    robot
-        .put(
-            keys::ros_key(ros1::STRING, "", keys::REQUEST),
-            ros1::encode_string("the red cup"),
-        )
-        .await
-        .unwrap();
+    request(&robot, "the red cup").await;
     let h = heard.clone();
     tokio::task::spawn_blocking(move || {
         h.wait(Duration::from_secs(120), "the return to waiting", |m| {
