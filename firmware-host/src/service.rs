@@ -229,8 +229,7 @@ pub async fn run(setup: ServiceSetup) -> anyhow::Result<ServiceEnd> {
                     break;
                 }
             }
-            Ok(s) = joints.recv_async() => {
-                let _ = s;
+            Ok(_) = joints.recv_async() => {
                 last_joints = Instant::now();
                 if link_lost {
                     link_lost = false;
@@ -270,11 +269,7 @@ pub async fn run(setup: ServiceSetup) -> anyhow::Result<ServiceEnd> {
             }
             r = async { running.as_mut().expect("guarded").await }, if running.is_some() => {
                 running = None;
-                match r {
-                    Ok(Ok(report)) => println!("service: episode {episodes} {}", verdict(&report)),
-                    Ok(Err(e)) => println!("service: episode {episodes} failed: {e:#}"),
-                    Err(e) => println!("service: episode {episodes} panicked: {e}"),
-                }
+                println!("service: episode {episodes} {}", outcome(r));
                 match prune_logs(&svc.log_dir, svc.max_log_mb.saturating_mul(1 << 20)) {
                     Ok(gone) => {
                         for g in gone {
@@ -306,9 +301,7 @@ pub async fn run(setup: ServiceSetup) -> anyhow::Result<ServiceEnd> {
     if let Some(mut episode) = running.take() {
         notifier.status("stopping: the running episode stops the robot and closes its log");
         match tokio::time::timeout(Duration::from_secs(10), &mut episode).await {
-            Ok(Ok(Ok(report))) => println!("service: episode {episodes} {}", verdict(&report)),
-            Ok(Ok(Err(e))) => println!("service: episode {episodes} failed: {e:#}"),
-            Ok(Err(e)) => println!("service: episode {episodes} panicked: {e}"),
+            Ok(r) => println!("service: episode {episodes} {}", outcome(r)),
             Err(_) => {
                 episode.abort();
                 println!("service: episode {episodes} did not stop within 10 s: aborted");
@@ -332,6 +325,15 @@ async fn close(
     let _ = session.close().await;
     println!("service: stopped after {episodes} episodes");
     Ok(ServiceEnd { episodes })
+}
+
+/// How a finished episode task went, as the service's line says it.
+fn outcome(r: Result<anyhow::Result<EpisodeReport>, tokio::task::JoinError>) -> String {
+    match r {
+        Ok(Ok(report)) => verdict(&report),
+        Ok(Err(e)) => format!("failed: {e:#}"),
+        Err(e) => format!("panicked: {e}"),
+    }
 }
 
 fn verdict(report: &EpisodeReport) -> String {

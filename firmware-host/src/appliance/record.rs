@@ -98,17 +98,8 @@ impl std::io::Seek for LogSink {
 /// The file and its channels, owned by the writer thread.
 struct LogFile {
     writer: mcap::Writer<LogSink>,
-    episode: u16,
-    perceive: u16,
-    plan: u16,
-    act: u16,
-    robot: u16,
-    events: u16,
-    /// Foxglove's schemas: the camera image, its annotations, the log lines; the belief (JSON).
-    image: u16,
-    annotations: u16,
-    log: u16,
-    belief: u16,
+    /// The file's channel id of each `Ch`.
+    ids: Vec<u16>,
     seq: u32,
     /// The live view (Foxglove WebSocket), which gets every message the file gets.
     live: Option<std::sync::Arc<super::live::LiveView>>,
@@ -120,7 +111,7 @@ impl LogFile {
     /// events and act steps wait for the next).
     fn write(
         &mut self,
-        channel: u16,
+        ch: Ch,
         log_time: u64,
         stamp_ns: u64,
         data: &[u8],
@@ -128,28 +119,11 @@ impl LogFile {
     ) -> anyhow::Result<()> {
         self.seq += 1;
         if let Some(live) = &self.live {
-            let [a, b, c, d, e, f, g, h, i, j] = [
-                self.episode,
-                self.perceive,
-                self.plan,
-                self.act,
-                self.robot,
-                self.events,
-                self.image,
-                self.annotations,
-                self.log,
-                self.belief,
-            ];
-            if let Some(index) = [a, b, c, d, e, f, g, h, i, j]
-                .iter()
-                .position(|&k| k == channel)
-            {
-                live.log(index, data, log_time);
-            }
+            live.log(ch as usize, data, log_time);
         }
         self.writer.write_to_known_channel(
             &MessageHeader {
-                channel_id: channel,
+                channel_id: self.ids[ch as usize],
                 sequence: self.seq,
                 log_time,
                 publish_time: stamp_ns,
@@ -167,24 +141,24 @@ impl LogFile {
         let (channel, data, flush) = match &e.body {
             Body::Event(text) => {
                 let line = viz::log_message(text, e.log_time);
-                self.write(self.log, e.log_time, e.stamp_ns, &line, false)?;
+                self.write(Ch::Log, e.log_time, e.stamp_ns, &line, false)?;
                 (
-                    self.events,
+                    Ch::Events,
                     serde_json::to_vec(&serde_json::json!({ "text": text }))?,
                     false,
                 )
             }
             Body::Viz(v) => {
                 let image = viz::image_message(&v.picture, e.stamp_ns)?;
-                self.write(self.image, e.log_time, e.stamp_ns, &image, false)?;
+                self.write(Ch::Image, e.log_time, e.stamp_ns, &image, false)?;
                 let boxes = viz::annotations_message(v, e.stamp_ns);
-                self.write(self.annotations, e.log_time, e.stamp_ns, &boxes, false)?;
-                (self.belief, serde_json::to_vec(&viz::belief(v))?, false)
+                self.write(Ch::Annotations, e.log_time, e.stamp_ns, &boxes, false)?;
+                (Ch::Belief, serde_json::to_vec(&viz::belief(v))?, false)
             }
-            Body::Perceive(p) => (self.perceive, serde_json::to_vec(p)?, false),
-            Body::Step(s) => (self.plan, serde_json::to_vec(s)?, true),
-            Body::Act(a) => (self.act, serde_json::to_vec(a)?, false),
-            Body::Robot(r) => (self.robot, serde_json::to_vec(r)?, true),
+            Body::Perceive(p) => (Ch::Perceive, serde_json::to_vec(p)?, false),
+            Body::Step(s) => (Ch::Plan, serde_json::to_vec(s)?, true),
+            Body::Act(a) => (Ch::Act, serde_json::to_vec(a)?, false),
+            Body::Robot(r) => (Ch::Robot, serde_json::to_vec(r)?, true),
         };
         self.write(channel, e.log_time, e.stamp_ns, &data, flush)
     }
@@ -224,27 +198,18 @@ impl Recorder {
             let id = writer.add_schema(&c.schema_name, c.schema_encoding, &c.schema)?;
             ids.push(writer.add_channel(id, c.topic, c.message_encoding, &meta)?);
         }
-        let [episode, perceive, plan, act, robot, events, image, annotations, log, belief]: [u16;
-            10] = ids
-            .try_into()
-            .map_err(|_| anyhow::anyhow!("log_channels lists ten channels"))?;
+        anyhow::ensure!(
+            ids.len() == Ch::Belief as usize + 1,
+            "log_channels lists a channel per Ch"
+        );
         let mut file = LogFile {
             writer,
-            episode,
-            perceive,
-            plan,
-            act,
-            robot,
-            events,
-            image,
-            annotations,
-            log,
-            belief,
+            ids,
             seq: 0,
             live,
         };
         let now = clock.now_ns();
-        file.write(file.episode, now, now, &serde_json::to_vec(header)?, true)?;
+        file.write(Ch::Episode, now, now, &serde_json::to_vec(header)?, true)?;
         let (tx, rx) = std::sync::mpsc::channel::<Entry>();
         let failed = std::sync::Arc::new(std::sync::Mutex::new(None));
         let why = failed.clone();
@@ -326,6 +291,22 @@ impl Recorder {
             .join()
             .map_err(|_| anyhow::anyhow!("the episode log's writer panicked"))?
     }
+}
+
+/// The log's channels, in `log_channels` order (also the live view's channel indices).
+#[derive(Clone, Copy)]
+enum Ch {
+    Episode,
+    Perceive,
+    Plan,
+    Act,
+    Robot,
+    Events,
+    /// Foxglove's schemas: the camera image, its annotations, the log lines; then the belief (JSON).
+    Image,
+    Annotations,
+    Log,
+    Belief,
 }
 
 /// One channel of the episode log (and of the live view), with its schema.
