@@ -150,7 +150,10 @@ async fn an_episode_over_zenoh_hands_over_the_target_and_replays_identically() {
 /// descriptors, with PyPI's mcap-protobuf-support.)
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_demo_log_carries_the_foxglove_channels_one_message_per_decision() {
-    use foxglove::messages::{CompressedImage, ImageAnnotations, Log};
+    use foxglove::messages::{
+        CompressedImage, FrameTransforms, ImageAnnotations, Log, PointCloud, PosesInFrame,
+        SceneUpdate,
+    };
     use prost::Message;
     let pictures = log("foxglove-pictures");
     let _ = std::fs::remove_dir_all(&pictures);
@@ -185,10 +188,57 @@ async fn a_demo_log_carries_the_foxglove_channels_one_message_per_decision() {
     let boxes = channel("/camera/annotations", "foxglove.ImageAnnotations");
     let beliefs = channel("/invigorate/belief", "invigorate.Belief");
     let lines = channel("/invigorate/log", "foxglove.Log");
+    let tf = channel("/tf", "foxglove.FrameTransforms");
+    let clouds = channel("/scene/cloud", "foxglove.PointCloud");
+    let objects = channel("/scene/objects", "foxglove.SceneUpdate");
+    let paths = channel("/scene/arm_path", "foxglove.PosesInFrame");
     assert_eq!(
         (images.len(), boxes.len(), beliefs.len()),
         (decisions, decisions, decisions)
     );
+    assert_eq!(
+        (tf.len(), clouds.len(), objects.len()),
+        (decisions, decisions, decisions)
+    );
+    // A path per decision that moves the arm (a pointing question, a grasp).
+    let moved = report
+        .steps
+        .iter()
+        .filter_map(|s| s.output.decision.as_ref())
+        .filter(|d| {
+            matches!(
+                d.action,
+                invigorate_msg::Action::Grasp { .. }
+                    | invigorate_msg::Action::Ask { pointing: true, .. }
+            )
+        })
+        .count();
+    assert!(
+        moved >= 1 && paths.len() <= moved,
+        "{} paths, {moved} moves",
+        paths.len()
+    );
+    for p in &paths {
+        let p = PosesInFrame::decode(p.as_slice()).unwrap();
+        assert!(p.poses.len() > 10 && p.frame_id == "base_link");
+    }
+    for ((t, c), (o, b)) in tf.iter().zip(&clouds).zip(objects.iter().zip(&boxes)) {
+        let t = FrameTransforms::decode(t.as_slice()).unwrap();
+        assert_eq!(
+            t.transforms[0].child_frame_id,
+            "head_camera_rgb_optical_frame"
+        );
+        let c = PointCloud::decode(c.as_slice()).unwrap();
+        assert!(
+            c.data.len() >= 16 * 100 && c.data.len() % 16 == 0,
+            "{}",
+            c.data.len()
+        );
+        // The 3-D panel shows the candidates the image panel does.
+        let o = SceneUpdate::decode(o.as_slice()).unwrap();
+        let a = ImageAnnotations::decode(b.as_slice()).unwrap();
+        assert_eq!(o.entities.len(), a.points.len());
+    }
     // The picture drawn beside the log is the picture in it.
     let png = image::open(pictures.join("step-01.png")).unwrap().to_rgb8();
     for (i, b) in images.iter().zip(&boxes) {
@@ -225,7 +275,10 @@ async fn a_demo_log_carries_the_foxglove_channels_one_message_per_decision() {
 /// messages the log holds, each decoding against its schema.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_foxglove_client_receives_every_channel_of_the_log_live() {
-    use foxglove::messages::{CompressedImage, ImageAnnotations, Log};
+    use foxglove::messages::{
+        CompressedImage, FrameTransforms, ImageAnnotations, Log, PointCloud, PosesInFrame,
+        SceneUpdate,
+    };
     use futures_util::{SinkExt, StreamExt};
     use prost::Message as _;
     use tokio_tungstenite::tungstenite::{client::IntoClientRequest, Message};
@@ -241,7 +294,7 @@ async fn a_foxglove_client_receives_every_channel_of_the_log_live() {
     let (mut ws, _) = tokio_tungstenite::connect_async(request).await.unwrap();
     let mut advertised = vec![];
     let mut capabilities = None;
-    while advertised.len() < 10 {
+    while advertised.len() < 14 {
         let Message::Text(t) = ws.next().await.unwrap().unwrap() else {
             continue;
         };
@@ -315,6 +368,33 @@ async fn a_foxglove_client_receives_every_channel_of_the_log_live() {
             "foxglove.Log" => {
                 Log::decode(payload.as_slice()).unwrap();
             }
+            "foxglove.FrameTransforms" => {
+                assert_eq!(
+                    FrameTransforms::decode(payload.as_slice())
+                        .unwrap()
+                        .transforms
+                        .len(),
+                    1
+                )
+            }
+            "foxglove.PointCloud" => {
+                assert_eq!(
+                    PointCloud::decode(payload.as_slice()).unwrap().point_stride,
+                    16
+                )
+            }
+            "foxglove.SceneUpdate" => {
+                assert!(!SceneUpdate::decode(payload.as_slice())
+                    .unwrap()
+                    .entities
+                    .is_empty())
+            }
+            "foxglove.PosesInFrame" => {
+                assert!(!PosesInFrame::decode(payload.as_slice())
+                    .unwrap()
+                    .poses
+                    .is_empty())
+            }
             name => {
                 assert_eq!(c["encoding"], "json", "{name}");
                 serde_json::from_slice::<serde_json::Value>(payload).unwrap();
@@ -322,8 +402,58 @@ async fn a_foxglove_client_receives_every_channel_of_the_log_live() {
         }
         *live_counts.entry(topic).or_default() += 1;
     }
-    assert_eq!(in_log.len(), 10, "{in_log:?}");
+    assert_eq!(in_log.len(), 14, "{in_log:?}");
     assert_eq!(live_counts, in_log);
+}
+
+/// `monitor --foxglove`: the appliance mirrors its log over Zenoh, and a live view in another
+/// session (the monitor, which the appliance connects to) serves it again. A viewer there gets
+/// every channel written per decision message for message and byte for byte as the log holds it,
+/// and nothing the log does not hold.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_monitor_serves_the_appliances_log_to_a_foxglove_viewer() {
+    use invigorate::appliance::{live::LiveView, live_client::LiveClient};
+    let monitor = listening_peer(17569).await;
+    let live = LiveView::start("127.0.0.1", 0).await.unwrap();
+    let relay = live.relay(&monitor).await.unwrap();
+    let channels = record::log_channels().unwrap().len();
+    let viewer = LiveClient::connect(live.port(), channels).await.unwrap();
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let pictures = log("monitor-live-pictures");
+    std::fs::create_dir_all(&pictures).unwrap();
+    let mut spec = DemoSpec::new(ASKING_SEED, 17568, log("monitor-live")).unwrap();
+    spec.config.zenoh.connect = vec!["tcp/127.0.0.1:17569".into()];
+    spec.png_dir = Some(pictures);
+    let (report, _, _) = demo_episode(spec).await.unwrap();
+    tokio::time::sleep(Duration::from_millis(1000)).await;
+    let mut in_log: std::collections::BTreeMap<String, (usize, usize)> = Default::default();
+    for m in record::messages(&report.log).unwrap() {
+        let e = in_log.entry(m.topic).or_default();
+        e.0 += 1;
+        e.1 += m.data.len();
+    }
+    let got = viewer.received.lock().unwrap().clone();
+    for topic in [
+        "/camera/image",
+        "/camera/annotations",
+        "/invigorate/belief",
+        "/invigorate/plan",
+        "/tf",
+        "/scene/cloud",
+        "/scene/objects",
+        "/scene/arm_path",
+    ] {
+        assert!(in_log.contains_key(topic), "the log has no {topic}");
+        assert_eq!(got.get(topic), in_log.get(topic), "{topic}");
+    }
+    for (topic, (n, _)) in &got {
+        let (logged, _) = in_log[topic];
+        assert!(*n <= logged, "{topic}: {n} relayed, {logged} in the log");
+    }
+    use std::sync::atomic::Ordering::Relaxed;
+    assert_eq!(relay.ignored.load(Relaxed), 0);
+    assert!(relay.relayed.load(Relaxed) >= got.values().map(|v| v.0).sum::<usize>());
+    live.stop();
 }
 
 /// A bridge built from zenoh-bridge-ros1's main branch with `bridge_namespace = "fetch7"`: the same

@@ -100,6 +100,7 @@ impl CameraRun {
             panics: Default::default(),
             print: self.print,
             png_dir: self.png_dir,
+            pictures: false,
             shutdown: self.shutdown,
             networks: self.networks,
             backend: Backend::Camera {

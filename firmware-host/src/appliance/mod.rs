@@ -14,6 +14,7 @@ pub mod camera;
 pub mod camera_run;
 pub mod joints;
 pub mod live;
+pub mod live_client;
 pub mod perception;
 pub mod planning;
 pub mod real_perception;
@@ -22,6 +23,7 @@ pub mod remote;
 pub mod replay;
 pub mod sim_perception;
 pub mod viz;
+pub mod viz3d;
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -180,6 +182,9 @@ pub struct EpisodeSetup {
     pub print: bool,
     /// Where to write an annotated PNG per decision (None: none).
     pub png_dir: Option<PathBuf>,
+    /// Render the simulated table for the log's viewer channels (picture, 3-D) even without PNGs
+    /// or a live view (a camera's frames always have a picture).
+    pub pictures: bool,
     /// Set to true on SIGINT/SIGTERM: the robot is stopped, the episode ends, the log is finished.
     pub shutdown: watch::Receiver<bool>,
     /// The networks boot loaded and warmed up.
@@ -231,6 +236,9 @@ pub(crate) struct Perceived {
     pub stamp_ns: u64,
     pub observation: Observation,
     pub picture: Option<Arc<RgbImage>>,
+    /// The 3-D view of the same frame (cloud, candidates' extents, camera pose), where pictures are
+    /// wanted and the frame had a cloud.
+    pub scene: Option<Arc<viz3d::Scene3d>>,
     /// The perceive side's own time per stage, milliseconds (empty when served elsewhere).
     pub stages: Vec<(&'static str, f64)>,
     /// The perceive task's input, as recorded on `/invigorate/perceive` for replay (the simulated
@@ -343,6 +351,11 @@ pub(crate) async fn camera_perceive_task(
                     .decode(&motion.kin)
                     .and_then(|frame| p.observe(&frame).map(|o| (o, frame)));
                 let ms = p.last_ms;
+                let scene = r
+                    .as_ref()
+                    .ok()
+                    .and_then(|(_, frame)| real_perception::scene3d(frame, &p.last_extents))
+                    .map(Arc::new);
                 (
                     p,
                     r.map(|(observation, frame)| Perceived {
@@ -351,6 +364,7 @@ pub(crate) async fn camera_perceive_task(
                         stamp_ns: frame.valid_from_ns().unwrap_or(frame.stamp_ns),
                         observation,
                         picture: Some(frame.rgb.clone()),
+                        scene,
                         stages: vec![
                             ("decode (sensor_msgs/Image, PointCloud2)", frame.decode_ms),
                             ("detect + track (NanoDet, object pool)", ms[0]),
@@ -406,7 +420,10 @@ pub async fn run_episode(
         &header,
         clock.clone(),
         setup.log_fails_after,
-        setup.live.clone(),
+        record::Mirrors {
+            live: setup.live.clone(),
+            zenoh: Some(session.clone()),
+        },
     )?;
     let say = |text: String| {
         let s = session.clone();
@@ -582,7 +599,7 @@ pub async fn run_episode(
                 clock: clock.clone(),
                 policy,
                 panics: injected,
-                pictures: setup.png_dir.is_some(),
+                pictures: setup.png_dir.is_some() || setup.pictures || setup.live.is_some(),
                 camera_meter: camera_meter.clone(),
                 namespace: cfg.zenoh.bridge_namespace.clone(),
             },
@@ -792,6 +809,7 @@ pub async fn run_episode(
             stamp_ns: stamp,
             observation: obs,
             picture,
+            scene,
             stages,
             input: perceive_input,
             ..
@@ -984,6 +1002,7 @@ pub async fn run_episode(
                         targets: decision.targets.iter().map(|g| (g.goal, g.p)).collect(),
                         action: decision.action.clone(),
                         value: decision.value,
+                        scene: scene.clone(),
                     },
                 );
             }
@@ -1093,6 +1112,12 @@ pub async fn run_episode(
                     commands
                 }
             };
+            if picture.is_some() {
+                let path = viz3d::arm_path(&motion.kin, torso, commands);
+                if !path.is_empty() {
+                    let _ = rec.arm_path(stamp, path);
+                }
+            }
             if let (Some(mut t), Some(probe)) = (timing.take(), &setup.probe) {
                 t.act_ms = Some(act_ms);
                 t.runtime_ms = percept_in.elapsed().as_secs_f64() * 1e3 - t.plan_ms - act_ms;

@@ -59,6 +59,9 @@ pub struct CameraFrame {
     pub cloud_stamp_ns: u64,
     /// Milliseconds it took to decode the image and the cloud.
     pub decode_ms: f64,
+    /// The head camera's optical frame in the base frame when the cloud came (from the head and
+    /// torso joints then; None before any joint state).
+    pub camera_in_base: Option<Isometry3<f64>>,
 }
 
 impl CameraFrame {
@@ -153,6 +156,11 @@ impl RawFrame {
         let t0 = std::time::Instant::now();
         let rgb = super::camera::rgb_from_message(&self.image.to_bytes())
             .map_err(|e| anyhow::anyhow!("image: {e:#}"))?;
+        let camera_in_base = self
+            .cloud
+            .as_ref()
+            .and_then(|c| c.2)
+            .map(|[pan, tilt, torso]| kin.camera_optical_pose(torso, pan, tilt));
         let (cloud_stamp_ns, cloud) = match &self.cloud {
             None => (0, None),
             Some((at, bytes, head)) => {
@@ -169,6 +177,7 @@ impl RawFrame {
             cloud,
             cloud_stamp_ns,
             decode_ms: t0.elapsed().as_secs_f64() * 1e3,
+            camera_in_base,
         })
     }
 }
@@ -262,6 +271,8 @@ pub struct RealPerception {
     descriptions: Vec<String>,
     /// Milliseconds of the last `observe`: detect + track, then relate + ground + grasp points.
     pub last_ms: [f64; 2],
+    /// The last `observe`'s candidates' extents in the base frame (their points above the table).
+    pub last_extents: std::collections::BTreeMap<u32, ([f64; 3], [f64; 3])>,
 }
 
 /// R-Net's `[on, under, none]` rows (`[i * n + j]`) as the planner's relation scores of every pair
@@ -288,6 +299,8 @@ pub fn relation_scores(ids: &[u32], p: &[[f32; 3]]) -> Vec<invigorate_msg::Relat
 #[derive(Clone, Debug, Default)]
 pub struct Fitted {
     pub centroid: Option<[f64; 3]>,
+    /// The axis-aligned box of the object's points above the table (min, max).
+    pub extent: Option<([f64; 3], [f64; 3])>,
     pub grasp: Option<invigorate_msg::GraspPose>,
     pub no_grasp: Option<String>,
 }
@@ -342,9 +355,11 @@ pub fn fit_grasps(c: &PointCloud, boxes: &[[f64; 4]], image: (u32, u32)) -> Vec<
             }
             let n = object.len() as f64;
             let centroid = [0, 1, 2].map(|k| object.iter().map(|p| p[k]).sum::<f64>() / n);
+            let extent = super::viz3d::extent(&object);
             match grasp::plan_grasp(&object, &others, &table, &gripper) {
                 Ok(g) => Fitted {
                     centroid: Some(centroid),
+                    extent,
                     grasp: Some(invigorate_msg::GraspPose {
                         position: g.position,
                         yaw: g.yaw,
@@ -354,12 +369,48 @@ pub fn fit_grasps(c: &PointCloud, boxes: &[[f64; 4]], image: (u32, u32)) -> Vec<
                 },
                 Err(e) => Fitted {
                     centroid: Some(centroid),
+                    extent,
                     grasp: None,
                     no_grasp: Some(e.to_string()),
                 },
             }
         })
         .collect()
+}
+
+/// The frame in 3-D: its cloud (every k-th valid point, at most `viz3d::MAX_POINTS`) coloured from the
+/// image where the cloud is registered to it (grey otherwise), with the candidates' extents. None
+/// without a cloud or the camera's pose.
+pub fn scene3d(
+    f: &CameraFrame,
+    extents: &std::collections::BTreeMap<u32, ([f64; 3], [f64; 3])>,
+) -> Option<super::viz3d::Scene3d> {
+    use super::viz3d;
+    let c = f.cloud.as_deref()?;
+    let size = (f.rgb.width(), f.rgb.height());
+    let organised = registered(c, size).is_some();
+    let valid: Vec<usize> = (0..c.points.len())
+        .filter(|&i| c.points[i].iter().all(|v| v.is_finite()))
+        .collect();
+    let points = viz3d::thin(&valid, viz3d::MAX_POINTS)
+        .into_iter()
+        .map(|i| {
+            let colour = if organised {
+                let (x, y) = (i as u32 % c.width, i as u32 / c.width);
+                let px = (x * size.0 / c.width).min(size.0 - 1);
+                let py = (y * size.1 / c.height).min(size.1 - 1);
+                f.rgb.get_pixel(px, py).0
+            } else {
+                [180, 180, 180]
+            };
+            (c.points[i], colour)
+        })
+        .collect();
+    Some(viz3d::Scene3d {
+        camera_in_base: f.camera_in_base?,
+        points,
+        extents: extents.clone(),
+    })
 }
 
 /// A cloud registered to the image may have a lower resolution: image boxes scale to its pixels.
@@ -402,6 +453,7 @@ impl RealPerception {
             expression,
             descriptions: vec![],
             last_ms: [0.0; 2],
+            last_extents: Default::default(),
         }
     }
 
@@ -561,6 +613,11 @@ impl RealPerception {
                 }
             })
             .collect();
+        self.last_extents = ids
+            .iter()
+            .zip(&fitted)
+            .filter_map(|(id, f)| Some((*id, f.extent?)))
+            .collect();
         self.last_ms = [
             (t1 - t0).as_secs_f64() * 1e3,
             t1.elapsed().as_secs_f64() * 1e3,
@@ -655,6 +712,7 @@ mod tests {
             rgb: Arc::new(RgbImage::new(2, 2)),
             cloud: None,
             cloud_stamp_ns: 40,
+            camera_in_base: None,
         };
         assert_eq!(f.valid_from_ns(), None);
         f.cloud = Some(Arc::new(cloud(2, 2)));

@@ -54,6 +54,8 @@ enum Body {
     Event(String),
     /// A decision for the viewer channels (`viz`), its picture encoded on the writer's thread.
     Viz(Box<super::viz::VizStep>),
+    /// The gripper's planned path (`viz3d::arm_path`).
+    ArmPath(Vec<nalgebra::Isometry3<f64>>),
 }
 
 struct Entry {
@@ -103,6 +105,18 @@ struct LogFile {
     seq: u32,
     /// The live view (Foxglove WebSocket), which gets every message the file gets.
     live: Option<std::sync::Arc<super::live::LiveView>>,
+    /// Per `Ch`: the Zenoh publisher of `keys::log_key(topic)`, if the log is mirrored there.
+    zenoh: Vec<zenoh::pubsub::Publisher<'static>>,
+}
+
+/// Where every message of the log also goes as it is written.
+#[derive(Clone, Default)]
+pub struct Mirrors {
+    /// The live view (Foxglove WebSocket) of this process.
+    pub live: Option<std::sync::Arc<super::live::LiveView>>,
+    /// A Zenoh session: each message on `keys::log_key(topic)`, for a live view elsewhere
+    /// (`invigorate monitor --foxglove`).
+    pub zenoh: Option<zenoh::Session>,
 }
 
 impl LogFile {
@@ -120,6 +134,14 @@ impl LogFile {
         self.seq += 1;
         if let Some(live) = &self.live {
             live.log(ch as usize, data, log_time);
+        }
+        if let Some(p) = self.zenoh.get(ch as usize) {
+            use zenoh::Wait;
+            // A mirror that cannot send loses its copy, never the file's.
+            let _ = p
+                .put(data.to_vec())
+                .attachment(log_time.to_le_bytes().to_vec())
+                .wait();
         }
         self.writer.write_to_known_channel(
             &MessageHeader {
@@ -153,12 +175,26 @@ impl LogFile {
                 self.write(Ch::Image, e.log_time, e.stamp_ns, &image, false)?;
                 let boxes = viz::annotations_message(v, e.stamp_ns);
                 self.write(Ch::Annotations, e.log_time, e.stamp_ns, &boxes, false)?;
+                if let Some(s) = &v.scene {
+                    use super::viz3d;
+                    let tf = viz::encode(&viz3d::transforms(s, e.stamp_ns));
+                    self.write(Ch::Transforms, e.log_time, e.stamp_ns, &tf, false)?;
+                    let cloud = viz::encode(&viz3d::cloud(s, e.stamp_ns));
+                    self.write(Ch::Cloud, e.log_time, e.stamp_ns, &cloud, false)?;
+                    let objects = viz::encode(&viz3d::objects(v, s, e.stamp_ns));
+                    self.write(Ch::Objects, e.log_time, e.stamp_ns, &objects, false)?;
+                }
                 (Ch::Belief, serde_json::to_vec(&viz::belief(v))?, false)
             }
             Body::Perceive(p) => (Ch::Perceive, serde_json::to_vec(p)?, false),
             Body::Step(s) => (Ch::Plan, serde_json::to_vec(s)?, true),
             Body::Act(a) => (Ch::Act, serde_json::to_vec(a)?, false),
             Body::Robot(r) => (Ch::Robot, serde_json::to_vec(r)?, true),
+            Body::ArmPath(poses) => (
+                Ch::ArmPath,
+                viz::encode(&super::viz3d::arm_path_message(poses, e.stamp_ns)),
+                false,
+            ),
         };
         self.write(channel, e.log_time, e.stamp_ns, &data, flush)
     }
@@ -168,17 +204,17 @@ impl Recorder {
     /// A new log with its header written; `clock` (epoch nanoseconds) gives every message its log
     /// time, read when the episode hands the message over.
     pub fn create(path: &Path, header: &EpisodeHeader, clock: Clock) -> anyhow::Result<Self> {
-        Self::create_with(path, header, clock, None, None)
+        Self::create_with(path, header, clock, None, Mirrors::default())
     }
 
     /// As `create`, with writes failing once `fail_after` bytes are in the file (fault tests), and
-    /// every message also going to `live` (the Foxglove WebSocket view), if given.
+    /// every message also going to `mirrors`.
     pub fn create_with(
         path: &Path,
         header: &EpisodeHeader,
         clock: Clock,
         fail_after: Option<u64>,
-        live: Option<std::sync::Arc<super::live::LiveView>>,
+        mirrors: Mirrors,
     ) -> anyhow::Result<Self> {
         if let Some(dir) = path.parent() {
             std::fs::create_dir_all(dir).ok();
@@ -194,19 +230,29 @@ impl Recorder {
             })?;
         let meta = BTreeMap::new();
         let mut ids = vec![];
+        let mut zenoh = vec![];
         for c in log_channels()? {
             let id = writer.add_schema(&c.schema_name, c.schema_encoding, &c.schema)?;
             ids.push(writer.add_channel(id, c.topic, c.message_encoding, &meta)?);
+            if let Some(s) = &mirrors.zenoh {
+                use zenoh::Wait;
+                zenoh.push(
+                    s.declare_publisher(invigorate_transport::keys::log_key(c.topic))
+                        .wait()
+                        .map_err(|e| anyhow::anyhow!("the log's mirror on Zenoh: {e}"))?,
+                );
+            }
         }
         anyhow::ensure!(
-            ids.len() == Ch::Belief as usize + 1,
+            ids.len() == Ch::ArmPath as usize + 1,
             "log_channels lists a channel per Ch"
         );
         let mut file = LogFile {
             writer,
             ids,
             seq: 0,
-            live,
+            live: mirrors.live,
+            zenoh,
         };
         let now = clock.now_ns();
         file.write(Ch::Episode, now, now, &serde_json::to_vec(header)?, true)?;
@@ -281,6 +327,15 @@ impl Recorder {
         self.send(stamp_ns, Body::Viz(Box::new(v)))
     }
 
+    /// The gripper's planned path, for the 3-D panel.
+    pub fn arm_path(
+        &mut self,
+        stamp_ns: u64,
+        poses: Vec<nalgebra::Isometry3<f64>>,
+    ) -> anyhow::Result<()> {
+        self.send(stamp_ns, Body::ArmPath(poses))
+    }
+
     /// Writes what is queued, the summary and the index, and closes the file.
     pub fn finish(mut self) -> anyhow::Result<()> {
         let Recorder { tx, writer, .. } = &mut self;
@@ -307,6 +362,11 @@ enum Ch {
     Annotations,
     Log,
     Belief,
+    /// The 3-D panel's (`viz3d`): the camera's frame, the cloud, the candidates, the arm's path.
+    Transforms,
+    Cloud,
+    Objects,
+    ArmPath,
 }
 
 /// One channel of the episode log (and of the live view), with its schema.
@@ -376,6 +436,15 @@ pub fn log_channels() -> anyhow::Result<Vec<LogChannel>> {
         "invigorate.Belief",
         schemars::schema_for!(super::viz::BeliefMessage),
     )?);
+    for (topic, s) in super::viz3d::schemas() {
+        channels.push(LogChannel {
+            topic,
+            schema_name: s.name,
+            schema_encoding: s.encoding,
+            schema: s.data,
+            message_encoding: "protobuf",
+        });
+    }
     Ok(channels)
 }
 

@@ -95,7 +95,7 @@ pub(crate) async fn perceive_proxy(
                 let Ok(s) = s else { return };
                 match serde_json::from_slice::<Envelope<Observation>>(&s.payload().to_bytes()) {
                     Ok(e) => {
-                        let p = Perceived { step: e.seq, stamp_ns: e.stamp_ns, observation: e.body, picture: None, stages: vec![], input: None };
+                        let p = Perceived { step: e.seq, stamp_ns: e.stamp_ns, observation: e.body, picture: None, scene: None, stages: vec![], input: None };
                         if percepts.send(p).await.is_err() {
                             return;
                         }

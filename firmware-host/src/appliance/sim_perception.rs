@@ -142,12 +142,16 @@ pub(crate) async fn perceive_task(
         };
         let ms = t0.elapsed().as_secs_f64() * 1e3;
         // Rendered only when somebody draws on it (a render per percept is not free).
-        let picture = pictures.then(|| Arc::new(picture(&world, &input.frame.scene)));
+        let (picture, scene) = match pictures.then(|| view(&world, &input.frame.scene)) {
+            Some((p, s)) => (Some(Arc::new(p)), Some(Arc::new(s))),
+            None => (None, None),
+        };
         let out = Perceived {
             step: req.step,
             stamp_ns: input.frame.stamp_ns,
             observation,
             picture,
+            scene,
             stages: vec![("perceive (simulated O-Net, G-Net, R-Net, Q-Net)", ms)],
             input: Some(serde_json::to_value(&input).expect("a frame serialises")),
         };
@@ -160,17 +164,53 @@ pub(crate) async fn perceive_task(
 /// The simulated camera's view: each pixel coloured by the surface it sees, scaled to the camera's
 /// image size.
 pub fn picture(world: &World, scene: &Scene) -> RgbImage {
+    picture_of(world, &world.camera.render(scene))
+}
+
+fn colour_of(index: u16) -> image::Rgb<u8> {
+    if index == u16::MAX {
+        image::Rgb([120, 110, 95])
+    } else {
+        let c = Palette99::pick(index as usize * 7 + 3).to_rgba();
+        image::Rgb([c.0, c.1, c.2])
+    }
+}
+
+fn picture_of(world: &World, r: &invigorate_sim::camera::Render) -> RgbImage {
     let cam = world.camera.config();
-    let r = world.camera.render(scene);
     RgbImage::from_fn(cam.width, cam.height, |x, y| {
         let px = (x as usize * r.width / cam.width as usize).min(r.width - 1);
         let py = (y as usize * r.height / cam.height as usize).min(r.height - 1);
-        let id = r.ids[py * r.width + px];
-        if id == u16::MAX {
-            image::Rgb([120, 110, 95])
-        } else {
-            let c = Palette99::pick(id as usize * 7 + 3).to_rgba();
-            image::Rgb([c.0, c.1, c.2])
-        }
+        colour_of(r.ids[py * r.width + px])
     })
+}
+
+/// The picture and its 3-D side from one render: each object's points (the simulated camera sees
+/// no table) in the picture's colours, their extents by object id, the camera's optical frame.
+pub fn view(world: &World, scene: &Scene) -> (RgbImage, super::viz3d::Scene3d) {
+    use super::viz3d;
+    let r = world.camera.render(scene);
+    let mut points = vec![];
+    let mut extents = std::collections::BTreeMap::new();
+    for (k, o) in scene.objects.iter().enumerate() {
+        let cloud = world.camera.point_cloud(&r, k);
+        let c = colour_of(k as u16).0;
+        let as_f64: Vec<[f64; 3]> = cloud.iter().map(|p| p.map(f64::from)).collect();
+        if let Some(e) = viz3d::extent(&as_f64) {
+            extents.insert(o.id, e);
+        }
+        points.extend(cloud.into_iter().map(|p| (p, c)));
+    }
+    let [x, y, z] = world.camera.optical_axes();
+    let rotation = nalgebra::Rotation3::from_basis_unchecked(&[x.into(), y.into(), z.into()]);
+    let camera_in_base = nalgebra::Isometry3::from_parts(
+        world.camera.config().position.into(),
+        nalgebra::UnitQuaternion::from_rotation_matrix(&rotation),
+    );
+    let scene3d = viz3d::Scene3d {
+        camera_in_base,
+        points: viz3d::thin(&points, viz3d::MAX_POINTS),
+        extents,
+    };
+    (picture_of(world, &r), scene3d)
 }

@@ -2,7 +2,8 @@
 //! JSON channels that replay reads: the head camera image each decision was made on
 //! (`foxglove.CompressedImage`), the candidates drawn on it (`foxglove.ImageAnnotations`: boxes,
 //! track ids, captions, the target belief, the pointed or grasped object highlighted), every event
-//! line as `foxglove.Log`, and the target belief with the decision's value as plottable JSON.
+//! line as `foxglove.Log`, and the target belief with the decision's value as plottable JSON. The
+//! 3-D panel's channels are `viz3d`'s.
 
 use std::sync::Arc;
 
@@ -33,6 +34,8 @@ pub struct VizStep {
     pub targets: Vec<(Goal, f64)>,
     pub action: Action,
     pub value: f64,
+    /// The cloud, the candidates' extents and the camera's pose, where the frame had a cloud.
+    pub scene: Option<Arc<super::viz3d::Scene3d>>,
 }
 
 /// The belief channel's message: a flat shape a Plot panel can address
@@ -61,7 +64,7 @@ pub struct ChannelSchema {
     pub data: Vec<u8>,
 }
 
-fn protobuf_schema<T: Encode>() -> ChannelSchema {
+pub(crate) fn protobuf_schema<T: Encode>() -> ChannelSchema {
     let s = T::get_schema().expect("foxglove's messages carry their schemas");
     ChannelSchema {
         name: s.name,
@@ -83,7 +86,7 @@ pub fn timestamp(ns: u64) -> Timestamp {
     Timestamp::new((ns / 1_000_000_000) as u32, (ns % 1_000_000_000) as u32)
 }
 
-fn encode<T: Encode>(m: &T) -> Vec<u8> {
+pub(crate) fn encode<T: Encode>(m: &T) -> Vec<u8> {
     let mut buf = Vec::with_capacity(m.encoded_len().unwrap_or(256));
     m.encode(&mut buf)
         .expect("a Vec grows to whatever the message needs");
@@ -107,7 +110,7 @@ pub fn image_message(picture: &RgbImage, stamp_ns: u64) -> anyhow::Result<Vec<u8
     }))
 }
 
-const GREY: Color = Color {
+pub(crate) const GREY: Color = Color {
     r: 0.85,
     g: 0.85,
     b: 0.85,
@@ -119,7 +122,7 @@ const ORANGE: Color = Color {
     b: 0.0,
     a: 1.0,
 };
-const GREEN: Color = Color {
+pub(crate) const GREEN: Color = Color {
     r: 0.1,
     g: 0.85,
     b: 0.2,
@@ -134,7 +137,7 @@ const SHADE: Color = Color {
 
 /// The object the action concerns, if any, and the colour it is drawn in (orange: asked about,
 /// green: grasped).
-fn acted_on(action: &Action) -> Option<(u32, Color)> {
+pub(crate) fn acted_on(action: &Action) -> Option<(u32, Color)> {
     match action {
         Action::Ask { object, .. } => Some((*object, ORANGE)),
         Action::Grasp { object, .. } => Some((*object, GREEN)),
@@ -296,6 +299,7 @@ mod tests {
                 pointing: true,
             },
             value: -1.5,
+            scene: None,
         }
     }
 

@@ -9,11 +9,18 @@
 //! `--simulated`: demo episodes on generated tables and the simulated networks instead. Prints median
 //! and p99 per task, each task's share of the total, and the process's peak memory. Waiting (for a
 //! frame newer than the last motion, for the robot, for an answer) is not in any task's figure.
+//!
+//! `--live`: the same frames three times in this process, without the live view (Foxglove
+//! WebSocket), with it served and no client, and with a client subscribed to every channel, and
+//! what each costs the control loop against the first.
 
 use std::path::PathBuf;
 use std::sync::Arc;
 
 use invigorate::appliance::camera_run::CameraRun;
+use invigorate::appliance::live::LiveView;
+use invigorate::appliance::live_client::LiveClient;
+use invigorate::appliance::record;
 use invigorate::appliance::{ApplianceConfig, StepTiming};
 use invigorate::standin::photo_robot::spawn_photo_robot;
 use invigorate::standin::sim_episode::{demo_episode, DemoSpec};
@@ -46,6 +53,12 @@ pub struct LatencyArgs {
     /// Where the episodes' logs go (each episode overwrites the last).
     #[arg(long, default_value = "out/latency/episode.mcap")]
     log: PathBuf,
+    /// Also time the frames with the live view served, without and with a client watching.
+    #[arg(long)]
+    live: bool,
+    /// The live view's port for --live (0: any free one).
+    #[arg(long, default_value_t = 0)]
+    live_port: u16,
 }
 
 fn percentile(v: &[f64], q: f64) -> f64 {
@@ -56,6 +69,42 @@ fn percentile(v: &[f64], q: f64) -> f64 {
 
 pub async fn run(a: LatencyArgs) -> anyhow::Result<()> {
     anyhow::ensure!(a.frames >= 1, "--frames: at least 1");
+    let (steps, episodes, source) = collect(&a, None).await?;
+    report(&a, episodes, &steps);
+    println!("frames: {source}.");
+    if !a.live {
+        return Ok(());
+    }
+    let live = LiveView::start("127.0.0.1", a.live_port).await?;
+    let (served, _, _) = collect(&a, Some(live.clone())).await?;
+    let client = LiveClient::connect(live.port(), record::log_channels()?.len()).await?;
+    let (watched, _, _) = collect(&a, Some(live.clone())).await?;
+    // The last messages are on their way when the episode ends.
+    tokio::time::sleep(std::time::Duration::from_millis(500)).await;
+    let received = client.received.lock().expect("client counts lock").clone();
+    live.stop();
+    compare(&[
+        ("no live view", &steps),
+        ("live view served, no client", &served),
+        ("live view, one client on every channel", &watched),
+    ]);
+    let (n, bytes) = received
+        .values()
+        .fold((0, 0), |(n, b), v| (n + v.0, b + v.1));
+    println!(
+        "\nthe client received {n} messages ({:.1} MB) on {} channels while its frames ran",
+        bytes as f64 / 1e6,
+        received.len()
+    );
+    Ok(())
+}
+
+/// Runs episodes until `a.frames` planning steps are timed: the steps, the episodes, what the
+/// frames were.
+async fn collect(
+    a: &LatencyArgs,
+    live: Option<Arc<LiveView>>,
+) -> anyhow::Result<(Vec<StepTiming>, usize, String)> {
     let (tx, mut rx) = mpsc::unbounded_channel::<StepTiming>();
     let mut steps = vec![];
     let mut episodes = 0usize;
@@ -63,6 +112,9 @@ pub async fn run(a: LatencyArgs) -> anyhow::Result<()> {
         while steps.len() < a.frames {
             let mut spec = DemoSpec::new(a.seed + episodes as u64, a.port, a.log.clone())?;
             spec.probe = Some(tx.clone());
+            // With --live the table is rendered for the viewer channels in every run, the first too.
+            spec.pictures = a.live;
+            spec.live = live.clone();
             demo_episode(spec).await?;
             episodes += 1;
             while let Ok(t) = rx.try_recv() {
@@ -98,6 +150,7 @@ pub async fn run(a: LatencyArgs) -> anyhow::Result<()> {
             run.seed = a.seed + episodes as u64;
             run.grounding = grounding.clone();
             run.probe = Some(tx.clone());
+            run.live = live.clone();
             let report = run.run(session.clone()).await;
             let _ = stop.send(true);
             let _ = task.await;
@@ -132,9 +185,35 @@ pub async fn run(a: LatencyArgs) -> anyhow::Result<()> {
         )
     };
     steps.truncate(a.frames);
-    report(&a, episodes, &steps);
-    println!("frames: {source}.");
-    Ok(())
+    Ok((steps, episodes, source))
+}
+
+fn median_of(steps: &[StepTiming], f: impl Fn(&StepTiming) -> f64) -> (f64, f64) {
+    let v: Vec<f64> = steps.iter().map(f).collect();
+    (percentile(&v, 0.5), percentile(&v, 0.99))
+}
+
+fn total_ms(s: &StepTiming) -> f64 {
+    s.perceive.iter().map(|p| p.1).sum::<f64>() + s.plan_ms + s.act_ms.unwrap_or(0.0) + s.runtime_ms
+}
+
+/// The control loop's own time (the runtime row) and the whole frame in -> action out per run,
+/// against the first run.
+fn compare(runs: &[(&str, &Vec<StepTiming>)]) {
+    let (base_rt, _) = median_of(runs[0].1, |s| s.runtime_ms);
+    let (base_total, _) = median_of(runs[0].1, total_ms);
+    println!("\nwhat the live view costs, same frames, same process (milliseconds):\n");
+    println!("| run | control loop (runtime) median | p99 | vs first | frame in -> action out median | p99 | vs first |");
+    println!("|---|---:|---:|---:|---:|---:|---:|");
+    for (name, steps) in runs {
+        let (rt, rt99) = median_of(steps, |s| s.runtime_ms);
+        let (t, t99) = median_of(steps, total_ms);
+        println!(
+            "| {name} | {rt:.3} | {rt99:.3} | {:+.3} | {t:.2} | {t99:.2} | {:.3}x |",
+            rt - base_rt,
+            t / base_total
+        );
+    }
 }
 
 /// The photos and an expression for each (its split's grounding.json, else "the cup").

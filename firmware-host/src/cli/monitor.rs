@@ -1,4 +1,6 @@
 //! `invigorate monitor`: the appliance's monitoring stream (belief, decisions, questions, health), live.
+//! With `--foxglove PORT` it also serves the appliance's episode log, mirrored over Zenoh, as a
+//! Foxglove live view (every channel of the log, read-only), for a viewer on this machine.
 
 use invigorate_msg::MonitorEvent;
 use invigorate_transport::{keys, ZenohSettings};
@@ -11,6 +13,12 @@ pub struct MonitorArgs {
     /// Stop after this many messages (0: run until interrupted).
     #[arg(long, default_value_t = 0)]
     count: usize,
+    /// Serve the episode's log channels as a Foxglove live view on this port.
+    #[arg(long)]
+    foxglove: Option<u16>,
+    /// The address the live view listens on.
+    #[arg(long, default_value = "127.0.0.1")]
+    foxglove_host: String,
 }
 
 /// What the monitor shows: the latest of each stream.
@@ -95,6 +103,20 @@ pub async fn run_monitor(a: MonitorArgs) -> anyhow::Result<()> {
     use std::io::IsTerminal;
     let session = ZenohSettings::peer_connecting_to(&a.connect).open().await?;
     let mut feed = invigorate::monitor_feed::MonitorFeed::open(session.clone()).await?;
+    let relayed = match a.foxglove {
+        Some(port) => {
+            let live = invigorate::appliance::live::LiveView::start(&a.foxglove_host, port).await?;
+            let relay = live.relay(&session).await?;
+            eprintln!(
+                "live view (Foxglove WebSocket) of {}/** on ws://{}:{}",
+                keys::LOG_PREFIX,
+                a.foxglove_host,
+                live.port()
+            );
+            Some((live, relay))
+        }
+        None => None,
+    };
     eprintln!(
         "monitoring {}/** on {} (Ctrl-C to stop; an episode already running is shown from its start)",
         keys::MONITOR_PREFIX,
@@ -130,6 +152,15 @@ pub async fn run_monitor(a: MonitorArgs) -> anyhow::Result<()> {
         }
     }
     drop(feed);
+    if let Some((live, relay)) = relayed {
+        use std::sync::atomic::Ordering::Relaxed;
+        eprintln!(
+            "live view: {} messages served, {} left out (no such channel here)",
+            relay.relayed.load(Relaxed),
+            relay.ignored.load(Relaxed)
+        );
+        live.stop();
+    }
     let _ = session.close().await;
     Ok(())
 }

@@ -28,6 +28,8 @@ pub struct DemoSpec {
     pub panics: crate::appliance::InjectedPanics,
     pub print: bool,
     pub png_dir: Option<PathBuf>,
+    /// See `EpisodeSetup::pictures`.
+    pub pictures: bool,
     /// Answers come from standard input instead of the simulated person.
     pub interactive: bool,
     pub shutdown: Option<tokio::sync::watch::Receiver<bool>>,
@@ -69,6 +71,7 @@ impl DemoSpec {
             panics: Default::default(),
             print: false,
             png_dir: None,
+            pictures: false,
             interactive: false,
             shutdown: None,
             networks: vec![],
@@ -142,6 +145,7 @@ pub async fn demo_episode(
         panics,
         print,
         png_dir,
+        pictures,
         interactive,
         shutdown,
         networks,
@@ -190,6 +194,7 @@ pub async fn demo_episode(
         panics,
         print,
         png_dir,
+        pictures,
         shutdown: shutdown.unwrap_or_else(|| tokio::sync::watch::channel(false).1),
         networks,
         backend: crate::appliance::Backend::Simulated { world },

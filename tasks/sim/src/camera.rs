@@ -54,6 +54,12 @@ impl Camera {
         &self.cfg
     }
 
+    /// The optical frame's axes in the base frame: x right, y down, z along the optical axis (the
+    /// columns of its rotation; its origin is `config().position`).
+    pub fn optical_axes(&self) -> [[f64; 3]; 3] {
+        [self.right, self.down, self.forward]
+    }
+
     /// Pixel (u, v) and depth of a base-frame point; None behind the camera.
     pub fn project(&self, p: [f64; 3]) -> Option<(f64, f64, f64)> {
         let c = self.cfg.position;

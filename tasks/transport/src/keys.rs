@@ -100,6 +100,23 @@ pub const REQUEST: &str = "invigorate/request";
 
 /// The appliance's own streams (JSON payloads).
 pub const MONITOR_PREFIX: &str = "invigorate/monitor";
+
+/// Every message of the running episode's log, as written: `invigorate/log/<topic>` (the topic's
+/// leading '/' dropped: `invigorate/log/camera/image`), the log time (u64, little-endian epoch
+/// nanoseconds) as the attachment. `invigorate monitor --foxglove` serves them again.
+pub const LOG_PREFIX: &str = "invigorate/log";
+
+/// The key a log topic ("/camera/image") goes out on.
+pub fn log_key(topic: &str) -> String {
+    format!("{LOG_PREFIX}/{}", topic.trim_start_matches('/'))
+}
+
+/// The log topic of a key under `LOG_PREFIX`, or None.
+pub fn log_topic(key: &str) -> Option<String> {
+    key.strip_prefix(LOG_PREFIX)?
+        .strip_prefix('/')
+        .map(|t| format!("/{t}"))
+}
 pub fn monitor(kind: &str) -> String {
     format!("{MONITOR_PREFIX}/{kind}")
 }
