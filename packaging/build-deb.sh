@@ -5,9 +5,15 @@
 # ziglang and cargo-zigbuild from PyPI, into a virtual environment under target/.
 #
 #   packaging/build-deb.sh [OUT_DIR]      # default target/deb; the last line printed is the .deb
+#   packaging/build-deb.sh --tools-only   # only install ziglang and cargo-zigbuild (CI fetches early)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
+tools_only=false
+if [ "${1:-}" = --tools-only ]; then
+  tools_only=true
+  shift
+fi
 out="${1:-target/deb}"
 ziglang=0.17.0
 zigbuild=0.24.0
@@ -21,6 +27,9 @@ if [ "$have" != "cargo-zigbuild $zigbuild" ]; then
   "$venv/bin/pip" install --quiet "ziglang==$ziglang" "cargo-zigbuild==$zigbuild"
 fi
 export PATH="$PWD/$venv/bin:$PATH"
+if $tools_only; then
+  exit 0
+fi
 cargo zigbuild --release --locked -p invigorate --target "$target.$glibc"
 bin="${CARGO_TARGET_DIR:-target}/$target/release/invigorate"
 

@@ -6,7 +6,7 @@ mod cli;
 
 use cli::{
     bench, demo, detect, grasp, ground, latency, monitor, motion, obs_model, plan, relate, replay,
-    run, serve, service, sim_robot, train, weights,
+    run, serve, service, sim_robot, soak, train, weights,
 };
 
 #[derive(Parser)]
@@ -40,6 +40,9 @@ enum Cmd {
     Monitor(monitor::MonitorArgs),
     /// Latency of the task graph: camera frame in -> action out, per task, and peak memory.
     Latency(latency::LatencyArgs),
+    /// A long run on the real photos (camera at 30 Hz, real networks): memory over time and its
+    /// slope, latency first half against second.
+    Soak(soak::SoakArgs),
     /// Re-run the planning task on a recorded episode and check every decision is identical.
     Replay(replay::ReplayArgs),
     /// One planning step: belief update from a percept and/or answer, then the next action (JSON in, JSON out).
@@ -91,6 +94,7 @@ fn main() {
         Cmd::Monitor(a) => runtime().block_on(monitor::run_monitor(a)),
         Cmd::Replay(a) => replay::run_replay(a),
         Cmd::Latency(a) => runtime().block_on(latency::run(a)),
+        Cmd::Soak(a) => runtime().block_on(soak::run(a)),
         Cmd::Weights(c) => weights::run(c),
         Cmd::Detect(c) => detect::run(c),
         Cmd::Plan(a) => plan::run(a),

@@ -423,6 +423,13 @@ pub async fn run_episode(
         record::Mirrors {
             live: setup.live.clone(),
             zenoh: Some(session.clone()),
+            // The arm's path is drawn where the viewer channels are written: every camera frame
+            // has a picture; the simulated table's is rendered on request.
+            arm: (matches!(setup.backend, Backend::Camera { .. })
+                || setup.png_dir.is_some()
+                || setup.pictures
+                || setup.live.is_some())
+            .then(|| setup.motion.clone()),
         },
     )?;
     let say = |text: String| {
@@ -1112,12 +1119,6 @@ pub async fn run_episode(
                     commands
                 }
             };
-            if picture.is_some() {
-                let path = viz3d::arm_path(&motion.kin, torso, commands);
-                if !path.is_empty() {
-                    let _ = rec.arm_path(stamp, path);
-                }
-            }
             if let (Some(mut t), Some(probe)) = (timing.take(), &setup.probe) {
                 t.act_ms = Some(act_ms);
                 t.runtime_ms = percept_in.elapsed().as_secs_f64() * 1e3 - t.plan_ms - act_ms;

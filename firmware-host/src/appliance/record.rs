@@ -54,8 +54,6 @@ enum Body {
     Event(String),
     /// A decision for the viewer channels (`viz`), its picture encoded on the writer's thread.
     Viz(Box<super::viz::VizStep>),
-    /// The gripper's planned path (`viz3d::arm_path`).
-    ArmPath(Vec<nalgebra::Isometry3<f64>>),
 }
 
 struct Entry {
@@ -107,6 +105,8 @@ struct LogFile {
     live: Option<std::sync::Arc<super::live::LiveView>>,
     /// Per `Ch`: the Zenoh publisher of `keys::log_key(topic)`, if the log is mirrored there.
     zenoh: Vec<zenoh::pubsub::Publisher<'static>>,
+    /// The robot's kinematics, to draw each act's planned arm path (None: no path is drawn).
+    arm: Option<std::sync::Arc<invigorate_motion::MotionPlanner>>,
 }
 
 /// Where every message of the log also goes as it is written.
@@ -117,6 +117,9 @@ pub struct Mirrors {
     /// A Zenoh session: each message on `keys::log_key(topic)`, for a live view elsewhere
     /// (`invigorate monitor --foxglove`).
     pub zenoh: Option<zenoh::Session>,
+    /// The robot's kinematics: each act step's planned arm trajectories also go out as the
+    /// gripper's path (`/scene/arm_path`), computed on the writer's thread.
+    pub arm: Option<std::sync::Arc<invigorate_motion::MotionPlanner>>,
 }
 
 impl LogFile {
@@ -188,13 +191,22 @@ impl LogFile {
             }
             Body::Perceive(p) => (Ch::Perceive, serde_json::to_vec(p)?, false),
             Body::Step(s) => (Ch::Plan, serde_json::to_vec(s)?, true),
-            Body::Act(a) => (Ch::Act, serde_json::to_vec(a)?, false),
+            Body::Act(a) => {
+                if let Some(m) = &self.arm {
+                    let commands = match &a.output {
+                        super::act::ActPlan::Ask { gesture, .. } => gesture.as_slice(),
+                        super::act::ActPlan::Grasp { commands, .. } => commands.as_slice(),
+                        _ => &[],
+                    };
+                    let path = super::viz3d::arm_path(&m.kin, a.input.torso, commands);
+                    if !path.is_empty() {
+                        let poses = viz::encode(&super::viz3d::arm_path_message(&path, e.stamp_ns));
+                        self.write(Ch::ArmPath, e.log_time, e.stamp_ns, &poses, false)?;
+                    }
+                }
+                (Ch::Act, serde_json::to_vec(a)?, false)
+            }
             Body::Robot(r) => (Ch::Robot, serde_json::to_vec(r)?, true),
-            Body::ArmPath(poses) => (
-                Ch::ArmPath,
-                viz::encode(&super::viz3d::arm_path_message(poses, e.stamp_ns)),
-                false,
-            ),
         };
         self.write(channel, e.log_time, e.stamp_ns, &data, flush)
     }
@@ -253,6 +265,7 @@ impl Recorder {
             seq: 0,
             live: mirrors.live,
             zenoh,
+            arm: mirrors.arm,
         };
         let now = clock.now_ns();
         file.write(Ch::Episode, now, now, &serde_json::to_vec(header)?, true)?;
@@ -325,15 +338,6 @@ impl Recorder {
     /// A decision on the viewer channels: the picture (JPEG), the candidates drawn on it, the belief.
     pub fn viz(&mut self, stamp_ns: u64, v: super::viz::VizStep) -> anyhow::Result<()> {
         self.send(stamp_ns, Body::Viz(Box::new(v)))
-    }
-
-    /// The gripper's planned path, for the 3-D panel.
-    pub fn arm_path(
-        &mut self,
-        stamp_ns: u64,
-        poses: Vec<nalgebra::Isometry3<f64>>,
-    ) -> anyhow::Result<()> {
-        self.send(stamp_ns, Body::ArmPath(poses))
     }
 
     /// Writes what is queued, the summary and the index, and closes the file.

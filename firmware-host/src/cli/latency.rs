@@ -13,6 +13,9 @@
 //! `--live`: the same frames three times in this process, without the live view (Foxglove
 //! WebSocket), with it served and no client, and with a client subscribed to every channel, and
 //! what each costs the control loop against the first.
+//!
+//! `--monitors N`: the same frames four times, alternating without and with N monitors that keep
+//! joining and leaving the appliance (`standin::crowd`), and the decision latency of each run.
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -59,6 +62,9 @@ pub struct LatencyArgs {
     /// The live view's port for --live (0: any free one).
     #[arg(long, default_value_t = 0)]
     live_port: u16,
+    /// Also time the frames with this many monitors joining and leaving.
+    #[arg(long, default_value_t = 0)]
+    monitors: usize,
 }
 
 fn percentile(v: &[f64], q: f64) -> f64 {
@@ -72,6 +78,35 @@ pub async fn run(a: LatencyArgs) -> anyhow::Result<()> {
     let (steps, episodes, source) = collect(&a, None).await?;
     report(&a, episodes, &steps);
     println!("frames: {source}.");
+    if a.monitors > 0 {
+        let endpoint = format!("tcp/127.0.0.1:{}", a.port);
+        let mut runs = vec![("no monitors".to_string(), steps.clone())];
+        let mut joined = (0, 0);
+        for round in 0..2 {
+            if round > 0 {
+                runs.push(("no monitors (again)".into(), collect(&a, None).await?.0));
+            }
+            let crowd = invigorate::standin::crowd::Crowd::start(a.monitors, &endpoint);
+            let loaded = collect(&a, None).await?.0;
+            let (j, e) = crowd.stop().await;
+            joined = (joined.0 + j, joined.1 + e);
+            runs.push((
+                format!(
+                    "{} monitors joining and leaving{}",
+                    a.monitors,
+                    if round > 0 { " (again)" } else { "" }
+                ),
+                loaded,
+            ));
+        }
+        let named: Vec<(&str, &Vec<StepTiming>)> =
+            runs.iter().map(|(n, s)| (n.as_str(), s)).collect();
+        compare(&named);
+        println!(
+            "\nthe monitors joined {} times and received {} monitoring events",
+            joined.0, joined.1
+        );
+    }
     if !a.live {
         return Ok(());
     }
@@ -201,23 +236,24 @@ fn total_ms(s: &StepTiming) -> f64 {
 /// against the first run.
 fn compare(runs: &[(&str, &Vec<StepTiming>)]) {
     let (base_rt, _) = median_of(runs[0].1, |s| s.runtime_ms);
-    let (base_total, _) = median_of(runs[0].1, total_ms);
-    println!("\nwhat the live view costs, same frames, same process (milliseconds):\n");
-    println!("| run | control loop (runtime) median | p99 | vs first | frame in -> action out median | p99 | vs first |");
-    println!("|---|---:|---:|---:|---:|---:|---:|");
+    let (base_total, base_p99) = median_of(runs[0].1, total_ms);
+    println!("\nsame frames, same process, one run after the other (milliseconds):\n");
+    println!("| run | control loop (runtime) median | p99 | median vs first | frame in -> action out median | p99 | median vs first | p99 vs first |");
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|");
     for (name, steps) in runs {
         let (rt, rt99) = median_of(steps, |s| s.runtime_ms);
         let (t, t99) = median_of(steps, total_ms);
         println!(
-            "| {name} | {rt:.3} | {rt99:.3} | {:+.3} | {t:.2} | {t99:.2} | {:.3}x |",
+            "| {name} | {rt:.3} | {rt99:.3} | {:+.3} | {t:.2} | {t99:.2} | {:.3}x | {:.3}x |",
             rt - base_rt,
-            t / base_total
+            t / base_total,
+            t99 / base_p99
         );
     }
 }
 
 /// The photos and an expression for each (its split's grounding.json, else "the cup").
-fn photos_with_expressions(
+pub(crate) fn photos_with_expressions(
     root: &std::path::Path,
 ) -> anyhow::Result<Vec<(image::RgbImage, String)>> {
     let mut said = std::collections::BTreeMap::<std::path::PathBuf, String>::new();

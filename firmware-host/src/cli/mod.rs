@@ -17,6 +17,7 @@ pub mod run;
 pub mod serve;
 pub mod service;
 pub mod sim_robot;
+pub mod soak;
 pub mod train;
 pub mod weights;
 

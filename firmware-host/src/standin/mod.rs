@@ -6,6 +6,7 @@
 //! - `photo_robot`: one photo streamed as the head camera, every motion accepted (`run --photo`).
 //! - `sim_episode`: one appliance episode against the simulated robot in this process (the demo).
 
+pub mod crowd;
 pub mod photo_robot;
 pub mod sim_episode;
 pub mod sim_robot;
