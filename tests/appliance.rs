@@ -1300,9 +1300,9 @@ async fn a_monitor_started_before_the_appliance_shows_the_whole_episode() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_log_that_cannot_be_written_stops_the_robot_with_the_error() {
     let mut spec = DemoSpec::new(ASKING_SEED, 17539, log("disk-full")).unwrap();
-    // The header (49 kB, the observation model) and the channels' schemas (26 kB) fit; the first
+    // The header (49 kB, the observation model) and the channels' schemas (44 kB) fit; the first
     // percept and planning step do not.
-    spec.log_fails_after = Some(90_000);
+    spec.log_fails_after = Some(100_000);
     let (report, outcome, _) = demo_episode(spec).await.unwrap();
     let EpisodeEnd::SafeStop(why) = &report.end else {
         panic!("{:?}", report.end)

@@ -426,29 +426,20 @@ pub fn log_channels() -> anyhow::Result<Vec<LogChannel>> {
             }),
         )?,
     ];
-    for (topic, s) in super::viz::schemas() {
-        channels.push(LogChannel {
-            topic,
-            schema_name: s.name,
-            schema_encoding: s.encoding,
-            schema: s.data,
-            message_encoding: "protobuf",
-        });
-    }
+    let protobuf = |(topic, s): (&'static str, super::viz::ChannelSchema)| LogChannel {
+        topic,
+        schema_name: s.name,
+        schema_encoding: s.encoding,
+        schema: s.data,
+        message_encoding: "protobuf",
+    };
+    channels.extend(super::viz::schemas().into_iter().map(protobuf));
     channels.push(json(
         super::viz::BELIEF,
         "invigorate.Belief",
         schemars::schema_for!(super::viz::BeliefMessage),
     )?);
-    for (topic, s) in super::viz3d::schemas() {
-        channels.push(LogChannel {
-            topic,
-            schema_name: s.name,
-            schema_encoding: s.encoding,
-            schema: s.data,
-            message_encoding: "protobuf",
-        });
-    }
+    channels.extend(super::viz3d::schemas().into_iter().map(protobuf));
     Ok(channels)
 }
 

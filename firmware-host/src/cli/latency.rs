@@ -38,16 +38,9 @@ pub struct LatencyArgs {
     seed: u64,
     #[arg(long, default_value_t = 7490)]
     port: u16,
-    /// The real photos the photo robot streams as the head camera.
-    #[arg(long, default_value = "../shared/data/real-scenes")]
-    photos: PathBuf,
-    #[arg(long, default_value = "weights/nanodet-coco.safetensors")]
-    weights: PathBuf,
-    /// G-Net's weights and word vectors; --no-gnet times the lexical stand-in instead.
-    #[arg(long, default_value = "weights/gnet.safetensors")]
-    gnet: PathBuf,
-    #[arg(long, default_value = "weights/glove-6b-50d-top.safetensors")]
-    words: PathBuf,
+    #[command(flatten)]
+    photo: PhotoArgs,
+    /// The lexical stand-in grounds instead of G-Net.
     #[arg(long)]
     no_gnet: bool,
     /// Demo episodes on generated tables and the simulated networks instead of the photos.
@@ -65,6 +58,47 @@ pub struct LatencyArgs {
     /// Also time the frames with this many monitors joining and leaving.
     #[arg(long, default_value_t = 0)]
     monitors: usize,
+}
+
+/// The real photos the photo robot streams as the head camera, and the networks that see them
+/// (`latency`, `soak`).
+#[derive(clap::Args)]
+pub struct PhotoArgs {
+    #[arg(long, default_value = "../shared/data/real-scenes")]
+    pub photos: PathBuf,
+    #[arg(long, default_value = "weights/nanodet-coco.safetensors")]
+    pub weights: PathBuf,
+    /// G-Net's weights and word vectors.
+    #[arg(long, default_value = "weights/gnet.safetensors")]
+    pub gnet: PathBuf,
+    #[arg(long, default_value = "weights/glove-6b-50d-top.safetensors")]
+    pub words: PathBuf,
+}
+
+impl PhotoArgs {
+    pub fn detector(&self) -> anyhow::Result<Arc<invigorate_vision::nanodet::Detector>> {
+        Ok(Arc::new(invigorate_vision::nanodet::Detector::load(
+            &self.weights,
+        )?))
+    }
+
+    pub fn grounding(&self) -> anyhow::Result<Arc<invigorate_gnet::Grounding>> {
+        Ok(Arc::new(invigorate_gnet::Grounding::new(
+            invigorate_gnet::GNet::load(&self.gnet)?,
+            invigorate_gnet::WordVectors::load(&self.words)?,
+        )))
+    }
+
+    /// Every labelled photo with its first expression; none is an error naming the folder.
+    pub fn photos(&self) -> anyhow::Result<Vec<(image::RgbImage, String)>> {
+        let photos = photos_with_expressions(&self.photos)?;
+        anyhow::ensure!(
+            !photos.is_empty(),
+            "no photos under {}",
+            self.photos.display()
+        );
+        Ok(photos)
+    }
 }
 
 fn percentile(v: &[f64], q: f64) -> f64 {
@@ -159,17 +193,13 @@ async fn collect(
         "demo episodes on generated tables; perception is the simulated networks' stand-in (--simulated)"
             .to_string()
     } else {
-        let detector = Arc::new(invigorate_vision::nanodet::Detector::load(&a.weights)?);
+        let detector = a.photo.detector()?;
         let grounding = if a.no_gnet {
             None
         } else {
-            Some(Arc::new(invigorate_gnet::Grounding::new(
-                invigorate_gnet::GNet::load(&a.gnet)?,
-                invigorate_gnet::WordVectors::load(&a.words)?,
-            )))
+            Some(a.photo.grounding()?)
         };
-        let photos = photos_with_expressions(&a.photos)?;
-        anyhow::ensure!(!photos.is_empty(), "no photos under {}", a.photos.display());
+        let photos = a.photo.photos()?;
         let mut config = ApplianceConfig::load(None)?;
         config.zenoh.listen = vec![format!("tcp/127.0.0.1:{}", a.port)];
         config.zenoh.connect = vec![];
@@ -211,7 +241,7 @@ async fn collect(
             "{} real photos from {} streamed by the photo robot, each with its first labelled \
              expression; {}",
             photos.len(),
-            a.photos.display(),
+            a.photo.photos.display(),
             if a.no_gnet {
                 "grounding and relations are the stand-ins (--no-gnet)"
             } else {
@@ -253,7 +283,7 @@ fn compare(runs: &[(&str, &Vec<StepTiming>)]) {
 }
 
 /// The photos and an expression for each (its split's grounding.json, else "the cup").
-pub(crate) fn photos_with_expressions(
+fn photos_with_expressions(
     root: &std::path::Path,
 ) -> anyhow::Result<Vec<(image::RgbImage, String)>> {
     let mut said = std::collections::BTreeMap::<std::path::PathBuf, String>::new();

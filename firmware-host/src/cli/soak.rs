@@ -25,14 +25,8 @@ pub struct SoakArgs {
     camera_ms: u64,
     #[arg(long, default_value_t = 7491)]
     port: u16,
-    #[arg(long, default_value = "../shared/data/real-scenes")]
-    photos: PathBuf,
-    #[arg(long, default_value = "weights/nanodet-coco.safetensors")]
-    weights: PathBuf,
-    #[arg(long, default_value = "weights/gnet.safetensors")]
-    gnet: PathBuf,
-    #[arg(long, default_value = "weights/glove-6b-50d-top.safetensors")]
-    words: PathBuf,
+    #[command(flatten)]
+    photo: super::latency::PhotoArgs,
     /// Each episode's log (overwritten by the next).
     #[arg(long, default_value = "out/soak/episode.mcap")]
     log: PathBuf,
@@ -73,13 +67,9 @@ fn total_ms(s: &StepTiming) -> f64 {
 pub async fn run(a: SoakArgs) -> anyhow::Result<()> {
     anyhow::ensure!(a.minutes > 0.0, "--minutes: more than 0");
     anyhow::ensure!(a.camera_ms >= 1, "--camera-ms: at least 1");
-    let detector = Arc::new(invigorate_vision::nanodet::Detector::load(&a.weights)?);
-    let grounding = Some(Arc::new(invigorate_gnet::Grounding::new(
-        invigorate_gnet::GNet::load(&a.gnet)?,
-        invigorate_gnet::WordVectors::load(&a.words)?,
-    )));
-    let photos = super::latency::photos_with_expressions(&a.photos)?;
-    anyhow::ensure!(!photos.is_empty(), "no photos under {}", a.photos.display());
+    let detector = a.photo.detector()?;
+    let grounding = Some(a.photo.grounding()?);
+    let photos = a.photo.photos()?;
     let mut config = ApplianceConfig::load(None)?;
     config.zenoh.listen = vec![format!("tcp/127.0.0.1:{}", a.port)];
     config.zenoh.connect = vec![];
