@@ -101,7 +101,16 @@ impl PhotoArgs {
     }
 }
 
-fn percentile(v: &[f64], q: f64) -> f64 {
+/// The built-in config listening on loopback `port` only, and its session open.
+pub async fn loopback_appliance(port: u16) -> anyhow::Result<(ApplianceConfig, zenoh::Session)> {
+    let mut config = ApplianceConfig::load(None)?;
+    config.zenoh.listen = vec![format!("tcp/127.0.0.1:{port}")];
+    config.zenoh.connect = vec![];
+    let session = config.zenoh.open().await?;
+    Ok((config, session))
+}
+
+pub fn percentile(v: &[f64], q: f64) -> f64 {
     let mut s = v.to_vec();
     s.sort_by(|a, b| a.total_cmp(b));
     s[((s.len() - 1) as f64 * q).round() as usize]
@@ -200,10 +209,7 @@ async fn collect(
             Some(a.photo.grounding()?)
         };
         let photos = a.photo.photos()?;
-        let mut config = ApplianceConfig::load(None)?;
-        config.zenoh.listen = vec![format!("tcp/127.0.0.1:{}", a.port)];
-        config.zenoh.connect = vec![];
-        let session = config.zenoh.open().await?;
+        let (config, session) = loopback_appliance(a.port).await?;
         let ns = config.zenoh.bridge_namespace.clone();
         let mut refused = vec![];
         while steps.len() < a.frames {
@@ -258,7 +264,8 @@ fn median_of(steps: &[StepTiming], f: impl Fn(&StepTiming) -> f64) -> (f64, f64)
     (percentile(&v, 0.5), percentile(&v, 0.99))
 }
 
-fn total_ms(s: &StepTiming) -> f64 {
+/// A planning step's frame in -> action out: every task's own time and the runtime's.
+pub fn total_ms(s: &StepTiming) -> f64 {
     s.perceive.iter().map(|p| p.1).sum::<f64>() + s.plan_ms + s.act_ms.unwrap_or(0.0) + s.runtime_ms
 }
 

@@ -9,7 +9,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use invigorate::appliance::camera_run::CameraRun;
-use invigorate::appliance::{ApplianceConfig, StepTiming};
+use invigorate::appliance::StepTiming;
 use invigorate::standin::photo_robot::PhotoRobot;
 use tokio::sync::mpsc;
 
@@ -54,15 +54,7 @@ pub fn slope(points: &[(f64, f64)]) -> Option<f64> {
     (sxx > 0.0).then(|| sxy / sxx)
 }
 
-fn percentile(v: &[f64], q: f64) -> f64 {
-    let mut s = v.to_vec();
-    s.sort_by(|a, b| a.total_cmp(b));
-    s[((s.len() - 1) as f64 * q).round() as usize]
-}
-
-fn total_ms(s: &StepTiming) -> f64 {
-    s.perceive.iter().map(|p| p.1).sum::<f64>() + s.plan_ms + s.act_ms.unwrap_or(0.0) + s.runtime_ms
-}
+use super::latency::{percentile, total_ms};
 
 pub async fn run(a: SoakArgs) -> anyhow::Result<()> {
     anyhow::ensure!(a.minutes > 0.0, "--minutes: more than 0");
@@ -70,10 +62,7 @@ pub async fn run(a: SoakArgs) -> anyhow::Result<()> {
     let detector = a.photo.detector()?;
     let grounding = Some(a.photo.grounding()?);
     let photos = a.photo.photos()?;
-    let mut config = ApplianceConfig::load(None)?;
-    config.zenoh.listen = vec![format!("tcp/127.0.0.1:{}", a.port)];
-    config.zenoh.connect = vec![];
-    let session = config.zenoh.open().await?;
+    let (config, session) = super::latency::loopback_appliance(a.port).await?;
     let ns = config.zenoh.bridge_namespace.clone();
     let t0 = Instant::now();
     let end = t0 + Duration::from_secs_f64(a.minutes * 60.0);
