@@ -91,7 +91,9 @@ impl PhotoArgs {
 
     /// Every labelled photo with its first expression; none is an error naming the folder.
     pub fn photos(&self) -> anyhow::Result<Vec<(image::RgbImage, String)>> {
-        let photos = photos_with_expressions(&self.photos)?;
+        let photos = photos_with_expressions(&self.photos).map_err(|e| {
+            anyhow::anyhow!("the real photos under {}: {e:#}", self.photos.display())
+        })?;
         anyhow::ensure!(
             !photos.is_empty(),
             "no photos under {}",
