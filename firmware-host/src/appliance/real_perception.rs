@@ -85,25 +85,19 @@ fn registered(c: &PointCloud, image: (u32, u32)) -> Option<&PointCloud> {
     ok.then_some(c)
 }
 
-/// Moves a cloud into the base frame (`camera_in_base`: the pose of the cloud's frame).
-pub fn cloud_to_base(c: &PointCloud, camera_in_base: &Isometry3<f64>) -> PointCloud {
-    let points = c
-        .points
-        .iter()
-        .map(|p| {
-            if p.iter().all(|v| v.is_finite()) {
-                let q = camera_in_base * Point3::new(p[0] as f64, p[1] as f64, p[2] as f64);
-                [q.x as f32, q.y as f32, q.z as f32]
-            } else {
-                [f32::NAN; 3]
-            }
-        })
-        .collect();
-    PointCloud {
-        frame_id: "base_link".into(),
-        points,
-        ..c.clone()
+/// Moves a cloud into the base frame (`camera_in_base`: the pose of the cloud's frame), in place: a
+/// head camera's cloud is tens of MB, and a second copy of it has no use.
+pub fn cloud_to_base(mut c: PointCloud, camera_in_base: &Isometry3<f64>) -> PointCloud {
+    for p in c.points.iter_mut() {
+        *p = if p.iter().all(|v| v.is_finite()) {
+            let q = camera_in_base * Point3::new(p[0] as f64, p[1] as f64, p[2] as f64);
+            [q.x as f32, q.y as f32, q.z as f32]
+        } else {
+            [f32::NAN; 3]
+        };
     }
+    c.frame_id = "base_link".into();
+    c
 }
 
 /// A decoded cloud in the base frame: as it came, or moved from the camera's optical frame with the
@@ -125,10 +119,7 @@ fn cloud_in_base(
     }
     let [pan, tilt, torso] =
         head.ok_or_else(|| format!("a cloud in '{}' before any head joint state", c.frame_id))?;
-    Ok(cloud_to_base(
-        &c,
-        &kin.camera_optical_pose(torso, pan, tilt),
-    ))
+    Ok(cloud_to_base(c, &kin.camera_optical_pose(torso, pan, tilt)))
 }
 
 /// What camera-in keeps of the newest image and cloud: the messages as they came, with their arrival
@@ -725,7 +716,7 @@ mod tests {
         let pose = kin.camera_optical_pose(0.2, 0.0, 0.5);
         let mut c = cloud(2, 1);
         c.points[1] = [f32::NAN; 3];
-        let b = cloud_to_base(&c, &pose);
+        let b = cloud_to_base(c, &pose);
         assert_eq!(b.frame_id, "base_link");
         // 1 m along the optical axis: in front of and below the camera (head tilted down 0.5 rad).
         let (cam, axis) = kin.camera(0.2, 0.0, 0.5);
