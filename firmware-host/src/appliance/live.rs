@@ -58,15 +58,6 @@ impl LiveView {
         self.port
     }
 
-    /// Clients connected now.
-    pub fn clients(&self) -> usize {
-        self.server
-            .lock()
-            .expect("live view lock")
-            .as_ref()
-            .map_or(0, |s| s.client_count())
-    }
-
     /// One message on the channel at `index` of `record::log_channels`.
     pub fn log(&self, index: usize, data: &[u8], log_time: u64) {
         if let Some(c) = self.channels.get(index) {

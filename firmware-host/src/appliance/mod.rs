@@ -203,6 +203,14 @@ pub struct EpisodeSetup {
     pub live: Option<Arc<live::LiveView>>,
 }
 
+impl EpisodeSetup {
+    /// Whether the simulated table is rendered for the viewer channels: for PNGs, for a live view,
+    /// or on request (a camera's frames always come with their picture).
+    fn renders_pictures(&self) -> bool {
+        self.png_dir.is_some() || self.pictures || self.live.is_some()
+    }
+}
+
 /// Panics injected into a task's first incarnation, for the fault tests: perceive at that step,
 /// camera-in at that frame, joints-in at that message.
 #[derive(Clone, Copy, Debug, Default)]
@@ -423,13 +431,9 @@ pub async fn run_episode(
         record::Mirrors {
             live: setup.live.clone(),
             zenoh: Some(session.clone()),
-            // The arm's path is drawn where the viewer channels are written: every camera frame
-            // has a picture; the simulated table's is rendered on request.
-            arm: (matches!(setup.backend, Backend::Camera { .. })
-                || setup.png_dir.is_some()
-                || setup.pictures
-                || setup.live.is_some())
-            .then(|| setup.motion.clone()),
+            // The arm's path is drawn where the viewer channels are written.
+            arm: (matches!(setup.backend, Backend::Camera { .. }) || setup.renders_pictures())
+                .then(|| setup.motion.clone()),
         },
     )?;
     let say = |text: String| {
@@ -606,7 +610,7 @@ pub async fn run_episode(
                 clock: clock.clone(),
                 policy,
                 panics: injected,
-                pictures: setup.png_dir.is_some() || setup.pictures || setup.live.is_some(),
+                pictures: setup.renders_pictures(),
                 camera_meter: camera_meter.clone(),
                 namespace: cfg.zenoh.bridge_namespace.clone(),
             },

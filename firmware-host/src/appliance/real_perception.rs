@@ -346,7 +346,7 @@ pub fn fit_grasps(c: &PointCloud, boxes: &[[f64; 4]], image: (u32, u32)) -> Vec<
             }
             let n = object.len() as f64;
             let centroid = [0, 1, 2].map(|k| object.iter().map(|p| p[k]).sum::<f64>() / n);
-            let extent = super::viz3d::extent(&object);
+            let extent = super::viz3d::extent(object.iter().copied());
             match grasp::plan_grasp(&object, &others, &table, &gripper) {
                 Ok(g) => Fitted {
                     centroid: Some(centroid),

@@ -195,8 +195,7 @@ pub fn view(world: &World, scene: &Scene) -> (RgbImage, super::viz3d::Scene3d) {
     for (k, o) in scene.objects.iter().enumerate() {
         let cloud = world.camera.point_cloud(&r, k);
         let c = colour_of(k as u16).0;
-        let as_f64: Vec<[f64; 3]> = cloud.iter().map(|p| p.map(f64::from)).collect();
-        if let Some(e) = viz3d::extent(&as_f64) {
+        if let Some(e) = viz3d::extent(cloud.iter().map(|p| p.map(f64::from))) {
             extents.insert(o.id, e);
         }
         points.extend(cloud.into_iter().map(|p| (p, c)));

@@ -110,30 +110,14 @@ pub fn image_message(picture: &RgbImage, stamp_ns: u64) -> anyhow::Result<Vec<u8
     }))
 }
 
-pub(crate) const GREY: Color = Color {
-    r: 0.85,
-    g: 0.85,
-    b: 0.85,
-    a: 1.0,
-};
-const ORANGE: Color = Color {
-    r: 1.0,
-    g: 0.55,
-    b: 0.0,
-    a: 1.0,
-};
-pub(crate) const GREEN: Color = Color {
-    r: 0.1,
-    g: 0.85,
-    b: 0.2,
-    a: 1.0,
-};
-const SHADE: Color = Color {
-    r: 0.0,
-    g: 0.0,
-    b: 0.0,
-    a: 0.6,
-};
+const fn rgba(r: f64, g: f64, b: f64, a: f64) -> Color {
+    Color { r, g, b, a }
+}
+
+pub(crate) const GREY: Color = rgba(0.85, 0.85, 0.85, 1.0);
+const ORANGE: Color = rgba(1.0, 0.55, 0.0, 1.0);
+pub(crate) const GREEN: Color = rgba(0.1, 0.85, 0.2, 1.0);
+const SHADE: Color = rgba(0.0, 0.0, 0.0, 0.6);
 
 /// The object the action concerns, if any, and the colour it is drawn in (orange: asked about,
 /// green: grasped).

@@ -44,9 +44,10 @@ pub fn thin<T: Copy>(items: &[T], max: usize) -> Vec<T> {
 }
 
 /// The axis-aligned box of some points; None for none.
-pub fn extent(points: &[[f64; 3]]) -> Option<([f64; 3], [f64; 3])> {
-    let first = *points.first()?;
-    Some(points.iter().fold((first, first), |(lo, hi), p| {
+pub fn extent(points: impl IntoIterator<Item = [f64; 3]>) -> Option<([f64; 3], [f64; 3])> {
+    let mut points = points.into_iter();
+    let first = points.next()?;
+    Some(points.fold((first, first), |(lo, hi), p| {
         (
             [0, 1, 2].map(|k| lo[k].min(p[k])),
             [0, 1, 2].map(|k| hi[k].max(p[k])),

@@ -63,11 +63,12 @@ pub async fn run_demo(a: DemoArgs) -> anyhow::Result<()> {
     // A monitor started before the demo is still connecting when a simulated episode ends.
     spec.monitor_linger = std::time::Duration::from_millis(1500);
     if let Some(port) = a.foxglove {
-        let live = invigorate::appliance::live::LiveView::start("127.0.0.1", port).await?;
-        println!(
-            "live view: ws://127.0.0.1:{} (Foxglove WebSocket)",
-            live.port()
-        );
+        let live = invigorate::appliance::LiveConfig {
+            host: "127.0.0.1".into(),
+            port,
+        }
+        .start()
+        .await?;
         tokio::time::sleep(std::time::Duration::from_secs_f64(a.foxglove_wait.max(0.0))).await;
         spec.live = Some(live);
     }

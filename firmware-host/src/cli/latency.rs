@@ -261,7 +261,7 @@ async fn collect(
     Ok((steps, episodes, source))
 }
 
-fn median_of(steps: &[StepTiming], f: impl Fn(&StepTiming) -> f64) -> (f64, f64) {
+fn median_p99(steps: &[StepTiming], f: impl Fn(&StepTiming) -> f64) -> (f64, f64) {
     let v: Vec<f64> = steps.iter().map(f).collect();
     (percentile(&v, 0.5), percentile(&v, 0.99))
 }
@@ -274,14 +274,14 @@ pub fn total_ms(s: &StepTiming) -> f64 {
 /// The control loop's own time (the runtime row) and the whole frame in -> action out per run,
 /// against the first run.
 fn compare(runs: &[(&str, &Vec<StepTiming>)]) {
-    let (base_rt, _) = median_of(runs[0].1, |s| s.runtime_ms);
-    let (base_total, base_p99) = median_of(runs[0].1, total_ms);
+    let (base_rt, _) = median_p99(runs[0].1, |s| s.runtime_ms);
+    let (base_total, base_p99) = median_p99(runs[0].1, total_ms);
     println!("\nsame frames, same process, one run after the other (milliseconds):\n");
     println!("| run | control loop (runtime) median | p99 | median vs first | frame in -> action out median | p99 | median vs first | p99 vs first |");
     println!("|---|---:|---:|---:|---:|---:|---:|---:|");
     for (name, steps) in runs {
-        let (rt, rt99) = median_of(steps, |s| s.runtime_ms);
-        let (t, t99) = median_of(steps, total_ms);
+        let (rt, rt99) = median_p99(steps, |s| s.runtime_ms);
+        let (t, t99) = median_p99(steps, total_ms);
         println!(
             "| {name} | {rt:.3} | {rt99:.3} | {:+.3} | {t:.2} | {t99:.2} | {:.3}x | {:.3}x |",
             rt - base_rt,
