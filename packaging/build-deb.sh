@@ -59,10 +59,11 @@ strip --strip-debug "$root/usr/bin/invigorate"
 for f in weights/manifest.toml weights/*.safetensors; do
   install -D -m 0644 "$f" "$root/usr/share/invigorate/$f"
 done
-for f in config/*.toml config/*.json; do
+for f in config/*.toml config/*.json config/*.json5; do
   install -D -m 0644 "$f" "$root/usr/share/invigorate/$f"
 done
 install -D -m 0644 config/robot.toml "$root/etc/invigorate/robot.toml"
+install -D -m 0755 packaging/zenoh-credentials.sh "$root/usr/share/invigorate/zenoh-credentials.sh"
 install -D -m 0644 packaging/invigorate.service "$root/lib/systemd/system/invigorate.service"
 install -D -m 0644 README.md "$root/usr/share/doc/invigorate/README.md"
 install -D -m 0644 THIRD-PARTY-NOTICES.md "$root/usr/share/doc/invigorate/THIRD-PARTY-NOTICES.md"

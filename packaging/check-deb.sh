@@ -24,6 +24,7 @@ for path in /usr/bin/invigorate /etc/invigorate/robot.toml /lib/systemd/system/i
   /usr/share/invigorate/weights/manifest.toml /usr/share/invigorate/weights/nanodet-coco.safetensors \
   /usr/share/invigorate/weights/gnet.safetensors /usr/share/invigorate/weights/glove-6b-50d-top.safetensors \
   /usr/share/invigorate/weights/rnet.safetensors /usr/share/invigorate/config/appliance.toml \
+  /usr/share/invigorate/zenoh-credentials.sh /usr/share/invigorate/config/zenoh-bridge-ros1.json5 \
   /usr/share/doc/invigorate/copyright /usr/share/doc/invigorate/THIRD-PARTY-NOTICES.md; do
   grep -qx "$path" "$scratch/contents" || fail "$deb lacks $path"
 done
@@ -51,9 +52,17 @@ esac
 
 # The service from the unpacked tree: it boots the packaged networks, tells a listening service
 # manager what it waits for, and gives up on the absent bridge within its bound, failing.
+# The logins as postinst makes them, from the unpacked tree, into the scratch folder.
+"$root/usr/share/invigorate/zenoh-credentials.sh" "$scratch/zenoh" \
+  "$root/usr/share/invigorate/config/zenoh-bridge-ros1.json5"
+[ "$(cut -d: -f1 "$scratch/zenoh/users" | tr '\n' ' ')" = "bridge speech monitor " ] || fail "users: $(cut -d: -f1 "$scratch/zenoh/users")"
+grep -q "password: \"$(sed -n 's/^bridge://p' "$scratch/zenoh/users")\"" "$scratch/zenoh/bridge.json5" ||
+  fail "bridge.json5 does not carry the bridge's password"
 sed -e 's|^log_dir = .*|log_dir = "'"$scratch"'/logs"|' -e 's|^bridge_wait_ms = .*|bridge_wait_ms = 3000|' \
-  -e 's|^connect = \["tcp/127.0.0.1:7447"\]|connect = ["tcp/127.0.0.1:17564"]|' \
+  -e 's|^listen = \["tcp/0.0.0.0:7447"\]|listen = ["tcp/127.0.0.1:17564"]|' \
+  -e 's|^users_file = .*|users_file = "'"$scratch"'/zenoh/users"|' \
   "$root/etc/invigorate/robot.toml" > "$scratch/robot.toml"
+grep -q '^listen = \["tcp/127.0.0.1:17564"\]' "$scratch/robot.toml" || fail "robot.toml's listen line changed"
 python3 - "$scratch" "$bin" <<'EOF'
 import os, socket, subprocess, sys
 scratch, binary = sys.argv[1], sys.argv[2]
@@ -115,6 +124,10 @@ if [ "$install_too" = "--install" ]; then
     *) fail "the installed binary does not verify the installed weights: $verified" ;;
   esac
   verify_unit /lib/systemd/system/invigorate.service
+  z=/etc/invigorate/zenoh
+  [ "$(stat -c '%a %G' "$z/users")" = "640 invigorate" ] || fail "$z/users: $(stat -c '%a %U:%G' "$z/users")"
+  [ "$(stat -c '%a %U' "$z/bridge.json5")" = "600 root" ] || fail "$z/bridge.json5: $(stat -c '%a %U' "$z/bridge.json5")"
+  logins=$(cat "$z/users" "$z/bridge.json5" | sha256sum)
   # The person edits the config; an upgrade to a newer version (this package repacked as one)
   # keeps the edit.
   sed -i 's|^max_log_mb = .*|max_log_mb = 512|' /etc/invigorate/robot.toml
@@ -126,13 +139,15 @@ if [ "$install_too" = "--install" ]; then
   [ "$(dpkg-query -W -f='${Version}' invigorate)" = "$next" ] || fail "the upgrade did not take"
   grep -qx 'max_log_mb = 512' /etc/invigorate/robot.toml || fail "the upgrade lost the edited config"
   getent passwd invigorate >/dev/null || fail "the upgrade lost the user"
+  [ "$(cat "$z/users" "$z/bridge.json5" | sha256sum)" = "$logins" ] || fail "the upgrade changed the Zenoh logins"
   dpkg -r invigorate
   [ ! -e /usr/bin/invigorate ] && [ ! -e /lib/systemd/system/invigorate.service ] || fail "remove left files"
   [ -f /etc/invigorate/robot.toml ] && getent passwd invigorate >/dev/null ||
     fail "remove took the config or the user (purge does that)"
   dpkg -P invigorate
-  [ ! -e /etc/invigorate/robot.toml ] && [ ! -e /var/log/invigorate ] || fail "purge left the config or the logs"
+  [ ! -e /etc/invigorate/robot.toml ] && [ ! -e /var/log/invigorate ] && [ ! -e "$z" ] ||
+    fail "purge left the config, the logs or the Zenoh logins"
   ! getent passwd invigorate >/dev/null || fail "purge left the invigorate user"
-  echo "check-deb: install, upgrade over an edited config, remove and purge leave what they should"
+  echo "check-deb: install (Zenoh logins made, modes right), upgrade over an edited config (logins kept), remove and purge leave what they should"
 fi
 echo "check-deb: $deb passes"

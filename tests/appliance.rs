@@ -2223,9 +2223,9 @@ async fn a_shutdown_while_perceiving_stops_within_a_second() {
 
 /// Goal ids no other peer can guess, and a result for a goal the appliance never sent is never taken
 /// for its own: the arm stays silent, a third peer answers SUCCEEDED for a made-up id at once, and
-/// the episode still ends at the goal's deadline, naming the arm.
+/// the episode still ends at the goal's deadline, naming the arm, and its log says what was ignored.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_forged_result_for_a_goal_never_sent_is_ignored() {
+async fn a_forged_result_for_a_goal_never_sent_is_ignored_and_logged() {
     let forger = listening_peer(17554).await;
     let goals = hear(&forger, &keys::ARM.goal_topic()).await;
     let mut spec = DemoSpec::new(ASKING_SEED, 17553, log("forged-result")).unwrap();
@@ -2273,4 +2273,199 @@ async fn a_forged_result_for_a_goal_never_sent_is_ignored() {
         "{why}"
     );
     assert_eq!((outcome.handed_over, outcome.removed.len()), (None, 0));
+    // Ignored, and said in the episode's log, once.
+    let events = record::read_events(&report.log).unwrap();
+    let said: Vec<&String> = events
+        .iter()
+        .filter(|e| e.contains("ignoring a result (status SUCCEEDED) for goal 'invigorate-0-1'"))
+        .collect();
+    assert_eq!(said.len(), 1, "{events:#?}");
+}
+
+/// One episode of `ASKING_SEED` on loopback `port` with a monitor that puts, all the while, "wrong"
+/// on the answer key, a SUCCEEDED arm result and an arm goal of its own. With `acl`, the appliance
+/// requires authentication and grants roles (the on-robot profile): the simulated robot logs in as
+/// the bridge and the person's speech, the monitor as a monitor. Returns the episode, what the
+/// monitor heard of the monitor stream, and the answers the plan task took in.
+async fn episode_with_an_intruding_monitor(
+    port: u16,
+    acl: bool,
+) -> (
+    invigorate::appliance::EpisodeReport,
+    invigorate::standin::sim_robot::SimOutcome,
+    u32,
+    usize,
+    Vec<String>,
+) {
+    use invigorate_transport::{ZenohAccess, ZenohAuth};
+    let dir = std::env::temp_dir().join(format!("invigorate-test-{}-acl", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let users = dir.join("users");
+    std::fs::write(&users, "robot:r0b0t-pw\nmonitor:m0n-pw\n").unwrap();
+    let login = |user: &str, password: &str| {
+        let p = dir.join(format!("{user}.password"));
+        std::fs::write(&p, password).unwrap();
+        ZenohAuth {
+            user: user.into(),
+            password_file: Some(p),
+            users_file: None,
+        }
+    };
+    let mut spec = DemoSpec::new(ASKING_SEED, port, log(&format!("access-{acl}"))).unwrap();
+    let mut monitor_auth = ZenohAuth::default();
+    if acl {
+        spec.config.zenoh.auth.users_file = Some(users);
+        spec.config.zenoh.access = ZenohAccess {
+            bridge: vec!["robot".into()],
+            speech: vec!["robot".into()],
+            monitors: vec!["monitor".into()],
+            graph_hosts: vec![],
+        };
+        monitor_auth = login("monitor", "m0n-pw");
+    }
+    let robot_auth = if acl {
+        login("robot", "r0b0t-pw")
+    } else {
+        ZenohAuth::default()
+    };
+    // The simulated robot starts once the monitor is in (a simulated episode is over in well under
+    // a second): here, as `invigorate sim-robot` runs it, not inside the demo.
+    spec.robot_elsewhere = true;
+    spec.robot_auth = robot_auth.clone();
+    let episode = tokio::spawn(demo_episode(spec));
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let monitor = ZenohSettings::peer_connecting_as(&endpoint, monitor_auth)
+        .open()
+        .await
+        .unwrap();
+    let watched = monitor
+        .declare_subscriber(format!("{}/**", keys::MONITOR_PREFIX))
+        .await
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    while monitor.info().peers_zid().await.count() == 0 {
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "the monitor never got in"
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let world = invigorate::defaults::simulated_world(None, None, None).unwrap();
+    let case =
+        invigorate::standin::sim_episode::demo_case(&world, ASKING_SEED, None, false).unwrap();
+    // Without access control the person stays silent, so that the intruder's "wrong" is the only
+    // answer there is to hear (the person would race it otherwise).
+    let faults = invigorate::standin::sim_robot::SimFaults {
+        mute_human: !acl,
+        ..Default::default()
+    };
+    let robot = invigorate::standin::sim_robot::SimRobot::new(
+        &case,
+        faults,
+        invigorate::appliance::Clock::wall(),
+    );
+    let person = robot.outcome.clone();
+    let robot_session = ZenohSettings::peer_connecting_as(&endpoint, robot_auth)
+        .open()
+        .await
+        .unwrap();
+    let (robot_stop, robot_stopped) = tokio::sync::watch::channel(false);
+    let robot_task = tokio::spawn(robot.run(robot_session.clone(), String::new(), robot_stopped));
+    let seen = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
+    let intruder = {
+        let (m, seen) = (monitor.clone(), seen.clone());
+        tokio::spawn(async move {
+            let forged = ros1::ActionOutcome {
+                goal: ros1::GoalId {
+                    stamp_ns: 1,
+                    id: "invigorate-0-1".into(),
+                },
+                status: ros1::status::SUCCEEDED,
+                text: String::new(),
+                error_code: 0,
+            };
+            let goal = ros1::GoalId {
+                stamp_ns: 1,
+                id: "intruder-1".into(),
+            };
+            let trajectory = invigorate_msg::JointTrajectory {
+                joint_names: vec!["shoulder_pan_joint".into()],
+                points: vec![invigorate_msg::TrajectoryPoint {
+                    positions: vec![1.5],
+                    velocities: vec![0.0],
+                    accelerations: vec![0.0],
+                    time_from_start: 1.0,
+                }],
+            };
+            loop {
+                let puts = [
+                    (
+                        keys::ros_key(ros1::STRING, "", keys::ANSWER),
+                        ros1::encode_string("wrong"),
+                    ),
+                    (
+                        keys::ros_key(keys::ARM.result, "", &keys::ARM.result_topic()),
+                        ros1::encode_trajectory_result(&forged),
+                    ),
+                    (
+                        keys::ros_key(keys::ARM.goal, "", &keys::ARM.goal_topic()),
+                        ros1::encode_trajectory_goal(&goal, &trajectory),
+                    ),
+                ];
+                for (key, payload) in puts {
+                    let _ = m.put(key, payload).await;
+                }
+                // Again at once on every monitor message (the question is published before it is
+                // spoken, so the intruder answers before the person), else every 20 ms.
+                if let Ok(Ok(_)) =
+                    tokio::time::timeout(Duration::from_millis(20), watched.recv_async()).await
+                {
+                    seen.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                }
+            }
+        })
+    };
+    let (report, _, target) = episode.await.unwrap().unwrap();
+    intruder.abort();
+    let _ = robot_stop.send(true);
+    robot_task.await.unwrap().unwrap();
+    let _ = robot_session.close().await;
+    let outcome = person.lock().unwrap().clone();
+    let seen = seen.load(std::sync::atomic::Ordering::Relaxed);
+    let _ = monitor.close().await;
+    let answers = report
+        .steps
+        .iter()
+        .filter_map(|s| match &s.input {
+            invigorate::appliance::planning::PlanInput::Answer { text, .. }
+            | invigorate::appliance::planning::PlanInput::OpenAnswer { text } => Some(text.clone()),
+            _ => None,
+        })
+        .collect();
+    (report, outcome, target, seen, answers)
+}
+
+/// With access control, an authenticated monitor watches the episode and what it puts reaches
+/// nothing: the robot asks, hears only the person's answers, and hands over the target. Without
+/// it (the development profile, port 17571, the person silent), the same monitor's "wrong" is
+/// taken for the answer: what the first run shows is the access control's doing.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn with_access_control_a_monitor_watches_but_cannot_answer_or_command() {
+    let (report, outcome, target, seen, answers) =
+        episode_with_an_intruding_monitor(17570, true).await;
+    assert_handed_over(&report, &outcome, target);
+    assert!(seen > 0, "the authenticated monitor heard nothing");
+    assert!(report.questions >= 1);
+    assert_eq!(
+        answers, outcome.answers,
+        "the plan task's answers vs the person's"
+    );
+
+    let (_, outcome, _, _, answers) = episode_with_an_intruding_monitor(17571, false).await;
+    assert!(outcome.answers.is_empty());
+    assert!(
+        !answers.is_empty() && answers.iter().all(|a| a == "wrong"),
+        "without access control the intruder's answers should have been taken: {answers:?}"
+    );
 }

@@ -454,3 +454,35 @@ async fn joint_states_without_a_camera_end_the_boot_naming_the_camera() {
     let _ = robot.close().await;
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A Zenoh config that cannot work (access control on, its users file missing) fails the boot at
+/// once, naming the file, rather than waiting out the bridge's bound as if the bridge were late.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_missing_users_file_fails_the_boot_at_once_and_names_it() {
+    let dir = scratch("no-users");
+    let (mut setup, heard, _stop) = service_setup(&dir, 17563, 120_000, None, None);
+    let missing = dir.join("zenoh/users");
+    setup.config.zenoh.auth.users_file = Some(missing.clone());
+    setup.config.zenoh.access.monitors = vec!["monitor".into()];
+    let t0 = Instant::now();
+    let err = invigorate::service::run(setup)
+        .await
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("zenoh.auth.users_file") && err.contains(&missing.display().to_string()),
+        "{err}"
+    );
+    // Well inside the bridge's 120 s bound (the boot's weight checks come first).
+    assert!(t0.elapsed() < Duration::from_secs(60), "{:?}", t0.elapsed());
+    let h = heard.clone();
+    tokio::task::spawn_blocking(move || {
+        h.wait(Duration::from_secs(5), "the boot failure", |m| {
+            m.starts_with("STATUS=boot failed: the Zenoh config: ")
+        })
+    })
+    .await
+    .unwrap();
+    assert!(heard.first(|m| m == "READY=1").is_none());
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -59,6 +59,11 @@ const MANIFEST_HEADER: &str = "\
 # Written by the converters (`invigorate weights convert-nanodet ...`); `source` says how to remake a file.
 ";
 
+/// A manifest's text, parsed (every field named; an unknown one is an error).
+pub fn parse_manifest(text: &str) -> Result<Manifest, String> {
+    toml::from_str(text).map_err(|e| e.to_string())
+}
+
 /// Adds `entry` to the manifest, replacing an entry of the same name; keeps the others.
 pub fn upsert(manifest: &Path, entry: WeightEntry) -> Result<(), BootError> {
     let mut m = match std::fs::read_to_string(manifest) {
@@ -98,8 +103,7 @@ impl std::fmt::Debug for Verified {
 pub fn verify(manifest: &Path) -> Result<Vec<Verified>, BootError> {
     let text = std::fs::read_to_string(manifest)
         .map_err(|e| BootError::Manifest(manifest.into(), e.to_string()))?;
-    let m: Manifest =
-        toml::from_str(&text).map_err(|e| BootError::Manifest(manifest.into(), e.to_string()))?;
+    let m = parse_manifest(&text).map_err(|e| BootError::Manifest(manifest.into(), e))?;
     let dir = manifest.parent().unwrap_or(Path::new("."));
     let mut ok = vec![];
     for w in m.weights {

@@ -8,6 +8,7 @@ pub mod defaults;
 pub mod ground_eval;
 pub mod monitor_feed;
 pub mod photo_bench;
+pub mod plan_step;
 pub mod runtime;
 pub mod service;
 pub mod standin;

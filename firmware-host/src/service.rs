@@ -375,6 +375,13 @@ async fn open_and_find_bridge(
         )
     };
     notifier.status("opening the Zenoh session");
+    // A config that cannot work (a missing users file, a role naming an unknown user) is said at
+    // once: waiting would not mend it.
+    if let Err(e) = z.to_config() {
+        let why = format!("the Zenoh config: {e}");
+        notifier.status(&format!("boot failed: {why}"));
+        anyhow::bail!("{why}");
+    }
     let session = loop {
         match z.open().await {
             Ok(s) => break s,
@@ -636,7 +643,13 @@ mod tests {
     fn the_robots_config_reads_with_its_service_section() {
         let text = include_str!("../../config/robot.toml");
         let c = ApplianceConfig::from_toml(text).unwrap();
-        assert_eq!(c.zenoh.mode, "client");
+        // The hub of the robot's peers, every one of them logged in.
+        assert_eq!(c.zenoh.mode, "peer");
+        assert_eq!(
+            c.zenoh.auth.users_file.as_deref(),
+            Some(std::path::Path::new("/etc/invigorate/zenoh/users"))
+        );
+        assert!(c.zenoh.access.is_enabled());
         assert_eq!(c.service.log_dir, PathBuf::from("/var/log/invigorate"));
         assert!(c.service.bridge_wait_ms >= 60_000);
         // The built-in graph file needs no [service] section.

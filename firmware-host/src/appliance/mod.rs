@@ -763,6 +763,9 @@ pub async fn run_episode(
             }
         }
         let ready = execute(&mut link, &cmds, &clock, &setup.shutdown, close_below).await;
+        for w in link.take_ignored() {
+            log_line(&mut rec, format!("  robot link: {w}"));
+        }
         let _ = rec.robot(clock.now_ns(), &ready);
         if let Some(e) = ready.failed {
             log_line(&mut rec, format!("  getting ready: {e}"));
@@ -1135,6 +1138,9 @@ pub async fn run_episode(
             }
             // robot: the commands in order; its report goes on the log and back to the planner.
             let report = execute(&mut link, commands, &clock, &setup.shutdown, close_below).await;
+            for w in link.take_ignored() {
+                log_line(&mut rec, format!("  robot link: {w}"));
+            }
             let _ = rec.robot(clock.now_ns(), &report);
             if let Some(why) = report.failed {
                 log_line(&mut rec, format!("  safe stop: {why}"));

@@ -460,13 +460,19 @@ pub struct EpisodeLog {
 /// Reads an episode log back; a message that does not parse is an error naming its channel and
 /// sequence number.
 pub fn read_log(path: &Path) -> anyhow::Result<EpisodeLog> {
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    read_log_bytes(&bytes, &path.display().to_string())
+}
+
+/// `read_log` of a log already in memory; `what` names it in errors.
+pub fn read_log_bytes(bytes: &[u8], what: &str) -> anyhow::Result<EpisodeLog> {
     fn parse<T: serde::de::DeserializeOwned>(m: &LoggedMessage) -> anyhow::Result<T> {
         serde_json::from_slice(&m.data)
             .with_context(|| format!("{} message {}", m.topic, m.sequence))
     }
     let mut header = None;
     let (mut percepts, mut steps, mut acts, mut robot) = (vec![], vec![], vec![], vec![]);
-    for m in messages(path)? {
+    for m in messages_from_bytes(bytes, what)? {
         match m.topic.as_str() {
             "/invigorate/episode" => header = Some(parse(&m)?),
             PERCEIVE => percepts.push(parse(&m)?),
@@ -477,8 +483,7 @@ pub fn read_log(path: &Path) -> anyhow::Result<EpisodeLog> {
         }
     }
     Ok(EpisodeLog {
-        header: header
-            .with_context(|| format!("{}: no /invigorate/episode header", path.display()))?,
+        header: header.with_context(|| format!("{what}: no /invigorate/episode header"))?,
         percepts,
         steps,
         acts,
@@ -505,11 +510,25 @@ pub struct LoggedMessage {
 /// Every message of a log, in the order written.
 pub fn messages(path: &Path) -> anyhow::Result<Vec<LoggedMessage>> {
     let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
-    mcap::MessageStream::new(&bytes)
-        .with_context(|| format!("{}: not an MCAP file", path.display()))?
+    messages_from_bytes(&bytes, &path.display().to_string())
+}
+
+/// `messages` of a log already in memory; `what` names it in errors.
+pub fn messages_from_bytes(bytes: &[u8], what: &str) -> anyhow::Result<Vec<LoggedMessage>> {
+    // mcap 0.26 (the newest) subtracts a chunk's inner record length from the chunk's remaining
+    // bytes unchecked (sans_io/linear_reader.rs:745): a damaged chunk overflows it, a panic where
+    // overflow checks are on (found by tests/parsers.rs). A damaged log is an error, not a crash.
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| read_messages(bytes, what)))
+        .unwrap_or_else(|_| {
+            anyhow::bail!("{what}: corrupt chunk (a record inside it runs past its end)")
+        })
+}
+
+fn read_messages(bytes: &[u8], what: &str) -> anyhow::Result<Vec<LoggedMessage>> {
+    mcap::MessageStream::new(bytes)
+        .with_context(|| format!("{what}: not an MCAP file"))?
         .map(|m| {
-            let m =
-                m.with_context(|| format!("{}: corrupt or truncated record", path.display()))?;
+            let m = m.with_context(|| format!("{what}: corrupt or truncated record"))?;
             Ok(LoggedMessage {
                 topic: m.channel.topic.clone(),
                 sequence: m.sequence,

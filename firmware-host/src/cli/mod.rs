@@ -22,6 +22,27 @@ pub mod train;
 pub mod weights;
 
 /// The process's peak resident memory (VmHWM), in MB, where /proc tells it.
+/// A login for an appliance that requires authentication (`[zenoh.auth] users_file`).
+#[derive(clap::Args, Clone, Debug, Default)]
+pub struct LoginArgs {
+    /// The Zenoh user to log in as (a line of the appliance's users file, e.g. "monitor").
+    #[arg(long, requires = "password_file")]
+    pub user: Option<String>,
+    /// A file holding that user's password on its first line.
+    #[arg(long, requires = "user")]
+    pub password_file: Option<std::path::PathBuf>,
+}
+
+impl LoginArgs {
+    pub fn auth(&self) -> invigorate_transport::ZenohAuth {
+        invigorate_transport::ZenohAuth {
+            user: self.user.clone().unwrap_or_default(),
+            password_file: self.password_file.clone(),
+            users_file: None,
+        }
+    }
+}
+
 pub fn peak_rss_mb() -> Option<f64> {
     let s = std::fs::read_to_string("/proc/self/status").ok()?;
     let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;

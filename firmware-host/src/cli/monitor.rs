@@ -19,6 +19,8 @@ pub struct MonitorArgs {
     /// The address the live view listens on.
     #[arg(long, default_value = "127.0.0.1")]
     foxglove_host: String,
+    #[command(flatten)]
+    login: super::LoginArgs,
 }
 
 /// What the monitor shows: the latest of each stream.
@@ -101,7 +103,9 @@ impl MonitorView {
 /// message otherwise.
 pub async fn run_monitor(a: MonitorArgs) -> anyhow::Result<()> {
     use std::io::IsTerminal;
-    let session = ZenohSettings::peer_connecting_to(&a.connect).open().await?;
+    let session = ZenohSettings::peer_connecting_as(&a.connect, a.login.auth())
+        .open()
+        .await?;
     let mut feed = invigorate::monitor_feed::MonitorFeed::open(session.clone()).await?;
     let relayed = match a.foxglove {
         Some(port) => {

@@ -28,6 +28,9 @@ pub struct ServeArgs {
     /// Perceive the built-in simulated table (the demo's) instead of a real head camera.
     #[arg(long)]
     simulated: bool,
+    /// With --connect: the login an appliance with access control grants `graph_hosts`.
+    #[command(flatten)]
+    login: super::LoginArgs,
 }
 
 pub async fn run(a: ServeArgs) -> anyhow::Result<()> {
@@ -67,7 +70,7 @@ pub async fn run(a: ServeArgs) -> anyhow::Result<()> {
         Some(e) => ZenohSettings {
             mode: "client".into(),
             bridge_namespace: config.zenoh.bridge_namespace.clone(),
-            ..ZenohSettings::peer_connecting_to(e)
+            ..ZenohSettings::peer_connecting_as(e, a.login.auth())
         },
         None => config.zenoh.clone(),
     };

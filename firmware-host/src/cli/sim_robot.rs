@@ -31,6 +31,9 @@ pub struct SimRobotArgs {
     /// Appliance config whose `[zenoh] bridge_namespace` to serve; default: the built-in one.
     #[arg(long)]
     config: Option<PathBuf>,
+    /// The login an appliance with access control grants the bridge's and speech's roles.
+    #[command(flatten)]
+    login: super::LoginArgs,
 }
 
 pub async fn run(a: SimRobotArgs) -> anyhow::Result<()> {
@@ -45,7 +48,9 @@ pub async fn run(a: SimRobotArgs) -> anyhow::Result<()> {
     let mut robot = SimRobot::new(&case, Default::default(), Clock::wall());
     robot.pace = a.pace;
     let outcome = robot.outcome.clone();
-    let session = ZenohSettings::peer_connecting_to(&a.connect).open().await?;
+    let session = ZenohSettings::peer_connecting_as(&a.connect, a.login.auth())
+        .open()
+        .await?;
     eprintln!(
         "sim-robot: seed {}, target {} (\"{}\"), connecting to {}",
         a.seed,

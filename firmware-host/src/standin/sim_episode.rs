@@ -52,6 +52,9 @@ pub struct DemoSpec {
     pub arrange: Option<Arrange>,
     /// The simulated robot runs in another process (`invigorate sim-robot`), not in this one.
     pub robot_elsewhere: bool,
+    /// The user the simulated robot (the bridge and the person's speech here) presents to an
+    /// appliance whose config requires authentication.
+    pub robot_auth: invigorate_transport::ZenohAuth,
 }
 
 pub type Arrange = Box<dyn FnOnce(&mut invigorate_sim::scene::Scene, u32) + Send>;
@@ -83,6 +86,7 @@ impl DemoSpec {
             live: None,
             arrange: None,
             robot_elsewhere: false,
+            robot_auth: Default::default(),
         })
     }
 }
@@ -157,6 +161,7 @@ pub async fn demo_episode(
         live,
         arrange,
         robot_elsewhere,
+        robot_auth,
     } = spec;
     let mut faults = faults;
     faults.mute_human |= interactive;
@@ -170,9 +175,10 @@ pub async fn demo_episode(
     config.zenoh.listen = vec![format!("tcp/127.0.0.1:{port}")];
     config.zenoh.listen.extend(listen_also);
     let appliance = config.zenoh.open().await?;
-    let robot_session = ZenohSettings::peer_connecting_to(&format!("tcp/127.0.0.1:{port}"))
-        .open()
-        .await?;
+    let robot_session =
+        ZenohSettings::peer_connecting_as(&format!("tcp/127.0.0.1:{port}"), robot_auth)
+            .open()
+            .await?;
     let robot = SimRobot::new(&case, faults, clock.clone());
     let outcome = robot.outcome.clone();
     let motion = Arc::new(invigorate_motion::default_planner());

@@ -28,22 +28,24 @@ pub struct RobotInputs {
 }
 
 impl RobotInputs {
+    /// Exactly the keys and types zenoh-bridge-ros1 relays to the controllers (an appliance with
+    /// access control lets a bridge subscribe to nothing else).
     pub async fn subscribe(session: &zenoh::Session, namespace: &str) -> anyhow::Result<Self> {
-        let sub = |t: String| {
+        let sub = |key: String| {
             let s = session.clone();
-            let pattern = keys::ros_pattern(namespace, &t);
             async move {
-                s.declare_subscriber(pattern)
+                s.declare_subscriber(key)
                     .await
                     .map_err(|e| anyhow::anyhow!("{e}"))
             }
         };
+        let goal = |a: keys::ActionTopics| keys::ros_key(a.goal, namespace, &a.goal_topic());
         Ok(RobotInputs {
-            arm: sub(keys::ARM.goal_topic()).await?,
-            gripper: sub(keys::GRIPPER.goal_topic()).await?,
-            head: sub(keys::HEAD.goal_topic()).await?,
-            torso: sub(keys::TORSO.goal_topic()).await?,
-            say: sub(keys::SAY.to_string()).await?,
+            arm: sub(goal(keys::ARM)).await?,
+            gripper: sub(goal(keys::GRIPPER)).await?,
+            head: sub(goal(keys::HEAD)).await?,
+            torso: sub(goal(keys::TORSO)).await?,
+            say: sub(keys::ros_key(ros1::STRING, namespace, keys::SAY)).await?,
         })
     }
 }

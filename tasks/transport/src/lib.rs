@@ -1,11 +1,13 @@
 //! Transport: the Zenoh session, key expressions, ROS 1 codecs for zenoh-bridge-ros1, the robot link.
 
+pub mod access;
 pub mod keys;
 pub mod link;
 pub mod qos;
 pub mod ros1;
 pub mod session;
 
+pub use access::{ZenohAccess, ZenohAuth};
 pub use link::RobotLink;
 pub use session::ZenohSettings;
 

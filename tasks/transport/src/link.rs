@@ -45,6 +45,8 @@ pub struct RobotLink {
     next_goal: u64,
     /// Results for goals this link never sent, already reported (each once).
     strangers: std::collections::HashSet<String>,
+    /// What was ignored since the caller last asked (`take_ignored`), for its log.
+    ignored: Vec<String>,
 }
 
 /// 128 bits from the operating system's randomness (std's hasher keys are drawn from it), as hex.
@@ -85,6 +87,7 @@ impl RobotLink {
             goal_prefix: format!("invigorate-{}-", random_token()),
             next_goal: 0,
             strangers: Default::default(),
+            ignored: vec![],
         })
     }
 
@@ -165,12 +168,14 @@ impl RobotLink {
                 let ours = outcome.goal.id.starts_with(&self.goal_prefix);
                 let first = !ours && self.strangers.insert(outcome.goal.id.clone());
                 if first {
-                    eprintln!(
-                        "warning: {}: ignoring a result (status {}) for goal '{}', which this appliance did not send",
+                    let what = format!(
+                        "{}: ignoring a result (status {}) for goal '{}', which this appliance did not send",
                         topics.action,
                         ros1::status::name(outcome.status),
                         outcome.goal.id
                     );
+                    eprintln!("warning: {what}");
+                    self.ignored.push(what);
                 }
                 continue;
             }
@@ -185,6 +190,11 @@ impl RobotLink {
                 })
             };
         }
+    }
+
+    /// The results ignored since the last call (forged, stale or another client's), each said once.
+    pub fn take_ignored(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.ignored)
     }
 
     /// Asks the controller to drop a goal (actionlib cancel).

@@ -2,6 +2,7 @@
 
 use serde::Deserialize;
 
+use crate::access::{ZenohAccess, ZenohAuth};
 use crate::TransportError;
 
 /// The `[zenoh]` table of the appliance config. Defaults: peer mode on loopback, no multicast
@@ -19,6 +20,10 @@ pub struct ZenohSettings {
     /// branch (keys `{type}/{md5}/{namespace}/{topic}`).
     #[serde(default)]
     pub bridge_namespace: String,
+    /// Who this node is to its peers and whom it lets in (none by default: loopback development).
+    pub auth: ZenohAuth,
+    /// Which authenticated users may do what (none by default: no access control).
+    pub access: ZenohAccess,
 }
 
 impl Default for ZenohSettings {
@@ -29,6 +34,8 @@ impl Default for ZenohSettings {
             connect: vec![],
             multicast_scouting: false,
             bridge_namespace: String::new(),
+            auth: ZenohAuth::default(),
+            access: ZenohAccess::default(),
         }
     }
 }
@@ -40,6 +47,15 @@ impl ZenohSettings {
             listen: vec![],
             connect: vec![endpoint.to_string()],
             ..Default::default()
+        }
+    }
+
+    /// The same, presenting `auth`'s user (the simulated robot or a monitor of an appliance that
+    /// requires authentication).
+    pub fn peer_connecting_as(endpoint: &str, auth: ZenohAuth) -> Self {
+        ZenohSettings {
+            auth,
+            ..Self::peer_connecting_to(endpoint)
         }
     }
 
@@ -79,6 +95,7 @@ impl ZenohSettings {
             "connect/retry",
             "{period_init_ms: 100, period_max_ms: 250, period_increase_factor: 2}".into(),
         )?;
+        crate::access::configure(&mut c, &self.auth, &self.access, &self.bridge_namespace)?;
         Ok(c)
     }
 
