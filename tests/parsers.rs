@@ -97,9 +97,8 @@ proptest! {
         for t in [s.as_str(), joined.as_str()] {
             let _ = parse_reply(t);
             let _ = Expression::parse(t);
-            match Expression::parse_lenient(t, &|_| None) {
-                Ok(e) => prop_assert!(t.chars().any(char::is_alphanumeric), "{t:?} -> {e:?}"),
-                Err(_) => {}
+            if let Ok(e) = Expression::parse_lenient(t, &|_| None) {
+                prop_assert!(t.chars().any(char::is_alphanumeric), "{t:?} -> {e:?}");
             }
             // The same reply twice is read the same (no hidden state).
             prop_assert_eq!(parse_reply(t), parse_reply(t));
