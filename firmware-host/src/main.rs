@@ -76,6 +76,7 @@ enum Cmd {
 }
 
 fn main() {
+    invigorate::runtime::malloc::limit_arenas();
     let cli = Cli::parse();
     let runtime = || {
         tokio::runtime::Builder::new_multi_thread()

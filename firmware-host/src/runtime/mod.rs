@@ -4,6 +4,7 @@
 
 pub mod clock;
 pub mod graph;
+pub mod malloc;
 pub mod meter;
 pub mod notify;
 pub mod signal;
