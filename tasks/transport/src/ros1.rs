@@ -705,9 +705,16 @@ pub fn decode_point_cloud(b: &[u8]) -> Result<PointCloud, DecodeError> {
         });
     }
     let (h, w) = (height as usize, width as usize);
+    // The bytes the points occupy; none for an empty cloud (0 rows or 0 columns), whatever its
+    // steps. In u128: the product of two u32 fields and their sum may not fit a usize.
+    let needed = if h == 0 || w == 0 {
+        0
+    } else {
+        (h as u128 - 1) * row_step as u128 + w as u128 * point_step as u128
+    };
     if ox.max(oy).max(oz) + 4 > point_step
-        || row_step < w * point_step
-        || data.len() < h.saturating_sub(1) * row_step + w * point_step
+        || (w as u128) * (point_step as u128) > row_step as u128
+        || (data.len() as u128) < needed
     {
         return Err(DecodeError::Inconsistent {
             msg,
@@ -795,6 +802,23 @@ impl PointCloud {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_empty_cloud_decodes_whatever_its_steps_and_round_trips() {
+        // Found by the `ros1` fuzz target: 0 rows of 2 points decoded, and its re-encoding (no data
+        // bytes) was refused for lacking a row the cloud does not have.
+        for (height, width) in [(0, 2), (3, 0), (0, 0)] {
+            let c = PointCloud {
+                stamp_ns: 9,
+                frame_id: "base_link".into(),
+                height,
+                width,
+                points: vec![],
+            };
+            let bytes = encode_point_cloud(&c);
+            assert_eq!(decode_point_cloud(&bytes).unwrap(), c, "{height}x{width}");
+        }
+    }
 
     #[test]
     fn point_clouds_round_trip_and_give_box_centres() {
