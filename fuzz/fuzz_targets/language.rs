@@ -13,7 +13,10 @@ use libfuzzer_sys::fuzz_target;
 fn words() -> &'static WordVectors {
     static W: OnceLock<WordVectors> = OnceLock::new();
     W.get_or_init(|| {
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../weights/glove-6b-50d-top.safetensors");
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../weights/glove-6b-50d-top.safetensors"
+        );
         WordVectors::load(std::path::Path::new(path)).expect("the shipped word vectors")
     })
 }

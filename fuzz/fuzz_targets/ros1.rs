@@ -28,7 +28,11 @@ fuzz_target!(|data: &[u8]| {
         1 => stable(b, ros1::decode_trajectory_goal, |(g, t)| {
             ros1::encode_trajectory_goal(g, t)
         }),
-        2 => stable(b, ros1::decode_trajectory_result, ros1::encode_trajectory_result),
+        2 => stable(
+            b,
+            ros1::decode_trajectory_result,
+            ros1::encode_trajectory_result,
+        ),
         3 => stable(b, ros1::decode_gripper_goal, |(g, p, e)| {
             ros1::encode_gripper_goal(g, *p, *e)
         }),
