@@ -1,10 +1,10 @@
 //! Who may reach the appliance and what each may do: Zenoh's user/password authentication and its
 //! access control (ACL), built from the appliance config's typed roles.
 //!
-//! The appliance is the hub: the speech peer, monitors and remote task hosts connect to it, and it
-//! connects to the robot's zenoh-bridge-ros1 (which listens on the robot's loopback only). Every
-//! peer must present a user from `users_file`; the ACL (default deny, both directions) then grants
-//! each role only its keys. A message the ACL denies is dropped inside Zenoh before any subscriber
+//! The appliance is the hub: the robot's zenoh-bridge-ros1 (which listens nowhere), the speech peer,
+//! monitors and remote task hosts all connect to it. Every peer must present a user from
+//! `users_file` (only the accepting side learns who the other is, so the ACL can name it); the ACL
+//! (default deny, both directions) then grants each role only its keys. A message the ACL denies is dropped inside Zenoh before any subscriber
 //! of the appliance sees it.
 
 use std::path::{Path, PathBuf};
@@ -48,21 +48,21 @@ pub struct ZenohAccess {
 
 impl ZenohAccess {
     pub fn is_enabled(&self) -> bool {
-        !(self.bridge.is_empty()
-            && self.speech.is_empty()
-            && self.monitors.is_empty()
-            && self.graph_hosts.is_empty())
+        self.roles().iter().any(|(_, users, _)| !users.is_empty())
     }
 
-    fn roles(&self) -> [(&'static str, &Vec<String>); 4] {
+    /// Each role: its name in the config, its users, and its keys in a bridge namespace.
+    fn roles(&self) -> [Role<'_>; 4] {
         [
-            ("bridge", &self.bridge),
-            ("speech", &self.speech),
-            ("monitors", &self.monitors),
-            ("graph_hosts", &self.graph_hosts),
+            ("bridge", &self.bridge, bridge_grants),
+            ("speech", &self.speech, speech_grants),
+            ("monitors", &self.monitors, |_| monitor_grants()),
+            ("graph_hosts", &self.graph_hosts, |_| graph_grants()),
         ]
     }
 }
+
+type Role<'a> = (&'static str, &'a Vec<String>, fn(&str) -> Grants);
 
 /// What a role may send to the appliance (`inbound`: their puts are let in, the appliance's
 /// subscriptions are declared to them) and receive from it (`outbound`: their subscriptions are
@@ -126,6 +126,15 @@ fn graph_grants() -> Grants {
     }
 }
 
+/// The ACL's messages of whoever has something to say, and of whoever wants to hear it.
+const SENDING: &[&str] = &["put", "reply", "declare_queryable", "liveliness_token"];
+const LISTENING: &[&str] = &[
+    "declare_subscriber",
+    "query",
+    "declare_liveliness_subscriber",
+    "liveliness_query",
+];
+
 fn rule(id: String, keys: &[String], messages: &[&str], flow: &str) -> Value {
     json!({
         "id": id,
@@ -140,16 +149,11 @@ fn rule(id: String, keys: &[String], messages: &[&str], flow: &str) -> Value {
 /// directions, and for each role the rules of its grants.
 pub fn access_control_json(access: &ZenohAccess, namespace: &str) -> Value {
     let (mut rules, mut subjects, mut policies) = (vec![], vec![], vec![]);
-    for (role, users) in access.roles() {
+    for (role, users, grants) in access.roles() {
         if users.is_empty() {
             continue;
         }
-        let g = match role {
-            "bridge" => bridge_grants(namespace),
-            "speech" => speech_grants(namespace),
-            "monitors" => monitor_grants(),
-            _ => graph_grants(),
-        };
+        let g = grants(namespace);
         let mut ids = vec![];
         let mut add = |what: &str, keys: &[String], messages: &[&str], flow: &str| {
             if !keys.is_empty() {
@@ -160,41 +164,11 @@ pub fn access_control_json(access: &ZenohAccess, namespace: &str) -> Value {
         };
         // Theirs to send: their puts and replies in; the appliance's subscriptions and queries
         // declared to them (Zenoh routes a put only towards a declared subscriber).
-        add(
-            "sends",
-            &g.inbound,
-            &["put", "reply", "declare_queryable", "liveliness_token"],
-            "ingress",
-        );
-        add(
-            "is-heard",
-            &g.inbound,
-            &[
-                "declare_subscriber",
-                "query",
-                "declare_liveliness_subscriber",
-                "liveliness_query",
-            ],
-            "egress",
-        );
+        add("sends", &g.inbound, SENDING, "ingress");
+        add("is-heard", &g.inbound, LISTENING, "egress");
         // Theirs to hear: their subscriptions and queries in; the appliance's puts out to them.
-        add(
-            "listens",
-            &g.outbound,
-            &[
-                "declare_subscriber",
-                "query",
-                "declare_liveliness_subscriber",
-                "liveliness_query",
-            ],
-            "ingress",
-        );
-        add(
-            "hears",
-            &g.outbound,
-            &["put", "reply", "declare_queryable", "liveliness_token"],
-            "egress",
-        );
+        add("listens", &g.outbound, LISTENING, "ingress");
+        add("hears", &g.outbound, SENDING, "egress");
         let subject = format!("{role}-users");
         subjects.push(json!({ "id": subject, "usernames": users }));
         policies.push(json!({ "id": role, "rules": ids, "subjects": [subject] }));
@@ -257,10 +231,7 @@ pub fn configure(
     access: &ZenohAccess,
     namespace: &str,
 ) -> Result<(), TransportError> {
-    let set = |c: &mut zenoh::Config, k: &str, v: String| {
-        c.insert_json5(k, &v)
-            .map_err(|e| TransportError::Config(format!("zenoh.{k}: {e}")))
-    };
+    let set = crate::session::set_json5;
     match (auth.user.is_empty(), &auth.password_file) {
         (true, None) => {}
         (false, Some(path)) => {
@@ -309,7 +280,7 @@ pub fn configure(
                     .into(),
             ));
         }
-        for (role, users) in access.roles() {
+        for (role, users, _) in access.roles() {
             if let Some(u) = users.iter().find(|u| !accepted.contains(u)) {
                 return Err(TransportError::Config(format!(
                     "zenoh.access.{role}: user '{u}' is not in zenoh.auth.users_file {}",

@@ -67,10 +67,7 @@ impl ZenohSettings {
             )));
         }
         let mut c = zenoh::Config::default();
-        let set = |c: &mut zenoh::Config, k: &str, v: String| {
-            c.insert_json5(k, &v)
-                .map_err(|e| TransportError::Config(format!("zenoh.{k}: {e}")))
-        };
+        let set = set_json5;
         set(&mut c, "mode", format!("\"{}\"", self.mode))?;
         set(
             &mut c,
@@ -107,4 +104,10 @@ impl ZenohSettings {
             ))
         })
     }
+}
+
+/// Sets Zenoh config key `k` (a path like "scouting/multicast/enabled") to the JSON5 value `v`.
+pub(crate) fn set_json5(c: &mut zenoh::Config, k: &str, v: String) -> Result<(), TransportError> {
+    c.insert_json5(k, &v)
+        .map_err(|e| TransportError::Config(format!("zenoh.{k}: {e}")))
 }
