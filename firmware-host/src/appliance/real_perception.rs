@@ -301,8 +301,14 @@ pub struct Fitted {
 const ABOVE_TABLE_M: f64 = 0.01;
 
 /// The table fitted once to the view (every second pixel), then for each box the points above it
-/// inside the box as the object and every other point above it as what the fingers must miss.
-pub fn fit_grasps(c: &PointCloud, boxes: &[[f64; 4]], image: (u32, u32)) -> Vec<Fitted> {
+/// inside the box as the object and every other point above it as what the fingers must miss; `eye`,
+/// the camera's position in the cloud's frame where known (`grasp::plan_grasp`).
+pub fn fit_grasps(
+    c: &PointCloud,
+    boxes: &[[f64; 4]],
+    image: (u32, u32),
+    eye: Option<[f64; 3]>,
+) -> Vec<Fitted> {
     use invigorate_vision::grasp;
     let (w, h) = (c.width as usize, c.height as usize);
     let mut view = vec![];
@@ -347,7 +353,7 @@ pub fn fit_grasps(c: &PointCloud, boxes: &[[f64; 4]], image: (u32, u32)) -> Vec<
             let n = object.len() as f64;
             let centroid = [0, 1, 2].map(|k| object.iter().map(|p| p[k]).sum::<f64>() / n);
             let extent = super::viz3d::extent(object.iter().copied());
-            match grasp::plan_grasp(&object, &others, &table, &gripper) {
+            match grasp::plan_grasp(&object, &others, &table, &gripper, eye) {
                 Ok(g) => Fitted {
                     centroid: Some(centroid),
                     extent,
@@ -511,7 +517,13 @@ impl RealPerception {
         let median: Vec<Option<[f64; 3]>> = boxes.iter().map(|&b| centre(b)).collect();
         let heights: Vec<Option<f64>> = median.iter().map(|g| g.map(|p| p[2])).collect();
         let fitted = match cloud {
-            Some(c) => fit_grasps(c, &boxes, size),
+            Some(c) => {
+                let eye = f.camera_in_base.map(|t| {
+                    let v = t.translation.vector;
+                    [v.x, v.y, v.z]
+                });
+                fit_grasps(c, &boxes, size, eye)
+            }
             None => vec![Fitted::default(); boxes.len()],
         };
         // Pointing aims at the centroid of the object's points above the table (the median point

@@ -28,6 +28,9 @@ pub enum GraspCmd {
         /// Also time the grasp of every unblocked object (median ms per grasp).
         #[arg(long, default_value_t = 5)]
         repeats: usize,
+        /// Override the gripper's `hidden_depth` (metres; to choose it on other seeds than reported).
+        #[arg(long)]
+        hidden_depth: Option<f64>,
     },
 }
 
@@ -132,11 +135,20 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
         png,
         json,
         repeats,
+        hidden_depth,
     } = cmd;
     let cfg = invigorate::defaults::sim_config(None)?;
     let camera = Camera::new(&cfg.camera);
     let table = Plane::level(cfg.table.height);
-    let g = Gripper::default();
+    let mut g = Gripper::default();
+    if let Some(d) = hidden_depth {
+        anyhow::ensure!(
+            (0.0..=0.2).contains(&d),
+            "--hidden-depth {d}: expected metres in 0..0.2"
+        );
+        g.hidden_depth = d;
+    }
+    let eye = Some(cfg.camera.position);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let (mut unblocked, mut blocked) = (Tally::default(), Tally::default());
     let mut times = vec![];
@@ -172,11 +184,11 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
             if o.size[0].min(o.size[1]) > g.max_width {
                 t.wider_than_the_gripper += 1;
             }
-            let fitted = grasp::plan_grasp(&clouds[k], &others, &table, &g);
+            let fitted = grasp::plan_grasp(&clouds[k], &others, &table, &g, eye);
             if !is_blocked {
                 for _ in 0..repeats {
                     let t0 = std::time::Instant::now();
-                    std::hint::black_box(grasp::plan_grasp(&clouds[k], &others, &table, &g).ok());
+                    std::hint::black_box(grasp::plan_grasp(&clouds[k], &others, &table, &g, eye).ok());
                     times.push(t0.elapsed().as_secs_f64() * 1e3);
                 }
             }

@@ -26,6 +26,10 @@ pub struct Gripper {
     pub table_clearance: f64,
     /// Free space kept around each finger beyond the points seen: neighbours' far sides are hidden.
     pub margin: f64,
+    /// With the camera's position known, the space this far behind every point seen (along the
+    /// camera's ray through it) counts as solid for the fingers: the far side of an object is hidden
+    /// but is there.
+    pub hidden_depth: f64,
 }
 
 impl Default for Gripper {
@@ -39,8 +43,35 @@ impl Default for Gripper {
             clearance: 0.01,
             table_clearance: 0.004,
             margin: 0.006,
+            hidden_depth: HIDDEN_DEPTH,
         }
     }
+}
+
+/// `Gripper::hidden_depth` by default: chosen on the simulator's tables of seed 2 (`grasp eval --seed
+/// 2 --hidden-depth D`), not on the seed-1 tables the figures are reported on.
+pub const HIDDEN_DEPTH: f64 = 0.01;
+
+/// Points along the camera's rays behind `points`, every centimetre up to `depth`, kept above the
+/// table: what the fingers must treat as solid although the camera cannot see it.
+fn behind(points: &[[f64; 3]], eye: [f64; 3], depth: f64, table: &Plane) -> Vec<[f64; 3]> {
+    let steps = (depth / 0.01).round() as usize;
+    let mut out = Vec::with_capacity(points.len() * steps);
+    for p in points {
+        let d = [p[0] - eye[0], p[1] - eye[1], p[2] - eye[2]];
+        let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        if len < 1e-6 {
+            continue;
+        }
+        for k in 1..=steps {
+            let t = depth * k as f64 / steps as f64 / len;
+            let q = [p[0] + d[0] * t, p[1] + d[1] * t, p[2] + d[2] * t];
+            if table.height(&q) > 0.0 {
+                out.push(q);
+            }
+        }
+    }
+    out
 }
 
 /// `normal . p + offset = 0`, normal of unit length pointing up.
@@ -272,12 +303,14 @@ fn evaluate(
 }
 
 /// The grasp of `object`'s points (those above the table) among `others` (every other point above
-/// the table the fingers could meet).
+/// the table the fingers could meet); `eye`, the camera's position in the points' frame where known,
+/// lets the fingers keep out of what lies hidden behind the points (`Gripper::hidden_depth`).
 pub fn plan_grasp(
     object: &[[f64; 3]],
     others: &[[f64; 3]],
     table: &Plane,
     g: &Gripper,
+    eye: Option<[f64; 3]>,
 ) -> Result<Grasp, NoGrasp> {
     let object: Vec<[f64; 3]> = object
         .iter()
@@ -298,7 +331,7 @@ pub fn plan_grasp(
         .fold(0.0, f64::max)
         + g.max_width
         + g.finger_thickness;
-    let others: Vec<[f64; 3]> = others
+    let mut others: Vec<[f64; 3]> = others
         .iter()
         .filter(|p| {
             p.iter().all(|v| v.is_finite())
@@ -306,6 +339,14 @@ pub fn plan_grasp(
         })
         .copied()
         .collect();
+    // The object's own hidden side is solid for the fingers too, and it widens the opening.
+    let mut hidden_self = vec![];
+    if let Some(eye) = eye.filter(|_| g.hidden_depth > 0.0) {
+        let behind_others = behind(&others, eye, g.hidden_depth, table);
+        others.extend(behind_others);
+        hidden_self = behind(&object, eye, g.hidden_depth, table);
+        others.extend(hidden_self.iter().copied());
+    }
     // The horizontal direction of least spread closes the fingers: the narrow side.
     let major = axes.axes[0];
     let yaw_major = major[1].atan2(major[0]);
@@ -322,7 +363,7 @@ pub fn plan_grasp(
             yaw,
         };
         // Over every point: the extremes decide whether the fingers clear the object.
-        let (lo, hi) = full.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| {
+        let (lo, hi) = full.iter().chain(&hidden_self).fold((f64::MAX, f64::MIN), |(lo, hi), p| {
             let a = local(p, &pose, table).0;
             (lo.min(a), hi.max(a))
         });
@@ -527,7 +568,7 @@ mod tests {
         for deg in [0.0, 40.0, 90.0, -65.0] {
             let yaw = f64::to_radians(deg);
             let knife = bar([0.7, -0.05], [0.20, 0.02, 0.015], yaw, 0.75);
-            let grasp = plan_grasp(&knife, &[], &table, &g).unwrap();
+            let grasp = plan_grasp(&knife, &[], &table, &g, None).unwrap();
             // Closing across the blade: the closing direction is perpendicular to the knife.
             let across =
                 (grasp.yaw - yaw - std::f64::consts::FRAC_PI_2).rem_euclid(std::f64::consts::PI);
@@ -553,14 +594,14 @@ mod tests {
         let table = Plane::level(0.75);
         let g = Gripper::default();
         let wide = bar([0.7, 0.0], [0.16, 0.14, 0.05], 0.0, 0.75);
-        match plan_grasp(&wide, &[], &table, &g) {
+        match plan_grasp(&wide, &[], &table, &g, None) {
             Err(NoGrasp::TooWide(w, max)) => assert!((w - 0.14).abs() < 0.01 && max == 0.1, "{w}"),
             other => panic!("{other:?}"),
         }
-        assert_eq!(plan_grasp(&[], &[], &table, &g), Err(NoGrasp::NoPoints));
+        assert_eq!(plan_grasp(&[], &[], &table, &g, None), Err(NoGrasp::NoPoints));
         // Points under the table are not the object's.
         assert_eq!(
-            plan_grasp(&[[0.7, 0.0, 0.7]; 10], &[], &table, &g),
+            plan_grasp(&[[0.7, 0.0, 0.7]; 10], &[], &table, &g, None),
             Err(NoGrasp::NoPoints)
         );
     }
@@ -573,7 +614,7 @@ mod tests {
         // to its +x side over the box's middle: the grasp moves along the box past the neighbour.
         let object = bar([0.7, 0.0], [0.04, 0.12, 0.06], 0.0, 0.75);
         let neighbour = bar([0.74, 0.0], [0.02, 0.04, 0.08], 0.0, 0.75);
-        let grasp = plan_grasp(&object, &neighbour, &table, &g).unwrap();
+        let grasp = plan_grasp(&object, &neighbour, &table, &g, None).unwrap();
         assert!(grasp.yaw.abs() < 6f64.to_radians(), "{}", grasp.yaw);
         let pose = Pose {
             x: grasp.position[0],
@@ -595,7 +636,7 @@ mod tests {
         walls.extend(bar([0.7, 0.075], [0.1, 0.02, 0.08], 0.0, 0.75));
         walls.extend(bar([0.7, -0.075], [0.1, 0.02, 0.08], 0.0, 0.75));
         assert_eq!(
-            plan_grasp(&object, &walls, &table, &g),
+            plan_grasp(&object, &walls, &table, &g, None),
             Err(NoGrasp::Blocked)
         );
     }
