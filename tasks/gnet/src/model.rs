@@ -1,7 +1,10 @@
 //! G-Net: MAttNet's three modules over a set of candidates, in candle.
 //! - subject: cosine between a projection of the box's features and a projection of the noun's word
 //!   vector (so a noun never trained on still lands near the ones it resembles), plus the said colours
-//!   against the box's colour shares through a learned colour-word x pixel-colour matrix;
+//!   against the box's colour shares through a learned colour-word x pixel-colour matrix, plus the
+//!   detector's own word for the kind (the log of its score for the COCO classes the noun names, or
+//!   for a known non-COCO noun how unsure it is that the box is any COCO object), which holds on
+//!   photos the network never saw where the learned projection of 20 photos does not;
 //! - location: the asked place (left, right, middle, front, back, top) among objects of the same kind,
 //!   "same kind" being the subject module's own distribution over the candidates;
 //! - relation: the context phrase grounded by the subject module, and how well "i <relation> j" holds
@@ -20,6 +23,7 @@ use crate::words::DIM;
 use crate::GnetError;
 
 pub const EMBED: usize = 32;
+pub const COCO_CLASSES: usize = 80;
 
 /// The network's parameters.
 #[derive(Clone)]
@@ -33,10 +37,14 @@ pub struct Weights {
     pub a: Tensor,
     pub b: Tensor,
     pub w_prior: Tensor,
+    pub w_kind: Tensor,
+    pub w_other: Tensor,
+    pub w_part: Tensor,
 }
 
-pub const NAMES: [&str; 9] = [
-    "wv", "wn", "kappa", "colour", "w_rel", "w_loc", "a", "b", "w_prior",
+pub const NAMES: [&str; 12] = [
+    "wv", "wn", "kappa", "colour", "w_rel", "w_loc", "a", "b", "w_prior", "w_kind", "w_other",
+    "w_part",
 ];
 
 impl Weights {
@@ -56,6 +64,9 @@ impl Weights {
             a: params.add("a", &[1], Init::Fill(1.0), rng)?,
             b: params.add("b", &[1], Init::Fill(-1.0), rng)?,
             w_prior: params.add("w_prior", &[1], Init::Fill(0.5), rng)?,
+            w_kind: params.add("w_kind", &[1], Init::Fill(1.0), rng)?,
+            w_other: params.add("w_other", &[1], Init::Fill(1.0), rng)?,
+            w_part: params.add("w_part", &[1], Init::Fill(1.0), rng)?,
         })
     }
 
@@ -78,6 +89,9 @@ impl Weights {
             a: g("a")?,
             b: g("b")?,
             w_prior: g("w_prior")?,
+            w_kind: g("w_kind")?,
+            w_other: g("w_other")?,
+            w_part: g("w_part")?,
         })
     }
 
@@ -92,6 +106,9 @@ impl Weights {
             &self.a,
             &self.b,
             &self.w_prior,
+            &self.w_kind,
+            &self.w_other,
+            &self.w_part,
         ];
         NAMES.iter().copied().zip(v).collect()
     }
@@ -107,12 +124,18 @@ pub struct Batch {
     pub noun: Tensor,
     pub has_noun: Tensor,
     pub colours: Tensor,
+    /// The COCO classes the noun names `[B, 80]`, and whether it is a known non-COCO kind `[B, 1]`.
+    pub coco: Tensor,
+    pub other_kind: Tensor,
     pub ctx_noun: Tensor,
     pub ctx_has_noun: Tensor,
     pub ctx_colours: Tensor,
+    pub ctx_coco: Tensor,
+    pub ctx_other_kind: Tensor,
     pub has_rel: Tensor,
     pub relation: Tensor,
     pub place: Tensor,
+    pub part: Tensor,
     pub place_mode: Tensor,
     pub confidence: Tensor,
     /// Each candidate's objectness log-odds.
@@ -138,10 +161,13 @@ impl Batch {
         let mut mask = vec![0f32; b * k];
         let mut prior = vec![0f32; b * k];
         let (mut noun, mut has_noun, mut colours) = (vec![], vec![], vec![]);
+        let (mut coco, mut other) = (vec![], vec![]);
         let (mut ctx_noun, mut ctx_has, mut ctx_col, mut has_rel) =
             (vec![], vec![], vec![], vec![]);
+        let (mut ctx_coco, mut ctx_other) = (vec![], vec![]);
         let mut relation = vec![0f32; b * k * k];
         let mut place = vec![0f32; b * k * k];
+        let mut part = vec![0f32; b * k * k];
         let (mut place_mode, mut confidence) = (vec![], vec![]);
         for (bi, it) in items.iter().enumerate() {
             let n = it.rows.len();
@@ -154,24 +180,31 @@ impl Batch {
                 for j in 0..n {
                     relation[(bi * k + i) * k + j] = it.geometry.relation[i * n + j];
                     place[(bi * k + i) * k + j] = it.geometry.place[i * n + j];
+                    part[(bi * k + i) * k + j] = it.geometry.part[i * n + j];
                 }
             }
             let (v, h) = noun_input(&it.query.subject);
             noun.extend(v);
             has_noun.push(h);
             colours.extend(it.query.subject.colours);
+            coco.extend(coco_input(&it.query.subject.coco));
+            other.push(it.query.subject.other_kind);
             match &it.query.relation {
                 Some((_, p)) => {
                     let (v, h) = noun_input(p);
                     ctx_noun.extend(v);
                     ctx_has.push(h);
                     ctx_col.extend(p.colours);
+                    ctx_coco.extend(coco_input(&p.coco));
+                    ctx_other.push(p.other_kind);
                     has_rel.push(1.0);
                 }
                 None => {
                     ctx_noun.extend([0.0; DIM]);
                     ctx_has.push(0.0);
                     ctx_col.extend([0.0; COLOURS]);
+                    ctx_coco.extend([0.0; COCO_CLASSES]);
+                    ctx_other.push(0.0);
                     has_rel.push(0.0);
                 }
             }
@@ -187,12 +220,17 @@ impl Batch {
             noun: t(noun, &[b, DIM])?,
             has_noun: t(has_noun, &[b, 1])?,
             colours: t(colours, &[b, COLOURS])?,
+            coco: t(coco, &[b, COCO_CLASSES])?,
+            other_kind: t(other, &[b, 1])?,
             ctx_noun: t(ctx_noun, &[b, DIM])?,
             ctx_has_noun: t(ctx_has, &[b, 1])?,
             ctx_colours: t(ctx_col, &[b, COLOURS])?,
+            ctx_coco: t(ctx_coco, &[b, COCO_CLASSES])?,
+            ctx_other_kind: t(ctx_other, &[b, 1])?,
             has_rel: t(has_rel, &[b, 1])?,
             relation: t(relation, &[b, k, k])?,
             place: t(place, &[b, k, k])?,
+            part: t(part, &[b, k, k])?,
             place_mode: t(place_mode, &[b, 2])?,
             confidence: t(confidence, &[b, 1])?,
             prior: t(prior, &[b, k])?,
@@ -209,20 +247,67 @@ fn masked_softmax(logits: &Tensor, mask: &Tensor) -> candle_core::Result<Tensor>
     nn::masked_log_softmax(logits, mask)?.exp()? * mask
 }
 
+/// The boxes a batch indexes, each with a zero last row for padding.
+pub struct Table {
+    /// `[rows, dims]` standardised visual vectors.
+    pub visual: Tensor,
+    /// `[rows, 11]` colour shares.
+    pub colour: Tensor,
+    /// `[rows, 80]` the detector's COCO scores.
+    pub coco: Tensor,
+    /// `[rows, 1]` the detector's best score over the vocabulary's COCO kinds (`known_kind_score`).
+    pub known: Tensor,
+}
+
+/// A box's COCO scores padded or cut to the 80 classes.
+pub fn coco_input(v: &[f32]) -> Vec<f32> {
+    (0..COCO_CLASSES)
+        .map(|i| v.get(i).copied().unwrap_or(0.0))
+        .collect()
+}
+
+/// The detector's best score over the COCO classes the vocabulary names a kind by, books left out
+/// (COCO detectors call boxes books): how sure it is that the box holds some known COCO object.
+pub fn known_kind_score(coco: &[f32]) -> f32 {
+    use invigorate_language::vocabulary::NOUNS;
+    use invigorate_vision::nanodet::labels::COCO;
+    NOUNS
+        .iter()
+        .flat_map(|n| n.coco.iter())
+        .filter(|k| **k != "book")
+        .filter_map(|k| COCO.iter().position(|c| c == k))
+        .filter_map(|i| coco.get(i).copied())
+        .fold(0.0, f32::max)
+}
+
 /// Logits `[B, K]` and scores `[B, K]` (padding: logit -1e4 after masking in the loss, score 0).
-/// `visual`: `[rows, dims]` standardised, `colour`: `[rows, 11]`, the last row of both zero.
-pub fn forward(
-    w: &Weights,
-    x: &Batch,
-    visual: &Tensor,
-    colour: &Tensor,
-) -> candle_core::Result<(Tensor, Tensor)> {
+pub fn forward(w: &Weights, x: &Batch, table: &Table) -> candle_core::Result<(Tensor, Tensor)> {
     let (b, k) = (x.b, x.k);
-    let e = normalise(&visual.matmul(&w.wv)?)?
+    let e = normalise(&table.visual.matmul(&w.wv)?)?
         .index_select(&x.index, 0)?
         .reshape((b, k, EMBED))?;
-    let col = colour.index_select(&x.index, 0)?.reshape((b, k, COLOURS))?;
-    let subject = |noun: &Tensor, has: &Tensor, said: &Tensor| -> candle_core::Result<Tensor> {
+    let col = table
+        .colour
+        .index_select(&x.index, 0)?
+        .reshape((b, k, COLOURS))?;
+    let coco = table
+        .coco
+        .index_select(&x.index, 0)?
+        .reshape((b, k, COCO_CLASSES))?;
+    // log(1.02 - how sure the detector is it is a known COCO object), for the non-COCO kinds.
+    let not_known = (1.02
+        - table
+            .known
+            .index_select(&x.index, 0)?
+            .reshape((b, k))?
+            .clamp(0.0, 1.0)?)?
+    .log()?;
+    let subject = |noun: &Tensor,
+                   has: &Tensor,
+                   said: &Tensor,
+                   named: &Tensor,
+                   other: &Tensor|
+     -> candle_core::Result<Tensor> {
         let u = normalise(&noun.matmul(&w.wn)?)?.unsqueeze(1)?;
         let cat = e
             .broadcast_mul(&u)?
@@ -230,10 +315,29 @@ pub fn forward(
             .broadcast_mul(&w.kappa)?
             .broadcast_mul(has)?;
         let wanted = said.matmul(&w.colour)?.unsqueeze(1)?;
-        cat + col.broadcast_mul(&wanted)?.sum(2)?
+        // The detector's word for the kind: log of its score for the named COCO classes.
+        let has_coco = named.sum_keepdim(1)?.clamp(0.0, 1.0)?;
+        let kind = ((coco.broadcast_mul(&named.unsqueeze(1)?)?.sum(2)?.clamp(0.0, 1.0)? + 0.02)?
+            .log()?
+            .broadcast_mul(&has_coco)?
+            .broadcast_mul(&w.w_kind)?
+            + not_known.broadcast_mul(other)?.broadcast_mul(&w.w_other)?)?;
+        (cat + col.broadcast_mul(&wanted)?.sum(2)?)? + kind
     };
-    let subj = subject(&x.noun, &x.has_noun, &x.colours)?;
-    let ctx = subject(&x.ctx_noun, &x.ctx_has_noun, &x.ctx_colours)?;
+    let subj = subject(
+        &x.noun,
+        &x.has_noun,
+        &x.colours,
+        &x.coco,
+        &x.other_kind,
+    )?;
+    let ctx = subject(
+        &x.ctx_noun,
+        &x.ctx_has_noun,
+        &x.ctx_colours,
+        &x.ctx_coco,
+        &x.ctx_other_kind,
+    )?;
     let q = masked_softmax(&ctx, &x.mask)?;
     let held = x.relation.matmul(&q.unsqueeze(2)?)?.squeeze(2)?;
     let rel = (held + 0.01)?
@@ -250,7 +354,10 @@ pub fn forward(
     let loc = (by_rank + middle)?.broadcast_mul(&w.w_loc)?;
     // What was said, scaled by how sure the parse is, plus how likely each candidate is an object at all.
     let said = ((subj + rel)? + loc)?.broadcast_mul(&x.confidence)?;
-    let logits = (said + x.prior.broadcast_mul(&w.w_prior)?)?;
+    // A candidate lying inside a larger one of the kind asked for is likely a part of it.
+    let partness = x.part.matmul(&same.unsqueeze(2)?)?.squeeze(2)?;
+    let logits = ((said + x.prior.broadcast_mul(&w.w_prior)?)?
+        - partness.broadcast_mul(&w.w_part)?)?;
     let score =
         candle_nn::ops::sigmoid(&logits.broadcast_mul(&w.a)?.broadcast_add(&w.b)?)? * &x.mask;
     Ok((logits, score?))

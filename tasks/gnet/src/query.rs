@@ -2,7 +2,9 @@
 //! among objects of the same kind, a relation to a context phrase; and, for a set of candidates, the
 //! geometry the location and relation modules weigh (fixed functions of the boxes and the pair model).
 
+use invigorate_language::vocabulary::NOUNS;
 use invigorate_language::{Expression, Location, Phrase, Relation};
+use invigorate_vision::nanodet::labels::COCO;
 
 use crate::features::COLOURS;
 use crate::pairs::PairModel;
@@ -18,6 +20,12 @@ pub struct PhraseQuery {
     pub noun: Option<Vec<f32>>,
     /// Multi-hot over `colour::NAMES`.
     pub colours: [f32; COLOURS],
+    /// Multi-hot over the detector's COCO classes the noun names (the vocabulary's mapping): the
+    /// detector's own word for the kind, which holds on photos the network never saw.
+    pub coco: Vec<f32>,
+    /// 1 for a known noun no COCO class covers (box, toy, can ...): such an object is likely one the
+    /// detector is not sure is any COCO object.
+    pub other_kind: f32,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -37,9 +45,23 @@ fn phrase(p: &Phrase, words: &WordVectors) -> PhraseQuery {
             colours[k] = 1.0;
         }
     }
+    let mut coco = vec![0f32; COCO.len()];
+    let mut other_kind = 0.0;
+    if let Some(n) = NOUNS.iter().find(|n| n.name == p.noun) {
+        for k in n.coco {
+            if let Some(i) = COCO.iter().position(|c| c == k) {
+                coco[i] = 1.0;
+            }
+        }
+        if n.coco.is_empty() && n.name != "object" {
+            other_kind = 1.0;
+        }
+    }
     PhraseQuery {
         noun: (p.noun != "object").then(|| words.get(&p.noun)).flatten(),
         colours,
+        coco,
+        other_kind,
     }
 }
 
@@ -87,6 +109,9 @@ pub struct Geometry {
     pub place_mode: [f32; 2],
     /// `r[i][j]` = how well "i <relation> j" holds.
     pub relation: Vec<f32>,
+    /// `p[i][j]` = the share of box i inside box j where j is the larger, else 0: a candidate inside a
+    /// larger one of the same kind is likely a part of it (the detector proposes both).
+    pub part: Vec<f32>,
 }
 
 fn sign(v: f64) -> f32 {
@@ -143,12 +168,18 @@ pub fn geometry_with(
     let w = image.0.max(1) as f64;
     let mut place = vec![0f32; n * n];
     let mut relation = vec![0f32; n * n];
+    let mut part = vec![0f32; n * n];
+    let area = |b: &[f64; 4]| (b[2] - b[0]).max(0.0) * (b[3] - b[1]).max(0.0);
     for i in 0..n {
         for j in 0..n {
             if i == j {
                 continue;
             }
             let (a, b) = (&boxes[i], &boxes[j]);
+            if area(b) > area(a) && area(a) > 0.0 {
+                let inter = area(&[a[0].max(b[0]), a[1].max(b[1]), a[2].min(b[2]), a[3].min(b[3])]);
+                part[i * n + j] = (inter / area(a)) as f32;
+            }
             place[i * n + j] = match q.location {
                 None => 0.0,
                 Some(Location::Left | Location::Middle) => sign(cx(b) - cx(a)),
@@ -184,6 +215,7 @@ pub fn geometry_with(
         place,
         place_mode,
         relation,
+        part,
     })
 }
 

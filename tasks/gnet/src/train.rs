@@ -148,7 +148,7 @@ impl GNet {
         counts.examples = examples.len();
         let rows: Vec<Vec<f32>> = table.iter().map(|f| f.visual()).collect();
         let standardise = Standardise::fit(&rows);
-        let (visual, colour) = box_table(&standardise, &table)?;
+        let boxes = box_table(&standardise, &table)?;
         let pad = table.len() as u32;
         let items: Vec<Item> = examples
             .iter()
@@ -178,7 +178,7 @@ impl GNet {
         let mut params = Params::default();
         let weights = Weights::init(&mut params, rows[0].len(), &mut rng)?;
         nn::fit(&params, cfg.epochs, cfg.lr, cfg.weight_decay, || {
-            let (logits, score) = model::forward(&weights, &batch, &visual, &colour)?;
+            let (logits, score) = model::forward(&weights, &batch, &boxes)?;
             model::loss(&logits, &score, &batch.mask, &positive)
         })?;
         Ok(GNet {
@@ -218,7 +218,7 @@ impl GNet {
         if k == 0 || queries.is_empty() {
             return Ok(queries.iter().map(|_| (vec![], vec![])).collect());
         }
-        let (visual, colour) = box_table(&self.standardise, candidates)?;
+        let table = box_table(&self.standardise, candidates)?;
         let boxes: Vec<[f64; 4]> = candidates.iter().map(|c| c.bbox).collect();
         let computed;
         let rel3 = match pairs {
@@ -245,7 +245,7 @@ impl GNet {
             })
             .collect::<Result<_, GnetError>>()?;
         let batch = Batch::new(&items, k as u32)?;
-        let (logits, score) = model::forward(&self.weights, &batch, &visual, &colour)?;
+        let (logits, score) = model::forward(&self.weights, &batch, &table)?;
         let (logits, score) = (nn::flat(&logits)?, nn::flat(&score)?);
         Ok(logits
             .chunks(k)
@@ -386,9 +386,9 @@ impl GNet {
     }
 }
 
-/// Standardised visual vectors `[n + 1, d]` and colour shares `[n + 1, 11]`, with a zero last row
-/// for padding.
-fn box_table(st: &Standardise, boxes: &[&BoxFeatures]) -> Result<(Tensor, Tensor), GnetError> {
+/// The boxes' standardised visual vectors, colour shares and COCO scores, with a zero last row for
+/// padding.
+fn box_table(st: &Standardise, boxes: &[&BoxFeatures]) -> Result<model::Table, GnetError> {
     let mut vis: Vec<Vec<f32>> = boxes.iter().map(|b| st.apply(&b.visual())).collect();
     let d = st.mean.len();
     if let Some(bad) = vis.iter().find(|v| v.len() != d) {
@@ -400,7 +400,19 @@ fn box_table(st: &Standardise, boxes: &[&BoxFeatures]) -> Result<(Tensor, Tensor
     vis.push(vec![0.0; d]);
     let mut col: Vec<Vec<f32>> = boxes.iter().map(|b| b.colour.to_vec()).collect();
     col.push(vec![0.0; COLOURS]);
-    Ok((nn::matrix(&vis)?, nn::matrix(&col)?))
+    let mut coco: Vec<Vec<f32>> = boxes.iter().map(|b| model::coco_input(&b.coco)).collect();
+    coco.push(vec![0.0; model::COCO_CLASSES]);
+    let mut known: Vec<Vec<f32>> = boxes
+        .iter()
+        .map(|b| vec![model::known_kind_score(&b.coco)])
+        .collect();
+    known.push(vec![0.0]);
+    Ok(model::Table {
+        visual: nn::matrix(&vis)?,
+        colour: nn::matrix(&col)?,
+        coco: nn::matrix(&coco)?,
+        known: nn::matrix(&known)?,
+    })
 }
 
 /// A candle tensor as a safetensors view.

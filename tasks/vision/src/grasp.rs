@@ -640,4 +640,34 @@ mod tests {
             Err(NoGrasp::Blocked)
         );
     }
+
+    #[test]
+    fn what_lies_behind_a_neighbours_face_is_solid_when_the_camera_is_known() {
+        let table = Plane::level(0.75);
+        let g = Gripper::default();
+        let eye = [0.15, 0.0, 1.25];
+        // 4 cm across x, 12 cm along y: the near finger closes from x in [0.652, 0.67). A wall seen
+        // only by its face towards the camera, at x = 0.645 along the whole box: its face misses the
+        // finger, the 1 cm behind it (along the camera's rays) does not.
+        let object = bar([0.7, 0.0], [0.04, 0.12, 0.06], 0.0, 0.75);
+        let mut face = vec![];
+        for i in 0..=50 {
+            for k in 0..=30 {
+                face.push([0.645, -0.1 + 0.004 * i as f64, 0.75 + 0.004 * k as f64]);
+            }
+        }
+        assert!(plan_grasp(&object, &face, &table, &g, None).is_ok());
+        assert_eq!(
+            plan_grasp(&object, &face, &table, &g, Some(eye)),
+            Err(NoGrasp::Blocked)
+        );
+        // Behind: along the ray from the eye, 1 cm further, none under the table.
+        let b = behind(&[[0.645, 0.0, 0.8]], eye, 0.01, &table);
+        assert_eq!(b.len(), 1);
+        let d = [0.645 - eye[0], 0.0, 0.8 - eye[2]];
+        let len = (d[0] * d[0] + d[2] * d[2]).sqrt();
+        assert!((b[0][0] - (0.645 + 0.01 * d[0] / len)).abs() < 1e-12);
+        assert!((b[0][2] - (0.8 + 0.01 * d[2] / len)).abs() < 1e-12);
+        assert!(behind(&[[0.645, 0.0, 0.752]], eye, 0.01, &table).is_empty());
+    }
 }
