@@ -10,7 +10,9 @@
 //! - relation: the context phrase grounded by the subject module, and how well "i <relation> j" holds
 //!   for each context j (the pair model for on/under, box geometry for left of/right of/near).
 //!
-//! The logits are the modules' sum scaled by the query's confidence; the score of a candidate is a
+//! The logits are the modules' sum scaled by the query's confidence, less a learned weight on how much
+//! each candidate lies inside a larger one of the asked kind (the detector proposes parts beside the
+//! whole); the score of a candidate is a
 //! calibrated sigmoid of its logit, in [0, 1]. Every operation is symmetric in the candidates, so the
 //! scores do not depend on their order.
 
