@@ -370,7 +370,14 @@ pub fn plan_grasp(
         (lo, hi)
     };
     let mut starts = vec![];
-    for yaw in [yaw_major + std::f64::consts::FRAC_PI_2, yaw_major] {
+    // Across the narrow axis, turned by up to 30 degrees either way (a neighbour at one end often
+    // leaves a slanted grasp free), and across the long axis.
+    let across = yaw_major + std::f64::consts::FRAC_PI_2;
+    let yaws = [0.0, -15.0, 15.0, -30.0, 30.0f64]
+        .iter()
+        .map(|d| across + d.to_radians())
+        .chain([yaw_major]);
+    for yaw in yaws {
         let (lo, hi) = extent(yaw);
         let width = hi - lo + 2.0 * g.clearance;
         let (c, s) = (yaw.cos(), yaw.sin());
