@@ -297,3 +297,80 @@ fn the_critic_picks_the_caption_that_singles_out_its_object() {
     assert_eq!(c[2].considered, 1);
     assert!(critique(&net, &w, &cands, (640, 480), &options[..2], None).is_err());
 }
+
+/// The detector's COCO scores for `class` (0.7 for its own COCO class, where it has one).
+fn coco_scores(class: &str) -> Vec<f32> {
+    let mut v = vec![0.02f32; 80];
+    if let Some(i) = invigorate_vision::nanodet::labels::COCO
+        .iter()
+        .position(|c| *c == class)
+    {
+        v[i] = 0.7;
+    }
+    v
+}
+
+/// Five objects of `classes`, region features a fixed random pattern per class, COCO scores from
+/// the detector's own class.
+fn coco_scene(seed: u64, classes: &[&str]) -> Scene {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let objects: Vec<Object> = (0..5)
+        .map(|k| {
+            let ci = rng.gen_range(0..classes.len());
+            let x = 20.0 + 120.0 * k as f64;
+            let mut feat = object(10 + ci, 3, [x, 200.0, x + 90.0, 280.0], &mut rng);
+            feat.coco = coco_scores(classes[ci]);
+            Object {
+                class: classes[ci].into(),
+                feat,
+            }
+        })
+        .collect();
+    let proposals = objects
+        .iter()
+        .map(|o| Proposal {
+            score: 0.6,
+            feat: o.feat.clone(),
+        })
+        .collect();
+    let n = objects.len();
+    Scene {
+        name: format!("coco/{seed}"),
+        path: PathBuf::from(format!("coco/images/{seed}.jpeg")),
+        mirrored: false,
+        size: (640, 480),
+        objects,
+        proposals,
+        relations: Some(vec![vec![Rel::None; n]; n]),
+        expressions: vec![],
+    }
+}
+
+#[test]
+fn the_detectors_word_for_a_kind_never_trained_on_finds_it() {
+    let w = words();
+    // Trained on cups, bananas and boxes only; asked for a knife whose look it never saw.
+    let train: Vec<Scene> = (0..8)
+        .map(|s| coco_scene(s, &["cup", "banana", "box"]))
+        .collect();
+    let refs: Vec<&Scene> = train.iter().collect();
+    let net = GNet::train(&refs, &w, &quick()).unwrap();
+    let q = Query::parse("the knife", &w).unwrap();
+    let mut asked = 0;
+    for seed in 60..70 {
+        let mut s = coco_scene(seed, &["cup", "banana", "box"]);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let k = (seed % 5) as usize;
+        let b = s.objects[k].feat.bbox;
+        s.objects[k].feat = object(20, 3, b, &mut rng);
+        s.objects[k].feat.coco = coco_scores("knife");
+        let cands: Vec<&BoxFeatures> = s.objects.iter().map(|o| &o.feat).collect();
+        let sc = net.scores(&q, &cands, s.size).unwrap();
+        let best = (0..sc.len())
+            .max_by(|a, b| sc[*a].total_cmp(&sc[*b]))
+            .unwrap();
+        assert_eq!(best, k, "seed {seed}: {sc:?}");
+        asked += 1;
+    }
+    assert_eq!(asked, 10);
+}
