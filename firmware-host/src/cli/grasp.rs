@@ -1,7 +1,8 @@
 //! `invigorate grasp eval`: grasps fitted to the simulator's rendered point clouds, judged against
 //! the objects' true boxes (not the points the grasp saw): a grasp holds when the object lies across
 //! the pads' strip and fits inside the opening there, the pads' height band meets the object's
-//! height, and neither finger's volume enters any object's box or the table.
+//! height, neither finger's volume enters any object's box or the table, and no other object stands
+//! between the fingers.
 
 use std::path::PathBuf;
 
@@ -43,7 +44,8 @@ pub enum Judged {
     NotBetweenPads,
     /// The pads' height band does not meet the object.
     TooHighOrLow,
-    /// A finger's volume enters an object's box (this one or a neighbour) or the table.
+    /// A finger's volume enters an object's box (this one or a neighbour) or the table, or another
+    /// object stands between the fingers.
     Collides,
 }
 
@@ -109,6 +111,25 @@ pub fn judge(scene: &Scene, k: usize, grasp: &Grasp, g: &Gripper) -> Judged {
                     if p[2] < table || scene.objects.iter().any(|x| inside(x, p)) {
                         return Judged::Collides;
                     }
+                }
+            }
+        }
+    }
+    // Between the fingers, up to the gripper's body: no other object (closing would take or push it).
+    for i in 0..=20 {
+        let a = -grasp.width / 2.0 + grasp.width * i as f64 / 20.0;
+        for j in 0..=6 {
+            let b = -g.pad_length / 2.0 + g.pad_length * j as f64 / 6.0;
+            for l in 0..=40 {
+                let h = bottom + g.body_height * l as f64 / 40.0;
+                let p = at(a, b, h);
+                if scene
+                    .objects
+                    .iter()
+                    .enumerate()
+                    .any(|(x, o)| x != k && inside(o, p))
+                {
+                    return Judged::Collides;
                 }
             }
         }

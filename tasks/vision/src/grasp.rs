@@ -262,9 +262,11 @@ fn local(p: &[f64; 3], pose: &Pose, table: &Plane) -> (f64, f64, f64) {
 }
 
 /// Object points between the pads; None where a finger would hit the table, a neighbour's point or
-/// the object's own.
+/// the object's own (seen, or hidden behind what was seen), or where a neighbour's point lies between
+/// the fingers.
 fn evaluate(
     object: &[[f64; 3]],
+    hidden_self: &[[f64; 3]],
     others: &[[f64; 3]],
     table: &Plane,
     g: &Gripper,
@@ -281,9 +283,19 @@ fn evaluate(
             && h >= bottom
             && h <= bottom + g.body_height
     };
-    if others
+    // Nothing else between the fingers either: closing would take the neighbour too or push it.
+    let between = |(a, b, h): (f64, f64, f64)| {
+        a.abs() <= pose.width / 2.0
+            && b.abs() <= g.pad_length / 2.0 + g.margin
+            && h >= bottom
+            && h <= bottom + g.body_height
+    };
+    if others.iter().any(|p| {
+        let l = local(p, pose, table);
+        finger(l) || between(l)
+    }) || object
         .iter()
-        .chain(object)
+        .chain(hidden_self)
         .any(|p| finger(local(p, pose, table)))
     {
         return None;
@@ -345,7 +357,6 @@ pub fn plan_grasp(
         let behind_others = behind(&others, eye, g.hidden_depth, table);
         others.extend(behind_others);
         hidden_self = behind(&object, eye, g.hidden_depth, table);
-        others.extend(hidden_self.iter().copied());
     }
     // The horizontal direction of least spread closes the fingers: the narrow side.
     let major = axes.axes[0];
@@ -363,105 +374,114 @@ pub fn plan_grasp(
             yaw,
         };
         // Over every point: the extremes decide whether the fingers clear the object.
-        let (lo, hi) = full.iter().chain(&hidden_self).fold((f64::MAX, f64::MIN), |(lo, hi), p| {
-            let a = local(p, &pose, table).0;
-            (lo.min(a), hi.max(a))
-        });
+        let (lo, hi) = full
+            .iter()
+            .chain(&hidden_self)
+            .fold((f64::MAX, f64::MIN), |(lo, hi), p| {
+                let a = local(p, &pose, table).0;
+                (lo.min(a), hi.max(a))
+            });
         (lo, hi)
     };
-    let mut starts = vec![];
-    // Across the narrow axis, turned by up to 30 degrees either way (a neighbour at one end often
-    // leaves a slanted grasp free), and across the long axis.
-    let across = yaw_major + std::f64::consts::FRAC_PI_2;
-    let yaws = [0.0, -15.0, 15.0, -30.0, 30.0f64]
-        .iter()
-        .map(|d| across + d.to_radians())
-        .chain([yaw_major]);
-    for yaw in yaws {
+    let start_at = |yaw: f64| {
         let (lo, hi) = extent(yaw);
         let width = hi - lo + 2.0 * g.clearance;
         let (c, s) = (yaw.cos(), yaw.sin());
         let mid = 0.5 * (lo + hi);
-        starts.push(Pose {
+        Pose {
             x: axes.centroid[0] + mid * c,
             y: axes.centroid[1] + mid * s,
             // Pads over the object's top 3 cm, or down to just above the table for a low object.
             h: (top - g.pad_height / 2.0).max(g.table_clearance + g.pad_height / 2.0),
             width,
             yaw,
-        });
-    }
+        }
+    };
+    let across = yaw_major + std::f64::consts::FRAC_PI_2;
+    let starts = [start_at(across), start_at(yaw_major)];
     let narrowest = starts.iter().map(|p| p.width).fold(f64::MAX, f64::min);
     if narrowest - 2.0 * g.clearance > g.max_width {
         return Err(NoGrasp::TooWide(narrowest - 2.0 * g.clearance, g.max_width));
     }
     // Seeds slid along the jaw over the object's length (1 cm steps); the local search climbs from
     // the three best that no finger collides in.
-    let mut seeds: Vec<(usize, Pose)> = vec![];
-    for start in &starts {
-        let jaw = start.yaw + std::f64::consts::FRAC_PI_2;
-        let (lo, hi) = extent(jaw);
-        let (c, s) = (jaw.cos(), jaw.sin());
-        let steps = ((hi - lo) / 2.0 / 0.01).floor() as i64;
-        for k in -steps..=steps {
-            let d = 0.5 * (lo + hi) + k as f64 * 0.01;
-            let pose = Pose {
-                x: start.x + d * c,
-                y: start.y + d * s,
-                width: start.width.min(g.max_width),
-                ..*start
-            };
-            if let Some(v) = evaluate(&object, &others, table, g, &pose) {
-                seeds.push((v, pose));
+    let search = |starts: &[Pose]| -> Option<(usize, Pose)> {
+        let mut seeds: Vec<(usize, Pose)> = vec![];
+        for start in starts {
+            let jaw = start.yaw + std::f64::consts::FRAC_PI_2;
+            let (lo, hi) = extent(jaw);
+            let (c, s) = (jaw.cos(), jaw.sin());
+            let steps = ((hi - lo) / 2.0 / 0.01).floor() as i64;
+            for k in -steps..=steps {
+                let d = 0.5 * (lo + hi) + k as f64 * 0.01;
+                let pose = Pose {
+                    x: start.x + d * c,
+                    y: start.y + d * s,
+                    width: start.width.min(g.max_width),
+                    ..*start
+                };
+                if let Some(v) = evaluate(&object, &hidden_self, &others, table, g, &pose) {
+                    seeds.push((v, pose));
+                }
             }
         }
-    }
-    seeds.sort_by_key(|s| std::cmp::Reverse(s.0));
-    let mut best: Option<(usize, Pose)> = None;
-    for &(v, start) in seeds.iter().take(3) {
-        let (mut pose, mut score) = (start, v);
-        // Coordinate ascent on the object's points between the pads.
-        for _ in 0..60 {
-            let mut improved = false;
-            for (k, step) in [
-                (0, 0.005),
-                (0, -0.005),
-                (1, 0.005),
-                (1, -0.005),
-                (2, 0.005),
-                (2, -0.005),
-                (3, 0.005),
-                (3, -0.005),
-                (4, 5f64.to_radians()),
-                (4, -(5f64.to_radians())),
-            ] {
-                let mut p = pose;
-                let (c, s) = (pose.yaw.cos(), pose.yaw.sin());
-                match k {
-                    0 => (p.x, p.y) = (p.x + step * c, p.y + step * s),
-                    1 => (p.x, p.y) = (p.x - step * s, p.y + step * c),
-                    2 => p.h += step,
-                    3 => p.width += step,
-                    _ => p.yaw += step,
+        seeds.sort_by_key(|s| std::cmp::Reverse(s.0));
+        let mut best: Option<(usize, Pose)> = None;
+        for &(v, start) in seeds.iter().take(3) {
+            let (mut pose, mut score) = (start, v);
+            // Coordinate ascent on the object's points between the pads.
+            for _ in 0..60 {
+                let mut improved = false;
+                for (k, step) in [
+                    (0, 0.005),
+                    (0, -0.005),
+                    (1, 0.005),
+                    (1, -0.005),
+                    (2, 0.005),
+                    (2, -0.005),
+                    (3, 0.005),
+                    (3, -0.005),
+                    (4, 5f64.to_radians()),
+                    (4, -(5f64.to_radians())),
+                ] {
+                    let mut p = pose;
+                    let (c, s) = (pose.yaw.cos(), pose.yaw.sin());
+                    match k {
+                        0 => (p.x, p.y) = (p.x + step * c, p.y + step * s),
+                        1 => (p.x, p.y) = (p.x - step * s, p.y + step * c),
+                        2 => p.h += step,
+                        3 => p.width += step,
+                        _ => p.yaw += step,
+                    }
+                    let Some(v) = evaluate(&object, &hidden_self, &others, table, g, &p) else {
+                        continue;
+                    };
+                    // Strictly more points only: narrowing the opening onto what the camera saw would
+                    // put a finger on the side it did not see.
+                    if v > score {
+                        (pose, score, improved) = (p, v, true);
+                        break;
+                    }
                 }
-                let Some(v) = evaluate(&object, &others, table, g, &p) else {
-                    continue;
-                };
-                // Strictly more points only: narrowing the opening onto what the camera saw would
-                // put a finger on the side it did not see.
-                if v > score {
-                    (pose, score, improved) = (p, v, true);
+                if !improved {
                     break;
                 }
             }
-            if !improved {
-                break;
+            if score > 0 && best.as_ref().is_none_or(|(b, _)| score > *b) {
+                best = Some((score, pose));
             }
         }
-        if score > 0 && best.as_ref().is_none_or(|(b, _)| score > *b) {
-            best = Some((score, pose));
-        }
-    }
+        best
+    };
+    // Turned off the narrow axis only where no straight grasp is free: closing slanted across the
+    // sides, the pads hold by friction alone, within about 30 degrees of their normals.
+    let best = search(&starts).or_else(|| {
+        let turned: Vec<Pose> = [-15.0, 15.0, -30.0, 30.0f64]
+            .iter()
+            .map(|d| start_at(across + d.to_radians()))
+            .collect();
+        search(&turned)
+    });
     let (held, pose) = best.ok_or(NoGrasp::Blocked)?;
     // The pads' centre in the base frame: the plane point under (x, y) raised by h along the normal.
     let n = table.normal;
@@ -605,7 +625,10 @@ mod tests {
             Err(NoGrasp::TooWide(w, max)) => assert!((w - 0.14).abs() < 0.01 && max == 0.1, "{w}"),
             other => panic!("{other:?}"),
         }
-        assert_eq!(plan_grasp(&[], &[], &table, &g, None), Err(NoGrasp::NoPoints));
+        assert_eq!(
+            plan_grasp(&[], &[], &table, &g, None),
+            Err(NoGrasp::NoPoints)
+        );
         // Points under the table are not the object's.
         assert_eq!(
             plan_grasp(&[[0.7, 0.0, 0.7]; 10], &[], &table, &g, None),
@@ -630,7 +653,7 @@ mod tests {
             width: grasp.width,
             yaw: grasp.yaw,
         };
-        assert!(evaluate(&object, &neighbour, &table, &g, &pose).is_some());
+        assert!(evaluate(&object, &[], &neighbour, &table, &g, &pose).is_some());
         // The jaw left the neighbour's 4 cm (|y| < 0.02 + pad/2 would put the finger on it).
         assert!(
             grasp.position[1].abs() >= 0.02 + g.pad_length / 2.0 - 1e-9,
@@ -663,11 +686,35 @@ mod tests {
                 face.push([0.645, -0.1 + 0.004 * i as f64, 0.75 + 0.004 * k as f64]);
             }
         }
-        assert!(plan_grasp(&object, &face, &table, &g, None).is_ok());
-        assert_eq!(
-            plan_grasp(&object, &face, &table, &g, Some(eye)),
-            Err(NoGrasp::Blocked)
-        );
+        let pose = |gr: &Grasp| Pose {
+            x: gr.position[0],
+            y: gr.position[1],
+            h: table.height(&gr.position),
+            width: gr.width,
+            yaw: gr.yaw,
+        };
+        let mut hidden = face.clone();
+        hidden.extend(behind(&face, eye, 0.01, &table));
+        // Blind to it, the near finger lands in the wall.
+        let blind = plan_grasp(&object, &face, &table, &g, None).unwrap();
+        assert!(evaluate(&object, &[], &hidden, &table, &g, &pose(&blind)).is_none());
+        // Knowing the camera: no grasp, or one whose fingers keep out of the wall's hidden side.
+        match plan_grasp(&object, &face, &table, &g, Some(eye)) {
+            Err(e) => assert_eq!(e, NoGrasp::Blocked),
+            Ok(gr) => {
+                assert!(
+                    evaluate(&object, &[], &hidden, &table, &g, &pose(&gr)).is_some(),
+                    "{gr:?}"
+                );
+                assert!(
+                    (gr.yaw - blind.yaw).abs() > 10f64.to_radians()
+                        || (gr.position[0] - blind.position[0])
+                            .hypot(gr.position[1] - blind.position[1])
+                            > 0.01,
+                    "{gr:?} vs {blind:?}"
+                );
+            }
+        }
         // Behind: along the ray from the eye, 1 cm further, none under the table.
         let b = behind(&[[0.645, 0.0, 0.8]], eye, 0.01, &table);
         assert_eq!(b.len(), 1);
@@ -676,5 +723,36 @@ mod tests {
         assert!((b[0][0] - (0.645 + 0.01 * d[0] / len)).abs() < 1e-12);
         assert!((b[0][2] - (0.8 + 0.01 * d[2] / len)).abs() < 1e-12);
         assert!(behind(&[[0.645, 0.0, 0.752]], eye, 0.01, &table).is_empty());
+    }
+
+    #[test]
+    fn no_neighbour_is_left_between_the_fingers() {
+        let table = Plane::level(0.75);
+        let g = Gripper::default();
+        // A thin slat 3 mm off the box's +x side along its whole length, a little lower than the box: closing
+        // across the box would take it too.
+        let object = bar([0.7, 0.0], [0.04, 0.12, 0.06], 0.0, 0.75);
+        let slat = bar([0.7245, 0.0], [0.003, 0.14, 0.05], 0.0, 0.75);
+        match plan_grasp(&object, &slat, &table, &g, None) {
+            Err(e) => assert_eq!(e, NoGrasp::Blocked),
+            Ok(gr) => {
+                let pose = Pose {
+                    x: gr.position[0],
+                    y: gr.position[1],
+                    h: table.height(&gr.position),
+                    width: gr.width,
+                    yaw: gr.yaw,
+                };
+                let bottom = pose.h - g.pad_height / 2.0;
+                let inside = slat.iter().filter(|p| {
+                    let (a, b, h) = local(p, &pose, &table);
+                    a.abs() <= gr.width / 2.0
+                        && b.abs() <= g.pad_length / 2.0
+                        && h >= bottom
+                        && h <= bottom + g.body_height
+                });
+                assert_eq!(inside.count(), 0, "{gr:?}");
+            }
+        }
     }
 }
