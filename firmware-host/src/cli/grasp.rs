@@ -209,7 +209,9 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
             if !is_blocked {
                 for _ in 0..repeats {
                     let t0 = std::time::Instant::now();
-                    std::hint::black_box(grasp::plan_grasp(&clouds[k], &others, &table, &g, eye).ok());
+                    std::hint::black_box(
+                        grasp::plan_grasp(&clouds[k], &others, &table, &g, eye).ok(),
+                    );
                     times.push(t0.elapsed().as_secs_f64() * 1e3);
                 }
             }

@@ -12,6 +12,7 @@ pub mod motion;
 pub mod obs_model;
 pub mod plan;
 pub mod relate;
+pub mod relate_sim;
 pub mod replay;
 pub mod run;
 pub mod serve;

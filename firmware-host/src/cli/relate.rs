@@ -34,6 +34,9 @@ pub enum RelateCmd {
         #[arg(long, default_value_t = 20)]
         repeats: usize,
     },
+    /// What lies on what from the depth on the simulator's rendered tables (true graphs): the
+    /// point-cloud stacking rule against the all-"none" answer and the geometry-only pair model.
+    Sim(super::relate_sim::RelateSimArgs),
 }
 
 fn speed(
@@ -404,5 +407,6 @@ pub fn run(cmd: RelateCmd) -> anyhow::Result<()> {
             objects,
             repeats,
         } => speed(&detector, &data, &rnet, &gnet, objects, repeats),
+        RelateCmd::Sim(a) => super::relate_sim::run(a),
     }
 }

@@ -319,20 +319,18 @@ pub fn forward(w: &Weights, x: &Batch, table: &Table) -> candle_core::Result<(Te
         let wanted = said.matmul(&w.colour)?.unsqueeze(1)?;
         // The detector's word for the kind: log of its score for the named COCO classes.
         let has_coco = named.sum_keepdim(1)?.clamp(0.0, 1.0)?;
-        let kind = ((coco.broadcast_mul(&named.unsqueeze(1)?)?.sum(2)?.clamp(0.0, 1.0)? + 0.02)?
+        let kind = ((coco
+            .broadcast_mul(&named.unsqueeze(1)?)?
+            .sum(2)?
+            .clamp(0.0, 1.0)?
+            + 0.02)?
             .log()?
             .broadcast_mul(&has_coco)?
             .broadcast_mul(&w.w_kind)?
             + not_known.broadcast_mul(other)?.broadcast_mul(&w.w_other)?)?;
         (cat + col.broadcast_mul(&wanted)?.sum(2)?)? + kind
     };
-    let subj = subject(
-        &x.noun,
-        &x.has_noun,
-        &x.colours,
-        &x.coco,
-        &x.other_kind,
-    )?;
+    let subj = subject(&x.noun, &x.has_noun, &x.colours, &x.coco, &x.other_kind)?;
     let ctx = subject(
         &x.ctx_noun,
         &x.ctx_has_noun,
@@ -358,8 +356,8 @@ pub fn forward(w: &Weights, x: &Batch, table: &Table) -> candle_core::Result<(Te
     let said = ((subj + rel)? + loc)?.broadcast_mul(&x.confidence)?;
     // A candidate lying inside a larger one of the kind asked for is likely a part of it.
     let partness = x.part.matmul(&same.unsqueeze(2)?)?.squeeze(2)?;
-    let logits = ((said + x.prior.broadcast_mul(&w.w_prior)?)?
-        - partness.broadcast_mul(&w.w_part)?)?;
+    let logits =
+        ((said + x.prior.broadcast_mul(&w.w_prior)?)? - partness.broadcast_mul(&w.w_part)?)?;
     let score =
         candle_nn::ops::sigmoid(&logits.broadcast_mul(&w.a)?.broadcast_add(&w.b)?)? * &x.mask;
     Ok((logits, score?))

@@ -59,12 +59,39 @@ fn forward(
         .broadcast_add(b2)
 }
 
-fn class(r: Rel) -> u32 {
+pub fn class(r: Rel) -> u32 {
     match r {
         Rel::On => 0,
         Rel::Under => 1,
         Rel::None => 2,
     }
+}
+
+/// The pair network fitted to `xs` (rows of `inputs` features) and their classes (`class`).
+pub fn fit_mlp(
+    xs: &[Vec<f32>],
+    ys: &[u32],
+    inputs: usize,
+    seed: u64,
+) -> Result<PairModel, GnetError> {
+    let x = nn::matrix(xs)?;
+    let y = Tensor::from_vec(ys.to_vec(), ys.len(), &Device::Cpu)?;
+    let mut rng = nn::rng(seed);
+    let mut p = Params::default();
+    let w1 = p.add("w1", &[inputs, HIDDEN], Init::Uniform(0.5), &mut rng)?;
+    let b1 = p.add("b1", &[HIDDEN], Init::Fill(0.0), &mut rng)?;
+    let w2 = p.add("w2", &[HIDDEN, 3], Init::Uniform(0.5), &mut rng)?;
+    let b2 = p.add("b2", &[3], Init::Fill(0.0), &mut rng)?;
+    nn::fit(&p, 600, 0.02, 1e-3, || {
+        let logits = forward(&x, &w1, &b1, &w2, &b2)?;
+        candle_nn::loss::cross_entropy(&logits, &y)
+    })?;
+    Ok(PairModel {
+        w1: nn::flat(&w1)?,
+        b1: nn::flat(&b1)?,
+        w2: nn::flat(&w2)?,
+        b2: nn::flat(&b2)?,
+    })
 }
 
 impl PairModel {
@@ -87,35 +114,44 @@ impl PairModel {
                 "no labelled relations to train on (obr.json)".into(),
             ));
         }
-        let x = nn::matrix(&xs)?;
-        let y = Tensor::from_vec(ys.clone(), ys.len(), &Device::Cpu)?;
-        let mut rng = nn::rng(seed);
-        let mut p = Params::default();
-        let w1 = p.add("w1", &[FEATURES, HIDDEN], Init::Uniform(0.5), &mut rng)?;
-        let b1 = p.add("b1", &[HIDDEN], Init::Fill(0.0), &mut rng)?;
-        let w2 = p.add("w2", &[HIDDEN, 3], Init::Uniform(0.5), &mut rng)?;
-        let b2 = p.add("b2", &[3], Init::Fill(0.0), &mut rng)?;
-        nn::fit(&p, 600, 0.02, 1e-3, || {
-            let logits = forward(&x, &w1, &b1, &w2, &b2)?;
-            candle_nn::loss::cross_entropy(&logits, &y)
-        })?;
-        Ok(PairModel {
-            w1: nn::flat(&w1)?,
-            b1: nn::flat(&b1)?,
-            w2: nn::flat(&w2)?,
-            b2: nn::flat(&b2)?,
-        })
+        fit_mlp(&xs, &ys, FEATURES, seed)
     }
 
     fn logits(&self, x: &Tensor) -> Result<Tensor, GnetError> {
+        let inputs = self.w1.len() / HIDDEN;
         let t = |v: &[f32], s: &[usize]| Tensor::from_slice(v, s, &Device::Cpu);
         Ok(forward(
             x,
-            &t(&self.w1, &[FEATURES, HIDDEN])?,
+            &t(&self.w1, &[inputs, HIDDEN])?,
             &t(&self.b1, &[HIDDEN])?,
             &t(&self.w2, &[HIDDEN, 3])?,
             &t(&self.b2, &[3])?,
         )?)
+    }
+
+    /// `[P(a on b), P(a under b), P(neither)]` of every row (`rows[k]`: the ordered pair's inputs);
+    /// `swapped[k]`: the row of the same pair the other way round, whose answer is averaged in
+    /// (P(a on b) = P(b under a) by construction).
+    pub fn symmetric(
+        &self,
+        rows: &[Vec<f32>],
+        swapped: &[usize],
+    ) -> Result<Vec<[f32; 3]>, GnetError> {
+        if rows.is_empty() {
+            return Ok(vec![]);
+        }
+        let p = nn::flat(&candle_nn::ops::softmax(
+            &self.logits(&nn::matrix(rows)?)?,
+            D::Minus1,
+        )?)?;
+        Ok((0..rows.len())
+            .map(|k| {
+                let (ij, ji) = (&p[k * 3..], &p[swapped[k] * 3..]);
+                let on = 0.5 * (ij[0] + ji[1]);
+                let under = 0.5 * (ij[1] + ji[0]);
+                [on, under, (1.0 - on - under).max(0.0)]
+            })
+            .collect())
     }
 
     /// `[n * n]` rows of `[P(i on j), P(i under j), P(neither)]` for every ordered pair of `boxes`
@@ -133,19 +169,13 @@ impl PairModel {
         let rows: Vec<Vec<f32>> = (0..n * n)
             .map(|k| pair_features(boxes[k / n], boxes[k % n], image).to_vec())
             .collect();
-        let p = nn::flat(&candle_nn::ops::softmax(
-            &self.logits(&nn::matrix(&rows)?)?,
-            D::Minus1,
-        )?)?;
+        let swapped: Vec<usize> = (0..n * n).map(|k| (k % n) * n + k / n).collect();
+        let p = self.symmetric(&rows, &swapped)?;
         for i in 0..n {
             for j in 0..n {
-                if i == j {
-                    continue;
+                if i != j {
+                    out[i * n + j] = p[i * n + j];
                 }
-                let (ij, ji) = (&p[(i * n + j) * 3..], &p[(j * n + i) * 3..]);
-                let on = 0.5 * (ij[0] + ji[1]);
-                let under = 0.5 * (ij[1] + ji[0]);
-                out[i * n + j] = [on, under, (1.0 - on - under).max(0.0)];
             }
         }
         Ok(out)
