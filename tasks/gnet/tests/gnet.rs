@@ -74,10 +74,15 @@ fn scene(seed: u64) -> Scene {
             }
         }))
         .collect();
+    scene_of(&format!("synthetic/{seed}"), objects, proposals)
+}
+
+/// A 640 x 480 scene named `name` with nothing lying on anything.
+fn scene_of(name: &str, objects: Vec<Object>, proposals: Vec<Proposal>) -> Scene {
     let n = objects.len();
     Scene {
-        name: format!("synthetic/{seed}"),
-        path: PathBuf::from(format!("synthetic/images/{seed}.jpeg")),
+        name: name.into(),
+        path: PathBuf::from(format!("{name}.jpeg")),
         mirrored: false,
         size: (640, 480),
         objects,
@@ -333,17 +338,7 @@ fn coco_scene(seed: u64, classes: &[&str]) -> Scene {
             feat: o.feat.clone(),
         })
         .collect();
-    let n = objects.len();
-    Scene {
-        name: format!("coco/{seed}"),
-        path: PathBuf::from(format!("coco/images/{seed}.jpeg")),
-        mirrored: false,
-        size: (640, 480),
-        objects,
-        proposals,
-        relations: Some(vec![vec![Rel::None; n]; n]),
-        expressions: vec![],
-    }
+    scene_of(&format!("coco/{seed}"), objects, proposals)
 }
 
 #[test]

@@ -513,6 +513,17 @@ fn wrap(yaw: f64) -> f64 {
 mod tests {
     use super::*;
 
+    /// The search's pose of a grasp over `table`.
+    fn pose_of(gr: &Grasp, table: &Plane) -> Pose {
+        Pose {
+            x: gr.position[0],
+            y: gr.position[1],
+            h: table.height(&gr.position),
+            width: gr.width,
+            yaw: gr.yaw,
+        }
+    }
+
     /// The visible surface of a box lying on the table at height `z0`: a grid of points on its
     /// top and on its sides, the box turned by `yaw` about the vertical.
     fn bar(centre: [f64; 2], size: [f64; 3], yaw: f64, z0: f64) -> Vec<[f64; 3]> {
@@ -646,13 +657,7 @@ mod tests {
         let neighbour = bar([0.74, 0.0], [0.02, 0.04, 0.08], 0.0, 0.75);
         let grasp = plan_grasp(&object, &neighbour, &table, &g, None).unwrap();
         assert!(grasp.yaw.abs() < 6f64.to_radians(), "{}", grasp.yaw);
-        let pose = Pose {
-            x: grasp.position[0],
-            y: grasp.position[1],
-            h: table.height(&grasp.position),
-            width: grasp.width,
-            yaw: grasp.yaw,
-        };
+        let pose = pose_of(&grasp, &table);
         assert!(evaluate(&object, &[], &neighbour, &table, &g, &pose).is_some());
         // The jaw left the neighbour's 4 cm (|y| < 0.02 + pad/2 would put the finger on it).
         assert!(
@@ -686,13 +691,7 @@ mod tests {
                 face.push([0.645, -0.1 + 0.004 * i as f64, 0.75 + 0.004 * k as f64]);
             }
         }
-        let pose = |gr: &Grasp| Pose {
-            x: gr.position[0],
-            y: gr.position[1],
-            h: table.height(&gr.position),
-            width: gr.width,
-            yaw: gr.yaw,
-        };
+        let pose = |gr: &Grasp| pose_of(gr, &table);
         let mut hidden = face.clone();
         hidden.extend(behind(&face, eye, 0.01, &table));
         // Blind to it, the near finger lands in the wall.
@@ -736,13 +735,7 @@ mod tests {
         match plan_grasp(&object, &slat, &table, &g, None) {
             Err(e) => assert_eq!(e, NoGrasp::Blocked),
             Ok(gr) => {
-                let pose = Pose {
-                    x: gr.position[0],
-                    y: gr.position[1],
-                    h: table.height(&gr.position),
-                    width: gr.width,
-                    yaw: gr.yaw,
-                };
+                let pose = pose_of(&gr, &table);
                 let bottom = pose.h - g.pad_height / 2.0;
                 let inside = slat.iter().filter(|p| {
                     let (a, b, h) = local(p, &pose, &table);
