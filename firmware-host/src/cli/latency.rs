@@ -4,7 +4,8 @@
 //! its own work on every planning step: camera-in's decode, perceive's stages, plan, act.
 //!
 //! By default the camera is the real photos (shared/data/real-scenes) streamed by the photo robot
-//! (`standin::photo_robot`, every motion accepted, every question answered "no"), one episode per
+//! (`standin::photo_robot`, every motion accepted, every question answered "no", the open question
+//! by repeating the request), one episode per
 //! photo in turn with its first labelled expression, until `--frames` planning steps are in.
 //! `--simulated`: demo episodes on generated tables and the simulated networks instead. Prints median
 //! and p99 per task, each task's share of the total, and the process's peak memory. Waiting (for a
@@ -25,7 +26,7 @@ use invigorate::appliance::live::LiveView;
 use invigorate::appliance::live_client::LiveClient;
 use invigorate::appliance::record;
 use invigorate::appliance::{ApplianceConfig, StepTiming};
-use invigorate::standin::photo_robot::spawn_photo_robot;
+use invigorate::standin::photo_robot::PhotoRobot;
 use invigorate::standin::sim_episode::{demo_episode, DemoSpec};
 use tokio::sync::mpsc;
 
@@ -216,8 +217,11 @@ async fn collect(
         let mut refused = vec![];
         while steps.len() < a.frames {
             let (photo, expression) = &photos[episodes % photos.len()];
-            let (robot, stop, task) =
-                spawn_photo_robot(photo.clone(), a.port, ns.clone(), Some(vec![])).await?;
+            // The person repeats the request when asked to say more (no answer would stall the
+            // episode for the answer timeout).
+            let mut stand_in = PhotoRobot::new(photo.clone(), Some(vec![]));
+            stand_in.open_reply = Some(expression.clone());
+            let (robot, stop, task) = stand_in.spawn(a.port, ns.clone()).await?;
             let mut run =
                 CameraRun::new(config.clone(), detector.clone(), expression, a.log.clone());
             run.seed = a.seed + episodes as u64;

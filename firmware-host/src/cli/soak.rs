@@ -87,6 +87,7 @@ pub async fn run(a: SoakArgs) -> anyhow::Result<()> {
     while Instant::now() < end {
         let (photo, expression) = &photos[episodes % photos.len()];
         let mut robot = PhotoRobot::new(photo.clone(), Some(vec![]));
+        robot.open_reply = Some(expression.clone());
         robot.camera.period = Duration::from_millis(a.camera_ms);
         let (robot, stop, task) = robot.spawn(a.port, ns.clone()).await?;
         let mut run = CameraRun::new(config.clone(), detector.clone(), expression, a.log.clone());

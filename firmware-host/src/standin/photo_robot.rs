@@ -17,6 +17,9 @@ pub struct PhotoRobot {
     /// Replies to the robot's questions, in order, "no" once they run out; None: somebody else
     /// answers (a person at the terminal).
     pub replies: Option<VecDeque<String>>,
+    /// What it says to the open question (`act::OPEN_QUESTION`); None: it leaves that one to
+    /// somebody else (a test's person, the terminal).
+    pub open_reply: Option<String>,
     /// Table surface seen in the photo (base frame): x from the far edge at the image top to the near
     /// edge at the bottom, y from left to right, everything at height z.
     pub table: TablePlane,
@@ -277,10 +280,15 @@ impl PhotoRobot {
                 }
                 Ok(s) = say.recv_async() => {
                     let Ok(text) = ros1::decode_string(&s.payload().to_bytes()) else { continue };
-                    let Some(replies) = self.replies.as_mut().filter(|_| text.starts_with("Do you mean")) else {
-                        continue;
+                    let reply = if text == crate::appliance::act::OPEN_QUESTION {
+                        let Some(r) = self.open_reply.clone() else { continue };
+                        r
+                    } else {
+                        let Some(replies) = self.replies.as_mut().filter(|_| text.starts_with("Do you mean")) else {
+                            continue;
+                        };
+                        replies.pop_front().unwrap_or_else(|| "no".into())
                     };
-                    let reply = replies.pop_front().unwrap_or_else(|| "no".into());
                     qos::put_control(&session, keys::ros_key(ros1::STRING, &namespace, keys::ANSWER), ros1::encode_string(&reply)).await.map_err(|e| anyhow::anyhow!("{e}"))?;
                 }
             }
@@ -339,6 +347,7 @@ impl PhotoRobot {
             photo,
             kin: invigorate_motion::default_planner().kin,
             replies: replies.map(Into::into),
+            open_reply: None,
             table: TablePlane::default(),
             camera: CameraTiming::default(),
             result_delay: Duration::ZERO,
