@@ -71,7 +71,6 @@ fn depth_cues(
 /// One rendered table as the relation models see it.
 struct Table {
     boxes: Vec<[f64; 4]>,
-    heights: Vec<Option<f64>>,
     /// Per ordered pair `[i * n + j]`: geometry and depth cues.
     rows: Vec<Vec<f32>>,
     truth: Vec<Rel>,
@@ -104,14 +103,6 @@ fn from_rule(s: &[f64; 3]) -> (Rel, Rel) {
 fn from_pairs(s: &[f32; 3]) -> Rel {
     let k = (0..3).max_by(|&a, &b| s[a].total_cmp(&s[b])).unwrap_or(2);
     [Rel::On, Rel::Under, Rel::None][k]
-}
-
-fn median(mut v: Vec<f64>) -> Option<f64> {
-    if v.is_empty() {
-        return None;
-    }
-    v.sort_by(f64::total_cmp);
-    Some(v[v.len() / 2])
 }
 
 #[derive(serde::Serialize)]
@@ -177,8 +168,6 @@ fn render_table(cfg: &invigorate_sim::SimConfig, camera: &Camera, scene: &Scene)
             .map(|p| p.2)
             .collect()
     };
-    // As the appliance reads a box: the median height of the cloud's points inside it.
-    let height_in = |b: [f64; 4]| median(inside(b));
     let cues_in = |b: [f64; 4]| {
         let z = inside(b);
         Some(Heights {
@@ -186,8 +175,10 @@ fn render_table(cfg: &invigorate_sim::SimConfig, camera: &Camera, scene: &Scene)
             top: percentile(z, 0.9)?,
         })
     };
-    let heights: Vec<Option<f64>> = boxes.iter().map(|&b| height_in(b)).collect();
     let per_box: Vec<Option<Heights>> = boxes.iter().map(|&b| cues_in(b)).collect();
+    // As the appliance reads a box: the median height of the cloud's points inside it.
+    let height_in = |b: [f64; 4]| percentile(inside(b), 0.5);
+    let heights: Vec<Option<f64>> = per_box.iter().map(|c| c.map(|c| c.median)).collect();
     let n = seen.len();
     let ids: Vec<u32> = (0..n as u32).collect();
     let mut rule = vec![Rel::None; n * n];
@@ -216,7 +207,6 @@ fn render_table(cfg: &invigorate_sim::SimConfig, camera: &Camera, scene: &Scene)
     }
     Table {
         boxes,
-        heights,
         rows,
         truth: truth_of,
         rule,
@@ -289,7 +279,6 @@ fn evaluate(
             geometry.push((truth, from_pairs(&geo[k])));
             learned.push((truth, from_pairs(&dep[k])));
         }
-        debug_assert_eq!(t.heights.len(), n);
     }
     Ok(Report {
         how: format!(

@@ -269,16 +269,19 @@ pub fn coco_input(v: &[f32]) -> Vec<f32> {
 }
 
 /// The detector's best score over the COCO classes the vocabulary names a kind by, books left out
-/// (COCO detectors call boxes books): how sure it is that the box holds some known COCO object.
+/// (`vocabulary::coco_kinds_not_books`): how sure it is that the box holds some known COCO object.
 pub fn known_kind_score(coco: &[f32]) -> f32 {
-    use invigorate_language::vocabulary::NOUNS;
     use invigorate_vision::nanodet::labels::COCO;
-    NOUNS
+    // Their indices in the detector's output, looked up once (this runs for every box of a frame).
+    static KNOWN: std::sync::OnceLock<Vec<usize>> = std::sync::OnceLock::new();
+    KNOWN
+        .get_or_init(|| {
+            invigorate_language::vocabulary::coco_kinds_not_books()
+                .filter_map(|k| COCO.iter().position(|c| *c == k))
+                .collect()
+        })
         .iter()
-        .flat_map(|n| n.coco.iter())
-        .filter(|k| **k != "book")
-        .filter_map(|k| COCO.iter().position(|c| c == k))
-        .filter_map(|i| coco.get(i).copied())
+        .filter_map(|&i| coco.get(i).copied())
         .fold(0.0, f32::max)
 }
 

@@ -177,12 +177,8 @@ pub fn geometry_with(
             }
             let (a, b) = (&boxes[i], &boxes[j]);
             if area(b) > area(a) && area(a) > 0.0 {
-                let inter = area(&[
-                    a[0].max(b[0]),
-                    a[1].max(b[1]),
-                    a[2].min(b[2]),
-                    a[3].min(b[3]),
-                ]);
+                let inter =
+                    invigorate_vision::stacking::intersection(a, b).map_or(0.0, |r| area(&r));
                 part[i * n + j] = (inter / area(a)) as f32;
             }
             place[i * n + j] = match q.location {

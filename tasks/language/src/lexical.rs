@@ -69,12 +69,7 @@ impl LexicalGrounder {
             return 1.0;
         }
         // Boxes are often called "book" by COCO detectors: only the other known objects count.
-        let other = best(
-            &mut NOUNS
-                .iter()
-                .flat_map(|m| m.coco.iter().copied())
-                .filter(|k| *k != "book"),
-        );
+        let other = best(&mut crate::vocabulary::coco_kinds_not_books());
         (1.0 - 0.8 * (other / (self.class_full * 1.5)).min(1.0)).max(FLOOR)
     }
 

@@ -204,6 +204,15 @@ pub const FILLERS: &[&str] = &[
     "thank",
 ];
 
+/// The COCO classes the vocabulary names its kinds by, books left out: COCO detectors call boxes
+/// books, so a book score says little about whether a box is some other known object.
+pub fn coco_kinds_not_books() -> impl Iterator<Item = &'static str> {
+    NOUNS
+        .iter()
+        .flat_map(|n| n.coco.iter().copied())
+        .filter(|k| *k != "book")
+}
+
 pub fn noun(word: &str) -> Option<&'static Noun> {
     NOUNS.iter().find(|n| n.words.contains(&word))
 }

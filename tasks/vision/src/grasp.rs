@@ -55,7 +55,7 @@ pub const HIDDEN_DEPTH: f64 = 0.01;
 /// Points along the camera's rays behind `points`, every centimetre up to `depth`, kept above the
 /// table: what the fingers must treat as solid although the camera cannot see it.
 fn behind(points: &[[f64; 3]], eye: [f64; 3], depth: f64, table: &Plane) -> Vec<[f64; 3]> {
-    let steps = (depth / 0.01).round() as usize;
+    let steps = ((depth / 0.01).round() as usize).max(1);
     let mut out = Vec::with_capacity(points.len() * steps);
     for p in points {
         let d = [p[0] - eye[0], p[1] - eye[1], p[2] - eye[2]];
@@ -314,6 +314,50 @@ fn evaluate(
     )
 }
 
+/// Coordinate ascent over (x, y, pad height, width, yaw) from `start` (worth `score`) on `eval`, the
+/// object's points between the pads (None: the pose collides).
+fn climb(start: Pose, score: usize, eval: &dyn Fn(&Pose) -> Option<usize>) -> (usize, Pose) {
+    let (mut pose, mut score) = (start, score);
+    for _ in 0..60 {
+        let mut improved = false;
+        for (k, step) in [
+            (0, 0.005),
+            (0, -0.005),
+            (1, 0.005),
+            (1, -0.005),
+            (2, 0.005),
+            (2, -0.005),
+            (3, 0.005),
+            (3, -0.005),
+            (4, 5f64.to_radians()),
+            (4, -(5f64.to_radians())),
+        ] {
+            let mut p = pose;
+            let (c, s) = (pose.yaw.cos(), pose.yaw.sin());
+            match k {
+                0 => (p.x, p.y) = (p.x + step * c, p.y + step * s),
+                1 => (p.x, p.y) = (p.x - step * s, p.y + step * c),
+                2 => p.h += step,
+                3 => p.width += step,
+                _ => p.yaw += step,
+            }
+            let Some(v) = eval(&p) else {
+                continue;
+            };
+            // Strictly more points only: narrowing the opening onto what the camera saw would
+            // put a finger on the side it did not see.
+            if v > score {
+                (pose, score, improved) = (p, v, true);
+                break;
+            }
+        }
+        if !improved {
+            break;
+        }
+    }
+    (score, pose)
+}
+
 /// The grasp of `object`'s points (those above the table) among `others` (every other point above
 /// the table the fingers could meet); `eye`, the camera's position in the points' frame where known,
 /// lets the fingers keep out of what lies hidden behind the points (`Gripper::hidden_depth`).
@@ -405,6 +449,7 @@ pub fn plan_grasp(
     }
     // Seeds slid along the jaw over the object's length (1 cm steps); the local search climbs from
     // the three best that no finger collides in.
+    let eval = |p: &Pose| evaluate(&object, &hidden_self, &others, table, g, p);
     let search = |starts: &[Pose]| -> Option<(usize, Pose)> {
         let mut seeds: Vec<(usize, Pose)> = vec![];
         for start in starts {
@@ -420,58 +465,21 @@ pub fn plan_grasp(
                     width: start.width.min(g.max_width),
                     ..*start
                 };
-                if let Some(v) = evaluate(&object, &hidden_self, &others, table, g, &pose) {
+                if let Some(v) = eval(&pose) {
                     seeds.push((v, pose));
                 }
             }
         }
         seeds.sort_by_key(|s| std::cmp::Reverse(s.0));
-        let mut best: Option<(usize, Pose)> = None;
-        for &(v, start) in seeds.iter().take(3) {
-            let (mut pose, mut score) = (start, v);
-            // Coordinate ascent on the object's points between the pads.
-            for _ in 0..60 {
-                let mut improved = false;
-                for (k, step) in [
-                    (0, 0.005),
-                    (0, -0.005),
-                    (1, 0.005),
-                    (1, -0.005),
-                    (2, 0.005),
-                    (2, -0.005),
-                    (3, 0.005),
-                    (3, -0.005),
-                    (4, 5f64.to_radians()),
-                    (4, -(5f64.to_radians())),
-                ] {
-                    let mut p = pose;
-                    let (c, s) = (pose.yaw.cos(), pose.yaw.sin());
-                    match k {
-                        0 => (p.x, p.y) = (p.x + step * c, p.y + step * s),
-                        1 => (p.x, p.y) = (p.x - step * s, p.y + step * c),
-                        2 => p.h += step,
-                        3 => p.width += step,
-                        _ => p.yaw += step,
-                    }
-                    let Some(v) = evaluate(&object, &hidden_self, &others, table, g, &p) else {
-                        continue;
-                    };
-                    // Strictly more points only: narrowing the opening onto what the camera saw would
-                    // put a finger on the side it did not see.
-                    if v > score {
-                        (pose, score, improved) = (p, v, true);
-                        break;
-                    }
-                }
-                if !improved {
-                    break;
-                }
-            }
-            if score > 0 && best.as_ref().is_none_or(|(b, _)| score > *b) {
-                best = Some((score, pose));
-            }
-        }
-        best
+        seeds
+            .iter()
+            .take(3)
+            .map(|&(v, start)| climb(start, v, &eval))
+            .filter(|(score, _)| *score > 0)
+            .fold(None, |best: Option<(usize, Pose)>, c| match best {
+                Some(b) if b.0 >= c.0 => Some(b),
+                _ => Some(c),
+            })
     };
     // Turned off the narrow axis only where no straight grasp is free: closing slanted across the
     // sides, the pads hold by friction alone, within about 30 degrees of their normals.
