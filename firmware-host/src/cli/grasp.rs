@@ -224,7 +224,11 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
                         grasp::NoGrasp::Blocked => "every grasp puts a finger on something",
                     };
                     *reasons
-                        .entry(format!("{}: {kind}", o.category))
+                        .entry(format!(
+                            "{}{}: {kind}",
+                            if is_blocked { "blocked " } else { "" },
+                            o.category
+                        ))
                         .or_default() += 1;
                 }
                 Ok(gr) => {
@@ -236,7 +240,13 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
                         Judged::Collides => t.collides += 1,
                     }
                     if j != Judged::Holds {
-                        *reasons.entry(format!("{}: {j:?}", o.category)).or_default() += 1;
+                        *reasons
+                            .entry(format!(
+                                "{}{}: {j:?}",
+                                if is_blocked { "blocked " } else { "" },
+                                o.category
+                            ))
+                            .or_default() += 1;
                     }
                     drawn.push((gr, j));
                 }
@@ -276,7 +286,7 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
         unblocked.holds,
         100.0 * unblocked.holds as f64 / graspable.max(1) as f64
     );
-    println!("\nwhat did not hold (unblocked and blocked), by category: {reasons:?}");
+    println!("\nwhat did not hold, by category (\"blocked\": something on them): {reasons:?}");
     if let Some(path) = json {
         let v = serde_json::json!({
             "scenes": scenes, "seed": seed, "unblocked": unblocked, "blocked": blocked,

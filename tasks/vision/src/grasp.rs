@@ -52,6 +52,10 @@ impl Default for Gripper {
 /// 2 --hidden-depth D`), not on the seed-1 tables the figures are reported on.
 pub const HIDDEN_DEPTH: f64 = 0.01;
 
+/// How far along the jaw the pads may leave the middle of the object, as a share of its longest
+/// side: chosen on the tables of seed 2, like `HIDDEN_DEPTH`.
+const MIDDLE_BAND: f64 = 0.25;
+
 /// Points along the camera's rays behind `points`, every centimetre up to `depth`, kept above the
 /// table: what the fingers must treat as solid although the camera cannot see it.
 fn behind(points: &[[f64; 3]], eye: [f64; 3], depth: f64, table: &Plane) -> Vec<[f64; 3]> {
@@ -409,7 +413,14 @@ pub fn plan_grasp(
         .iter()
         .map(|p| table.height(p))
         .fold(f64::MIN, f64::max);
-    let extent = |yaw: f64| {
+    // The pads' bottom no lower than the object's lowest point seen: under an object lying on
+    // another is the support, whose top the object hides (chosen on seed 2 against 3 mm above and
+    // below it).
+    let floor = full
+        .iter()
+        .map(|p| table.height(p))
+        .fold(f64::MAX, f64::min);
+    let extent_over = |points: &mut dyn Iterator<Item = &[f64; 3]>, yaw: f64| {
         let pose = Pose {
             x: axes.centroid[0],
             y: axes.centroid[1],
@@ -417,16 +428,14 @@ pub fn plan_grasp(
             width: 0.0,
             yaw,
         };
-        // Over every point: the extremes decide whether the fingers clear the object.
-        let (lo, hi) = full
-            .iter()
-            .chain(&hidden_self)
-            .fold((f64::MAX, f64::MIN), |(lo, hi), p| {
-                let a = local(p, &pose, table).0;
-                (lo.min(a), hi.max(a))
-            });
-        (lo, hi)
+        points.fold((f64::MAX, f64::MIN), |(lo, hi), p| {
+            let a = local(p, &pose, table).0;
+            (lo.min(a), hi.max(a))
+        })
     };
+    let extent_seen = |yaw: f64| extent_over(&mut full.iter(), yaw);
+    // Over every point, the hidden side too: the extremes decide whether the fingers clear it.
+    let extent = |yaw: f64| extent_over(&mut full.iter().chain(&hidden_self), yaw);
     let start_at = |yaw: f64| {
         let (lo, hi) = extent(yaw);
         let width = hi - lo + 2.0 * g.clearance;
@@ -436,38 +445,89 @@ pub fn plan_grasp(
             x: axes.centroid[0] + mid * c,
             y: axes.centroid[1] + mid * s,
             // Pads over the object's top 3 cm, or down to just above the table for a low object.
-            h: (top - g.pad_height / 2.0).max(g.table_clearance + g.pad_height / 2.0),
+            h: (top - g.pad_height / 2.0).max(floor.max(g.table_clearance) + g.pad_height / 2.0),
             width,
             yaw,
         }
     };
     let across = yaw_major + std::f64::consts::FRAC_PI_2;
-    let starts = [start_at(across), start_at(yaw_major)];
-    let narrowest = starts.iter().map(|p| p.width).fold(f64::MAX, f64::min);
-    if narrowest - 2.0 * g.clearance > g.max_width {
-        return Err(NoGrasp::TooWide(narrowest - 2.0 * g.clearance, g.max_width));
+    // The principal axes of a square footprint point anywhere: the narrowest direction of what was
+    // seen (a caliper turned in 5 degree steps) is a third start where it differs from both.
+    let width_seen = |yaw: f64| {
+        let (lo, hi) = extent_seen(yaw);
+        hi - lo
+    };
+    let (caliper, narrowest) = (0..36)
+        .map(|i| {
+            (
+                i as f64 * 5f64.to_radians(),
+                width_seen(i as f64 * 5f64.to_radians()),
+            )
+        })
+        .fold((0.0, f64::MAX), |b, c| if c.1 < b.1 { c } else { b });
+    // Too wide by what was seen: the guessed hidden side and the clearance may shrink to fit.
+    if narrowest > g.max_width {
+        return Err(NoGrasp::TooWide(narrowest, g.max_width));
+    }
+    let mut starts = vec![start_at(across), start_at(yaw_major)];
+    if [across, yaw_major]
+        .iter()
+        .all(|&y| wrap(caliper - y).abs() > 10f64.to_radians())
+    {
+        starts.push(start_at(caliper));
     }
     // Seeds slid along the jaw over the object's length (1 cm steps); the local search climbs from
     // the three best that no finger collides in.
-    let eval = |p: &Pose| evaluate(&object, &hidden_self, &others, table, g, p);
-    let search = |starts: &[Pose]| -> Option<(usize, Pose)> {
+    // The pads stay near the middle of the object's length along the jaw, where a round object is
+    // widest and a long one balances: the points the camera saw crowd on the faces turned to it.
+    let (mid, band) = {
+        let (lo_a, hi_a) = extent(across);
+        let (lo_m, hi_m) = extent(yaw_major);
+        let (c, s) = (yaw_major.cos(), yaw_major.sin());
+        let (m, a) = (0.5 * (lo_m + hi_m), 0.5 * (lo_a + hi_a));
+        (
+            [
+                axes.centroid[0] + m * c - a * s,
+                axes.centroid[1] + m * s + a * c,
+            ],
+            (MIDDLE_BAND * (hi_m - lo_m).max(hi_a - lo_a)).max(0.01),
+        )
+    };
+    let search = |starts: &[Pose], middle: bool| -> Option<(usize, Pose)> {
+        let eval = |p: &Pose| {
+            let along_jaw = -(p.x - mid[0]) * p.yaw.sin() + (p.y - mid[1]) * p.yaw.cos();
+            if (middle && along_jaw.abs() > band) || p.h - g.pad_height / 2.0 < floor {
+                return None;
+            }
+            evaluate(&object, &hidden_self, &others, table, g, p)
+        };
         let mut seeds: Vec<(usize, Pose)> = vec![];
         for start in starts {
             let jaw = start.yaw + std::f64::consts::FRAC_PI_2;
             let (lo, hi) = extent(jaw);
             let (c, s) = (jaw.cos(), jaw.sin());
             let steps = ((hi - lo) / 2.0 / 0.01).floor() as i64;
+            // At each place the widest free opening (what was seen of a partly hidden object
+            // may be less than it is), the pads raised in 5 mm steps where they are not free (a
+            // thin object lying on another leaves them no room below its top's 3 cm).
+            let base = start.width.min(g.max_width);
             for k in -steps..=steps {
                 let d = 0.5 * (lo + hi) + k as f64 * 0.01;
-                let pose = Pose {
-                    x: start.x + d * c,
-                    y: start.y + d * s,
-                    width: start.width.min(g.max_width),
-                    ..*start
-                };
-                if let Some(v) = eval(&pose) {
-                    seeds.push((v, pose));
-                }
+                let free = (0..5).find_map(|lift| {
+                    [g.max_width, 0.5 * (base + g.max_width), base]
+                        .iter()
+                        .find_map(|&width| {
+                            let pose = Pose {
+                                x: start.x + d * c,
+                                y: start.y + d * s,
+                                h: start.h + 0.005 * lift as f64,
+                                width,
+                                ..*start
+                            };
+                            eval(&pose).map(|v| (v, pose))
+                        })
+                });
+                seeds.extend(free);
             }
         }
         seeds.sort_by_key(|s| std::cmp::Reverse(s.0));
@@ -481,15 +541,22 @@ pub fn plan_grasp(
                 _ => Some(c),
             })
     };
-    // Turned off the narrow axis only where no straight grasp is free: closing slanted across the
-    // sides, the pads hold by friction alone, within about 30 degrees of their normals.
-    let best = search(&starts).or_else(|| {
-        let turned: Vec<Pose> = [-15.0, 15.0, -30.0, 30.0f64]
-            .iter()
-            .map(|d| start_at(across + d.to_radians()))
-            .collect();
-        search(&turned)
-    });
+    // Turned off the narrow axis only where no straight grasp is free, and only with room to spare:
+    // closing slanted across the sides, the pads hold by friction alone, within about 30 degrees of
+    // their normals, and a slanted chord of a wide object is longer than the opening. Off the middle
+    // likewise only where the middle is blocked.
+    let turned: Vec<Pose> = [-15.0, 15.0, -30.0, 30.0f64]
+        .iter()
+        .map(|d| start_at(across + d.to_radians()))
+        .collect();
+    // Where the clearance fits the opening first: the pads' count favours closing across the long
+    // side, whose points are more, even where the opening is then too tight for the hidden side.
+    let (roomy, tight): (Vec<Pose>, Vec<Pose>) =
+        starts.iter().partition(|p| p.width <= g.max_width);
+    let best = [&roomy, &tight, &turned]
+        .iter()
+        .filter(|s| !s.is_empty())
+        .find_map(|s| search(s, true).or_else(|| search(s, false)));
     let (held, pose) = best.ok_or(NoGrasp::Blocked)?;
     // The pads' centre in the base frame: the plane point under (x, y) raised by h along the normal.
     let n = table.normal;
@@ -624,15 +691,28 @@ mod tests {
                 "{deg}: yaw {}",
                 grasp.yaw.to_degrees()
             );
-            assert!(
-                grasp.width >= 0.02 && grasp.width <= 0.02 + 2.0 * g.clearance + 0.011,
-                "{}",
-                grasp.width
-            );
+            // Nothing around it: the gripper opens as wide as it can over a knife that needs
+            // 0.02 m and the clearance.
+            assert!((grasp.width - g.max_width).abs() < 1e-9, "{}", grasp.width);
             // Low object: the fingertips stay above the table.
             assert!(grasp.position[2] - g.pad_height / 2.0 >= 0.75 + g.table_clearance - 1e-9);
             assert!(grasp.held > 10);
         }
+    }
+
+    #[test]
+    fn a_thin_object_lying_on_another_is_held_above_its_hidden_support() {
+        // A spoon 2 cm thick on a box 10 cm tall whose top, under and around the spoon, the camera
+        // does not see: the pads may not reach below the spoon's lowest point into the box.
+        let table = Plane::level(0.75);
+        let g = Gripper::default();
+        let spoon = bar([0.7, 0.0], [0.03, 0.15, 0.02], 0.0, 0.85);
+        let grasp = plan_grasp(&spoon, &[], &table, &g, None).unwrap();
+        let bottom = grasp.position[2] - g.pad_height / 2.0;
+        assert!(bottom >= 0.85 - 1e-9, "pads' bottom {bottom}");
+        // Still across the spoon and holding it: the pads' band meets its 2 cm.
+        assert!(bottom < 0.87 && grasp.held > 10, "{grasp:?}");
+        assert!(grasp.yaw.abs() < 6f64.to_radians(), "{}", grasp.yaw);
     }
 
     #[test]
