@@ -144,7 +144,7 @@ pub fn boot_networks(manifest: &Path) -> anyhow::Result<Networks> {
         grounding: None,
         ready: vec![],
     };
-    let (mut gnet, mut words, mut rnet) = (None, None, None);
+    let (mut gnet, mut words, mut rnet, mut depth) = (None, None, None, None);
     for Verified { entry, path, bytes } in verify(manifest)? {
         if !entry.boot {
             continue;
@@ -172,6 +172,18 @@ pub fn boot_networks(manifest: &Path) -> anyhow::Result<Networks> {
                         .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?,
                 );
             }
+            "rnet-depth" => {
+                let d = invigorate_gnet::depth_relations::DepthRelations::from_bytes(&bytes)
+                    .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+                // Warm-up: two overlapping boxes with heights.
+                d.relations(
+                    &[[10.0, 10.0, 200.0, 200.0], [100.0, 100.0, 300.0, 300.0]],
+                    (640, 480),
+                    &|b| vec![0.75, 0.75 + b[0] / 4000.0],
+                )
+                .map_err(|e| anyhow::anyhow!("{}: warm-up pass failed: {e}", path.display()))?;
+                depth = Some(d);
+            }
             "glove-6b-50d" => {
                 words = Some(
                     invigorate_gnet::WordVectors::from_bytes(&bytes)
@@ -194,6 +206,9 @@ pub fn boot_networks(manifest: &Path) -> anyhow::Result<Networks> {
             let mut g = invigorate_gnet::Grounding::new(net, words);
             if let Some(r) = rnet.take() {
                 g = g.with_rnet(r);
+            }
+            if let Some(d) = depth.take() {
+                g = g.with_depth_relations(d);
             }
             // Warm-up: a request parsed, scored and captioned on a blank frame's boxes.
             if let Some(det) = &nets.detector {
@@ -219,6 +234,12 @@ pub fn boot_networks(manifest: &Path) -> anyhow::Result<Networks> {
             manifest.display()
         ),
     };
+    if depth.is_some() {
+        anyhow::bail!(
+            "{}: R-Net's depth half ('rnet-depth') boots beside G-Net ('gnet'), which the manifest does not list",
+            manifest.display()
+        );
+    }
     if rnet.is_some() {
         anyhow::bail!(
             "{}: R-Net ('rnet') reads the features G-Net's boot pools; the manifest lists no G-Net",
@@ -317,6 +338,15 @@ mod tests {
         std::fs::write(&path, toml::to_string(&m).unwrap()).unwrap();
         let e = boot_networks(&path).err().unwrap().to_string();
         assert!(e.contains("R-Net ('rnet') reads the features"), "{e}");
+        let mut m: Manifest = toml::from_str(&text).unwrap();
+        m.weights
+            .retain(|w| w.name == "rnet-depth" || w.name == "nanodet-coco");
+        for w in &mut m.weights {
+            w.file = weights.join(&w.file).display().to_string();
+        }
+        std::fs::write(&path, toml::to_string(&m).unwrap()).unwrap();
+        let e = boot_networks(&path).err().unwrap().to_string();
+        assert!(e.contains("('rnet-depth') boots beside G-Net"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
@@ -329,11 +359,16 @@ mod tests {
         let names: Vec<&str> = nets.ready.iter().map(|n| n.name.as_str()).collect();
         // R-Net is verified but not booted (`boot = false`: it loses to the stacking rule in whole
         // episodes on the photos, BENCHMARKS.md).
-        assert_eq!(names, ["nanodet-coco", "glove-6b-50d", "gnet"]);
+        assert_eq!(
+            names,
+            ["nanodet-coco", "glove-6b-50d", "gnet", "rnet-depth"]
+        );
         assert!(nets.ready[0].warmup_ms > 0.0);
         // G-Net reads what the lexical stand-in refused: an unknown word is listed, not an error.
         let g = nets.grounding.unwrap();
         assert!(g.rnet.is_none());
+        // R-Net's depth half boots beside G-Net, and not without it.
+        assert!(g.depth.is_some());
         let e = g.parse("pass me the zxqv apple").unwrap();
         assert_eq!(
             (e.subject.noun.as_str(), e.unknown.clone()),

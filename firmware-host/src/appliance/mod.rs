@@ -331,7 +331,9 @@ pub(crate) async fn camera_perceive_task(
         expression,
     } = nets;
     // What the second stage runs: the stacking rule stands in for R-Net until it lands.
-    let stage = if grounding.is_some() {
+    let stage = if grounding.as_ref().is_some_and(|g| g.depth.is_some()) {
+        "relate + ground + caption (R-Net's depth half, G-Net, Q-Net)"
+    } else if grounding.is_some() {
         "relate + ground + caption (stacking stand-in for R-Net, G-Net, Q-Net)"
     } else {
         "relate + ground (stand-ins for R-Net, G-Net)"
@@ -653,6 +655,9 @@ pub async fn run_episode(
         Backend::Camera {
             grounding: None, ..
         } => real_perception::STAND_INS,
+        Backend::Camera {
+            grounding: Some(g), ..
+        } if g.depth.is_some() => real_perception::NETWORKS_WITH_DEPTH,
         Backend::Camera {
             grounding: Some(g), ..
         } if g.rnet.is_some() => real_perception::NETWORKS_WITH_RNET,

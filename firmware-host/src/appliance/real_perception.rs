@@ -28,6 +28,9 @@ pub const STAND_INS: &str =
 /// G-Net and R-Net booted.
 pub const NETWORKS_WITH_RNET: &str =
     "O-Net: NanoDet (real network); G-Net with objectness (trained on the real scenes); R-Net (trained on the real scenes' obr.json)";
+/// G-Net and R-Net's depth half booted (R-Net's image half where the frame has no cloud).
+pub const NETWORKS_WITH_DEPTH: &str =
+    "O-Net: NanoDet (real network); G-Net with objectness (trained on the real scenes); R-Net: depth half (trained on simulated tables) where a cloud is registered, else the point-cloud stacking rule (stand-in)";
 /// The same with G-Net's weights booted.
 pub const NETWORKS: &str =
     "O-Net: NanoDet (real network); G-Net with objectness (trained on the real scenes); R-Net: point-cloud stacking rule (stand-in)";
@@ -410,6 +413,37 @@ pub fn scene3d(
     })
 }
 
+/// R-Net's depth half on `boxes` where the cloud shows something standing above its table (`fitted`,
+/// from `fit_grasps`); None on a flat cloud (the photo robot's): there the half would read the boxes'
+/// overlap alone, which it learned where heights tell the stack apart.
+pub fn depth_relations(
+    depth: &invigorate_gnet::depth_relations::DepthRelations,
+    c: &PointCloud,
+    boxes: &[[f64; 4]],
+    image: (u32, u32),
+    fitted: &[Fitted],
+) -> Option<Result<Vec<[f32; 3]>, invigorate_gnet::GnetError>> {
+    if !fitted.iter().any(|f| f.centroid.is_some()) {
+        return None;
+    }
+    Some(depth.relations(boxes, image, &|b| heights_in(c, b, image)))
+}
+
+/// The heights (the cloud's frame's z: up in the base frame) of the cloud's points behind an image
+/// box.
+pub fn heights_in(c: &PointCloud, b: [f64; 4], image: (u32, u32)) -> Vec<f64> {
+    let b = to_cloud_px(b, image, c);
+    if b.iter().any(|v| !v.is_finite()) {
+        return vec![];
+    }
+    let (w, h) = (c.width as usize, c.height as usize);
+    let x = (b[0].max(0.0) as usize).min(w)..(b[2].ceil().max(0.0) as usize).min(w);
+    let y = (b[1].max(0.0) as usize).min(h)..(b[3].ceil().max(0.0) as usize).min(h);
+    y.flat_map(|y| x.clone().map(move |x| c.points[y * w + x][2] as f64))
+        .filter(|z| z.is_finite())
+        .collect()
+}
+
 /// A cloud registered to the image may have a lower resolution: image boxes scale to its pixels.
 fn to_cloud_px(b: [f64; 4], image: (u32, u32), c: &PointCloud) -> [f64; 4] {
     let sx = c.width as f64 / image.0 as f64;
@@ -538,9 +572,19 @@ impl RealPerception {
             Some((g, seen)) => Some(g.features(&frame, &f.rgb, seen, &boxes)?),
             None => None,
         };
-        // R-Net where it is booted; the point-cloud stacking rule stands in otherwise.
-        let learned = match (&gnet, &feats) {
-            (Some((g, _)), Some(feats)) => g.relations(&frame, &f.rgb, feats).transpose()?,
+        // R-Net's depth half where it is booted and a cloud is registered, its image half where that
+        // is booted; the point-cloud stacking rule stands in otherwise.
+        let from_depth = match (&gnet, cloud) {
+            (Some((g, _)), Some(c)) => g
+                .depth
+                .as_ref()
+                .and_then(|d| depth_relations(d, c, &boxes, size, &fitted))
+                .transpose()?,
+            _ => None,
+        };
+        let learned = match (from_depth, &gnet, &feats) {
+            (Some(p), ..) => Some(p),
+            (None, Some((g, _)), Some(feats)) => g.relations(&frame, &f.rgb, feats).transpose()?,
             _ => None,
         };
         let relations = match learned {
@@ -662,6 +706,76 @@ mod tests {
             width: w,
             points: vec![[0.0, 0.0, 1.0]; (w * h) as usize],
         }
+    }
+
+    #[test]
+    fn the_shipped_depth_half_reads_what_lies_on_what_from_a_cloud() {
+        use invigorate_gnet::depth_relations::DepthRelations;
+        let w = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../weights");
+        let depth = DepthRelations::load(&w.join("rnet-depth.safetensors")).unwrap();
+        // A 640 x 480 image, its cloud at a quarter of the resolution (base frame, z up): the table
+        // at 0.75 m, a box 6 cm tall in image pixels [100, 100, 400, 300], a book 3 cm thick lying
+        // on its middle [180, 150, 320, 250], a cup standing on the table apart [480, 120, 560, 260].
+        let image = (640, 480);
+        // A quarter-resolution cloud over 0.64 x 0.48 m of table, z from `z(u, v)` (image pixels).
+        let grid = |z: &dyn Fn(f64, f64) -> f64| {
+            let mut c = cloud(160, 120);
+            for y in 0..120u32 {
+                for x in 0..160u32 {
+                    let (u, v) = (x as f64 * 4.0 + 2.0, y as f64 * 4.0 + 2.0);
+                    c.points[(y * 160 + x) as usize] = [
+                        (0.4 + v / 1000.0) as f32,
+                        (0.3 - u / 1000.0) as f32,
+                        z(u, v) as f32,
+                    ];
+                }
+            }
+            c
+        };
+        let mut c = grid(&|u, v| {
+            let inside = |b: [f64; 4]| u >= b[0] && u < b[2] && v >= b[1] && v < b[3];
+            if inside([180.0, 150.0, 320.0, 250.0]) {
+                0.84
+            } else if inside([100.0, 100.0, 400.0, 300.0]) {
+                0.81
+            } else if inside([480.0, 120.0, 560.0, 260.0]) {
+                0.85
+            } else {
+                0.75
+            }
+        });
+        c.points[0] = [f32::NAN; 3];
+        let boxes = [
+            [100.0, 100.0, 400.0, 300.0],
+            [180.0, 150.0, 320.0, 250.0],
+            [480.0, 120.0, 560.0, 260.0],
+        ];
+        // The box's heights at the cloud's pixels, the NaN point skipped.
+        let z = heights_in(&c, boxes[0], image);
+        assert_eq!(z.len(), 75 * 50);
+        assert!(heights_in(&c, [0.0, 0.0, 8.0, 8.0], image)
+            .iter()
+            .all(|v| v.is_finite()));
+        let fitted = fit_grasps(&c, &boxes, image, None);
+        let p = depth_relations(&depth, &c, &boxes, image, &fitted)
+            .unwrap()
+            .unwrap();
+        let best = |k: usize| (0..3).max_by(|&a, &b| p[k][a].total_cmp(&p[k][b])).unwrap();
+        // [on, under, none]: the book lies on the box, the box under the book, the cup on nothing.
+        assert_eq!(best(3), 0, "book on box: {:?}", p[3]);
+        assert_eq!(best(1), 1, "box under book: {:?}", p[1]);
+        for k in [2, 5, 6, 7] {
+            assert_eq!(best(k), 2, "pair {k}: {:?}", p[k]);
+        }
+        // Flat, as the photo robot's cloud is: the half is not asked (it would read the box's
+        // overlap with the book alone and say the box lies on it).
+        let flat = grid(&|_, _| 0.75);
+        let fitted = fit_grasps(&flat, &boxes, image, None);
+        assert!(depth_relations(&depth, &flat, &boxes, image, &fitted).is_none());
+        let p = depth
+            .relations(&boxes, image, &|b| heights_in(&flat, b, image))
+            .unwrap();
+        assert!(p[1][0] > 0.5, "{:?}", p[1]);
     }
 
     #[test]

@@ -1,18 +1,21 @@
 //! `invigorate relate sim`: what lies on what from the depth, on the simulator's rendered tables with
-//! their true graphs. The appliance's point-cloud stacking rule (the relation source it boots with)
-//! reads the render's cloud (the objects' surfaces and the table plane) and each visible object's box
-//! (its visible pixels: a perfect detector); against the all-"none" answer, G-Net's geometry-only
-//! pair model (trained on the photos' boxes, no depth), and the depth pair model: the pair network
-//! with the depth cues beside the geometry (heights of each box's and the overlap's points), trained on
-//! the tables of another seed. R-Net's image half is not in it: the render has no photo.
+//! their true graphs. The appliance's point-cloud stacking rule reads the render's cloud (the
+//! objects' surfaces and the table plane) and each visible object's box (its visible pixels: a
+//! perfect detector); against the all-"none" answer, G-Net's geometry-only pair model (trained on
+//! the photos' boxes, no depth), and R-Net's depth half as shipped (`invigorate train rnet-depth`,
+//! trained here on the tables of another seed). R-Net's image half is not in it: the render has no
+//! photo.
 
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
+use invigorate::appliance::real_perception::heights_in;
 use invigorate_gnet::data::Rel;
+use invigorate_gnet::depth_relations::{self, DepthRelations, Heights};
 use invigorate_gnet::relate::{figures, Figures};
 use invigorate_sim::camera::Camera;
 use invigorate_sim::scene::Scene;
+use invigorate_transport::ros1::PointCloud;
 use rand::{Rng, SeedableRng};
 
 #[derive(clap::Args)]
@@ -24,48 +27,11 @@ pub struct RelateSimArgs {
     /// G-Net's weights, for its geometry-only pair model.
     #[arg(long, default_value = "weights/gnet.safetensors")]
     gnet: PathBuf,
-    /// The depth pair model is trained on this many tables of `--train-seed`.
-    #[arg(long, default_value_t = 300)]
-    train_scenes: usize,
-    #[arg(long, default_value_t = 2)]
-    train_seed: u64,
+    /// R-Net's depth half (`invigorate train rnet-depth`), trained on tables of another seed.
+    #[arg(long, default_value = "weights/rnet-depth.safetensors")]
+    depth_weights: PathBuf,
     #[arg(long)]
     json: Option<PathBuf>,
-}
-
-/// Metres a depth cue is measured in.
-const DEPTH_SCALE: f64 = 0.05;
-pub const DEPTH_CUES: usize = 8;
-
-/// Height cues of one box or overlap: median and 90th percentile of its points' heights.
-#[derive(Clone, Copy)]
-struct Heights {
-    median: f64,
-    top: f64,
-}
-
-/// The depth cues of the ordered pair (a, b): how their heights and their overlap's compare.
-fn depth_cues(
-    a: Option<Heights>,
-    b: Option<Heights>,
-    overlap: Option<Heights>,
-) -> [f32; DEPTH_CUES] {
-    let (Some(a), Some(b)) = (a, b) else {
-        return [0.0; DEPTH_CUES];
-    };
-    let d = |x: f64| (x / DEPTH_SCALE).clamp(-10.0, 10.0) as f32;
-    let mut c = [0.0; DEPTH_CUES];
-    c[0] = d(b.median - a.median);
-    c[1] = d(b.top - a.top);
-    if let Some(o) = overlap {
-        c[2] = 1.0;
-        c[3] = d(o.median - a.median);
-        c[4] = d(o.median - b.median);
-        c[5] = d(o.top - a.top);
-        c[6] = d(o.top - b.top);
-        c[7] = d((o.median - a.median).abs() - (o.median - b.median).abs());
-    }
-    c
 }
 
 /// One rendered table as the relation models see it.
@@ -78,6 +44,7 @@ struct Table {
     rule: Vec<Rel>,
     unseen: usize,
     objects: usize,
+    cloud: PointCloud,
 }
 
 /// The simulator's `relation` class as the pair's relation.
@@ -116,14 +83,10 @@ struct Report {
     geometry_only: Figures,
     stacking_rule: Figures,
     depth_pair_model: Figures,
-}
-
-fn percentile(mut v: Vec<f64>, q: f64) -> Option<f64> {
-    if v.is_empty() {
-        return None;
-    }
-    v.sort_by(f64::total_cmp);
-    Some(v[((v.len() - 1) as f64 * q).round() as usize])
+    /// R-Net's depth half on every pair of a table of 10 or more visible objects, from the cloud
+    /// (heights read as the appliance reads them, then the network): median ms and tables timed.
+    depth_ms_10_objects: f64,
+    depth_timed_tables: usize,
 }
 
 fn render_table(cfg: &invigorate_sim::SimConfig, camera: &Camera, scene: &Scene) -> Table {
@@ -132,8 +95,9 @@ fn render_table(cfg: &invigorate_sim::SimConfig, camera: &Camera, scene: &Scene)
     let image = (cfg.camera.width, cfg.camera.height);
     let render = camera.render(scene);
     let (w, h) = (render.width, render.height);
-    // The view's cloud: each pixel's object surface, or the table plane under the ray.
-    let mut cloud: Vec<(f64, f64, f64)> = vec![];
+    // The view's cloud, organised as the head camera's: each pixel's object surface, or the table
+    // plane under the ray.
+    let mut points = vec![[f32::NAN; 3]; w * h];
     let mut bbox = vec![[f64::MAX, f64::MAX, f64::MIN, f64::MIN]; scene.objects.len()];
     for py in 0..h {
         for px in 0..w {
@@ -154,31 +118,25 @@ fn render_table(cfg: &invigorate_sim::SimConfig, camera: &Camera, scene: &Scene)
                     render.depth[i] as f64
                 }
             };
-            cloud.push((u, v, eye[2] + t * d[2]));
+            points[i] = [0, 1, 2].map(|k| (eye[k] + t * d[k]) as f32);
         }
     }
+    let cloud = PointCloud {
+        stamp_ns: 0,
+        frame_id: "base_link".into(),
+        height: h as u32,
+        width: w as u32,
+        points,
+    };
     let seen: Vec<usize> = (0..scene.objects.len())
         .filter(|&k| bbox[k][2] > bbox[k][0])
         .collect();
     let boxes: Vec<[f64; 4]> = seen.iter().map(|&k| bbox[k]).collect();
-    let inside = |b: [f64; 4]| -> Vec<f64> {
-        cloud
-            .iter()
-            .filter(|(u, v, _)| *u >= b[0] && *u < b[2] && *v >= b[1] && *v < b[3])
-            .map(|p| p.2)
-            .collect()
-    };
-    let cues_in = |b: [f64; 4]| {
-        let z = inside(b);
-        Some(Heights {
-            median: percentile(z.clone(), 0.5)?,
-            top: percentile(z, 0.9)?,
-        })
-    };
-    let per_box: Vec<Option<Heights>> = boxes.iter().map(|&b| cues_in(b)).collect();
-    // As the appliance reads a box: the median height of the cloud's points inside it.
-    let height_in = |b: [f64; 4]| percentile(inside(b), 0.5);
-    let heights: Vec<Option<f64>> = per_box.iter().map(|c| c.map(|c| c.median)).collect();
+    // As the appliance reads a box: the heights of the cloud's points behind it, their median for
+    // the stacking rule.
+    let inside = |b: [f64; 4]| heights_in(&cloud, b, image);
+    let height_in = |b: [f64; 4]| Heights::of(inside(b)).map(|h| h.median);
+    let heights: Vec<Option<f64>> = boxes.iter().map(|&b| height_in(b)).collect();
     let n = seen.len();
     let ids: Vec<u32> = (0..n as u32).collect();
     let mut rule = vec![Rel::None; n * n];
@@ -189,22 +147,17 @@ fn render_table(cfg: &invigorate_sim::SimConfig, camera: &Camera, scene: &Scene)
         rule[j * n + i] = ji;
     }
     let id = |k: usize| scene.objects[seen[k]].id;
-    let mut rows = vec![];
-    let mut truth_of = vec![];
-    for i in 0..n {
-        for j in 0..n {
-            let overlap =
-                invigorate_vision::stacking::intersection(&boxes[i], &boxes[j]).and_then(cues_in);
-            let mut row = invigorate_gnet::pairs::pair_features(boxes[i], boxes[j], image).to_vec();
-            row.extend(depth_cues(per_box[i], per_box[j], overlap));
-            rows.push(row);
-            truth_of.push(if i == j {
+    let rows = depth_relations::pair_rows(&boxes, image, &inside);
+    let truth_of = (0..n * n)
+        .map(|k| {
+            let (i, j) = (k / n, k % n);
+            if i == j {
                 Rel::None
             } else {
                 truth(scene, id(i), id(j))
-            });
-        }
-    }
+            }
+        })
+        .collect();
     Table {
         boxes,
         rows,
@@ -212,6 +165,7 @@ fn render_table(cfg: &invigorate_sim::SimConfig, camera: &Camera, scene: &Scene)
         rule,
         unseen: scene.objects.len() - n,
         objects: scene.objects.len(),
+        cloud,
     }
 }
 
@@ -226,24 +180,14 @@ fn tables(cfg: &invigorate_sim::SimConfig, camera: &Camera, count: usize, seed: 
         .collect()
 }
 
-/// The figures of every relation source on `a.scenes` tables of `a.seed`, the depth pair model
-/// trained on `a.train_scenes` tables of `a.train_seed`.
-fn evaluate(
-    a: &RelateSimArgs,
-    pairs: &invigorate_gnet::pairs::PairModel,
-) -> anyhow::Result<Report> {
-    anyhow::ensure!(
-        a.train_seed != a.seed,
-        "--train-seed {} is the evaluated --seed: the depth pair model must not see these tables",
-        a.seed
-    );
+/// R-Net's depth half trained on `scenes` rendered tables of `seed` (every ordered pair of visible
+/// objects against the true graph), the network initialised from `fit_seed`.
+pub fn train(scenes: usize, seed: u64, fit_seed: u64) -> anyhow::Result<DepthRelations> {
+    anyhow::ensure!(scenes > 0, "--scenes 0: nothing to train on");
     let cfg = invigorate::defaults::sim_config(None)?;
     let camera = Camera::new(&cfg.camera);
-    let image = (cfg.camera.width, cfg.camera.height);
-    let t0 = std::time::Instant::now();
-    let train = tables(&cfg, &camera, a.train_scenes, a.train_seed);
     let (mut xs, mut ys) = (vec![], vec![]);
-    for t in &train {
+    for t in &tables(&cfg, &camera, scenes, seed) {
         let n = t.boxes.len();
         for k in 0..n * n {
             if k / n != k % n {
@@ -252,23 +196,60 @@ fn evaluate(
             }
         }
     }
-    let depth = invigorate_gnet::pairs::fit_mlp(
-        &xs,
-        &ys,
-        invigorate_gnet::pairs::FEATURES + DEPTH_CUES,
-        1,
-    )?;
-    let trained_s = t0.elapsed().as_secs_f64();
+    let related = ys.iter().filter(|&&y| y != 2).count();
+    let meta = std::collections::BTreeMap::from([
+        (
+            "data".to_string(),
+            format!(
+                "the simulator's tables (config/sim.toml) rendered by the head camera: {scenes} of seed {seed}, boxes from each object's visible pixels, the true graphs"
+            ),
+        ),
+        ("train_seed".to_string(), seed.to_string()),
+        ("fit_seed".to_string(), fit_seed.to_string()),
+        (
+            "counts".to_string(),
+            format!("{} ordered pairs, {related} related", xs.len()),
+        ),
+    ]);
+    Ok(DepthRelations::fit(&xs, &ys, fit_seed, meta)?)
+}
+
+/// The figures of every relation source on `a.scenes` tables of `a.seed`; `depth` must have been
+/// trained on tables of another seed.
+fn evaluate(
+    a: &RelateSimArgs,
+    pairs: &invigorate_gnet::pairs::PairModel,
+    depth: &DepthRelations,
+) -> anyhow::Result<Report> {
+    let trained_on = depth
+        .meta
+        .get("train_seed")
+        .and_then(|s| s.parse::<u64>().ok());
+    anyhow::ensure!(
+        trained_on.is_some_and(|t| t != a.seed),
+        "the depth relations were trained on tables of seed {}: evaluate them on another --seed than {}",
+        trained_on.map_or("(not recorded)".to_string(), |t| t.to_string()),
+        a.seed
+    );
+    let cfg = invigorate::defaults::sim_config(None)?;
+    let camera = Camera::new(&cfg.camera);
+    let image = (cfg.camera.width, cfg.camera.height);
     let test = tables(&cfg, &camera, a.scenes, a.seed);
     let (mut none, mut geometry, mut rule, mut learned) = (vec![], vec![], vec![], vec![]);
     let (mut objects, mut unseen) = (0, 0);
+    let mut times = vec![];
     for t in &test {
         objects += t.objects;
         unseen += t.unseen;
         let n = t.boxes.len();
         let geo = pairs.relations(&t.boxes, image)?;
-        let swapped: Vec<usize> = (0..n * n).map(|k| (k % n) * n + k / n).collect();
-        let dep = depth.symmetric(&t.rows, &swapped)?;
+        let dep = depth.scores(&t.rows)?;
+        if n >= 10 {
+            let t0 = std::time::Instant::now();
+            let again = depth.relations(&t.boxes, image, &|b| heights_in(&t.cloud, b, image))?;
+            times.push(t0.elapsed().as_secs_f64() * 1e3);
+            anyhow::ensure!(again.len() == n * n, "relations of {n} boxes");
+        }
         for k in 0..n * n {
             if k / n == k % n {
                 continue;
@@ -283,11 +264,11 @@ fn evaluate(
     Ok(Report {
         how: format!(
             "the simulator's tables rendered by the head camera; boxes from each object's visible \
-             pixels; every ordered pair of visible objects against the true graph; the depth pair \
-             model trained on {} tables of seed {} ({} ordered pairs, {trained_s:.1} s)",
-            a.train_scenes,
-            a.train_seed,
-            xs.len()
+             pixels; every ordered pair of visible objects against the true graph; R-Net's depth \
+             half as shipped ({}: {}, {})",
+            a.depth_weights.display(),
+            depth.meta.get("data").map_or("", |s| s),
+            depth.meta.get("counts").map_or("", |s| s),
         ),
         scenes: a.scenes,
         seed: a.seed,
@@ -297,6 +278,11 @@ fn evaluate(
         geometry_only: figures(&geometry),
         stacking_rule: figures(&rule),
         depth_pair_model: figures(&learned),
+        depth_ms_10_objects: {
+            times.sort_by(f64::total_cmp);
+            times.get(times.len() / 2).copied().unwrap_or(f64::NAN)
+        },
+        depth_timed_tables: times.len(),
     })
 }
 
@@ -304,7 +290,9 @@ pub fn run(a: RelateSimArgs) -> anyhow::Result<()> {
     let pairs = invigorate_gnet::GNet::load(&a.gnet)
         .with_context(|| format!("G-Net weights {}", a.gnet.display()))?
         .pairs;
-    let report = evaluate(&a, &pairs)?;
+    let depth = DepthRelations::load(&a.depth_weights)
+        .with_context(|| format!("R-Net's depth half {}", a.depth_weights.display()))?;
+    let report = evaluate(&a, &pairs, &depth)?;
     let (objects, unseen) = (report.objects, report.objects_unseen);
     println!(
         "{} simulated tables (seed {}): {} objects, {} hidden from view entirely (not scored); {}\n",
@@ -322,7 +310,7 @@ pub fn run(a: RelateSimArgs) -> anyhow::Result<()> {
         ),
         ("point-cloud stacking rule (depth)", &report.stacking_rule),
         (
-            "depth pair model (geometry + depth cues, trained on other tables)",
+            "R-Net's depth half (geometry + depth cues, trained on other tables)",
             &report.depth_pair_model,
         ),
     ] {
@@ -331,6 +319,10 @@ pub fn run(a: RelateSimArgs) -> anyhow::Result<()> {
             f.pairs, f.related_pairs, f.pairwise_accuracy, f.related_recall, f.related_precision
         );
     }
+    println!(
+        "\nR-Net's depth half, every pair of a table of 10 or more visible objects from its cloud: median {:.3} ms ({} tables)",
+        report.depth_ms_10_objects, report.depth_timed_tables
+    );
     if let Some(p) = &a.json {
         write_json(p, &report)?;
     }
@@ -350,26 +342,6 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_overlap_showing_the_upper_object_is_what_the_cues_say() {
-        let low = Heights {
-            median: 0.75,
-            top: 0.78,
-        };
-        let high = Heights {
-            median: 0.82,
-            top: 0.85,
-        };
-        // b lies on a: the overlap shows b's height.
-        let c = depth_cues(Some(low), Some(high), Some(high));
-        assert_eq!(c[2], 1.0);
-        assert!((c[0] - 0.07 / DEPTH_SCALE as f32).abs() < 1e-5, "{c:?}");
-        assert!(c[7] > 0.0 && c[4].abs() < 1e-6, "{c:?}");
-        // Apart: no overlap cues; missing heights: nothing at all.
-        assert_eq!(depth_cues(Some(low), Some(high), None)[2..], [0.0; 6]);
-        assert_eq!(depth_cues(None, Some(high), Some(high)), [0.0; DEPTH_CUES]);
-    }
-
-    #[test]
     fn depth_cues_learned_on_other_tables_find_what_lies_on_what() {
         let gnet = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../weights/gnet.safetensors");
         let pairs = invigorate_gnet::GNet::load(&gnet).unwrap().pairs;
@@ -377,11 +349,11 @@ mod tests {
             scenes: 30,
             seed: 1,
             gnet,
-            train_scenes: 150,
-            train_seed: 2,
+            depth_weights: PathBuf::from("trained here"),
             json: None,
         };
-        let r = evaluate(&a, &pairs).unwrap();
+        let depth = train(150, 2, 1).unwrap();
+        let r = evaluate(&a, &pairs, &depth).unwrap();
         assert!(
             r.all_none.related_pairs >= 30,
             "{}",
@@ -397,8 +369,9 @@ mod tests {
         );
         assert!(d.related_precision >= 0.6, "{d:?}");
         assert!(d.pairwise_accuracy > r.all_none.pairwise_accuracy, "{d:?}");
-        // The same seed is refused for training.
-        let same = RelateSimArgs { train_seed: 1, ..a };
-        assert!(run(same).is_err());
+        // Weights trained on the evaluated tables' seed are refused.
+        let same = RelateSimArgs { seed: 2, ..a };
+        let e = evaluate(&same, &pairs, &depth).unwrap_err().to_string();
+        assert!(e.contains("trained on tables of seed 2"), "{e}");
     }
 }

@@ -15,6 +15,39 @@ pub enum TrainCmd {
     /// R-Net on every obr.json photo under --data (and its mirror image), its setting chosen by
     /// cross-validation over the photos.
     Rnet(RnetArgs),
+    /// R-Net's depth half (what lies on what from the point cloud) on the simulator's rendered
+    /// tables with their true graphs: the photos have no depth.
+    RnetDepth(RnetDepthArgs),
+}
+
+#[derive(clap::Args)]
+pub struct RnetDepthArgs {
+    /// Rendered tables to train on.
+    #[arg(long, default_value_t = 300)]
+    pub scenes: usize,
+    /// The tables' seed: `invigorate relate sim` reports on seed 1, so not 1.
+    #[arg(long, default_value_t = 2)]
+    pub seed: u64,
+    /// The network's initialisation.
+    #[arg(long, default_value_t = 1)]
+    pub fit_seed: u64,
+    #[arg(long, default_value = "weights/rnet-depth.safetensors")]
+    pub out: PathBuf,
+}
+
+fn train_rnet_depth(a: RnetDepthArgs) -> anyhow::Result<()> {
+    let t0 = std::time::Instant::now();
+    let net = super::relate_sim::train(a.scenes, a.seed, a.fit_seed)?;
+    net.to_safetensors(&a.out)?;
+    let sha = invigorate_vision::nanodet::convert::sha256_hex(&std::fs::read(&a.out)?);
+    eprintln!(
+        "trained on {} ({}) in {:.1} s",
+        net.meta.get("data").map_or("", |s| s),
+        net.meta.get("counts").map_or("", |s| s),
+        t0.elapsed().as_secs_f64()
+    );
+    println!("wrote {} sha256 {sha}", a.out.display());
+    Ok(())
 }
 
 #[derive(clap::Args)]
@@ -106,6 +139,7 @@ pub struct GnetArgs {
 pub fn run(cmd: TrainCmd) -> anyhow::Result<()> {
     match cmd {
         TrainCmd::Rnet(a) => train_rnet(a),
+        TrainCmd::RnetDepth(a) => train_rnet_depth(a),
         TrainCmd::Gnet(a) => {
             let t0 = std::time::Instant::now();
             let detector = Detector::load(&a.detector)?;

@@ -8,6 +8,7 @@ use invigorate_vision::nanodet::Frame;
 
 use crate::caption::{self, Captioned};
 use crate::data::Rel;
+use crate::depth_relations::DepthRelations;
 use crate::features::{box_features, BoxFeatures};
 use crate::query::Query;
 use crate::rnet::{PairSet, RNet};
@@ -20,6 +21,8 @@ pub struct Grounding {
     pub words: WordVectors,
     /// R-Net, where its weights are booted: what lies on what among the tracked objects.
     pub rnet: Option<RNet>,
+    /// R-Net's depth half, where its weights are booted: what lies on what from the point cloud.
+    pub depth: Option<DepthRelations>,
 }
 
 /// What the networks see of one frame: the features of each of the detector's proposals.
@@ -34,7 +37,13 @@ impl Grounding {
             net,
             words,
             rnet: None,
+            depth: None,
         }
+    }
+
+    pub fn with_depth_relations(mut self, depth: DepthRelations) -> Grounding {
+        self.depth = Some(depth);
+        self
     }
 
     pub fn with_rnet(mut self, rnet: RNet) -> Grounding {

@@ -7,6 +7,7 @@ pub mod caption;
 pub mod caption_eval;
 pub mod category;
 pub mod data;
+pub mod depth_relations;
 pub mod eval;
 pub mod features;
 pub mod generate;
