@@ -371,7 +371,7 @@ mod tests {
         assert!(d.pairwise_accuracy > r.all_none.pairwise_accuracy, "{d:?}");
         // Weights trained on the evaluated tables' seed are refused.
         let same = RelateSimArgs { seed: 2, ..a };
-        let e = evaluate(&same, &pairs, &depth).unwrap_err().to_string();
+        let e = evaluate(&same, &pairs, &depth).err().unwrap().to_string();
         assert!(e.contains("trained on tables of seed 2"), "{e}");
     }
 }
