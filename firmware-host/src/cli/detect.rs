@@ -40,6 +40,11 @@ pub struct DrawArgs {
     /// How many proposals to draw.
     #[arg(long, default_value_t = 12)]
     top: usize,
+    /// Also draw the grasp the robot fits to each object from the cloud `run --photo` sends with
+    /// the photo: a flat table under it, no depth, so no grasp is fitted and the robot's fallback
+    /// (the box's point on the table, where it points) is marked instead.
+    #[arg(long)]
+    grasps: bool,
     #[command(flatten)]
     common: Common,
 }
@@ -111,6 +116,7 @@ fn draw(a: DrawArgs) -> anyhow::Result<()> {
     }
     let (w, h) = (img.width(), img.height());
     let mut buf = img.clone().into_raw();
+    let mut fitted = None;
     {
         let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
         let text = invigorate::appliance::annotate::font_ready();
@@ -146,6 +152,10 @@ fn draw(a: DrawArgs) -> anyhow::Result<()> {
                 ))?;
             }
         }
+        if a.grasps {
+            let boxes: Vec<[f64; 4]> = frame.proposals.iter().take(a.top).map(|p| p.bbox).collect();
+            fitted = Some(draw_grasps(&root, &boxes, (w, h), text)?);
+        }
         root.present()?;
     }
     let out = RgbImage::from_raw(w, h, buf).context("drawing buffer")?;
@@ -158,7 +168,75 @@ fn draw(a: DrawArgs) -> anyhow::Result<()> {
         frame.passes,
         summary(&frame, a.top)
     );
+    if let Some((fit, of)) = fitted {
+        println!(
+            "grasps: {fit} of {of} objects fitted from the photo's cloud (a flat table under the photo, \
+             not depth: nothing stands above it, so the robot falls back to the box's point on the \
+             table, marked +; the grasp's yaw, width and height need a depth camera's cloud)"
+        );
+    }
     Ok(())
+}
+
+/// Each box's grasp from the photo robot's cloud, drawn: the pads where one is fitted, else the
+/// point the robot falls back to (the box's median cloud point) and why. Returns (fitted, boxes).
+fn draw_grasps<DB: DrawingBackend>(
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+    boxes: &[[f64; 4]],
+    size: (u32, u32),
+    text: bool,
+) -> anyhow::Result<(usize, usize)>
+where
+    DB::ErrorType: 'static,
+{
+    use invigorate::standin::photo_robot::{table_cloud, TablePlane};
+    let table = TablePlane::default();
+    let cloud = table_cloud(&table, size.0 / 4, size.1 / 4);
+    let fitted = invigorate::appliance::real_perception::fit_grasps(&cloud, boxes, size, None);
+    let px = |p: [f64; 3]| {
+        let (u, v) = table.pixel_of(p[0], p[1], size);
+        (u as i32, v as i32)
+    };
+    let mut count = 0;
+    for (b, f) in boxes.iter().zip(&fitted) {
+        if let Some(g) = &f.grasp {
+            count += 1;
+            let (c, s) = (g.yaw.cos(), g.yaw.sin());
+            for side in [-1.0, 1.0] {
+                let a = side * g.width / 2.0;
+                let ends: Vec<(i32, i32)> = [-0.01, 0.01]
+                    .iter()
+                    .map(|&l| {
+                        px([
+                            g.position[0] + a * c - l * s,
+                            g.position[1] + a * s + l * c,
+                            0.0,
+                        ])
+                    })
+                    .collect();
+                root.draw(&PathElement::new(ends, GREEN.stroke_width(5)))?;
+            }
+            continue;
+        }
+        let centre = cloud.box_centre([b[0] / 4.0, b[1] / 4.0, b[2] / 4.0, b[3] / 4.0]);
+        let Some(p) = centre else { continue };
+        let (u, v) = px(p);
+        for (d0, d1) in [((-12, 0), (12, 0)), ((0, -12), (0, 12))] {
+            root.draw(&PathElement::new(
+                vec![(u + d0.0, v + d0.1), (u + d1.0, v + d1.1)],
+                RED.stroke_width(4),
+            ))?;
+        }
+        if text {
+            let why = f.no_grasp.as_deref().unwrap_or("nothing above the table");
+            root.draw(&Text::new(
+                format!("no grasp: {why}"),
+                (u + 14, v - 10),
+                ("sans-serif", 20).into_font().color(&RED),
+            ))?;
+        }
+    }
+    Ok((count, boxes.len()))
 }
 
 fn summary(frame: &Frame, top: usize) -> String {
@@ -393,4 +471,30 @@ fn tfjs_times(dir: &Path, input: &[f32], iters: usize) -> anyhow::Result<Vec<f64
         .iter()
         .filter_map(|x| x.as_f64())
         .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_photos_flat_cloud_fits_no_grasp_and_marks_where_the_robot_points() {
+        let (w, h) = (640u32, 480u32);
+        let mut buf = vec![0u8; (w * h * 3) as usize];
+        let boxes = [[100.0, 100.0, 300.0, 200.0], [400.0, 240.0, 560.0, 420.0]];
+        {
+            let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+            assert_eq!(draw_grasps(&root, &boxes, (w, h), false).unwrap(), (0, 2));
+            root.present().unwrap();
+        }
+        let img = RgbImage::from_raw(w, h, buf).unwrap();
+        // The + sits on each box's median table point: its middle, in the photo robot's table.
+        for b in boxes {
+            let (u, v) = (((b[0] + b[2]) / 2.0) as u32, ((b[1] + b[3]) / 2.0) as u32);
+            let near_red = (u - 3..=u + 3)
+                .flat_map(|x| (v - 3..=v + 3).map(move |y| (x, y)))
+                .any(|(x, y)| img.get_pixel(x, y).0 == [255, 0, 0]);
+            assert!(near_red, "no mark at ({u}, {v})");
+        }
+    }
 }
