@@ -32,6 +32,11 @@ pub struct RelateSimArgs {
     depth_weights: PathBuf,
     #[arg(long)]
     json: Option<PathBuf>,
+    /// Replace the relation samples of this observation-model file (its grounding samples stay)
+    /// with the depth half's scores of the same run: the robot's relation calibration where its
+    /// cloud has depth.
+    #[arg(long)]
+    observation_model: Option<PathBuf>,
 }
 
 /// One rendered table as the relation models see it.
@@ -87,6 +92,10 @@ struct Report {
     /// (heights read as the appliance reads them, then the network): median ms and tables timed.
     depth_ms_10_objects: f64,
     depth_timed_tables: usize,
+    /// The depth half's `[parent, child, none]` scores by the pair's true relation (parent: the
+    /// first object lies under the second), for the observation model.
+    #[serde(skip)]
+    samples: [Vec<[f64; 3]>; 3],
 }
 
 fn render_table(cfg: &invigorate_sim::SimConfig, camera: &Camera, scene: &Scene) -> Table {
@@ -238,6 +247,7 @@ fn evaluate(
     let (mut none, mut geometry, mut rule, mut learned) = (vec![], vec![], vec![], vec![]);
     let (mut objects, mut unseen) = (0, 0);
     let mut times = vec![];
+    let mut samples: [Vec<[f64; 3]>; 3] = Default::default();
     for t in &test {
         objects += t.objects;
         unseen += t.unseen;
@@ -259,6 +269,13 @@ fn evaluate(
             rule.push((truth, t.rule[k]));
             geometry.push((truth, from_pairs(&geo[k])));
             learned.push((truth, from_pairs(&dep[k])));
+            let (on, under, none) = (dep[k][0] as f64, dep[k][1] as f64, dep[k][2] as f64);
+            let class = match truth {
+                Rel::Under => 0,
+                Rel::On => 1,
+                Rel::None => 2,
+            };
+            samples[class].push([under, on, none]);
         }
     }
     Ok(Report {
@@ -283,6 +300,7 @@ fn evaluate(
             times.get(times.len() / 2).copied().unwrap_or(f64::NAN)
         },
         depth_timed_tables: times.len(),
+        samples,
     })
 }
 
@@ -326,6 +344,67 @@ pub fn run(a: RelateSimArgs) -> anyhow::Result<()> {
     if let Some(p) = &a.json {
         write_json(p, &report)?;
     }
+    if let Some(p) = &a.observation_model {
+        write_relation_samples(p, &report, &a, &depth)?;
+    }
+    Ok(())
+}
+
+/// At most this many unrelated pairs' samples: the planner evaluates the kernel density at every
+/// pair of every frame.
+const MAX_NONE_SAMPLES: usize = 1000;
+
+/// The observation-model file with its relation samples replaced by the depth half's scores.
+fn write_relation_samples(
+    path: &Path,
+    r: &Report,
+    a: &RelateSimArgs,
+    depth: &DepthRelations,
+) -> anyhow::Result<()> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut s: invigorate_planner::ObservationSamples =
+        serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
+    let [parent, child, none] = r.samples.clone();
+    let every = none.len().div_ceil(MAX_NONE_SAMPLES).max(1);
+    let kept: Vec<[f64; 3]> = none.iter().step_by(every).copied().collect();
+    let (np, nc, nn) = (parent.len(), child.len(), kept.len());
+    anyhow::ensure!(
+        np > 0 && nc > 0 && nn > 0,
+        "no related pairs on {} tables of seed {}: nothing to calibrate on",
+        a.scenes,
+        a.seed
+    );
+    s.relation.parent = parent;
+    s.relation.child = child;
+    s.relation.none = kept;
+    let sha = invigorate_vision::nanodet::convert::sha256_hex(&std::fs::read(&a.depth_weights)?);
+    let relation = format!(
+        "Relation samples: measured: `invigorate relate sim` ran R-Net's depth half ({}, sha256 {}, trained on {}) on {} rendered tables of seed {}, never trained on: {np} parent, {nc} child and {nn} unrelated ordered pairs (every {every}th of {}); kernel bandwidth {}, scores clamped at {}.",
+        a.depth_weights.display(),
+        &sha[..12],
+        depth.meta.get("data").map_or("", |s| s),
+        a.scenes,
+        a.seed,
+        none.len(),
+        s.relation.bandwidth,
+        s.relation.clamp_min
+    );
+    let grounding = s
+        .source
+        .split("Relation samples:")
+        .next()
+        .unwrap_or("")
+        .trim_end()
+        .to_string();
+    s.source = format!("{grounding} {relation}").trim().to_string();
+    invigorate_planner::ObservationModel::fit(&s)?;
+    std::fs::write(path, serde_json::to_string(&s)? + "\n")
+        .with_context(|| format!("writing {}", path.display()))?;
+    eprintln!(
+        "wrote {}: relation samples {np} / {nc} / {nn}",
+        path.display()
+    );
     Ok(())
 }
 
@@ -351,6 +430,7 @@ mod tests {
             gnet,
             depth_weights: PathBuf::from("trained here"),
             json: None,
+            observation_model: None,
         };
         let depth = train(150, 2, 1).unwrap();
         let r = evaluate(&a, &pairs, &depth).unwrap();
