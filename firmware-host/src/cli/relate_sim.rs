@@ -18,7 +18,7 @@ use invigorate_sim::scene::Scene;
 use invigorate_transport::ros1::PointCloud;
 use rand::{Rng, SeedableRng};
 
-#[derive(clap::Args)]
+#[derive(clap::Args, Clone)]
 pub struct RelateSimArgs {
     #[arg(long, default_value_t = 100)]
     scenes: usize,
@@ -449,6 +449,32 @@ mod tests {
         );
         assert!(d.related_precision >= 0.6, "{d:?}");
         assert!(d.pairwise_accuracy > r.all_none.pairwise_accuracy, "{d:?}");
+        // The relation samples come from this run's held-out scores, by the pairs' true relation;
+        // the grounding samples stay.
+        let obs = std::env::temp_dir().join(format!("obs-relate-sim-{}.json", std::process::id()));
+        let built_in = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("../config/observation-model-camera.json");
+        std::fs::copy(&built_in, &obs).unwrap();
+        let b = RelateSimArgs {
+            depth_weights: PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+                .join("../weights/rnet-depth.safetensors"),
+            ..a.clone()
+        };
+        write_relation_samples(&obs, &r, &b, &depth).unwrap();
+        let s: invigorate_planner::ObservationSamples =
+            serde_json::from_str(&std::fs::read_to_string(&obs).unwrap()).unwrap();
+        let before: invigorate_planner::ObservationSamples =
+            serde_json::from_str(&std::fs::read_to_string(&built_in).unwrap()).unwrap();
+        assert_eq!(s.relation.parent.len(), r.samples[0].len());
+        assert_eq!(s.relation.child.len(), r.samples[1].len());
+        assert!(s.relation.none.len() <= MAX_NONE_SAMPLES && !s.relation.none.is_empty());
+        assert_eq!(s.grounding.positive, before.grounding.positive);
+        assert!(s.source.contains("R-Net's depth half"), "{}", s.source);
+        // Where a pair is truly related the depth half mostly says so: the parents' mean parent score
+        // beats their mean "none".
+        let mean = |v: &[[f64; 3]], k: usize| v.iter().map(|x| x[k]).sum::<f64>() / v.len() as f64;
+        assert!(mean(&s.relation.parent, 0) > mean(&s.relation.parent, 2));
+        let _ = std::fs::remove_file(&obs);
         // Weights trained on the evaluated tables' seed are refused.
         let same = RelateSimArgs { seed: 2, ..a };
         let e = evaluate(&same, &pairs, &depth).err().unwrap().to_string();
