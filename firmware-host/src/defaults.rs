@@ -13,6 +13,25 @@ pub const SIM_TOML: &str = include_str!("../../config/sim.toml");
 /// (`invigorate ground fit-model`).
 pub const OBSERVATION_MODEL_CAMERA_JSON: &str =
     include_str!("../../config/observation-model-camera.json");
+/// The relation samples of R-Net's depth half, measured on held-out simulated tables
+/// (`invigorate relate sim --relation-samples`).
+pub const RELATION_SAMPLES_DEPTH_JSON: &str =
+    include_str!("../../config/relation-samples-depth.json");
+
+/// Relation samples with where they came from: what `relate sim --relation-samples` writes.
+#[derive(serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RelationSamplesFile {
+    pub source: String,
+    pub relation: invigorate_planner::RelationSamples,
+}
+
+/// The relation samples of R-Net's depth half (built in).
+pub fn depth_relation_samples() -> anyhow::Result<invigorate_planner::RelationSamples> {
+    let f: RelationSamplesFile = serde_json::from_str(RELATION_SAMPLES_DEPTH_JSON)
+        .context("built-in config/relation-samples-depth.json")?;
+    Ok(f.relation)
+}
 
 /// Observation-model samples for the camera backend: these grounding scores of proposals covering
 /// the meant object (`positive`) and clearly on something else (`negative`), and R-Net's score

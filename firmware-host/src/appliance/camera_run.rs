@@ -78,14 +78,7 @@ impl CameraRun {
             // the lexical stand-in has none measured, so it is not offered the open question.
             samples.open_question = None;
         }
-        if self.grounding.as_ref().is_none_or(|g| g.rnet.is_none()) {
-            // The relation samples were measured for R-Net; the stacking rule that stands in for
-            // it keeps the built-in model's.
-            let built_in: invigorate_planner::ObservationSamples =
-                serde_json::from_str(defaults::OBSERVATION_MODEL_JSON)
-                    .context("built-in config/observation-model.json")?;
-            samples.relation = built_in.relation;
-        }
+        samples.relation = relation_samples(self.grounding.as_deref(), samples.relation)?;
         world.model = invigorate_planner::ObservationModel::fit(&samples)?;
         let model_json = serde_json::to_string(&samples)?;
         let setup = EpisodeSetup {
@@ -114,5 +107,66 @@ impl CameraRun {
             live: self.live.clone(),
         };
         crate::appliance::run_episode(session, setup, &self.say).await
+    }
+}
+
+/// The relation samples an episode plans with, by the relation source booted: R-Net's depth half its
+/// own (measured on held-out simulated tables: it reads every frame whose cloud has depth); R-Net's
+/// image half those of the camera model (`given`, measured on the photos by `relate eval`); the
+/// stacking rule that stands in otherwise the built-in simulated model's.
+pub fn relation_samples(
+    g: Option<&invigorate_gnet::Grounding>,
+    given: invigorate_planner::RelationSamples,
+) -> anyhow::Result<invigorate_planner::RelationSamples> {
+    match g {
+        Some(g) if g.depth.is_some() => defaults::depth_relation_samples(),
+        Some(g) if g.rnet.is_some() => Ok(given),
+        _ => {
+            let built_in: invigorate_planner::ObservationSamples =
+                serde_json::from_str(defaults::OBSERVATION_MODEL_JSON)
+                    .context("built-in config/observation-model.json")?;
+            Ok(built_in.relation)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_relation_source_plans_with_the_samples_measured_for_it() {
+        let w = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../weights");
+        let grounding = || {
+            invigorate_gnet::Grounding::new(
+                invigorate_gnet::GNet::load(&w.join("gnet.safetensors")).unwrap(),
+                invigorate_gnet::WordVectors::load(&w.join("glove-6b-50d-top.safetensors"))
+                    .unwrap(),
+            )
+        };
+        let camera: invigorate_planner::ObservationSamples =
+            serde_json::from_str(defaults::OBSERVATION_MODEL_CAMERA_JSON).unwrap();
+        let built_in: invigorate_planner::ObservationSamples =
+            serde_json::from_str(defaults::OBSERVATION_MODEL_JSON).unwrap();
+        let depth = defaults::depth_relation_samples().unwrap();
+        // The three sources' samples differ, so the choice below is seen.
+        assert_ne!(camera.relation.parent, built_in.relation.parent);
+        assert_ne!(depth.parent, camera.relation.parent);
+        let pick = |g: Option<&invigorate_gnet::Grounding>| {
+            relation_samples(g, camera.relation.clone()).unwrap().parent
+        };
+        // The stacking rule (no G-Net, or G-Net alone): the built-in simulated samples.
+        assert_eq!(pick(None), built_in.relation.parent);
+        assert_eq!(pick(Some(&grounding())), built_in.relation.parent);
+        // R-Net's depth half: its own, measured on held-out simulated tables.
+        let d = invigorate_gnet::depth_relations::DepthRelations::load(
+            &w.join("rnet-depth.safetensors"),
+        )
+        .unwrap();
+        assert_eq!(
+            pick(Some(&grounding().with_depth_relations(d))),
+            depth.parent
+        );
+        assert!(depth.parent.len() >= 100 && depth.none.len() >= 100);
     }
 }

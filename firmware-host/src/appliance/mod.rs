@@ -657,6 +657,9 @@ pub async fn run_episode(
         } => real_perception::STAND_INS,
         Backend::Camera {
             grounding: Some(g), ..
+        } if g.depth.is_some() && g.rnet.is_some() => real_perception::NETWORKS_WITH_RNET_AND_DEPTH,
+        Backend::Camera {
+            grounding: Some(g), ..
         } if g.depth.is_some() => real_perception::NETWORKS_WITH_DEPTH,
         Backend::Camera {
             grounding: Some(g), ..

@@ -28,9 +28,12 @@ pub const STAND_INS: &str =
 /// G-Net and R-Net booted.
 pub const NETWORKS_WITH_RNET: &str =
     "O-Net: NanoDet (real network); G-Net with objectness (trained on the real scenes); R-Net (trained on the real scenes' obr.json)";
-/// G-Net and R-Net's depth half booted (R-Net's image half where the frame has no cloud).
+/// G-Net and R-Net's depth half booted (without R-Net's image half).
 pub const NETWORKS_WITH_DEPTH: &str =
-    "O-Net: NanoDet (real network); G-Net with objectness (trained on the real scenes); R-Net: depth half (trained on simulated tables) where a cloud is registered, else the point-cloud stacking rule (stand-in)";
+    "O-Net: NanoDet (real network); G-Net with objectness (trained on the real scenes); R-Net: depth half (trained on simulated tables) where the frame's cloud shows something above the table, else the point-cloud stacking rule (stand-in)";
+/// G-Net and both halves of R-Net booted.
+pub const NETWORKS_WITH_RNET_AND_DEPTH: &str =
+    "O-Net: NanoDet (real network); G-Net with objectness (trained on the real scenes); R-Net: depth half (trained on simulated tables) where the frame's cloud shows something above the table, else its image half (trained on the real scenes' obr.json)";
 /// The same with G-Net's weights booted.
 pub const NETWORKS: &str =
     "O-Net: NanoDet (real network); G-Net with objectness (trained on the real scenes); R-Net: point-cloud stacking rule (stand-in)";

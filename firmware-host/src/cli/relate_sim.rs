@@ -32,11 +32,10 @@ pub struct RelateSimArgs {
     depth_weights: PathBuf,
     #[arg(long)]
     json: Option<PathBuf>,
-    /// Replace the relation samples of this observation-model file (its grounding samples stay)
-    /// with the depth half's scores of the same run: the robot's relation calibration where its
-    /// cloud has depth.
+    /// Write the depth half's scores of this run as relation samples (config/relation-samples-depth.json
+    /// is what the appliance plans with where the depth half is booted).
     #[arg(long)]
-    observation_model: Option<PathBuf>,
+    relation_samples: Option<PathBuf>,
 }
 
 /// One rendered table as the relation models see it.
@@ -344,7 +343,7 @@ pub fn run(a: RelateSimArgs) -> anyhow::Result<()> {
     if let Some(p) = &a.json {
         write_json(p, &report)?;
     }
-    if let Some(p) = &a.observation_model {
+    if let Some(p) = &a.relation_samples {
         write_relation_samples(p, &report, &a, &depth)?;
     }
     Ok(())
@@ -354,17 +353,17 @@ pub fn run(a: RelateSimArgs) -> anyhow::Result<()> {
 /// pair of every frame.
 const MAX_NONE_SAMPLES: usize = 1000;
 
-/// The observation-model file with its relation samples replaced by the depth half's scores.
+/// The depth half's scores as relation samples, with their provenance; the kernel's bandwidth and
+/// clamp are the camera model's.
 fn write_relation_samples(
     path: &Path,
     r: &Report,
     a: &RelateSimArgs,
     depth: &DepthRelations,
 ) -> anyhow::Result<()> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     let mut s: invigorate_planner::ObservationSamples =
-        serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
+        serde_json::from_str(invigorate::defaults::OBSERVATION_MODEL_CAMERA_JSON)
+            .context("built-in config/observation-model-camera.json")?;
     let [parent, child, none] = r.samples.clone();
     let every = none.len().div_ceil(MAX_NONE_SAMPLES).max(1);
     let kept: Vec<[f64; 3]> = none.iter().step_by(every).copied().collect();
@@ -378,9 +377,15 @@ fn write_relation_samples(
     s.relation.parent = parent;
     s.relation.child = child;
     s.relation.none = kept;
-    let sha = invigorate_vision::nanodet::convert::sha256_hex(&std::fs::read(&a.depth_weights)?);
-    let relation = format!(
-        "Relation samples: measured: `invigorate relate sim` ran R-Net's depth half ({}, sha256 {}, trained on {}) on {} rendered tables of seed {}, never trained on: {np} parent, {nc} child and {nn} unrelated ordered pairs (every {every}th of {}); kernel bandwidth {}, scores clamped at {}.",
+    invigorate_planner::ObservationModel::fit(&s)?;
+    let sha = invigorate_vision::nanodet::convert::sha256_hex(
+        &std::fs::read(&a.depth_weights)
+            .with_context(|| format!("reading {}", a.depth_weights.display()))?,
+    );
+    let source = format!(
+        "measured: `invigorate relate sim` ran R-Net's depth half ({}, sha256 {}, trained on {}) on {} rendered \
+         tables of seed {}, never trained on: {np} parent, {nc} child and {nn} unrelated ordered pairs (every \
+         {every}th of {}); kernel bandwidth {}, scores clamped at {}.",
         a.depth_weights.display(),
         &sha[..12],
         depth.meta.get("data").map_or("", |s| s),
@@ -390,16 +395,14 @@ fn write_relation_samples(
         s.relation.bandwidth,
         s.relation.clamp_min
     );
-    let grounding = s
-        .source
-        .split("Relation samples:")
-        .next()
-        .unwrap_or("")
-        .trim_end()
-        .to_string();
-    s.source = format!("{grounding} {relation}").trim().to_string();
-    invigorate_planner::ObservationModel::fit(&s)?;
-    std::fs::write(path, serde_json::to_string(&s)? + "\n")
+    let file = invigorate::defaults::RelationSamplesFile {
+        source,
+        relation: s.relation,
+    };
+    if let Some(d) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
+    }
+    std::fs::write(path, serde_json::to_string(&file)? + "\n")
         .with_context(|| format!("writing {}", path.display()))?;
     eprintln!(
         "wrote {}: relation samples {np} / {nc} / {nn}",
@@ -430,7 +433,7 @@ mod tests {
             gnet,
             depth_weights: PathBuf::from("trained here"),
             json: None,
-            observation_model: None,
+            relation_samples: None,
         };
         let depth = train(150, 2, 1).unwrap();
         let r = evaluate(&a, &pairs, &depth).unwrap();
@@ -449,32 +452,26 @@ mod tests {
         );
         assert!(d.related_precision >= 0.6, "{d:?}");
         assert!(d.pairwise_accuracy > r.all_none.pairwise_accuracy, "{d:?}");
-        // The relation samples come from this run's held-out scores, by the pairs' true relation;
-        // the grounding samples stay.
-        let obs = std::env::temp_dir().join(format!("obs-relate-sim-{}.json", std::process::id()));
-        let built_in = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-            .join("../config/observation-model-camera.json");
-        std::fs::copy(&built_in, &obs).unwrap();
+        // The relation samples come from this run's held-out scores, by the pairs' true relation.
+        let out =
+            std::env::temp_dir().join(format!("relation-samples-{}.json", std::process::id()));
         let b = RelateSimArgs {
             depth_weights: PathBuf::from(env!("CARGO_MANIFEST_DIR"))
                 .join("../weights/rnet-depth.safetensors"),
             ..a.clone()
         };
-        write_relation_samples(&obs, &r, &b, &depth).unwrap();
-        let s: invigorate_planner::ObservationSamples =
-            serde_json::from_str(&std::fs::read_to_string(&obs).unwrap()).unwrap();
-        let before: invigorate_planner::ObservationSamples =
-            serde_json::from_str(&std::fs::read_to_string(&built_in).unwrap()).unwrap();
-        assert_eq!(s.relation.parent.len(), r.samples[0].len());
-        assert_eq!(s.relation.child.len(), r.samples[1].len());
-        assert!(s.relation.none.len() <= MAX_NONE_SAMPLES && !s.relation.none.is_empty());
-        assert_eq!(s.grounding.positive, before.grounding.positive);
-        assert!(s.source.contains("R-Net's depth half"), "{}", s.source);
+        write_relation_samples(&out, &r, &b, &depth).unwrap();
+        let f: invigorate::defaults::RelationSamplesFile =
+            serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+        assert_eq!(f.relation.parent.len(), r.samples[0].len());
+        assert_eq!(f.relation.child.len(), r.samples[1].len());
+        assert!(f.relation.none.len() <= MAX_NONE_SAMPLES && !f.relation.none.is_empty());
+        assert!(f.source.contains("R-Net's depth half"), "{}", f.source);
         // Where a pair is truly related the depth half mostly says so: the parents' mean parent score
         // beats their mean "none".
         let mean = |v: &[[f64; 3]], k: usize| v.iter().map(|x| x[k]).sum::<f64>() / v.len() as f64;
-        assert!(mean(&s.relation.parent, 0) > mean(&s.relation.parent, 2));
-        let _ = std::fs::remove_file(&obs);
+        assert!(mean(&f.relation.parent, 0) > mean(&f.relation.parent, 2));
+        let _ = std::fs::remove_file(&out);
         // Weights trained on the evaluated tables' seed are refused.
         let same = RelateSimArgs { seed: 2, ..a };
         let e = evaluate(&same, &pairs, &depth).err().unwrap().to_string();

@@ -22,7 +22,7 @@ pub mod targets;
 pub use belief::{Belief, Memory, ObjectBelief, PairBelief, MAX_OBJECTS};
 pub use config::PlannerConfig;
 pub use error::PlanError;
-pub use obs_model::{ObservationModel, ObservationSamples, OpenQuestionSamples};
+pub use obs_model::{ObservationModel, ObservationSamples, OpenQuestionSamples, RelationSamples};
 pub use policy::{plan, ActionValue, Choice, Decision, PlanRequest, Policy};
 pub use step::{decision_seed, PlanningState};
 pub use targets::target_distribution;

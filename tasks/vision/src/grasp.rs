@@ -496,7 +496,7 @@ pub fn plan_grasp(
     let search = |starts: &[Pose], middle: bool| -> Option<(usize, Pose)> {
         let eval = |p: &Pose| {
             let along_jaw = -(p.x - mid[0]) * p.yaw.sin() + (p.y - mid[1]) * p.yaw.cos();
-            if (middle && along_jaw.abs() > band) || p.h - g.pad_height / 2.0 < floor {
+            if (middle && along_jaw.abs() > band) || p.h - g.pad_height / 2.0 < floor - 1e-9 {
                 return None;
             }
             evaluate(&object, &hidden_self, &others, table, g, p)
