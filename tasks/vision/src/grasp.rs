@@ -377,7 +377,13 @@ pub fn plan_grasp(
         .filter(|p| p.iter().all(|v| v.is_finite()) && table.height(p) > 0.0)
         .copied()
         .collect();
-    let axes = principal_axes(&object).ok_or(NoGrasp::NoPoints)?;
+    if object.len() < 3 {
+        return Err(NoGrasp::NoPoints);
+    }
+    // The footprint's axes: the points flattened onto the horizontal (a tall object's largest
+    // spread is vertical and says nothing about which way to close).
+    let flat: Vec<[f64; 3]> = object.iter().map(|p| [p[0], p[1], 0.0]).collect();
+    let axes = principal_axes(&flat).ok_or(NoGrasp::NoPoints)?;
     // At most ~600 of the object's points, and only the neighbours' points a finger could reach.
     let full = object;
     let object: Vec<[f64; 3]> = full
@@ -698,6 +704,21 @@ mod tests {
             assert!(grasp.position[2] - g.pad_height / 2.0 >= 0.75 + g.table_clearance - 1e-9);
             assert!(grasp.held > 10);
         }
+    }
+
+    #[test]
+    fn a_tall_object_closes_across_its_narrow_footprint_side() {
+        // 4 x 9 cm footprint, 22 cm tall, turned 30 degrees: the points' largest spread is
+        // vertical, the footprint's narrow side is the bar's v axis.
+        let table = Plane::level(0.75);
+        let g = Gripper::default();
+        let yaw = 30f64.to_radians();
+        let bottle = bar([0.7, 0.0], [0.09, 0.04, 0.22], yaw, 0.75);
+        let a = principal_axes(&bottle).unwrap();
+        assert!(a.axes[0][2].abs() > 0.9, "{:?}", a.axes[0]);
+        let grasp = plan_grasp(&bottle, &[], &table, &g, None).unwrap();
+        let off = wrap(grasp.yaw - yaw - std::f64::consts::FRAC_PI_2).abs();
+        assert!(off < 6f64.to_radians(), "yaw {}", grasp.yaw.to_degrees());
     }
 
     #[test]
