@@ -203,7 +203,11 @@ impl Expression {
                 }
             })
             .collect();
-        let all: Vec<&str> = cleaned.split_whitespace().collect();
+        // A hyphen joins words ("t-shirt"); alone ("-", "--") it is punctuation, not a word.
+        let all: Vec<&str> = cleaned
+            .split_whitespace()
+            .filter(|w| w.chars().any(char::is_alphanumeric))
+            .collect();
         if all.is_empty() {
             return Err(LanguageError::NoObject(text.to_string()));
         }
@@ -476,6 +480,19 @@ mod tests {
             Expression::parse_lenient("", resolve),
             Err(LanguageError::NoObject(_))
         ));
+        // Hyphens alone are punctuation too (found by tests/parsers.rs's property); inside a word
+        // they stay.
+        for t in ["-", " -- - ", "-?-"] {
+            assert!(
+                matches!(
+                    Expression::parse_lenient(t, resolve),
+                    Err(LanguageError::NoObject(_))
+                ),
+                "{t:?}"
+            );
+        }
+        let e = Expression::parse_lenient("the t-shirt", resolve).unwrap();
+        assert_eq!(e.unknown, vec!["t-shirt".to_string()]);
         let words = resolvable_words();
         for w in ["cup", "mugs", "red", "gray", "leftmost", "rear"] {
             assert!(words.contains(&w), "{w}");
