@@ -435,20 +435,13 @@ pub fn depth_relations(
 /// The heights (the cloud's frame's z: up in the base frame) of the cloud's points behind an image
 /// box.
 pub fn heights_in(c: &PointCloud, b: [f64; 4], image: (u32, u32)) -> Vec<f64> {
-    let b = to_cloud_px(b, image, c);
-    if b.iter().any(|v| !v.is_finite()) {
-        return vec![];
-    }
-    let (w, h) = (c.width as usize, c.height as usize);
-    let x = (b[0].max(0.0) as usize).min(w)..(b[2].ceil().max(0.0) as usize).min(w);
-    let y = (b[1].max(0.0) as usize).min(h)..(b[3].ceil().max(0.0) as usize).min(h);
-    y.flat_map(|y| x.clone().map(move |x| c.points[y * w + x][2] as f64))
-        .filter(|z| z.is_finite())
+    c.points_in(to_cloud_px(b, image, c))
+        .map(|p| p[2] as f64)
         .collect()
 }
 
 /// A cloud registered to the image may have a lower resolution: image boxes scale to its pixels.
-fn to_cloud_px(b: [f64; 4], image: (u32, u32), c: &PointCloud) -> [f64; 4] {
+pub fn to_cloud_px(b: [f64; 4], image: (u32, u32), c: &PointCloud) -> [f64; 4] {
     let sx = c.width as f64 / image.0 as f64;
     let sy = c.height as f64 / image.1 as f64;
     [b[0] * sx, b[1] * sy, b[2] * sx, b[3] * sy]

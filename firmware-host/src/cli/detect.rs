@@ -189,10 +189,11 @@ fn draw_grasps<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    use invigorate::standin::photo_robot::{table_cloud, TablePlane};
+    use invigorate::appliance::real_perception::{fit_grasps, to_cloud_px};
+    use invigorate::standin::photo_robot::{photo_cloud, TablePlane};
     let table = TablePlane::default();
-    let cloud = table_cloud(&table, size.0 / 4, size.1 / 4);
-    let fitted = invigorate::appliance::real_perception::fit_grasps(&cloud, boxes, size, None);
+    let cloud = photo_cloud(&table, size);
+    let fitted = fit_grasps(&cloud, boxes, size, None);
     let px = |p: [f64; 3]| {
         let (u, v) = table.pixel_of(p[0], p[1], size);
         (u as i32, v as i32)
@@ -218,7 +219,7 @@ where
             }
             continue;
         }
-        let centre = cloud.box_centre([b[0] / 4.0, b[1] / 4.0, b[2] / 4.0, b[3] / 4.0]);
+        let centre = cloud.box_centre(to_cloud_px(*b, size, &cloud));
         let Some(p) = centre else { continue };
         let (u, v) = px(p);
         for (d0, d1) in [((-12, 0), (12, 0)), ((0, -12), (0, 12))] {

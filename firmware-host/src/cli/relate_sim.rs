@@ -41,8 +41,6 @@ pub struct RelateSimArgs {
 /// One rendered table as the relation models see it.
 struct Table {
     boxes: Vec<[f64; 4]>,
-    /// Per ordered pair `[i * n + j]`: geometry and depth cues.
-    rows: Vec<Vec<f32>>,
     truth: Vec<Rel>,
     /// The stacking rule's relation per ordered pair.
     rule: Vec<Rel>,
@@ -155,7 +153,6 @@ fn render_table(cfg: &invigorate_sim::SimConfig, camera: &Camera, scene: &Scene)
         rule[j * n + i] = ji;
     }
     let id = |k: usize| scene.objects[seen[k]].id;
-    let rows = depth_relations::pair_rows(&boxes, image, &inside);
     let truth_of = (0..n * n)
         .map(|k| {
             let (i, j) = (k / n, k % n);
@@ -168,7 +165,6 @@ fn render_table(cfg: &invigorate_sim::SimConfig, camera: &Camera, scene: &Scene)
         .collect();
     Table {
         boxes,
-        rows,
         truth: truth_of,
         rule,
         unseen: scene.objects.len() - n,
@@ -194,12 +190,14 @@ pub fn train(scenes: usize, seed: u64, fit_seed: u64) -> anyhow::Result<DepthRel
     anyhow::ensure!(scenes > 0, "--scenes 0: nothing to train on");
     let cfg = invigorate::defaults::sim_config(None)?;
     let camera = Camera::new(&cfg.camera);
+    let image = (cfg.camera.width, cfg.camera.height);
     let (mut xs, mut ys) = (vec![], vec![]);
     for t in &tables(&cfg, &camera, scenes, seed) {
         let n = t.boxes.len();
-        for k in 0..n * n {
+        let rows = depth_relations::pair_rows(&t.boxes, image, &|b| heights_in(&t.cloud, b, image));
+        for (k, row) in rows.into_iter().enumerate() {
             if k / n != k % n {
-                xs.push(t.rows[k].clone());
+                xs.push(row);
                 ys.push(invigorate_gnet::pairs::class(t.truth[k]));
             }
         }
@@ -252,12 +250,10 @@ fn evaluate(
         unseen += t.unseen;
         let n = t.boxes.len();
         let geo = pairs.relations(&t.boxes, image)?;
-        let dep = depth.scores(&t.rows)?;
+        let t0 = std::time::Instant::now();
+        let dep = depth.relations(&t.boxes, image, &|b| heights_in(&t.cloud, b, image))?;
         if n >= 10 {
-            let t0 = std::time::Instant::now();
-            let again = depth.relations(&t.boxes, image, &|b| heights_in(&t.cloud, b, image))?;
             times.push(t0.elapsed().as_secs_f64() * 1e3);
-            anyhow::ensure!(again.len() == n * n, "relations of {n} boxes");
         }
         for k in 0..n * n {
             if k / n == k % n {

@@ -135,6 +135,11 @@ impl Default for TablePlane {
     }
 }
 
+/// The cloud sent with a `w` x `h` photo: the table `t` at a quarter of the photo's resolution.
+pub fn photo_cloud(t: &TablePlane, (w, h): (u32, u32)) -> PointCloud {
+    table_cloud(t, w / 4, h / 4)
+}
+
 /// An organised cloud of `w` x `h` points in the base frame lying on `t`, registered to the photo.
 pub fn table_cloud(t: &TablePlane, w: u32, h: u32) -> PointCloud {
     let mut points = Vec::with_capacity((w * h) as usize);
@@ -173,10 +178,7 @@ pub fn camera_messages(photo: &RgbImage, table: &TablePlane) -> (Vec<u8>, Vec<u8
         step: 3 * w,
         data: photo.as_raw().clone(),
     });
-    (
-        image,
-        ros1::encode_point_cloud(&table_cloud(table, w / 4, h / 4)),
-    )
+    (image, ros1::encode_point_cloud(&photo_cloud(table, (w, h))))
 }
 
 impl PhotoRobot {

@@ -125,32 +125,8 @@ impl DepthRelations {
         image: (u32, u32),
         heights_in: &dyn Fn([f64; 4]) -> Vec<f64>,
     ) -> Result<Vec<[f32; 3]>, GnetError> {
-        let n = boxes.len();
-        let mut out = vec![[0f32; 3]; n * n];
-        if n < 2 {
-            return Ok(out);
-        }
-        let rows = pair_rows(boxes, image, heights_in);
-        let p = self.scores(&rows)?;
-        for k in 0..n * n {
-            if k / n != k % n {
-                out[k] = p[k];
-            }
-        }
-        Ok(out)
-    }
-
-    /// The symmetric scores of `rows`, all ordered pairs of one set of `sqrt(rows.len())` boxes.
-    pub fn scores(&self, rows: &[Vec<f32>]) -> Result<Vec<[f32; 3]>, GnetError> {
-        let n = (rows.len() as f64).sqrt().round() as usize;
-        if n * n != rows.len() {
-            return Err(GnetError::Invalid(format!(
-                "{} rows are not every ordered pair of one set of boxes",
-                rows.len()
-            )));
-        }
-        let swapped: Vec<usize> = (0..n * n).map(|k| (k % n) * n + k / n).collect();
-        self.pairs.symmetric(rows, &swapped)
+        self.pairs
+            .every_pair(boxes.len(), &|| pair_rows(boxes, image, heights_in))
     }
 
     /// The weights file: `depth.w1`, `depth.b1`, `depth.w2`, `depth.b2`; `meta` as one JSON entry

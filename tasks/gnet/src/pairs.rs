@@ -162,20 +162,30 @@ impl PairModel {
         image: (u32, u32),
     ) -> Result<Vec<[f32; 3]>, GnetError> {
         let n = boxes.len();
+        self.every_pair(n, &|| {
+            (0..n * n)
+                .map(|k| pair_features(boxes[k / n], boxes[k % n], image).to_vec())
+                .collect()
+        })
+    }
+
+    /// The symmetric scores of every ordered pair of `n` objects, `[i * n + j]`, from `rows()` (the
+    /// inputs of every ordered pair in that order, asked for only where there is a pair); zeros on
+    /// the diagonal.
+    pub fn every_pair(
+        &self,
+        n: usize,
+        rows: &dyn Fn() -> Vec<Vec<f32>>,
+    ) -> Result<Vec<[f32; 3]>, GnetError> {
         let mut out = vec![[0f32; 3]; n * n];
         if n < 2 {
             return Ok(out);
         }
-        let rows: Vec<Vec<f32>> = (0..n * n)
-            .map(|k| pair_features(boxes[k / n], boxes[k % n], image).to_vec())
-            .collect();
         let swapped: Vec<usize> = (0..n * n).map(|k| (k % n) * n + k / n).collect();
-        let p = self.symmetric(&rows, &swapped)?;
-        for i in 0..n {
-            for j in 0..n {
-                if i != j {
-                    out[i * n + j] = p[i * n + j];
-                }
+        let p = self.symmetric(&rows(), &swapped)?;
+        for k in 0..n * n {
+            if k / n != k % n {
+                out[k] = p[k];
             }
         }
         Ok(out)

@@ -766,26 +766,33 @@ pub fn encode_point_cloud(c: &PointCloud) -> Vec<u8> {
 }
 
 impl PointCloud {
+    /// The finite points of an organised cloud behind `bbox` (cloud pixels, clamped to the cloud);
+    /// none for an unorganised cloud or a box that is not finite.
+    pub fn points_in(&self, bbox: [f64; 4]) -> impl Iterator<Item = [f32; 3]> + '_ {
+        let (w, h) = (self.width as i64, self.height as i64);
+        let ok = self.points.len() as i64 == w * h && bbox.iter().all(|v| v.is_finite());
+        let (x0, x1, y0, y1) = if ok {
+            (
+                (bbox[0].floor() as i64).clamp(0, w),
+                (bbox[2].ceil() as i64).clamp(0, w),
+                (bbox[1].floor() as i64).clamp(0, h),
+                (bbox[3].ceil() as i64).clamp(0, h),
+            )
+        } else {
+            (0, 0, 0, 0)
+        };
+        (y0..y1)
+            .flat_map(move |y| (x0..x1).map(move |x| self.points[(y * w + x) as usize]))
+            .filter(|p| p.iter().all(|v| v.is_finite()))
+    }
+
     /// The median of the valid points inside an image box (pixels of the organised cloud, which is
     /// registered to the colour image): where a grasp or a pointing gesture aims for that object.
     pub fn box_centre(&self, bbox: [f64; 4]) -> Option<[f64; 3]> {
-        let (w, h) = (self.width as i64, self.height as i64);
-        if self.points.len() as i64 != w * h || bbox.iter().any(|v| !v.is_finite()) {
-            return None;
-        }
-        let x0 = (bbox[0].floor() as i64).clamp(0, w);
-        let x1 = (bbox[2].ceil() as i64).clamp(0, w);
-        let y0 = (bbox[1].floor() as i64).clamp(0, h);
-        let y1 = (bbox[3].ceil() as i64).clamp(0, h);
         let mut axes: [Vec<f32>; 3] = Default::default();
-        for y in y0..y1 {
-            for x in x0..x1 {
-                let p = self.points[(y * w + x) as usize];
-                if p.iter().all(|v| v.is_finite()) {
-                    for k in 0..3 {
-                        axes[k].push(p[k]);
-                    }
-                }
+        for p in self.points_in(bbox) {
+            for k in 0..3 {
+                axes[k].push(p[k]);
             }
         }
         if axes[0].is_empty() {

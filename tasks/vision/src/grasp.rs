@@ -377,9 +377,6 @@ pub fn plan_grasp(
         .filter(|p| p.iter().all(|v| v.is_finite()) && table.height(p) > 0.0)
         .copied()
         .collect();
-    if object.len() < 3 {
-        return Err(NoGrasp::NoPoints);
-    }
     // The footprint's axes: the points flattened onto the horizontal (a tall object's largest
     // spread is vertical and says nothing about which way to close).
     let flat: Vec<[f64; 3]> = object.iter().map(|p| [p[0], p[1], 0.0]).collect();
@@ -439,7 +436,6 @@ pub fn plan_grasp(
             (lo.min(a), hi.max(a))
         })
     };
-    let extent_seen = |yaw: f64| extent_over(&mut full.iter(), yaw);
     // Over every point, the hidden side too: the extremes decide whether the fingers clear it.
     let extent = |yaw: f64| extent_over(&mut full.iter().chain(&hidden_self), yaw);
     let start_at = |yaw: f64| {
@@ -460,7 +456,7 @@ pub fn plan_grasp(
     // The principal axes of a square footprint point anywhere: the narrowest direction of what was
     // seen (a caliper turned in 5 degree steps) is a third start where it differs from both.
     let width_seen = |yaw: f64| {
-        let (lo, hi) = extent_seen(yaw);
+        let (lo, hi) = extent_over(&mut full.iter(), yaw);
         hi - lo
     };
     let (caliper, narrowest) = (0..36)
@@ -482,8 +478,6 @@ pub fn plan_grasp(
     {
         starts.push(start_at(caliper));
     }
-    // Seeds slid along the jaw over the object's length (1 cm steps); the local search climbs from
-    // the three best that no finger collides in.
     // The pads stay near the middle of the object's length along the jaw, where a round object is
     // widest and a long one balances: the points the camera saw crowd on the faces turned to it.
     let (mid, band) = {
@@ -499,6 +493,8 @@ pub fn plan_grasp(
             (MIDDLE_BAND * (hi_m - lo_m).max(hi_a - lo_a)).max(0.01),
         )
     };
+    // Seeds slid along the jaw over the object's length (1 cm steps); the local search climbs from
+    // the three best that no finger collides in.
     let search = |starts: &[Pose], middle: bool| -> Option<(usize, Pose)> {
         let eval = |p: &Pose| {
             let along_jaw = -(p.x - mid[0]) * p.yaw.sin() + (p.y - mid[1]) * p.yaw.cos();
@@ -547,10 +543,9 @@ pub fn plan_grasp(
                 _ => Some(c),
             })
     };
-    // Turned off the narrow axis only where no straight grasp is free, and only with room to spare:
-    // closing slanted across the sides, the pads hold by friction alone, within about 30 degrees of
-    // their normals, and a slanted chord of a wide object is longer than the opening. Off the middle
-    // likewise only where the middle is blocked.
+    // Turned off the narrow axis only where no straight grasp is free: closing slanted across the
+    // sides, the pads hold by friction alone, within about 30 degrees of their normals. Off the
+    // middle likewise only where the middle is blocked.
     let turned: Vec<Pose> = [-15.0, 15.0, -30.0, 30.0f64]
         .iter()
         .map(|d| start_at(across + d.to_radians()))
@@ -561,7 +556,6 @@ pub fn plan_grasp(
         starts.iter().partition(|p| p.width <= g.max_width);
     let best = [&roomy, &tight, &turned]
         .iter()
-        .filter(|s| !s.is_empty())
         .find_map(|s| search(s, true).or_else(|| search(s, false)));
     let (held, pose) = best.ok_or(NoGrasp::Blocked)?;
     // The pads' centre in the base frame: the plane point under (x, y) raised by h along the normal.
