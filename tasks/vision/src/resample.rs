@@ -46,8 +46,34 @@ fn coefficients(in_size: usize, out_size: usize) -> Vec<(usize, Vec<i32>)> {
         .collect()
 }
 
-fn clip8(v: i64) -> u8 {
+fn clip8(v: i32) -> u8 {
     (v >> PRECISION_BITS).clamp(0, 255) as u8
+}
+
+/// Flattened coefficients: per output index its first source index, and `taps` weights (zero-padded,
+/// so every inner loop has one length and the compiler drops the bounds checks).
+struct Taps {
+    first: Vec<usize>,
+    weights: Vec<i32>,
+    taps: usize,
+}
+
+impl Taps {
+    fn new(in_size: usize, out_size: usize) -> Taps {
+        let coef = coefficients(in_size, out_size);
+        let taps = coef.iter().map(|(_, k)| k.len()).max().unwrap_or(0);
+        let mut first = Vec::with_capacity(out_size);
+        let mut weights = vec![0i32; out_size * taps];
+        for (i, (xmin, k)) in coef.into_iter().enumerate() {
+            // A window near the far edge is shorter: move its start back so that `taps` source
+            // indices stay in range, its weights shifted to match (the extra ones are zero).
+            let start = xmin.min(in_size.saturating_sub(taps));
+            let shift = xmin - start;
+            weights[i * taps + shift..i * taps + shift + k.len()].copy_from_slice(&k);
+            first.push(start);
+        }
+        Taps { first, weights, taps }
+    }
 }
 
 /// Resizes `img` to `w` x `h`.
@@ -55,19 +81,28 @@ pub fn resize_bilinear_aa(img: &RgbImage, w: u32, h: u32) -> RgbImage {
     let (iw, ih) = (img.width() as usize, img.height() as usize);
     let (w, h) = (w as usize, h as usize);
     let src = img.as_raw();
-    let round = 1i64 << (PRECISION_BITS - 1);
+    // Pillow accumulates in 32-bit ints; the weights are non-negative and sum to 2^22, so 255 times
+    // that cannot overflow.
+    let round = 1i32 << (PRECISION_BITS - 1);
     let horizontal = if w != iw {
-        let coef = coefficients(iw, w);
+        let t = Taps::new(iw, w);
         let mut out = vec![0u8; w * ih * 3];
-        for y in 0..ih {
-            for (x, (xmin, k)) in coef.iter().enumerate() {
-                for c in 0..3 {
-                    let mut ss = round;
-                    for (j, &kw) in k.iter().enumerate() {
-                        ss += src[(y * iw + xmin + j) * 3 + c] as i64 * kw as i64;
-                    }
-                    out[(y * w + x) * 3 + c] = clip8(ss);
+        for (row_in, row_out) in src.chunks_exact(iw * 3).zip(out.chunks_exact_mut(w * 3)) {
+            for ((px, &x0), k) in row_out
+                .chunks_exact_mut(3)
+                .zip(&t.first)
+                .zip(t.weights.chunks_exact(t.taps))
+            {
+                let window = &row_in[x0 * 3..(x0 + t.taps) * 3];
+                let (mut r, mut g, mut b) = (round, round, round);
+                for (p, &kw) in window.chunks_exact(3).zip(k) {
+                    r += p[0] as i32 * kw;
+                    g += p[1] as i32 * kw;
+                    b += p[2] as i32 * kw;
                 }
+                px[0] = clip8(r);
+                px[1] = clip8(g);
+                px[2] = clip8(b);
             }
         }
         out
@@ -75,17 +110,27 @@ pub fn resize_bilinear_aa(img: &RgbImage, w: u32, h: u32) -> RgbImage {
         src.clone()
     };
     let out = if h != ih {
-        let coef = coefficients(ih, h);
+        let t = Taps::new(ih, h);
+        let stride = w * 3;
         let mut out = vec![0u8; w * h * 3];
-        for (y, (ymin, k)) in coef.iter().enumerate() {
-            for x in 0..w {
-                for c in 0..3 {
-                    let mut ss = round;
-                    for (j, &kw) in k.iter().enumerate() {
-                        ss += horizontal[((ymin + j) * w + x) * 3 + c] as i64 * kw as i64;
-                    }
-                    out[(y * w + x) * 3 + c] = clip8(ss);
+        let mut acc = vec![0i32; stride];
+        for ((row_out, &y0), k) in out
+            .chunks_exact_mut(stride)
+            .zip(&t.first)
+            .zip(t.weights.chunks_exact(t.taps))
+        {
+            acc.fill(round);
+            for (j, &kw) in k.iter().enumerate() {
+                if kw == 0 {
+                    continue;
                 }
+                let row_in = &horizontal[(y0 + j) * stride..(y0 + j + 1) * stride];
+                for (a, &v) in acc.iter_mut().zip(row_in) {
+                    *a += v as i32 * kw;
+                }
+            }
+            for (o, &a) in row_out.iter_mut().zip(&acc) {
+                *o = clip8(a);
             }
         }
         out
