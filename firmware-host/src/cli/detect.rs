@@ -30,6 +30,10 @@ pub struct Common {
     /// Add the three square tiles to the letterboxed pass (4 passes).
     #[arg(long)]
     tiles: bool,
+    /// Run the square 416x416 input (the TF.js graph's and the reference evaluation's) instead of the
+    /// letterbox with its black border trimmed.
+    #[arg(long)]
+    square: bool,
 }
 
 #[derive(Args)]
@@ -88,6 +92,7 @@ pub fn run(cmd: DetectCmd) -> anyhow::Result<()> {
 fn detector(c: &Common) -> anyhow::Result<Detector> {
     let mut d = Detector::load(&c.weights)?;
     d.cfg.tiles = c.tiles;
+    d.cfg.trim_border = !c.square;
     Ok(d)
 }
 
@@ -335,6 +340,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 fn time_forward(
     det: &Detector,
     input: &[f32],
+    dims: (usize, usize),
     iters: usize,
     threads: usize,
 ) -> anyhow::Result<Vec<f64>> {
@@ -344,11 +350,11 @@ fn time_forward(
         .num_threads(threads)
         .build()?;
     pool.install(|| {
-        det.raw(input)?;
+        det.raw(input, dims)?;
         let mut v = Vec::with_capacity(iters);
         for _ in 0..iters {
             let t = Instant::now();
-            det.raw(input)?;
+            det.raw(input, dims)?;
             v.push(t.elapsed().as_secs_f64() * 1e3);
         }
         Ok(v)
@@ -358,7 +364,7 @@ fn time_forward(
 fn bench(a: BenchArgs) -> anyhow::Result<()> {
     let det = detector(&a.common)?;
     let img = preprocess::read_image(&a.image)?;
-    let (input, _) = preprocess::letterbox(&img, 416)?;
+    let (input, _) = preprocess::letterbox(&img, 416, 0)?;
     println!(
         "NanoDet-g-416 forward pass (candle, CPU), {} timed passes after one warm-up, input {}",
         a.iters,
@@ -366,15 +372,28 @@ fn bench(a: BenchArgs) -> anyhow::Result<()> {
     );
     println!("\n| runtime | threads | median ms | min | max |\n|---|---|---|---|---|");
     let mut medians = vec![];
+    // The square input (the TF.js graph's) and the photo's own with the black border trimmed (what
+    // the appliance runs), alternated in one process.
+    let (trimmed, lb) = preprocess::letterbox(&img, 416, 32)?;
+    let trimmed_dims = (lb.input_h, lb.input_w);
     for threads in [1, 2] {
-        let v = time_forward(&det, &input, a.iters, threads)?;
-        let m = median(v.clone());
-        medians.push(m);
-        println!(
-            "| candle | {threads} | {m:.1} | {:.1} | {:.1} |",
-            v.iter().cloned().fold(f64::MAX, f64::min),
-            v.iter().cloned().fold(0.0, f64::max)
-        );
+        for (name, inp, dims) in [
+            ("candle", &input, (416, 416)),
+            ("candle, border trimmed", &trimmed, trimmed_dims),
+        ] {
+            let v = time_forward(&det, inp, dims, a.iters, threads)?;
+            let m = median(v.clone());
+            if dims == (416, 416) {
+                medians.push(m);
+            }
+            println!(
+                "| {name} ({}x{}) | {threads} | {m:.1} | {:.1} | {:.1} |",
+                dims.1,
+                dims.0,
+                v.iter().cloned().fold(f64::MAX, f64::min),
+                v.iter().cloned().fold(0.0, f64::max)
+            );
+        }
     }
     invigorate_vision::nanodet::nhwc::set_threads(0);
     if let Some(dir) = &a.tfjs {
@@ -400,9 +419,9 @@ fn bench(a: BenchArgs) -> anyhow::Result<()> {
     for _ in 0..a.iters.min(10) {
         let body = || -> anyhow::Result<()> {
             let t0 = Instant::now();
-            let (inp, lb) = preprocess::letterbox(&img, 416)?;
+            let (inp, lb) = det.input(&img)?;
             let t1 = Instant::now();
-            let raw = det.raw(&inp)?;
+            let raw = det.raw(&inp, (lb.input_h, lb.input_w))?;
             let t2 = Instant::now();
             let mut f = det.frame(det.cells(&raw, &lb)?, img.width(), img.height(), 1);
             let t3 = Instant::now();

@@ -366,3 +366,61 @@ fn draw(
     root.present()?;
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn object(id: u32, category: &str, x: f64, y: f64, z: f64, size: [f64; 3]) -> SceneObject {
+        SceneObject {
+            id,
+            category: category.into(),
+            colour: "red".into(),
+            x,
+            y,
+            z,
+            size,
+            rests_on: vec![],
+        }
+    }
+
+    /// A cup whose near half a box in front hides from the head camera (the simulator's ray caster
+    /// renders both): the cup goes on under what hides it, and the grasp holds all of it.
+    #[test]
+    fn a_cup_half_hidden_behind_a_box_is_held_whole() {
+        let cfg = invigorate::defaults::sim_config(None).unwrap();
+        let camera = Camera::new(&cfg.camera);
+        let z = cfg.table.height;
+        let scene = Scene {
+            table: cfg.table.clone(),
+            objects: vec![
+                object(1, "cup", 0.80, 0.0, z, [0.08, 0.08, 0.09]),
+                // In front of the cup (towards the camera), as wide, taller than it.
+                object(2, "box", 0.725, 0.0, z, [0.05, 0.12, 0.13]),
+            ],
+        };
+        let render = camera.render(&scene);
+        let cloud = |k| -> Vec<[f64; 3]> {
+            camera
+                .point_cloud(&render, k)
+                .into_iter()
+                .map(|p| p.map(f64::from))
+                .collect()
+        };
+        let (cup, others) = (cloud(0), cloud(1));
+        // What the camera sees of the cup: its far part only.
+        let seen_x = cup.iter().map(|p| p[0]).fold(f64::MAX, f64::min);
+        assert!(seen_x > 0.80, "the near half is seen from x = {seen_x}");
+        let g = Gripper::default();
+        let table = Plane::level(z);
+        let grasp =
+            grasp::plan_grasp(&cup, &others, &table, &g, Some(cfg.camera.position)).unwrap();
+        assert_eq!(judge(&scene, 0, &grasp, &g), Judged::Holds, "{grasp:?}");
+        // The pads' centre is nearer the cup's true middle than the part seen is.
+        let seen_mid = cup.iter().map(|p| p[0]).sum::<f64>() / cup.len() as f64;
+        assert!(
+            (grasp.position[0] - 0.80).abs() < (seen_mid - 0.80).abs(),
+            "{grasp:?}, seen middle x {seen_mid}"
+        );
+    }
+}

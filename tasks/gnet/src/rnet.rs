@@ -564,6 +564,8 @@ mod tests {
                 ty: 0.0,
                 image_w: img.width(),
                 image_h: img.height(),
+                input_w: img.width() as usize,
+                input_h: img.height() as usize,
             },
         }
     }

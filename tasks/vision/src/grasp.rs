@@ -48,6 +48,9 @@ impl Default for Gripper {
     }
 }
 
+/// How far past the points seen a partly hidden object's top may go on (`hidden_top`).
+const HIDDEN_REACH: f64 = 0.1;
+
 /// `Gripper::hidden_depth` by default: chosen on the simulator's tables of seed 2 (`grasp eval --seed
 /// 2 --hidden-depth D`), not on the seed-1 tables the figures are reported on.
 pub const HIDDEN_DEPTH: f64 = 0.01;
@@ -76,6 +79,78 @@ fn behind(points: &[[f64; 3]], eye: [f64; 3], depth: f64, table: &Plane) -> Vec<
         }
     }
     out
+}
+
+/// Where a partly hidden object may go on: the points of the plane through its highest point seen
+/// that a neighbour hides from the camera (one of the neighbour's points lies between the eye and
+/// that plane), within `reach` of the object's points seen. An object cut off in the image by
+/// something in front of it continues under it; no more than a guess of where to.
+fn hidden_top(
+    object: &[[f64; 3]],
+    others: &[[f64; 3]],
+    eye: [f64; 3],
+    table: &Plane,
+    top: f64,
+    reach: f64,
+) -> Vec<[f64; 3]> {
+    let h_eye = table.height(&eye);
+    let near: Vec<[f64; 3]> = object
+        .iter()
+        .step_by((object.len() / 150).max(1))
+        .copied()
+        .collect();
+    let (lo, hi) = near.iter().fold(
+        ([f64::MAX; 2], [f64::MIN; 2]),
+        |(lo, hi), p| {
+            (
+                [lo[0].min(p[0]), lo[1].min(p[1])],
+                [hi[0].max(p[0]), hi[1].max(p[1])],
+            )
+        },
+    );
+    let hits: Vec<[f64; 3]> = others
+        .iter()
+        .filter_map(|q| {
+            let h_q = table.height(q);
+            if !(h_q > top + 0.005 && h_q < h_eye) {
+                return None;
+            }
+            // Just under the top: inside the pads' band over it.
+            let t = (h_eye - (top - 0.005)) / (h_eye - h_q);
+            let p = [0, 1, 2].map(|k| eye[k] + t * (q[k] - eye[k]));
+            let boxed = p[0] > lo[0] - reach
+                && p[0] < hi[0] + reach
+                && p[1] > lo[1] - reach
+                && p[1] < hi[1] + reach;
+            boxed.then_some(p)
+        })
+        .collect();
+    // Under a neighbour's surface seen from above is that neighbour (objects stand on what is under
+    // them): the highest neighbour point per 1 cm cell.
+    let cell = |p: &[f64; 3]| ((p[0] / 0.01).floor() as i64, (p[1] / 0.01).floor() as i64);
+    let mut roof: std::collections::HashMap<(i64, i64), f64> = Default::default();
+    for q in others {
+        let h = table.height(q);
+        let e = roof.entry(cell(q)).or_insert(f64::MIN);
+        *e = e.max(h);
+    }
+    let under_a_neighbour = |p: &[f64; 3]| {
+        let (i, j) = cell(p);
+        let h = table.height(p);
+        (-1..=1).any(|di| {
+            (-1..=1).any(|dj| roof.get(&(i + di, j + dj)).is_some_and(|&r| r > h))
+        })
+    };
+    hits.iter()
+        .step_by((hits.len() / 600).max(1))
+        .filter(|p| {
+            !under_a_neighbour(p)
+                && near
+                    .iter()
+                    .any(|o| (p[0] - o[0]).hypot(p[1] - o[1]) <= reach)
+        })
+        .copied()
+        .collect()
 }
 
 /// `normal . p + offset = 0`, normal of unit length pointing up.
@@ -276,6 +351,20 @@ fn evaluate(
     g: &Gripper,
     pose: &Pose,
 ) -> Option<usize> {
+    evaluate_with(object, hidden_self, &[], others, table, g, pose)
+}
+
+/// As `evaluate`, each seen point between the pads worth two and each of `maybe` (where the object
+/// may go on unseen, not solid for the fingers) worth one.
+fn evaluate_with(
+    object: &[[f64; 3]],
+    hidden_self: &[[f64; 3]],
+    maybe: &[[f64; 3]],
+    others: &[[f64; 3]],
+    table: &Plane,
+    g: &Gripper,
+    pose: &Pose,
+) -> Option<usize> {
     let bottom = pose.h - g.pad_height / 2.0;
     if bottom < g.table_clearance || pose.width > g.max_width || pose.width <= 0.0 {
         return None;
@@ -287,35 +376,49 @@ fn evaluate(
             && h >= bottom
             && h <= bottom + g.body_height
     };
-    // Nothing else between the fingers either: closing would take the neighbour too or push it.
-    let between = |(a, b, h): (f64, f64, f64)| {
-        a.abs() <= pose.width / 2.0
+    // No neighbour's point above the pads' bottom over the fingers or between them (closing would
+    // take the neighbour too or push it), however high: the gripper comes down from above, and
+    // what is under a surface seen is that object's.
+    let over = |(a, b, h): (f64, f64, f64)| {
+        a.abs() <= pose.width / 2.0 + g.finger_thickness + g.margin
             && b.abs() <= g.pad_length / 2.0 + g.margin
             && h >= bottom
-            && h <= bottom + g.body_height
     };
-    if others.iter().any(|p| {
-        let l = local(p, pose, table);
-        finger(l) || between(l)
-    }) || object
+    if others.iter().any(|p| over(local(p, pose, table))) || object
         .iter()
         .chain(hidden_self)
         .any(|p| finger(local(p, pose, table)))
     {
         return None;
     }
-    Some(
-        object
-            .iter()
-            .filter(|p| {
-                let (a, b, h) = local(p, pose, table);
-                a.abs() <= pose.width / 2.0
-                    && b.abs() <= g.pad_length / 2.0
-                    && h >= bottom
-                    && h <= bottom + g.pad_height
-            })
-            .count(),
-    )
+    let held = |p: &&[f64; 3]| {
+        let (a, b, h) = local(p, pose, table);
+        a.abs() <= pose.width / 2.0
+            && b.abs() <= g.pad_length / 2.0
+            && h >= bottom
+            && h <= bottom + g.pad_height
+    };
+    let seen = object.iter().filter(held).count();
+    if maybe.is_empty() {
+        return Some(seen);
+    }
+    // Drawn towards where the object may go on, the opening still keeps the margin clear of what was
+    // seen of it (the fingers come down open), and holds some of it.
+    let crowded = object.iter().any(|p| {
+        let (a, b, h) = local(p, pose, table);
+        a.abs() > pose.width / 2.0 - g.margin
+            && a.abs() <= pose.width / 2.0
+            && b.abs() <= g.pad_length / 2.0 + g.margin
+            && h >= bottom
+            && h <= bottom + g.body_height
+    });
+    if crowded {
+        return None;
+    }
+    Some(match seen {
+        0 => 0,
+        _ => 2 * seen + maybe.iter().filter(held).count(),
+    })
 }
 
 /// Coordinate ascent over (x, y, pad height, width, yaw) from `start` (worth `score`) on `eval`, the
@@ -394,6 +497,7 @@ pub fn plan_grasp(
         .fold(0.0, f64::max)
         + g.max_width
         + g.finger_thickness;
+    let others_all = others;
     let mut others: Vec<[f64; 3]> = others
         .iter()
         .filter(|p| {
@@ -402,6 +506,16 @@ pub fn plan_grasp(
         })
         .copied()
         .collect();
+    let top = full
+        .iter()
+        .map(|p| table.height(p))
+        .fold(f64::MIN, f64::max);
+    // Where a neighbour in front hides the object's top, the object may go on: worth half a seen
+    // point between the pads, so that the opening reaches over as much of it as it can.
+    let maybe = match eye {
+        Some(eye) => hidden_top(&full, &others_all, eye, table, top, HIDDEN_REACH),
+        None => vec![],
+    };
     // The object's own hidden side is solid for the fingers too, and it widens the opening.
     let mut hidden_self = vec![];
     if let Some(eye) = eye.filter(|_| g.hidden_depth > 0.0) {
@@ -412,17 +526,22 @@ pub fn plan_grasp(
     // The horizontal direction of least spread closes the fingers: the narrow side.
     let major = axes.axes[0];
     let yaw_major = major[1].atan2(major[0]);
-    let top = full
-        .iter()
-        .map(|p| table.height(p))
-        .fold(f64::MIN, f64::max);
     // The pads' bottom no lower than the object's lowest point seen: under an object lying on
     // another is the support, whose top the object hides (chosen on seed 2 against 3 mm above and
     // below it).
-    let floor = full
+    let lowest = full
         .iter()
         .map(|p| table.height(p))
         .fold(f64::MAX, f64::min);
+    // Unless only the object's top was seen (within 5 mm) and a neighbour in front hides its sides
+    // (the space a pad's height below its top is hidden by the neighbour, not by the object): then
+    // the pads may go as low as the table lets (chosen on seeds 2 and 3 against a pad's height of
+    // seen sides).
+    let sides_hidden = lowest > top - 0.005
+        && eye.is_some_and(|eye| {
+            !hidden_top(&full, &others_all, eye, table, top - g.pad_height, 0.01).is_empty()
+        });
+    let floor = if sides_hidden { 0.0 } else { lowest };
     let extent_over = |points: &mut dyn Iterator<Item = &[f64; 3]>, yaw: f64| {
         let pose = Pose {
             x: axes.centroid[0],
@@ -501,7 +620,7 @@ pub fn plan_grasp(
             if (middle && along_jaw.abs() > band) || p.h - g.pad_height / 2.0 < floor - 1e-9 {
                 return None;
             }
-            evaluate(&object, &hidden_self, &others, table, g, p)
+            evaluate_with(&object, &hidden_self, &maybe, &others, table, g, p)
         };
         let mut seeds: Vec<(usize, Pose)> = vec![];
         for start in starts {
@@ -557,7 +676,8 @@ pub fn plan_grasp(
     let best = [&roomy, &tight, &turned]
         .iter()
         .find_map(|s| search(s, true).or_else(|| search(s, false)));
-    let (held, pose) = best.ok_or(NoGrasp::Blocked)?;
+    let (_, pose) = best.ok_or(NoGrasp::Blocked)?;
+    let held = evaluate(&object, &hidden_self, &others, table, g, &pose).unwrap_or(0);
     // The pads' centre in the base frame: the plane point under (x, y) raised by h along the normal.
     let n = table.normal;
     let below = -(n[0] * pose.x + n[1] * pose.y + table.offset) / n[2];

@@ -209,6 +209,8 @@ mod tests {
             ty: 0.0,
             image_w: 416,
             image_h: 416,
+            input_w: 416,
+            input_h: 416,
         };
         let level = |s| {
             FeatureMap::new(

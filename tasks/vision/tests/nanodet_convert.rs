@@ -200,7 +200,7 @@ fn truncated_or_foreign_weight_files_and_bad_images_are_errors() {
 
     let det = Detector::from_bytes(bytes, &Config::default()).unwrap();
     assert!(det
-        .raw(&vec![0.0; 100])
+        .raw(&vec![0.0; 100], (416, 416))
         .unwrap_err()
         .to_string()
         .contains("3x416x416"));

@@ -18,7 +18,7 @@ fn reference(p: &std::path::Path) -> serde_json::Value {
 /// Max |candle - reference| per output, in the graph's output naming; `reference`: the TF.js
 /// outputs' file.
 fn compare(det: &Detector, input: &[f32], reference_file: &std::path::Path) -> Vec<(String, f32)> {
-    let raw = det.raw(input).unwrap();
+    let raw = det.raw(input, (416, 416)).unwrap();
     let r = reference(reference_file);
     // Identity, _1, _2: scores at strides 8, 16, 32; Identity_3, _4, _5: box logits.
     let ours = |n: &str| -> &Vec<f32> {

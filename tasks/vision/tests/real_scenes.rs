@@ -21,40 +21,48 @@ fn detector() -> Detector {
 )]
 fn recall_ap_and_false_positives_reach_the_evaluations_figures() {
     let scenes = common::real_scenes();
-    let det = detector();
     let data = eval::load_dataset(&scenes).unwrap();
     assert_eq!(data.len(), 20);
-    let results: Vec<ImageResult> = data
-        .iter()
-        .map(|d| {
-            let f = det
-                .detect(&preprocess::read_image(&d.path).unwrap())
-                .unwrap();
-            ImageResult {
-                proposals: f.proposals,
-                detections: f.detections,
-            }
-        })
-        .collect();
-    let r = eval::evaluate(&data, &results);
+    let report = |trim_border: bool| {
+        let mut det = detector();
+        det.cfg.trim_border = trim_border;
+        let results: Vec<ImageResult> = data
+            .iter()
+            .map(|d| {
+                let f = det
+                    .detect(&preprocess::read_image(&d.path).unwrap())
+                    .unwrap();
+                ImageResult {
+                    proposals: f.proposals,
+                    detections: f.detections,
+                }
+            })
+            .collect();
+        eval::evaluate(&data, &results)
+    };
+    let at = |r: &eval::Report, k: usize| r.recall_at.iter().find(|x| x.0 == k).unwrap().1;
+    let show = |name: &str, r: &eval::Report| {
+        println!(
+            "{name}: R@10 {:.3} R@20 {:.3} R@100 {:.3} agnAP {:.3} classR {:.3} mAP50 {:.3} FP {:.2}",
+            at(r, 10),
+            at(r, 20),
+            at(r, 100),
+            r.agnostic_ap50,
+            r.class_recall,
+            r.map50,
+            r.fp_per_image_03
+        )
+    };
+    // The square input, as the reference evaluation ran it.
+    let r = report(false);
+    show("square", &r);
     assert_eq!((r.objects, r.coco_objects), (107, 61));
-    let at = |k: usize| r.recall_at.iter().find(|x| x.0 == k).unwrap().1;
-    println!(
-        "R@10 {:.3} R@20 {:.3} R@100 {:.3} agnAP {:.3} classR {:.3} mAP50 {:.3} FP {:.2}",
-        at(10),
-        at(20),
-        at(100),
-        r.agnostic_ap50,
-        r.class_recall,
-        r.map50,
-        r.fp_per_image_03
-    );
     // The evaluation's figures (Pillow decoding): 75 / 85 / 89 %, agn AP50 50.5, class R 69 %, mAP50 41.0,
     // FP 3.10. This decoder (jpeg-decoder) differs by up to 3 levels per pixel; with Pillow's pixels the
     // same pipeline gives 41.0 (BENCHMARKS.md), here 40.5: a 0.5 margin is allowed on mAP50 only.
-    assert!(at(10) >= 80.0 / 107.0 - 1e-9, "R@10 {}", at(10));
-    assert!(at(20) >= 0.85 - 1e-9, "R@20 {}", at(20));
-    assert!(at(100) >= 0.88, "R@100 {}", at(100));
+    assert!(at(&r, 10) >= 80.0 / 107.0 - 1e-9, "R@10 {}", at(&r, 10));
+    assert!(at(&r, 20) >= 0.85 - 1e-9, "R@20 {}", at(&r, 20));
+    assert!(at(&r, 100) >= 0.88, "R@100 {}", at(&r, 100));
     assert!(r.agnostic_ap50 >= 0.50, "agn AP50 {}", r.agnostic_ap50);
     assert!(
         r.class_recall >= 42.0 / 61.0 - 1e-9,
@@ -63,6 +71,18 @@ fn recall_ap_and_false_positives_reach_the_evaluations_figures() {
     );
     assert!(r.map50 >= 0.40, "mAP50 {}", r.map50);
     assert!(r.fp_per_image_03 <= 3.15, "FP/img {}", r.fp_per_image_03);
+    // The appliance's input (black border trimmed): the network sees less black above and below the
+    // photo, which moves some scores; the 20 proposals the appliance keeps find as many objects, and
+    // the rest stays within an object or two (2 points of AP) of the square's.
+    let t = report(true);
+    show("trimmed", &t);
+    assert!(at(&t, 20) >= at(&r, 20) - 1e-9, "R@20 {}", at(&t, 20));
+    assert!(at(&t, 10) >= at(&r, 10) - 1.0 / 107.0 - 1e-9, "R@10 {}", at(&t, 10));
+    assert!(at(&t, 100) >= at(&r, 100) - 1.0 / 107.0 - 1e-9, "R@100 {}", at(&t, 100));
+    assert!(t.agnostic_ap50 >= r.agnostic_ap50 - 0.02, "agn AP50 {}", t.agnostic_ap50);
+    assert!(t.class_recall >= r.class_recall - 1e-9, "class recall {}", t.class_recall);
+    assert!(t.map50 >= r.map50 - 0.02, "mAP50 {}", t.map50);
+    assert!(t.fp_per_image_03 <= r.fp_per_image_03 + 0.1, "FP/img {}", t.fp_per_image_03);
 }
 
 #[test]

@@ -62,7 +62,9 @@ pub struct ObjectProposal {
 /// Level outputs as plain row-major vectors: scores `[cells, classes]`, boxes `[cells, 4 * bins]`.
 pub struct LevelOutput<'a> {
     pub stride: usize,
-    pub grid: usize,
+    /// Cells across and down.
+    pub grid_w: usize,
+    pub grid_h: usize,
     pub scores: &'a [f32],
     pub boxes: &'a [f32],
 }
@@ -74,12 +76,12 @@ pub fn decode_cells(
     levels: &[LevelOutput],
     classes: usize,
     bins: usize,
-    input: f32,
+    (input_w, input_h): (f32, f32),
     cfg: &DecodeConfig,
 ) -> Vec<Cell> {
     let mut cells = Vec::new();
     for (l, lv) in levels.iter().enumerate() {
-        let n = lv.grid * lv.grid;
+        let n = lv.grid_w * lv.grid_h;
         let best = |i: usize| {
             lv.scores[i * classes..(i + 1) * classes]
                 .iter()
@@ -93,7 +95,7 @@ pub fn decode_cells(
             order.sort_unstable();
         }
         for i in order {
-            let (row, col) = (i / lv.grid, i % lv.grid);
+            let (row, col) = (i / lv.grid_w, i % lv.grid_w);
             let (cx, cy) = (
                 (col as f32 + 0.5) * lv.stride as f32,
                 (row as f32 + 0.5) * lv.stride as f32,
@@ -109,10 +111,10 @@ pub fn decode_cells(
                     * lv.stride as f32;
             }
             let bbox = [
-                (cx - d[0]).clamp(0.0, input) as f64,
-                (cy - d[1]).clamp(0.0, input) as f64,
-                (cx + d[2]).clamp(0.0, input) as f64,
-                (cy + d[3]).clamp(0.0, input) as f64,
+                (cx - d[0]).clamp(0.0, input_w) as f64,
+                (cy - d[1]).clamp(0.0, input_h) as f64,
+                (cx + d[2]).clamp(0.0, input_w) as f64,
+                (cy + d[3]).clamp(0.0, input_h) as f64,
             ];
             cells.push(Cell {
                 level: l,

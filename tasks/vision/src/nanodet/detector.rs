@@ -48,6 +48,10 @@ pub struct DetectorConfig {
     pub tile_edge_px: f64,
     /// Colour names covering less of a proposal's pixels than this are not reported.
     pub colour_min_share: f32,
+    /// Run the letterboxed pass without the canvas's black border (in blocks of the coarsest
+    /// stride): a 2:1 photo needs 416x224 instead of 416x416. False: the square input of the
+    /// TF.js package and the detector's reference evaluation.
+    pub trim_border: bool,
 }
 
 impl Default for DetectorConfig {
@@ -57,6 +61,7 @@ impl Default for DetectorConfig {
             tiles: false,
             tile_edge_px: 8.0,
             colour_min_share: 0.2,
+            trim_border: true,
         }
     }
 }
@@ -88,17 +93,17 @@ impl Detector {
         &self.model.cfg
     }
 
-    /// One forward pass on a preprocessed NCHW input of `3 * S * S` values.
-    pub fn raw(&self, input: &[f32]) -> Result<RawLevels, VisionError> {
-        let s = self.model.cfg.input_size;
-        if input.len() != 3 * s * s {
+    /// One forward pass on a preprocessed NCHW input of `3 * h * w` values (`h` and `w` positive
+    /// multiples of the coarsest stride: the square `S` x `S`, or a letterbox with its border trimmed).
+    pub fn raw(&self, input: &[f32], (h, w): (usize, usize)) -> Result<RawLevels, VisionError> {
+        if input.len() != 3 * h * w {
             return Err(VisionError::Invalid(format!(
-                "input holds {} values, 3x{s}x{s} needs {}",
+                "input holds {} values, 3x{h}x{w} needs {}",
                 input.len(),
-                3 * s * s
+                3 * h * w
             )));
         }
-        let x = Tensor::from_slice(input, (1, 3, s, s), &Device::Cpu)?;
+        let x = Tensor::from_slice(input, (1, 3, h, w), &Device::Cpu)?;
         let out = self.model.forward(&x)?;
         let flat = |t: &Tensor| t.flatten_all().and_then(|t| t.to_vec1::<f32>());
         let features = out
@@ -117,11 +122,20 @@ impl Detector {
         })
     }
 
+    /// `img` letterboxed as the detector's passes take it (border trimmed where configured).
+    pub fn input(&self, img: &RgbImage) -> Result<(Vec<f32>, Letterbox), VisionError> {
+        let cfg = &self.model.cfg;
+        let trim = match self.cfg.trim_border {
+            true => cfg.strides.iter().copied().max().unwrap_or(0) as u32,
+            false => 0,
+        };
+        preprocess::letterbox(img, cfg.input_size as u32, trim)
+    }
+
     /// The cells of one pass over `img`, in `img`'s pixels, and the pass's feature maps.
     fn pass(&self, img: &RgbImage) -> Result<(Vec<Cell>, FeatureMaps), VisionError> {
-        let cfg = &self.model.cfg;
-        let (input, letterbox) = preprocess::letterbox(img, cfg.input_size as u32)?;
-        let raw = self.raw(&input)?;
+        let (input, letterbox) = self.input(img)?;
+        let raw = self.raw(&input, (letterbox.input_h, letterbox.input_w))?;
         let cells = self.cells(&raw, &letterbox)?;
         Ok((
             cells,
@@ -136,16 +150,17 @@ impl Detector {
     pub fn cells(&self, raw: &RawLevels, lb: &Letterbox) -> Result<Vec<Cell>, VisionError> {
         let cfg = &self.model.cfg;
         let bins = 4 * (cfg.reg_max + 1);
+        let (iw, ih) = (lb.input_w, lb.input_h);
         let sizes_ok = raw.scores.len() == cfg.strides.len()
             && raw.boxes.len() == cfg.strides.len()
             && cfg.strides.iter().enumerate().all(|(l, &st)| {
-                let g = (cfg.input_size / st).pow(2);
+                let g = (iw / st) * (ih / st);
                 raw.scores[l].len() == g * cfg.num_classes && raw.boxes[l].len() == g * bins
             });
         if !sizes_ok {
             return Err(VisionError::Invalid(format!(
-                "raw outputs do not fit a {}x{} input at strides {:?}",
-                cfg.input_size, cfg.input_size, cfg.strides
+                "raw outputs do not fit a {iw}x{ih} input at strides {:?}",
+                cfg.strides
             )));
         }
         let levels: Vec<LevelOutput> = cfg
@@ -154,7 +169,8 @@ impl Detector {
             .enumerate()
             .map(|(l, &stride)| LevelOutput {
                 stride,
-                grid: cfg.input_size / stride,
+                grid_w: iw / stride,
+                grid_h: ih / stride,
                 scores: &raw.scores[l],
                 boxes: &raw.boxes[l],
             })
@@ -163,7 +179,7 @@ impl Detector {
             &levels,
             cfg.num_classes,
             cfg.reg_max + 1,
-            cfg.input_size as f32,
+            (iw as f32, ih as f32),
             &self.cfg.decode,
         );
         for c in &mut cells {

@@ -243,12 +243,16 @@ impl NanoDet {
         })
     }
 
-    /// `x`: `[1, 3, S, S]` f32 (NCHW, as the original graph takes it).
+    /// `x`: `[1, 3, H, W]` f32 (NCHW, as the original graph takes it; the graph's own is 416 x 416),
+    /// H and W positive multiples of the coarsest stride.
     pub fn forward(&self, x: &Tensor) -> Result<RawOutputs> {
-        let s = self.cfg.input_size;
+        let coarsest = self.cfg.strides.iter().copied().max().unwrap_or(1);
         let dims = x.dims();
-        if dims != [1, 3, s, s] {
-            candle_core::bail!("nanodet input must be [1, 3, {s}, {s}], got {dims:?}");
+        let fits = |v: usize| v > 0 && v.is_multiple_of(coarsest);
+        if dims.len() != 4 || dims[0] != 1 || dims[1] != 3 || !fits(dims[2]) || !fits(dims[3]) {
+            candle_core::bail!(
+                "nanodet input must be [1, 3, H, W] with H and W multiples of {coarsest}, got {dims:?}"
+            );
         }
         let x = x.permute((0, 2, 3, 1))?.contiguous()?;
         let x = x.apply_op1_no_bwd(&self.stem)?;

@@ -108,7 +108,7 @@ pub fn check_nonempty(img: &RgbImage) -> Result<(), VisionError> {
     Ok(())
 }
 
-/// Where the image went inside the square input: input = image * scale + (tx, ty).
+/// Where the image went inside the input: input = image * scale + (tx, ty).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Letterbox {
     pub scale: f64,
@@ -116,6 +116,9 @@ pub struct Letterbox {
     pub ty: f64,
     pub image_w: u32,
     pub image_h: u32,
+    /// The input's size in pixels: the square `size`, less the border blocks trimmed.
+    pub input_w: usize,
+    pub input_h: usize,
 }
 
 impl Letterbox {
@@ -130,7 +133,15 @@ impl Letterbox {
 
 /// NanoDet's recipe: scale to fit `size` keeping the aspect ratio (antialiased bilinear, Pillow-exact), centre on
 /// a black canvas, BGR, `(v - mean) / std`. Returns NCHW values and the placement.
-pub fn letterbox(img: &RgbImage, size: u32) -> Result<(Vec<f32>, Letterbox), VisionError> {
+///
+/// `trim` > 0 drops the canvas's black border in whole blocks of `trim` pixels on each side (the
+/// coarsest stride: every cell keeps its place relative to the image, as in the square input), so
+/// a wide photo is not run through rows of black; 0 keeps the square.
+pub fn letterbox(
+    img: &RgbImage,
+    size: u32,
+    trim: u32,
+) -> Result<(Vec<f32>, Letterbox), VisionError> {
     check_nonempty(img)?;
     let (w, h) = (img.width(), img.height());
     let r = (size as f64 / w as f64).min(size as f64 / h as f64);
@@ -138,18 +149,27 @@ pub fn letterbox(img: &RgbImage, size: u32) -> Result<(Vec<f32>, Letterbox), Vis
     let ch = ((h as f64 * r).round() as u32).clamp(1, size);
     let resized = crate::resample::resize_bilinear_aa(img, cw, ch);
     let (tx, ty) = ((size - cw) / 2, (size - ch) / 2);
-    let s = size as usize;
-    let mut out = vec![0f32; 3 * s * s];
+    // Border blocks dropped before (left, top) and after (right, bottom) the image.
+    let blocks = |before: u32, after: u32| match trim {
+        0 => (0, 0),
+        t => ((before / t) * t, (after / t) * t),
+    };
+    let (left, right) = blocks(tx, size - cw - tx);
+    let (top, bottom) = blocks(ty, size - ch - ty);
+    let (iw, ih) = ((size - left - right) as usize, (size - top - bottom) as usize);
+    let (tx, ty) = (tx - left, ty - top);
+    let plane = iw * ih;
+    let mut out = vec![0f32; 3 * plane];
     for c in 0..3 {
         // The black border normalises like a zero pixel would.
         let pad = -MEAN_BGR[c] / STD_BGR[c];
-        out[c * s * s..(c + 1) * s * s].fill(pad);
+        out[c * plane..(c + 1) * plane].fill(pad);
     }
     for (x, y, p) in resized.enumerate_pixels() {
         let (u, v) = ((x + tx) as usize, (y + ty) as usize);
         for c in 0..3 {
             let val = p.0[2 - c] as f32; // BGR
-            out[c * s * s + v * s + u] = (val - MEAN_BGR[c]) / STD_BGR[c];
+            out[c * plane + v * iw + u] = (val - MEAN_BGR[c]) / STD_BGR[c];
         }
     }
     let lb = Letterbox {
@@ -158,6 +178,8 @@ pub fn letterbox(img: &RgbImage, size: u32) -> Result<(Vec<f32>, Letterbox), Vis
         ty: ty as f64,
         image_w: w,
         image_h: h,
+        input_w: iw,
+        input_h: ih,
     };
     Ok((out, lb))
 }
@@ -228,5 +250,35 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("empty"));
+    }
+
+    /// The trimmed input is the square one with whole 32-pixel blocks of border cut off: the same
+    /// values at the same place relative to the stride grid.
+    #[test]
+    fn a_trimmed_letterbox_is_the_square_one_less_whole_border_blocks() {
+        for (w, h, dims, cut) in [
+            (1920, 960, (416, 224), (0, 96)),  // the real photos: 208 rows of image, 8 of border left
+            (640, 480, (416, 352), (0, 32)),   // the Fetch's head camera: 312 rows
+            (480, 960, (224, 416), (96, 0)),   // portrait: columns go
+            (500, 500, (416, 416), (0, 0)),    // square: nothing to cut
+        ] {
+            let img = synthetic_image(w, h);
+            let (sq, lsq) = letterbox(&img, 416, 0).unwrap();
+            let (tr, ltr) = letterbox(&img, 416, 32).unwrap();
+            assert_eq!((ltr.input_w, ltr.input_h), dims, "{w}x{h}");
+            assert_eq!((lsq.input_h, lsq.input_w), (416, 416));
+            assert_eq!(lsq.tx - ltr.tx, cut.0 as f64);
+            assert_eq!(lsq.ty - ltr.ty, cut.1 as f64);
+            assert_eq!(lsq.tx % 32.0, ltr.tx % 32.0);
+            assert_eq!(lsq.ty % 32.0, ltr.ty % 32.0);
+            let (iw, ih) = dims;
+            for c in 0..3 {
+                for y in 0..ih {
+                    let a = &tr[c * ih * iw + y * iw..c * ih * iw + (y + 1) * iw];
+                    let row = c * 416 * 416 + (y + cut.1) * 416 + cut.0;
+                    assert_eq!(a, &sq[row..row + iw], "{w}x{h} channel {c} row {y}");
+                }
+            }
+        }
     }
 }
