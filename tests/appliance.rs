@@ -671,10 +671,12 @@ fn detector() -> std::sync::Arc<invigorate_vision::nanodet::Detector> {
 }
 
 /// A real-scene photo (nus_single/images/`file`) streamed as the head camera by the photo stand-in
-/// robot on `port`, with the appliance's config and session listening there.
+/// robot on `port`, with the appliance's config and session listening there; the person answers
+/// every pointed question "no" and, asked to say more, `open_reply` (None: not at all).
 async fn photo_table(
     file: &str,
     port: u16,
+    open_reply: Option<&str>,
 ) -> (
     invigorate::appliance::ApplianceConfig,
     zenoh::Session,
@@ -690,10 +692,9 @@ async fn photo_table(
     config.zenoh.listen = vec![format!("tcp/127.0.0.1:{port}")];
     let appliance = config.zenoh.open().await.unwrap();
     let ns = config.zenoh.bridge_namespace.clone();
-    let (robot, stop, task) =
-        invigorate::standin::photo_robot::spawn_photo_robot(photo, port, ns, Some(vec![]))
-            .await
-            .unwrap();
+    let mut stand_in = invigorate::standin::photo_robot::PhotoRobot::new(photo, Some(vec![]));
+    stand_in.open_reply = open_reply.map(String::from);
+    let (robot, stop, task) = stand_in.spawn(port, ns).await.unwrap();
     (config, appliance, robot, stop, task)
 }
 
@@ -730,7 +731,8 @@ fn grounding() -> std::sync::Arc<invigorate_gnet::Grounding> {
 
 /// G-Net on `run`'s path: a word nobody taught the robot ("zxqv") does not end the request; it is
 /// left out, said on the monitor and in the log, and the robot hands over the yellow cup of
-/// nus_single/4.jpeg (grounding.json: [763, 385, 973, 645]) among the objectness-kept candidates.
+/// nus_single/4.jpeg (grounding.json: [763, 385, 973, 645]) among the objectness-kept candidates
+/// (asked to say more, the person says "the yellow cup"; pointed questions get "no").
 /// The shipped weights were trained on this photo: this checks the wiring, not the accuracy
 /// (`invigorate ground eval` measures that, leave-one-photo-out).
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -739,7 +741,8 @@ fn grounding() -> std::sync::Arc<invigorate_gnet::Grounding> {
     ignore = "the real-scene group: no ../shared/data/real-scenes beside the repository, INVIGORATE_SHARED unset"
 )]
 async fn with_gnet_an_unknown_word_is_left_out_and_the_named_object_handed_over() {
-    let (config, appliance, robot, stop, task) = photo_table("4.jpeg", 17555).await;
+    let (config, appliance, robot, stop, task) =
+        photo_table("4.jpeg", 17555, Some("the yellow cup")).await;
     let mut feed = invigorate::monitor_feed::MonitorFeed::open(appliance.clone())
         .await
         .unwrap();
@@ -814,7 +817,7 @@ async fn with_gnet_an_unknown_word_is_left_out_and_the_named_object_handed_over(
     ignore = "the real-scene group: no ../shared/data/real-scenes beside the repository, INVIGORATE_SHARED unset"
 )]
 async fn a_real_photo_episode_hands_over_the_named_object() {
-    let (config, appliance, robot, stop, task) = photo_table("1.jpeg", 17514).await;
+    let (config, appliance, robot, stop, task) = photo_table("1.jpeg", 17514, None).await;
     let report = CameraRun::new(config, detector(), "pass me the apple", log("photo"))
         .run(appliance.clone())
         .await
@@ -1779,7 +1782,7 @@ async fn it_isnt_here_ends_the_episode_with_the_robot_saying_so_and_nothing_gras
 )]
 async fn a_vague_request_gets_the_open_question_and_the_description_finds_the_object() {
     let knife = [921.0, 418.0, 1127.0, 499.0];
-    let (config, appliance, robot, stop, task) = photo_table("6.jpeg", 17558).await;
+    let (config, appliance, robot, stop, task) = photo_table("6.jpeg", 17558, None).await;
     let ns = config.zenoh.bridge_namespace.clone();
     let monitor = robot
         .declare_subscriber(format!("{}/**", keys::MONITOR_PREFIX))

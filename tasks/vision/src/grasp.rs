@@ -99,15 +99,14 @@ fn hidden_top(
         .step_by((object.len() / 150).max(1))
         .copied()
         .collect();
-    let (lo, hi) = near.iter().fold(
-        ([f64::MAX; 2], [f64::MIN; 2]),
-        |(lo, hi), p| {
+    let (lo, hi) = near
+        .iter()
+        .fold(([f64::MAX; 2], [f64::MIN; 2]), |(lo, hi), p| {
             (
                 [lo[0].min(p[0]), lo[1].min(p[1])],
                 [hi[0].max(p[0]), hi[1].max(p[1])],
             )
-        },
-    );
+        });
     let hits: Vec<[f64; 3]> = others
         .iter()
         .filter_map(|q| {
@@ -137,9 +136,7 @@ fn hidden_top(
     let under_a_neighbour = |p: &[f64; 3]| {
         let (i, j) = cell(p);
         let h = table.height(p);
-        (-1..=1).any(|di| {
-            (-1..=1).any(|dj| roof.get(&(i + di, j + dj)).is_some_and(|&r| r > h))
-        })
+        (-1..=1).any(|di| (-1..=1).any(|dj| roof.get(&(i + di, j + dj)).is_some_and(|&r| r > h)))
     };
     hits.iter()
         .step_by((hits.len() / 600).max(1))
@@ -384,10 +381,11 @@ fn evaluate_with(
             && b.abs() <= g.pad_length / 2.0 + g.margin
             && h >= bottom
     };
-    if others.iter().any(|p| over(local(p, pose, table))) || object
-        .iter()
-        .chain(hidden_self)
-        .any(|p| finger(local(p, pose, table)))
+    if others.iter().any(|p| over(local(p, pose, table)))
+        || object
+            .iter()
+            .chain(hidden_self)
+            .any(|p| finger(local(p, pose, table)))
     {
         return None;
     }
@@ -513,7 +511,7 @@ pub fn plan_grasp(
     // Where a neighbour in front hides the object's top, the object may go on: worth half a seen
     // point between the pads, so that the opening reaches over as much of it as it can.
     let maybe = match eye {
-        Some(eye) => hidden_top(&full, &others_all, eye, table, top, HIDDEN_REACH),
+        Some(eye) => hidden_top(&full, others_all, eye, table, top, HIDDEN_REACH),
         None => vec![],
     };
     // The object's own hidden side is solid for the fingers too, and it widens the opening.
@@ -539,7 +537,7 @@ pub fn plan_grasp(
     // seen sides).
     let sides_hidden = lowest > top - 0.005
         && eye.is_some_and(|eye| {
-            !hidden_top(&full, &others_all, eye, table, top - g.pad_height, 0.01).is_empty()
+            !hidden_top(&full, others_all, eye, table, top - g.pad_height, 0.01).is_empty()
         });
     let floor = if sides_hidden { 0.0 } else { lowest };
     let extent_over = |points: &mut dyn Iterator<Item = &[f64; 3]>, yaw: f64| {

@@ -72,7 +72,11 @@ impl Taps {
             weights[i * taps + shift..i * taps + shift + k.len()].copy_from_slice(&k);
             first.push(start);
         }
-        Taps { first, weights, taps }
+        Taps {
+            first,
+            weights,
+            taps,
+        }
     }
 }
 

@@ -77,12 +77,32 @@ fn recall_ap_and_false_positives_reach_the_evaluations_figures() {
     let t = report(true);
     show("trimmed", &t);
     assert!(at(&t, 20) >= at(&r, 20) - 1e-9, "R@20 {}", at(&t, 20));
-    assert!(at(&t, 10) >= at(&r, 10) - 1.0 / 107.0 - 1e-9, "R@10 {}", at(&t, 10));
-    assert!(at(&t, 100) >= at(&r, 100) - 1.0 / 107.0 - 1e-9, "R@100 {}", at(&t, 100));
-    assert!(t.agnostic_ap50 >= r.agnostic_ap50 - 0.02, "agn AP50 {}", t.agnostic_ap50);
-    assert!(t.class_recall >= r.class_recall - 1e-9, "class recall {}", t.class_recall);
+    assert!(
+        at(&t, 10) >= at(&r, 10) - 1.0 / 107.0 - 1e-9,
+        "R@10 {}",
+        at(&t, 10)
+    );
+    assert!(
+        at(&t, 100) >= at(&r, 100) - 1.0 / 107.0 - 1e-9,
+        "R@100 {}",
+        at(&t, 100)
+    );
+    assert!(
+        t.agnostic_ap50 >= r.agnostic_ap50 - 0.02,
+        "agn AP50 {}",
+        t.agnostic_ap50
+    );
+    assert!(
+        t.class_recall >= r.class_recall - 1e-9,
+        "class recall {}",
+        t.class_recall
+    );
     assert!(t.map50 >= r.map50 - 0.02, "mAP50 {}", t.map50);
-    assert!(t.fp_per_image_03 <= r.fp_per_image_03 + 0.1, "FP/img {}", t.fp_per_image_03);
+    assert!(
+        t.fp_per_image_03 <= r.fp_per_image_03 + 0.1,
+        "FP/img {}",
+        t.fp_per_image_03
+    );
 }
 
 #[test]

@@ -156,7 +156,10 @@ pub fn letterbox(
     };
     let (left, right) = blocks(tx, size - cw - tx);
     let (top, bottom) = blocks(ty, size - ch - ty);
-    let (iw, ih) = ((size - left - right) as usize, (size - top - bottom) as usize);
+    let (iw, ih) = (
+        (size - left - right) as usize,
+        (size - top - bottom) as usize,
+    );
     let (tx, ty) = (tx - left, ty - top);
     let plane = iw * ih;
     let mut out = vec![0f32; 3 * plane];
@@ -257,10 +260,10 @@ mod tests {
     #[test]
     fn a_trimmed_letterbox_is_the_square_one_less_whole_border_blocks() {
         for (w, h, dims, cut) in [
-            (1920, 960, (416, 224), (0, 96)),  // the real photos: 208 rows of image, 8 of border left
-            (640, 480, (416, 352), (0, 32)),   // the Fetch's head camera: 312 rows
-            (480, 960, (224, 416), (96, 0)),   // portrait: columns go
-            (500, 500, (416, 416), (0, 0)),    // square: nothing to cut
+            (1920, 960, (416, 224), (0, 96)), // the real photos: 208 rows of image, 8 of border left
+            (640, 480, (416, 352), (0, 32)),  // the Fetch's head camera: 312 rows
+            (480, 960, (224, 416), (96, 0)),  // portrait: columns go
+            (500, 500, (416, 416), (0, 0)),   // square: nothing to cut
         ] {
             let img = synthetic_image(w, h);
             let (sq, lsq) = letterbox(&img, 416, 0).unwrap();
