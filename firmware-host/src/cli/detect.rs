@@ -19,7 +19,8 @@ pub enum DetectCmd {
     Draw(DrawArgs),
     /// Class-agnostic recall, COCO AP50 and false positives on the labelled real scenes.
     Eval(EvalArgs),
-    /// Forward-pass time at 416x416 with 1 and 2 threads (and TF.js wasm, when set up), peak memory.
+    /// Forward-pass time at 416x416 and on the photo's border-trimmed input with 1 and 2 threads (and
+    /// TF.js wasm at 416x416, when set up), the stages of a whole detect(), peak memory.
     Bench(BenchArgs),
 }
 

@@ -4,6 +4,8 @@
 //! object's points between the finger pads, and rejected where a finger would land on a neighbour's
 //! points, on the object itself or in the table. The opening stays within the Fetch gripper's 0-0.1 m.
 
+use std::collections::HashMap;
+
 use faer::{Mat, Side};
 use serde::{Deserialize, Serialize};
 
@@ -124,29 +126,74 @@ fn hidden_top(
             boxed.then_some(p)
         })
         .collect();
+    if hits.is_empty() {
+        return vec![];
+    }
     // Under a neighbour's surface seen from above is that neighbour (objects stand on what is under
-    // them): the highest neighbour point per 1 cm cell.
+    // them): the highest neighbour point per 1 cm cell, over where the hits are.
     let cell = |p: &[f64; 3]| ((p[0] / 0.01).floor() as i64, (p[1] / 0.01).floor() as i64);
-    let mut roof: std::collections::HashMap<(i64, i64), f64> = Default::default();
-    for q in others {
-        let h = table.height(q);
+    let (pad_lo, pad_hi) = (
+        [lo[0] - reach - 0.02, lo[1] - reach - 0.02],
+        [hi[0] + reach + 0.02, hi[1] + reach + 0.02],
+    );
+    let mut roof: HashMap<(i64, i64), f64> = Default::default();
+    for q in others.iter().filter(|q| {
+        q[0] > pad_lo[0]
+            && q[0] < pad_hi[0]
+            && q[1] > pad_lo[1]
+            && q[1] < pad_hi[1]
+            && q[2].is_finite()
+    }) {
         let e = roof.entry(cell(q)).or_insert(f64::MIN);
-        *e = e.max(h);
+        *e = e.max(table.height(q));
     }
     let under_a_neighbour = |p: &[f64; 3]| {
         let (i, j) = cell(p);
         let h = table.height(p);
         (-1..=1).any(|di| (-1..=1).any(|dj| roof.get(&(i + di, j + dj)).is_some_and(|&r| r > h)))
     };
-    hits.iter()
+    let free: Vec<[f64; 3]> = hits
+        .iter()
         .step_by((hits.len() / 600).max(1))
+        .filter(|p| !under_a_neighbour(p))
+        .copied()
+        .collect();
+    // Only hidden space that goes on from the object's edge: the 1 cm cells of it within 1.5 cm of a
+    // point seen, and those joined to them, up to `reach` from what was seen.
+    let mut cells: HashMap<(i64, i64), bool> = free.iter().map(|p| (cell(p), false)).collect();
+    let mut queue: Vec<(i64, i64)> = free
+        .iter()
         .filter(|p| {
-            !under_a_neighbour(p)
+            near.iter()
+                .any(|o| (p[0] - o[0]).hypot(p[1] - o[1]) <= 0.015)
+        })
+        .map(cell)
+        .collect();
+    while let Some(c) = queue.pop() {
+        match cells.get_mut(&c) {
+            Some(reached) if !*reached => *reached = true,
+            _ => continue,
+        }
+        for (di, dj) in [
+            (-1, -1),
+            (-1, 0),
+            (-1, 1),
+            (0, -1),
+            (0, 1),
+            (1, -1),
+            (1, 0),
+            (1, 1),
+        ] {
+            queue.push((c.0 + di, c.1 + dj));
+        }
+    }
+    free.into_iter()
+        .filter(|p| {
+            cells[&cell(p)]
                 && near
                     .iter()
                     .any(|o| (p[0] - o[0]).hypot(p[1] - o[1]) <= reach)
         })
-        .copied()
         .collect()
 }
 
@@ -337,9 +384,9 @@ fn local(p: &[f64; 3], pose: &Pose, table: &Plane) -> (f64, f64, f64) {
     (dx * c + dy * s, -dx * s + dy * c, table.height(p))
 }
 
-/// Object points between the pads; None where a finger would hit the table, a neighbour's point or
-/// the object's own (seen, or hidden behind what was seen), or where a neighbour's point lies between
-/// the fingers.
+/// Object points between the pads; None where a finger would hit the table or the object's own points
+/// (seen, or hidden behind what was seen), or where a neighbour's point lies over a finger or between
+/// the fingers at any height above the pads' bottom.
 fn evaluate(
     object: &[[f64; 3]],
     hidden_self: &[[f64; 3]],
@@ -866,6 +913,35 @@ mod tests {
             plan_grasp(&[[0.7, 0.0, 0.7]; 10], &[], &table, &g, None),
             Err(NoGrasp::NoPoints)
         );
+    }
+
+    /// The gripper comes down from above: a neighbour's surface over a finger blocks it however high
+    /// it is (its side below, towards the finger, is not seen), over the pads or well above them.
+    #[test]
+    fn a_neighbour_high_over_a_finger_blocks_it() {
+        let table = Plane::level(0.75);
+        let g = Gripper::default();
+        let object = bar([0.7, 0.0], [0.04, 0.12, 0.06], 0.0, 0.75);
+        let pose = Pose {
+            x: 0.7,
+            y: 0.0,
+            h: 0.06 - g.pad_height / 2.0,
+            width: 0.06,
+            yaw: 0.0,
+        };
+        assert!(evaluate(&object, &[], &[], &table, &g, &pose).is_some());
+        // A point of a tall neighbour's top over the +x finger (x 0.73-0.742), at 0.05 m and at
+        // 0.3 m above the pads' bottom (the fingers and the body reach 0.12 m).
+        for above in [0.05, 0.3] {
+            let top = [[0.735, 0.0, 0.75 + 0.045 + above]];
+            assert!(
+                evaluate(&object, &[], &top, &table, &g, &pose).is_none(),
+                "{above}"
+            );
+        }
+        // Beside the finger, beyond its thickness and margin, it does not.
+        let beside = [[0.76, 0.0, 0.75 + 0.3]];
+        assert!(evaluate(&object, &[], &beside, &table, &g, &pose).is_some());
     }
 
     #[test]

@@ -84,8 +84,11 @@ impl Taps {
 pub fn resize_bilinear_aa(img: &RgbImage, w: u32, h: u32) -> RgbImage {
     let (iw, ih) = (img.width() as usize, img.height() as usize);
     let (w, h) = (w as usize, h as usize);
+    if w == 0 || h == 0 || iw == 0 || ih == 0 {
+        return RgbImage::new(w as u32, h as u32);
+    }
     let src = img.as_raw();
-    // Pillow accumulates in 32-bit ints; the weights are non-negative and sum to 2^22, so 255 times
+    // Pillow accumulates in 32-bit ints; the weights are non-negative and sum to 2^22 (within rounding), so 255 times
     // that cannot overflow.
     let round = 1i32 << (PRECISION_BITS - 1);
     let horizontal = if w != iw {

@@ -230,3 +230,63 @@ fn truncated_or_foreign_weight_files_and_bad_images_are_errors() {
         .iter()
         .all(|p| p.bbox[2] <= 3.0 && p.bbox[3] <= 2.0));
 }
+
+/// The border-trimmed input of a 2:1 image (416x224) runs through the network and decodes on its own
+/// grid: each level's scores lie where the square input's do, 96 rows (12, 6, 3 cells) further down
+/// there; away from the cut edges they agree. An input that is no multiple of 32 is refused.
+#[test]
+fn a_trimmed_input_scores_its_cells_where_the_square_input_does() {
+    let det = Detector::load(&weights_path()).unwrap();
+    let img = preprocess::synthetic_image(1920, 960);
+    let (sq, _) = preprocess::letterbox(&img, 416, 0).unwrap();
+    let (tr, lb) = preprocess::letterbox(&img, 416, 32).unwrap();
+    assert_eq!((lb.input_w, lb.input_h), (416, 224));
+    let (a, b) = (
+        det.raw(&sq, (416, 416)).unwrap(),
+        det.raw(&tr, (224, 416)).unwrap(),
+    );
+    for (l, stride) in [8usize, 16, 32].into_iter().enumerate() {
+        let (gw, gh) = (416 / stride, 224 / stride);
+        assert_eq!(b.scores[l].len(), gw * gh * 80, "level {l}");
+        // The box logits per cell (4 sides x bins): large and varied where the scores are all near 0.
+        let per = b.boxes[l].len() / (gw * gh);
+        assert_eq!(a.boxes[l].len(), gw * (416 / stride) * per);
+        let shift = 96 / stride;
+        // Mean |difference| over the middle rows (two cells from the cut edges), against the same
+        // cells read with rows and columns swapped (what a transposed grid would compare).
+        let (mut right, mut swapped, mut n) = (0f64, 0f64, 0usize);
+        for row in 2..gh - 2 {
+            for col in 0..gw {
+                let t = &b.boxes[l][(row * gw + col) * per..][..per];
+                let s = &a.boxes[l][((row + shift) * gw + col) * per..][..per];
+                let (r2, c2) = (col % gh, row);
+                let w = &a.boxes[l][((r2 + shift) * gw + c2) * per..][..per];
+                for k in 0..per {
+                    right += (t[k] - s[k]).abs() as f64;
+                    swapped += (t[k] - w[k]).abs() as f64;
+                }
+                n += per;
+            }
+        }
+        let (right, swapped) = (right / n as f64, swapped / n as f64);
+        println!(
+            "level {l}: mean |trimmed - square| {right:.4}, against swapped cells {swapped:.4}"
+        );
+        assert!(right < 0.3 * swapped, "level {l}: {right} vs {swapped}");
+    }
+    // Boxes decode inside the image.
+    let cells = det.cells(&b, &lb).unwrap();
+    assert!(cells.iter().all(|c| c.bbox[0] >= 0.0
+        && c.bbox[2] <= 1920.0
+        && c.bbox[1] >= 0.0
+        && c.bbox[3] <= 960.0));
+    let e = det
+        .raw(&vec![0.0; 3 * 200 * 416], (200, 416))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("multiples of 32"), "{e}");
+    let e = preprocess::letterbox(&img, 416, 30)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("trim block 30"), "{e}");
+}

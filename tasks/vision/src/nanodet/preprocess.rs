@@ -143,6 +143,11 @@ pub fn letterbox(
     trim: u32,
 ) -> Result<(Vec<f32>, Letterbox), VisionError> {
     check_nonempty(img)?;
+    if size == 0 || (trim > 0 && !size.is_multiple_of(trim)) {
+        return Err(VisionError::Invalid(format!(
+            "letterbox size {size} is not a positive multiple of the trim block {trim}"
+        )));
+    }
     let (w, h) = (img.width(), img.height());
     let r = (size as f64 / w as f64).min(size as f64 / h as f64);
     let cw = ((w as f64 * r).round() as u32).clamp(1, size);
