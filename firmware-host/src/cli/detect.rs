@@ -375,7 +375,7 @@ fn bench(a: BenchArgs) -> anyhow::Result<()> {
     let mut medians = vec![];
     // The square input (the TF.js graph's) and the photo's own with the black border trimmed (what
     // the appliance runs), alternated in one process.
-    let (trimmed, lb) = preprocess::letterbox(&img, 416, 32)?;
+    let (trimmed, lb) = preprocess::letterbox(&img, 416, det.border_block())?;
     let trimmed_dims = (lb.input_h, lb.input_w);
     for threads in [1, 2] {
         for (name, inp, dims) in [

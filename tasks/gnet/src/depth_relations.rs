@@ -145,22 +145,11 @@ impl DepthRelations {
             serde_json::to_string(&self.meta).unwrap_or_default(),
         )]
         .into();
-        safetensors::tensor::serialize_to_file(
-            tensors
-                .iter()
-                .map(|(n, t)| (*n, crate::train::SafeView(t)))
-                .collect::<Vec<_>>(),
-            Some(meta),
-            path,
-        )
-        .map_err(|e| GnetError::Invalid(format!("{}: {e}", path.display())))
+        crate::train::write_tensors(path, tensors.iter().map(|(n, t)| (*n, t)), meta)
     }
 
     pub fn load(path: &Path) -> Result<DepthRelations, GnetError> {
-        let bytes = std::fs::read(path)
-            .map_err(|e| GnetError::Invalid(format!("{}: {e}", path.display())))?;
-        DepthRelations::from_bytes(&bytes)
-            .map_err(|e| GnetError::Invalid(format!("{}: {e}", path.display())))
+        crate::train::read_file(path, DepthRelations::from_bytes)
     }
 
     pub fn from_bytes(bytes: &[u8]) -> Result<DepthRelations, GnetError> {

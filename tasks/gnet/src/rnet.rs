@@ -455,20 +455,11 @@ impl RNet {
             serde_json::to_string(&entries).unwrap_or_default(),
         )]
         .into();
-        safetensors::tensor::serialize_to_file(
-            t.iter()
-                .map(|(n, t)| (n.as_str(), crate::train::SafeView(t)))
-                .collect::<Vec<_>>(),
-            Some(meta),
-            path,
-        )
-        .map_err(|e| GnetError::Invalid(format!("{}: {e}", path.display())))
+        crate::train::write_tensors(path, t.iter().map(|(n, t)| (n.as_str(), t)), meta)
     }
 
     pub fn load(path: &std::path::Path) -> Result<RNet, GnetError> {
-        let bytes = std::fs::read(path)
-            .map_err(|e| GnetError::Invalid(format!("{}: {e}", path.display())))?;
-        RNet::from_bytes(&bytes).map_err(|e| GnetError::Invalid(format!("{}: {e}", path.display())))
+        crate::train::read_file(path, RNet::from_bytes)
     }
 
     pub fn from_bytes(bytes: &[u8]) -> Result<RNet, GnetError> {

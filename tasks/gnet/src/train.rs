@@ -316,21 +316,11 @@ impl GNet {
             "counts".into(),
             serde_json::to_string(&self.counts).unwrap_or_default(),
         );
-        let refs: Vec<(&str, &Tensor)> = t.iter().map(|(n, t)| (n.as_str(), t)).collect();
-        safetensors::tensor::serialize_to_file(
-            refs.iter()
-                .map(|(n, t)| (*n, SafeView(t)))
-                .collect::<Vec<_>>(),
-            Some(meta),
-            path,
-        )
-        .map_err(|e| GnetError::Invalid(format!("{}: {e}", path.display())))
+        write_tensors(path, t.iter().map(|(n, t)| (n.as_str(), t)), meta)
     }
 
     pub fn load(path: &Path) -> Result<GNet, GnetError> {
-        let bytes = std::fs::read(path)
-            .map_err(|e| GnetError::Invalid(format!("{}: {e}", path.display())))?;
-        GNet::from_bytes(&bytes).map_err(|e| GnetError::Invalid(format!("{}: {e}", path.display())))
+        read_file(path, GNet::from_bytes)
     }
 
     pub fn from_bytes(bytes: &[u8]) -> Result<GNet, GnetError> {
@@ -415,25 +405,35 @@ fn box_table(st: &Standardise, boxes: &[&BoxFeatures]) -> Result<model::Table, G
     })
 }
 
-/// A candle tensor as a safetensors view.
-pub(crate) struct SafeView<'a>(pub(crate) &'a Tensor);
+/// Writes named f32 tensors and `meta` as a safetensors file, by the detector converter's writer:
+/// the tensors in the order given and the metadata's keys sorted, so that the same weights give the
+/// same bytes (the safetensors crate writes its metadata map in hash order); an error names the file.
+pub(crate) fn write_tensors<'a>(
+    path: &Path,
+    tensors: impl IntoIterator<Item = (&'a str, &'a Tensor)>,
+    meta: HashMap<String, String>,
+) -> Result<(), GnetError> {
+    let named = |e: &dyn std::fmt::Display| GnetError::Invalid(format!("{}: {e}", path.display()));
+    let converted = tensors
+        .into_iter()
+        .map(|(n, t)| {
+            let values = t.flatten_all()?.to_vec1::<f32>()?;
+            Ok((n.to_string(), t.dims().to_vec(), values))
+        })
+        .collect::<Result<Vec<_>, candle_core::Error>>()
+        .map_err(|e| named(&e))?;
+    let meta: BTreeMap<String, String> = meta.into_iter().collect();
+    let bytes = invigorate_vision::nanodet::convert::to_safetensors(&converted, &meta)
+        .map_err(|e| named(&e))?;
+    std::fs::write(path, bytes).map_err(|e| named(&e))
+}
 
-impl safetensors::View for SafeView<'_> {
-    fn dtype(&self) -> safetensors::Dtype {
-        safetensors::Dtype::F32
-    }
-    fn shape(&self) -> &[usize] {
-        self.0.dims()
-    }
-    fn data(&self) -> std::borrow::Cow<'_, [u8]> {
-        let v = self
-            .0
-            .flatten_all()
-            .and_then(|t| t.to_vec1::<f32>())
-            .unwrap_or_default();
-        std::borrow::Cow::Owned(v.iter().flat_map(|x| x.to_le_bytes()).collect())
-    }
-    fn data_len(&self) -> usize {
-        self.0.elem_count() * 4
-    }
+/// Reads `path` and builds from its bytes; a missing or bad file is an error naming it.
+pub(crate) fn read_file<T>(
+    path: &Path,
+    from_bytes: impl FnOnce(&[u8]) -> Result<T, GnetError>,
+) -> Result<T, GnetError> {
+    let named = |e: &dyn std::fmt::Display| GnetError::Invalid(format!("{}: {e}", path.display()));
+    let bytes = std::fs::read(path).map_err(|e| named(&e))?;
+    from_bytes(&bytes).map_err(|e| named(&e))
 }

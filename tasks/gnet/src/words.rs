@@ -24,10 +24,7 @@ pub struct WordVectors {
 
 impl WordVectors {
     pub fn load(path: &Path) -> Result<WordVectors, GnetError> {
-        let bytes = std::fs::read(path)
-            .map_err(|e| GnetError::Invalid(format!("{}: {e}", path.display())))?;
-        WordVectors::from_bytes(&bytes)
-            .map_err(|e| GnetError::Invalid(format!("{}: {e}", path.display())))
+        crate::train::read_file(path, WordVectors::from_bytes)
     }
 
     /// From the converter's safetensors: `vectors` F16 `[n, 50]` and `words` U8, newline-joined.

@@ -174,18 +174,7 @@ fn hidden_top(
             Some(reached) if !*reached => *reached = true,
             _ => continue,
         }
-        for (di, dj) in [
-            (-1, -1),
-            (-1, 0),
-            (-1, 1),
-            (0, -1),
-            (0, 1),
-            (1, -1),
-            (1, 0),
-            (1, 1),
-        ] {
-            queue.push((c.0 + di, c.1 + dj));
-        }
+        queue.extend((-1..=1).flat_map(|di| (-1..=1).map(move |dj| (c.0 + di, c.1 + dj))));
     }
     free.into_iter()
         .filter(|p| {

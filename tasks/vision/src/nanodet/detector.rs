@@ -122,14 +122,20 @@ impl Detector {
         })
     }
 
+    /// The block the letterbox's border is trimmed in: the coarsest stride, so that every cell keeps
+    /// its place relative to the image.
+    pub fn border_block(&self) -> u32 {
+        self.model.cfg.strides.iter().copied().max().unwrap_or(0) as u32
+    }
+
     /// `img` letterboxed as the detector's passes take it (border trimmed where configured).
     pub fn input(&self, img: &RgbImage) -> Result<(Vec<f32>, Letterbox), VisionError> {
-        let cfg = &self.model.cfg;
-        let trim = match self.cfg.trim_border {
-            true => cfg.strides.iter().copied().max().unwrap_or(0) as u32,
-            false => 0,
+        let trim = if self.cfg.trim_border {
+            self.border_block()
+        } else {
+            0
         };
-        preprocess::letterbox(img, cfg.input_size as u32, trim)
+        preprocess::letterbox(img, self.model.cfg.input_size as u32, trim)
     }
 
     /// The cells of one pass over `img`, in `img`'s pixels, and the pass's feature maps.
