@@ -6,7 +6,8 @@
 //! the request; without its weights the lexical grounder stands in. R-Net (trained on obr.json) says
 //! what lies on what where its weights are booted with G-Net's; otherwise the point-cloud stacking
 //! rule (invigorate_vision::stacking) stands in.
-//! Grasps are fitted to each object's points above the table (invigorate_vision::grasp); pointing
+//! Grasps are fitted to each object's surface inside its box, above the table (invigorate_vision::segment,
+//! invigorate_vision::grasp); pointing
 //! aims at their centroid.
 
 use std::sync::Arc;
@@ -298,6 +299,8 @@ pub struct Fitted {
     pub centroid: Option<[f64; 3]>,
     /// The axis-aligned box of the object's points above the table (min, max).
     pub extent: Option<([f64; 3], [f64; 3])>,
+    /// The object's points the grasp was fitted to (every second pixel's).
+    pub points: usize,
     pub grasp: Option<invigorate_msg::GraspPose>,
     pub no_grasp: Option<String>,
 }
@@ -306,51 +309,108 @@ pub struct Fitted {
 /// depth noise of a head camera at a metre.
 const ABOVE_TABLE_M: f64 = 0.01;
 
-/// The table fitted once to the view (every second pixel), then for each box the points above it
-/// inside the box as the object and every other point above it as what the fingers must miss; `eye`,
-/// the camera's position in the cloud's frame where known (`grasp::plan_grasp`).
+/// How an object's points are cut from the view inside its image box.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Segmentation {
+    /// Every point above the table inside the box (what stands in front of the object, shows behind
+    /// it or lies on it counts as the object's, and the fingers never miss it).
+    BoxOnly,
+    /// The surface inside the box that fills it best (`invigorate_vision::segment`): everything
+    /// else, inside the box or not, is what the fingers must miss.
+    Surface,
+}
+
+/// The table fitted once to the view (every second pixel), then for each box the object's points
+/// above it (`Segmentation::Surface`) and every other point above it as what the fingers must miss;
+/// `eye`, the camera's position in the cloud's frame where known (`grasp::plan_grasp`).
 pub fn fit_grasps(
     c: &PointCloud,
     boxes: &[[f64; 4]],
     image: (u32, u32),
     eye: Option<[f64; 3]>,
 ) -> Vec<Fitted> {
-    use invigorate_vision::grasp;
+    fit_grasps_with(c, boxes, image, eye, Segmentation::Surface)
+}
+
+pub fn fit_grasps_with(
+    c: &PointCloud,
+    boxes: &[[f64; 4]],
+    image: (u32, u32),
+    eye: Option<[f64; 3]>,
+    segmentation: Segmentation,
+) -> Vec<Fitted> {
+    use invigorate_vision::{grasp, segment};
     let (w, h) = (c.width as usize, c.height as usize);
-    let mut view = vec![];
+    // Every second pixel, on its own grid.
+    let (gw, gh) = (w.div_ceil(2), h.div_ceil(2));
+    let mut cells: Vec<Option<[f64; 3]>> = vec![None; gw * gh];
     for y in (0..h).step_by(2) {
         for x in (0..w).step_by(2) {
             let p = c.points[y * w + x].map(f64::from);
             if p.iter().all(|v| v.is_finite()) {
-                view.push((x, y, p));
+                cells[(y / 2) * gw + x / 2] = Some(p);
             }
         }
     }
-    let pts: Vec<[f64; 3]> = view.iter().map(|v| v.2).collect();
+    let pts: Vec<[f64; 3]> = cells.iter().flatten().copied().collect();
     let Some(table) = grasp::fit_table(&pts, ABOVE_TABLE_M) else {
         return vec![Fitted::default(); boxes.len()];
     };
-    let above: Vec<&(usize, usize, [f64; 3])> = view
-        .iter()
-        .filter(|v| table.height(&v.2) > ABOVE_TABLE_M)
-        .collect();
+    for cell in cells.iter_mut() {
+        if cell.is_some_and(|p| table.height(&p) <= ABOVE_TABLE_M) {
+            *cell = None;
+        }
+    }
+    let labels = match segmentation {
+        Segmentation::Surface => segment::surfaces(
+            &segment::Grid {
+                width: gw,
+                height: gh,
+                points: &cells,
+            },
+            eye,
+        ),
+        Segmentation::BoxOnly => vec![],
+    };
     let gripper = grasp::Gripper::default();
     boxes
         .iter()
         .map(|&b| {
             let px = to_cloud_px(b, image, c);
-            let inside = |x: usize, y: usize| {
-                (x as f64) >= px[0]
-                    && (x as f64) < px[2]
-                    && (y as f64) >= px[1]
-                    && (y as f64) < px[3]
+            // The grid cells whose pixel (2x, 2y) lies in the box.
+            let span = |lo: f64, hi: f64, n: usize| {
+                let first = (lo.max(0.0) / 2.0).ceil() as usize;
+                let end = ((hi.max(0.0) / 2.0).ceil() as usize).min(n);
+                (first.min(end), end)
+            };
+            let (x0, x1) = span(px[0], px[2], gw);
+            let (y0, y1) = span(px[1], px[3], gh);
+            let inside = |i: usize| (x0..x1).contains(&(i % gw)) && (y0..y1).contains(&(i / gw));
+            let surface = match segmentation {
+                Segmentation::Surface => segment::object_in_box(&labels, gw, [x0, y0, x1, y1]),
+                Segmentation::BoxOnly => None,
+            };
+            let is_object = |i: usize| match segmentation {
+                Segmentation::BoxOnly => inside(i),
+                Segmentation::Surface => surface.is_some_and(|l| labels[i] == l) && inside(i),
             };
             let (mut object, mut others) = (vec![], vec![]);
-            for (x, y, p) in &above {
-                if inside(*x, *y) {
-                    object.push(*p);
-                } else {
-                    others.push(*p);
+            for (i, p) in cells.iter().enumerate() {
+                if let Some(p) = p {
+                    if is_object(i) {
+                        object.push(*p);
+                    } else {
+                        others.push(*p);
+                    }
+                }
+            }
+            if segmentation == Segmentation::Surface {
+                let heights: Vec<f64> = object.iter().map(|p| table.height(p)).collect();
+                if let Some(top) = segment::support_top(&heights) {
+                    let (support, rest): (Vec<[f64; 3]>, Vec<[f64; 3]>) =
+                        object.iter().partition(|p| table.height(p) <= top);
+                    others.extend(support);
+                    object = rest;
                 }
             }
             if object.len() < 3 {
@@ -363,6 +423,7 @@ pub fn fit_grasps(
                 Ok(g) => Fitted {
                     centroid: Some(centroid),
                     extent,
+                    points: object.len(),
                     grasp: Some(invigorate_msg::GraspPose {
                         position: g.position,
                         yaw: g.yaw,
@@ -373,6 +434,7 @@ pub fn fit_grasps(
                 Err(e) => Fitted {
                     centroid: Some(centroid),
                     extent,
+                    points: object.len(),
                     grasp: None,
                     no_grasp: Some(e.to_string()),
                 },

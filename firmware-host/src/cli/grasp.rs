@@ -7,6 +7,7 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
+use invigorate::appliance::real_perception::{fit_grasps_with, Segmentation};
 use invigorate_sim::camera::Camera;
 use invigorate_sim::scene::{Scene, SceneObject};
 use invigorate_vision::grasp::{self, Grasp, Gripper, Plane};
@@ -172,6 +173,17 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
     let eye = Some(cfg.camera.position);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let (mut unblocked, mut blocked) = (Tally::default(), Tally::default());
+    // Through the appliance's own path: the view's cloud and each visible object's box.
+    let mut through = [(); 2].map(|_| (Tally::default(), Tally::default()));
+    let mut view_times: Vec<(f64, f64)> = vec![];
+    let mut through_reasons: [std::collections::BTreeMap<String, usize>; 2] = Default::default();
+    let cuts = [Segmentation::Surface, Segmentation::BoxOnly];
+    let image = (cfg.camera.width, cfg.camera.height);
+    // The head camera's cloud at its own resolution, as the Fetch's driver sends it (the per-object
+    // clouds above come from the simulator's half-resolution render).
+    let mut full_cfg = cfg.clone();
+    full_cfg.camera.render_scale = 1.0;
+    let full_camera = Camera::new(&full_cfg.camera);
     let mut times = vec![];
     let mut reasons: std::collections::BTreeMap<String, usize> = Default::default();
     for si in 0..scenes {
@@ -187,6 +199,75 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
                     .collect()
             })
             .collect();
+        let full = full_camera.render(&scene);
+        let (view, bbox) =
+            super::relate_sim::view_cloud(&full_cfg, &full_camera, &full, scene.objects.len());
+        let seen: Vec<usize> = (0..scene.objects.len())
+            .filter(|&k| bbox[k][2] > bbox[k][0])
+            .collect();
+        let boxes: Vec<[f64; 4]> = seen.iter().map(|&k| bbox[k]).collect();
+        for ((cut, tallies), why) in cuts
+            .iter()
+            .zip(through.iter_mut())
+            .zip(&mut through_reasons)
+        {
+            let fitted = fit_grasps_with(&view, &boxes, image, eye, *cut);
+            if *cut == Segmentation::Surface && !boxes.is_empty() {
+                for _ in 0..repeats.min(1) {
+                    let t0 = std::time::Instant::now();
+                    std::hint::black_box(fit_grasps_with(&view, &boxes, image, eye, *cut));
+                    let ms = t0.elapsed().as_secs_f64() * 1e3;
+                    view_times.push((ms, ms / boxes.len() as f64));
+                }
+            }
+            for (k, o) in scene.objects.iter().enumerate() {
+                let is_blocked = !scene.resting_on(o.id).is_empty();
+                let mut note = |what: String| {
+                    if !is_blocked {
+                        *why.entry(format!("{}: {what}", o.category)).or_default() += 1;
+                    }
+                };
+                let t = if !is_blocked {
+                    &mut tallies.0
+                } else {
+                    &mut tallies.1
+                };
+                t.objects += 1;
+                if o.size[0].min(o.size[1]) > g.max_width {
+                    t.wider_than_the_gripper += 1;
+                }
+                let fit = seen.iter().position(|&s| s == k).map(|i| &fitted[i]);
+                let Some(pose) = fit.and_then(|f| f.grasp.as_ref()) else {
+                    t.no_grasp += 1;
+                    note(match fit.and_then(|f| f.no_grasp.clone()) {
+                        Some(why) if why.contains("across its narrowest side") => {
+                            "wider than the gripper opens".into()
+                        }
+                        Some(why) => why,
+                        None if fit.is_some() => "no points of the object above the table".into(),
+                        None => "not seen".into(),
+                    });
+                    continue;
+                };
+                let gr = Grasp {
+                    position: pose.position,
+                    yaw: pose.yaw,
+                    width: pose.width,
+                    held: 0,
+                    held_share: 0.0,
+                };
+                let j = judge(&scene, k, &gr, &g);
+                match j {
+                    Judged::Holds => t.holds += 1,
+                    Judged::NotBetweenPads => t.not_between_pads += 1,
+                    Judged::TooHighOrLow => t.too_high_or_low += 1,
+                    Judged::Collides => t.collides += 1,
+                }
+                if j != Judged::Holds {
+                    note(format!("{j:?}"));
+                }
+            }
+        }
         let mut drawn = vec![];
         for (k, o) in scene.objects.iter().enumerate() {
             let others: Vec<[f64; 3]> = clouds
@@ -278,6 +359,57 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
             t.wider_than_the_gripper
         );
     }
+    println!(
+        "\nthrough the appliance (`fit_grasps`: the table fitted to the view's cloud, every second pixel of the \
+         {}x{} render; each visible object's box):\n",
+        cfg.camera.width / 2,
+        cfg.camera.height / 2
+    );
+    println!("| the object's points | objects | count | holds | no grasp | not between the pads | too high or low | collides | unblocked and no wider than the gripper opens: hold |");
+    println!("|---|---|---:|---:|---:|---:|---:|---:|---:|");
+    for (cut, (u, b)) in cuts.iter().zip(&through) {
+        let name = match cut {
+            Segmentation::Surface => "the surface filling the box",
+            Segmentation::BoxOnly => "every point in the box",
+        };
+        for (which, t) in [("unblocked", u), ("something on them", b)] {
+            let hold = if which == "unblocked" {
+                let n = t.objects - t.wider_than_the_gripper;
+                format!(
+                    "{} of {n} ({:.1}%)",
+                    t.holds,
+                    100.0 * t.holds as f64 / n.max(1) as f64
+                )
+            } else {
+                String::new()
+            };
+            println!(
+                "| {name} | {which} | {} | {} ({:.1}%) | {} | {} | {} | {} | {hold} |",
+                t.objects,
+                t.holds,
+                100.0 * share(t),
+                t.no_grasp,
+                t.not_between_pads,
+                t.too_high_or_low,
+                t.collides
+            );
+        }
+    }
+    println!(
+        "\nunblocked objects that did not hold through the appliance, the surface's points: {:?}",
+        through_reasons[0]
+    );
+    let median_of = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+    };
+    let view_ms = median_of(view_times.iter().map(|t| t.0).collect());
+    let view_ms_per_object = median_of(view_times.iter().map(|t| t.1).collect());
+    println!(
+        "the view through `fit_grasps` (table, surfaces, a grasp per visible object): median {view_ms:.2} ms per view, \
+         {view_ms_per_object:.2} ms per object ({} views timed)",
+        view_times.len()
+    );
     let median = times.get(times.len() / 2).copied().unwrap_or(f64::NAN);
     println!("\nmedian {median:.3} ms per grasp ({} timed)", times.len());
     let graspable = unblocked.objects - unblocked.wider_than_the_gripper;
@@ -293,7 +425,13 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
             "unblocked_hold_share": share(&unblocked),
             "unblocked_graspable_hold_share": unblocked.holds as f64 / graspable.max(1) as f64,
             "median_ms_per_grasp": median,
+            "median_ms_per_view_through_the_appliance": view_ms,
+            "median_ms_per_object_through_the_appliance": view_ms_per_object,
             "not_holding": reasons,
+            "through_the_appliance": {
+                "surface": {"unblocked": &through[0].0, "blocked": &through[0].1, "not_holding": &through_reasons[0]},
+                "box_only": {"unblocked": &through[1].0, "blocked": &through[1].1, "not_holding": &through_reasons[1]},
+            },
         });
         std::fs::write(&path, serde_json::to_string_pretty(&v)? + "\n")
             .with_context(|| format!("writing {}", path.display()))?;
@@ -422,5 +560,85 @@ mod tests {
             (grasp.position[0] - 0.80).abs() < (seen_mid - 0.80).abs(),
             "{grasp:?}, seen middle x {seen_mid}"
         );
+    }
+
+    /// The appliance's path: the view's cloud at the head camera's resolution and each object's box.
+    fn through_the_appliance(
+        scene: &Scene,
+        cut: Segmentation,
+    ) -> Vec<(Option<[f64; 3]>, Option<Judged>)> {
+        let mut cfg = invigorate::defaults::sim_config(None).unwrap();
+        cfg.camera.render_scale = 1.0;
+        let camera = Camera::new(&cfg.camera);
+        let render = camera.render(scene);
+        let (view, bbox) =
+            super::super::relate_sim::view_cloud(&cfg, &camera, &render, scene.objects.len());
+        let image = (cfg.camera.width, cfg.camera.height);
+        let fitted = fit_grasps_with(&view, &bbox, image, Some(cfg.camera.position), cut);
+        let g = Gripper::default();
+        fitted
+            .iter()
+            .enumerate()
+            .map(|(k, f)| {
+                let judged = f.grasp.as_ref().map(|p| {
+                    let gr = Grasp {
+                        position: p.position,
+                        yaw: p.yaw,
+                        width: p.width,
+                        held: 0,
+                        held_share: 0.0,
+                    };
+                    judge(scene, k, &gr, &g)
+                });
+                (f.extent.map(|e| e.0), judged)
+            })
+            .collect()
+    }
+
+    /// A low box in front of a can hides the can's lower corner, inside the can's image box: cut by
+    /// the box alone, its points are the can's (the can reaches forward into the box); as the surface
+    /// that fills the box, the can is only itself, and it is held.
+    #[test]
+    fn what_stands_in_front_inside_the_box_is_not_the_object() {
+        let z = invigorate::defaults::sim_config(None).unwrap().table.height;
+        let scene = Scene {
+            table: invigorate::defaults::sim_config(None).unwrap().table,
+            objects: vec![
+                object(1, "can", 0.80, 0.0, z, [0.066, 0.066, 0.12]),
+                object(2, "box", 0.70, 0.045, z, [0.06, 0.06, 0.07]),
+            ],
+        };
+        let surface = through_the_appliance(&scene, Segmentation::Surface);
+        let box_only = through_the_appliance(&scene, Segmentation::BoxOnly);
+        assert_eq!(surface[0].1, Some(Judged::Holds), "{surface:?}");
+        // The nearest point of the can (its true front at x = 0.767).
+        let front = |r: &[(Option<[f64; 3]>, Option<Judged>)]| r[0].0.unwrap()[0];
+        assert!(front(&surface) > 0.767 - 0.005, "{surface:?}");
+        assert!(front(&box_only) < 0.73, "{box_only:?}");
+        assert_eq!(surface[1].1, Some(Judged::Holds), "{surface:?}");
+    }
+
+    /// A small box lying on a wide one: the two touch, so one surface holds both; the support's top
+    /// around the small box is left out of it, and the small box is held.
+    #[test]
+    fn an_object_on_another_is_held_without_the_others_top() {
+        let table = invigorate::defaults::sim_config(None).unwrap().table;
+        let z = table.height;
+        let scene = Scene {
+            table,
+            objects: vec![
+                object(1, "book", 0.85, 0.2, z, [0.22, 0.26, 0.04]),
+                SceneObject {
+                    rests_on: vec![1],
+                    ..object(2, "toy", 0.85, 0.2, z + 0.04, [0.06, 0.06, 0.06])
+                },
+            ],
+        };
+        let surface = through_the_appliance(&scene, Segmentation::Surface);
+        assert_eq!(surface[1].1, Some(Judged::Holds), "{surface:?}");
+        // Seen from the side, the book's top shows in the corners of the toy's box; none of it (nor
+        // the toy's lowest centimetre, in the same layer) is the toy's.
+        let lowest = surface[1].0.unwrap()[2];
+        assert!(lowest > z + 0.04 + 0.005, "{surface:?}");
     }
 }

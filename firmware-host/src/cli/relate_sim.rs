@@ -95,16 +95,20 @@ struct Report {
     samples: [Vec<[f64; 3]>; 3],
 }
 
-fn render_table(cfg: &invigorate_sim::SimConfig, camera: &Camera, scene: &Scene) -> Table {
+/// The view's cloud, organised as the head camera's (the render's size): each pixel's object surface,
+/// or the table plane under the ray; and each object's box in the image (the bounding box of its
+/// visible pixels: a perfect detector; `x0 >= x1` where none is visible).
+pub fn view_cloud(
+    cfg: &invigorate_sim::SimConfig,
+    camera: &Camera,
+    render: &invigorate_sim::camera::Render,
+    objects: usize,
+) -> (PointCloud, Vec<[f64; 4]>) {
     let s = cfg.camera.render_scale;
     let eye = cfg.camera.position;
-    let image = (cfg.camera.width, cfg.camera.height);
-    let render = camera.render(scene);
     let (w, h) = (render.width, render.height);
-    // The view's cloud, organised as the head camera's: each pixel's object surface, or the table
-    // plane under the ray.
     let mut points = vec![[f32::NAN; 3]; w * h];
-    let mut bbox = vec![[f64::MAX, f64::MAX, f64::MIN, f64::MIN]; scene.objects.len()];
+    let mut bbox = vec![[f64::MAX, f64::MAX, f64::MIN, f64::MIN]; objects];
     for py in 0..h {
         for px in 0..w {
             let i = py * w + px;
@@ -134,6 +138,13 @@ fn render_table(cfg: &invigorate_sim::SimConfig, camera: &Camera, scene: &Scene)
         width: w as u32,
         points,
     };
+    (cloud, bbox)
+}
+
+fn render_table(cfg: &invigorate_sim::SimConfig, camera: &Camera, scene: &Scene) -> Table {
+    let image = (cfg.camera.width, cfg.camera.height);
+    let render = camera.render(scene);
+    let (cloud, bbox) = view_cloud(cfg, camera, &render, scene.objects.len());
     let seen: Vec<usize> = (0..scene.objects.len())
         .filter(|&k| bbox[k][2] > bbox[k][0])
         .collect();

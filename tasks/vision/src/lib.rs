@@ -11,6 +11,7 @@ pub mod pool;
 pub mod real_scenes;
 pub mod resample;
 pub mod roi;
+pub mod segment;
 pub mod stacking;
 
 pub use assignment::assign;
