@@ -396,7 +396,7 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
         }
     }
     println!(
-        "\nunblocked objects that did not hold through the appliance, the surface's points: {:?}",
+        "\nunblocked objects that did not hold through the appliance, the surface's points (those wider than the gripper too): {:?}",
         through_reasons[0]
     );
     let median_of = |mut v: Vec<f64>| {
