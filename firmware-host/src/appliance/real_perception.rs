@@ -356,6 +356,7 @@ pub fn fit_grasps_with(
     let Some(table) = grasp::fit_table(&pts, ABOVE_TABLE_M) else {
         return vec![Fitted::default(); boxes.len()];
     };
+    let holes: Vec<bool> = cells.iter().map(Option::is_none).collect();
     for cell in cells.iter_mut() {
         if cell.is_some_and(|p| table.height(&p) <= ABOVE_TABLE_M) {
             *cell = None;
@@ -367,6 +368,7 @@ pub fn fit_grasps_with(
                 width: gw,
                 height: gh,
                 points: &cells,
+                holes: &holes,
             },
             eye,
         ),

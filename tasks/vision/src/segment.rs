@@ -1,7 +1,7 @@
 //! An object's points inside its image box, from an organised cloud: the box also holds what stands
 //! in front of the object, what shows behind it and what lies on it. The points above the table are
 //! joined into surfaces (grid neighbours nearer each other than a few times the cloud's own spacing
-//! at their range: a depth step parts them), and the box's object is the surface that fills the box
+//! at their range: a depth step parts them; a one-cell hole does not), and the box's object is the surface that fills the box
 //! best (the most box cells for the fewest outside it).
 
 /// A cloud's points on a grid (row-major, `width` x `height`); None where no point is (invalid, the
@@ -10,6 +10,9 @@ pub struct Grid<'a> {
     pub width: usize,
     pub height: usize,
     pub points: &'a [Option<[f64; 3]>],
+    /// Cells where the camera measured nothing (a hole, not the table): a surface joins across one.
+    /// Empty: none.
+    pub holes: &'a [bool],
 }
 
 /// No label: no point there.
@@ -62,8 +65,8 @@ pub fn surfaces(g: &Grid, eye: Option<[f64; 3]>) -> Vec<u32> {
     }
     let mid = ratios.len() / 2;
     let spacing = *ratios.select_nth_unstable_by(mid, f64::total_cmp).1;
-    let joins = |p: &[f64; 3], q: &[f64; 3]| {
-        dist(p, q) <= (SPACING_FACTOR * spacing * range(p).max(range(q))).max(MIN_JOIN_M)
+    let joins = |p: &[f64; 3], q: &[f64; 3], cells: f64| {
+        dist(p, q) <= cells * (SPACING_FACTOR * spacing * range(p).max(range(q))).max(MIN_JOIN_M)
     };
     let mut next = 0;
     let mut stack = vec![];
@@ -76,20 +79,26 @@ pub fn surfaces(g: &Grid, eye: Option<[f64; 3]>) -> Vec<u32> {
         while let Some(i) = stack.pop() {
             let (x, y) = (i % w, i / w);
             let p = g.points[i].expect("labelled cells have points");
-            let around = [
-                (x > 0).then(|| i - 1),
-                (x + 1 < w).then(|| i + 1),
-                (y > 0).then(|| i - w),
-                (y + 1 < h).then(|| i + w),
-            ];
-            for j in around.into_iter().flatten() {
-                if labels[j] == NONE {
-                    if let Some(q) = &g.points[j] {
-                        if joins(&p, q) {
-                            labels[j] = next;
-                            stack.push(j);
-                        }
+            // The four neighbours; across a one-cell hole (a depth camera's speckle of missing
+            // points, not the table between two objects) the cell beyond it, at twice the reach.
+            for (dx, dy) in [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)] {
+                for step in 1..=2i64 {
+                    let (nx, ny) = (x as i64 + dx * step, y as i64 + dy * step);
+                    if nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64 {
+                        break;
                     }
+                    let j = ny as usize * w + nx as usize;
+                    let Some(q) = &g.points[j] else {
+                        if g.holes.get(j).copied().unwrap_or(false) {
+                            continue;
+                        }
+                        break;
+                    };
+                    if labels[j] == NONE && joins(&p, q, step as f64) {
+                        labels[j] = next;
+                        stack.push(j);
+                    }
+                    break;
                 }
             }
         }
@@ -198,6 +207,7 @@ mod tests {
                 width: 40,
                 height: 20,
                 points: &pts,
+                holes: &[],
             },
             None,
         );
@@ -228,6 +238,7 @@ mod tests {
                 width: w,
                 height: h,
                 points: &pts,
+                holes: &[],
             },
             None,
         );
@@ -260,6 +271,7 @@ mod tests {
                 width: 5,
                 height: 5,
                 points: &pts,
+                holes: &[],
             },
             None,
         );
@@ -281,5 +293,45 @@ mod tests {
         // A thin object: everything in one layer.
         assert_eq!(support_top(&[0.012, 0.015, 0.018, 0.02]), None);
         assert_eq!(support_top(&[]), None);
+    }
+
+    #[test]
+    fn a_one_cell_hole_does_not_part_a_surface_and_a_wider_gap_does() {
+        // A fronto-parallel plate at 1 m with a column of missing cells across it and speckle, and
+        // a second plate beside it past a gap of 3 missing columns.
+        let pts = grid(40, 20, &|x, y| {
+            let hole = x == 10 || (y % 2 == 0 && x % 3 == 1);
+            let gap = (20..23).contains(&x);
+            (!hole && !gap).then_some(1.0)
+        });
+        let holes: Vec<bool> = pts.iter().map(Option::is_none).collect();
+        let labels = surfaces(
+            &Grid {
+                width: 40,
+                height: 20,
+                points: &pts,
+                holes: &holes,
+            },
+            None,
+        );
+        let left = labels[40 + 2];
+        let right = labels[40 + 30];
+        assert_ne!(left, right);
+        for (i, l) in labels.iter().enumerate() {
+            if pts[i].is_some() {
+                assert_eq!(*l, if i % 40 < 20 { left } else { right }, "cell {i}");
+            }
+        }
+        // Where the missing column is the table (not a hole), it parts the plate.
+        let labels = surfaces(
+            &Grid {
+                width: 40,
+                height: 20,
+                points: &pts,
+                holes: &[],
+            },
+            None,
+        );
+        assert_ne!(labels[40 + 2], labels[40 + 12]);
     }
 }
