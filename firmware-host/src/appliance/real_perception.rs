@@ -299,8 +299,6 @@ pub struct Fitted {
     pub centroid: Option<[f64; 3]>,
     /// The axis-aligned box of the object's points above the table (min, max).
     pub extent: Option<([f64; 3], [f64; 3])>,
-    /// The object's points the grasp was fitted to (every second pixel's).
-    pub points: usize,
     pub grasp: Option<invigorate_msg::GraspPose>,
     pub no_grasp: Option<String>,
 }
@@ -425,7 +423,6 @@ pub fn fit_grasps_with(
                 Ok(g) => Fitted {
                     centroid: Some(centroid),
                     extent,
-                    points: object.len(),
                     grasp: Some(invigorate_msg::GraspPose {
                         position: g.position,
                         yaw: g.yaw,
@@ -436,7 +433,6 @@ pub fn fit_grasps_with(
                 Err(e) => Fitted {
                     centroid: Some(centroid),
                     extent,
-                    points: object.len(),
                     grasp: None,
                     no_grasp: Some(e.to_string()),
                 },
