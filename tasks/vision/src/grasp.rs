@@ -384,7 +384,103 @@ fn evaluate(
     g: &Gripper,
     pose: &Pose,
 ) -> Option<usize> {
-    evaluate_with(object, hidden_self, &[], others, table, g, pose)
+    evaluate_with(
+        object,
+        hidden_self,
+        &[],
+        &Buckets::new(others),
+        table,
+        g,
+        pose,
+    )
+}
+
+/// Points bucketed on a horizontal grid, so that a pose visits only those under its footprint (a
+/// neighbour's thousands of points against the few a finger could meet).
+struct Buckets {
+    x0: f64,
+    y0: f64,
+    nx: usize,
+    ny: usize,
+    /// Cell `k`'s points: `points[start[k]..start[k + 1]]`.
+    start: Vec<usize>,
+    points: Vec<[f64; 3]>,
+}
+
+impl Buckets {
+    const CELL: f64 = 0.01;
+
+    fn new(points: &[[f64; 3]]) -> Buckets {
+        let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
+        for p in points {
+            for k in 0..2 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+        if points.is_empty() {
+            return Buckets {
+                x0: 0.0,
+                y0: 0.0,
+                nx: 0,
+                ny: 0,
+                start: vec![0],
+                points: vec![],
+            };
+        }
+        let nx = ((hi[0] - lo[0]) / Self::CELL) as usize + 1;
+        let ny = ((hi[1] - lo[1]) / Self::CELL) as usize + 1;
+        let cell_of = |p: &[f64; 3]| {
+            let x = (((p[0] - lo[0]) / Self::CELL) as usize).min(nx - 1);
+            let y = (((p[1] - lo[1]) / Self::CELL) as usize).min(ny - 1);
+            y * nx + x
+        };
+        let mut start = vec![0usize; nx * ny + 1];
+        for p in points {
+            start[cell_of(p) + 1] += 1;
+        }
+        for k in 0..nx * ny {
+            start[k + 1] += start[k];
+        }
+        let mut fill = start.clone();
+        let mut sorted = vec![[0.0; 3]; points.len()];
+        for p in points {
+            let c = cell_of(p);
+            sorted[fill[c]] = *p;
+            fill[c] += 1;
+        }
+        Buckets {
+            x0: lo[0],
+            y0: lo[1],
+            nx,
+            ny,
+            start,
+            points: sorted,
+        }
+    }
+
+    /// Whether any point within `half` (x, y) of `centre` satisfies `f`.
+    fn any_near(&self, centre: [f64; 2], half: [f64; 2], f: impl Fn(&[f64; 3]) -> bool) -> bool {
+        if self.points.is_empty() {
+            return false;
+        }
+        let range = |c: f64, h: f64, o: f64, n: usize| {
+            let a = ((c - h - o) / Self::CELL).floor().max(0.0) as usize;
+            let b = ((c + h - o) / Self::CELL).floor();
+            if b < 0.0 {
+                return (1, 0);
+            }
+            (a, (b as usize).min(n - 1))
+        };
+        let (xa, xb) = range(centre[0], half[0], self.x0, self.nx);
+        let (ya, yb) = range(centre[1], half[1], self.y0, self.ny);
+        (ya..=yb).any(|y| {
+            (xa..=xb).any(|x| {
+                let k = y * self.nx + x;
+                self.points[self.start[k]..self.start[k + 1]].iter().any(&f)
+            })
+        })
+    }
 }
 
 /// As `evaluate`, each seen point between the pads worth two and each of `maybe` (where the object
@@ -393,7 +489,7 @@ fn evaluate_with(
     object: &[[f64; 3]],
     hidden_self: &[[f64; 3]],
     maybe: &[[f64; 3]],
-    others: &[[f64; 3]],
+    others: &Buckets,
     table: &Plane,
     g: &Gripper,
     pose: &Pose,
@@ -417,7 +513,14 @@ fn evaluate_with(
             && b.abs() <= g.pad_length / 2.0 + g.margin
             && h >= bottom
     };
-    if others.iter().any(|p| over(local(p, pose, table)))
+    // The footprint `over` reaches, as a horizontal box around the pose.
+    let (ea, eb) = (
+        pose.width / 2.0 + g.finger_thickness + g.margin,
+        g.pad_length / 2.0 + g.margin,
+    );
+    let (c, s) = (pose.yaw.cos().abs(), pose.yaw.sin().abs());
+    let half = [c * ea + s * eb + 1e-9, s * ea + c * eb + 1e-9];
+    if others.any_near([pose.x, pose.y], half, |p| over(local(p, pose, table)))
         || object
             .iter()
             .chain(hidden_self)
@@ -648,13 +751,14 @@ pub fn plan_grasp(
     };
     // Seeds slid along the jaw over the object's length (1 cm steps); the local search climbs from
     // the three best that no finger collides in.
+    let buckets = Buckets::new(&others);
     let search = |starts: &[Pose], middle: bool| -> Option<(usize, Pose)> {
         let eval = |p: &Pose| {
             let along_jaw = -(p.x - mid[0]) * p.yaw.sin() + (p.y - mid[1]) * p.yaw.cos();
             if (middle && along_jaw.abs() > band) || p.h - g.pad_height / 2.0 < floor - 1e-9 {
                 return None;
             }
-            evaluate_with(&object, &hidden_self, &maybe, &others, table, g, p)
+            evaluate_with(&object, &hidden_self, &maybe, &buckets, table, g, p)
         };
         let mut seeds: Vec<(usize, Pose)> = vec![];
         for start in starts {
@@ -1008,6 +1112,38 @@ mod tests {
         assert!((b[0][0] - (0.645 + 0.01 * d[0] / len)).abs() < 1e-12);
         assert!((b[0][2] - (0.8 + 0.01 * d[2] / len)).abs() < 1e-12);
         assert!(behind(&[[0.645, 0.0, 0.752]], eye, 0.01, &table).is_empty());
+    }
+
+    #[test]
+    fn buckets_find_what_a_scan_of_every_point_finds() {
+        // 2000 points over 0.4 x 0.3 m from a fixed generator; 500 boxes anywhere around them (some
+        // off the grid, some thinner than a cell).
+        let mut state = 0x2545_F491_4F6C_DD1Du64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let pts: Vec<[f64; 3]> = (0..2000)
+            .map(|_| [0.5 + 0.4 * next(), -0.15 + 0.3 * next(), 0.7 + 0.1 * next()])
+            .collect();
+        let b = Buckets::new(&pts);
+        let mut found = 0;
+        for _ in 0..500 {
+            let c = [0.4 + 0.6 * next(), -0.25 + 0.5 * next()];
+            let half = [0.03 * next(), 0.03 * next()];
+            let high = 0.7 + 0.1 * next();
+            let f = |p: &[f64; 3]| p[2] > high;
+            let near =
+                |p: &&[f64; 3]| (p[0] - c[0]).abs() <= half[0] && (p[1] - c[1]).abs() <= half[1];
+            let scan = pts.iter().filter(near).any(f);
+            let kept = |p: &[f64; 3]| near(&p) && f(p);
+            assert_eq!(b.any_near(c, half, kept), scan, "box at {c:?} +- {half:?}");
+            found += scan as usize;
+        }
+        assert!(found > 50 && found < 450, "{found} boxes hold a point");
+        assert!(!Buckets::new(&[]).any_near([0.0, 0.0], [1.0, 1.0], |_| true));
     }
 
     #[test]
