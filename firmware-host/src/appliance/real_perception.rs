@@ -330,6 +330,7 @@ pub fn fit_grasps(
     fit_grasps_with(c, boxes, image, eye, Segmentation::Surface)
 }
 
+/// `fit_grasps` with the object's points cut as `segmentation` says (`grasp eval` compares both).
 pub fn fit_grasps_with(
     c: &PointCloud,
     boxes: &[[f64; 4]],
@@ -379,6 +380,10 @@ pub fn fit_grasps_with(
             let px = to_cloud_px(b, image, c);
             // The grid cells whose pixel (2x, 2y) lies in the box.
             let span = |lo: f64, hi: f64, n: usize| {
+                // An empty or NaN span holds no cell.
+                if lo.partial_cmp(&hi) != Some(std::cmp::Ordering::Less) {
+                    return (0, 0);
+                }
                 let first = (lo.max(0.0) / 2.0).ceil() as usize;
                 let end = ((hi.max(0.0) / 2.0).ceil() as usize).min(n);
                 (first.min(end), end)
@@ -405,8 +410,7 @@ pub fn fit_grasps_with(
                 }
             }
             if segmentation == Segmentation::Surface {
-                let heights: Vec<f64> = object.iter().map(|p| table.height(p)).collect();
-                if let Some(top) = segment::support_top(&heights) {
+                if let Some(top) = segment::support_top(&object, |p| table.height(p)) {
                     let (support, rest): (Vec<[f64; 3]>, Vec<[f64; 3]>) =
                         object.iter().partition(|p| table.height(p) <= top);
                     others.extend(support);

@@ -212,6 +212,7 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
             .zip(&mut through_reasons)
         {
             let fitted = fit_grasps_with(&view, &boxes, image, eye, *cut);
+            // Each view timed once (with any --repeats): a view's fit is tens of grasps already.
             if *cut == Segmentation::Surface && !boxes.is_empty() {
                 for _ in 0..repeats.min(1) {
                     let t0 = std::time::Instant::now();
@@ -360,10 +361,10 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
         );
     }
     println!(
-        "\nthrough the appliance (`fit_grasps`: the table fitted to the view's cloud, every second pixel of the \
-         {}x{} render; each visible object's box):\n",
-        cfg.camera.width / 2,
-        cfg.camera.height / 2
+        "\nthrough the appliance (`fit_grasps`: the table fitted to the view's cloud, the head camera's {}x{}, \
+         every second pixel of it; each visible object's box):\n",
+        cfg.camera.width,
+        cfg.camera.height
     );
     println!("| the object's points | objects | count | holds | no grasp | not between the pads | too high or low | collides | unblocked and no wider than the gripper opens: hold |");
     println!("|---|---|---:|---:|---:|---:|---:|---:|---:|");

@@ -398,6 +398,7 @@ fn evaluate(
 /// Points bucketed on a horizontal grid, so that a pose visits only those under its footprint (a
 /// neighbour's thousands of points against the few a finger could meet).
 struct Buckets {
+    cell: f64,
     x0: f64,
     y0: f64,
     nx: usize,
@@ -408,9 +409,12 @@ struct Buckets {
 }
 
 impl Buckets {
-    const CELL: f64 = 0.01;
-
     fn new(points: &[[f64; 3]]) -> Buckets {
+        Buckets::with_cell(points, 0.01)
+    }
+
+    /// `cell` metres square (a cell larger than the points' spread: one bucket, a scan of all).
+    fn with_cell(points: &[[f64; 3]], cell: f64) -> Buckets {
         let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
         for p in points {
             for k in 0..2 {
@@ -420,6 +424,7 @@ impl Buckets {
         }
         if points.is_empty() {
             return Buckets {
+                cell,
                 x0: 0.0,
                 y0: 0.0,
                 nx: 0,
@@ -428,11 +433,11 @@ impl Buckets {
                 points: vec![],
             };
         }
-        let nx = ((hi[0] - lo[0]) / Self::CELL) as usize + 1;
-        let ny = ((hi[1] - lo[1]) / Self::CELL) as usize + 1;
+        let nx = ((hi[0] - lo[0]) / cell) as usize + 1;
+        let ny = ((hi[1] - lo[1]) / cell) as usize + 1;
         let cell_of = |p: &[f64; 3]| {
-            let x = (((p[0] - lo[0]) / Self::CELL) as usize).min(nx - 1);
-            let y = (((p[1] - lo[1]) / Self::CELL) as usize).min(ny - 1);
+            let x = (((p[0] - lo[0]) / cell) as usize).min(nx - 1);
+            let y = (((p[1] - lo[1]) / cell) as usize).min(ny - 1);
             y * nx + x
         };
         let mut start = vec![0usize; nx * ny + 1];
@@ -450,6 +455,7 @@ impl Buckets {
             fill[c] += 1;
         }
         Buckets {
+            cell,
             x0: lo[0],
             y0: lo[1],
             nx,
@@ -465,8 +471,8 @@ impl Buckets {
             return false;
         }
         let range = |c: f64, h: f64, o: f64, n: usize| {
-            let a = ((c - h - o) / Self::CELL).floor().max(0.0) as usize;
-            let b = ((c + h - o) / Self::CELL).floor();
+            let a = ((c - h - o) / self.cell).floor().max(0.0) as usize;
+            let b = ((c + h - o) / self.cell).floor();
             if b < 0.0 {
                 return (1, 0);
             }
@@ -1144,6 +1150,58 @@ mod tests {
         }
         assert!(found > 50 && found < 450, "{found} boxes hold a point");
         assert!(!Buckets::new(&[]).any_near([0.0, 0.0], [1.0, 1.0], |_| true));
+    }
+
+    #[test]
+    fn a_pose_turned_any_way_sees_through_the_buckets_what_it_sees_in_every_point() {
+        // Neighbours' points scattered round a small box; poses at random places, widths, heights and
+        // turns (some within a degree of 45): the buckets' answer against one bucket of every point.
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let table = Plane::level(0.72);
+        let g = Gripper::default();
+        let object = bar([0.8, 0.0], [0.04, 0.06, 0.05], 0.3, 0.72);
+        let others: Vec<[f64; 3]> = (0..80)
+            .map(|_| {
+                [
+                    0.65 + 0.3 * next(),
+                    -0.15 + 0.3 * next(),
+                    0.72 + 0.12 * next(),
+                ]
+            })
+            .collect();
+        // One bucket holding every point: a scan of all of them.
+        let every = Buckets::with_cell(&others, 10.0);
+        assert_eq!((every.nx, every.ny), (1, 1));
+        let buckets = Buckets::new(&others);
+        let (mut free, mut blocked) = (0, 0);
+        for i in 0..2000 {
+            let yaw = if i % 4 == 0 {
+                std::f64::consts::FRAC_PI_4 + (next() - 0.5).to_radians()
+            } else {
+                std::f64::consts::PI * (next() - 0.5)
+            };
+            let pose = Pose {
+                x: 0.78 + 0.04 * next(),
+                y: -0.02 + 0.04 * next(),
+                h: 0.02 + 0.06 * next(),
+                width: 0.02 + 0.08 * next(),
+                yaw,
+            };
+            let a = evaluate_with(&object, &[], &[], &buckets, &table, &g, &pose);
+            let b = evaluate_with(&object, &[], &[], &every, &table, &g, &pose);
+            assert_eq!(a, b, "{pose:?}");
+            match a {
+                Some(_) => free += 1,
+                None => blocked += 1,
+            }
+        }
+        assert!(free > 50 && blocked > 50, "{free} free, {blocked} blocked");
     }
 
     #[test]

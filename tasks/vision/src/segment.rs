@@ -19,7 +19,7 @@ pub struct Grid<'a> {
 pub const NONE: u32 = u32::MAX;
 
 /// Neighbours join where they lie within this many times the cloud's median neighbour spacing at
-/// their range, and always within `MIN_JOIN_M`.
+/// their range (per metre of range), and always within `MIN_JOIN_M`.
 const SPACING_FACTOR: f64 = 3.0;
 pub const MIN_JOIN_M: f64 = 0.01;
 
@@ -151,11 +151,15 @@ pub fn object_in_box(labels: &[u32], width: usize, cells: [usize; 4]) -> Option<
 }
 
 /// Where an object lies on another and touches it, one surface holds both: the support's top shows
-/// around the object, inside its box. The height (above the table) under which the surface's points
-/// are that top: the lowest `LAYER_M` when it holds at least `SUPPORT_SHARE` of the points and
-/// something stands over it (at least as many points again `LAYER_M` higher). None where the
-/// points have no such layer (an object on the table, a thin one, a box whose top shows whole).
-pub fn support_top(heights: &[f64]) -> Option<f64> {
+/// around the object, inside its box. The height (above the table, by `height`) up to which the
+/// points are that top: the lowest `LAYER_M`, where it holds at least `SUPPORT_SHARE` of the points
+/// and at least `SUPPORT_SHARE` more stand over it by `LAYER_M` again. None where the points have no
+/// such layer (an object on the table, a thin one, a box whose top shows whole). An object whose
+/// own lowest centimetre holds a fifth of what is seen of it would lose it (none does on the
+/// simulator's tables: a guard that the layer reach out beyond what stands on it lost 1-2 objects
+/// on seeds 2 and 3).
+pub fn support_top(points: &[[f64; 3]], height: impl Fn(&[f64; 3]) -> f64) -> Option<f64> {
+    let heights: Vec<f64> = points.iter().map(height).collect();
     let lowest = heights.iter().copied().fold(f64::INFINITY, f64::min);
     if !lowest.is_finite() {
         return None;
@@ -281,18 +285,104 @@ mod tests {
 
     #[test]
     fn a_support_top_shows_as_the_lowest_layer_under_what_stands_on_it() {
-        // 40 points of a support's top at 4-4.5 cm, 60 of an object over it up to 10 cm.
-        let mut h: Vec<f64> = (0..40).map(|i| 0.04 + 0.005 * i as f64 / 40.0).collect();
-        h.extend((0..60).map(|i| 0.045 + 0.055 * i as f64 / 60.0));
-        let top = support_top(&h).unwrap();
+        let z = |p: &[f64; 3]| p[2];
+        // 40 points of a support's top at 4-4.5 cm over 20 cm, 60 of an object over it up to 10 cm
+        // and 6 cm across.
+        let mut pts: Vec<[f64; 3]> = (0..40)
+            .map(|i| [0.005 * i as f64, 0.0, 0.04 + 0.005 * i as f64 / 40.0])
+            .collect();
+        // (Its points' places along x do not follow their heights: every height spans it.)
+        pts.extend((0..60).map(|i| {
+            [
+                0.07 + 0.001 * ((i * 7) % 60) as f64,
+                0.01,
+                0.045 + 0.055 * i as f64 / 60.0,
+            ]
+        }));
+        let top = support_top(&pts, z).unwrap();
         assert!((top - 0.05).abs() < 1e-12, "{top}");
         // A box on the table: its front face from 1 cm up evenly, its top at 8 cm.
-        let mut b: Vec<f64> = (0..30).map(|i| 0.01 + 0.07 * i as f64 / 30.0).collect();
-        b.extend([0.08; 50]);
-        assert_eq!(support_top(&b), None);
+        let mut b: Vec<[f64; 3]> = (0..30)
+            .map(|i| [0.0, 0.0, 0.01 + 0.07 * i as f64 / 30.0])
+            .collect();
+        b.extend((0..50).map(|i| [0.002 * i as f64, 0.05, 0.08]));
+        assert_eq!(support_top(&b, z), None);
         // A thin object: everything in one layer.
-        assert_eq!(support_top(&[0.012, 0.015, 0.018, 0.02]), None);
-        assert_eq!(support_top(&[]), None);
+        let thin: Vec<[f64; 3]> = [0.012, 0.015, 0.018, 0.02]
+            .iter()
+            .map(|&h| [h * 5.0, 0.0, h])
+            .collect();
+        assert_eq!(support_top(&thin, z), None);
+        assert_eq!(support_top(&[], z), None);
+    }
+
+    #[test]
+    fn the_join_follows_the_clouds_own_spacing() {
+        // Cells 8 mm apart at 1 m (a coarse cloud): neighbours join within 3 x 8 mm. A 2 cm step
+        // in depth joins, a 4 cm one parts.
+        let coarse = |w: usize, h: usize, step: f64| -> Vec<Option<[f64; 3]>> {
+            (0..w * h)
+                .map(|i| {
+                    let (x, y) = (i % w, i / w);
+                    let z = if x < w / 2 { 1.0 } else { 1.0 - step };
+                    Some([
+                        (x as f64 - w as f64 / 2.0) * 0.008 * z,
+                        (y as f64 - h as f64 / 2.0) * 0.008 * z,
+                        z,
+                    ])
+                })
+                .collect()
+        };
+        for (step, parted) in [(0.02, false), (0.04, true)] {
+            let pts = coarse(40, 20, step);
+            let labels = surfaces(
+                &Grid {
+                    width: 40,
+                    height: 20,
+                    points: &pts,
+                    holes: &[],
+                },
+                None,
+            );
+            assert_eq!(labels[0] != labels[39], parted, "a step of {step} m");
+        }
+    }
+
+    #[test]
+    fn the_box_goes_to_the_surface_that_fills_it_not_to_the_one_with_most_cells_in_it() {
+        // A wall at 1.3 m fills the grid; a thin bar at 1 m lies along the box's diagonal, holding
+        // less of the box than the wall shows around it.
+        let (w, h) = (60, 40);
+        let pts = grid(w, h, &|x, y| {
+            let on_bar = (10..30).contains(&x) && (y as i64 - (x as i64 - 5)).abs() <= 3;
+            Some(if on_bar { 1.0 } else { 1.3 })
+        });
+        let labels = surfaces(
+            &Grid {
+                width: w,
+                height: h,
+                points: &pts,
+                holes: &[],
+            },
+            None,
+        );
+        let bar = labels[12 * w + 15];
+        let wall = labels[0];
+        assert_ne!(bar, wall);
+        let cells = [10, 5, 30, 25];
+        let in_box = |l: u32| {
+            (5..25)
+                .flat_map(|y| (10..30).map(move |x| (x, y)))
+                .filter(|&(x, y)| labels[y * w + x] == l)
+                .count()
+        };
+        assert!(
+            in_box(wall) > in_box(bar),
+            "wall {} bar {}",
+            in_box(wall),
+            in_box(bar)
+        );
+        assert_eq!(object_in_box(&labels, w, cells), Some(bar));
     }
 
     #[test]
