@@ -150,6 +150,31 @@ struct Tally {
     wider_than_the_gripper: usize,
 }
 
+impl Tally {
+    /// The table's cells from the count to the collisions.
+    fn columns(&self) -> String {
+        format!(
+            "{} | {} ({:.1}%) | {} | {} | {} | {}",
+            self.objects,
+            self.holds,
+            100.0 * self.holds as f64 / self.objects.max(1) as f64,
+            self.no_grasp,
+            self.not_between_pads,
+            self.too_high_or_low,
+            self.collides
+        )
+    }
+
+    fn count(&mut self, j: &Judged) {
+        match j {
+            Judged::Holds => self.holds += 1,
+            Judged::NotBetweenPads => self.not_between_pads += 1,
+            Judged::TooHighOrLow => self.too_high_or_low += 1,
+            Judged::Collides => self.collides += 1,
+        }
+    }
+}
+
 pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
     let GraspCmd::Eval {
         scenes,
@@ -258,12 +283,7 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
                     held_share: 0.0,
                 };
                 let j = judge(&scene, k, &gr, &g);
-                match j {
-                    Judged::Holds => t.holds += 1,
-                    Judged::NotBetweenPads => t.not_between_pads += 1,
-                    Judged::TooHighOrLow => t.too_high_or_low += 1,
-                    Judged::Collides => t.collides += 1,
-                }
+                t.count(&j);
                 if j != Judged::Holds {
                     note(format!("{j:?}"));
                 }
@@ -315,12 +335,7 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
                 }
                 Ok(gr) => {
                     let j = judge(&scene, k, &gr, &g);
-                    match j {
-                        Judged::Holds => t.holds += 1,
-                        Judged::NotBetweenPads => t.not_between_pads += 1,
-                        Judged::TooHighOrLow => t.too_high_or_low += 1,
-                        Judged::Collides => t.collides += 1,
-                    }
+                    t.count(&j);
                     if j != Judged::Holds {
                         *reasons
                             .entry(format!(
@@ -349,14 +364,8 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
     println!("|---|---:|---:|---:|---:|---:|---:|---:|");
     for (name, t) in [("unblocked", &unblocked), ("something on them", &blocked)] {
         println!(
-            "| {name} | {} | {} ({:.1}%) | {} | {} | {} | {} | {} |",
-            t.objects,
-            t.holds,
-            100.0 * share(t),
-            t.no_grasp,
-            t.not_between_pads,
-            t.too_high_or_low,
-            t.collides,
+            "| {name} | {} | {} |",
+            t.columns(),
             t.wider_than_the_gripper
         );
     }
@@ -384,16 +393,7 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
             } else {
                 String::new()
             };
-            println!(
-                "| {name} | {which} | {} | {} ({:.1}%) | {} | {} | {} | {} | {hold} |",
-                t.objects,
-                t.holds,
-                100.0 * share(t),
-                t.no_grasp,
-                t.not_between_pads,
-                t.too_high_or_low,
-                t.collides
-            );
+            println!("| {name} | {which} | {} | {hold} |", t.columns());
         }
     }
     println!(

@@ -1120,17 +1120,21 @@ mod tests {
         assert!(behind(&[[0.645, 0.0, 0.752]], eye, 0.01, &table).is_empty());
     }
 
-    #[test]
-    fn buckets_find_what_a_scan_of_every_point_finds() {
-        // 2000 points over 0.4 x 0.3 m from a fixed generator; 500 boxes anywhere around them (some
-        // off the grid, some thinner than a cell).
-        let mut state = 0x2545_F491_4F6C_DD1Du64;
-        let mut next = || {
+    /// Numbers in [0, 1) from a fixed xorshift generator.
+    fn uniform(mut state: u64) -> impl FnMut() -> f64 {
+        move || {
             state ^= state << 13;
             state ^= state >> 7;
             state ^= state << 17;
             (state >> 11) as f64 / (1u64 << 53) as f64
-        };
+        }
+    }
+
+    #[test]
+    fn buckets_find_what_a_scan_of_every_point_finds() {
+        // 2000 points over 0.4 x 0.3 m from a fixed generator; 500 boxes anywhere around them (some
+        // off the grid, some thinner than a cell).
+        let mut next = uniform(0x2545_F491_4F6C_DD1D);
         let pts: Vec<[f64; 3]> = (0..2000)
             .map(|_| [0.5 + 0.4 * next(), -0.15 + 0.3 * next(), 0.7 + 0.1 * next()])
             .collect();
@@ -1156,13 +1160,7 @@ mod tests {
     fn a_pose_turned_any_way_sees_through_the_buckets_what_it_sees_in_every_point() {
         // Neighbours' points scattered round a small box; poses at random places, widths, heights and
         // turns (some within a degree of 45): the buckets' answer against one bucket of every point.
-        let mut state = 0x9E37_79B9_7F4A_7C15u64;
-        let mut next = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = uniform(0x9E37_79B9_7F4A_7C15);
         let table = Plane::level(0.72);
         let g = Gripper::default();
         let object = bar([0.8, 0.0], [0.04, 0.06, 0.05], 0.3, 0.72);

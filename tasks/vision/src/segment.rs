@@ -199,6 +199,23 @@ mod tests {
             .collect()
     }
 
+    fn labels_of(
+        pts: &[Option<[f64; 3]>],
+        width: usize,
+        height: usize,
+        holes: &[bool],
+    ) -> Vec<u32> {
+        surfaces(
+            &Grid {
+                width,
+                height,
+                points: pts,
+                holes,
+            },
+            None,
+        )
+    }
+
     #[test]
     fn a_step_in_depth_parts_surfaces_and_a_slope_does_not() {
         // A slope of 2 mm per cell (as steep as a table top seen at 45 degrees) left, a wall 5 cm
@@ -206,15 +223,7 @@ mod tests {
         let pts = grid(40, 20, &|x, _| {
             Some(if x < 20 { 1.0 + 0.002 * x as f64 } else { 0.95 })
         });
-        let labels = surfaces(
-            &Grid {
-                width: 40,
-                height: 20,
-                points: &pts,
-                holes: &[],
-            },
-            None,
-        );
+        let labels = labels_of(&pts, 40, 20, &[]);
         assert!(labels[..20].iter().all(|&l| l == labels[0]));
         assert!(labels[20..40].iter().all(|&l| l == labels[20]));
         assert_ne!(labels[0], labels[20]);
@@ -237,15 +246,7 @@ mod tests {
                 None
             }
         });
-        let labels = surfaces(
-            &Grid {
-                width: w,
-                height: h,
-                points: &pts,
-                holes: &[],
-            },
-            None,
-        );
+        let labels = labels_of(&pts, w, h, &[]);
         let object = labels[10 * w + 15];
         let occluder = labels[20 * w + 15];
         let wall = labels[2 * w + 2];
@@ -270,15 +271,7 @@ mod tests {
     #[test]
     fn lone_points_are_each_their_own_surface() {
         let pts = grid(5, 5, &|x, y| (x == y && x % 2 == 0).then_some(1.0));
-        let labels = surfaces(
-            &Grid {
-                width: 5,
-                height: 5,
-                points: &pts,
-                holes: &[],
-            },
-            None,
-        );
+        let labels = labels_of(&pts, 5, 5, &[]);
         assert_eq!(labels.iter().filter(|&&l| l != NONE).count(), 3);
         assert_eq!((labels[0], labels[12], labels[24]), (0, 1, 2));
     }
@@ -335,15 +328,7 @@ mod tests {
         };
         for (step, parted) in [(0.02, false), (0.04, true)] {
             let pts = coarse(40, 20, step);
-            let labels = surfaces(
-                &Grid {
-                    width: 40,
-                    height: 20,
-                    points: &pts,
-                    holes: &[],
-                },
-                None,
-            );
+            let labels = labels_of(&pts, 40, 20, &[]);
             assert_eq!(labels[0] != labels[39], parted, "a step of {step} m");
         }
     }
@@ -357,15 +342,7 @@ mod tests {
             let on_bar = (10..30).contains(&x) && (y as i64 - (x as i64 - 5)).abs() <= 3;
             Some(if on_bar { 1.0 } else { 1.3 })
         });
-        let labels = surfaces(
-            &Grid {
-                width: w,
-                height: h,
-                points: &pts,
-                holes: &[],
-            },
-            None,
-        );
+        let labels = labels_of(&pts, w, h, &[]);
         let bar = labels[12 * w + 15];
         let wall = labels[0];
         assert_ne!(bar, wall);
@@ -395,15 +372,7 @@ mod tests {
             (!hole && !gap).then_some(1.0)
         });
         let holes: Vec<bool> = pts.iter().map(Option::is_none).collect();
-        let labels = surfaces(
-            &Grid {
-                width: 40,
-                height: 20,
-                points: &pts,
-                holes: &holes,
-            },
-            None,
-        );
+        let labels = labels_of(&pts, 40, 20, &holes);
         let left = labels[40 + 2];
         let right = labels[40 + 30];
         assert_ne!(left, right);
@@ -413,15 +382,7 @@ mod tests {
             }
         }
         // Where the missing column is the table (not a hole), it parts the plate.
-        let labels = surfaces(
-            &Grid {
-                width: 40,
-                height: 20,
-                points: &pts,
-                holes: &[],
-            },
-            None,
-        );
+        let labels = labels_of(&pts, 40, 20, &[]);
         assert_ne!(labels[40 + 2], labels[40 + 12]);
     }
 }
