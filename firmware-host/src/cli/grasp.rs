@@ -201,6 +201,7 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
     // Through the appliance's own path: the view's cloud and each visible object's box.
     let mut through = [(); 2].map(|_| (Tally::default(), Tally::default()));
     let mut view_times: Vec<(f64, f64)> = vec![];
+    let mut table_times: Vec<f64> = vec![];
     let mut through_reasons: [std::collections::BTreeMap<String, usize>; 2] = Default::default();
     let cuts = [Segmentation::Surface, Segmentation::BoxOnly];
     let image = (cfg.camera.width, cfg.camera.height);
@@ -244,6 +245,18 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
                     std::hint::black_box(fit_grasps_with(&view, &boxes, image, eye, *cut));
                     let ms = t0.elapsed().as_secs_f64() * 1e3;
                     view_times.push((ms, ms / boxes.len() as f64));
+                    // Its first step alone: the table fitted to every second pixel's point.
+                    let w = view.width as usize;
+                    let pts: Vec<[f64; 3]> = view
+                        .points
+                        .iter()
+                        .enumerate()
+                        .filter(|(i, p)| (i / w) % 2 == 0 && (i % w) % 2 == 0 && p[0].is_finite())
+                        .map(|(_, p)| p.map(f64::from))
+                        .collect();
+                    let t0 = std::time::Instant::now();
+                    std::hint::black_box(grasp::fit_table(&pts, 0.01));
+                    table_times.push(t0.elapsed().as_secs_f64() * 1e3);
                 }
             }
             for (k, o) in scene.objects.iter().enumerate() {
@@ -408,8 +421,9 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
     let view_ms_per_object = median_of(view_times.iter().map(|t| t.1).collect());
     println!(
         "the view through `fit_grasps` (table, surfaces, a grasp per visible object): median {view_ms:.2} ms per view, \
-         {view_ms_per_object:.2} ms per object ({} views timed)",
-        view_times.len()
+         {view_ms_per_object:.2} ms per object ({} views timed); of it the table fit {:.2} ms",
+        view_times.len(),
+        median_of(table_times)
     );
     let median = times.get(times.len() / 2).copied().unwrap_or(f64::NAN);
     println!("\nmedian {median:.3} ms per grasp ({} timed)", times.len());
