@@ -6,9 +6,8 @@
 //! the request; without its weights the lexical grounder stands in. R-Net (trained on obr.json) says
 //! what lies on what where its weights are booted with G-Net's; otherwise the point-cloud stacking
 //! rule (invigorate_vision::stacking) stands in.
-//! Grasps are fitted to each object's surface inside its box, above the table (invigorate_vision::segment,
-//! invigorate_vision::grasp); pointing
-//! aims at their centroid.
+//! Grasps are fitted to each object's surface inside its box, above the table
+//! (invigorate_vision::segment, invigorate_vision::grasp); pointing aims at their centroid.
 
 use std::sync::Arc;
 
@@ -300,7 +299,7 @@ pub struct Fitted {
     /// The axis-aligned box of the object's points above the table (min, max).
     pub extent: Option<([f64; 3], [f64; 3])>,
     pub grasp: Option<invigorate_msg::GraspPose>,
-    pub no_grasp: Option<String>,
+    pub no_grasp: Option<invigorate_vision::grasp::NoGrasp>,
 }
 
 /// Points stand above the table from this height (metres): the plane fit's tolerance and the
@@ -330,17 +329,10 @@ pub fn fit_grasps(
     fit_grasps_with(c, boxes, image, eye, Segmentation::Surface)
 }
 
-/// `fit_grasps` with the object's points cut as `segmentation` says (`grasp eval` compares both).
-pub fn fit_grasps_with(
-    c: &PointCloud,
-    boxes: &[[f64; 4]],
-    image: (u32, u32),
-    eye: Option<[f64; 3]>,
-    segmentation: Segmentation,
-) -> Vec<Fitted> {
-    use invigorate_vision::{grasp, segment};
+/// The cloud's point at every second pixel, on a grid of its own (width, height, row-major; None
+/// where the point is not finite): what `fit_grasps` reads of a view.
+pub fn every_second_pixel(c: &PointCloud) -> (usize, usize, Vec<Option<[f64; 3]>>) {
     let (w, h) = (c.width as usize, c.height as usize);
-    // Every second pixel, on its own grid.
     let (gw, gh) = (w.div_ceil(2), h.div_ceil(2));
     let mut cells: Vec<Option<[f64; 3]>> = vec![None; gw * gh];
     for y in (0..h).step_by(2) {
@@ -351,6 +343,19 @@ pub fn fit_grasps_with(
             }
         }
     }
+    (gw, gh, cells)
+}
+
+/// `fit_grasps` with the object's points cut as `segmentation` says (`grasp eval` compares both).
+pub fn fit_grasps_with(
+    c: &PointCloud,
+    boxes: &[[f64; 4]],
+    image: (u32, u32),
+    eye: Option<[f64; 3]>,
+    segmentation: Segmentation,
+) -> Vec<Fitted> {
+    use invigorate_vision::{grasp, segment};
+    let (gw, gh, mut cells) = every_second_pixel(c);
     let pts: Vec<[f64; 3]> = cells.iter().flatten().copied().collect();
     let Some(table) = grasp::fit_table(&pts, ABOVE_TABLE_M) else {
         return vec![Fitted::default(); boxes.len()];
@@ -438,7 +443,7 @@ pub fn fit_grasps_with(
                     centroid: Some(centroid),
                     extent,
                     grasp: None,
-                    no_grasp: Some(e.to_string()),
+                    no_grasp: Some(e),
                 },
             }
         })
@@ -715,7 +720,7 @@ impl RealPerception {
                     label_score: s,
                     grasp_point: *g,
                     grasp: fitted[i].grasp.clone(),
-                    no_grasp: fitted[i].no_grasp.clone(),
+                    no_grasp: fitted[i].no_grasp.as_ref().map(|e| e.to_string()),
                     caption,
                 }
             })

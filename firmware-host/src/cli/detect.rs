@@ -235,7 +235,10 @@ where
             ))?;
         }
         if text {
-            let why = f.no_grasp.as_deref().unwrap_or("nothing above the table");
+            let why = f
+                .no_grasp
+                .as_ref()
+                .map_or("nothing above the table".to_string(), |e| e.to_string());
             root.draw(&Text::new(
                 format!("no grasp: {why}"),
                 (u + 14, v - 10),

@@ -7,7 +7,7 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use invigorate::appliance::real_perception::{fit_grasps_with, Segmentation};
+use invigorate::appliance::real_perception::{every_second_pixel, fit_grasps_with, Segmentation};
 use invigorate_sim::camera::Camera;
 use invigorate_sim::scene::{Scene, SceneObject};
 use invigorate_vision::grasp::{self, Grasp, Gripper, Plane};
@@ -150,6 +150,17 @@ struct Tally {
     wider_than_the_gripper: usize,
 }
 
+/// The appliance's grasp as the judge reads it (the points it held are not the judge's business).
+fn as_grasp(p: &invigorate_msg::GraspPose) -> Grasp {
+    Grasp {
+        position: p.position,
+        yaw: p.yaw,
+        width: p.width,
+        held: 0,
+        held_share: 0.0,
+    }
+}
+
 impl Tally {
     /// The table's cells from the count to the collisions.
     fn columns(&self) -> String {
@@ -246,14 +257,8 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
                     let ms = t0.elapsed().as_secs_f64() * 1e3;
                     view_times.push((ms, ms / boxes.len() as f64));
                     // Its first step alone: the table fitted to every second pixel's point.
-                    let w = view.width as usize;
-                    let pts: Vec<[f64; 3]> = view
-                        .points
-                        .iter()
-                        .enumerate()
-                        .filter(|(i, p)| (i / w) % 2 == 0 && (i % w) % 2 == 0 && p[0].is_finite())
-                        .map(|(_, p)| p.map(f64::from))
-                        .collect();
+                    let pts: Vec<[f64; 3]> =
+                        every_second_pixel(&view).2.into_iter().flatten().collect();
                     let t0 = std::time::Instant::now();
                     std::hint::black_box(grasp::fit_table(&pts, 0.01));
                     table_times.push(t0.elapsed().as_secs_f64() * 1e3);
@@ -278,24 +283,15 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
                 let fit = seen.iter().position(|&s| s == k).map(|i| &fitted[i]);
                 let Some(pose) = fit.and_then(|f| f.grasp.as_ref()) else {
                     t.no_grasp += 1;
-                    note(match fit.and_then(|f| f.no_grasp.clone()) {
-                        Some(why) if why.contains("across its narrowest side") => {
-                            "wider than the gripper opens".into()
-                        }
-                        Some(why) => why,
+                    note(match fit.and_then(|f| f.no_grasp.as_ref()) {
+                        Some(grasp::NoGrasp::TooWide(..)) => "wider than the gripper opens".into(),
+                        Some(why) => why.to_string(),
                         None if fit.is_some() => "no points of the object above the table".into(),
                         None => "not seen".into(),
                     });
                     continue;
                 };
-                let gr = Grasp {
-                    position: pose.position,
-                    yaw: pose.yaw,
-                    width: pose.width,
-                    held: 0,
-                    held_share: 0.0,
-                };
-                let j = judge(&scene, k, &gr, &g);
+                let j = judge(&scene, k, &as_grasp(pose), &g);
                 t.count(&j);
                 if j != Judged::Holds {
                     note(format!("{j:?}"));
@@ -595,16 +591,7 @@ mod tests {
             .iter()
             .enumerate()
             .map(|(k, f)| {
-                let judged = f.grasp.as_ref().map(|p| {
-                    let gr = Grasp {
-                        position: p.position,
-                        yaw: p.yaw,
-                        width: p.width,
-                        held: 0,
-                        held_share: 0.0,
-                    };
-                    judge(scene, k, &gr, &g)
-                });
+                let judged = f.grasp.as_ref().map(|p| judge(scene, k, &as_grasp(p), &g));
                 (f.extent.map(|e| e.0), judged)
             })
             .collect()

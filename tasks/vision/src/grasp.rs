@@ -373,28 +373,6 @@ fn local(p: &[f64; 3], pose: &Pose, table: &Plane) -> (f64, f64, f64) {
     (dx * c + dy * s, -dx * s + dy * c, table.height(p))
 }
 
-/// Object points between the pads; None where a finger would hit the table or the object's own points
-/// (seen, or hidden behind what was seen), or where a neighbour's point lies over a finger or between
-/// the fingers at any height above the pads' bottom.
-fn evaluate(
-    object: &[[f64; 3]],
-    hidden_self: &[[f64; 3]],
-    others: &[[f64; 3]],
-    table: &Plane,
-    g: &Gripper,
-    pose: &Pose,
-) -> Option<usize> {
-    evaluate_with(
-        object,
-        hidden_self,
-        &[],
-        &Buckets::new(others),
-        table,
-        g,
-        pose,
-    )
-}
-
 /// Points bucketed on a horizontal grid, so that a pose visits only those under its footprint (a
 /// neighbour's thousands of points against the few a finger could meet).
 struct Buckets {
@@ -422,19 +400,9 @@ impl Buckets {
                 hi[k] = hi[k].max(p[k]);
             }
         }
-        if points.is_empty() {
-            return Buckets {
-                cell,
-                x0: 0.0,
-                y0: 0.0,
-                nx: 0,
-                ny: 0,
-                start: vec![0],
-                points: vec![],
-            };
-        }
-        let nx = ((hi[0] - lo[0]) / cell) as usize + 1;
-        let ny = ((hi[1] - lo[1]) / cell) as usize + 1;
+        // No points: one empty cell (`any_near` looks at none).
+        let nx = ((hi[0] - lo[0]).max(0.0) / cell) as usize + 1;
+        let ny = ((hi[1] - lo[1]).max(0.0) / cell) as usize + 1;
         let cell_of = |p: &[f64; 3]| {
             let x = (((p[0] - lo[0]) / cell) as usize).min(nx - 1);
             let y = (((p[1] - lo[1]) / cell) as usize).min(ny - 1);
@@ -489,8 +457,10 @@ impl Buckets {
     }
 }
 
-/// As `evaluate`, each seen point between the pads worth two and each of `maybe` (where the object
-/// may go on unseen, not solid for the fingers) worth one.
+/// Object points between the pads; None where a finger would hit the table or the object's own points
+/// (seen, or hidden behind what was seen), or where a neighbour's point lies over a finger or between
+/// the fingers at any height above the pads' bottom. With `maybe` (where the object may go on unseen,
+/// not solid for the fingers), each seen point between the pads worth two and each of `maybe` one.
 fn evaluate_with(
     object: &[[f64; 3]],
     hidden_self: &[[f64; 3]],
@@ -821,7 +791,7 @@ pub fn plan_grasp(
         .iter()
         .find_map(|s| search(s, true).or_else(|| search(s, false)));
     let (_, pose) = best.ok_or(NoGrasp::Blocked)?;
-    let held = evaluate(&object, &hidden_self, &others, table, g, &pose).unwrap_or(0);
+    let held = evaluate_with(&object, &hidden_self, &[], &buckets, table, g, &pose).unwrap_or(0);
     // The pads' centre in the base frame: the plane point under (x, y) raised by h along the normal.
     let n = table.normal;
     let below = -(n[0] * pose.x + n[1] * pose.y + table.offset) / n[2];
@@ -1118,6 +1088,26 @@ mod tests {
         assert!((b[0][0] - (0.645 + 0.01 * d[0] / len)).abs() < 1e-12);
         assert!((b[0][2] - (0.8 + 0.01 * d[2] / len)).abs() < 1e-12);
         assert!(behind(&[[0.645, 0.0, 0.752]], eye, 0.01, &table).is_empty());
+    }
+
+    /// `evaluate_with` without hidden space, the neighbours bucketed here.
+    fn evaluate(
+        object: &[[f64; 3]],
+        hidden_self: &[[f64; 3]],
+        others: &[[f64; 3]],
+        table: &Plane,
+        g: &Gripper,
+        pose: &Pose,
+    ) -> Option<usize> {
+        evaluate_with(
+            object,
+            hidden_self,
+            &[],
+            &Buckets::new(others),
+            table,
+            g,
+            pose,
+        )
     }
 
     /// Numbers in [0, 1) from a fixed xorshift generator.

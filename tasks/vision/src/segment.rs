@@ -1,8 +1,8 @@
 //! An object's points inside its image box, from an organised cloud: the box also holds what stands
 //! in front of the object, what shows behind it and what lies on it. The points above the table are
 //! joined into surfaces (grid neighbours nearer each other than a few times the cloud's own spacing
-//! at their range: a depth step parts them; a one-cell hole does not), and the box's object is the surface that fills the box
-//! best (the most box cells for the fewest outside it).
+//! at their range: a depth step parts them; a one-cell hole does not), and the box's object is the
+//! surface that fills the box best (the IoU of its cells and the box's).
 
 /// A cloud's points on a grid (row-major, `width` x `height`); None where no point is (invalid, the
 /// table, or not sampled).
@@ -21,7 +21,7 @@ pub const NONE: u32 = u32::MAX;
 /// Neighbours join where they lie within this many times the cloud's median neighbour spacing at
 /// their range (per metre of range), and always within `MIN_JOIN_M`.
 const SPACING_FACTOR: f64 = 3.0;
-pub const MIN_JOIN_M: f64 = 0.01;
+const MIN_JOIN_M: f64 = 0.01;
 
 fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
