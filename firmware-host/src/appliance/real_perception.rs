@@ -379,9 +379,17 @@ pub fn fit_grasps_with(
         Segmentation::BoxOnly => vec![],
     };
     let gripper = grasp::Gripper::default();
-    boxes
+    // The cells above the table, once: every box visits only them, into buffers it reuses (a
+    // view's others are most of its points, and a fresh vector of them per box was paged in anew).
+    let above: Vec<(usize, [f64; 3])> = cells
         .iter()
-        .map(|&b| {
+        .enumerate()
+        .filter_map(|(i, p)| p.map(|p| (i, p)))
+        .collect();
+    let (mut object, mut others) = (Vec::new(), Vec::with_capacity(above.len()));
+    let mut out = Vec::with_capacity(boxes.len());
+    for &b in boxes {
+        let fitted = {
             let px = to_cloud_px(b, image, c);
             // The grid cells whose pixel (2x, 2y) lies in the box.
             let span = |lo: f64, hi: f64, n: usize| {
@@ -404,26 +412,24 @@ pub fn fit_grasps_with(
                 Segmentation::BoxOnly => inside(i),
                 Segmentation::Surface => surface.is_some_and(|l| labels[i] == l) && inside(i),
             };
-            let (mut object, mut others) = (vec![], vec![]);
-            for (i, p) in cells.iter().enumerate() {
-                if let Some(p) = p {
-                    if is_object(i) {
-                        object.push(*p);
-                    } else {
-                        others.push(*p);
-                    }
+            object.clear();
+            others.clear();
+            for &(i, p) in &above {
+                if is_object(i) {
+                    object.push(p);
+                } else {
+                    others.push(p);
                 }
             }
             if segmentation == Segmentation::Surface {
                 if let Some(top) = segment::support_top(&object, |p| table.height(p)) {
-                    let (support, rest): (Vec<[f64; 3]>, Vec<[f64; 3]>) =
-                        object.iter().partition(|p| table.height(p) <= top);
-                    others.extend(support);
-                    object = rest;
+                    others.extend(object.iter().filter(|p| table.height(p) <= top));
+                    object.retain(|p| table.height(p) > top);
                 }
             }
             if object.len() < 3 {
-                return Fitted::default();
+                out.push(Fitted::default());
+                continue;
             }
             let n = object.len() as f64;
             let centroid = [0, 1, 2].map(|k| object.iter().map(|p| p[k]).sum::<f64>() / n);
@@ -446,8 +452,10 @@ pub fn fit_grasps_with(
                     no_grasp: Some(e),
                 },
             }
-        })
-        .collect()
+        };
+        out.push(fitted);
+    }
+    out
 }
 
 /// The frame in 3-D: its cloud (every k-th valid point, at most `viz3d::MAX_POINTS`) coloured from the

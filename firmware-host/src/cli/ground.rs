@@ -62,6 +62,9 @@ pub struct GnetEvalArgs {
     weights_as_is: Option<PathBuf>,
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// G-Net members trained from seeds `seed`, `seed + 1`, ... and averaged.
+    #[arg(long, default_value_t = invigorate_gnet::TrainConfig::default().members)]
+    members: usize,
     /// Also write the figures and every expression's outcome as JSON.
     #[arg(long)]
     json: Option<PathBuf>,
@@ -228,6 +231,7 @@ fn per_photo<T>(
     let scenes = invigorate_gnet::data::load(&detector, &a.data, a.weights_as_is.is_none())?;
     let cfg = invigorate_gnet::TrainConfig {
         seed: a.seed,
+        members: a.members,
         ..Default::default()
     };
     let as_is = a
@@ -340,6 +344,23 @@ fn gnet_eval(a: GnetEvalArgs) -> anyhow::Result<()> {
         labelled as f64 / photos,
         props as f64 / photos,
         t0.elapsed().as_secs_f64()
+    );
+    // What settings are chosen on: the expressions generated from the labels, never the people's.
+    let made: Vec<&eval::ExpressionResult> = exprs.iter().filter(|e| e.generated).collect();
+    let (made_labels, made_props) = (summarise(&made, false), summarise(&made, true));
+    println!(
+        "expressions generated from the labels (the development figure settings are chosen on, not the \
+         people's): labelled boxes top-1 {}/{} ({:.1}%), proposals top-1 {}/{} ({:.1}%)",
+        made_labels.top1,
+        made_labels.expressions,
+        100.0 * made_labels.top1_rate,
+        made_props.top1,
+        made_props.expressions,
+        100.0 * made_props.top1_rate
+    );
+    json.insert(
+        "generated".into(),
+        serde_json::json!({"labels": made_labels, "proposals": made_props}),
     );
     let (asked, resolved) = eval::open_question_counts(&exprs);
     let missed: Vec<_> = said.iter().filter(|e| !e.proposals_top1).collect();

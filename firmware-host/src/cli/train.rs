@@ -134,6 +134,9 @@ pub struct GnetArgs {
     pub seed: u64,
     #[arg(long, default_value_t = TrainConfig::default().epochs)]
     pub epochs: usize,
+    /// Members trained from seeds `seed`, `seed + 1`, ... and averaged.
+    #[arg(long, default_value_t = TrainConfig::default().members)]
+    pub members: usize,
 }
 
 pub fn run(cmd: TrainCmd) -> anyhow::Result<()> {
@@ -149,6 +152,7 @@ pub fn run(cmd: TrainCmd) -> anyhow::Result<()> {
             let cfg = TrainConfig {
                 seed: a.seed,
                 epochs: a.epochs,
+                members: a.members,
                 ..Default::default()
             };
             let net = GNet::train(&refs, &words, &cfg)?;

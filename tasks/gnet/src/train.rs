@@ -28,6 +28,15 @@ pub struct TrainConfig {
     pub weight_decay: f64,
     /// Also train on the objectness-kept proposals as candidates (what the robot grounds among).
     pub on_proposals: bool,
+    /// Networks trained from different initial weights (seeds `seed`, `seed + 1`, ...) whose
+    /// logits and scores are averaged: on 20 photos one initialisation moves top-1 by several
+    /// expressions.
+    #[serde(default = "one_member")]
+    pub members: usize,
+}
+
+fn one_member() -> usize {
+    1
 }
 
 impl Default for TrainConfig {
@@ -38,6 +47,9 @@ impl Default for TrainConfig {
             lr: 0.01,
             weight_decay: 0.01,
             on_proposals: true,
+            // Chosen on the expressions generated from the labels (leave-one-photo-out, proposals
+            // top-1 155/368 against 144-153 for one network of seed 1, 2 or 3), not the people's.
+            members: 3,
         }
     }
 }
@@ -64,7 +76,8 @@ pub struct GNet {
     pub config: TrainConfig,
     pub counts: Counts,
     pub standardise: Standardise,
-    pub weights: Weights,
+    /// The members' weights (`TrainConfig::members`), the first trained from `seed`.
+    pub weights: Vec<Weights>,
     pub objectness: Objectness,
     pub pairs: PairModel,
     /// Q-Net's category head (the kind a caption names).
@@ -174,18 +187,22 @@ impl GNet {
             }
         }
         let positive = Tensor::from_vec(positive, (batch.b, batch.k), &Device::Cpu)?;
-        let mut rng = nn::rng(cfg.seed);
-        let mut params = Params::default();
-        let weights = Weights::init(&mut params, rows[0].len(), &mut rng)?;
-        nn::fit(&params, cfg.epochs, cfg.lr, cfg.weight_decay, || {
-            let (logits, score) = model::forward(&weights, &batch, &boxes)?;
-            model::loss(&logits, &score, &batch.mask, &positive)
-        })?;
+        let mut members = vec![];
+        for m in 0..cfg.members.max(1) {
+            let mut rng = nn::rng(cfg.seed + m as u64);
+            let mut params = Params::default();
+            let weights = Weights::init(&mut params, rows[0].len(), &mut rng)?;
+            nn::fit(&params, cfg.epochs, cfg.lr, cfg.weight_decay, || {
+                let (logits, score) = model::forward(&weights, &batch, &boxes)?;
+                model::loss(&logits, &score, &batch.mask, &positive)
+            })?;
+            members.push(weights);
+        }
         Ok(GNet {
             config: cfg.clone(),
             counts,
             standardise,
-            weights,
+            weights: members,
             objectness,
             pairs,
             category,
@@ -245,8 +262,17 @@ impl GNet {
             })
             .collect::<Result<_, GnetError>>()?;
         let batch = Batch::new(&items, k as u32)?;
-        let (logits, score) = model::forward(&self.weights, &batch, &table)?;
-        let (logits, score) = (nn::flat(&logits)?, nn::flat(&score)?);
+        let (mut logits, mut score) = (vec![0f32; batch.b * k], vec![0f32; batch.b * k]);
+        let share = 1.0 / self.weights.len().max(1) as f32;
+        for w in &self.weights {
+            let (l, s) = model::forward(w, &batch, &table)?;
+            for (sum, v) in logits.iter_mut().zip(nn::flat(&l)?) {
+                *sum += share * v;
+            }
+            for (sum, v) in score.iter_mut().zip(nn::flat(&s)?) {
+                *sum += share * v;
+            }
+        }
         Ok(logits
             .chunks(k)
             .zip(score.chunks(k))
@@ -262,9 +288,13 @@ impl GNet {
     ) -> Result<(), GnetError> {
         let mut t: Vec<(String, Tensor)> = self
             .weights
-            .named()
-            .into_iter()
-            .map(|(n, t)| (format!("gnet.{n}"), t.clone()))
+            .iter()
+            .enumerate()
+            .flat_map(|(m, w)| {
+                w.named()
+                    .into_iter()
+                    .map(move |(n, t)| (format!("{}{n}", member_prefix(m)), t.clone()))
+            })
             .collect();
         t.push(("gnet.std_mean".into(), nn::vector(&self.standardise.mean)?));
         t.push((
@@ -344,7 +374,11 @@ impl GNet {
                 mean: get("gnet.std_mean")?,
                 scale: get("gnet.std_scale")?,
             },
-            weights: Weights::from_tensors(&t, "gnet.")?,
+            weights: (0..)
+                .map(member_prefix)
+                .take_while(|p| t.contains_key(&format!("{p}wv")))
+                .map(|p| Weights::from_tensors(&t, &p))
+                .collect::<Result<_, _>>()?,
             objectness: Objectness {
                 standardise: Standardise {
                     mean: get("objectness.std_mean")?,
@@ -372,7 +406,19 @@ impl GNet {
             },
         };
         net.category.check()?;
+        if net.weights.is_empty() {
+            return Err(GnetError::Invalid("G-Net weights lack 'gnet.wv'".into()));
+        }
         Ok(net)
+    }
+}
+
+/// Where member `m`'s tensors are named: the first as a single network's (`gnet.`), the others
+/// `gnet.m1.`, `gnet.m2.`, ...
+fn member_prefix(m: usize) -> String {
+    match m {
+        0 => "gnet.".into(),
+        m => format!("gnet.m{m}."),
     }
 }
 

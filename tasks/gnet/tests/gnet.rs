@@ -106,7 +106,7 @@ fn training_twice_with_one_seed_gives_identical_weights() {
     let refs: Vec<&Scene> = scenes.iter().collect();
     let a = GNet::train(&refs, &w, &quick()).unwrap();
     let b = GNet::train(&refs, &w, &quick()).unwrap();
-    for ((n, x), (_, y)) in a.weights.named().into_iter().zip(b.weights.named()) {
+    for ((n, x), (_, y)) in a.weights[0].named().into_iter().zip(b.weights[0].named()) {
         let (x, y) = (
             x.flatten_all().unwrap().to_vec1::<f32>().unwrap(),
             y.flatten_all().unwrap().to_vec1::<f32>().unwrap(),
@@ -118,13 +118,13 @@ fn training_twice_with_one_seed_gives_identical_weights() {
     assert_eq!(a.category, b.category);
     let c = GNet::train(&refs, &w, &TrainConfig { seed: 2, ..quick() }).unwrap();
     let (x, y) = (
-        a.weights
+        a.weights[0]
             .wv
             .flatten_all()
             .unwrap()
             .to_vec1::<f32>()
             .unwrap(),
-        c.weights
+        c.weights[0]
             .wv
             .flatten_all()
             .unwrap()
@@ -216,12 +216,27 @@ fn the_weights_file_gives_back_the_same_scores() {
     let w = words();
     let scenes: Vec<Scene> = (0..4).map(scene).collect();
     let refs: Vec<&Scene> = scenes.iter().collect();
-    let net = GNet::train(&refs, &w, &quick()).unwrap();
+    let two = TrainConfig {
+        members: 2,
+        ..quick()
+    };
+    let net = GNet::train(&refs, &w, &two).unwrap();
+    assert_eq!(net.weights.len(), 2);
+    let wv = |k: usize| {
+        net.weights[k]
+            .wv
+            .flatten_all()
+            .unwrap()
+            .to_vec1::<f32>()
+            .unwrap()
+    };
+    assert_ne!(wv(0), wv(1), "the members start from other weights");
     let dir = std::env::temp_dir().join(format!("gnet-file-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("gnet.safetensors");
     net.to_safetensors(&path, Default::default()).unwrap();
     let back = GNet::load(&path).unwrap();
+    assert_eq!(back.weights.len(), 2);
     assert_eq!(back.config, net.config);
     assert_eq!(back.counts, net.counts);
     assert_eq!(back.category, net.category);

@@ -163,10 +163,7 @@ fn hidden_top(
     let mut cells: HashMap<(i64, i64), bool> = free.iter().map(|p| (cell(p), false)).collect();
     let mut queue: Vec<(i64, i64)> = free
         .iter()
-        .filter(|p| {
-            near.iter()
-                .any(|o| (p[0] - o[0]).hypot(p[1] - o[1]) <= 0.015)
-        })
+        .filter(|p| near.iter().any(|o| within(p, o, 0.015)))
         .map(cell)
         .collect();
     while let Some(c) = queue.pop() {
@@ -177,13 +174,15 @@ fn hidden_top(
         queue.extend((-1..=1).flat_map(|di| (-1..=1).map(move |dj| (c.0 + di, c.1 + dj))));
     }
     free.into_iter()
-        .filter(|p| {
-            cells[&cell(p)]
-                && near
-                    .iter()
-                    .any(|o| (p[0] - o[0]).hypot(p[1] - o[1]) <= reach)
-        })
+        .filter(|p| cells[&cell(p)] && near.iter().any(|o| within(p, o, reach)))
         .collect()
+}
+
+/// Whether `p` lies within `r` of `o` on the horizontal (squared: these tests run for every pair of
+/// a hidden point and a point seen, and `hypot` was a tenth of a view's time).
+fn within(p: &[f64; 3], o: &[f64; 3], r: f64) -> bool {
+    let (dx, dy) = (p[0] - o[0], p[1] - o[1]);
+    dx * dx + dy * dy <= r * r
 }
 
 /// `normal . p + offset = 0`, normal of unit length pointing up.
@@ -613,10 +612,7 @@ pub fn plan_grasp(
     let others_all = others;
     let mut others: Vec<[f64; 3]> = others
         .iter()
-        .filter(|p| {
-            p.iter().all(|v| v.is_finite())
-                && (p[0] - axes.centroid[0]).hypot(p[1] - axes.centroid[1]) <= radius
-        })
+        .filter(|p| p.iter().all(|v| v.is_finite()) && within(p, &axes.centroid, radius))
         .copied()
         .collect();
     let top = full

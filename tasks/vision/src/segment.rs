@@ -133,16 +133,19 @@ pub fn object_in_box(labels: &[u32], width: usize, cells: [usize; 4]) -> Option<
     if inside.is_empty() {
         return None;
     }
-    let mut total: std::collections::BTreeMap<u32, usize> = Default::default();
-    for l in labels {
-        if inside.contains_key(l) {
-            *total.entry(*l).or_default() += 1;
+    // Every surface's cells in one pass (a lookup per cell in a map of the box's surfaces cost
+    // more than the rest of the choice).
+    let top = inside.keys().next_back().map_or(0, |&l| l as usize);
+    let mut total = vec![0usize; top + 1];
+    for &l in labels {
+        if let Some(t) = total.get_mut(l as usize) {
+            *t += 1;
         }
     }
     // Ties to the lower label: deterministic.
     inside
         .iter()
-        .map(|(&l, &n)| (l, n as f64 / (total[&l] + box_cells - n) as f64))
+        .map(|(&l, &n)| (l, n as f64 / (total[l as usize] + box_cells - n) as f64))
         .fold(None, |best: Option<(u32, f64)>, c| match best {
             Some(b) if b.1 >= c.1 => Some(b),
             _ => Some(c),
