@@ -423,8 +423,9 @@ pub fn fit_grasps_with(
             }
             if segmentation == Segmentation::Surface {
                 if let Some(top) = segment::support_top(&object, |p| table.height(p)) {
-                    others.extend(object.iter().filter(|p| table.height(p) <= top));
-                    object.retain(|p| table.height(p) > top);
+                    let support = |p: &[f64; 3]| table.height(p) <= top;
+                    others.extend(object.iter().filter(|p| support(p)));
+                    object.retain(|p| !support(p));
                 }
             }
             if object.len() < 3 {

@@ -15,6 +15,9 @@ pub struct BenchArgs {
     cases: usize,
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// With --photos: G-Net members retrained per photo (seeds `seed`, `seed + 1`, ...).
+    #[arg(long, default_value_t = invigorate_gnet::TrainConfig::default().members)]
+    members: usize,
     /// A, B or all (alternating A and B).
     #[arg(long, default_value = "all")]
     split: String,
@@ -82,6 +85,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
             json: a.json,
             port: a.port,
             seed: a.seed,
+            members: a.members,
             log: a.out.join("photo-episode.mcap"),
         };
         return tokio::runtime::Builder::new_multi_thread()

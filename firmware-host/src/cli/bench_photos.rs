@@ -37,6 +37,8 @@ pub struct PhotoBenchArgs {
     pub json: Option<PathBuf>,
     pub port: u16,
     pub seed: u64,
+    /// G-Net members retrained per photo (`TrainConfig::members`).
+    pub members: usize,
     pub log: PathBuf,
 }
 
@@ -215,6 +217,7 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
         None => {
             let cfg = TrainConfig {
                 seed: a.seed,
+                members: a.members,
                 ..Default::default()
             };
             let (samples, nets) = invigorate_gnet::eval::held_out(

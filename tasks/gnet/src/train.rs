@@ -30,7 +30,8 @@ pub struct TrainConfig {
     pub on_proposals: bool,
     /// Networks trained from different initial weights (seeds `seed`, `seed + 1`, ...) whose
     /// logits and scores are averaged: on 20 photos one initialisation moves top-1 by several
-    /// expressions.
+    /// expressions. A file written before members existed holds one network (the serde default).
+    /// Ensembles of neighbouring seeds share members: compare them at seeds `members` apart.
     #[serde(default = "one_member")]
     pub members: usize,
 }
@@ -47,9 +48,9 @@ impl Default for TrainConfig {
             lr: 0.01,
             weight_decay: 0.01,
             on_proposals: true,
-            // Chosen on the expressions generated from the labels (leave-one-photo-out, proposals
-            // top-1 155/368 against 144-153 for one network of seed 1, 2 or 3), not the people's.
-            members: 3,
+            // Three members were measured (BENCHMARKS.md, G-Net): steadier over seeds, no better
+            // than this one network in the photo episodes, three times the training.
+            members: 1,
         }
     }
 }
@@ -188,8 +189,11 @@ impl GNet {
         }
         let positive = Tensor::from_vec(positive, (batch.b, batch.k), &Device::Cpu)?;
         let mut members = vec![];
-        for m in 0..cfg.members.max(1) {
-            let mut rng = nn::rng(cfg.seed + m as u64);
+        if cfg.members == 0 {
+            return Err(GnetError::Invalid("G-Net needs at least one member".into()));
+        }
+        for m in 0..cfg.members {
+            let mut rng = nn::rng(cfg.seed.wrapping_add(m as u64));
             let mut params = Params::default();
             let weights = Weights::init(&mut params, rows[0].len(), &mut rng)?;
             nn::fit(&params, cfg.epochs, cfg.lr, cfg.weight_decay, || {
@@ -221,9 +225,10 @@ impl GNet {
     }
 
     /// Logits and scores (`[query][candidate]` each) of several queries over one candidate set in
-    /// one forward pass; the pair model runs at most once (not at all when `pairs` brings its output
-    /// over the candidates, `PairModel::relations`). A listener's choice among the candidates is the
-    /// softmax of a query's logits.
+    /// one forward pass per member; the pair model runs at most once (not at all when `pairs` brings
+    /// its output over the candidates, `PairModel::relations`). A listener's choice among the
+    /// candidates is the softmax of a query's logits. With several members both are the members'
+    /// means (the score the mean of their calibrated sigmoids, not the sigmoid of the mean logit).
     pub fn forward_many(
         &self,
         queries: &[Query],
@@ -262,6 +267,9 @@ impl GNet {
             })
             .collect::<Result<_, GnetError>>()?;
         let batch = Batch::new(&items, k as u32)?;
+        if self.weights.is_empty() {
+            return Err(GnetError::Invalid("G-Net without a member".into()));
+        }
         let (mut logits, mut score) = (vec![0f32; batch.b * k], vec![0f32; batch.b * k]);
         let share = 1.0 / self.weights.len().max(1) as f32;
         for w in &self.weights {
@@ -408,6 +416,26 @@ impl GNet {
         net.category.check()?;
         if net.weights.is_empty() {
             return Err(GnetError::Invalid("G-Net weights lack 'gnet.wv'".into()));
+        }
+        // A member left over past a gap, or a count other than the config's, is a damaged file.
+        let stray = t.keys().find(|k| {
+            k.strip_prefix("gnet.m")
+                .and_then(|r| r.split('.').next())
+                .and_then(|m| m.parse::<usize>().ok())
+                .is_some_and(|m| m >= net.weights.len())
+        });
+        if let Some(k) = stray {
+            return Err(GnetError::Invalid(format!(
+                "G-Net weights hold '{k}' beyond their {} consecutive members",
+                net.weights.len()
+            )));
+        }
+        if net.weights.len() != net.config.members {
+            return Err(GnetError::Invalid(format!(
+                "G-Net weights hold {} members, their config says {}",
+                net.weights.len(),
+                net.config.members
+            )));
         }
         Ok(net)
     }

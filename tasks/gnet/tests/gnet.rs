@@ -106,7 +106,13 @@ fn training_twice_with_one_seed_gives_identical_weights() {
     let refs: Vec<&Scene> = scenes.iter().collect();
     let a = GNet::train(&refs, &w, &quick()).unwrap();
     let b = GNet::train(&refs, &w, &quick()).unwrap();
-    for ((n, x), (_, y)) in a.weights[0].named().into_iter().zip(b.weights[0].named()) {
+    assert_eq!(a.weights.len(), b.weights.len());
+    for ((n, x), (_, y)) in a
+        .weights
+        .iter()
+        .zip(&b.weights)
+        .flat_map(|(x, y)| x.named().into_iter().zip(y.named()))
+    {
         let (x, y) = (
             x.flatten_all().unwrap().to_vec1::<f32>().unwrap(),
             y.flatten_all().unwrap().to_vec1::<f32>().unwrap(),

@@ -135,17 +135,36 @@ pub fn object_in_box(labels: &[u32], width: usize, cells: [usize; 4]) -> Option<
     }
     // Every surface's cells in one pass (a lookup per cell in a map of the box's surfaces cost
     // more than the rest of the choice).
+    // `surfaces` numbers its labels from 0 in order, so they stay below the cell count; any other
+    // labelling is counted through the map.
     let top = inside.keys().next_back().map_or(0, |&l| l as usize);
+    if top >= labels.len() {
+        let mut counted: std::collections::BTreeMap<u32, usize> = Default::default();
+        for l in labels.iter().filter(|l| inside.contains_key(l)) {
+            *counted.entry(*l).or_default() += 1;
+        }
+        return best_iou(&inside, box_cells, |l| counted[&l]);
+    }
     let mut total = vec![0usize; top + 1];
     for &l in labels {
         if let Some(t) = total.get_mut(l as usize) {
             *t += 1;
         }
     }
+    best_iou(&inside, box_cells, |l| total[l as usize])
+}
+
+/// Of the surfaces with cells in the box (`inside`: label -> cells in the box), the one whose cells
+/// match the box's best (`total`: a surface's cells in all).
+fn best_iou(
+    inside: &std::collections::BTreeMap<u32, usize>,
+    box_cells: usize,
+    total: impl Fn(u32) -> usize,
+) -> Option<u32> {
     // Ties to the lower label: deterministic.
     inside
         .iter()
-        .map(|(&l, &n)| (l, n as f64 / (total[l as usize] + box_cells - n) as f64))
+        .map(|(&l, &n)| (l, n as f64 / (total(l) + box_cells - n) as f64))
         .fold(None, |best: Option<(u32, f64)>, c| match best {
             Some(b) if b.1 >= c.1 => Some(b),
             _ => Some(c),
@@ -269,6 +288,17 @@ mod tests {
         let empty = vec![NONE; w * h];
         assert_eq!(object_in_box(&empty, w, [10, 5, 30, 25]), None);
         assert_eq!(object_in_box(&labels, w, [70, 50, 90, 60]), None);
+        // Labels numbered otherwise than `surfaces` numbers them choose the same surface.
+        let sparse: Vec<u32> = labels
+            .iter()
+            .map(|&l| if l == NONE { NONE } else { l * 1_000_003 + 7 })
+            .collect();
+        for b in [[10, 5, 30, 25], [8, 3, 32, 27], [0, 18, 40, 24]] {
+            assert_eq!(
+                object_in_box(&sparse, w, b),
+                object_in_box(&labels, w, b).map(|l| l * 1_000_003 + 7)
+            );
+        }
     }
 
     #[test]
