@@ -146,8 +146,11 @@ struct Tally {
     not_between_pads: usize,
     too_high_or_low: usize,
     collides: usize,
-    /// Objects whose narrowest footprint side is wider than the gripper opens (no grasp can hold them).
+    /// Objects whose narrowest footprint side is wider than the gripper opens (the judge may still
+    /// find one held across a corner).
     wider_than_the_gripper: usize,
+    /// Holds among the objects no wider than the gripper opens: the headline share's numerator.
+    graspable_holds: usize,
 }
 
 /// The appliance's grasp as the judge reads it (the points it held are not the judge's business).
@@ -176,9 +179,13 @@ impl Tally {
         )
     }
 
-    fn count(&mut self, j: &Judged) {
+    /// One judged grasp; `graspable`: the object is no wider than the gripper opens.
+    fn count(&mut self, j: &Judged, graspable: bool) {
         match j {
-            Judged::Holds => self.holds += 1,
+            Judged::Holds => {
+                self.holds += 1;
+                self.graspable_holds += usize::from(graspable);
+            }
             Judged::NotBetweenPads => self.not_between_pads += 1,
             Judged::TooHighOrLow => self.too_high_or_low += 1,
             Judged::Collides => self.collides += 1,
@@ -223,6 +230,9 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
     let full_camera = Camera::new(&full_cfg.camera);
     let mut times = vec![];
     let mut reasons: std::collections::BTreeMap<String, usize> = Default::default();
+    // Every unblocked object no wider than the gripper whose grasp does not hold (own cloud): the
+    // headline figure's misses, each with its box and grasp, for whoever looks next.
+    let mut failures: Vec<serde_json::Value> = vec![];
     for si in 0..scenes {
         let n = rand::Rng::gen_range(&mut rng, cfg.scene.min_objects..=cfg.scene.max_objects);
         let scene = Scene::generate(&mut rng, &cfg.table, n, cfg.scene.stack_rate);
@@ -292,7 +302,7 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
                     continue;
                 };
                 let j = judge(&scene, k, &as_grasp(pose), &g);
-                t.count(&j);
+                t.count(&j, o.size[0].min(o.size[1]) <= g.max_width);
                 if j != Judged::Holds {
                     note(format!("{j:?}"));
                 }
@@ -326,8 +336,20 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
                     times.push(t0.elapsed().as_secs_f64() * 1e3);
                 }
             }
+            let failure = |why: String, grasp: Option<&Grasp>| {
+                serde_json::json!({
+                    "scene": si, "object": k, "category": o.category, "why": why,
+                    "centre": [o.x, o.y, o.z], "size": o.size, "points": clouds[k].len(),
+                    "grasp": grasp.map(|g| serde_json::json!({
+                        "position": g.position, "yaw": g.yaw, "width": g.width, "held": g.held,
+                    })),
+                })
+            };
             match fitted {
                 Err(e) => {
+                    if !is_blocked && o.size[0].min(o.size[1]) <= g.max_width {
+                        failures.push(failure(e.to_string(), None));
+                    }
                     t.no_grasp += 1;
                     let kind = match e {
                         grasp::NoGrasp::NoPoints => "no points above the table",
@@ -344,7 +366,11 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
                 }
                 Ok(gr) => {
                     let j = judge(&scene, k, &gr, &g);
-                    t.count(&j);
+                    t.count(&j, o.size[0].min(o.size[1]) <= g.max_width);
+                    if j != Judged::Holds && !is_blocked && o.size[0].min(o.size[1]) <= g.max_width
+                    {
+                        failures.push(failure(format!("{j:?}"), Some(&gr)));
+                    }
                     if j != Judged::Holds {
                         *reasons
                             .entry(format!(
@@ -396,8 +422,8 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
                 let n = t.objects - t.wider_than_the_gripper;
                 format!(
                     "{} of {n} ({:.1}%)",
-                    t.holds,
-                    100.0 * t.holds as f64 / n.max(1) as f64
+                    t.graspable_holds,
+                    100.0 * t.graspable_holds as f64 / n.max(1) as f64
                 )
             } else {
                 String::new()
@@ -426,19 +452,20 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
     let graspable = unblocked.objects - unblocked.wider_than_the_gripper;
     println!(
         "unblocked and no wider than the gripper opens: {} of {graspable} hold ({:.1}%)",
-        unblocked.holds,
-        100.0 * unblocked.holds as f64 / graspable.max(1) as f64
+        unblocked.graspable_holds,
+        100.0 * unblocked.graspable_holds as f64 / graspable.max(1) as f64
     );
     println!("\nwhat did not hold, by category (\"blocked\": something on them): {reasons:?}");
     if let Some(path) = json {
         let v = serde_json::json!({
             "scenes": scenes, "seed": seed, "unblocked": unblocked, "blocked": blocked,
             "unblocked_hold_share": share(&unblocked),
-            "unblocked_graspable_hold_share": unblocked.holds as f64 / graspable.max(1) as f64,
+            "unblocked_graspable_hold_share": unblocked.graspable_holds as f64 / graspable.max(1) as f64,
             "median_ms_per_grasp": median,
             "median_ms_per_view_through_the_appliance": view_ms,
             "median_ms_per_object_through_the_appliance": view_ms_per_object,
             "not_holding": reasons,
+            "unblocked_failures": failures,
             "through_the_appliance": {
                 "surface": {"unblocked": &through[0].0, "blocked": &through[0].1, "not_holding": &through_reasons[0]},
                 "box_only": {"unblocked": &through[1].0, "blocked": &through[1].1, "not_holding": &through_reasons[1]},
@@ -531,6 +558,42 @@ mod tests {
             size,
             rests_on: vec![],
         }
+    }
+
+    /// The judge holds a box too wide for the gripper where the pads close across one of its
+    /// corners, so the headline share counts holds among the objects no wider than the gripper only.
+    #[test]
+    fn a_wide_box_held_across_a_corner_holds_but_is_not_counted_as_graspable() {
+        let cfg = invigorate::defaults::sim_config(None).unwrap();
+        let z = cfg.table.height;
+        let scene = Scene {
+            table: cfg.table.clone(),
+            objects: vec![object(1, "box", 0.70, 0.0, z, [0.12, 0.12, 0.05])],
+        };
+        let g = Gripper::default();
+        // Along the diagonal 3 cm in from the corner (0.76, 0.06), closing across it (yaw -45 deg):
+        // the chord there is 4-8 cm over the pads' 2 cm, inside a 10 cm opening.
+        let d = 0.03 / std::f64::consts::SQRT_2;
+        let corner = Grasp {
+            position: [0.76 - d, 0.06 - d, z + 0.05 - g.pad_height / 2.0],
+            yaw: -std::f64::consts::FRAC_PI_4,
+            width: 0.1,
+            held: 0,
+            held_share: 0.0,
+        };
+        let j = judge(&scene, 0, &corner, &g);
+        assert_eq!(j, Judged::Holds);
+        // Closed along x over the middle, the same box does not fit.
+        let across = Grasp {
+            position: [0.70, 0.0, corner.position[2]],
+            yaw: 0.0,
+            ..corner.clone()
+        };
+        assert_ne!(judge(&scene, 0, &across, &g), Judged::Holds);
+        let mut t = Tally::default();
+        t.count(&j, false);
+        t.count(&Judged::Holds, true);
+        assert_eq!((t.holds, t.graspable_holds), (2, 1));
     }
 
     /// A cup whose near half a box in front hides from the head camera (the simulator's ray caster
