@@ -1513,7 +1513,34 @@ async fn the_same_episode_twice_on_the_driven_clock_writes_identical_logs() {
             "/invigorate/robot"
         ]
     );
-    assert_eq!(a.len(), b.len(), "message counts differ");
+    // Where the counts differ, the first message that differs says more than the counts.
+    fn per_topic(m: &[record::LoggedMessage]) -> std::collections::BTreeMap<&str, usize> {
+        let mut c = std::collections::BTreeMap::new();
+        for x in m {
+            *c.entry(x.topic.as_str()).or_default() += 1;
+        }
+        c
+    }
+    let first_diff = a.iter().zip(&b).position(|(x, y)| x != y);
+    assert_eq!(
+        a.len(),
+        b.len(),
+        "message counts differ: {:?} against {:?}; first differing message {:?}",
+        per_topic(&a),
+        per_topic(&b),
+        first_diff.map(|k| (
+            &a[k].topic,
+            String::from_utf8_lossy(&a[k].data)
+                .chars()
+                .take(300)
+                .collect::<String>(),
+            &b[k].topic,
+            String::from_utf8_lossy(&b[k].data)
+                .chars()
+                .take(300)
+                .collect::<String>()
+        ))
+    );
     for (x, y) in a.iter().zip(&b) {
         assert!(
             x == y,

@@ -8,10 +8,12 @@ use invigorate_motion::kinematics::ArmConfig;
 use invigorate_transport::{keys, ros1};
 use tokio::sync::watch;
 
-/// Where joints-in publishes: the arm's configuration, and `[head pan, head tilt, torso]`.
+/// Where joints-in publishes: the arm's configuration with its joint state's stamp (ns since the
+/// epoch: act plans only from a state stamped after the last motion), and `[head pan, head tilt,
+/// torso]`.
 #[derive(Clone)]
 pub struct JointOutputs {
-    pub arm: Arc<watch::Sender<Option<ArmConfig>>>,
+    pub arm: Arc<watch::Sender<Option<(u64, ArmConfig)>>>,
     pub head: Arc<watch::Sender<Option<[f64; 3]>>>,
 }
 
@@ -65,7 +67,9 @@ pub async fn joints_in(
             let _ = out.head.send(Some([h[0], h[1], h[2]]));
         }
         if let Some(q) = group(&arm_names) {
-            let _ = out.arm.send(Some(std::array::from_fn(|i| q[i])));
+            let _ = out
+                .arm
+                .send(Some((js.stamp_ns, std::array::from_fn(|i| q[i]))));
         }
     }
 }

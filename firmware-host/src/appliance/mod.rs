@@ -528,7 +528,10 @@ pub async fn run_episode(
         Arc::new(crate::runtime::InputMeter::default()),
     );
     // joints-in: the arm's measured configuration, and the head and torso for camera-in.
-    let (joints_tx, mut joints_rx) = watch::channel::<Option<ArmConfig>>(None);
+    let (joints_tx, mut joints_rx) = watch::channel::<Option<(u64, ArmConfig)>>(None);
+    // When the arm last stopped (the clock's reading after the motion): act plans from a joint
+    // state stamped no earlier.
+    let mut arm_stopped_ns = 0u64;
     let (head_tx, head_rx) = watch::channel::<Option<[f64; 3]>>(None);
     let mut head_measured = head_rx.clone();
     let joint_outputs = joints::JointOutputs {
@@ -1052,7 +1055,10 @@ pub async fn run_episode(
                 Action::AskOpen | Action::GiveUp => None,
             };
             if act::ActInput::moves_the_arm(&decision.action, object.as_ref()) {
-                arm = refresh(&mut joints_rx, arm, &mut |t| log_line(&mut rec, t)).await;
+                arm = refresh(&mut joints_rx, arm, arm_stopped_ns, &mut |t| {
+                    log_line(&mut rec, t)
+                })
+                .await;
             }
             let act_input = act::ActInput {
                 action: decision.action.clone(),
@@ -1156,8 +1162,10 @@ pub async fn run_episode(
                 break 'episode EpisodeEnd::SafeStop(why);
             }
             if !commands.is_empty() {
-                // Only a joint state sent after this motion counts.
+                // Only a joint state stamped after this motion counts: one sent before it and
+                // delivered late (a loaded host, a queued transport) shows where the arm was.
                 joints_rx.borrow_and_update();
+                arm_stopped_ns = clock.now_ns();
             }
             match planned {
                 ActPlan::GiveUp | ActPlan::NoMotion { .. } => unreachable!("ended above"),
@@ -1431,18 +1439,38 @@ fn show_belief(out: &mut impl FnMut(String), d: &Decision) {
     out(format!("  decision: {:?} (value {:.2})", d.action, d.value));
 }
 
-/// The arm's configuration to plan from: the first joint state after the last motion, or (if none
-/// comes within half a second) where the arm was sent. A large difference is reported.
+/// The arm's configuration to plan from: the newest joint state stamped at or after `since_ns`
+/// (when the last motion ended), or (if none comes within half a second) where the arm was sent. A
+/// large difference is reported, and so are states that keep coming stamped before `since_ns` (the
+/// robot's clock and this host's apart).
 async fn refresh(
-    joints: &mut watch::Receiver<Option<ArmConfig>>,
+    joints: &mut watch::Receiver<Option<(u64, ArmConfig)>>,
     commanded: ArmConfig,
+    since_ns: u64,
     log: &mut impl FnMut(String),
 ) -> ArmConfig {
-    let measured = match tokio::time::timeout(Duration::from_millis(500), joints.changed()).await {
-        Ok(Ok(())) => *joints.borrow_and_update(),
-        _ => None,
+    let until = tokio::time::Instant::now() + Duration::from_millis(500);
+    let mut older = None;
+    let measured = loop {
+        match *joints.borrow_and_update() {
+            Some((stamp, q)) if stamp >= since_ns => break Some(q),
+            Some((stamp, _)) => older = Some(stamp),
+            None => {}
+        }
+        match tokio::time::timeout_at(until, joints.changed()).await {
+            Ok(Ok(())) => continue,
+            _ => break None,
+        }
     };
     let Some(q) = measured else {
+        if let Some(stamp) = older {
+            log(format!(
+                "  warning: no joint state stamped after the last motion within 500 ms (the newest \
+                 {:.0} ms before it: the robot's clock behind this host's?); planning from where \
+                 the arm was sent",
+                since_ns.saturating_sub(stamp) as f64 / 1e6
+            ));
+        }
         return commanded;
     };
     // Continuous joints report any multiple of 2 pi: compare angles, not numbers.
@@ -1505,4 +1533,60 @@ async fn execute(
         }
     }
     report
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A state sent before the last motion and delivered after it is not where the arm is: refresh
+    /// waits for one stamped after the motion, and says so when none comes.
+    #[tokio::test]
+    async fn the_arm_is_planned_from_a_joint_state_stamped_after_the_last_motion() {
+        let (commanded, before, after): (ArmConfig, ArmConfig, ArmConfig) =
+            ([0.1; 7], [1.5; 7], [0.12; 7]);
+        let (tx, mut rx) = watch::channel::<Option<(u64, ArmConfig)>>(None);
+        let stopped = 1_000_000_000;
+        // Delivered late: stamped before the motion ended; the fresh one 30 ms later.
+        tx.send(Some((stopped - 5_000_000, before))).unwrap();
+        let fresh = {
+            let tx = tx.clone();
+            tokio::spawn(async move {
+                tokio::time::sleep(Duration::from_millis(30)).await;
+                tx.send(Some((stopped + 10_000_000, after))).unwrap();
+            })
+        };
+        let mut lines = vec![];
+        let q = refresh(&mut rx, commanded, stopped, &mut |t| lines.push(t)).await;
+        fresh.await.unwrap();
+        assert_eq!(q, after);
+        assert!(lines.is_empty(), "{lines:?}");
+        // Only stale states: where the arm was sent, and why.
+        tx.send(Some((stopped - 1_000_000, before))).unwrap();
+        let t0 = std::time::Instant::now();
+        let q = refresh(&mut rx, commanded, stopped + 20_000_000, &mut |t| {
+            lines.push(t)
+        })
+        .await;
+        assert_eq!(q, commanded);
+        assert!(t0.elapsed() >= Duration::from_millis(500));
+        assert_eq!(lines.len(), 1, "{lines:?}");
+        assert!(
+            lines[0].contains("no joint state stamped after the last motion"),
+            "{lines:?}"
+        );
+        assert!(lines[0].contains("21 ms before it"), "{lines:?}");
+        // A fresh state far from where the arm was sent is taken and reported.
+        lines.clear();
+        tx.send(Some((stopped + 30_000_000, before))).unwrap();
+        let q = refresh(&mut rx, commanded, stopped + 20_000_000, &mut |t| {
+            lines.push(t)
+        })
+        .await;
+        assert_eq!(q, before);
+        assert!(
+            lines[0].contains("1.400 rad from where it was sent"),
+            "{lines:?}"
+        );
+    }
 }
