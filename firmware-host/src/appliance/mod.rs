@@ -1440,9 +1440,10 @@ fn show_belief(out: &mut impl FnMut(String), d: &Decision) {
 }
 
 /// The arm's configuration to plan from: the newest joint state stamped at or after `since_ns`
-/// (when the last motion ended), or (if none comes within half a second) where the arm was sent. A
-/// large difference is reported, and so are states that keep coming stamped before `since_ns` (the
-/// robot's clock and this host's apart).
+/// (when the last motion ended; an unstamped one, stamp 0, counts when it comes after the motion),
+/// or (if none comes within half a second) where the arm was sent. A large difference is reported,
+/// and so are states that keep coming stamped before `since_ns` (the robot's clock and this host's
+/// apart).
 async fn refresh(
     joints: &mut watch::Receiver<Option<(u64, ArmConfig)>>,
     commanded: ArmConfig,
@@ -1451,14 +1452,18 @@ async fn refresh(
 ) -> ArmConfig {
     let until = tokio::time::Instant::now() + Duration::from_millis(500);
     let mut older = None;
+    // Whether the value looked at was received since the motion (the caller marked it seen then).
+    let mut fresh = joints.has_changed().unwrap_or(false);
     let measured = loop {
         match *joints.borrow_and_update() {
             Some((stamp, q)) if stamp >= since_ns => break Some(q),
-            Some((stamp, _)) => older = Some(stamp),
-            None => {}
+            // Unstamped: the first one received after the motion, as before stamps were read.
+            Some((0, q)) if fresh => break Some(q),
+            Some((stamp, _)) if stamp > 0 => older = Some(stamp),
+            _ => {}
         }
         match tokio::time::timeout_at(until, joints.changed()).await {
-            Ok(Ok(())) => continue,
+            Ok(Ok(())) => fresh = true,
             _ => break None,
         }
     };
@@ -1588,5 +1593,24 @@ mod tests {
             lines[0].contains("1.400 rad from where it was sent"),
             "{lines:?}"
         );
+        // A driver that stamps nothing: the first state received after the motion, as before.
+        lines.clear();
+        rx.borrow_and_update();
+        tx.send(Some((0, after))).unwrap();
+        let q = refresh(&mut rx, commanded, stopped + 40_000_000, &mut |t| {
+            lines.push(t)
+        })
+        .await;
+        assert_eq!(q, after);
+        assert!(lines.is_empty(), "{lines:?}");
+        // ... but not one it had already seen before the motion ended.
+        let t0 = std::time::Instant::now();
+        let q = refresh(&mut rx, commanded, stopped + 50_000_000, &mut |t| {
+            lines.push(t)
+        })
+        .await;
+        assert_eq!(q, commanded);
+        assert!(t0.elapsed() >= Duration::from_millis(500));
+        assert!(lines.is_empty(), "{lines:?}");
     }
 }

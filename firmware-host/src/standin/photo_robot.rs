@@ -246,7 +246,7 @@ impl PhotoRobot {
                     name.extend([self.kin.cfg.torso.name.clone(), "head_pan_joint".into(), "head_tilt_joint".into()]);
                     let mut position = arm_q.to_vec();
                     position.extend([torso, head_q[0], head_q[1]]);
-                    let js = ros1::JointState { stamp_ns: 0, velocity: vec![0.0; name.len()], name, position };
+                    let js = ros1::JointState { stamp_ns: ros_time.now_ns(), velocity: vec![0.0; name.len()], name, position };
                     put(keys::ros_key(ros1::JOINT_STATE, ns, keys::JOINT_STATES), ros1::encode_joint_state(&js)).await?;
                 }
                 Ok(s) = arm.recv_async() => {
