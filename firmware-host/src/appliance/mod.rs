@@ -1552,6 +1552,15 @@ mod tests {
             ([0.1; 7], [1.5; 7], [0.12; 7]);
         let (tx, mut rx) = watch::channel::<Option<(u64, ArmConfig)>>(None);
         let stopped = 1_000_000_000;
+        // The configuration refresh plans from, what it logged, and how long it took.
+        async fn planned(
+            rx: &mut watch::Receiver<Option<(u64, ArmConfig)>>,
+            since_ns: u64,
+        ) -> (ArmConfig, Vec<String>, Duration) {
+            let (mut lines, t0) = (vec![], std::time::Instant::now());
+            let q = refresh(rx, [0.1; 7], since_ns, &mut |t| lines.push(t)).await;
+            (q, lines, t0.elapsed())
+        }
         // Delivered late: stamped before the motion ended; the fresh one 30 ms later.
         tx.send(Some((stopped - 5_000_000, before))).unwrap();
         let fresh = {
@@ -1561,20 +1570,15 @@ mod tests {
                 tx.send(Some((stopped + 10_000_000, after))).unwrap();
             })
         };
-        let mut lines = vec![];
-        let q = refresh(&mut rx, commanded, stopped, &mut |t| lines.push(t)).await;
+        let (q, lines, _) = planned(&mut rx, stopped).await;
         fresh.await.unwrap();
         assert_eq!(q, after);
         assert!(lines.is_empty(), "{lines:?}");
         // Only stale states: where the arm was sent, and why.
         tx.send(Some((stopped - 1_000_000, before))).unwrap();
-        let t0 = std::time::Instant::now();
-        let q = refresh(&mut rx, commanded, stopped + 20_000_000, &mut |t| {
-            lines.push(t)
-        })
-        .await;
+        let (q, lines, took) = planned(&mut rx, stopped + 20_000_000).await;
         assert_eq!(q, commanded);
-        assert!(t0.elapsed() >= Duration::from_millis(500));
+        assert!(took >= Duration::from_millis(500));
         assert_eq!(lines.len(), 1, "{lines:?}");
         assert!(
             lines[0].contains("no joint state stamped after the last motion"),
@@ -1582,35 +1586,23 @@ mod tests {
         );
         assert!(lines[0].contains("21 ms before it"), "{lines:?}");
         // A fresh state far from where the arm was sent is taken and reported.
-        lines.clear();
         tx.send(Some((stopped + 30_000_000, before))).unwrap();
-        let q = refresh(&mut rx, commanded, stopped + 20_000_000, &mut |t| {
-            lines.push(t)
-        })
-        .await;
+        let (q, lines, _) = planned(&mut rx, stopped + 20_000_000).await;
         assert_eq!(q, before);
         assert!(
             lines[0].contains("1.400 rad from where it was sent"),
             "{lines:?}"
         );
-        // A driver that stamps nothing: the first state received after the motion, as before.
-        lines.clear();
+        // A driver that stamps nothing: the first state received after the motion, as before...
         rx.borrow_and_update();
         tx.send(Some((0, after))).unwrap();
-        let q = refresh(&mut rx, commanded, stopped + 40_000_000, &mut |t| {
-            lines.push(t)
-        })
-        .await;
+        let (q, lines, _) = planned(&mut rx, stopped + 40_000_000).await;
         assert_eq!(q, after);
         assert!(lines.is_empty(), "{lines:?}");
         // ... but not one it had already seen before the motion ended.
-        let t0 = std::time::Instant::now();
-        let q = refresh(&mut rx, commanded, stopped + 50_000_000, &mut |t| {
-            lines.push(t)
-        })
-        .await;
+        let (q, lines, took) = planned(&mut rx, stopped + 50_000_000).await;
         assert_eq!(q, commanded);
-        assert!(t0.elapsed() >= Duration::from_millis(500));
+        assert!(took >= Duration::from_millis(500));
         assert!(lines.is_empty(), "{lines:?}");
     }
 }
