@@ -1521,25 +1521,25 @@ async fn the_same_episode_twice_on_the_driven_clock_writes_identical_logs() {
         }
         c
     }
-    let first_diff = a.iter().zip(&b).position(|(x, y)| x != y);
+    // The first index where they differ, or where the shorter log ends.
+    let k = a
+        .iter()
+        .zip(&b)
+        .position(|(x, y)| x != y)
+        .unwrap_or(a.len().min(b.len()));
+    let text = |m: Option<&record::LoggedMessage>| {
+        m.map(|m| {
+            let data: String = String::from_utf8_lossy(&m.data).chars().take(300).collect();
+            (m.topic.clone(), data)
+        })
+    };
     assert_eq!(
         a.len(),
         b.len(),
         "message counts differ: {:?} against {:?}; first differing message {:?}",
         per_topic(&a),
         per_topic(&b),
-        first_diff.map(|k| (
-            &a[k].topic,
-            String::from_utf8_lossy(&a[k].data)
-                .chars()
-                .take(300)
-                .collect::<String>(),
-            &b[k].topic,
-            String::from_utf8_lossy(&b[k].data)
-                .chars()
-                .take(300)
-                .collect::<String>()
-        ))
+        (text(a.get(k)), text(b.get(k)))
     );
     for (x, y) in a.iter().zip(&b) {
         assert!(

@@ -1055,7 +1055,10 @@ pub async fn run_episode(
                 Action::AskOpen | Action::GiveUp => None,
             };
             if act::ActInput::moves_the_arm(&decision.action, object.as_ref()) {
-                arm = refresh(&mut joints_rx, arm, arm_stopped_ns, &mut |t| {
+                // A driven clock's run is compared byte for byte: a loaded host's stall must not
+                // end its wait (the simulated robot sends a state every 10 ms).
+                let wait = Duration::from_millis(if clock.is_driven() { 5000 } else { 500 });
+                arm = refresh(&mut joints_rx, arm, arm_stopped_ns, wait, &mut |t| {
                     log_line(&mut rec, t)
                 })
                 .await;
@@ -1441,38 +1444,54 @@ fn show_belief(out: &mut impl FnMut(String), d: &Decision) {
 
 /// The arm's configuration to plan from: the newest joint state stamped at or after `since_ns`
 /// (when the last motion ended; an unstamped one, stamp 0, counts when it comes after the motion),
-/// or (if none comes within half a second) where the arm was sent. A large difference is reported,
-/// and so are states that keep coming stamped before `since_ns` (the robot's clock and this host's
-/// apart).
+/// or (if none comes within `wait`) where the arm was sent. A large difference is reported, and so
+/// are states that keep coming during the wait stamped before `since_ns` (the robot's clock behind
+/// this host's: see README, "Time").
 async fn refresh(
     joints: &mut watch::Receiver<Option<(u64, ArmConfig)>>,
     commanded: ArmConfig,
     since_ns: u64,
+    wait: Duration,
     log: &mut impl FnMut(String),
 ) -> ArmConfig {
-    let until = tokio::time::Instant::now() + Duration::from_millis(500);
-    let mut older = None;
+    let until = tokio::time::Instant::now() + wait;
+    // The newest stamp of a state that came during the wait and was older than the motion.
+    let mut late = None;
     // Whether the value looked at was received since the motion (the caller marked it seen then).
-    let mut fresh = joints.has_changed().unwrap_or(false);
+    let mut waited = false;
     let measured = loop {
-        match *joints.borrow_and_update() {
-            Some((stamp, q)) if stamp >= since_ns => break Some(q),
-            // Unstamped: the first one received after the motion, as before stamps were read.
-            Some((0, q)) if fresh => break Some(q),
-            Some((stamp, _)) if stamp > 0 => older = Some(stamp),
-            _ => {}
+        // In a block: the watch's borrow must end before the wait (it is not Send).
+        let taken = {
+            let seen = joints.borrow_and_update();
+            let fresh = waited || seen.has_changed();
+            match *seen {
+                Some((stamp, q)) if stamp >= since_ns => Some(q),
+                // Unstamped: the first one received after the motion, as before stamps were read.
+                Some((0, q)) if fresh => Some(q),
+                Some((stamp, _)) if stamp > 0 && waited => {
+                    late = Some(stamp);
+                    None
+                }
+                _ => None,
+            }
+        };
+        if taken.is_some() {
+            break taken;
         }
         match tokio::time::timeout_at(until, joints.changed()).await {
-            Ok(Ok(())) => fresh = true,
+            Ok(Ok(())) => waited = true,
             _ => break None,
         }
     };
     let Some(q) = measured else {
-        if let Some(stamp) = older {
+        // None at all is a graph without joints-in, or a robot that sends none: planned from where
+        // the arm was sent, as always.
+        if let Some(stamp) = late {
             log(format!(
-                "  warning: no joint state stamped after the last motion within 500 ms (the newest \
-                 {:.0} ms before it: the robot's clock behind this host's?); planning from where \
-                 the arm was sent",
+                "  warning: no joint state stamped after the last motion within {} ms (states \
+                 kept coming, the newest {:.0} ms before it: the robot's clock behind this \
+                 host's?); planning from where the arm was sent",
+                wait.as_millis(),
                 since_ns.saturating_sub(stamp) as f64 / 1e6
             ));
         }
@@ -1548,8 +1567,8 @@ mod tests {
     /// waits for one stamped after the motion, and says so when none comes.
     #[tokio::test]
     async fn the_arm_is_planned_from_a_joint_state_stamped_after_the_last_motion() {
-        let (commanded, before, after): (ArmConfig, ArmConfig, ArmConfig) =
-            ([0.1; 7], [1.5; 7], [0.12; 7]);
+        const COMMANDED: ArmConfig = [0.1; 7];
+        let (before, after): (ArmConfig, ArmConfig) = ([1.5; 7], [0.12; 7]);
         let (tx, mut rx) = watch::channel::<Option<(u64, ArmConfig)>>(None);
         let stopped = 1_000_000_000;
         // The configuration refresh plans from, what it logged, and how long it took.
@@ -1558,36 +1577,48 @@ mod tests {
             since_ns: u64,
         ) -> (ArmConfig, Vec<String>, Duration) {
             let (mut lines, t0) = (vec![], std::time::Instant::now());
-            let q = refresh(rx, [0.1; 7], since_ns, &mut |t| lines.push(t)).await;
+            let wait = Duration::from_millis(500);
+            let q = refresh(rx, COMMANDED, since_ns, wait, &mut |t| lines.push(t)).await;
             (q, lines, t0.elapsed())
         }
         // Delivered late: stamped before the motion ended; the fresh one 30 ms later.
         tx.send(Some((stopped - 5_000_000, before))).unwrap();
-        let fresh = {
-            let tx = tx.clone();
-            tokio::spawn(async move {
-                tokio::time::sleep(Duration::from_millis(30)).await;
-                tx.send(Some((stopped + 10_000_000, after))).unwrap();
-            })
-        };
+        let sender = tx.clone();
+        let fresh = tokio::spawn(async move {
+            tokio::time::sleep(Duration::from_millis(30)).await;
+            sender.send(Some((stopped + 10_000_000, after))).unwrap();
+        });
         let (q, lines, _) = planned(&mut rx, stopped).await;
         fresh.await.unwrap();
         assert_eq!(q, after);
         assert!(lines.is_empty(), "{lines:?}");
-        // Only stale states: where the arm was sent, and why.
-        tx.send(Some((stopped - 1_000_000, before))).unwrap();
-        let (q, lines, took) = planned(&mut rx, stopped + 20_000_000).await;
-        assert_eq!(q, commanded);
+        // Stamped the very moment the motion ended (a driven clock's states are): taken.
+        tx.send(Some((stopped + 20_000_000, after))).unwrap();
+        let (q, lines, _) = planned(&mut rx, stopped + 20_000_000).await;
+        assert_eq!((q, lines.len()), (after, 0));
+        // Stale states that keep coming: where the arm was sent, and why.
+        let sender = tx.clone();
+        let stale = tokio::spawn(async move {
+            for k in 0..5 {
+                tokio::time::sleep(Duration::from_millis(20)).await;
+                sender
+                    .send(Some((stopped - 9_000_000 + k, before)))
+                    .unwrap();
+            }
+        });
+        let (q, lines, took) = planned(&mut rx, stopped + 30_000_000).await;
+        stale.await.unwrap();
+        assert_eq!(q, COMMANDED);
         assert!(took >= Duration::from_millis(500));
         assert_eq!(lines.len(), 1, "{lines:?}");
         assert!(
-            lines[0].contains("no joint state stamped after the last motion"),
+            lines[0].contains("no joint state stamped after the last motion within 500 ms"),
             "{lines:?}"
         );
-        assert!(lines[0].contains("21 ms before it"), "{lines:?}");
+        assert!(lines[0].contains("39 ms before it"), "{lines:?}");
         // A fresh state far from where the arm was sent is taken and reported.
-        tx.send(Some((stopped + 30_000_000, before))).unwrap();
-        let (q, lines, _) = planned(&mut rx, stopped + 20_000_000).await;
+        tx.send(Some((stopped + 40_000_000, before))).unwrap();
+        let (q, lines, _) = planned(&mut rx, stopped + 30_000_000).await;
         assert_eq!(q, before);
         assert!(
             lines[0].contains("1.400 rad from where it was sent"),
@@ -1596,12 +1627,12 @@ mod tests {
         // A driver that stamps nothing: the first state received after the motion, as before...
         rx.borrow_and_update();
         tx.send(Some((0, after))).unwrap();
-        let (q, lines, _) = planned(&mut rx, stopped + 40_000_000).await;
+        let (q, lines, _) = planned(&mut rx, stopped + 50_000_000).await;
         assert_eq!(q, after);
         assert!(lines.is_empty(), "{lines:?}");
-        // ... but not one it had already seen before the motion ended.
-        let (q, lines, took) = planned(&mut rx, stopped + 50_000_000).await;
-        assert_eq!(q, commanded);
+        // ... but not one it had already seen before the motion ended, and nothing else said.
+        let (q, lines, took) = planned(&mut rx, stopped + 60_000_000).await;
+        assert_eq!(q, COMMANDED);
         assert!(took >= Duration::from_millis(500));
         assert!(lines.is_empty(), "{lines:?}");
     }
