@@ -386,10 +386,11 @@ pub fn fit_grasps_with(
         .enumerate()
         .filter_map(|(i, p)| p.map(|p| (i, p)))
         .collect();
+    let sizes = segment::sizes(&labels);
     let (mut object, mut others) = (Vec::new(), Vec::with_capacity(above.len()));
-    let mut out = Vec::with_capacity(boxes.len());
-    for &b in boxes {
-        let fitted = {
+    boxes
+        .iter()
+        .map(|&b| {
             let px = to_cloud_px(b, image, c);
             // The grid cells whose pixel (2x, 2y) lies in the box.
             let span = |lo: f64, hi: f64, n: usize| {
@@ -405,7 +406,9 @@ pub fn fit_grasps_with(
             let (y0, y1) = span(px[1], px[3], gh);
             let inside = |i: usize| (x0..x1).contains(&(i % gw)) && (y0..y1).contains(&(i / gw));
             let surface = match segmentation {
-                Segmentation::Surface => segment::object_in_box(&labels, gw, [x0, y0, x1, y1]),
+                Segmentation::Surface => {
+                    segment::object_in_box(&labels, &sizes, gw, [x0, y0, x1, y1])
+                }
                 Segmentation::BoxOnly => None,
             };
             let is_object = |i: usize| match segmentation {
@@ -429,8 +432,7 @@ pub fn fit_grasps_with(
                 }
             }
             if object.len() < 3 {
-                out.push(Fitted::default());
-                continue;
+                return Fitted::default();
             }
             let n = object.len() as f64;
             let centroid = [0, 1, 2].map(|k| object.iter().map(|p| p[k]).sum::<f64>() / n);
@@ -453,10 +455,8 @@ pub fn fit_grasps_with(
                     no_grasp: Some(e),
                 },
             }
-        };
-        out.push(fitted);
-    }
-    out
+        })
+        .collect()
 }
 
 /// The frame in 3-D: its cloud (every k-th valid point, at most `viz3d::MAX_POINTS`) coloured from the

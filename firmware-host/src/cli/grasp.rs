@@ -153,6 +153,12 @@ struct Tally {
     graspable_holds: usize,
 }
 
+/// Whether the object's narrowest footprint side is within the gripper's opening (the headline
+/// share's objects).
+fn fits(o: &SceneObject, g: &Gripper) -> bool {
+    o.size[0].min(o.size[1]) <= g.max_width
+}
+
 /// The appliance's grasp as the judge reads it (the points it held are not the judge's business).
 fn as_grasp(p: &invigorate_msg::GraspPose) -> Grasp {
     Grasp {
@@ -287,7 +293,8 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
                     &mut tallies.1
                 };
                 t.objects += 1;
-                if o.size[0].min(o.size[1]) > g.max_width {
+                let graspable = fits(o, &g);
+                if !graspable {
                     t.wider_than_the_gripper += 1;
                 }
                 let fit = seen.iter().position(|&s| s == k).map(|i| &fitted[i]);
@@ -302,7 +309,7 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
                     continue;
                 };
                 let j = judge(&scene, k, &as_grasp(pose), &g);
-                t.count(&j, o.size[0].min(o.size[1]) <= g.max_width);
+                t.count(&j, graspable);
                 if j != Judged::Holds {
                     note(format!("{j:?}"));
                 }
@@ -323,7 +330,8 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
                 &mut unblocked
             };
             t.objects += 1;
-            if o.size[0].min(o.size[1]) > g.max_width {
+            let graspable = fits(o, &g);
+            if !graspable {
                 t.wider_than_the_gripper += 1;
             }
             let fitted = grasp::plan_grasp(&clouds[k], &others, &table, &g, eye);
@@ -347,7 +355,7 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
             };
             match fitted {
                 Err(e) => {
-                    if !is_blocked && o.size[0].min(o.size[1]) <= g.max_width {
+                    if !is_blocked && graspable {
                         failures.push(failure(e.to_string(), None));
                     }
                     t.no_grasp += 1;
@@ -366,9 +374,8 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
                 }
                 Ok(gr) => {
                     let j = judge(&scene, k, &gr, &g);
-                    t.count(&j, o.size[0].min(o.size[1]) <= g.max_width);
-                    if j != Judged::Holds && !is_blocked && o.size[0].min(o.size[1]) <= g.max_width
-                    {
+                    t.count(&j, graspable);
+                    if j != Judged::Holds && !is_blocked && graspable {
                         failures.push(failure(format!("{j:?}"), Some(&gr)));
                     }
                     if j != Judged::Holds {

@@ -99,6 +99,9 @@ impl GNet {
         words: &WordVectors,
         cfg: &TrainConfig,
     ) -> Result<GNet, GnetError> {
+        if cfg.members == 0 {
+            return Err(GnetError::Invalid("G-Net needs at least one member".into()));
+        }
         let objectness = Objectness::train(scenes, cfg.seed)?;
         let pairs = PairModel::train(scenes, cfg.seed)?;
         let category = Category::train(scenes, cfg.seed)?;
@@ -189,9 +192,6 @@ impl GNet {
         }
         let positive = Tensor::from_vec(positive, (batch.b, batch.k), &Device::Cpu)?;
         let mut members = vec![];
-        if cfg.members == 0 {
-            return Err(GnetError::Invalid("G-Net needs at least one member".into()));
-        }
         for m in 0..cfg.members {
             let mut rng = nn::rng(cfg.seed.wrapping_add(m as u64));
             let mut params = Params::default();
@@ -271,7 +271,7 @@ impl GNet {
             return Err(GnetError::Invalid("G-Net without a member".into()));
         }
         let (mut logits, mut score) = (vec![0f32; batch.b * k], vec![0f32; batch.b * k]);
-        let share = 1.0 / self.weights.len().max(1) as f32;
+        let share = 1.0 / self.weights.len() as f32;
         for w in &self.weights {
             let (l, s) = model::forward(w, &batch, &table)?;
             for (sum, v) in logits.iter_mut().zip(nn::flat(&l)?) {
@@ -373,20 +373,25 @@ impl GNet {
             )
         };
         let json = |k: &str| meta.get(k).cloned().unwrap_or_default();
+        let config: TrainConfig = serde_json::from_str(&json("config"))
+            .map_err(|e| GnetError::Invalid(format!("metadata 'config': {e}")))?;
+        if config.members == 0 {
+            return Err(GnetError::Invalid(
+                "G-Net weights: their config holds no member".into(),
+            ));
+        }
         let net = GNet {
-            config: serde_json::from_str(&json("config"))
-                .map_err(|e| GnetError::Invalid(format!("metadata 'config': {e}")))?,
+            // As many members as the config says: a missing tensor names itself.
+            weights: (0..config.members)
+                .map(|m| Weights::from_tensors(&t, &member_prefix(m)))
+                .collect::<Result<_, _>>()?,
+            config,
             counts: serde_json::from_str(&json("counts"))
                 .map_err(|e| GnetError::Invalid(format!("metadata 'counts': {e}")))?,
             standardise: Standardise {
                 mean: get("gnet.std_mean")?,
                 scale: get("gnet.std_scale")?,
             },
-            weights: (0..)
-                .map(member_prefix)
-                .take_while(|p| t.contains_key(&format!("{p}wv")))
-                .map(|p| Weights::from_tensors(&t, &p))
-                .collect::<Result<_, _>>()?,
             objectness: Objectness {
                 standardise: Standardise {
                     mean: get("objectness.std_mean")?,
@@ -414,29 +419,6 @@ impl GNet {
             },
         };
         net.category.check()?;
-        if net.weights.is_empty() {
-            return Err(GnetError::Invalid("G-Net weights lack 'gnet.wv'".into()));
-        }
-        // A member left over past a gap, or a count other than the config's, is a damaged file.
-        let stray = t.keys().find(|k| {
-            k.strip_prefix("gnet.m")
-                .and_then(|r| r.split('.').next())
-                .and_then(|m| m.parse::<usize>().ok())
-                .is_some_and(|m| m >= net.weights.len())
-        });
-        if let Some(k) = stray {
-            return Err(GnetError::Invalid(format!(
-                "G-Net weights hold '{k}' beyond their {} consecutive members",
-                net.weights.len()
-            )));
-        }
-        if net.weights.len() != net.config.members {
-            return Err(GnetError::Invalid(format!(
-                "G-Net weights hold {} members, their config says {}",
-                net.weights.len(),
-                net.config.members
-            )));
-        }
         Ok(net)
     }
 }

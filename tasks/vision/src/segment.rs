@@ -107,11 +107,29 @@ pub fn surfaces(g: &Grid, eye: Option<[f64; 3]>) -> Vec<u32> {
     labels
 }
 
+/// Each surface's cells (indexed by label; labels as `surfaces` numbers them, below the cell
+/// count): once per view, for every box's choice.
+pub fn sizes(labels: &[u32]) -> Vec<usize> {
+    let mut n = vec![0usize; labels.len()];
+    for &l in labels {
+        if let Some(c) = n.get_mut(l as usize) {
+            *c += 1;
+        }
+    }
+    n
+}
+
 /// The surface that is the box's object: of the surfaces with cells in the box (`cells`: x0, y0,
 /// x1, y1 in grid cells, end exclusive), the one whose cells best match the box's (most cells
 /// inside for the fewest outside and the fewest of the box's left to others: the IoU of the two
-/// cell sets). None where no surface has a cell in the box.
-pub fn object_in_box(labels: &[u32], width: usize, cells: [usize; 4]) -> Option<u32> {
+/// cell sets; `sizes`: each surface's cells, from `sizes`). None where no surface has a cell in the
+/// box.
+pub fn object_in_box(
+    labels: &[u32],
+    sizes: &[usize],
+    width: usize,
+    cells: [usize; 4],
+) -> Option<u32> {
     let height = labels.len() / width.max(1);
     let [x0, y0, x1, y1] = [
         cells[0].min(width),
@@ -133,38 +151,10 @@ pub fn object_in_box(labels: &[u32], width: usize, cells: [usize; 4]) -> Option<
     if inside.is_empty() {
         return None;
     }
-    // Every surface's cells in one pass (a lookup per cell in a map of the box's surfaces cost
-    // more than the rest of the choice).
-    // `surfaces` numbers its labels from 0 in order, so they stay below the cell count; any other
-    // labelling is counted through the map.
-    let top = inside.keys().next_back().map_or(0, |&l| l as usize);
-    if top >= labels.len() {
-        let mut counted: std::collections::BTreeMap<u32, usize> = Default::default();
-        for l in labels.iter().filter(|l| inside.contains_key(l)) {
-            *counted.entry(*l).or_default() += 1;
-        }
-        return best_iou(&inside, box_cells, |l| counted[&l]);
-    }
-    let mut total = vec![0usize; top + 1];
-    for &l in labels {
-        if let Some(t) = total.get_mut(l as usize) {
-            *t += 1;
-        }
-    }
-    best_iou(&inside, box_cells, |l| total[l as usize])
-}
-
-/// Of the surfaces with cells in the box (`inside`: label -> cells in the box), the one whose cells
-/// match the box's best (`total`: a surface's cells in all).
-fn best_iou(
-    inside: &std::collections::BTreeMap<u32, usize>,
-    box_cells: usize,
-    total: impl Fn(u32) -> usize,
-) -> Option<u32> {
     // Ties to the lower label: deterministic.
     inside
         .iter()
-        .map(|(&l, &n)| (l, n as f64 / (total(l) + box_cells - n) as f64))
+        .map(|(&l, &n)| (l, n as f64 / (sizes[l as usize] + box_cells - n) as f64))
         .fold(None, |best: Option<(u32, f64)>, c| match best {
             Some(b) if b.1 >= c.1 => Some(b),
             _ => Some(c),
@@ -280,23 +270,36 @@ mod tests {
             3
         );
         // The object's box (its whole outline, as an amodal detector draws it), and a looser one.
-        assert_eq!(object_in_box(&labels, w, [10, 5, 30, 25]), Some(object));
-        assert_eq!(object_in_box(&labels, w, [8, 3, 32, 27]), Some(object));
+        let n = sizes(&labels);
+        assert_eq!(object_in_box(&labels, &n, w, [10, 5, 30, 25]), Some(object));
+        assert_eq!(object_in_box(&labels, &n, w, [8, 3, 32, 27]), Some(object));
         // The occluder's own box finds the occluder.
-        assert_eq!(object_in_box(&labels, w, [0, 18, 40, 24]), Some(occluder));
+        assert_eq!(
+            object_in_box(&labels, &n, w, [0, 18, 40, 24]),
+            Some(occluder)
+        );
         // A box over nothing, and a box off the grid.
         let empty = vec![NONE; w * h];
-        assert_eq!(object_in_box(&empty, w, [10, 5, 30, 25]), None);
-        assert_eq!(object_in_box(&labels, w, [70, 50, 90, 60]), None);
-        // Labels numbered otherwise than `surfaces` numbers them choose the same surface.
-        let sparse: Vec<u32> = labels
+        assert_eq!(
+            object_in_box(&empty, &sizes(&empty), w, [10, 5, 30, 25]),
+            None
+        );
+        assert_eq!(object_in_box(&labels, &n, w, [70, 50, 90, 60]), None);
+        // Numbered the other way round, the same surfaces are chosen.
+        let top = labels
             .iter()
-            .map(|&l| if l == NONE { NONE } else { l * 1_000_003 + 7 })
+            .filter(|&&l| l != NONE)
+            .max()
+            .copied()
+            .unwrap();
+        let turned: Vec<u32> = labels
+            .iter()
+            .map(|&l| if l == NONE { NONE } else { top - l })
             .collect();
         for b in [[10, 5, 30, 25], [8, 3, 32, 27], [0, 18, 40, 24]] {
             assert_eq!(
-                object_in_box(&sparse, w, b),
-                object_in_box(&labels, w, b).map(|l| l * 1_000_003 + 7)
+                object_in_box(&turned, &sizes(&turned), w, b),
+                object_in_box(&labels, &n, w, b).map(|l| top - l)
             );
         }
     }
@@ -392,7 +395,7 @@ mod tests {
             in_box(wall),
             in_box(bar)
         );
-        assert_eq!(object_in_box(&labels, w, cells), Some(bar));
+        assert_eq!(object_in_box(&labels, &sizes(&labels), w, cells), Some(bar));
     }
 
     #[test]
