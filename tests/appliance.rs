@@ -677,6 +677,7 @@ async fn photo_table(
     file: &str,
     port: u16,
     open_reply: Option<&str>,
+    removable: Vec<invigorate::standin::photo_robot::Removable>,
 ) -> (
     invigorate::appliance::ApplianceConfig,
     zenoh::Session,
@@ -694,6 +695,7 @@ async fn photo_table(
     let ns = config.zenoh.bridge_namespace.clone();
     let mut stand_in = invigorate::standin::photo_robot::PhotoRobot::new(photo, Some(vec![]));
     stand_in.open_reply = open_reply.map(String::from);
+    stand_in.removable = removable;
     let (robot, stop, task) = stand_in.spawn(port, ns).await.unwrap();
     (config, appliance, robot, stop, task)
 }
@@ -742,7 +744,7 @@ fn grounding() -> std::sync::Arc<invigorate_gnet::Grounding> {
 )]
 async fn with_gnet_an_unknown_word_is_left_out_and_the_named_object_handed_over() {
     let (config, appliance, robot, stop, task) =
-        photo_table("4.jpeg", 17555, Some("the yellow cup")).await;
+        photo_table("4.jpeg", 17555, Some("the yellow cup"), vec![]).await;
     let mut feed = invigorate::monitor_feed::MonitorFeed::open(appliance.clone())
         .await
         .unwrap();
@@ -817,7 +819,7 @@ async fn with_gnet_an_unknown_word_is_left_out_and_the_named_object_handed_over(
     ignore = "the real-scene group: no ../shared/data/real-scenes beside the repository, INVIGORATE_SHARED unset"
 )]
 async fn a_real_photo_episode_hands_over_the_named_object() {
-    let (config, appliance, robot, stop, task) = photo_table("1.jpeg", 17514, None).await;
+    let (config, appliance, robot, stop, task) = photo_table("1.jpeg", 17514, None, vec![]).await;
     let report = CameraRun::new(config, detector(), "pass me the apple", log("photo"))
         .run(appliance.clone())
         .await
@@ -1809,7 +1811,7 @@ async fn it_isnt_here_ends_the_episode_with_the_robot_saying_so_and_nothing_gras
 )]
 async fn a_vague_request_gets_the_open_question_and_the_description_finds_the_object() {
     let knife = [921.0, 418.0, 1127.0, 499.0];
-    let (config, appliance, robot, stop, task) = photo_table("6.jpeg", 17558, None).await;
+    let (config, appliance, robot, stop, task) = photo_table("6.jpeg", 17558, None, vec![]).await;
     let ns = config.zenoh.bridge_namespace.clone();
     let monitor = robot
         .declare_subscriber(format!("{}/**", keys::MONITOR_PREFIX))
@@ -1917,6 +1919,101 @@ async fn a_vague_request_gets_the_open_question_and_the_description_finds_the_ob
             .any(|e| e.starts_with("  description: \"the pink knife\"")),
         "{events:?}"
     );
+    let _ = robot.close().await;
+    let _ = appliance.close().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[cfg_attr(
+    not(real_scenes),
+    ignore = "the real-scene group: no ../shared/data/real-scenes beside the repository, INVIGORATE_SHARED unset"
+)]
+async fn the_object_the_request_says_lies_on_the_target_is_cleared_first() {
+    // nus_single/5: a knife lies across the blue box (obr.json); the photo robot's flat cloud
+    // shows nothing on anything, so only the words say the knife must go first.
+    let (knife, blue_box) = ([640.0, 401.0, 991.0, 571.0], [518.0, 365.0, 744.0, 645.0]);
+    let removable = vec![invigorate::standin::photo_robot::Removable {
+        bbox: knife,
+        keep: vec![blue_box],
+    }];
+    let (config, appliance, robot, stop, task) =
+        photo_table("5.jpeg", 17572, None, removable).await;
+    let mut run = CameraRun::new(
+        config,
+        detector(),
+        "the box under the knife",
+        log("stated-relation"),
+    );
+    run.grounding = Some(grounding());
+    run.policy = invigorate_planner::Policy::NoInteraction;
+    let report = tokio::time::timeout(Duration::from_secs(120), run.run(appliance.clone()))
+        .await
+        .expect("the episode ends")
+        .unwrap();
+    let _ = stop.send(true);
+    task.await.unwrap().unwrap();
+    let invigorate::appliance::planning::PlanInput::Percept { observation } =
+        &report.steps[0].input
+    else {
+        panic!("the first step is a percept")
+    };
+    let covering = |labelled: [f64; 4]| {
+        observation
+            .objects
+            .iter()
+            .filter(|o| invigorate_vision::pool::iou(&o.bbox, &labelled) >= 0.5)
+            .map(|o| o.id)
+            .collect::<Vec<_>>()
+    };
+    // The context phrase "the knife" lands on a box over the labelled knife.
+    let stated = observation
+        .percept
+        .stated
+        .as_ref()
+        .expect("a stated relation");
+    assert_eq!(stated.stacking, invigorate_msg::Stacking::ContextOnTarget);
+    let on_knife: f64 = stated
+        .context
+        .iter()
+        .filter(|c| covering(knife).contains(&c.object))
+        .map(|c| c.p)
+        .sum();
+    assert!(on_knife > 0.9, "{stated:?}");
+    // The first grasp takes that knife aside for a goal over the box; the box is handed over next.
+    let Some(invigorate_msg::Action::Grasp {
+        object,
+        goal: invigorate_msg::Goal::Object(goal),
+        hand_over: false,
+    }) = report.steps[0]
+        .output
+        .decision
+        .as_ref()
+        .map(|d| d.action.clone())
+    else {
+        panic!("{:?}", report.steps[0].output.decision)
+    };
+    assert!(covering(knife).contains(&object), "grasped {object}");
+    assert!(covering(blue_box).contains(&goal), "goal {goal}");
+    let EpisodeEnd::HandedOver(id) = report.end else {
+        panic!("{:?}", report.end)
+    };
+    let last = report
+        .steps
+        .iter()
+        .rev()
+        .find_map(|s| match &s.input {
+            invigorate::appliance::planning::PlanInput::Percept { observation } => {
+                observation.object(id).cloned()
+            }
+            _ => None,
+        })
+        .unwrap();
+    let iou = invigorate_vision::pool::iou(&last.bbox, &blue_box);
+    assert!(iou >= 0.5, "handed over {last:?}: IoU {iou:.2}");
+    // The log says what the words were taken to mean.
+    let events = record::read_events(&report.log).unwrap();
+    let said = format!("  said: the request puts {object} (0.9");
+    assert!(events.iter().any(|e| e.starts_with(&said)), "{events:?}");
     let _ = robot.close().await;
     let _ = appliance.close().await;
 }

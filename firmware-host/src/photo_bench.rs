@@ -107,7 +107,8 @@ pub fn lying_on(scene: &Scene, target: usize) -> Vec<usize> {
     stacked(scene, target, |rel, t, i| rel[i][t] == Rel::On)
 }
 
-/// Every object reached from `start` through `edge(rel, from, to)`, sorted, `start` left out.
+/// Every object reached from `start` through `edge(rel, from, to)`, `start` left out: the ones one
+/// step away first, then two, and so on, each step's in index order.
 fn stacked(
     scene: &Scene,
     start: usize,
@@ -117,16 +118,16 @@ fn stacked(
         return vec![];
     };
     let mut found: Vec<usize> = vec![];
-    let mut frontier = vec![start];
-    while let Some(t) = frontier.pop() {
-        for i in 0..rel.len() {
-            if i != start && !found.contains(&i) && edge(rel, t, i) {
-                found.push(i);
-                frontier.push(i);
-            }
-        }
+    let mut step = vec![start];
+    while !step.is_empty() {
+        let mut next: Vec<usize> = (0..rel.len())
+            .filter(|&i| i != start && !found.contains(&i))
+            .filter(|&i| step.iter().any(|&t| edge(rel, t, i)))
+            .collect();
+        next.sort();
+        found.extend(&next);
+        step = next;
     }
-    found.sort();
     found
 }
 
@@ -142,7 +143,8 @@ pub fn covered(scene: &Scene, bbox: [f64; 4]) -> Option<usize> {
         .map(|(k, _)| k)
 }
 
-/// The labelled objects `i` lies on, and what those lie on, and so on.
+/// The labelled objects `i` lies on, and what those lie on, and so on (the ones it lies on
+/// directly first: the topmost of what shows once it is gone).
 pub fn beneath(scene: &Scene, i: usize) -> Vec<usize> {
     stacked(scene, i, |rel, t, j| rel[t][j] == Rel::On)
 }
@@ -243,7 +245,8 @@ mod tests {
                 reason: "gave up".into()
             }
         );
-        assert_eq!(beneath(&s, 2), vec![0, 1]);
+        // What the cup lies on, the book first (it shows where the cup was), then the remote.
+        assert_eq!(beneath(&s, 2), vec![1, 0]);
         assert!(beneath(&s, 3).is_empty());
         // Handing the cup over as if it were the remote is a wrong hand-over, not a clearing.
         assert_eq!(

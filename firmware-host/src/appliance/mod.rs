@@ -924,6 +924,9 @@ pub async fn run_episode(
                 seen.join(" ")
             ),
         );
+        if let Some(words) = &obs.percept.stated {
+            log_line(&mut rec, format!("  said: {}", stated_line(words)));
+        }
         publish(MonitorEvent::Percept {
             step: step_no,
             objects: obs.objects.clone(),
@@ -1440,6 +1443,27 @@ fn show_belief(out: &mut impl FnMut(String), d: &Decision) {
     parts.truncate(16);
     out(format!("  belief (target): {}", parts.join(" ")));
     out(format!("  decision: {:?} (value {:.2})", d.action, d.value));
+}
+
+/// What the request says lies on what, with the context phrase's likeliest objects: "the request
+/// puts 4 (0.99) or 6 (0.01) on the target".
+fn stated_line(s: &invigorate_msg::StatedRelation) -> String {
+    let mut context = s.context.clone();
+    context.sort_by(|a, b| b.p.total_cmp(&a.p).then(a.object.cmp(&b.object)));
+    let named: Vec<String> = context
+        .iter()
+        .take(3)
+        .map(|c| format!("{} ({:.2})", c.object, c.p))
+        .collect();
+    let named = named.join(" or ");
+    match s.stacking {
+        invigorate_msg::Stacking::ContextOnTarget => {
+            format!("the request puts {named} on the target")
+        }
+        invigorate_msg::Stacking::TargetOnContext => {
+            format!("the request puts the target on {named}")
+        }
+    }
 }
 
 /// The arm's configuration to plan from: the newest joint state stamped at or after `since_ns`

@@ -12,8 +12,8 @@
 use std::sync::Arc;
 
 use image::RgbImage;
-use invigorate_language::{Candidate, Expression, LexicalGrounder};
-use invigorate_msg::{Observation, Percept, SeenObject};
+use invigorate_language::{Candidate, Expression, LexicalGrounder, Relation};
+use invigorate_msg::{Observation, Percept, SeenObject, Stacking, StatedRelation};
 use invigorate_transport::ros1::PointCloud;
 use invigorate_vision::nanodet::decode::ObjectProposal;
 use invigorate_vision::nanodet::{labels::COCO, rescore, Detector};
@@ -677,13 +677,17 @@ impl RealPerception {
         // G-Net's scores and Q-Net's critiqued captions, or the stand-in's scores.
         let networks = match (&gnet, &feats) {
             (Some((g, seen)), Some(feats)) => {
-                let scores = g.scores(&self.expression, feats, seen.image)?;
-                Some((scores, g.captions(feats, seen.image)?))
+                let heard = g.hear(&self.expression, feats, seen.image)?;
+                Some((heard, g.captions(feats, seen.image)?))
             }
             _ => None,
         };
+        let stated = networks.as_ref().and_then(|(heard, _)| {
+            stated_relation(&self.expression, &ids, heard.context.as_deref()?)
+        });
         let grounding = match &networks {
-            Some((scores, _)) => scores
+            Some((heard, _)) => heard
+                .scores
                 .iter()
                 .zip(&ids)
                 .map(|(s, id)| invigorate_msg::GroundingScore {
@@ -749,10 +753,25 @@ impl RealPerception {
                 objects: ids,
                 grounding,
                 relations,
+                stated,
             },
             interpretations,
         })
     }
+}
+
+/// What the request says lies on what ("under the knife", "on top of the banana"), with its context
+/// phrase's grounding over the tracked objects; None where it says neither.
+fn stated_relation(e: &Expression, ids: &[u32], context: &[f32]) -> Option<StatedRelation> {
+    let stacking = match e.relation.as_ref()?.0 {
+        Relation::Under => Stacking::ContextOnTarget,
+        Relation::On => Stacking::TargetOnContext,
+        _ => return None,
+    };
+    Some(StatedRelation {
+        stacking,
+        context: interpretation(ids, context),
+    })
 }
 
 /// A caption's listener distribution over the candidates as the planner reads it (object -> p),

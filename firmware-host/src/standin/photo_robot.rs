@@ -35,8 +35,8 @@ pub struct PhotoRobot {
     pub removed: std::sync::Arc<std::sync::Mutex<Vec<[f64; 4]>>>,
 }
 
-/// An object a grasp can take off the photo: its box (image pixels), and the boxes inside it that
-/// stay (what it lies on shows once it is gone).
+/// An object a grasp can take off the photo: its box (image pixels), and the boxes of what it lies
+/// on (topmost first), which show where it covered them once it is gone.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Removable {
     pub bbox: [f64; 4],
@@ -47,38 +47,69 @@ fn inside(b: &[f64; 4], x: f64, y: f64) -> bool {
     x >= b[0] && x < b[2] && y >= b[1] && y < b[3]
 }
 
-/// Paints `r.bbox` out of `photo` with the median colour of a ring just outside it (the table
-/// around the object), leaving the pixels of `r.keep`.
-pub fn erase(photo: &mut RgbImage, r: &Removable) {
+/// The per-channel median of the pixels of `photo` in `[x0, x1) x [y0, y1)` (clipped to the image)
+/// that `counts` accepts; None where it accepts none.
+fn median_colour(
+    photo: &RgbImage,
+    [x0, y0, x1, y1]: [i64; 4],
+    counts: impl Fn(f64, f64) -> bool,
+) -> Option<image::Rgb<u8>> {
     let (w, h) = (photo.width() as i64, photo.height() as i64);
-    let b = r.bbox;
-    let (x0, y0) = ((b[0] as i64).max(0), (b[1] as i64).max(0));
-    let (x1, y1) = ((b[2].ceil() as i64).min(w), (b[3].ceil() as i64).min(h));
-    let ring = 6;
     let mut ch: [Vec<u8>; 3] = Default::default();
-    for y in (y0 - ring).max(0)..(y1 + ring).min(h) {
-        for x in (x0 - ring).max(0)..(x1 + ring).min(w) {
-            if x >= x0 && x < x1 && y >= y0 && y < y1 {
-                continue;
+    for y in y0.max(0)..y1.min(h) {
+        for x in x0.max(0)..x1.min(w) {
+            if counts(x as f64 + 0.5, y as f64 + 0.5) {
+                let p = photo.get_pixel(x as u32, y as u32).0;
+                (0..3).for_each(|k| ch[k].push(p[k]));
             }
-            let p = photo.get_pixel(x as u32, y as u32).0;
-            (0..3).for_each(|k| ch[k].push(p[k]));
         }
     }
     if ch[0].is_empty() {
-        return;
+        return None;
     }
-    let fill = image::Rgb(std::array::from_fn(|k| {
+    Some(image::Rgb(std::array::from_fn(|k| {
         let v = &mut ch[k];
         v.sort_unstable();
         v[v.len() / 2]
-    }));
-    for y in y0..y1 {
-        for x in x0..x1 {
+    })))
+}
+
+/// Paints `r.bbox` out of `photo`: where a box of `r.keep` holds the pixel, with the median colour
+/// of what shows of that object outside `r.bbox` (the first such box: the topmost), elsewhere with
+/// the median colour of a ring just outside `r.bbox` (the table around the object). A kept object
+/// that shows nowhere outside `r.bbox` keeps its pixels (nothing tells what it looks like).
+pub fn erase(photo: &mut RgbImage, r: &Removable) {
+    let b = r.bbox;
+    let px = |b: [f64; 4]| {
+        [
+            b[0] as i64,
+            b[1] as i64,
+            b[2].ceil() as i64,
+            b[3].ceil() as i64,
+        ]
+    };
+    let [x0, y0, x1, y1] = px(b);
+    let ring = 6;
+    let outside = |x, y| !inside(&b, x, y);
+    let Some(table) = median_colour(photo, [x0 - ring, y0 - ring, x1 + ring, y1 + ring], outside)
+    else {
+        return;
+    };
+    let beneath: Vec<([f64; 4], Option<image::Rgb<u8>>)> = r
+        .keep
+        .iter()
+        .map(|k| (*k, median_colour(photo, px(*k), outside)))
+        .collect();
+    let (w, h) = (photo.width() as i64, photo.height() as i64);
+    for y in y0.max(0)..y1.min(h) {
+        for x in x0.max(0)..x1.min(w) {
             let (cx, cy) = (x as f64 + 0.5, y as f64 + 0.5);
-            if !r.keep.iter().any(|k| inside(k, cx, cy)) {
-                photo.put_pixel(x as u32, y as u32, fill);
-            }
+            let fill = match beneath.iter().find(|(k, _)| inside(k, cx, cy)) {
+                Some((_, Some(c))) => *c,
+                Some((_, None)) => continue,
+                None => table,
+            };
+            photo.put_pixel(x as u32, y as u32, fill);
         }
     }
 }
@@ -397,30 +428,41 @@ mod tests {
     }
 
     #[test]
-    fn an_erased_object_takes_the_table_s_colour_and_what_it_lay_on_stays() {
-        // A grey table, a red block on a blue block.
+    fn an_erased_object_takes_the_table_s_colour_and_what_it_lay_on_shows() {
+        // A grey table; a red knife [20, 20, 70, 40) lying across a blue box [30, 10, 50, 60).
         let mut img = RgbImage::from_pixel(100, 80, image::Rgb([120, 120, 120]));
-        for y in 20..60 {
-            for x in 20..70 {
-                let c = if (30..50).contains(&x) && (30..50).contains(&y) {
-                    [0, 0, 200]
-                } else {
-                    [200, 0, 0]
-                };
-                img.put_pixel(x, y, image::Rgb(c));
+        let paint = |img: &mut RgbImage, [x0, y0, x1, y1]: [u32; 4], c: [u8; 3]| {
+            for y in y0..y1 {
+                for x in x0..x1 {
+                    img.put_pixel(x, y, image::Rgb(c));
+                }
             }
-        }
-        let r = Removable {
-            bbox: [20.0, 20.0, 70.0, 60.0],
-            keep: vec![[30.0, 30.0, 50.0, 50.0]],
         };
-        erase(&mut img, &r);
-        assert_eq!(img.get_pixel(25, 25).0, [120, 120, 120]);
-        assert_eq!(img.get_pixel(69, 59).0, [120, 120, 120]);
-        assert_eq!(img.get_pixel(40, 40).0, [0, 0, 200]);
-        // Outside the box nothing changed.
-        assert_eq!(img.get_pixel(19, 19).0, [120, 120, 120]);
-        let red = img.pixels().filter(|p| p.0 == [200, 0, 0]).count();
-        assert_eq!(red, 0);
+        paint(&mut img, [30, 10, 50, 60], [0, 0, 200]);
+        paint(&mut img, [20, 20, 70, 40], [200, 0, 0]);
+        let r = Removable {
+            bbox: [20.0, 20.0, 70.0, 40.0],
+            keep: vec![[30.0, 10.0, 50.0, 60.0]],
+        };
+        let mut erased = img.clone();
+        erase(&mut erased, &r);
+        // Beside the box the table shows, over it the box's own colour; nothing red is left.
+        assert_eq!(erased.get_pixel(25, 25).0, [120, 120, 120]);
+        assert_eq!(erased.get_pixel(69, 39).0, [120, 120, 120]);
+        assert_eq!(erased.get_pixel(40, 30).0, [0, 0, 200]);
+        assert_eq!(erased.pixels().filter(|p| p.0 == [200, 0, 0]).count(), 0);
+        // Outside the knife's box nothing changed.
+        for (x, y) in [(19, 19), (40, 12), (40, 55), (70, 40)] {
+            assert_eq!(erased.get_pixel(x, y), img.get_pixel(x, y), "({x}, {y})");
+        }
+        // A box wholly under the knife shows nowhere: its pixels are left as they were.
+        let hidden = Removable {
+            bbox: [20.0, 20.0, 70.0, 40.0],
+            keep: vec![[30.0, 25.0, 40.0, 35.0]],
+        };
+        let mut erased = img.clone();
+        erase(&mut erased, &hidden);
+        assert_eq!(erased.get_pixel(35, 30).0, [200, 0, 0]);
+        assert_eq!(erased.get_pixel(25, 25).0, [120, 120, 120]);
     }
 }

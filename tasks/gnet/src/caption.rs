@@ -205,7 +205,7 @@ pub fn critique(
         }
         let caption = |k: usize| Caption {
             text: opts[k].clone(),
-            interpretation: nn::softmax(&heard[at + k].0),
+            interpretation: nn::softmax(&heard[at + k].logits),
         };
         let mut best = caption(0);
         for (k, text) in opts.iter().enumerate().skip(1) {

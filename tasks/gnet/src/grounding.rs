@@ -12,7 +12,7 @@ use crate::depth_relations::DepthRelations;
 use crate::features::{box_features, BoxFeatures};
 use crate::query::Query;
 use crate::rnet::{PairSet, RNet};
-use crate::train::GNet;
+use crate::train::{GNet, Heard};
 use crate::words::WordVectors;
 use crate::GnetError;
 
@@ -138,9 +138,20 @@ impl Grounding {
         candidates: &[BoxFeatures],
         image: (u32, u32),
     ) -> Result<Vec<f32>, GnetError> {
+        Ok(self.hear(expression, candidates, image)?.scores)
+    }
+
+    /// `scores`, with the grounding of the expression's context phrase ("the knife" of "the box
+    /// under the knife") over the same candidates.
+    pub fn hear(
+        &self,
+        expression: &Expression,
+        candidates: &[BoxFeatures],
+        image: (u32, u32),
+    ) -> Result<Heard, GnetError> {
         let refs: Vec<&BoxFeatures> = candidates.iter().collect();
         self.net
-            .scores(&Query::new(expression, &self.words), &refs, image)
+            .hear(&Query::new(expression, &self.words), &refs, image)
     }
 
     /// A critiqued caption for each candidate, with how the person is expected to take it.

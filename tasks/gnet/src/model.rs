@@ -285,8 +285,14 @@ pub fn known_kind_score(coco: &[f32]) -> f32 {
         .fold(0.0, f32::max)
 }
 
-/// Logits `[B, K]` and scores `[B, K]` (padding: logit -1e4 after masking in the loss, score 0).
-pub fn forward(w: &Weights, x: &Batch, table: &Table) -> candle_core::Result<(Tensor, Tensor)> {
+/// Logits `[B, K]`, scores `[B, K]` (padding: logit -1e4 after masking in the loss, score 0) and
+/// the context phrase's grounding `[B, K]` (a distribution over the candidates; meaningful only
+/// for a query with a relation).
+pub fn forward(
+    w: &Weights,
+    x: &Batch,
+    table: &Table,
+) -> candle_core::Result<(Tensor, Tensor, Tensor)> {
     let (b, k) = (x.b, x.k);
     let e = normalise(&table.visual.matmul(&w.wv)?)?
         .index_select(&x.index, 0)?
@@ -363,7 +369,7 @@ pub fn forward(w: &Weights, x: &Batch, table: &Table) -> candle_core::Result<(Te
         ((said + x.prior.broadcast_mul(&w.w_prior)?)? - partness.broadcast_mul(&w.w_part)?)?;
     let score =
         candle_nn::ops::sigmoid(&logits.broadcast_mul(&w.a)?.broadcast_add(&w.b)?)? * &x.mask;
-    Ok((logits, score?))
+    Ok((logits, score?, q))
 }
 
 /// The training loss: cross-entropy of the positive set against all candidates (MAttNet's ranking,

@@ -69,8 +69,16 @@ pub struct Counts {
     pub relation_pairs: usize,
 }
 
-/// One query's logits and scores over the candidates.
-pub type LogitsAndScores = (Vec<f32>, Vec<f32>);
+/// What G-Net makes of one query over the candidates.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Heard {
+    pub logits: Vec<f32>,
+    /// Calibrated, in [0, 1].
+    pub scores: Vec<f32>,
+    /// The context phrase's grounding over the candidates (sums to 1); None for a query without
+    /// a relation.
+    pub context: Option<Vec<f32>>,
+}
 
 /// A trained G-Net with everything it needs at run time.
 pub struct GNet {
@@ -197,7 +205,7 @@ impl GNet {
             let mut params = Params::default();
             let weights = Weights::init(&mut params, rows[0].len(), &mut rng)?;
             nn::fit(&params, cfg.epochs, cfg.lr, cfg.weight_decay, || {
-                let (logits, score) = model::forward(&weights, &batch, &boxes)?;
+                let (logits, score, _) = model::forward(&weights, &batch, &boxes)?;
                 model::loss(&logits, &score, &batch.mask, &positive)
             })?;
             members.push(weights);
@@ -220,25 +228,36 @@ impl GNet {
         candidates: &[&BoxFeatures],
         image: (u32, u32),
     ) -> Result<Vec<f32>, GnetError> {
-        let mut out = self.forward_many(std::slice::from_ref(query), candidates, image, None)?;
-        Ok(out.pop().map(|(_, s)| s).unwrap_or_default())
+        Ok(self.hear(query, candidates, image)?.scores)
     }
 
-    /// Logits and scores (`[query][candidate]` each) of several queries over one candidate set in
-    /// one forward pass per member; the pair model runs at most once (not at all when `pairs` brings
+    /// `scores`, with the context phrase's grounding beside them.
+    pub fn hear(
+        &self,
+        query: &Query,
+        candidates: &[&BoxFeatures],
+        image: (u32, u32),
+    ) -> Result<Heard, GnetError> {
+        let mut out = self.forward_many(std::slice::from_ref(query), candidates, image, None)?;
+        Ok(out.pop().unwrap_or_default())
+    }
+
+    /// What G-Net makes of each of several queries over one candidate set, in one forward pass per
+    /// member; the pair model runs at most once (not at all when `pairs` brings
     /// its output over the candidates, `PairModel::relations`). A listener's choice among the
     /// candidates is the softmax of a query's logits. With several members both are the members'
-    /// means (the score the mean of their calibrated sigmoids, not the sigmoid of the mean logit).
+    /// means (the score the mean of their calibrated sigmoids, not the sigmoid of the mean logit;
+    /// the context's grounding the mean of theirs).
     pub fn forward_many(
         &self,
         queries: &[Query],
         candidates: &[&BoxFeatures],
         image: (u32, u32),
         pairs: Option<&[[f32; 3]]>,
-    ) -> Result<Vec<LogitsAndScores>, GnetError> {
+    ) -> Result<Vec<Heard>, GnetError> {
         let k = candidates.len();
         if k == 0 || queries.is_empty() {
-            return Ok(queries.iter().map(|_| (vec![], vec![])).collect());
+            return Ok(vec![Heard::default(); queries.len()]);
         }
         let table = box_table(&self.standardise, candidates)?;
         let boxes: Vec<[f64; 4]> = candidates.iter().map(|c| c.bbox).collect();
@@ -270,21 +289,34 @@ impl GNet {
         if self.weights.is_empty() {
             return Err(GnetError::Invalid("G-Net without a member".into()));
         }
-        let (mut logits, mut score) = (vec![0f32; batch.b * k], vec![0f32; batch.b * k]);
+        let mut sums = [
+            vec![0f32; batch.b * k],
+            vec![0f32; batch.b * k],
+            vec![0f32; batch.b * k],
+        ];
         let share = 1.0 / self.weights.len() as f32;
         for w in &self.weights {
-            let (l, s) = model::forward(w, &batch, &table)?;
-            for (sum, v) in logits.iter_mut().zip(nn::flat(&l)?) {
-                *sum += share * v;
-            }
-            for (sum, v) in score.iter_mut().zip(nn::flat(&s)?) {
-                *sum += share * v;
+            let (l, s, c) = model::forward(w, &batch, &table)?;
+            for (sum, t) in sums.iter_mut().zip([l, s, c]) {
+                for (acc, v) in sum.iter_mut().zip(nn::flat(&t)?) {
+                    *acc += share * v;
+                }
             }
         }
-        Ok(logits
-            .chunks(k)
-            .zip(score.chunks(k))
-            .map(|(l, s)| (l.to_vec(), s.to_vec()))
+        let [logits, scores, context] = sums;
+        Ok(queries
+            .iter()
+            .zip(
+                logits
+                    .chunks(k)
+                    .zip(scores.chunks(k))
+                    .zip(context.chunks(k)),
+            )
+            .map(|(q, ((l, s), c))| Heard {
+                logits: l.to_vec(),
+                scores: s.to_vec(),
+                context: q.relation.is_some().then(|| c.to_vec()),
+            })
             .collect())
     }
 

@@ -66,6 +66,29 @@ pub struct Percept {
     pub grounding: Vec<GroundingScore>,
     #[serde(default)]
     pub relations: Vec<RelationScore>,
+    /// What the person's words say lies on what ("the box under the knife"), where they say it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stated: Option<StatedRelation>,
+}
+
+/// A relation the person stated between the object they want and a context object they named:
+/// "the box under the knife" (`Stacking::ContextOnTarget`), "the knife on top of the banana"
+/// (`Stacking::TargetOnContext`). Which object the context phrase names is itself uncertain:
+/// `context` is its grounding over the objects present (probabilities summing to at most 1).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct StatedRelation {
+    pub stacking: Stacking,
+    pub context: Vec<Interpretation>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum Stacking {
+    /// The context object lies on the target ("under the knife"): it must be grasped first.
+    ContextOnTarget,
+    /// The target lies on the context object ("on top of the banana").
+    TargetOnContext,
 }
 
 /// One object as perception hands it on: where it is, what the detector calls it, where a grasp or

@@ -2,7 +2,9 @@
 //! Run: cargo bench -p invigorate-planner --bench decision
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
-use invigorate_msg::{GroundingScore, Percept, RelationScore};
+use invigorate_msg::{
+    GroundingScore, Interpretation, Percept, RelationScore, Stacking, StatedRelation,
+};
 use invigorate_planner::obs_model::synthetic::ScoreNoise;
 use invigorate_planner::targets::target_distribution_sampled;
 use invigorate_planner::{
@@ -42,6 +44,7 @@ fn percept(n: usize, seed: u64) -> Percept {
         objects: ids,
         grounding,
         relations,
+        stated: None,
     }
 }
 
@@ -81,6 +84,20 @@ fn bench(c: &mut Criterion) {
         });
         g.bench_with_input(BenchmarkId::new("plan", n), &n, |b, _| {
             b.iter(|| plan(&cfg, &observed, &PlanRequest::new(Policy::Full, 5)).unwrap())
+        });
+        // "The cup under the box": each object's macro on graphs drawn with the words.
+        let mut said = observed.clone();
+        said.stated = Some(StatedRelation {
+            stacking: Stacking::ContextOnTarget,
+            context: (0..n as u32)
+                .map(|object| Interpretation {
+                    object,
+                    p: 1.0 / n as f64,
+                })
+                .collect(),
+        });
+        g.bench_with_input(BenchmarkId::new("plan_stated", n), &n, |b, _| {
+            b.iter(|| plan(&cfg, &said, &PlanRequest::new(Policy::Full, 5)).unwrap())
         });
     }
     g.finish();

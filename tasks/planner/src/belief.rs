@@ -3,7 +3,7 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
-use invigorate_msg::{Answer, ObjectId, Percept, Response};
+use invigorate_msg::{Answer, ObjectId, Percept, Response, Stacking, StatedRelation};
 use serde::{Deserialize, Serialize};
 
 use crate::config::PlannerConfig;
@@ -94,6 +94,20 @@ pub struct Belief {
     /// Extra descriptions given after yes/no, to be merged into the expression and re-grounded.
     #[serde(default)]
     pub expressions: Vec<String>,
+    /// What the request says lies on what, as the latest percept grounded it (not accumulated: the
+    /// words are said once and re-grounded with every frame).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stated: Option<StatedRelation>,
+    /// P(the object the words name as the context was grasped already): each frame grounds the
+    /// context phrase over the objects still there, so once the knife of "the box under the knife"
+    /// is taken away, the phrase lands on whatever resembles it most; this share of the words is
+    /// spent.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub stated_spent: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 fn uniform() -> [f64; 3] {
@@ -130,6 +144,54 @@ impl Belief {
             .ok()
             .map(|i| self.relations[i].p)?;
         Some(if a < b { r } else { swap(r) })
+    }
+
+    /// Every pair's blocking belief, in `relations`' order, given that `objects[target]` is the
+    /// target, with what the person said folded in; None where they said nothing of what lies on
+    /// what. The context phrase names object j with `stated.context`'s probability, and for that
+    /// pair the stated relation holds: Jeffrey's rule, `p' = (1 - w) p + w e`, for w = P(context =
+    /// j) times the share of the words not yet spent (`stated_spent`). The share the phrase puts on
+    /// the target itself is not handed to the others: renormalised, a phrase grounded 98% on the
+    /// target would make the object with the next 2% surely lie on it. Pairs without the target
+    /// keep the camera's belief.
+    pub fn relations_given_target(&self, target: usize) -> Option<Vec<[f64; 3]>> {
+        let stated = self.stated.as_ref()?;
+        let t = self.objects.get(target)?.id;
+        let share = |id: ObjectId| {
+            stated
+                .context
+                .iter()
+                .find(|c| c.object == id)
+                .map_or(0.0, |c| c.p)
+        };
+        // P(the context object is still on the table).
+        let left = 1.0 - self.stated_spent;
+        if share(t) >= 1.0 - 1e-9 || left <= 1e-9 {
+            return None;
+        }
+        Some(
+            self.relations
+                .iter()
+                .map(|r| {
+                    let (other, target_is_a) = match (r.a == t, r.b == t) {
+                        (true, _) => (r.b, true),
+                        (_, true) => (r.a, false),
+                        _ => return r.p,
+                    };
+                    let w = (left * share(other)).clamp(0.0, 1.0);
+                    // `p = [a under b, a on b, none]`: the target under the context is index 0
+                    // where the target is a.
+                    let under = match stated.stacking {
+                        Stacking::ContextOnTarget => target_is_a,
+                        Stacking::TargetOnContext => !target_is_a,
+                    };
+                    let k = if under { 0 } else { 1 };
+                    let mut p = r.p.map(|v| (1.0 - w) * v);
+                    p[k] += w;
+                    p
+                })
+                .collect(),
+        )
     }
 
     /// Checks a belief that came from outside (a file, the wire): every probability finite and in range,
@@ -209,6 +271,10 @@ impl Belief {
                 });
             }
         }
+        if let Some(s) = &self.stated {
+            validate_stated("belief.stated", s, |id| seen.contains(&id))?;
+        }
+        check_range("belief.stated_spent", self.stated_spent, 0.0, 1.0)?;
         Ok(())
     }
 
@@ -303,6 +369,7 @@ impl Belief {
                 self.confirmed = None;
             }
         }
+        self.stated = percept.stated.clone();
         Ok(())
     }
 
@@ -397,7 +464,46 @@ impl Belief {
         if self.confirmed == Some(id) {
             self.confirmed = None;
         }
+        if let Some(s) = &mut self.stated {
+            if let Some(c) = s.context.iter().find(|c| c.object == id) {
+                self.stated_spent += (1.0 - self.stated_spent) * c.p;
+            }
+            s.context.retain(|c| c.object != id);
+        }
     }
+}
+
+/// The context's objects known, each share in [0, 1], their sum at most 1.
+fn validate_stated(
+    field: &str,
+    s: &StatedRelation,
+    known: impl Fn(ObjectId) -> bool,
+) -> Result<(), PlanError> {
+    let mut seen = BTreeSet::new();
+    for (k, c) in s.context.iter().enumerate() {
+        let f = format!("{field}.context[{k}]");
+        if !known(c.object) {
+            return Err(PlanError::UnknownObject {
+                field: format!("{f}.object"),
+                id: c.object,
+            });
+        }
+        if !seen.insert(c.object) {
+            return Err(PlanError::Duplicate {
+                field: format!("{f}.object"),
+                id: c.object,
+            });
+        }
+        check_range(&format!("{f}.p"), c.p, 0.0, 1.0)?;
+    }
+    let sum: f64 = s.context.iter().map(|c| c.p).sum();
+    if sum > 1.0 + 1e-6 {
+        return Err(PlanError::invalid(
+            format!("{field}.context"),
+            format!("probabilities sum to {sum} > 1"),
+        ));
+    }
+    Ok(())
 }
 
 /// m_j: the probability the person takes the question to be about object j (one-hot when pointing).
@@ -488,6 +594,9 @@ fn validate_percept(p: &Percept) -> Result<Vec<ObjectId>, PlanError> {
         if r.scores.iter().sum::<f64>() <= 0.0 {
             return Err(PlanError::invalid(format!("{field}.scores"), "all zero"));
         }
+    }
+    if let Some(s) = &p.stated {
+        validate_stated("percept.stated", s, |id| ids.binary_search(&id).is_ok())?;
     }
     Ok(ids)
 }

@@ -28,6 +28,19 @@ pub struct Exposure {
 
 impl GraphSamples {
     pub fn draw(belief: &Belief, hidden_prior: [f64; 3], samples: usize, seed: u64) -> Self {
+        let p: Vec<[f64; 3]> = belief.relations.iter().map(|r| r.p).collect();
+        Self::draw_with(belief, &p, hidden_prior, samples, seed)
+    }
+
+    /// As `draw`, each pair of `belief.relations` drawn from `relations` (same order) instead.
+    pub fn draw_with(
+        belief: &Belief,
+        relations: &[[f64; 3]],
+        hidden_prior: [f64; 3],
+        samples: usize,
+        seed: u64,
+    ) -> Self {
+        assert_eq!(relations.len(), belief.relations.len(), "one per pair");
         let n = belief.objects.len();
         let nodes = n + 1;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -37,12 +50,13 @@ impl GraphSamples {
         let pairs: Vec<(usize, usize, u64, u64)> = belief
             .relations
             .iter()
-            .map(|r| {
+            .zip(relations)
+            .map(|(r, p)| {
                 (
                     belief.index_of(r.a).expect("valid belief"),
                     belief.index_of(r.b).expect("valid belief"),
-                    threshold(r.p[0]),
-                    threshold(r.p[0] + r.p[1]),
+                    threshold(p[0]),
+                    threshold(p[0] + p[1]),
                 )
             })
             .filter(|&(_, _, t0, t1)| t1 > 0 || t0 > 0)

@@ -219,7 +219,28 @@ pub fn plan(
     let questions_left = cfg.max_questions.saturating_sub(req.questions_asked);
 
     let samples = GraphSamples::draw(belief, cfg.hidden_relation_prior, cfg.mc_samples, req.seed);
-    let exposure = samples.exposure(0);
+    // Where the person said what lies on the target, each object's macro is planned on graphs drawn
+    // with those words, which hold only if that object is the target.
+    let stated: Vec<Option<GraphSamples>> = (0..n)
+        .map(|t| {
+            let r = belief.relations_given_target(t)?;
+            Some(GraphSamples::draw_with(
+                belief,
+                &r,
+                cfg.hidden_relation_prior,
+                cfg.mc_samples,
+                req.seed,
+            ))
+        })
+        .collect();
+    let samples_for = |t: usize| stated.get(t).and_then(Option::as_ref).unwrap_or(&samples);
+    let shared = samples.exposure(0);
+    let exposure: Vec<_> = (0..=n)
+        .map(|t| match stated.get(t).and_then(Option::as_ref) {
+            Some(own) => own.exposure(0).swap_remove(t),
+            None => shared[t].clone(),
+        })
+        .collect();
     let macros: Vec<MacroPlan> = (0..=n)
         .map(|t| {
             let a = (n > 0).then(|| first_grasp(&exposure[t], t, n, 0));
@@ -324,7 +345,11 @@ pub fn plan(
             let seq: Vec<ObjectId> = if req.policy == Policy::Greedy {
                 greedy_sequence(belief, t)
             } else {
-                samples.sequence(t).into_iter().map(|a| ids[a]).collect()
+                samples_for(t)
+                    .sequence(t)
+                    .into_iter()
+                    .map(|a| ids[a])
+                    .collect()
             };
             let first = seq[0];
             (

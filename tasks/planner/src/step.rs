@@ -186,6 +186,7 @@ mod tests {
                 },
             ],
             relations: vec![],
+            stated: None,
         }
     }
 

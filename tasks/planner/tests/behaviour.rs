@@ -2,7 +2,7 @@
 
 use invigorate_msg::{
     Action, Answer, Goal, GroundingScore, Interpretation, Percept, Question, RelationScore,
-    Response,
+    Response, Stacking, StatedRelation,
 };
 use invigorate_planner::obs_model::synthetic::ScoreNoise;
 use invigorate_planner::{
@@ -135,6 +135,7 @@ fn grounding_update_matches_hand_computed_kde_bayes() {
             },
         ],
         relations: vec![],
+        stated: None,
     };
     b.observe(&cfg, &m, &percept, Memory::Full).unwrap();
     let r = m.grounding_log_ratio(0.8).exp();
@@ -162,6 +163,7 @@ fn relation_update_is_bayes_with_the_kde_likelihoods() {
         grounding: vec![],
         // Reported as (2, 1): stored oriented as (1, 2), so parent and child swap.
         relations: vec![RelationScore { a: 2, b: 1, scores }],
+        stated: None,
     };
     b.observe(&cfg, &m, &percept, Memory::Full).unwrap();
     let l = m.relation_log_likelihoods(scores).map(f64::exp);
@@ -262,6 +264,7 @@ fn unknown_ids_and_bad_numbers_are_named() {
             subject_class_score: None,
         }],
         relations: vec![],
+        stated: None,
     };
     let e = b.observe(&cfg, &m, &bad, Memory::Full).unwrap_err();
     assert!(
@@ -276,6 +279,7 @@ fn unknown_ids_and_bad_numbers_are_named() {
             b: 5,
             scores: [0.2, 0.3, 0.5],
         }],
+        stated: None,
     };
     let e = b.observe(&cfg, &m, &bad, Memory::Full).unwrap_err();
     assert_eq!(e.to_string(), "percept.relations[0].b: unknown object id 5");
@@ -583,4 +587,183 @@ fn the_open_question_is_worth_its_cost_plus_the_unresolved_share_of_grasping_now
     // A rate outside [0, 1] is refused by name.
     let e = plan(&cfg, &b, &with_open(Policy::Full, Some(1.5))).unwrap_err();
     assert!(e.to_string().contains("open_question_resolves"), "{e}");
+}
+
+/// "The box under the knife": the context phrase grounded on `context` (object, p).
+fn stated(stacking: Stacking, context: &[(u32, f64)]) -> Option<StatedRelation> {
+    Some(StatedRelation {
+        stacking,
+        context: context
+            .iter()
+            .map(|&(object, p)| Interpretation { object, p })
+            .collect(),
+    })
+}
+
+#[test]
+fn the_stated_relation_is_folded_into_the_targets_pairs_by_jeffreys_rule() {
+    // Box 0, knife 1, bottle 2; the camera: 0-1 [0.1, 0.1, 0.8], the rest no relation.
+    let mut b = belief(&[0.9, 0.05, 0.05], &[(0, 1, [0.1, 0.1, 0.8])]);
+    b.stated = stated(Stacking::ContextOnTarget, &[(1, 0.6), (2, 0.2), (0, 0.2)]);
+    // The box the target: the knife named with 0.6, the bottle 0.2 (the 0.2 on the box itself is
+    // not handed to them).
+    let (wk, wb) = (0.6, 0.2);
+    let r = b.relations_given_target(0).unwrap();
+    let want = [
+        [(1.0 - wk) * 0.1 + wk, (1.0 - wk) * 0.1, (1.0 - wk) * 0.8], // 0 under 1
+        [wb, 0.0, 1.0 - wb],                                         // 0 under 2
+        [0.0, 0.0, 1.0],                                             // 1-2: not the target's
+    ];
+    for (got, want) in r.iter().zip(&want) {
+        for k in 0..3 {
+            assert!((got[k] - want[k]).abs() < 1e-12, "{r:?}");
+        }
+    }
+    // The bottle the target: the knife lies on it with 0.6 (pair (1, 2) stored as [1 under 2,
+    // 1 on 2, none]: the knife on it is index 1), the box with 0.2.
+    let r = b.relations_given_target(2).unwrap();
+    assert!((r[2][1] - 0.6).abs() < 1e-12, "{r:?}");
+    assert!((r[1][1] - 0.2).abs() < 1e-12, "{r:?}"); // box on bottle
+    assert_eq!(r[0], [0.1, 0.1, 0.8]);
+    // "On top of": the target lies on the context.
+    b.stated = stated(Stacking::TargetOnContext, &[(1, 1.0)]);
+    let r = b.relations_given_target(0).unwrap();
+    assert_eq!(r[0], [0.0, 1.0, 0.0]);
+    // A phrase grounded almost wholly on the target itself says little of the others.
+    b.stated = stated(Stacking::ContextOnTarget, &[(0, 0.98), (1, 0.02)]);
+    let r = b.relations_given_target(0).unwrap();
+    let want = [0.98 * 0.1 + 0.02, 0.98 * 0.1, 0.98 * 0.8];
+    assert!((0..3).all(|k| (r[0][k] - want[k]).abs() < 1e-12), "{r:?}");
+    // Nothing stated, or the context phrase sure to name the target itself: nothing to fold in.
+    b.stated = stated(Stacking::ContextOnTarget, &[(0, 1.0)]);
+    assert_eq!(b.relations_given_target(0), None);
+    b.stated = None;
+    assert_eq!(b.relations_given_target(0), None);
+}
+
+#[test]
+fn the_object_said_to_lie_on_the_target_is_cleared_first() {
+    // "The box under the knife" where the camera sees nothing on anything (a flat cloud).
+    let flat = [0.05, 0.05, 0.9];
+    let mut b = belief(
+        &[0.95, 0.01, 0.01],
+        &[(0, 1, flat), (0, 2, flat), (1, 2, flat)],
+    );
+    let d = decide(&b, Policy::NoInteraction);
+    assert_eq!(
+        d.action,
+        Action::Grasp {
+            object: 0,
+            goal: Goal::Object(0),
+            hand_over: true
+        }
+    );
+    b.stated = stated(Stacking::ContextOnTarget, &[(1, 0.9), (2, 0.05)]);
+    b.validate().unwrap();
+    for policy in [Policy::Full, Policy::NoInteraction] {
+        let d = decide(&b, policy);
+        assert_eq!(
+            d.action,
+            Action::Grasp {
+                object: 1,
+                goal: Goal::Object(0),
+                hand_over: false
+            },
+            "{policy:?}"
+        );
+        assert_eq!(d.sequence, vec![1, 0]);
+        // P(the knife is exposed and on the box): given the box, the knife is on it with
+        // 0.9 + 0.1 * 0.05 = 0.905, less the graphs where the box is on the knife or something
+        // lies on the knife.
+        assert!((0.8..0.905).contains(&d.macros[0].p), "{:?}", d.macros[0]);
+    }
+    // The greedy baseline follows the camera's scores alone.
+    let d = decide(&b, Policy::Greedy);
+    assert!(matches!(d.action, Action::Grasp { object: 0, .. }), "{d:?}");
+    // "The knife on top of the box", the knife asked for: nothing lies on it, it is handed over.
+    let mut b = belief(
+        &[0.01, 0.95, 0.01],
+        &[(0, 1, flat), (0, 2, flat), (1, 2, flat)],
+    );
+    b.stated = stated(Stacking::TargetOnContext, &[(0, 0.9)]);
+    let d = decide(&b, Policy::NoInteraction);
+    assert_eq!(d.sequence, vec![1]);
+}
+
+#[test]
+fn a_percept_states_its_own_relation_and_a_bad_one_is_refused() {
+    let cfg = PlannerConfig::default();
+    let m = model();
+    let mut b = Belief::default();
+    let mut p = Percept {
+        objects: vec![3, 7],
+        stated: stated(Stacking::ContextOnTarget, &[(7, 0.7)]),
+        ..Default::default()
+    };
+    b.observe(&cfg, &m, &p, Memory::Full).unwrap();
+    assert_eq!(b.stated, p.stated);
+    // Words are re-grounded with every frame, not accumulated: a frame without them clears them.
+    p.stated = None;
+    b.observe(&cfg, &m, &p, Memory::Full).unwrap();
+    assert_eq!(b.stated, None);
+    // Grasping the context object takes it out of what was said.
+    p.stated = stated(Stacking::ContextOnTarget, &[(7, 0.7), (3, 0.2)]);
+    b.observe(&cfg, &m, &p, Memory::Full).unwrap();
+    b.remove(7);
+    assert_eq!(b.stated, stated(Stacking::ContextOnTarget, &[(3, 0.2)]));
+    b.validate().unwrap();
+
+    let before = b.clone();
+    for (context, err) in [
+        (
+            vec![(9, 0.5)],
+            "percept.stated.context[0].object: unknown object id 9",
+        ),
+        (
+            vec![(3, 0.7), (7, 0.6)],
+            "percept.stated.context: probabilities sum to 1.2999999999999998 > 1",
+        ),
+        (vec![(3, f64::NAN)], "percept.stated.context[0].p"),
+    ] {
+        p.stated = stated(Stacking::ContextOnTarget, &context);
+        let e = b.observe(&cfg, &m, &p, Memory::Full).unwrap_err();
+        assert!(e.to_string().starts_with(err), "{e}");
+        assert_eq!(b, before, "a refused percept changes nothing");
+    }
+}
+
+#[test]
+fn once_the_named_object_is_grasped_the_words_are_spent() {
+    let flat = [0.05, 0.05, 0.9];
+    let mut b = belief(
+        &[0.95, 0.01, 0.01],
+        &[(0, 1, flat), (0, 2, flat), (1, 2, flat)],
+    );
+    b.stated = stated(Stacking::ContextOnTarget, &[(1, 0.9), (2, 0.05)]);
+    b.remove(1);
+    assert!((b.stated_spent - 0.9).abs() < 1e-12);
+    // The next frame grounds "the knife" over what is left: the bottle is now the likeliest.
+    b.stated = stated(Stacking::ContextOnTarget, &[(2, 0.8), (0, 0.2)]);
+    let r = b.relations_given_target(0).unwrap();
+    // w = 0.1 (not spent) * 0.8.
+    let w = 0.1 * 0.8;
+    assert!((r[0][0] - ((1.0 - w) * 0.05 + w)).abs() < 1e-12, "{r:?}");
+    let d = decide(&b, Policy::NoInteraction);
+    assert_eq!(
+        d.action,
+        Action::Grasp {
+            object: 0,
+            goal: Goal::Object(0),
+            hand_over: true
+        }
+    );
+    // A second removal spends the rest in proportion.
+    b.remove(2);
+    assert!((b.stated_spent - (0.9 + 0.1 * 0.8)).abs() < 1e-12);
+    b.stated_spent = 1.5;
+    assert!(b
+        .validate()
+        .unwrap_err()
+        .to_string()
+        .starts_with("belief.stated_spent"));
 }

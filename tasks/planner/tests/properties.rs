@@ -48,6 +48,7 @@ fn percept_strategy() -> impl Strategy<Value = Percept> {
                         })
                         .collect(),
                     relations,
+                    stated: None,
                 }
             })
     })

@@ -272,6 +272,8 @@ impl Perception<'_> {
             objects: detections.iter().map(|d| d.track).collect(),
             grounding,
             relations,
+            // The simulated grounding model does not ground the context phrase.
+            stated: None,
         };
         SimObservation {
             detections,
