@@ -103,6 +103,16 @@ impl GraphSamples {
 
     /// Exposure estimates for every goal (objects, then hidden) with the `removed` objects taken away.
     pub fn exposure(&self, removed: u64) -> Vec<Exposure> {
+        self.count(removed, None)
+    }
+
+    /// The exposure estimate of goal `t` alone (as `exposure(removed)[t]`, without counting the others).
+    pub fn exposure_of(&self, removed: u64, t: usize) -> Exposure {
+        self.count(removed, Some(t)).swap_remove(t)
+    }
+
+    /// `exposure`, counted for every goal or for `only` that one (the others left empty).
+    fn count(&self, removed: u64, only: Option<usize>) -> Vec<Exposure> {
         let n = self.objects();
         let nodes = self.nodes;
         let mut counts = vec![0u32; nodes * n];
@@ -117,7 +127,7 @@ impl GraphSamples {
             let exposed = (0..n)
                 .filter(|&i| alive >> i & 1 == 1 && g[i] & alive == 0)
                 .fold(0u64, |m, i| m | 1 << i);
-            for t in 0..nodes {
+            for t in only.map_or(0..nodes, |t| t..t + 1) {
                 if t == n && removed == 0 && desc[n] == 0 {
                     continue; // at the top level the hidden target must lie under something
                 }
@@ -158,8 +168,8 @@ impl GraphSamples {
         let mut removed = 0u64;
         let mut out = Vec::new();
         while out.len() < n {
-            let e = &self.exposure(removed)[t];
-            let a = first_grasp(e, t, n, removed);
+            let e = self.exposure_of(removed, t);
+            let a = first_grasp(&e, t, n, removed);
             out.push(a);
             if a == t {
                 break;

@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use crate::belief::{interpretation_vector, Belief, Memory};
 use crate::config::PlannerConfig;
 use crate::error::{check_range, PlanError};
-use crate::grasp_macros::{first_grasp, GraphSamples};
+use crate::grasp_macros::{first_grasp, Exposure, GraphSamples};
 use crate::search::{AskOption, OpenOption, TreeSearch};
 use crate::targets::target_distribution;
 
@@ -219,39 +219,41 @@ pub fn plan(
     let questions_left = cfg.max_questions.saturating_sub(req.questions_asked);
 
     let samples = GraphSamples::draw(belief, cfg.hidden_relation_prior, cfg.mc_samples, req.seed);
-    // Where the person said what lies on the target, each object's macro is planned on graphs drawn
-    // with those words, which hold only if that object is the target.
-    let stated: Vec<Option<GraphSamples>> = (0..n)
-        .map(|t| {
-            let r = belief.relations_given_target(t)?;
-            Some(GraphSamples::draw_with(
+    let shared = samples.exposure(0);
+    let macro_plan = |t: usize, e: &Exposure| {
+        let a = (n > 0).then(|| first_grasp(e, t, n, 0));
+        MacroPlan {
+            goal: goal_of(t),
+            first_grasp: a.map(|a| ids[a]),
+            p: a.map_or(0.0, |a| e.p[a]),
+            samples: e.accepted,
+        }
+    };
+    let mut macros: Vec<MacroPlan> = (0..=n).map(|t| macro_plan(t, &shared[t])).collect();
+    // Where the person said what lies on the target, the words hold only if that object is the
+    // target: the macros that are acted on (the likeliest goal's, which `clearing_first` reads,
+    // and the chosen one's) are planned on graphs of their own drawn with them; the others are
+    // reported as the camera alone has them.
+    let mut worded: Vec<(usize, GraphSamples)> = vec![];
+    let mut plan_with_words = |t: usize, macros: &mut [MacroPlan]| {
+        if t >= n || worded.iter().any(|(g, _)| *g == t) {
+            return;
+        }
+        if let Some(r) = belief.relations_given_target(t) {
+            let own = GraphSamples::draw_with(
                 belief,
                 &r,
                 cfg.hidden_relation_prior,
                 cfg.mc_samples,
                 req.seed,
-            ))
-        })
-        .collect();
-    let samples_for = |t: usize| stated.get(t).and_then(Option::as_ref).unwrap_or(&samples);
-    let shared = samples.exposure(0);
-    let exposure: Vec<_> = (0..=n)
-        .map(|t| match stated.get(t).and_then(Option::as_ref) {
-            Some(own) => own.exposure(0).swap_remove(t),
-            None => shared[t].clone(),
-        })
-        .collect();
-    let macros: Vec<MacroPlan> = (0..=n)
-        .map(|t| {
-            let a = (n > 0).then(|| first_grasp(&exposure[t], t, n, 0));
-            MacroPlan {
-                goal: goal_of(t),
-                first_grasp: a.map(|a| ids[a]),
-                p: a.map_or(0.0, |a| exposure[t].p[a]),
-                samples: exposure[t].accepted,
-            }
-        })
-        .collect();
+            );
+            macros[t] = macro_plan(t, &own.exposure_of(0, t));
+            worded.push((t, own));
+        }
+    };
+    if let Some(t) = likeliest(&pi) {
+        plan_with_words(t, &mut macros);
+    }
 
     let asks = if req.policy.asks() && questions_left > 0 {
         ask_options(cfg, belief, req)?
@@ -345,7 +347,9 @@ pub fn plan(
             let seq: Vec<ObjectId> = if req.policy == Policy::Greedy {
                 greedy_sequence(belief, t)
             } else {
-                samples_for(t)
+                plan_with_words(t, &mut macros);
+                let own = worded.iter().find(|(g, _)| *g == t).map(|(_, s)| s);
+                own.unwrap_or(&samples)
                     .sequence(t)
                     .into_iter()
                     .map(|a| ids[a])
@@ -375,6 +379,11 @@ pub fn plan(
     })
 }
 
+/// The index of the largest pi (the lowest index among equals).
+fn likeliest(pi: &[f64]) -> Option<usize> {
+    (0..pi.len()).max_by(|&a, &b| pi[a].total_cmp(&pi[b]).then(b.cmp(&a)))
+}
+
 /// The most likely goal's macro, when its first grasp only clears an object that is almost surely not
 /// the target: a step worth taking before any question.
 fn clearing_first(
@@ -383,8 +392,7 @@ fn clearing_first(
     macros: &[MacroPlan],
     belief: &Belief,
 ) -> Option<Choice> {
-    let t = (0..pi.len()).max_by(|&a, &b| pi[a].total_cmp(&pi[b]).then(b.cmp(&a)))?;
-    let m = &macros[t];
+    let m = &macros[likeliest(pi)?];
     let first = m.first_grasp?;
     let a = belief.index_of(first)?;
     // p > 0: the sampled graphs put something of `first` over the goal (not the no-evidence fallback).
