@@ -149,6 +149,16 @@ pub fn beneath(scene: &Scene, i: usize) -> Vec<usize> {
     stacked(scene, i, |rel, t, j| rel[t][j] == Rel::On)
 }
 
+/// The grasps that took something lying on the target aside on purpose (no hand-over): the robot
+/// clearing a blocker it believed in, whatever the episode came to.
+pub fn clearing_grasps(scene: &Scene, target: usize, grasps: &[Grasp]) -> usize {
+    let blockers = lying_on(scene, target);
+    grasps
+        .iter()
+        .filter(|g| !g.hand_over && covered(scene, g.bbox).is_some_and(|k| blockers.contains(&k)))
+        .count()
+}
+
 /// What the episode's grasps, in order, come to; `ended` says why an episode without a deciding
 /// grasp stopped. A clearing grasp (no hand-over) of something lying on the target takes it off
 /// the table (the photo robot paints it out) and the episode goes on.
@@ -230,6 +240,15 @@ mod tests {
         assert_eq!(
             judge(&s, 0, &[cup.clone(), book.clone(), remote_out.clone()], ""),
             Verdict::HandedOverTarget
+        );
+        assert_eq!(
+            clearing_grasps(&s, 0, &[cup.clone(), book.clone(), remote_out.clone()]),
+            2
+        );
+        // A wrong object set aside is no clearing, nor the cup handed over.
+        assert_eq!(
+            clearing_grasps(&s, 0, &[knife.clone(), g(cup.bbox, true)]),
+            0
         );
         // The cup cleared but the book still on it: grasping the remote fails.
         assert_eq!(

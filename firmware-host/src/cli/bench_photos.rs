@@ -57,6 +57,8 @@ struct Outcome {
     blocked: bool,
     /// Objects lying on the target that grasps took off the photo.
     cleared: usize,
+    /// Grasps that set something lying on the target aside on purpose (`photo_bench::clearing_grasps`).
+    clearing_grasps: usize,
     reward: f64,
     seconds: f64,
 }
@@ -72,6 +74,8 @@ struct PolicyRow {
     /// Episodes whose target has something lying on it, and the share of them that succeeded.
     blocked_episodes: usize,
     blocked_success: f64,
+    /// Episodes in which the robot set something lying on the target aside on purpose.
+    clearing_episodes: usize,
 }
 
 /// The scripted person on the robot's own keys: it watches the monitor for what the robot sees and
@@ -358,6 +362,7 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
                     open_questions,
                     blocked: !photo_bench::lying_on(p, *target).is_empty(),
                     cleared: taken_off,
+                    clearing_grasps: photo_bench::clearing_grasps(p, *target, &grasps),
                     reward,
                     seconds: t.elapsed().as_secs_f64(),
                 };
@@ -406,9 +411,9 @@ fn print_and_write(
     }
     let mut rows = serde_json::Map::new();
     println!(
-        "\n| policy | episodes | success | questions per episode (open) | reward | wrong hand-overs | blocked targets: episodes, success |"
+        "\n| policy | episodes | success | questions per episode (open) | reward | wrong hand-overs | blocked targets: episodes, success | episodes clearing on purpose |"
     );
-    println!("|---|---:|---:|---:|---:|---:|---:|");
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|");
     for p in &a.policies {
         let mine: Vec<&Outcome> = outcomes
             .iter()
@@ -428,9 +433,10 @@ fn print_and_write(
             blocked_episodes: mine.iter().filter(|o| o.blocked).count(),
             blocked_success: mine.iter().filter(|o| o.blocked && o.success).count() as f64
                 / mine.iter().filter(|o| o.blocked).count().max(1) as f64,
+            clearing_episodes: mine.iter().filter(|o| o.clearing_grasps > 0).count(),
         };
         println!(
-            "| {} | {} | {:.3} | {:.2} ({:.2}) | {:.2} | {} | {}, {:.3} |",
+            "| {} | {} | {:.3} | {:.2} ({:.2}) | {:.2} | {} | {}, {:.3} | {} |",
             policy_name(p),
             row.episodes,
             row.success,
@@ -439,7 +445,8 @@ fn print_and_write(
             row.reward,
             row.wrong_hand_overs,
             row.blocked_episodes,
-            row.blocked_success
+            row.blocked_success,
+            row.clearing_episodes
         );
         rows.insert(policy_name(p), serde_json::to_value(&row)?);
     }
