@@ -2596,3 +2596,126 @@ async fn with_access_control_a_monitor_watches_but_cannot_answer_or_command() {
         "without access control the intruder's answers should have been taken: {answers:?}"
     );
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_cloud_is_placed_with_the_head_joints_of_the_moment_it_was_taken() {
+    use invigorate::appliance::joints::{joints_in, HeadStates, JointOutputs};
+    use invigorate::appliance::real_perception::{camera_in, RawFrame};
+    let appliance = listening_peer(17573).await;
+    let robot = ZenohSettings::peer_connecting_to("tcp/127.0.0.1:17573")
+        .open()
+        .await
+        .unwrap();
+    let ns = String::new();
+    let motion = std::sync::Arc::new(invigorate_motion::default_planner());
+    let (head_tx, head_rx) = tokio::sync::watch::channel(HeadStates::default());
+    let (arm_tx, _arm_rx) = tokio::sync::watch::channel(None);
+    let (frames_tx, mut frames_rx) = tokio::sync::watch::channel::<Option<RawFrame>>(None);
+    let joints = tokio::spawn(joints_in(
+        appliance.clone(),
+        ns.clone(),
+        motion.clone(),
+        JointOutputs {
+            arm: std::sync::Arc::new(arm_tx),
+            head: std::sync::Arc::new(head_tx),
+        },
+        None,
+        Default::default(),
+    ));
+    let camera = tokio::spawn(camera_in(
+        appliance.clone(),
+        ns.clone(),
+        invigorate::appliance::Clock::wall(),
+        head_rx.clone(),
+        std::sync::Arc::new(frames_tx),
+        None,
+        Default::default(),
+    ));
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    // The head pans from 0 to 0.4 rad between t and t + 20 ms; a cloud taken at t + 5 ms arrives
+    // after both states.
+    let t = 1_700_000_000_000_000_000u64;
+    let ms = 1_000_000u64;
+    let torso = motion.kin.cfg.torso.name.clone();
+    for (stamp, pan) in [(t, 0.0), (t + 20 * ms, 0.4)] {
+        let js = ros1::JointState {
+            stamp_ns: stamp,
+            name: vec![
+                "head_pan_joint".into(),
+                "head_tilt_joint".into(),
+                torso.clone(),
+            ],
+            position: vec![pan, 0.6, 0.2],
+            velocity: vec![],
+        };
+        robot
+            .put(
+                keys::ros_key(ros1::JOINT_STATE, &ns, keys::JOINT_STATES),
+                ros1::encode_joint_state(&js),
+            )
+            .await
+            .unwrap();
+    }
+    let mut waiting = head_rx.clone();
+    tokio::time::timeout(
+        Duration::from_secs(5),
+        waiting.wait_for(|h| h.newest().is_some_and(|j| j[0] == 0.4)),
+    )
+    .await
+    .expect("both head states arrive")
+    .unwrap();
+    let cloud = ros1::PointCloud {
+        stamp_ns: t + 5 * ms,
+        frame_id: "head_camera_rgb_optical_frame".into(),
+        height: 1,
+        width: 1,
+        points: vec![[0.0, 0.0, 1.0]],
+    };
+    robot
+        .put(
+            keys::ros_key(ros1::POINT_CLOUD2, &ns, keys::HEAD_CAMERA_POINTS),
+            ros1::encode_point_cloud(&cloud),
+        )
+        .await
+        .unwrap();
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    let image = ros1::Image {
+        seq: 1,
+        stamp_ns: t + 5 * ms,
+        frame_id: "head_camera_rgb_optical_frame".into(),
+        height: 1,
+        width: 1,
+        encoding: "rgb8".into(),
+        is_bigendian: 0,
+        step: 3,
+        data: vec![0, 0, 0],
+    };
+    robot
+        .put(
+            keys::ros_key(ros1::IMAGE, &ns, keys::HEAD_CAMERA_IMAGE),
+            ros1::encode_image(&image),
+        )
+        .await
+        .unwrap();
+    let frame = tokio::time::timeout(
+        Duration::from_secs(5),
+        frames_rx.wait_for(|f| f.as_ref().is_some_and(|f| f.cloud.is_some())),
+    )
+    .await
+    .expect("a frame with the cloud")
+    .unwrap()
+    .clone()
+    .unwrap();
+    let (taken, _, head) = frame.cloud.unwrap();
+    assert_eq!(taken, t + 5 * ms);
+    // A quarter of the way from the first state to the second, not the newest 0.4.
+    let [pan, tilt, torso] = head.expect("the head at the cloud's stamp");
+    assert!(
+        (pan - 0.1).abs() < 1e-9 && tilt == 0.6 && torso == 0.2,
+        "{head:?}"
+    );
+    joints.abort();
+    camera.abort();
+    let _ = robot.close().await;
+    let _ = appliance.close().await;
+}

@@ -532,7 +532,7 @@ pub async fn run_episode(
     // When the arm last stopped (the clock's reading after the motion): act plans from a joint
     // state stamped no earlier.
     let mut arm_stopped_ns = 0u64;
-    let (head_tx, head_rx) = watch::channel::<Option<[f64; 3]>>(None);
+    let (head_tx, head_rx) = watch::channel(joints::HeadStates::default());
     let mut head_measured = head_rx.clone();
     let joint_outputs = joints::JointOutputs {
         arm: Arc::new(joints_tx),
@@ -748,11 +748,11 @@ pub async fn run_episode(
         // table; only frames taken after that count.
         let measured = match tokio::time::timeout(
             Duration::from_secs(1),
-            head_measured.wait_for(|h| h.is_some()),
+            head_measured.wait_for(|h| h.newest().is_some()),
         )
         .await
         {
-            Ok(Ok(h)) => *h,
+            Ok(Ok(h)) => h.newest(),
             _ => None,
         };
         let [pan, tilt, torso_now] = measured.unwrap_or_else(|| {

@@ -24,8 +24,9 @@ pub(crate) struct PerceptionSetup {
     pub expression: Option<invigorate_language::Expression>,
     pub camera_id: String,
     pub perceive_id: String,
-    /// `[head pan, head tilt, torso]`: camera-in places an optical-frame cloud with them.
-    pub head: watch::Receiver<Option<[f64; 3]>>,
+    /// The recent `[head pan, head tilt, torso]`: camera-in places an optical-frame cloud with them
+    /// as they were when the cloud was taken.
+    pub head: watch::Receiver<super::joints::HeadStates>,
     pub motion: Arc<MotionPlanner>,
     pub clock: Clock,
     pub policy: RestartPolicy,

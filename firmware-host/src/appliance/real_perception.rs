@@ -65,7 +65,7 @@ pub struct CameraFrame {
     pub cloud_stamp_ns: u64,
     /// Milliseconds it took to decode the image and the cloud.
     pub decode_ms: f64,
-    /// The head camera's optical frame in the base frame when the cloud came (from the head and
+    /// The head camera's optical frame in the base frame when the cloud was taken (from the head and
     /// torso joints then; None before any joint state).
     pub camera_in_base: Option<Isometry3<f64>>,
 }
@@ -128,15 +128,15 @@ fn cloud_in_base(
     Ok(cloud_to_base(c, &kin.camera_optical_pose(torso, pan, tilt)))
 }
 
-/// What camera-in keeps of the newest image and cloud: the messages as they came, with their arrival
-/// times and the head joints when the cloud came. Nothing is decoded until perceive takes a frame:
+/// What camera-in keeps of the newest image and cloud: the messages as they came, with when they
+/// were taken and the head joints when the cloud was taken. Nothing is decoded until perceive takes a frame:
 /// the camera streams faster than perception asks, and only the newest frame is ever used.
 #[derive(Clone)]
 pub struct RawFrame {
     /// When the image was taken (its header's stamp; see `taken_at`).
     pub stamp_ns: u64,
     pub image: zenoh::bytes::ZBytes,
-    /// The newest cloud message, when it was taken, and `[pan, tilt, torso]` when it arrived.
+    /// The newest cloud message, when it was taken, and `[pan, tilt, torso]` at that moment.
     pub cloud: Option<(u64, zenoh::bytes::ZBytes, Option<[f64; 3]>)>,
 }
 
@@ -184,19 +184,26 @@ impl RawFrame {
 /// motion (this host's clock) needs the two clocks synchronised, as ROS itself does (chrony/NTP on
 /// the Fetch and the appliance's host).
 fn taken_at(msg: &'static str, payload: &ZBytes, arrived_ns: u64, unstamped: &mut bool) -> u64 {
+    header_stamp(msg, payload).unwrap_or_else(|| arrival(msg, arrived_ns, unstamped))
+}
+
+/// A message without a stamp is taken to be as old as its arrival (said once).
+fn arrival(msg: &'static str, arrived_ns: u64, unstamped: &mut bool) -> u64 {
+    if !std::mem::replace(unstamped, true) {
+        eprintln!("camera-in: {msg} without a header stamp; using its arrival time");
+    }
+    arrived_ns
+}
+
+/// A camera message's header stamp, None where it has none (zero, or no header).
+fn header_stamp(msg: &'static str, payload: &ZBytes) -> Option<u64> {
     // Only the header's first 12 bytes: a large payload may arrive in fragments, and joining them
     // would copy megabytes.
     let mut head = [0u8; 12];
     let n = std::io::Read::read_exact(&mut payload.reader(), &mut head).map_or(0, |_| head.len());
-    match invigorate_transport::ros1::header_stamp(msg, &head[..n]) {
-        Ok(t) if t > 0 => t,
-        _ => {
-            if !std::mem::replace(unstamped, true) {
-                eprintln!("camera-in: {msg} without a header stamp; using its arrival time");
-            }
-            arrived_ns
-        }
-    }
+    invigorate_transport::ros1::header_stamp(msg, &head[..n])
+        .ok()
+        .filter(|&t| t > 0)
 }
 
 /// Camera-in on a real robot: the newest head-camera image and the newest cloud, undecoded, with when
@@ -208,7 +215,7 @@ pub async fn camera_in(
     session: zenoh::Session,
     namespace: String,
     clock: super::Clock,
-    head: tokio::sync::watch::Receiver<Option<[f64; 3]>>,
+    head: tokio::sync::watch::Receiver<super::joints::HeadStates>,
     frames: Arc<tokio::sync::watch::Sender<Option<RawFrame>>>,
     panic_at_frame: Option<u64>,
     meter: Arc<crate::runtime::InputMeter>,
@@ -249,8 +256,12 @@ pub async fn camera_in(
             },
             Ok(s) = clouds.recv_async() => {
                 let bytes = s.payload().clone();
-                let at = taken_at(POINT_CLOUD2.name, &bytes, clock.now_ns(), &mut unstamped);
-                cloud = Some((at, bytes, *head.borrow()));
+                let taken = header_stamp(POINT_CLOUD2.name, &bytes);
+                let at = taken
+                    .unwrap_or_else(|| arrival(POINT_CLOUD2.name, clock.now_ns(), &mut unstamped));
+                // The head as it was when the cloud was taken (both stamps are the robot's clock);
+                // the newest state where the cloud has no stamp of its own.
+                cloud = Some((at, bytes, head.borrow().at(taken.unwrap_or(0))));
             }
             else => break,
         }

@@ -222,7 +222,7 @@ fn start_pipeline(
         Backend::Simulated { .. } => None,
     };
     // Camera-in needs the head's joints here too (to place an optical-frame cloud).
-    let (head_tx, head_rx) = watch::channel(None);
+    let (head_tx, head_rx) = watch::channel(Default::default());
     let (arm_tx, _) = watch::channel(None);
     let joints = super::joints::JointOutputs {
         arm: Arc::new(arm_tx),
