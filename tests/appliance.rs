@@ -111,6 +111,27 @@ async fn an_episode_over_zenoh_hands_over_the_target_and_replays_identically() {
         "{times:?}"
     );
     assert!(times.windows(2).all(|w| w[0] <= w[1]));
+    // Every percept after a motion is of a frame taken after the motion ended: the robot's report
+    // is stamped then, a percept with its frame's time. (Here the one after the clearing grasp; the
+    // answer to the pointed question is planned on without a new percept.)
+    let mut moved_at = 0;
+    let mut after_motion = 0;
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        match m.channel.topic.as_str() {
+            record::ROBOT => moved_at = m.publish_time,
+            record::PERCEIVE if moved_at > 0 => {
+                assert!(
+                    m.publish_time >= moved_at,
+                    "a frame of {} before the motion's end {moved_at}",
+                    m.publish_time
+                );
+                after_motion += 1;
+            }
+            _ => {}
+        }
+    }
+    assert!(after_motion >= 1, "no percept after the clearing grasp");
     // Each decision acted on is on the act channel with the robot's report beside it.
     let full = record::read_log(&report.log).unwrap();
     assert!(!full.acts.is_empty() && full.acts.len() == full.robot.len());

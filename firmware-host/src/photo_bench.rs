@@ -143,10 +143,23 @@ pub fn covered(scene: &Scene, bbox: [f64; 4]) -> Option<usize> {
         .map(|(k, _)| k)
 }
 
-/// The labelled objects `i` lies on, and what those lie on, and so on (the ones it lies on
-/// directly first: the topmost of what shows once it is gone).
+/// The labelled objects `i` lies on, and what those lie on, and so on, topmost first: each before
+/// everything it lies on (what shows first once `i` is gone).
 pub fn beneath(scene: &Scene, i: usize) -> Vec<usize> {
-    stacked(scene, i, |rel, t, j| rel[t][j] == Rel::On)
+    let mut left = stacked(scene, i, |rel, t, j| rel[t][j] == Rel::On);
+    let Some(rel) = &scene.relations else {
+        return left;
+    };
+    let mut out = Vec::with_capacity(left.len());
+    while !left.is_empty() {
+        // Nothing else left lies on it (the first left where obr.json has a cycle).
+        let top = left
+            .iter()
+            .position(|&k| !left.iter().any(|&o| o != k && rel[o][k] == Rel::On))
+            .unwrap_or(0);
+        out.push(left.remove(top));
+    }
+    out
 }
 
 /// The grasps that took something lying on the target aside on purpose (no hand-over): the robot
@@ -266,6 +279,16 @@ mod tests {
         );
         // What the cup lies on, the book first (it shows where the cup was), then the remote.
         assert_eq!(beneath(&s, 2), vec![1, 0]);
+        // A cup standing on a tray and on the book lying on that tray: the book shows first.
+        let tray = Scene::labelled(
+            vec![
+                obj("tray", [0.0, 0.0, 400.0, 300.0]),
+                obj("notebook", [50.0, 50.0, 250.0, 200.0]),
+                obj("cup", [200.0, 100.0, 280.0, 180.0]),
+            ],
+            &[(2, 1), (2, 0), (1, 0)],
+        );
+        assert_eq!(beneath(&tray, 2), vec![1, 0]);
         assert!(beneath(&s, 3).is_empty());
         // Handing the cup over as if it were the remote is a wrong hand-over, not a clearing.
         assert_eq!(

@@ -28,15 +28,16 @@ pub const HEAD_HISTORY_NS: u64 = 1_000_000_000;
 pub struct HeadStates(VecDeque<(u64, [f64; 3])>);
 
 impl HeadStates {
-    /// Adds the newest state. A stamp older than the newest kept (the robot's clock went back, or
-    /// states without stamps) starts the history afresh.
+    /// Adds the newest state. One stamped a little before the newest kept (delivered late) is
+    /// dropped; one from more than `HEAD_HISTORY_NS` before it (the robot's clock went back), or
+    /// states without stamps, start the history afresh.
     pub fn push(&mut self, stamp_ns: u64, joints: [f64; 3]) {
-        if self
-            .0
-            .back()
-            .is_some_and(|b| stamp_ns < b.0 || stamp_ns == 0)
-        {
-            self.0.clear();
+        if let Some(&(newest, _)) = self.0.back() {
+            if stamp_ns == 0 || newest == 0 || stamp_ns + HEAD_HISTORY_NS < newest {
+                self.0.clear();
+            } else if stamp_ns < newest {
+                return;
+            }
         }
         self.0.push_back((stamp_ns, joints));
         while self
@@ -165,6 +166,9 @@ mod tests {
         // 2.99 s of states at 100 Hz: the oldest kept is 1 s before the newest.
         assert_eq!(h.0.front().unwrap().0, 1990 * MS);
         assert_eq!(h.0.len(), 101);
+        // A state delivered late is dropped; a clock gone back by more than the second restarts.
+        h.push(2985 * MS, [-1.0, 0.0, 0.0]);
+        assert_eq!((h.0.len(), h.newest()), (101, Some([299.0, 0.0, 0.0])));
         h.push(5 * MS, [7.0, 0.0, 0.0]);
         assert_eq!(h.0.len(), 1);
         // Unstamped states: only the newest is ever kept.

@@ -1172,6 +1172,8 @@ pub async fn run_episode(
                 // delivered late (a loaded host, a queued transport) shows where the arm was.
                 joints_rx.borrow_and_update();
                 arm_stopped_ns = clock.now_ns();
+                // Nor does a frame taken before it ended: a pointing arm moves through the view.
+                after_ns = arm_stopped_ns;
             }
             match planned {
                 ActPlan::GiveUp | ActPlan::NoMotion { .. } => unreachable!("ended above"),

@@ -774,26 +774,32 @@ impl RealPerception {
 /// What the request says lies on what ("under the knife", "on top of the banana"), with its context
 /// phrase's grounding over the tracked objects; None where it says neither.
 fn stated_relation(e: &Expression, ids: &[u32], context: &[f32]) -> Option<StatedRelation> {
-    let stacking = match e.relation.as_ref()?.0 {
+    let (relation, phrase) = e.relation.as_ref()?;
+    let stacking = match relation {
         Relation::Under => Stacking::ContextOnTarget,
         Relation::On => Stacking::TargetOnContext,
         _ => return None,
     };
+    let mut words = phrase.colours.clone();
+    words.push(phrase.noun.clone());
     Some(StatedRelation {
         stacking,
+        phrase: words.join(" "),
         context: interpretation(ids, context),
     })
 }
 
 /// A caption's listener distribution over the candidates as the planner reads it (object -> p),
-/// the negligible shares left out.
+/// the negligible shares left out; scaled to sum to 1 where the f32 sums come to a little more.
 fn interpretation(ids: &[u32], p: &[f32]) -> Vec<invigorate_msg::Interpretation> {
+    let sum: f64 = p.iter().map(|&v| f64::from(v)).sum();
+    let scale = if sum > 1.0 { 1.0 / sum } else { 1.0 };
     ids.iter()
         .zip(p)
         .filter(|(_, &p)| p >= 1e-3)
         .map(|(&object, &p)| invigorate_msg::Interpretation {
             object,
-            p: f64::from(p),
+            p: f64::from(p) * scale,
         })
         .collect()
 }

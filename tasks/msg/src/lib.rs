@@ -79,6 +79,8 @@ pub struct Percept {
 #[serde(deny_unknown_fields)]
 pub struct StatedRelation {
     pub stacking: Stacking,
+    /// The context phrase as it was read ("black remote"): a different one is a different statement.
+    pub phrase: String,
     pub context: Vec<Interpretation>,
 }
 

@@ -89,6 +89,7 @@ fn bench(c: &mut Criterion) {
         let mut said = observed.clone();
         said.stated = Some(StatedRelation {
             stacking: Stacking::ContextOnTarget,
+            phrase: "box".into(),
             context: (0..n as u32)
                 .map(|object| Interpretation {
                     object,

@@ -101,7 +101,9 @@ pub struct Belief {
     /// P(the object the words name as the context was grasped already): each frame grounds the
     /// context phrase over the objects still there, so once the knife of "the box under the knife"
     /// is taken away, the phrase lands on whatever resembles it most; this share of the words is
-    /// spent.
+    /// spent. Only the robot's grasps spend it (`remove`): an object that merely drops out of a
+    /// frame may be back in the next. A different statement (another phrase or relation) starts
+    /// unspent.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub stated_spent: f64,
 }
@@ -367,6 +369,14 @@ impl Belief {
         if let Some(c) = self.confirmed {
             if self.index_of(c).is_none() {
                 self.confirmed = None;
+            }
+        }
+        let same = |a: &StatedRelation, b: &StatedRelation| {
+            (a.stacking, &a.phrase) == (b.stacking, &b.phrase)
+        };
+        if let (Some(old), Some(new)) = (&self.stated, &percept.stated) {
+            if !same(old, new) {
+                self.stated_spent = 0.0;
             }
         }
         self.stated = percept.stated.clone();

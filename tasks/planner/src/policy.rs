@@ -251,7 +251,8 @@ pub fn plan(
             worded.push((t, own));
         }
     };
-    if let Some(t) = likeliest(&pi) {
+    // The greedy baseline follows the camera's scores alone.
+    if let Some(t) = likeliest(&pi).filter(|_| req.policy != Policy::Greedy) {
         plan_with_words(t, &mut macros);
     }
 

@@ -593,6 +593,7 @@ fn the_open_question_is_worth_its_cost_plus_the_unresolved_share_of_grasping_now
 fn stated(stacking: Stacking, context: &[(u32, f64)]) -> Option<StatedRelation> {
     Some(StatedRelation {
         stacking,
+        phrase: "knife".into(),
         context: context
             .iter()
             .map(|&(object, p)| Interpretation { object, p })
@@ -677,9 +678,14 @@ fn the_object_said_to_lie_on_the_target_is_cleared_first() {
         // lies on the knife.
         assert!((0.8..0.905).contains(&d.macros[0].p), "{:?}", d.macros[0]);
     }
-    // The greedy baseline follows the camera's scores alone.
+    // The greedy baseline follows the camera's scores alone, macros and all.
     let d = decide(&b, Policy::Greedy);
     assert!(matches!(d.action, Action::Grasp { object: 0, .. }), "{d:?}");
+    let unsaid = Belief {
+        stated: None,
+        ..b.clone()
+    };
+    assert_eq!(d.macros, decide(&unsaid, Policy::Greedy).macros);
     // "The knife on top of the box", the knife asked for: nothing lies on it, it is handed over.
     let mut b = belief(
         &[0.01, 0.95, 0.01],
@@ -711,8 +717,22 @@ fn a_percept_states_its_own_relation_and_a_bad_one_is_refused() {
     b.observe(&cfg, &m, &p, Memory::Full).unwrap();
     b.remove(7);
     assert_eq!(b.stated, stated(Stacking::ContextOnTarget, &[(3, 0.2)]));
+    assert!((b.stated_spent - 0.7).abs() < 1e-12);
     b.validate().unwrap();
+    // The same words again keep what is spent; an object merely missing from a frame spends
+    // nothing; another statement starts unspent.
+    p.objects = vec![3, 8];
+    p.stated = stated(Stacking::ContextOnTarget, &[(8, 0.6)]);
+    b.observe(&cfg, &m, &p, Memory::Full).unwrap();
+    p.objects = vec![3];
+    p.stated = stated(Stacking::ContextOnTarget, &[]);
+    b.observe(&cfg, &m, &p, Memory::Full).unwrap();
+    assert!((b.stated_spent - 0.7).abs() < 1e-12);
+    p.stated.as_mut().unwrap().phrase = "fork".into();
+    b.observe(&cfg, &m, &p, Memory::Full).unwrap();
+    assert_eq!(b.stated_spent, 0.0);
 
+    p.objects = vec![3, 7];
     let before = b.clone();
     for (context, err) in [
         (
