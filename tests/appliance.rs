@@ -721,6 +721,26 @@ async fn photo_table(
     (config, appliance, robot, stop, task)
 }
 
+/// The episode handed over an object whose box, as last perceived, covers `labelled` (IoU >= 0.5).
+fn handed_over_as_last_seen(report: &invigorate::appliance::EpisodeReport, labelled: [f64; 4]) {
+    let EpisodeEnd::HandedOver(id) = report.end else {
+        panic!("{:?}", report.end)
+    };
+    let last = report
+        .steps
+        .iter()
+        .rev()
+        .find_map(|s| match &s.input {
+            invigorate::appliance::planning::PlanInput::Percept { observation } => {
+                observation.object(id).cloned()
+            }
+            _ => None,
+        })
+        .expect("a percept of the object handed over");
+    let iou = invigorate_vision::pool::iou(&last.bbox, &labelled);
+    assert!(iou >= 0.5, "handed over {last:?}: IoU {iou:.2}");
+}
+
 /// The episode handed over the object whose box covers `labelled` (IoU >= 0.5); its first percept
 /// and that object.
 fn handed_over_the_object_at(
@@ -1916,23 +1936,7 @@ async fn a_vague_request_gets_the_open_question_and_the_description_finds_the_ob
         report.steps[at + 1].input,
         invigorate::appliance::planning::PlanInput::Percept { .. }
     ));
-    let EpisodeEnd::HandedOver(id) = report.end else {
-        panic!("{:?}", report.end)
-    };
-    let last_percept = report
-        .steps
-        .iter()
-        .rev()
-        .find_map(|s| match &s.input {
-            invigorate::appliance::planning::PlanInput::Percept { observation } => {
-                Some(observation.clone())
-            }
-            _ => None,
-        })
-        .unwrap();
-    let handed = last_percept.object(id).unwrap();
-    let iou = invigorate_vision::pool::iou(&handed.bbox, &knife);
-    assert!(iou >= 0.5, "handed over {handed:?}: IoU {iou:.2}");
+    handed_over_as_last_seen(&report, knife);
     let events = record::read_events(&report.log).unwrap();
     assert!(
         events
@@ -2015,22 +2019,7 @@ async fn the_object_the_request_says_lies_on_the_target_is_cleared_first() {
     };
     assert!(covering(knife).contains(&object), "grasped {object}");
     assert!(covering(blue_box).contains(&goal), "goal {goal}");
-    let EpisodeEnd::HandedOver(id) = report.end else {
-        panic!("{:?}", report.end)
-    };
-    let last = report
-        .steps
-        .iter()
-        .rev()
-        .find_map(|s| match &s.input {
-            invigorate::appliance::planning::PlanInput::Percept { observation } => {
-                observation.object(id).cloned()
-            }
-            _ => None,
-        })
-        .unwrap();
-    let iou = invigorate_vision::pool::iou(&last.bbox, &blue_box);
-    assert!(iou >= 0.5, "handed over {last:?}: IoU {iou:.2}");
+    handed_over_as_last_seen(&report, blue_box);
     // The log says what the words were taken to mean.
     let events = record::read_events(&report.log).unwrap();
     let said = format!("  said: the request puts {object} (0.9");

@@ -589,6 +589,12 @@ fn the_open_question_is_worth_its_cost_plus_the_unresolved_share_of_grasping_now
     assert!(e.to_string().contains("open_question_resolves"), "{e}");
 }
 
+/// Three objects (a box, a knife, a bottle) the camera sees lying on nothing (a flat cloud).
+fn seen_flat(targets: &[f64]) -> Belief {
+    let flat = [0.05, 0.05, 0.9];
+    belief(targets, &[(0, 1, flat), (0, 2, flat), (1, 2, flat)])
+}
+
 /// "The box under the knife": the context phrase grounded on `context` (object, p).
 fn stated(stacking: Stacking, context: &[(u32, f64)]) -> Option<StatedRelation> {
     Some(StatedRelation {
@@ -645,11 +651,7 @@ fn the_stated_relation_is_folded_into_the_targets_pairs_by_jeffreys_rule() {
 #[test]
 fn the_object_said_to_lie_on_the_target_is_cleared_first() {
     // "The box under the knife" where the camera sees nothing on anything (a flat cloud).
-    let flat = [0.05, 0.05, 0.9];
-    let mut b = belief(
-        &[0.95, 0.01, 0.01],
-        &[(0, 1, flat), (0, 2, flat), (1, 2, flat)],
-    );
+    let mut b = seen_flat(&[0.95, 0.01, 0.01]);
     let d = decide(&b, Policy::NoInteraction);
     assert_eq!(
         d.action,
@@ -687,10 +689,7 @@ fn the_object_said_to_lie_on_the_target_is_cleared_first() {
     };
     assert_eq!(d.macros, decide(&unsaid, Policy::Greedy).macros);
     // "The knife on top of the box", the knife asked for: nothing lies on it, it is handed over.
-    let mut b = belief(
-        &[0.01, 0.95, 0.01],
-        &[(0, 1, flat), (0, 2, flat), (1, 2, flat)],
-    );
+    let mut b = seen_flat(&[0.01, 0.95, 0.01]);
     b.stated = stated(Stacking::TargetOnContext, &[(0, 0.9)]);
     let d = decide(&b, Policy::NoInteraction);
     assert_eq!(d.sequence, vec![1]);
@@ -754,11 +753,7 @@ fn a_percept_states_its_own_relation_and_a_bad_one_is_refused() {
 
 #[test]
 fn once_the_named_object_is_grasped_the_words_are_spent() {
-    let flat = [0.05, 0.05, 0.9];
-    let mut b = belief(
-        &[0.95, 0.01, 0.01],
-        &[(0, 1, flat), (0, 2, flat), (1, 2, flat)],
-    );
+    let mut b = seen_flat(&[0.95, 0.01, 0.01]);
     b.stated = stated(Stacking::ContextOnTarget, &[(1, 0.9), (2, 0.05)]);
     b.remove(1);
     assert!((b.stated_spent - 0.9).abs() < 1e-12);
