@@ -129,6 +129,10 @@ pub struct PerceptionNoise {
     /// R-Net's class confusion for pairs whose image boxes overlap, and for pairs apart.
     pub relation_confusion_touching: f64,
     pub relation_confusion_apart: f64,
+    /// Ground the context phrase of "the box under the knife" too (`Percept::stated`): the objects
+    /// of the named kind score like targets, the rest like unrelated objects, normalised into a
+    /// distribution. Off by default: the paper's system reads no relation from the words.
+    pub ground_context: bool,
 }
 
 impl Default for PerceptionNoise {
@@ -149,6 +153,7 @@ impl Default for PerceptionNoise {
             relation_other: s.relation_other,
             relation_confusion_touching: 0.15,
             relation_confusion_apart: 0.03,
+            ground_context: false,
         }
     }
 }

@@ -21,12 +21,15 @@ pub struct Tracks {
     false_positives: u32,
     /// Per object: confused or not, and the running (sum, count) of its subject-class scores.
     objects: std::collections::BTreeMap<u32, (bool, f64, u32)>,
+    /// Frames whose context phrase was grounded (seeds their draws).
+    context_frames: u64,
 }
 
 use std::collections::BTreeMap;
 
 use invigorate_msg::{
     GroundingScore, Interpretation, ObjectId, Observation, Percept, RelationScore, SeenObject,
+    Stacking, StatedRelation,
 };
 use invigorate_planner::obs_model::synthetic::ScoreNoise;
 use rand::Rng;
@@ -35,7 +38,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::camera::{Camera, Render};
 use crate::config::PerceptionNoise;
-use crate::language::Utterance;
+use crate::language::{Expr, Utterance};
 use crate::scene::Scene;
 
 /// Track ids of false positives start here (real objects use their scene ids, which are small).
@@ -268,17 +271,77 @@ impl Perception<'_> {
                 });
             }
         }
+        let stated = n
+            .ground_context
+            .then(|| self.stated(scene, utterance, &detections, tracks))
+            .flatten();
         let percept = Percept {
             objects: detections.iter().map(|d| d.track).collect(),
             grounding,
             relations,
-            // The simulated grounding model does not ground the context phrase.
-            stated: None,
+            stated,
         };
         SimObservation {
             detections,
             percept,
         }
+    }
+
+    /// What "the box under the knife" says lies on what, its context phrase grounded over the
+    /// detections: an object of the named kind scores like a target, anything else like an
+    /// unrelated object (the grounding's Beta models), normalised. Drawn from a generator of its
+    /// own, seeded by the scene and the frame, so that turning it on leaves every other draw as it
+    /// was (the same cases, the same noise, with and without).
+    fn stated(
+        &self,
+        scene: &Scene,
+        utterance: &Utterance,
+        detections: &[Detection],
+        tracks: &mut Tracks,
+    ) -> Option<StatedRelation> {
+        use rand::SeedableRng;
+        let Expr::Relational {
+            relation, other, ..
+        } = &utterance.expr
+        else {
+            return None;
+        };
+        let stacking = match relation {
+            crate::language::Relation::Under => Stacking::ContextOnTarget,
+            crate::language::Relation::On => Stacking::TargetOnContext,
+            _ => return None,
+        };
+        tracks.context_frames += 1;
+        let seed = scene.objects.iter().fold(tracks.context_frames, |h, o| {
+            (h ^ u64::from(o.id) ^ o.x.to_bits() ^ o.y.to_bits().rotate_left(17))
+                .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        });
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let ground = self.scores(0.0);
+        let scores: Vec<f64> = detections
+            .iter()
+            .map(|d| {
+                let named = d
+                    .truth
+                    .and_then(|t| scene.get(t))
+                    .is_some_and(|o| &o.category == other);
+                ground.grounding_score(&mut rng, named, false)
+            })
+            .collect();
+        let sum: f64 = scores.iter().sum();
+        Some(StatedRelation {
+            stacking,
+            phrase: other.clone(),
+            context: detections
+                .iter()
+                .zip(&scores)
+                .filter(|_| sum > 0.0)
+                .map(|(d, s)| Interpretation {
+                    object: d.track,
+                    p: s / sum,
+                })
+                .collect(),
+        })
     }
 
     /// The critic's view of a caption without pointing: how likely the person takes it to mean each

@@ -346,3 +346,62 @@ fn same_seed_same_table_whatever_the_thread_count() {
     assert_eq!(rows.len(), 3);
     assert!(bench::markdown(&rows, &spec(1)).contains("| **INVIGORATE** |"));
 }
+
+#[test]
+fn the_context_phrase_is_grounded_apart_from_every_other_draw() {
+    use invigorate_sim::perception::{Perception, Tracks};
+    let s = table_scene();
+    let camera = Camera::new(&SimConfig::default().camera);
+    let said = invigorate_sim::language::Utterance::new(Expr::Relational {
+        category: "box".into(),
+        relation: Relation::Under,
+        other: "knife".into(),
+    });
+    let off = SimConfig::default().perception;
+    let on = invigorate_sim::config::PerceptionNoise {
+        ground_context: true,
+        ..off.clone()
+    };
+    let (mut tracks_off, mut tracks_on) = (Tracks::default(), Tracks::default());
+    let (mut knife, mut others, mut frames) = (0.0, 0.0, 0);
+    for seed in 0..200u64 {
+        let see = |noise, tracks: &mut Tracks| {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            Perception {
+                noise,
+                camera: &camera,
+            }
+            .observe(&mut rng, &s, &said, tracks)
+        };
+        let (a, b) = (see(&off, &mut tracks_off), see(&on, &mut tracks_on));
+        assert_eq!(a.percept.stated, None);
+        // The same detections, grounding and relations with it as without.
+        assert_eq!(
+            (&a.detections, &a.percept.grounding, &a.percept.relations),
+            (&b.detections, &b.percept.grounding, &b.percept.relations)
+        );
+        let stated = b.percept.stated.expect("a stated relation");
+        assert_eq!(stated.stacking, invigorate_msg::Stacking::ContextOnTarget);
+        assert_eq!(stated.phrase, "knife");
+        let sum: f64 = stated.context.iter().map(|c| c.p).sum();
+        assert!(
+            (sum - 1.0).abs() < 1e-9 || stated.context.is_empty(),
+            "{sum}"
+        );
+        for c in &stated.context {
+            if c.object == 2 {
+                knife += c.p;
+                frames += 1;
+            } else {
+                others += c.p / (stated.context.len() - 1).max(1) as f64;
+            }
+        }
+    }
+    // The knife (seen in most frames) takes most of the phrase; each other object little.
+    assert!(frames > 150, "{frames}");
+    let (knife, other) = (knife / frames as f64, others / 200.0);
+    assert!(
+        knife > 0.5 && other < 0.2,
+        "knife {knife:.2}, others {other:.2} each"
+    );
+}
