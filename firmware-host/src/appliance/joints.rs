@@ -37,6 +37,9 @@ impl HeadStates {
                 self.0.clear();
             } else if stamp_ns < newest {
                 return;
+            } else if stamp_ns == newest {
+                // The same moment again (a paused clock): the later report stands for it.
+                self.0.pop_back();
             }
         }
         self.0.push_back((stamp_ns, joints));
@@ -169,6 +172,9 @@ mod tests {
         // A state delivered late is dropped; a clock gone back by more than the second restarts.
         h.push(2985 * MS, [-1.0, 0.0, 0.0]);
         assert_eq!((h.0.len(), h.newest()), (101, Some([299.0, 0.0, 0.0])));
+        // The same stamp again replaces the state (a paused clock does not grow the history).
+        h.push(2990 * MS, [300.0, 0.0, 0.0]);
+        assert_eq!((h.0.len(), h.newest()), (101, Some([300.0, 0.0, 0.0])));
         h.push(5 * MS, [7.0, 0.0, 0.0]);
         assert_eq!(h.0.len(), 1);
         // Unstamped states: only the newest is ever kept.

@@ -80,6 +80,7 @@ pub struct Percept {
 pub struct StatedRelation {
     pub stacking: Stacking,
     /// The context phrase as it was read ("black remote"): a different one is a different statement.
+    #[serde(default)]
     pub phrase: String,
     pub context: Vec<Interpretation>,
 }

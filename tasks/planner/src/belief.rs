@@ -102,10 +102,13 @@ pub struct Belief {
     /// context phrase over the objects still there, so once the knife of "the box under the knife"
     /// is taken away, the phrase lands on whatever resembles it most; this share of the words is
     /// spent. Only the robot's grasps spend it (`remove`): an object that merely drops out of a
-    /// frame may be back in the next. A different statement (another phrase or relation) starts
-    /// unspent.
+    /// frame may be back in the next. A different statement (another phrase or relation than
+    /// `spent_on`) starts unspent.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub stated_spent: f64,
+    /// The statement (relation, phrase) `stated_spent` was spent on.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spent_on: Option<(Stacking, String)>,
 }
 
 fn is_zero(v: &f64) -> bool {
@@ -371,12 +374,10 @@ impl Belief {
                 self.confirmed = None;
             }
         }
-        let same = |a: &StatedRelation, b: &StatedRelation| {
-            (a.stacking, &a.phrase) == (b.stacking, &b.phrase)
-        };
-        if let (Some(old), Some(new)) = (&self.stated, &percept.stated) {
-            if !same(old, new) {
+        if let (Some((stacking, phrase)), Some(new)) = (&self.spent_on, &percept.stated) {
+            if (*stacking, phrase) != (new.stacking, &new.phrase) {
                 self.stated_spent = 0.0;
+                self.spent_on = None;
             }
         }
         self.stated = percept.stated.clone();
@@ -477,6 +478,7 @@ impl Belief {
         if let Some(s) = &mut self.stated {
             if let Some(c) = s.context.iter().find(|c| c.object == id) {
                 self.stated_spent += (1.0 - self.stated_spent) * c.p;
+                self.spent_on = Some((s.stacking, s.phrase.clone()));
             }
             s.context.retain(|c| c.object != id);
         }

@@ -365,16 +365,21 @@ fn the_context_phrase_is_grounded_apart_from_every_other_draw() {
     let (mut tracks_off, mut tracks_on) = (Tracks::default(), Tracks::default());
     let (mut knife, mut others, mut frames) = (0.0, 0.0, 0);
     for seed in 0..200u64 {
+        // A frame, and the episode's generator's next draw after it.
         let see = |noise, tracks: &mut Tracks| {
+            use rand::Rng;
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-            Perception {
+            let seen = Perception {
                 noise,
                 camera: &camera,
             }
-            .observe(&mut rng, &s, &said, tracks)
+            .observe(&mut rng, &s, &said, tracks);
+            (seen, rng.gen::<u64>())
         };
-        let (a, b) = (see(&off, &mut tracks_off), see(&on, &mut tracks_on));
+        let ((a, next_off), (b, next_on)) = (see(&off, &mut tracks_off), see(&on, &mut tracks_on));
         assert_eq!(a.percept.stated, None);
+        // The episode's own generator is where it would be without the words.
+        assert_eq!(next_off, next_on);
         // The same detections, grounding and relations with it as without.
         assert_eq!(
             (&a.detections, &a.percept.grounding, &a.percept.relations),
