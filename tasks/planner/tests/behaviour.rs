@@ -63,6 +63,18 @@ fn pointed(object: u32, response: Response) -> Answer {
     }
 }
 
+/// The decision grasps `object` for itself and hands it over.
+fn assert_hands_over(d: &invigorate_planner::Decision, object: u32) {
+    assert_eq!(
+        d.action,
+        Action::Grasp {
+            object,
+            goal: Goal::Object(object),
+            hand_over: true
+        }
+    );
+}
+
 fn decide(b: &Belief, policy: Policy) -> invigorate_planner::Decision {
     plan(&PlannerConfig::default(), b, &PlanRequest::new(policy, 11)).unwrap()
 }
@@ -77,14 +89,7 @@ fn yes_makes_the_asked_object_the_only_target() {
     assert_eq!(t, vec![0.0, 1.0, 0.0]);
     assert_eq!(b.confirmed, Some(1));
     let d = decide(&b, Policy::Full);
-    assert_eq!(
-        d.action,
-        Action::Grasp {
-            object: 1,
-            goal: Goal::Object(1),
-            hand_over: true
-        }
-    );
+    assert_hands_over(&d, 1);
     assert_eq!(d.value, 0.0);
 }
 
@@ -296,14 +301,7 @@ fn unknown_ids_and_bad_numbers_are_named() {
 #[test]
 fn one_unambiguous_object_is_grasped_without_asking() {
     let d = decide(&belief(&[0.99, 0.01, 0.01], &[]), Policy::Full);
-    assert_eq!(
-        d.action,
-        Action::Grasp {
-            object: 0,
-            goal: Goal::Object(0),
-            hand_over: true
-        }
-    );
+    assert_hands_over(&d, 0);
 }
 
 #[test]
@@ -653,14 +651,7 @@ fn the_object_said_to_lie_on_the_target_is_cleared_first() {
     // "The box under the knife" where the camera sees nothing on anything (a flat cloud).
     let mut b = seen_flat(&[0.95, 0.01, 0.01]);
     let d = decide(&b, Policy::NoInteraction);
-    assert_eq!(
-        d.action,
-        Action::Grasp {
-            object: 0,
-            goal: Goal::Object(0),
-            hand_over: true
-        }
-    );
+    assert_hands_over(&d, 0);
     b.stated = stated(Stacking::ContextOnTarget, &[(1, 0.9), (2, 0.05)]);
     b.validate().unwrap();
     for policy in [Policy::Full, Policy::NoInteraction] {
@@ -764,14 +755,7 @@ fn once_the_named_object_is_grasped_the_words_are_spent() {
     let w = 0.1 * 0.8;
     assert!((r[0][0] - ((1.0 - w) * 0.05 + w)).abs() < 1e-12, "{r:?}");
     let d = decide(&b, Policy::NoInteraction);
-    assert_eq!(
-        d.action,
-        Action::Grasp {
-            object: 0,
-            goal: Goal::Object(0),
-            hand_over: true
-        }
-    );
+    assert_hands_over(&d, 0);
     // A second removal spends the rest in proportion.
     b.remove(2);
     assert!((b.stated_spent - (0.9 + 0.1 * 0.8)).abs() < 1e-12);
