@@ -107,8 +107,7 @@ pub fn lying_on(scene: &Scene, target: usize) -> Vec<usize> {
     stacked(scene, target, |rel, t, i| rel[i][t] == Rel::On)
 }
 
-/// Every object reached from `start` through `edge(rel, from, to)`, `start` left out: the ones one
-/// step away first, then two, and so on, each step's in index order.
+/// Every object reached from `start` through `edge(rel, from, to)`, sorted, `start` left out.
 fn stacked(
     scene: &Scene,
     start: usize,
@@ -118,16 +117,16 @@ fn stacked(
         return vec![];
     };
     let mut found: Vec<usize> = vec![];
-    let mut step = vec![start];
-    while !step.is_empty() {
-        let mut next: Vec<usize> = (0..rel.len())
-            .filter(|&i| i != start && !found.contains(&i))
-            .filter(|&i| step.iter().any(|&t| edge(rel, t, i)))
-            .collect();
-        next.sort();
-        found.extend(&next);
-        step = next;
+    let mut frontier = vec![start];
+    while let Some(t) = frontier.pop() {
+        for i in 0..rel.len() {
+            if i != start && !found.contains(&i) && edge(rel, t, i) {
+                found.push(i);
+                frontier.push(i);
+            }
+        }
     }
+    found.sort();
     found
 }
 

@@ -3,7 +3,9 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
-use invigorate_msg::{Answer, ObjectId, Percept, Response, Stacking, StatedRelation};
+use invigorate_msg::{
+    Answer, Interpretation, ObjectId, Percept, Response, Stacking, StatedRelation,
+};
 use serde::{Deserialize, Serialize};
 
 use crate::config::PlannerConfig;
@@ -277,7 +279,7 @@ impl Belief {
             }
         }
         if let Some(s) = &self.stated {
-            validate_stated("belief.stated", s, |id| seen.contains(&id))?;
+            validate_shares("belief.stated.context", &s.context, |id| seen.contains(&id))?;
         }
         check_range("belief.stated_spent", self.stated_spent, 0.0, 1.0)?;
         Ok(())
@@ -485,15 +487,16 @@ impl Belief {
     }
 }
 
-/// The context's objects known, each share in [0, 1], their sum at most 1.
-fn validate_stated(
+/// A distribution over objects (a listener's, a phrase's grounding): each object known and listed
+/// once, each share in [0, 1], their sum at most 1.
+fn validate_shares(
     field: &str,
-    s: &StatedRelation,
+    shares: &[Interpretation],
     known: impl Fn(ObjectId) -> bool,
 ) -> Result<(), PlanError> {
     let mut seen = BTreeSet::new();
-    for (k, c) in s.context.iter().enumerate() {
-        let f = format!("{field}.context[{k}]");
+    for (k, c) in shares.iter().enumerate() {
+        let f = format!("{field}[{k}]");
         if !known(c.object) {
             return Err(PlanError::UnknownObject {
                 field: format!("{f}.object"),
@@ -508,10 +511,10 @@ fn validate_stated(
         }
         check_range(&format!("{f}.p"), c.p, 0.0, 1.0)?;
     }
-    let sum: f64 = s.context.iter().map(|c| c.p).sum();
+    let sum: f64 = shares.iter().map(|c| c.p).sum();
     if sum > 1.0 + 1e-6 {
         return Err(PlanError::invalid(
-            format!("{field}.context"),
+            field.to_string(),
             format!("probabilities sum to {sum} > 1"),
         ));
     }
@@ -526,21 +529,11 @@ pub fn interpretation_vector(
     let mut m = vec![0.0; belief.objects.len()];
     match (&q.interpretation, q.pointing) {
         (Some(list), false) => {
-            for (k, e) in list.iter().enumerate() {
-                let field = format!("question.interpretation[{k}]");
-                check_range(&format!("{field}.p"), e.p, 0.0, 1.0)?;
-                let i = belief.index_of(e.object).ok_or(PlanError::UnknownObject {
-                    field,
-                    id: e.object,
-                })?;
-                m[i] += e.p;
-            }
-            let s: f64 = m.iter().sum();
-            if s > 1.0 + 1e-6 {
-                return Err(PlanError::invalid(
-                    "question.interpretation",
-                    format!("probabilities sum to {s} > 1"),
-                ));
+            validate_shares("question.interpretation", list, |id| {
+                belief.index_of(id).is_some()
+            })?;
+            for e in list {
+                m[belief.index_of(e.object).expect("checked")] += e.p;
             }
         }
         _ => m[belief.index_of(q.object).expect("checked by caller")] = 1.0,
@@ -608,7 +601,9 @@ fn validate_percept(p: &Percept) -> Result<Vec<ObjectId>, PlanError> {
         }
     }
     if let Some(s) = &p.stated {
-        validate_stated("percept.stated", s, |id| ids.binary_search(&id).is_ok())?;
+        validate_shares("percept.stated.context", &s.context, |id| {
+            ids.binary_search(&id).is_ok()
+        })?;
     }
     Ok(ids)
 }
