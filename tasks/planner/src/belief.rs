@@ -201,6 +201,33 @@ impl Belief {
         )
     }
 
+    /// P(object i lies on the hidden target) for every object, given that the target is hidden,
+    /// with what the person said folded in: "the remote under the book" with the remote nowhere
+    /// seen puts it under the book, so the book lies on it with the phrase's share of the book
+    /// (Jeffrey's rule on `prior_on`, as `relations_given_target`). None where nothing was said of
+    /// what lies on the target ("the remote on the book" says nothing of what hides it).
+    pub fn hidden_on_given_words(&self, prior_on: f64) -> Option<Vec<f64>> {
+        let stated = self.stated.as_ref()?;
+        let left = 1.0 - self.stated_spent;
+        if stated.stacking != Stacking::ContextOnTarget || left <= 1e-9 {
+            return None;
+        }
+        Some(
+            self.objects
+                .iter()
+                .map(|o| {
+                    let share = stated
+                        .context
+                        .iter()
+                        .find(|c| c.object == o.id)
+                        .map_or(0.0, |c| c.p);
+                    let w = (left * share).clamp(0.0, 1.0);
+                    (1.0 - w) * prior_on + w
+                })
+                .collect(),
+        )
+    }
+
     /// Checks a belief that came from outside (a file, the wire): every probability finite and in range,
     /// ids sorted and unique, one relation per pair of present objects.
     pub fn validate(&self) -> Result<(), PlanError> {

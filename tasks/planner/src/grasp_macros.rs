@@ -29,19 +29,23 @@ pub struct Exposure {
 impl GraphSamples {
     pub fn draw(belief: &Belief, hidden_prior: [f64; 3], samples: usize, seed: u64) -> Self {
         let p: Vec<[f64; 3]> = belief.relations.iter().map(|r| r.p).collect();
-        Self::draw_with(belief, &p, hidden_prior, samples, seed)
+        // hidden_prior = [i under hidden (0 by construction), i on hidden, none]
+        let on_hidden = vec![hidden_prior[1]; belief.objects.len()];
+        Self::draw_with(belief, &p, &on_hidden, samples, seed)
     }
 
-    /// As `draw`, each pair of `belief.relations` drawn from `relations` (same order) instead.
+    /// As `draw`, each pair of `belief.relations` drawn from `relations` (same order) instead, and
+    /// object i lying on the hidden node with probability `on_hidden[i]`.
     pub fn draw_with(
         belief: &Belief,
         relations: &[[f64; 3]],
-        hidden_prior: [f64; 3],
+        on_hidden: &[f64],
         samples: usize,
         seed: u64,
     ) -> Self {
         assert_eq!(relations.len(), belief.relations.len(), "one per pair");
         let n = belief.objects.len();
+        assert_eq!(on_hidden.len(), n, "one per object");
         let nodes = n + 1;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut on_top = vec![0u64; samples * nodes];
@@ -61,8 +65,7 @@ impl GraphSamples {
             })
             .filter(|&(_, _, t0, t1)| t1 > 0 || t0 > 0)
             .collect();
-        // hidden_prior = [i under hidden (0 by construction), i on hidden, none]
-        let hidden_on = threshold(hidden_prior[1]);
+        let hidden_on: Vec<u64> = on_hidden.iter().map(|&p| threshold(p)).collect();
         // One block of uniform u32 per sample, drawn in bulk: pairs first, then the hidden-node edges.
         let mut u = vec![0u32; pairs.len() + n];
         for s in 0..samples {
@@ -73,8 +76,8 @@ impl GraphSamples {
                 g[a] |= ((v < t0) as u64) << b;
                 g[b] |= ((v >= t0 && v < t1) as u64) << a;
             }
-            for (i, &v) in u[pairs.len()..].iter().enumerate() {
-                g[n] |= (((v as u64) < hidden_on) as u64) << i;
+            for (i, (&v, &t)) in u[pairs.len()..].iter().zip(&hidden_on).enumerate() {
+                g[n] |= (((v as u64) < t) as u64) << i;
             }
         }
         GraphSamples { nodes, on_top }

@@ -687,6 +687,58 @@ fn the_object_said_to_lie_on_the_target_is_cleared_first() {
 }
 
 #[test]
+fn a_hidden_target_said_to_lie_under_an_object_is_uncovered_there_first() {
+    // "The remote under the knife", no remote seen: the box, the knife and the bottle fit nothing.
+    let mut b = seen_flat(&[0.01, 0.01, 0.01]);
+    let unsaid = decide(&b, Policy::NoInteraction);
+    let hidden = unsaid.targets.len() - 1;
+    assert!(unsaid.targets[hidden].p > 0.97);
+    b.stated = stated(Stacking::ContextOnTarget, &[(1, 0.9), (2, 0.05)]);
+    for policy in [Policy::Full, Policy::NoInteraction] {
+        let d = decide(&b, policy);
+        assert_eq!(
+            d.action,
+            Action::Grasp {
+                object: 1,
+                goal: Goal::Hidden,
+                hand_over: false
+            },
+            "{policy:?}"
+        );
+        // The knife lies on the hidden remote with 0.1 / 3 + 0.9 = 0.933 (the box and the bottle
+        // with 1/3 and 0.95 / 3 + 0.05), counted over graphs with something on it, less those
+        // with something on the knife: P(knife exposed and over it) between 0.8 and 0.95.
+        let m = &d.macros[hidden];
+        assert_eq!(m.first_grasp, Some(1));
+        assert!((0.8..0.95).contains(&m.p), "{m:?}");
+        assert!(
+            m.p > unsaid.macros[hidden].p + 0.3,
+            "{m:?} against {:?}",
+            unsaid.macros[hidden]
+        );
+    }
+    // Without the words every object is as likely to hide it (1/3 each, given at least one does).
+    let m = &unsaid.macros[hidden];
+    assert!((0.4..0.6).contains(&m.p), "{m:?}");
+    // "The remote on the knife" says nothing of what hides it, and spent words push no more.
+    b.stated = stated(Stacking::TargetOnContext, &[(1, 0.9)]);
+    assert_eq!(b.hidden_on_given_words(1.0 / 3.0), None);
+    assert_eq!(decide(&b, Policy::NoInteraction).macros, unsaid.macros);
+    b.stated = stated(Stacking::ContextOnTarget, &[(1, 1.0)]);
+    b.stated_spent = 1.0;
+    b.spent_on = Some((Stacking::ContextOnTarget, "knife".into()));
+    assert_eq!(b.hidden_on_given_words(1.0 / 3.0), None);
+    // Jeffrey's rule by hand, half the words spent: w = 0.5 * 0.6 on the knife, 0 elsewhere.
+    b.stated = stated(Stacking::ContextOnTarget, &[(1, 0.6)]);
+    b.stated_spent = 0.5;
+    let h = b.hidden_on_given_words(0.25).unwrap();
+    let w = 0.5 * 0.6;
+    assert_eq!(h.len(), 3);
+    assert!((h[1] - ((1.0 - w) * 0.25 + w)).abs() < 1e-12, "{h:?}");
+    assert_eq!((h[0], h[2]), (0.25, 0.25));
+}
+
+#[test]
 fn a_percept_states_its_own_relation_and_a_bad_one_is_refused() {
     let cfg = PlannerConfig::default();
     let m = model();
