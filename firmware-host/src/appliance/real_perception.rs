@@ -693,9 +693,15 @@ impl RealPerception {
             }
             _ => None,
         };
-        let stated = networks.as_ref().and_then(|(heard, _)| {
-            stated_relation(&self.expression, &ids, heard.context.as_deref()?)
-        });
+        // The context phrase as G-Net grounds it, or as the stand-in does.
+        let context: Option<Vec<f32>> = match &networks {
+            Some((heard, _)) => heard.context.clone(),
+            None => self
+                .grounder
+                .context(&self.expression, &candidates, &relations)
+                .map(|q| q.iter().map(|&p| p as f32).collect()),
+        };
+        let stated = context.and_then(|q| stated_relation(&self.expression, &ids, &q));
         let grounding = match &networks {
             Some((heard, _)) => heard
                 .scores
@@ -913,6 +919,64 @@ mod tests {
         assert_eq!(p.expression().subject.colours, vec!["blue".to_string()]);
         p.describe(&[]);
         assert_eq!(p.expression(), &e);
+    }
+
+    /// nus_single/5.jpeg: the knife (labels/5.xml [641, 402, 992, 572]) lies on a box.
+    #[test]
+    #[cfg_attr(
+        not(real_scenes),
+        ignore = "the real-scene group: no ../shared/data/real-scenes beside the repository, INVIGORATE_SHARED unset"
+    )]
+    fn without_gnet_the_stand_in_grounds_what_the_request_says_lies_on_the_target() {
+        let w = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../weights");
+        let beside = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared");
+        let photo =
+            invigorate_vision::real_scenes::required(&beside).join("nus_single/images/5.jpeg");
+        let detector = Arc::new(Detector::load(&w.join("nanodet-coco.safetensors")).unwrap());
+        let e = Expression::parse("the box under the knife").unwrap();
+        let mut p = RealPerception::new(detector, None, e, 1);
+        let frame = CameraFrame {
+            decode_ms: 0.0,
+            stamp_ns: 1,
+            rgb: Arc::new(image::open(&photo).unwrap().to_rgb8()),
+            cloud: None,
+            cloud_stamp_ns: 1,
+            camera_in_base: None,
+        };
+        let o = p.observe(&frame).unwrap();
+        let s = o
+            .percept
+            .stated
+            .expect("the words are grounded without G-Net too");
+        assert_eq!(
+            (s.stacking, s.phrase.as_str()),
+            (Stacking::ContextOnTarget, "knife")
+        );
+        let sum: f64 = s.context.iter().map(|c| c.p).sum();
+        assert!((sum - 1.0).abs() < 1e-5, "{sum}");
+        // The stand-in reads "knife" from the detector's COCO scores, and NanoDet calls this knife a
+        // banana: the phrase is spread thin (its largest share, 0.19, on a box across the table),
+        // but the proposal on the knife still holds more than an even share.
+        let share_on = |want: [f64; 4]| {
+            s.context
+                .iter()
+                .filter(|c| {
+                    let b = o.objects.iter().find(|x| x.id == c.object).unwrap().bbox;
+                    iou(&b, &want) >= 0.7
+                })
+                .map(|c| c.p)
+                .fold(0.0, f64::max)
+        };
+        let even = 1.0 / o.objects.len() as f64;
+        assert!(share_on([641.0, 402.0, 992.0, 572.0]) > even, "{s:?}");
+        // A request that says nothing of what lies on what states nothing.
+        let mut p = RealPerception::new(
+            Arc::new(Detector::load(&w.join("nanodet-coco.safetensors")).unwrap()),
+            None,
+            Expression::parse("the box").unwrap(),
+            1,
+        );
+        assert!(p.observe(&frame).unwrap().percept.stated.is_none());
     }
 
     #[test]

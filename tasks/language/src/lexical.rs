@@ -174,6 +174,23 @@ impl LexicalGrounder {
     }
 }
 
+impl LexicalGrounder {
+    /// The context phrase of "the cup under the book" grounded over the candidates as a
+    /// distribution (its raw products, normalised); None where the expression has no context or
+    /// nothing fits it at all.
+    pub fn context(
+        &self,
+        expr: &Expression,
+        cands: &[Candidate],
+        relations: &[RelationScore],
+    ) -> Option<Vec<f64>> {
+        let (_, other) = expr.relation.as_ref()?;
+        let o = self.phrase_scores(other, cands, &Relations::new(cands, relations));
+        let sum: f64 = o.iter().sum();
+        (sum > 0.0).then(|| o.iter().map(|v| v / sum).collect())
+    }
+}
+
 /// The emitted score of a raw product in (0, 1]: log10 over three decades onto [0, 1].
 pub fn to_score(raw: f64) -> f64 {
     (1.0 + raw.max(1e-12).log10() / 3.0).clamp(0.0, 1.0)
@@ -315,5 +332,21 @@ mod tests {
         // "the top cup": cup 2 has nothing on it.
         let s = scores("the top cup", &c, &rels);
         assert!(s[1] > s[0], "{s:?}");
+    }
+
+    #[test]
+    fn the_context_phrase_is_grounded_as_a_distribution() {
+        let c = scene();
+        let g = LexicalGrounder::new(&CLASSES);
+        let e = Expression::parse("the cup under the book").unwrap();
+        // "the book": class terms 0.02, 0.02, 0.02 (floor) and 0.75, times objectness 1, 1, 1,
+        // 0.825, normalised.
+        let raw = [0.02, 0.02, 0.02, 0.75 * 0.825];
+        let sum: f64 = raw.iter().sum();
+        let q = g.context(&e, &c, &[]).unwrap();
+        close(&q, &raw.map(|v| v / sum));
+        assert!(g
+            .context(&Expression::parse("the cup").unwrap(), &c, &[])
+            .is_none());
     }
 }
