@@ -118,7 +118,9 @@ pub fn plan(motion: &MotionPlanner, input: &ActInput) -> ActPlan {
             }
             ActPlan::Ask {
                 object,
-                pointing,
+                // What the person sees: a question the arm could not point for is asked by its
+                // caption alone, and the answer is read so.
+                pointing: !gesture.is_empty(),
                 question: format!("Do you mean {caption}?"),
                 caption,
                 gesture,
@@ -191,6 +193,20 @@ pub fn plan(motion: &MotionPlanner, input: &ActInput) -> ActPlan {
     }
 }
 
+/// The arm from `arm` back out of the head camera's view of the table, pointing at nothing: to the
+/// ready pose beside the body, or where the way there would sweep through the table, to the tuck
+/// pose (from which pointing and grasping reach a little less).
+pub fn out_of_view(
+    motion: &MotionPlanner,
+    arm: &ArmConfig,
+    torso: f64,
+) -> Result<invigorate_motion::MotionPlan, invigorate_motion::MotionError> {
+    let poses = &motion.kin.cfg.poses;
+    motion
+        .to_config(arm, torso, &poses.ready)
+        .or_else(|_| motion.to_config(arm, torso, &poses.tuck))
+}
+
 /// How long a command keeps the robot busy: a trajectory its duration, a gripper move one second
 /// (the Fetch's gripper takes about that from open to closed). A driven clock moves on by this.
 pub fn command_duration(c: &ControllerCommand) -> Duration {
@@ -259,6 +275,80 @@ mod tests {
         (motion, i)
     }
 
+    /// Pixels of the arm's skeleton (each link sampled every centimetre or so) inside the head
+    /// camera's 640 x 480 image, the head looking at the table's centre from the work height; the
+    /// intrinsics are the simulator's head camera's.
+    fn arm_pixels_in_view(motion: &MotionPlanner, torso: f64, q: &ArmConfig) -> usize {
+        let cam = invigorate_sim::config::CameraConfig::default();
+        let [pan, tilt] = motion.kin.look_at(torso, [0.75, 0.0, 0.72]).unwrap();
+        let optical = motion.kin.camera_optical_pose(torso, pan, tilt).inverse();
+        let joints = motion.kin.arm_points(torso, q);
+        let mut seen = 0;
+        for w in joints.windows(2) {
+            for k in 0..=50 {
+                let p = w[0] + (w[1] - w[0]) * (k as f64 / 50.0);
+                let c = optical * nalgebra::Point3::from(p);
+                let (u, v) = (cam.fx * c.x / c.z + cam.cx, cam.fy * c.y / c.z + cam.cy);
+                let inside =
+                    (0.0..cam.width as f64).contains(&u) && (0.0..cam.height as f64).contains(&v);
+                seen += usize::from(c.z > 0.05 && inside);
+            }
+        }
+        seen
+    }
+
+    #[test]
+    fn after_pointing_the_arm_goes_back_out_of_the_cameras_view() {
+        let motion = invigorate_motion::default_planner();
+        let poses = &motion.kin.cfg.poses;
+        let torso = poses.work_torso;
+        // The tuck pose the episode starts from shows nothing of the arm.
+        assert_eq!(arm_pixels_in_view(&motion, torso, &poses.tuck), 0);
+        // Nor does the ready pose it goes back to after pointing.
+        assert_eq!(arm_pixels_in_view(&motion, torso, &poses.ready), 0);
+        // The table every 20 cm (x 0.6-1.0 m, y -0.3-0.3 m).
+        let table = (0..3).flat_map(|i| {
+            (0..4).map(move |j| [0.6 + 0.2 * f64::from(i), -0.3 + 0.2 * f64::from(j), 0.75])
+        });
+        for object in table {
+            let (m, i) = input(
+                Action::Ask {
+                    object: 2,
+                    pointing: true,
+                },
+                Some(seen(2, Some(object))),
+            );
+            let ActPlan::Ask {
+                gesture,
+                arm_after,
+                note,
+                ..
+            } = plan(&m, &i)
+            else {
+                panic!("a question")
+            };
+            if gesture.is_empty() {
+                // The far left corner, which the arm does not reach from the tuck pose.
+                assert!(object[0] > 0.95 && object[1] > 0.15, "{object:?}: {note:?}");
+                continue;
+            }
+            // Pointing, the arm stands in front of the table: the next frame would show it.
+            let shown = arm_pixels_in_view(&motion, torso, &arm_after);
+            assert!(shown > 20, "{object:?}: {shown}");
+            let back = out_of_view(&motion, &arm_after, torso).unwrap();
+            let ControllerCommand::Arm(t) = &back.commands[0] else {
+                panic!("an arm trajectory")
+            };
+            // The ready pose (or the tuck pose), continuous joints a whole turn or none away.
+            let end = &t.points.last().unwrap().positions;
+            let wrap = invigorate_motion::kinematics::wrap;
+            let at = |q: &ArmConfig| end.iter().zip(q).all(|(a, b)| wrap(a - b).abs() < 1e-9);
+            assert!(at(&poses.ready) || at(&poses.tuck), "{end:?}");
+            assert!(at(&back.waypoints[0]));
+            assert_eq!(arm_pixels_in_view(&motion, torso, &back.waypoints[0]), 0);
+        }
+    }
+
     #[test]
     fn a_hand_over_grasp_ends_with_the_gripper_opening_at_the_hand_over_pose() {
         let (motion, i) = input(
@@ -322,6 +412,14 @@ mod tests {
             panic!()
         };
         assert!(gesture.is_empty());
+        // Asked by its caption alone, and read as such.
+        assert!(matches!(
+            plan(&motion, &i),
+            ActPlan::Ask {
+                pointing: false,
+                ..
+            }
+        ));
         assert_eq!(question, "Do you mean the red cup?");
         assert_eq!(arm_after, i.arm);
         assert!(!ActInput::moves_the_arm(&i.action, i.object.as_ref()));

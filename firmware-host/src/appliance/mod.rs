@@ -1167,7 +1167,8 @@ pub async fn run_episode(
                 link.safe_stop().await;
                 break 'episode EpisodeEnd::SafeStop(why);
             }
-            if !commands.is_empty() {
+            let moved = !commands.is_empty();
+            if moved {
                 // Only a joint state stamped after this motion counts: one sent before it and
                 // delivered late (a loaded host, a queued transport) shows where the arm was.
                 joints_rx.borrow_and_update();
@@ -1179,6 +1180,7 @@ pub async fn run_episode(
                 ActPlan::GiveUp | ActPlan::NoMotion { .. } => unreachable!("ended above"),
                 ActPlan::Ask { .. } | ActPlan::AskOpen { .. } => {
                     // A question about one object, or the open question (no object, no gesture).
+                    let pointed = moved && matches!(planned, ActPlan::Ask { .. });
                     let (object, pointing, caption, question) = match planned {
                         ActPlan::Ask {
                             object,
@@ -1281,6 +1283,50 @@ pub async fn run_episode(
                             format!("  description: \"{d}\" (grounded with the request from the next percept)"),
                         ),
                         None => {}
+                    }
+                    // The arm left pointing would stand in the next frame (seen as an object) and
+                    // point at the wrong object for a question without the gesture: it goes back
+                    // to the ready pose unless what comes next moves it anyway.
+                    let next_moves = record.output.decision.as_ref().is_some_and(|d| {
+                        let object = match &d.action {
+                            Action::Ask { object, .. } | Action::Grasp { object, .. } => {
+                                obs.object(*object)
+                            }
+                            _ => None,
+                        };
+                        act::ActInput::moves_the_arm(&d.action, object)
+                    });
+                    if pointed && !next_moves {
+                        match act::out_of_view(&motion, &arm, torso) {
+                            Ok(back) => {
+                                let s: f64 = back.arm.iter().map(|a| a.duration()).sum();
+                                log_line(
+                                    &mut rec,
+                                    format!("  robot: the arm back to its ready pose, out of the camera's view ({s:.1} s)"),
+                                );
+                                let report = execute(
+                                    &mut link,
+                                    &back.commands,
+                                    &clock,
+                                    &setup.shutdown,
+                                    close_below,
+                                )
+                                .await;
+                                let _ = rec.robot(clock.now_ns(), &report);
+                                if let Some(why) = report.failed {
+                                    log_line(&mut rec, format!("  safe stop: {why}"));
+                                    link.safe_stop().await;
+                                    break 'episode EpisodeEnd::SafeStop(why);
+                                }
+                                arm = back.waypoints[0];
+                                joints_rx.borrow_and_update();
+                                arm_stopped_ns = clock.now_ns();
+                                after_ns = arm_stopped_ns;
+                            }
+                            Err(e) => {
+                                log_line(&mut rec, format!("  the arm stays where it pointed: {e}"))
+                            }
+                        }
                     }
                     if record.output.decision.is_none() {
                         if let Some(r) = &record.output.rejected {

@@ -240,6 +240,14 @@ impl Kinematics {
         }
     }
 
+    /// The arm's skeleton in base_link: each joint's origin, then the gripper frame's.
+    pub fn arm_points(&self, torso: f64, q: &ArmConfig) -> Vec<Vector3<f64>> {
+        let f = self.frames(torso, q);
+        let mut v = f.axis_points.to_vec();
+        v.push(f.tool.translation.vector);
+        v
+    }
+
     /// The gripper frame (gripper_link: x along the fingers) in base_link.
     pub fn forward(&self, torso: f64, q: &ArmConfig) -> Isometry3<f64> {
         self.frames(torso, q).tool

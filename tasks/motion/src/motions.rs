@@ -254,20 +254,45 @@ impl MotionPlanner {
         object: [f64; 3],
     ) -> Result<MotionPlan, MotionError> {
         let h = self.kin.cfg.grasp.point_height;
+        let ready = self.kin.cfg.poses.ready;
         let mut last_err = None;
         for alpha in APPROACH_ANGLES_DEG.map(f64::to_radians) {
             let mut pose = approach_frame(object, 0.0, alpha);
             pose.translation.vector -= pose.rotation * nalgebra::Vector3::x() * h;
-            match self.ik(&pose, torso, &[*current]) {
-                Ok(q) => {
-                    let t = self.transit(torso, current, &[q])?;
-                    return Ok(MotionPlan {
-                        commands: vec![ControllerCommand::Arm(t.trajectory.clone())],
-                        arm: vec![t],
-                        waypoints: vec![q],
-                    });
+            let q = match self.ik(&pose, torso, &[*current]) {
+                Ok(q) => q,
+                Err(e) => {
+                    last_err = Some(e);
+                    continue;
+                }
+            };
+            // From the tuck pose (below the table's edge, close to the body) the direct way sweeps
+            // through the table: then, as a grasp does, by a point high above, coming down on it.
+            let mut above = pose;
+            above.translation.vector.z += self.kin.cfg.grasp.transit_height;
+            let from_above = self
+                .ik(&above, torso, &[*current, ready])
+                .and_then(|a| Ok(vec![a, self.ik(&pose, torso, &[a])?]));
+            let mut ways = vec![vec![q]];
+            match from_above {
+                Ok(w) => {
+                    // Unfolded to the ready pose first where even that way sweeps through it.
+                    ways.push(w.clone());
+                    ways.push([vec![ready], w].concat());
                 }
                 Err(e) => last_err = Some(e),
+            }
+            for way in &ways {
+                match self.transit(torso, current, way) {
+                    Ok(t) => {
+                        return Ok(MotionPlan {
+                            commands: vec![ControllerCommand::Arm(t.trajectory.clone())],
+                            arm: vec![t],
+                            waypoints: way.clone(),
+                        })
+                    }
+                    Err(e) => last_err = Some(e),
+                }
             }
         }
         Err(last_err.expect("tried at least once"))

@@ -247,7 +247,7 @@ fn pointing_and_looking() {
     let torso = p.kin.cfg.poses.work_torso;
     let obj = [0.8, -0.2, 0.76];
     let plan = p.point_at(&p.kin.cfg.poses.ready, torso, obj).unwrap();
-    let g = p.kin.forward(torso, &plan.waypoints[0]);
+    let g = p.kin.forward(torso, plan.waypoints.last().unwrap());
     let fingers = g.rotation * Vector3::x();
     let to_obj = Vector3::from(obj) - g.translation.vector;
     assert!(
@@ -281,6 +281,51 @@ fn pointing_and_looking() {
         p.kin.look_at(torso, [-1.0, 0.0, 0.8]),
         Err(MotionError::OutOfLimits(_))
     ));
+}
+
+#[test]
+fn the_tucked_arm_points_at_the_table_without_sweeping_through_it() {
+    // From the tuck pose (the episode's first) the straight-down pointing pose's direct way to
+    // these points sweeps the gripper through the table (z 0.34-0.72 m, the table at 0.72): the
+    // planner used to give up there; it tries the other approach angles and a way down from
+    // above, as a grasp comes.
+    let p = default_planner();
+    let poses = &p.kin.cfg.poses;
+    let torso = poses.work_torso;
+    // The table in front of the robot, every 10 cm (x 0.6-1.0 m, y -0.3-0.3 m), objects 3 cm tall:
+    // 8 of these 35 before, 33 now (the far left corner, x 1.0 m and y 0.2-0.3 m, stays out).
+    let table = (0..5).flat_map(|i| {
+        (0..7).map(move |j| [0.6 + 0.1 * f64::from(i), -0.3 + 0.1 * f64::from(j), 0.75])
+    });
+    let mut pointed = 0;
+    for obj in table {
+        let Ok(plan) = p.point_at(&poses.tuck, torso, obj) else {
+            assert!(obj[0] > 0.95 && obj[1] > 0.15, "{obj:?}");
+            continue;
+        };
+        pointed += 1;
+        let t = &plan.arm[0].trajectory;
+        let first = &t.points[0].positions;
+        assert!(first
+            .iter()
+            .zip(&poses.tuck)
+            .all(|(a, b)| (a - b).abs() < 1e-9));
+        // Every 10 ms of the way the fingers stay above the table top wherever they are over it.
+        for pt in &t.points {
+            let q: [f64; 7] = pt.positions.clone().try_into().unwrap();
+            let g = p.kin.forward(torso, &q).translation.vector;
+            let over = g.x > p.kin.cfg.grasp.table_front;
+            assert!(
+                !over || g.z > p.kin.cfg.grasp.table_height,
+                "{obj:?}: {g:?}"
+            );
+        }
+        let g = p.kin.forward(torso, plan.waypoints.last().unwrap());
+        let to_obj = Vector3::from(obj) - g.translation.vector;
+        assert!((to_obj.norm() - 0.2).abs() < 2e-3, "{obj:?}: {g}");
+        assert!((to_obj.normalize() - g.rotation * Vector3::x()).norm() < 2e-2);
+    }
+    assert_eq!(pointed, 33);
 }
 
 #[test]
