@@ -2729,3 +2729,97 @@ async fn a_cloud_is_placed_with_the_head_joints_of_the_moment_it_was_taken() {
     let _ = robot.close().await;
     let _ = appliance.close().await;
 }
+
+/// After a pointed question whose answer is neither yes nor no ("hmm, maybe": asked again, never
+/// guessed) the robot looks again; the arm goes back out of the camera's view first, and the next
+/// percept is of a frame taken after that motion ended (nus_single/4.jpeg, G-Net; the open
+/// question comes first and is answered "the yellow one").
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[cfg_attr(
+    not(real_scenes),
+    ignore = "the real-scene group: no ../shared/data/real-scenes beside the repository, INVIGORATE_SHARED unset"
+)]
+async fn before_looking_again_the_pointing_arm_leaves_the_view() {
+    let photo = invigorate_vision::nanodet::preprocess::read_image(
+        &real_scenes().join("nus_single/images/4.jpeg"),
+    )
+    .unwrap();
+    let port = 17574;
+    let mut config = invigorate::appliance::ApplianceConfig::load(None).unwrap();
+    config.zenoh.listen = vec![format!("tcp/127.0.0.1:{port}")];
+    let appliance = config.zenoh.open().await.unwrap();
+    let ns = config.zenoh.bridge_namespace.clone();
+    let mut stand_in =
+        invigorate::standin::photo_robot::PhotoRobot::new(photo, Some(vec!["hmm, maybe".into()]));
+    stand_in.open_reply = Some("the yellow one".into());
+    let (robot, stop, task) = stand_in.spawn(port, ns).await.unwrap();
+    let mut run = CameraRun::new(
+        config,
+        detector(),
+        "pass me the yellow cup",
+        log("arm-back"),
+    );
+    run.grounding = Some(grounding());
+    let report = tokio::time::timeout(Duration::from_secs(120), run.run(appliance.clone()))
+        .await
+        .expect("the episode ends")
+        .unwrap();
+    let _ = stop.send(true);
+    task.await.unwrap().unwrap();
+    let events = record::read_events(&report.log).unwrap();
+    let at = |line: &str| {
+        events
+            .iter()
+            .position(|e| e.contains(line))
+            .unwrap_or_else(|| panic!("no '{line}' in {events:#?}"))
+    };
+    let (asked, unsure, back) = (
+        at("(pointing)"),
+        at("person: \"hmm, maybe\""),
+        at("robot: the arm back to its ready pose, out of the camera's view"),
+    );
+    let looked = unsure
+        + events[unsure..]
+            .iter()
+            .position(|e| e.starts_with("step "))
+            .unwrap();
+    assert!(
+        asked < unsure && unsure < back && back < looked,
+        "{events:#?}"
+    );
+    // The motion's report, then the next planning step, a percept's: of a frame taken after the
+    // motion ended.
+    let bytes = std::fs::read(&report.log).unwrap();
+    let (mut said, mut back_at, mut next) = (false, None, None);
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        match m.channel.topic.as_str() {
+            "/invigorate/events" => {
+                let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+                said |= v["text"]
+                    .as_str()
+                    .unwrap()
+                    .contains("the arm back to its ready pose");
+            }
+            record::ROBOT if said && back_at.is_none() => {
+                let r: invigorate::appliance::act::RobotReport =
+                    serde_json::from_slice(&m.data).unwrap();
+                assert_eq!((r.finished, r.failed), (1, None));
+                back_at = Some(m.publish_time);
+            }
+            // The percept's planning step, stamped with its frame's time.
+            record::PLAN if back_at.is_some() && next.is_none() => next = Some(m.publish_time),
+            _ => {}
+        }
+    }
+    let (back_at, next) = (
+        back_at.expect("the way back"),
+        next.expect("a percept after it"),
+    );
+    assert!(
+        next >= back_at,
+        "a frame of {next} before the arm was back at {back_at}"
+    );
+    let _ = robot.close().await;
+    let _ = appliance.close().await;
+}

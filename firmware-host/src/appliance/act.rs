@@ -8,7 +8,7 @@ use std::time::Duration;
 
 use invigorate_motion::kinematics::ArmConfig;
 use invigorate_motion::{GraspTarget, MotionPlanner};
-use invigorate_msg::{Action, ControllerCommand, ObjectId, SeenObject};
+use invigorate_msg::{Action, ControllerCommand, ObjectId, Observation, SeenObject};
 use serde::{Deserialize, Serialize};
 
 use crate::runtime::{Context, Recorded, Task, TaskKind};
@@ -207,6 +207,19 @@ pub fn out_of_view(
         .or_else(|_| motion.to_config(arm, torso, &poses.tuck))
 }
 
+/// After a pointed question, whether the arm goes out of the camera's view before `next` (None: a
+/// new percept comes first): unless that moves the arm anyway (a grasp, another gesture), a frame
+/// would show it standing in front of the table, and a question without the gesture would be
+/// taken to be about the object it still points at.
+pub fn clear_the_view_after_pointing(next: Option<&Action>, obs: &Observation) -> bool {
+    let Some(action) = next else { return true };
+    let object = match action {
+        Action::Ask { object, .. } | Action::Grasp { object, .. } => obs.object(*object),
+        Action::AskOpen | Action::GiveUp => None,
+    };
+    !ActInput::moves_the_arm(action, object)
+}
+
 /// How long a command keeps the robot busy: a trajectory its duration, a gripper move one second
 /// (the Fetch's gripper takes about that from open to closed). A driven clock moves on by this.
 pub fn command_duration(c: &ControllerCommand) -> Duration {
@@ -295,6 +308,38 @@ mod tests {
             }
         }
         seen
+    }
+
+    #[test]
+    fn the_arm_leaves_the_view_unless_the_next_action_moves_it() {
+        let obs = Observation {
+            objects: vec![seen(1, Some([0.8, 0.0, 0.76])), seen(2, None)],
+            percept: Default::default(),
+            interpretations: Default::default(),
+        };
+        let ask = |object, pointing| Action::Ask { object, pointing };
+        let grasp = |object| Action::Grasp {
+            object,
+            goal: invigorate_msg::Goal::Object(object),
+            hand_over: true,
+        };
+        // A new percept, the open question, a question by caption, giving up: out of the view.
+        for next in [
+            None,
+            Some(Action::AskOpen),
+            Some(ask(1, false)),
+            Some(Action::GiveUp),
+        ] {
+            assert!(
+                clear_the_view_after_pointing(next.as_ref(), &obs),
+                "{next:?}"
+            );
+        }
+        // Pointing at an object with no point to aim at is a question by caption too.
+        assert!(clear_the_view_after_pointing(Some(&ask(2, true)), &obs));
+        // Another gesture, a grasp: they move the arm themselves.
+        assert!(!clear_the_view_after_pointing(Some(&ask(1, true)), &obs));
+        assert!(!clear_the_view_after_pointing(Some(&grasp(1)), &obs));
     }
 
     #[test]

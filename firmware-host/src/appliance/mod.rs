@@ -1285,18 +1285,9 @@ pub async fn run_episode(
                         None => {}
                     }
                     // The arm left pointing would stand in the next frame (seen as an object) and
-                    // point at the wrong object for a question without the gesture: it goes back
-                    // to the ready pose unless what comes next moves it anyway.
-                    let next_moves = record.output.decision.as_ref().is_some_and(|d| {
-                        let object = match &d.action {
-                            Action::Ask { object, .. } | Action::Grasp { object, .. } => {
-                                obs.object(*object)
-                            }
-                            _ => None,
-                        };
-                        act::ActInput::moves_the_arm(&d.action, object)
-                    });
-                    if pointed && !next_moves {
+                    // point at the wrong object for a question without the gesture.
+                    let next = record.output.decision.as_ref().map(|d| &d.action);
+                    if pointed && act::clear_the_view_after_pointing(next, &obs) {
                         match act::out_of_view(&motion, &arm, torso) {
                             Ok(back) => {
                                 let s: f64 = back.arm.iter().map(|a| a.duration()).sum();
