@@ -1718,6 +1718,65 @@ async fn an_empty_close_is_a_missed_grasp_reported_and_planned_again() {
     assert!(!first_acted, "the missed object stays on the table");
 }
 
+/// Every close finds nothing: after `max_missed_grasps` (3) grasps of the same object in a row the
+/// episode stops, saying so, instead of grasping again until the step limit.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn grasps_that_keep_closing_on_nothing_stop_the_episode_and_say_so() {
+    let listener = listening_peer(17576).await;
+    let said = hear(&listener, keys::SAY).await;
+    let mut spec = DemoSpec::new(5, 17575, log("missed-thrice")).unwrap();
+    spec.config.zenoh.connect = vec!["tcp/127.0.0.1:17576".into()];
+    spec.faults.empty_closes = 10;
+    let (report, outcome, target) = demo_episode(spec).await.unwrap();
+    let EpisodeEnd::SafeStop(why) = &report.end else {
+        panic!("{:?}", report.end)
+    };
+    assert_eq!(
+        why,
+        &format!(
+            "the gripper closed on nothing in 3 grasps of {target} in a row (max_missed_grasps 3)"
+        )
+    );
+    assert_eq!(outcome.handed_over, None);
+    // Three grasps of the target, none removing it; two reported as missed, the third stops.
+    let grasps: Vec<bool> = report
+        .steps
+        .iter()
+        .filter_map(|s| match &s.input {
+            invigorate::appliance::planning::PlanInput::Acted { removed, .. } => Some(*removed),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(grasps, [false, false]);
+    let full = record::read_log(&report.log).unwrap();
+    let grasped: Vec<u32> = full
+        .acts
+        .iter()
+        .filter_map(|a| match &a.output {
+            ActPlan::Grasp { object, .. } => Some(*object),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(grasped, [target; 3]);
+    let events = record::read_events(&report.log).unwrap();
+    assert_eq!(
+        events
+            .iter()
+            .filter(|l| l.contains("missed grasp of"))
+            .count(),
+        2
+    );
+    let s = tokio::time::timeout(Duration::from_secs(5), said.recv_async())
+        .await
+        .unwrap()
+        .unwrap();
+    assert_eq!(
+        ros1::decode_string(&s.payload().to_bytes()).unwrap(),
+        invigorate::appliance::CANNOT_GRASP
+    );
+    let _ = listener.close().await;
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_yes_said_before_the_question_is_dropped_and_the_answer_after_it_counts() {
     // The simulated person stays silent; this peer speaks for them: "yes" as soon as the appliance is

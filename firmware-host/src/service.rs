@@ -660,5 +660,13 @@ mod tests {
             ApplianceConfig::from_toml(&text.replace("max_log_mb", "max_log_megs")).unwrap_err()
         );
         assert!(e.contains("max_log_megs"), "{e}");
+        // Both files bound the grasps that close on nothing; none allowed at all is refused.
+        assert_eq!((c.max_missed_grasps, built_in.max_missed_grasps), (3, 3));
+        let e = ApplianceConfig::from_toml(
+            &text.replace("max_missed_grasps = 3", "max_missed_grasps = 0"),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("max_missed_grasps must be at least 1"), "{e}");
     }
 }

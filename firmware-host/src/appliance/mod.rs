@@ -78,6 +78,10 @@ pub struct ApplianceConfig {
     /// stops, saying so.
     #[serde(default = "default_robot_wait_ms")]
     pub robot_wait_ms: u64,
+    /// Grasps of one object in a row whose fingers close on nothing before the episode stops,
+    /// saying so (the object may be out of the gripper's reach of what the camera saw of it).
+    #[serde(default = "default_max_missed_grasps")]
+    pub max_missed_grasps: u32,
     /// `invigorate service` on the robot: its boot waits, episode logs and policy.
     #[serde(default)]
     pub service: crate::service::ServiceConfig,
@@ -116,6 +120,10 @@ fn default_robot_wait_ms() -> u64 {
     10_000
 }
 
+fn default_max_missed_grasps() -> u32 {
+    3
+}
+
 pub const APPLIANCE_TOML: &str = include_str!("../../../config/appliance.toml");
 
 impl ApplianceConfig {
@@ -138,6 +146,9 @@ impl ApplianceConfig {
     /// The graph file's wiring, checked (`Graph::load`): unknown kinds, dangling edges, mismatched
     /// message types and unbuffered cycles are refused with the task named.
     pub fn validate(&self) -> anyhow::Result<()> {
+        if self.max_missed_grasps == 0 {
+            anyhow::bail!("appliance config: max_missed_grasps must be at least 1 (a grasp is tried once at least)");
+        }
         self.graph().map(|_| ())
     }
 
@@ -638,6 +649,8 @@ pub async fn run_episode(
     let motion = setup.motion.clone();
     let torso = motion.kin.cfg.poses.work_torso;
     let mut arm: ArmConfig = motion.kin.cfg.poses.tuck;
+    // Grasps in a row whose fingers closed on nothing, per object.
+    let mut missed: std::collections::BTreeMap<u32, u32> = Default::default();
     let mut steps = vec![];
     let mut step_no = 0u64;
     let mut acts = 0u64;
@@ -1340,6 +1353,19 @@ pub async fn run_episode(
                     }
                     if let Some(g) = report.gripper.filter(|g| !g.holds_something()) {
                         held = false;
+                        let n = missed.entry(object).or_insert(0);
+                        *n += 1;
+                        if *n >= cfg.max_missed_grasps {
+                            let why = format!(
+                                "the gripper closed on nothing in {n} grasps of {object} in a row \
+                                 (max_missed_grasps {})",
+                                cfg.max_missed_grasps
+                            );
+                            log_line(&mut rec, format!("  {why}: stopping"));
+                            link.safe_stop().await;
+                            say(CANNOT_GRASP.into()).await?;
+                            break 'episode EpisodeEnd::SafeStop(why);
+                        }
                         log_line(
                             &mut rec,
                             format!(
@@ -1348,6 +1374,8 @@ pub async fn run_episode(
                                 g.position
                             ),
                         );
+                    } else if held {
+                        missed.remove(&object);
                     }
                     // Dropped from the table: an empty proposal, or an object the fingers held.
                     let removed = !matches!(planned, ActPlan::Grasp { .. }) || held;
@@ -1431,6 +1459,8 @@ pub async fn run_episode(
 pub const NOTHING_SEEN: &str = "I don't see anything on the table.";
 /// Said when the person says the object is not on the table.
 pub const NOT_HERE: &str = "All right: it is not on the table, so I will stop looking.";
+/// What the robot says when its grasps of one object keep closing on nothing.
+pub const CANNOT_GRASP: &str = "I cannot pick that up, so I will stop here.";
 
 /// One step of a deterministic task (plan, act). A panic is the reason the episode stops: run again
 /// on the same input it would fail again, so it is not restarted.
