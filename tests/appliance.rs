@@ -699,13 +699,26 @@ async fn photo_table(
     port: u16,
     open_reply: Option<&str>,
     removable: Vec<invigorate::standin::photo_robot::Removable>,
-) -> (
+) -> PhotoTable {
+    photo_table_answering(file, port, open_reply, removable, vec![]).await
+}
+
+type PhotoTable = (
     invigorate::appliance::ApplianceConfig,
     zenoh::Session,
     zenoh::Session,
     tokio::sync::watch::Sender<bool>,
     tokio::task::JoinHandle<anyhow::Result<()>>,
-) {
+);
+
+/// As `photo_table`, the person answering the pointed questions with `replies` in order first.
+async fn photo_table_answering(
+    file: &str,
+    port: u16,
+    open_reply: Option<&str>,
+    removable: Vec<invigorate::standin::photo_robot::Removable>,
+    replies: Vec<String>,
+) -> PhotoTable {
     let photo = invigorate_vision::nanodet::preprocess::read_image(
         &real_scenes().join("nus_single/images").join(file),
     )
@@ -714,7 +727,7 @@ async fn photo_table(
     config.zenoh.listen = vec![format!("tcp/127.0.0.1:{port}")];
     let appliance = config.zenoh.open().await.unwrap();
     let ns = config.zenoh.bridge_namespace.clone();
-    let mut stand_in = invigorate::standin::photo_robot::PhotoRobot::new(photo, Some(vec![]));
+    let mut stand_in = invigorate::standin::photo_robot::PhotoRobot::new(photo, Some(replies));
     stand_in.open_reply = open_reply.map(String::from);
     stand_in.removable = removable;
     let (robot, stop, task) = stand_in.spawn(port, ns).await.unwrap();
@@ -1696,26 +1709,21 @@ async fn an_empty_close_is_a_missed_grasp_reported_and_planned_again() {
         missed[0]
     );
     // The miss left the object in the belief and the robot grasped again after a new look.
-    let grasps = report
+    let grasps = removals(&report);
+    assert!(grasps.len() >= 2, "{grasps:?}");
+    assert!(!grasps[0], "the missed object stays on the table");
+}
+
+/// Whether each grasp the planner was told of took its object off the table, in order.
+fn removals(report: &invigorate::appliance::EpisodeReport) -> Vec<bool> {
+    report
         .steps
         .iter()
-        .filter(|s| {
-            matches!(
-                s.input,
-                invigorate::appliance::planning::PlanInput::Acted { .. }
-            )
-        })
-        .count();
-    assert!(grasps >= 2, "{grasps} grasps");
-    let first_acted = report
-        .steps
-        .iter()
-        .find_map(|s| match &s.input {
+        .filter_map(|s| match &s.input {
             invigorate::appliance::planning::PlanInput::Acted { removed, .. } => Some(*removed),
             _ => None,
         })
-        .unwrap();
-    assert!(!first_acted, "the missed object stays on the table");
+        .collect()
 }
 
 /// Every close finds nothing: after `max_missed_grasps` (3) grasps of the same object in a row the
@@ -1739,15 +1747,7 @@ async fn grasps_that_keep_closing_on_nothing_stop_the_episode_and_say_so() {
     );
     assert_eq!(outcome.handed_over, None);
     // Three grasps of the target, none removing it; two reported as missed, the third stops.
-    let grasps: Vec<bool> = report
-        .steps
-        .iter()
-        .filter_map(|s| match &s.input {
-            invigorate::appliance::planning::PlanInput::Acted { removed, .. } => Some(*removed),
-            _ => None,
-        })
-        .collect();
-    assert_eq!(grasps, [false, false]);
+    assert_eq!(removals(&report), [false, false]);
     let full = record::read_log(&report.log).unwrap();
     let grasped: Vec<u32> = full
         .acts
@@ -2799,19 +2799,14 @@ async fn a_cloud_is_placed_with_the_head_joints_of_the_moment_it_was_taken() {
     ignore = "the real-scene group: no ../shared/data/real-scenes beside the repository, INVIGORATE_SHARED unset"
 )]
 async fn before_looking_again_the_pointing_arm_leaves_the_view() {
-    let photo = invigorate_vision::nanodet::preprocess::read_image(
-        &real_scenes().join("nus_single/images/4.jpeg"),
+    let (config, appliance, robot, stop, task) = photo_table_answering(
+        "4.jpeg",
+        17574,
+        Some("the yellow one"),
+        vec![],
+        vec!["hmm, maybe".into()],
     )
-    .unwrap();
-    let port = 17574;
-    let mut config = invigorate::appliance::ApplianceConfig::load(None).unwrap();
-    config.zenoh.listen = vec![format!("tcp/127.0.0.1:{port}")];
-    let appliance = config.zenoh.open().await.unwrap();
-    let ns = config.zenoh.bridge_namespace.clone();
-    let mut stand_in =
-        invigorate::standin::photo_robot::PhotoRobot::new(photo, Some(vec!["hmm, maybe".into()]));
-    stand_in.open_reply = Some("the yellow one".into());
-    let (robot, stop, task) = stand_in.spawn(port, ns).await.unwrap();
+    .await;
     let mut run = CameraRun::new(
         config,
         detector(),

@@ -75,6 +75,16 @@ fn assert_hands_over(d: &invigorate_planner::Decision, object: u32) {
     );
 }
 
+/// The decision grasps `object` aside on the way to `goal`.
+fn assert_clears(d: &invigorate_planner::Decision, object: u32, goal: Goal) {
+    let want = Action::Grasp {
+        object,
+        goal,
+        hand_over: false,
+    };
+    assert_eq!(d.action, want, "{:?}", d.policy);
+}
+
 fn decide(b: &Belief, policy: Policy) -> invigorate_planner::Decision {
     plan(&PlannerConfig::default(), b, &PlanRequest::new(policy, 11)).unwrap()
 }
@@ -656,15 +666,7 @@ fn the_object_said_to_lie_on_the_target_is_cleared_first() {
     b.validate().unwrap();
     for policy in [Policy::Full, Policy::NoInteraction] {
         let d = decide(&b, policy);
-        assert_eq!(
-            d.action,
-            Action::Grasp {
-                object: 1,
-                goal: Goal::Object(0),
-                hand_over: false
-            },
-            "{policy:?}"
-        );
+        assert_clears(&d, 1, Goal::Object(0));
         assert_eq!(d.sequence, vec![1, 0]);
         // P(the knife is exposed and on the box): given the box, the knife is on it with
         // 0.9 + 0.1 * 0.05 = 0.905, less the graphs where the box is on the knife or something
@@ -696,15 +698,7 @@ fn a_hidden_target_said_to_lie_under_an_object_is_uncovered_there_first() {
     b.stated = stated(Stacking::ContextOnTarget, &[(1, 0.9), (2, 0.05)]);
     for policy in [Policy::Full, Policy::NoInteraction] {
         let d = decide(&b, policy);
-        assert_eq!(
-            d.action,
-            Action::Grasp {
-                object: 1,
-                goal: Goal::Hidden,
-                hand_over: false
-            },
-            "{policy:?}"
-        );
+        assert_clears(&d, 1, Goal::Hidden);
         // The knife lies on the hidden remote with 0.1 / 3 + 0.9 = 0.933 (the box and the bottle
         // with 1/3 and 0.95 / 3 + 0.05), counted over graphs with something on it, less those
         // with something on the knife: P(knife exposed and over it) between 0.8 and 0.95.
