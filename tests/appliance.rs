@@ -777,6 +777,13 @@ fn handed_over_the_object_at(
     (observation.clone(), d)
 }
 
+/// `run`'s camera path with G-Net (the shipped weights) grounding `say`, logging to `log(name)`.
+fn with_gnet(config: invigorate::appliance::ApplianceConfig, say: &str, name: &str) -> CameraRun {
+    let mut run = CameraRun::new(config, detector(), say, log(name));
+    run.grounding = Some(grounding());
+    run
+}
+
 fn grounding() -> std::sync::Arc<invigorate_gnet::Grounding> {
     let w = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../weights");
     std::sync::Arc::new(invigorate_gnet::Grounding::new(
@@ -802,13 +809,7 @@ async fn with_gnet_an_unknown_word_is_left_out_and_the_named_object_handed_over(
     let mut feed = invigorate::monitor_feed::MonitorFeed::open(appliance.clone())
         .await
         .unwrap();
-    let mut run = CameraRun::new(
-        config,
-        detector(),
-        "pass me the zxqv yellow cup",
-        log("gnet-unknown"),
-    );
-    run.grounding = Some(grounding());
+    let mut run = with_gnet(config, "pass me the zxqv yellow cup", "gnet-unknown");
     let pictures = std::env::temp_dir().join(format!(
         "invigorate-test-{}-gnet-pictures",
         std::process::id()
@@ -1918,13 +1919,7 @@ async fn a_vague_request_gets_the_open_question_and_the_description_finds_the_ob
         .await
         .unwrap();
     let answer_key = keys::ros_key(ros1::STRING, &ns, keys::ANSWER);
-    let mut run = CameraRun::new(
-        config,
-        detector(),
-        "pass me that thing",
-        log("open-question"),
-    );
-    run.grounding = Some(grounding());
+    let run = with_gnet(config, "pass me that thing", "open-question");
     let session = appliance.clone();
     let episode = tokio::spawn(async move { run.run(session).await });
     let mut boxes = std::collections::BTreeMap::new();
@@ -2022,13 +2017,7 @@ async fn the_object_the_request_says_lies_on_the_target_is_cleared_first() {
     }];
     let (config, appliance, robot, stop, task) =
         photo_table("5.jpeg", 17572, None, removable).await;
-    let mut run = CameraRun::new(
-        config,
-        detector(),
-        "the box under the knife",
-        log("stated-relation"),
-    );
-    run.grounding = Some(grounding());
+    let mut run = with_gnet(config, "the box under the knife", "stated-relation");
     run.policy = invigorate_planner::Policy::NoInteraction;
     let report = tokio::time::timeout(Duration::from_secs(120), run.run(appliance.clone()))
         .await
@@ -2807,13 +2796,7 @@ async fn before_looking_again_the_pointing_arm_leaves_the_view() {
         vec!["hmm, maybe".into()],
     )
     .await;
-    let mut run = CameraRun::new(
-        config,
-        detector(),
-        "pass me the yellow cup",
-        log("arm-back"),
-    );
-    run.grounding = Some(grounding());
+    let run = with_gnet(config, "pass me the yellow cup", "arm-back");
     let report = tokio::time::timeout(Duration::from_secs(120), run.run(appliance.clone()))
         .await
         .expect("the episode ends")
