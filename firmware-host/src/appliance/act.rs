@@ -173,6 +173,13 @@ pub fn plan(motion: &MotionPlanner, input: &ActInput) -> ActPlan {
                         motion_s += aside.arm.iter().map(|a| a.duration()).sum::<f64>();
                         commands.extend(aside.commands);
                         arm_after = aside.waypoints[0];
+                        // The aside point stands in the head camera's view, and a new look comes
+                        // next: the empty arm goes back out of it (where a way is found).
+                        if let Ok(back) = out_of_view(motion, &arm_after, torso) {
+                            motion_s += back.arm.iter().map(|a| a.duration()).sum::<f64>();
+                            commands.extend(back.commands);
+                            arm_after = back.waypoints[0];
+                        }
                     }
                     Err(e) => {
                         return ActPlan::NoMotion {
@@ -308,6 +315,61 @@ mod tests {
             }
         }
         seen
+    }
+
+    #[test]
+    fn a_blocker_put_aside_leaves_the_arm_out_of_the_cameras_view() {
+        let motion = invigorate_motion::default_planner();
+        let poses = &motion.kin.cfg.poses;
+        let torso = poses.work_torso;
+        let (m, i) = input(
+            Action::Grasp {
+                object: 3,
+                goal: invigorate_msg::Goal::Object(9),
+                hand_over: false,
+            },
+            Some(seen(3, Some([0.75, 0.05, 0.78]))),
+        );
+        let ActPlan::Grasp {
+            commands,
+            arm_after,
+            motion_s,
+            ..
+        } = plan(&m, &i)
+        else {
+            panic!("a grasp")
+        };
+        // The aside point itself is in view (64 samples of the skeleton here): the arm goes on
+        // to the ready pose after the gripper opens there.
+        let target = GraspTarget {
+            position: [0.75, 0.05, 0.78],
+            yaw: 0.0,
+            width: 0.05,
+        };
+        let lifted = *motion
+            .grasp(&poses.tuck, torso, &target)
+            .unwrap()
+            .waypoints
+            .last()
+            .unwrap();
+        let aside = motion.put_aside(&lifted, torso).unwrap().waypoints[0];
+        assert!(arm_pixels_in_view(&motion, torso, &aside) > 20);
+        assert_eq!(arm_pixels_in_view(&motion, torso, &arm_after), 0);
+        let open = motion.kin.cfg.gripper.open;
+        let opened = commands
+            .iter()
+            .rposition(
+                |c| matches!(c, ControllerCommand::Gripper { position, .. } if *position == open),
+            )
+            .unwrap();
+        assert!(matches!(commands.last(), Some(ControllerCommand::Arm(_))));
+        assert_eq!(opened, commands.len() - 2);
+        let arm_s: f64 = commands
+            .iter()
+            .filter(|c| matches!(c, ControllerCommand::Arm(_)))
+            .map(|c| command_duration(c).as_secs_f64())
+            .sum();
+        assert!((arm_s - motion_s).abs() < 1e-6, "{arm_s} vs {motion_s}");
     }
 
     #[test]
