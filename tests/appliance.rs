@@ -700,7 +700,11 @@ async fn photo_table(
     open_reply: Option<&str>,
     removable: Vec<invigorate::standin::photo_robot::Removable>,
 ) -> PhotoTable {
-    photo_table_answering(file, port, open_reply, removable, vec![]).await
+    photo_table_with(file, port, |r| {
+        r.open_reply = open_reply.map(String::from);
+        r.removable = removable;
+    })
+    .await
 }
 
 type PhotoTable = (
@@ -711,13 +715,12 @@ type PhotoTable = (
     tokio::task::JoinHandle<anyhow::Result<()>>,
 );
 
-/// As `photo_table`, the person answering the pointed questions with `replies` in order first.
-async fn photo_table_answering(
+/// As `photo_table`, the stand-in robot arranged by `arrange` (its person saying "no" to every
+/// pointed question unless given replies).
+async fn photo_table_with(
     file: &str,
     port: u16,
-    open_reply: Option<&str>,
-    removable: Vec<invigorate::standin::photo_robot::Removable>,
-    replies: Vec<String>,
+    arrange: impl FnOnce(&mut invigorate::standin::photo_robot::PhotoRobot),
 ) -> PhotoTable {
     let photo = invigorate_vision::nanodet::preprocess::read_image(
         &real_scenes().join("nus_single/images").join(file),
@@ -727,9 +730,8 @@ async fn photo_table_answering(
     config.zenoh.listen = vec![format!("tcp/127.0.0.1:{port}")];
     let appliance = config.zenoh.open().await.unwrap();
     let ns = config.zenoh.bridge_namespace.clone();
-    let mut stand_in = invigorate::standin::photo_robot::PhotoRobot::new(photo, Some(replies));
-    stand_in.open_reply = open_reply.map(String::from);
-    stand_in.removable = removable;
+    let mut stand_in = invigorate::standin::photo_robot::PhotoRobot::new(photo, Some(vec![]));
+    arrange(&mut stand_in);
     let (robot, stop, task) = stand_in.spawn(port, ns).await.unwrap();
     (config, appliance, robot, stop, task)
 }
@@ -2778,6 +2780,68 @@ async fn a_cloud_is_placed_with_the_head_joints_of_the_moment_it_was_taken() {
     let _ = appliance.close().await;
 }
 
+/// The arm where a previous episode left it, held out at the hand-over pose in front of the camera:
+/// before the first look it goes out of the view (the ready or the tuck pose), with the torso and
+/// the head.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[cfg_attr(
+    not(real_scenes),
+    ignore = "the real-scene group: no ../shared/data/real-scenes beside the repository, INVIGORATE_SHARED unset"
+)]
+async fn an_arm_left_at_the_hand_over_pose_leaves_the_view_before_the_first_look() {
+    let motion = invigorate_motion::default_planner();
+    let poses = &motion.kin.cfg.poses;
+    let target = invigorate_motion::GraspTarget {
+        position: [0.75, 0.05, 0.78],
+        yaw: 0.0,
+        width: 0.05,
+    };
+    let held_out = *motion
+        .grasp(&poses.tuck, poses.work_torso, &target)
+        .unwrap()
+        .waypoints
+        .last()
+        .unwrap();
+    let (config, appliance, robot, stop, task) =
+        photo_table_with("1.jpeg", 17577, |r| r.arm = held_out).await;
+    let listener = ZenohSettings::peer_connecting_to("tcp/127.0.0.1:17577")
+        .open()
+        .await
+        .unwrap();
+    let goals = hear(&listener, &keys::ARM.goal_topic()).await;
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let report = CameraRun::new(config, detector(), "pass me the apple", log("arm-at-start"))
+        .run(appliance.clone())
+        .await
+        .unwrap();
+    let _ = stop.send(true);
+    task.await.unwrap().unwrap();
+    let events = record::read_events(&report.log).unwrap();
+    let out = events
+        .iter()
+        .position(|e| e.contains("arm: out of the camera's view before the first look"))
+        .unwrap_or_else(|| panic!("{events:#?}"));
+    let first_look = events
+        .iter()
+        .position(|e| e.starts_with("step 1:"))
+        .unwrap();
+    assert!(out < first_look, "{events:#?}");
+    // The first arm goal: from the hand-over pose to the ready pose (or the tuck pose).
+    let s = goals.try_recv().unwrap().expect("an arm goal");
+    let (_, t) = ros1::decode_trajectory_goal(&s.payload().to_bytes()).unwrap();
+    let wrap = invigorate_motion::kinematics::wrap;
+    let close = |p: &[f64], q: &[f64]| p.iter().zip(q).all(|(a, b)| wrap(a - b).abs() < 1e-6);
+    assert!(close(&t.points[0].positions, &held_out));
+    let end = &t.points.last().unwrap().positions;
+    assert!(
+        close(end, &poses.ready) || close(end, &poses.tuck),
+        "{end:?}"
+    );
+    let _ = listener.close().await;
+    let _ = robot.close().await;
+    let _ = appliance.close().await;
+}
+
 /// After a pointed question whose answer is neither yes nor no ("hmm, maybe": asked again, never
 /// guessed) the robot looks again; the arm goes back out of the camera's view first, and the next
 /// percept is of a frame taken after that motion ended (nus_single/4.jpeg, G-Net; the open
@@ -2788,13 +2852,10 @@ async fn a_cloud_is_placed_with_the_head_joints_of_the_moment_it_was_taken() {
     ignore = "the real-scene group: no ../shared/data/real-scenes beside the repository, INVIGORATE_SHARED unset"
 )]
 async fn before_looking_again_the_pointing_arm_leaves_the_view() {
-    let (config, appliance, robot, stop, task) = photo_table_answering(
-        "4.jpeg",
-        17574,
-        Some("the yellow one"),
-        vec![],
-        vec!["hmm, maybe".into()],
-    )
+    let (config, appliance, robot, stop, task) = photo_table_with("4.jpeg", 17574, |r| {
+        r.open_reply = Some("the yellow one".into());
+        r.replies = Some(vec!["hmm, maybe".to_string()].into());
+    })
     .await;
     let run = with_gnet(config, "pass me the yellow cup", "arm-back");
     let report = tokio::time::timeout(Duration::from_secs(120), run.run(appliance.clone()))

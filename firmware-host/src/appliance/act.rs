@@ -214,6 +214,18 @@ pub fn out_of_view(
         .or_else(|_| motion.to_config(arm, torso, &poses.tuck))
 }
 
+/// Whether the arm rests where the camera does not see it: at the tuck or the ready pose (each joint
+/// within 0.05 rad, a continuous one a whole turn or none away).
+pub fn at_rest(motion: &MotionPlanner, arm: &ArmConfig) -> bool {
+    let poses = &motion.kin.cfg.poses;
+    let near = |q: &ArmConfig| {
+        arm.iter()
+            .zip(q)
+            .all(|(a, b)| invigorate_motion::kinematics::wrap(a - b).abs() < 0.05)
+    };
+    near(&poses.tuck) || near(&poses.ready)
+}
+
 /// After a pointed question, whether the arm goes out of the camera's view before `next` (None: a
 /// new percept comes first): unless that moves the arm anyway (a grasp, another gesture), a frame
 /// would show it standing in front of the table, and a question without the gesture would be
@@ -413,6 +425,7 @@ mod tests {
         assert_eq!(arm_pixels_in_view(&motion, torso, &poses.tuck), 0);
         // Nor does the ready pose it goes back to after pointing.
         assert_eq!(arm_pixels_in_view(&motion, torso, &poses.ready), 0);
+        assert!(at_rest(&motion, &poses.tuck) && at_rest(&motion, &poses.ready));
         // The table every 20 cm (x 0.6-1.0 m, y -0.3-0.3 m).
         let table = (0..3).flat_map(|i| {
             (0..4).map(move |j| [0.6 + 0.2 * f64::from(i), -0.3 + 0.2 * f64::from(j), 0.75])
@@ -442,6 +455,7 @@ mod tests {
             // Pointing, the arm stands in front of the table: the next frame would show it.
             let shown = arm_pixels_in_view(&motion, torso, &arm_after);
             assert!(shown > 20, "{object:?}: {shown}");
+            assert!(!at_rest(&motion, &arm_after));
             let back = out_of_view(&motion, &arm_after, torso).unwrap();
             let ControllerCommand::Arm(t) = &back.commands[0] else {
                 panic!("an arm trajectory")

@@ -780,6 +780,27 @@ pub async fn run_episode(
             Ok(t) => cmds.push(ControllerCommand::Torso(t.trajectory)),
             Err(e) => log_line(&mut rec, format!("  torso: {e}")),
         }
+        // The arm where the last episode left it (held out at the hand-over pose, in front of the
+        // camera): out of the view before the first look.
+        if let Some((_, q)) = *joints_rx.borrow() {
+            arm = q;
+        }
+        if !act::at_rest(&motion, &arm) {
+            match act::out_of_view(&motion, &arm, torso) {
+                Ok(back) => {
+                    log_line(
+                        &mut rec,
+                        "  arm: out of the camera's view before the first look".into(),
+                    );
+                    cmds.extend(back.commands);
+                    arm = back.waypoints[0];
+                }
+                Err(e) => log_line(
+                    &mut rec,
+                    format!("  arm: no way out of the camera's view ({e}); the first frames may show it"),
+                ),
+            }
+        }
         if let Some(p) = cfg.look_at {
             match motion.look_at([pan, tilt], torso, p) {
                 Ok((h, _)) => cmds.push(ControllerCommand::Head(h.trajectory)),
@@ -798,6 +819,9 @@ pub async fn run_episode(
             cannot_start = Some(format!("getting ready: {e}"));
         }
         after_ns = clock.now_ns();
+        // The arm is planned from a joint state stamped after this (it may have moved).
+        joints_rx.borrow_and_update();
+        arm_stopped_ns = after_ns;
     }
     // A task on another host must be up before the episode starts; bounded by its deadline.
     if let (Some(host), None) = (&remote_host, &cannot_start) {

@@ -33,6 +33,8 @@ pub struct PhotoRobot {
     pub removable: Vec<Removable>,
     /// The boxes taken off so far, in order.
     pub removed: std::sync::Arc<std::sync::Mutex<Vec<[f64; 4]>>>,
+    /// Where the arm is when it starts (tucked; a test leaves it where an episode ended).
+    pub arm: invigorate_motion::kinematics::ArmConfig,
 }
 
 /// An object a grasp can take off the photo: its box (image pixels), and the boxes of what it lies
@@ -241,7 +243,7 @@ impl PhotoRobot {
         let delay = self.result_delay;
         let reply = |key, payload| super::reply_after(&session, key, payload, delay);
         let (mut image, mut cloud) = camera_messages(&self.photo, &self.table);
-        let mut arm_q = self.kin.cfg.poses.tuck;
+        let mut arm_q = self.arm;
         let mut torso = self.kin.cfg.poses.tuck_torso;
         let mut head_q = [0.0, 0.8];
         // The camera at 5 Hz by default (a photo's image and a cloud of a 16th of its bytes each),
@@ -387,6 +389,7 @@ impl PhotoRobot {
             frames_sent: Default::default(),
             removable: vec![],
             removed: Default::default(),
+            arm: invigorate_motion::default_planner().kin.cfg.poses.tuck,
         }
     }
 
