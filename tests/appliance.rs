@@ -2874,7 +2874,7 @@ async fn before_looking_again_the_pointing_arm_leaves_the_view() {
     let (asked, unsure, back) = (
         at("(pointing)"),
         at("person: \"hmm, maybe\""),
-        at("robot: the arm back to its ready pose, out of the camera's view"),
+        at("robot: the arm back to a rest pose, out of the camera's view"),
     );
     let looked = unsure
         + events[unsure..]
@@ -2897,7 +2897,7 @@ async fn before_looking_again_the_pointing_arm_leaves_the_view() {
                 said |= v["text"]
                     .as_str()
                     .unwrap()
-                    .contains("the arm back to its ready pose");
+                    .contains("the arm back to a rest pose");
             }
             record::ROBOT if said && back_at.is_none() => {
                 let r: invigorate::appliance::act::RobotReport =

@@ -1330,7 +1330,7 @@ pub async fn run_episode(
                                 let s: f64 = back.arm.iter().map(|a| a.duration()).sum();
                                 log_line(
                                     &mut rec,
-                                    format!("  robot: the arm back to its ready pose, out of the camera's view ({s:.1} s)"),
+                                    format!("  robot: the arm back to a rest pose, out of the camera's view ({s:.1} s)"),
                                 );
                                 let report = execute(
                                     &mut link,
