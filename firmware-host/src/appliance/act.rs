@@ -329,16 +329,23 @@ mod tests {
         seen
     }
 
-    #[test]
-    fn a_blocker_put_aside_leaves_the_arm_out_of_the_cameras_view() {
-        let motion = invigorate_motion::default_planner();
-        let poses = &motion.kin.cfg.poses;
-        let torso = poses.work_torso;
-        let (m, i) = input(
+    /// The plan of a grasp of object 3 at [0.75, 0.05, 0.78] from the tuck pose, handed over or put
+    /// aside: its commands and the arm after them (the motion time checked to be the arm
+    /// trajectories' own).
+    fn grasp_of_3(
+        hand_over: bool,
+    ) -> (
+        Arc<MotionPlanner>,
+        ActInput,
+        Vec<ControllerCommand>,
+        ArmConfig,
+    ) {
+        let goal = invigorate_msg::Goal::Object(if hand_over { 3 } else { 9 });
+        let (motion, i) = input(
             Action::Grasp {
                 object: 3,
-                goal: invigorate_msg::Goal::Object(9),
-                hand_over: false,
+                goal,
+                hand_over,
             },
             Some(seen(3, Some([0.75, 0.05, 0.78]))),
         );
@@ -347,10 +354,24 @@ mod tests {
             arm_after,
             motion_s,
             ..
-        } = plan(&m, &i)
+        } = plan(&motion, &i)
         else {
-            panic!("a grasp")
+            panic!("{:?}", plan(&motion, &i))
         };
+        let arm_s: f64 = commands
+            .iter()
+            .filter(|c| matches!(c, ControllerCommand::Arm(_)))
+            .map(|c| command_duration(c).as_secs_f64())
+            .sum();
+        assert!((arm_s - motion_s).abs() < 1e-6, "{arm_s} vs {motion_s}");
+        (motion, i, commands, arm_after)
+    }
+
+    #[test]
+    fn a_blocker_put_aside_leaves_the_arm_out_of_the_cameras_view() {
+        let (motion, _, commands, arm_after) = grasp_of_3(false);
+        let poses = &motion.kin.cfg.poses;
+        let torso = poses.work_torso;
         // The aside point itself is in view (64 samples of the skeleton here): the arm goes on
         // to the ready pose after the gripper opens there.
         let target = GraspTarget {
@@ -376,12 +397,6 @@ mod tests {
             .unwrap();
         assert!(matches!(commands.last(), Some(ControllerCommand::Arm(_))));
         assert_eq!(opened, commands.len() - 2);
-        let arm_s: f64 = commands
-            .iter()
-            .filter(|c| matches!(c, ControllerCommand::Arm(_)))
-            .map(|c| command_duration(c).as_secs_f64())
-            .sum();
-        assert!((arm_s - motion_s).abs() < 1e-6, "{arm_s} vs {motion_s}");
     }
 
     #[test]
@@ -472,23 +487,7 @@ mod tests {
 
     #[test]
     fn a_hand_over_grasp_ends_with_the_gripper_opening_at_the_hand_over_pose() {
-        let (motion, i) = input(
-            Action::Grasp {
-                object: 3,
-                goal: invigorate_msg::Goal::Object(3),
-                hand_over: true,
-            },
-            Some(seen(3, Some([0.75, 0.05, 0.78]))),
-        );
-        let ActPlan::Grasp {
-            commands,
-            arm_after,
-            motion_s,
-            ..
-        } = plan(&motion, &i)
-        else {
-            panic!("{:?}", plan(&motion, &i))
-        };
+        let (motion, i, commands, arm_after) = grasp_of_3(true);
         let open = motion.kin.cfg.gripper.open;
         assert!(
             matches!(commands.last(), Some(ControllerCommand::Gripper { position, .. }) if *position == open)
@@ -506,12 +505,6 @@ mod tests {
             (at - nalgebra::Vector3::from(h)).norm() < 0.01,
             "{at:?} vs {h:?}"
         );
-        let arm_s: f64 = commands
-            .iter()
-            .filter(|c| matches!(c, ControllerCommand::Arm(_)))
-            .map(|c| command_duration(c).as_secs_f64())
-            .sum();
-        assert!((arm_s - motion_s).abs() < 1e-6, "{arm_s} vs {motion_s}");
     }
 
     #[test]
