@@ -164,13 +164,7 @@ impl Belief {
     pub fn relations_given_target(&self, target: usize) -> Option<Vec<[f64; 3]>> {
         let stated = self.stated.as_ref()?;
         let t = self.objects.get(target)?.id;
-        let share = |id: ObjectId| {
-            stated
-                .context
-                .iter()
-                .find(|c| c.object == id)
-                .map_or(0.0, |c| c.p)
-        };
+        let share = |id| share_of(stated, id);
         // P(the context object is still on the table).
         let left = 1.0 - self.stated_spent;
         if share(t) >= 1.0 - 1e-9 || left <= 1e-9 {
@@ -216,16 +210,25 @@ impl Belief {
             self.objects
                 .iter()
                 .map(|o| {
-                    let share = stated
-                        .context
-                        .iter()
-                        .find(|c| c.object == o.id)
-                        .map_or(0.0, |c| c.p);
-                    let w = (left * share).clamp(0.0, 1.0);
+                    let w = (left * share_of(stated, o.id)).clamp(0.0, 1.0);
                     (1.0 - w) * prior_on + w
                 })
                 .collect(),
         )
+    }
+
+    /// What the blocking graphs for `goal` (an object's index, or `objects.len()` for the hidden
+    /// target) are drawn from with the words folded in: each pair's relation and each object's
+    /// P(lying on the hidden target), the camera's where the words say nothing of them; None where
+    /// they say nothing for that goal.
+    pub fn given_words(&self, goal: usize, prior_on: f64) -> Option<(Vec<[f64; 3]>, Vec<f64>)> {
+        let n = self.objects.len();
+        if goal < n {
+            Some((self.relations_given_target(goal)?, vec![prior_on; n]))
+        } else {
+            let camera = self.relations.iter().map(|r| r.p).collect();
+            Some((camera, self.hidden_on_given_words(prior_on)?))
+        }
     }
 
     /// Checks a belief that came from outside (a file, the wire): every probability finite and in range,
@@ -512,6 +515,15 @@ impl Belief {
             s.context.retain(|c| c.object != id);
         }
     }
+}
+
+/// The share of the context phrase's grounding on object `id`.
+fn share_of(stated: &StatedRelation, id: ObjectId) -> f64 {
+    stated
+        .context
+        .iter()
+        .find(|c| c.object == id)
+        .map_or(0.0, |c| c.p)
 }
 
 /// A distribution over objects (a listener's, a phrase's grounding): each object known and listed

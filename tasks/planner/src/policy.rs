@@ -235,23 +235,11 @@ pub fn plan(
     // and the chosen one's) are planned on graphs of their own drawn with them; the others are
     // reported as the camera alone has them.
     let mut worded: Vec<(usize, GraphSamples)> = vec![];
-    let on_hidden = vec![cfg.hidden_relation_prior[1]; n];
     let mut plan_with_words = |t: usize, macros: &mut [MacroPlan]| {
         if n == 0 || worded.iter().any(|(g, _)| *g == t) {
             return;
         }
-        let given = if t < n {
-            belief
-                .relations_given_target(t)
-                .map(|r| (r, on_hidden.clone()))
-        } else {
-            // The hidden target: the seen objects' pairs as the camera has them.
-            let camera = || belief.relations.iter().map(|r| r.p).collect();
-            belief
-                .hidden_on_given_words(cfg.hidden_relation_prior[1])
-                .map(|h| (camera(), h))
-        };
-        if let Some((r, h)) = given {
+        if let Some((r, h)) = belief.given_words(t, cfg.hidden_relation_prior[1]) {
             let own = GraphSamples::draw_with(belief, &r, &h, cfg.mc_samples, req.seed);
             macros[t] = macro_plan(t, &own.exposure_of(0, t));
             worded.push((t, own));
