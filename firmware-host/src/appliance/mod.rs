@@ -1204,8 +1204,7 @@ pub async fn run_episode(
                 link.safe_stop().await;
                 break 'episode EpisodeEnd::SafeStop(why);
             }
-            let moved = !commands.is_empty();
-            if moved {
+            if !commands.is_empty() {
                 // Only a joint state stamped after this motion counts: one sent before it and
                 // delivered late (a loaded host, a queued transport) shows where the arm was.
                 joints_rx.borrow_and_update();
@@ -1217,7 +1216,6 @@ pub async fn run_episode(
                 ActPlan::GiveUp | ActPlan::NoMotion { .. } => unreachable!("ended above"),
                 ActPlan::Ask { .. } | ActPlan::AskOpen { .. } => {
                     // A question about one object, or the open question (no object, no gesture).
-                    let pointed = moved && matches!(planned, ActPlan::Ask { .. });
                     let (object, pointing, caption, question) = match planned {
                         ActPlan::Ask {
                             object,
@@ -1324,7 +1322,8 @@ pub async fn run_episode(
                     // The arm left pointing would stand in the next frame (seen as an object) and
                     // point at the wrong object for a question without the gesture.
                     let next = record.output.decision.as_ref().map(|d| &d.action);
-                    if pointed && act::clear_the_view_after_pointing(next, &obs) {
+                    // `pointing`: the act plan's, true only where the gesture was made.
+                    if pointing && act::clear_the_view_after_pointing(next, &obs) {
                         match act::out_of_view(&motion, &arm, torso) {
                             Ok(back) => {
                                 let s: f64 = back.arm.iter().map(|a| a.duration()).sum();

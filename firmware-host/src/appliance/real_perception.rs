@@ -934,7 +934,7 @@ mod tests {
             invigorate_vision::real_scenes::required(&beside).join("nus_single/images/5.jpeg");
         let detector = Arc::new(Detector::load(&w.join("nanodet-coco.safetensors")).unwrap());
         let e = Expression::parse("the box under the knife").unwrap();
-        let mut p = RealPerception::new(detector, None, e, 1);
+        let mut p = RealPerception::new(detector.clone(), None, e, 1);
         let frame = CameraFrame {
             decode_ms: 0.0,
             stamp_ns: 1,
@@ -970,12 +970,7 @@ mod tests {
         let even = 1.0 / o.objects.len() as f64;
         assert!(share_on([641.0, 402.0, 992.0, 572.0]) > even, "{s:?}");
         // A request that says nothing of what lies on what states nothing.
-        let mut p = RealPerception::new(
-            Arc::new(Detector::load(&w.join("nanodet-coco.safetensors")).unwrap()),
-            None,
-            Expression::parse("the box").unwrap(),
-            1,
-        );
+        let mut p = RealPerception::new(detector, None, Expression::parse("the box").unwrap(), 1);
         assert!(p.observe(&frame).unwrap().percept.stated.is_none());
     }
 

@@ -378,9 +378,11 @@ pub async fn spawn_photo_robot(
 impl PhotoRobot {
     /// The stand-in for `photo` with the default table, camera (5 Hz) and prompt controllers.
     pub fn new(photo: image::RgbImage, replies: Option<Vec<String>>) -> Self {
+        let kin = invigorate_motion::default_planner().kin;
         PhotoRobot {
             photo,
-            kin: invigorate_motion::default_planner().kin,
+            arm: kin.cfg.poses.tuck,
+            kin,
             replies: replies.map(Into::into),
             open_reply: None,
             table: TablePlane::default(),
@@ -389,7 +391,6 @@ impl PhotoRobot {
             frames_sent: Default::default(),
             removable: vec![],
             removed: Default::default(),
-            arm: invigorate_motion::default_planner().kin.cfg.poses.tuck,
         }
     }
 
