@@ -600,7 +600,7 @@ async fn a_panicking_network_task_is_restarted_and_the_episode_goes_on() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn camera_in_and_joints_in_are_supervised_like_every_task() {
     let mut spec = DemoSpec::new(5, 17516, log("panic-inputs")).unwrap();
-    spec.panics.camera_in_frame = Some(2);
+    spec.panics.camera_in_frame = Some(1);
     spec.panics.joints_in_message = Some(3);
     let (report, outcome, target) = demo_episode(spec).await.unwrap();
     assert_handed_over(&report, &outcome, target);
