@@ -358,9 +358,38 @@ fn gnet_eval(a: GnetEvalArgs) -> anyhow::Result<()> {
         made_props.expressions,
         100.0 * made_props.top1_rate
     );
+    // The same figure by what the expression says beyond the kind: which module falls short.
+    let mut by_form = serde_json::Map::new();
+    let mut forms: Vec<_> = made.iter().filter_map(|e| e.form).collect();
+    forms.sort();
+    forms.dedup();
+    for form in forms {
+        let these: Vec<&eval::ExpressionResult> = made
+            .iter()
+            .copied()
+            .filter(|e| e.form == Some(form))
+            .collect();
+        let (l, p) = (summarise(&these, false), summarise(&these, true));
+        let reachable = these.iter().filter(|e| e.proposals_reachable).count();
+        let other_kind = these
+            .iter()
+            .filter(|e| !e.labels_top1 && !e.labels_top1_kind)
+            .count();
+        println!(
+            "  {form:?}: labelled boxes {}/{} ({other_kind} of the misses another kind), proposals {}/{} (a kept proposal covers the object in {reachable})",
+            l.top1, l.expressions, p.top1, p.expressions
+        );
+        by_form.insert(
+            serde_json::to_value(form)?
+                .as_str()
+                .unwrap_or_default()
+                .to_string(),
+            serde_json::json!({"labels": l, "proposals": p, "reachable": reachable, "labels_misses_another_kind": other_kind}),
+        );
+    }
     json.insert(
         "generated".into(),
-        serde_json::json!({"labels": made_labels, "proposals": made_props}),
+        serde_json::json!({"labels": made_labels, "proposals": made_props, "by_form": by_form, "outcomes": made}),
     );
     let (asked, resolved) = eval::open_question_counts(&exprs);
     let missed: Vec<_> = said.iter().filter(|e| !e.proposals_top1).collect();

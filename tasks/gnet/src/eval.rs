@@ -18,6 +18,9 @@ pub struct ExpressionResult {
     pub expression: String,
     /// Generated from the photo's labels (not said by a person): observation-model samples only.
     pub generated: bool,
+    /// What a generated expression says beyond the kind (None for what a person said).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub form: Option<crate::generate::Form>,
     /// The target's label has a COCO class (the detector's hint can help).
     pub coco_noun: bool,
     pub unknown_words: Vec<String>,
@@ -25,6 +28,8 @@ pub struct ExpressionResult {
     pub labels_top1: bool,
     /// Each labelled box's score and whether it is the target.
     pub label_scores: Vec<(f32, bool)>,
+    /// The best-scored labelled box is of the target's labelled class (right or not).
+    pub labels_top1_kind: bool,
     /// Proposals kept by the objectness as candidates: one covers the target (IoU >= 0.5)...
     pub proposals_reachable: bool,
     /// ...and the best-scored one does.
@@ -106,20 +111,18 @@ pub fn expression_results(
     let labels: Vec<&BoxFeatures> = scene.objects.iter().map(|o| &o.feat).collect();
     let kept = candidates(net, scene);
     let mut out = vec![];
-    let said = scene
-        .expressions
-        .iter()
-        .map(|(t, i)| (t.clone(), *i, false));
-    let made: Vec<(String, usize, bool)> = if generated {
+    let said = scene.expressions.iter().map(|(t, i)| (t.clone(), *i, None));
+    let made: Vec<(String, usize, Option<crate::generate::Form>)> = if generated {
         crate::generate::generate(scene)
             .into_iter()
             .filter(|g| g.positives.len() == 1)
-            .map(|g| (g.text, g.positives[0], true))
+            .map(|g| (g.text, g.positives[0], Some(g.form)))
             .collect()
     } else {
         vec![]
     };
-    for (text, target, generated) in said.chain(made) {
+    for (text, target, form) in said.chain(made) {
+        let generated = form.is_some();
         let (text, target) = (&text, &target);
         let q = Query::parse(text, words)?;
         let s = net.scores(&q, &labels, scene.size)?;
@@ -142,9 +145,12 @@ pub fn expression_results(
             photo: scene.name.clone(),
             expression: text.clone(),
             generated,
+            form,
             coco_noun: invigorate_vision::eval::coco_class(&scene.objects[*target].class).is_some(),
             unknown_words: q.unknown.clone(),
             labels_top1: best(&s) == Some(*target),
+            labels_top1_kind: best(&s)
+                .is_some_and(|b| scene.objects[b].class == scene.objects[*target].class),
             label_scores: s
                 .iter()
                 .enumerate()

@@ -39,10 +39,25 @@ fn colour(scene: &Scene, i: usize) -> Option<&'static str> {
     said_colour(&scene.objects[i].feat)
 }
 
+/// What a generated expression says of its object beyond the kind.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Form {
+    /// "the remote": the kind alone.
+    Kind,
+    /// "the black remote".
+    Colour,
+    /// "the left box": the place among the same kind.
+    Place,
+    /// "the remote on the box".
+    Relation,
+}
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct Generated {
     pub text: String,
     pub positives: Vec<usize>,
+    pub form: Form,
 }
 
 pub fn generate(scene: &Scene) -> Vec<Generated> {
@@ -50,9 +65,13 @@ pub fn generate(scene: &Scene) -> Vec<Generated> {
     let n = objs.len();
     let same = |c: &str| (0..n).filter(|&k| objs[k].class == c).collect::<Vec<_>>();
     let mut out: Vec<Generated> = vec![];
-    let mut push = |text: String, positives: Vec<usize>| {
+    let mut push = |text: String, positives: Vec<usize>, form: Form| {
         if !positives.is_empty() && !out.iter().any(|g| g.text == text) {
-            out.push(Generated { text, positives });
+            out.push(Generated {
+                text,
+                positives,
+                form,
+            });
         }
     };
     for i in 0..n {
@@ -60,7 +79,7 @@ pub fn generate(scene: &Scene) -> Vec<Generated> {
         let words = nouns(class);
         let kind = same(class);
         for w in &words {
-            push(format!("the {w}"), kind.clone());
+            push(format!("the {w}"), kind.clone(), Form::Kind);
         }
         let w0 = &words[0];
         if let Some(c) = colour(scene, i) {
@@ -69,7 +88,7 @@ pub fn generate(scene: &Scene) -> Vec<Generated> {
                 .copied()
                 .filter(|&k| colour(scene, k) == Some(c))
                 .collect();
-            push(format!("the {c} {w0}"), fits);
+            push(format!("the {c} {w0}"), fits, Form::Colour);
         }
         if kind.len() >= 2 {
             let cx = |k: usize| objs[k].feat.bbox[0] + objs[k].feat.bbox[2];
@@ -84,22 +103,22 @@ pub fn generate(scene: &Scene) -> Vec<Generated> {
                 }
             };
             if by(&cx, true) == i {
-                push(format!("the left {w0}"), vec![i]);
+                push(format!("the left {w0}"), vec![i], Form::Place);
             }
             if by(&cx, false) == i {
-                push(format!("the right {w0}"), vec![i]);
+                push(format!("the right {w0}"), vec![i], Form::Place);
             }
             if by(&y2, false) == i {
-                push(format!("the front {w0}"), vec![i]);
+                push(format!("the front {w0}"), vec![i], Form::Place);
             }
             if by(&y2, true) == i {
-                push(format!("the back {w0}"), vec![i]);
+                push(format!("the back {w0}"), vec![i], Form::Place);
             }
             if kind.len() == 3 {
                 let mut v = kind.clone();
                 v.sort_by(|a, b| cx(*a).total_cmp(&cx(*b)));
                 if v[1] == i {
-                    push(format!("the middle {w0}"), vec![i]);
+                    push(format!("the middle {w0}"), vec![i], Form::Place);
                 }
             }
         }
@@ -116,7 +135,11 @@ pub fn generate(scene: &Scene) -> Vec<Generated> {
                     .copied()
                     .filter(|&k| (0..n).any(|l| objs[l].class == *other && rel[k][l] == r))
                     .collect();
-                push(format!("the {w0} {word} the {}", nouns(other)[0]), fits);
+                push(
+                    format!("the {w0} {word} the {}", nouns(other)[0]),
+                    fits,
+                    Form::Relation,
+                );
             }
         }
     }
@@ -183,6 +206,23 @@ mod tests {
         assert_eq!(
             describe(&s, 2, "the knife").as_deref(),
             Some("the knife on the box")
+        );
+    }
+
+    #[test]
+    fn each_generated_expression_says_which_form_it_takes() {
+        let made = generate(&table());
+        let form = |text: &str| {
+            made.iter()
+                .find(|g| g.text == text)
+                .map(|g| (g.form, g.positives.clone()))
+        };
+        assert_eq!(form("the box"), Some((Form::Kind, vec![0, 1])));
+        assert_eq!(form("the blue box"), Some((Form::Colour, vec![1])));
+        assert_eq!(form("the right box"), Some((Form::Place, vec![1])));
+        assert_eq!(
+            form("the knife on the box"),
+            Some((Form::Relation, vec![2]))
         );
     }
 }
