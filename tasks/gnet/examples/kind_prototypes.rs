@@ -1,0 +1,144 @@
+//! How well the kind of a labelled box is told from its visual vector by the nearest class prototype
+//! (the mean standardised vector of the class's boxes in the other photos), leave-one-photo-out, for
+//! comparison with G-Net's subject module (the kind figure of `ground eval`'s development split).
+//! `cargo run --release -p invigorate-gnet --example kind_prototypes [DATA]`
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+use invigorate_gnet::data;
+use invigorate_gnet::features::Standardise;
+use invigorate_vision::nanodet::Detector;
+
+/// Which part of the visual vector is compared: all, or the region features, the COCO scores or the
+/// colour shares alone (`PART=region|coco|colour`).
+fn part(f: &invigorate_gnet::features::BoxFeatures) -> Vec<f32> {
+    match std::env::var("PART").as_deref() {
+        Ok("region") => f.region.clone(),
+        Ok("coco") => f.coco.clone(),
+        Ok("colour") => f.colour.to_vec(),
+        _ => f.visual(),
+    }
+}
+
+fn unit(v: Vec<f32>) -> Vec<f32> {
+    let n = v.iter().map(|x| x * x).sum::<f32>().sqrt().max(1e-6);
+    v.into_iter().map(|x| x / n).collect()
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let root = std::env::args()
+        .nth(1)
+        .map(PathBuf::from)
+        .unwrap_or_else(|| "../shared/data/real-scenes".into());
+    let detector = Detector::load(std::path::Path::new("weights/nanodet-coco.safetensors"))?;
+    // Other poolings of the region features, per labelled box of each scene in load order
+    // (`POOL=levels1|levels2`: every level's map, 1x1 or 2x2 bins, concatenated).
+    let pool = std::env::var("POOL").ok();
+    let mut pooled: Vec<Vec<Vec<f32>>> = vec![];
+    let scenes = data::load_with(&detector, &root, true, |frame, _, s| {
+        if let (Some(p), Some(maps)) = (&pool, frame.features.as_ref()) {
+            let bins = if p == "levels1" { 1 } else { 2 };
+            pooled.push(
+                s.objects
+                    .iter()
+                    .map(|o| {
+                        let lb = &maps.letterbox;
+                        let b = o.feat.bbox;
+                        let ib = [
+                            b[0] * lb.scale + lb.tx,
+                            b[1] * lb.scale + lb.ty,
+                            b[2] * lb.scale + lb.tx,
+                            b[3] * lb.scale + lb.ty,
+                        ];
+                        maps.levels
+                            .iter()
+                            .flat_map(|l| l.roi_align(ib, bins, 2))
+                            .collect()
+                    })
+                    .collect(),
+            );
+        }
+        Ok(())
+    })?;
+    let mut scenes = scenes;
+    if pool.is_some() {
+        for (s, p) in scenes.iter_mut().zip(pooled) {
+            for (o, v) in s.objects.iter_mut().zip(p) {
+                o.feat.region = v;
+            }
+        }
+    }
+    let (mut right, mut total) = (0usize, 0usize);
+    let mut picked = (0usize, 0usize);
+    let mut per_class: BTreeMap<String, (usize, usize)> = BTreeMap::new();
+    for test in scenes.iter().filter(|s| !s.mirrored) {
+        let train: Vec<&data::Scene> = scenes.iter().filter(|s| s.name != test.name).collect();
+        let rows: Vec<Vec<f32>> = train
+            .iter()
+            .flat_map(|s| s.objects.iter().map(|o| part(&o.feat)))
+            .collect();
+        let std = Standardise::fit(&rows);
+        let mut sums: BTreeMap<&str, (Vec<f32>, usize)> = BTreeMap::new();
+        for s in &train {
+            for o in &s.objects {
+                let v = unit(std.apply(&part(&o.feat)));
+                let e = sums
+                    .entry(o.class.as_str())
+                    .or_insert_with(|| (vec![0.0; v.len()], 0));
+                e.0.iter_mut().zip(&v).for_each(|(a, b)| *a += b);
+                e.1 += 1;
+            }
+        }
+        let protos: Vec<(&str, Vec<f32>)> =
+            sums.into_iter().map(|(c, (s, _))| (c, unit(s))).collect();
+        // As G-Net's kind figure: for each kind in the photo, the photo's box nearest its prototype.
+        let vs: Vec<Vec<f32>> = test
+            .objects
+            .iter()
+            .map(|o| unit(std.apply(&part(&o.feat))))
+            .collect();
+        let mut kinds: Vec<&str> = test.objects.iter().map(|o| o.class.as_str()).collect();
+        kinds.sort();
+        kinds.dedup();
+        for k in kinds {
+            let Some((_, p)) = protos.iter().find(|(c, _)| *c == k) else {
+                continue;
+            };
+            let best = (0..vs.len())
+                .max_by(|&a, &b| {
+                    let d = |i: usize| p.iter().zip(&vs[i]).map(|(x, y)| x * y).sum::<f32>();
+                    d(a).total_cmp(&d(b))
+                })
+                .map(|i| test.objects[i].class.as_str());
+            picked.0 += usize::from(best == Some(k));
+            picked.1 += 1;
+        }
+        for o in &test.objects {
+            let v = unit(std.apply(&part(&o.feat)));
+            let best = protos
+                .iter()
+                .map(|(c, p)| (*c, p.iter().zip(&v).map(|(a, b)| a * b).sum::<f32>()))
+                .max_by(|a, b| a.1.total_cmp(&b.1))
+                .map(|x| x.0);
+            let ok = best == Some(o.class.as_str());
+            right += usize::from(ok);
+            total += 1;
+            let e = per_class.entry(o.class.clone()).or_default();
+            e.0 += usize::from(ok);
+            e.1 += 1;
+        }
+    }
+    println!(
+        "nearest class prototype, leave-one-photo-out: {right} of {total} labelled boxes ({:.1}%)",
+        100.0 * right as f64 / total.max(1) as f64
+    );
+    println!(
+        "each kind in a photo, the photo's box nearest its prototype is of it: {} of {}",
+        picked.0, picked.1
+    );
+    for (c, (r, n)) in per_class {
+        println!("  {c}: {r} of {n}");
+    }
+    Ok(())
+}
