@@ -1,7 +1,8 @@
 //! How well the kind of a labelled box is told from its visual vector by the nearest class prototype
 //! (the mean standardised vector of the class's boxes in the other photos), leave-one-photo-out, for
 //! comparison with G-Net's subject module (the kind figure of `ground eval`'s development split).
-//! `cargo run --release -p invigorate-gnet --example kind_prototypes [DATA]`
+//! `cargo run --release -p invigorate-gnet --example kind_prototypes [DATA]`; with `DUMP=FILE` it
+//! also writes the vectors for `tools/kind_classifiers.py` (other classifiers on the same vectors).
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -68,6 +69,23 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 o.feat.region = v;
             }
         }
+    }
+    // DUMP=FILE: every photo's labelled boxes (name, class, the chosen part of the vector) as JSON
+    // lines, for trying other classifiers on the same vectors.
+    if let Ok(path) = std::env::var("DUMP") {
+        let mut out = String::new();
+        for s in &scenes {
+            for o in &s.objects {
+                out += &format!(
+                    "{{\"photo\":{:?},\"copy\":{},\"class\":{:?},\"v\":{:?}}}\n",
+                    s.name,
+                    s.mirrored,
+                    o.class,
+                    part(&o.feat)
+                );
+            }
+        }
+        std::fs::write(&path, out)?;
     }
     let (mut right, mut total) = (0usize, 0usize);
     let mut picked = (0usize, 0usize);
