@@ -40,8 +40,28 @@ def lopo(make, X, y, photo, copy):
     return right, total, picked, kinds
 
 
+def on_proposals(make, X, y, photo, copy, props):
+    """Fitted on the labelled boxes as above; for each kind in the photo, whether its likeliest
+    proposal among all the detector's (parts and background included) covers an object of it."""
+    picked = kinds = 0
+    for p in sorted(set(photo)):
+        m = make().fit(X[photo != p], y[photo != p])
+        mine = [q for q in props if q["photo"] == p and not q["copy"]]
+        if not mine:
+            continue
+        prob, classes = m.predict_proba(np.array([q["v"] for q in mine])), list(m.classes_)
+        for k in sorted(set(y[(photo == p) & ~copy])):
+            if k in classes:
+                best = int(np.argmax(prob[:, classes.index(k)]))
+                picked += int(k in mine[best]["covers"])
+                kinds += 1
+    return picked, kinds
+
+
 def main():
-    rows = [json.loads(line) for line in open(sys.argv[1])]
+    every = [json.loads(line) for line in open(sys.argv[1])]
+    rows = [r for r in every if not r.get("proposal")]
+    props = [r for r in every if r.get("proposal")]
     X = np.array([r["v"] for r in rows])
     y = np.array([r["class"] for r in rows])
     photo = np.array([r["photo"] for r in rows])
@@ -53,7 +73,8 @@ def main():
         ("5 nearest neighbours, cosine", scaled(lambda: KNeighborsClassifier(5, metric="cosine", weights="distance"))),
     ]:
         r, t, p, k = lopo(make, X, y, photo, copy)
-        print(f"| {name} | {r} ({100 * r / t:.1f}%) | {p} of {k} |")
+        pp, pk = on_proposals(make, X, y, photo, copy, props) if props else (0, 0)
+        print(f"| {name} | {r} ({100 * r / t:.1f}%) | {p} of {k} | {pp} of {pk} |")
 
 
 if __name__ == "__main__":

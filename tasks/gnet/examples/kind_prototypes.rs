@@ -84,6 +84,23 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     part(&o.feat)
                 );
             }
+            // The detector's proposals too, each with the classes of the labelled boxes it covers
+            // (IoU >= 0.5; none for a part, a loose duplicate or the background).
+            for p in &s.proposals {
+                let covers: Vec<&str> = s
+                    .objects
+                    .iter()
+                    .filter(|o| invigorate_vision::pool::iou(&o.feat.bbox, &p.feat.bbox) >= 0.5)
+                    .map(|o| o.class.as_str())
+                    .collect();
+                out += &format!(
+                    "{{\"photo\":{:?},\"copy\":{},\"proposal\":true,\"covers\":{:?},\"v\":{:?}}}\n",
+                    s.name,
+                    s.mirrored,
+                    covers,
+                    part(&p.feat)
+                );
+            }
         }
         std::fs::write(&path, out)?;
     }
