@@ -3,11 +3,12 @@
 
     cargo run --release -p invigorate-gnet --example kind_prototypes   # with DUMP=out/boxes.jsonl
     python3 -m venv out/kind-venv && out/kind-venv/bin/pip install numpy scikit-learn
-    out/kind-venv/bin/python tools/kind_classifiers.py out/boxes.jsonl
+    out/kind-venv/bin/python tools/kind_classifiers.py out/boxes.jsonl [out/ground-eval.json]
 
 Each photo is left out with its mirror image; the classifier is fitted on the other photos' labelled
 boxes (and their mirror images) and scored on the photo's own: a box's class among all, and for each
-kind in the photo whether its likeliest box is of it (the nearest-prototype example's second figure).
+kind the photo holds one object of, whether its likeliest box is that object (the set of `ground
+eval`'s generated kind expressions, less synonyms; the nearest-prototype example's second figure).
 No setting is chosen on these figures: LDA's shrinkage is Ledoit-Wolf's, fitted on the training boxes.
 """
 import json
@@ -33,7 +34,8 @@ def lopo(make, X, y, photo, copy):
         total += int(test.sum())
         prob, classes = m.predict_proba(X[test]), list(m.classes_)
         for k in sorted(set(y[test])):
-            if k in classes:
+            # Kinds with one object in the photo only, as `ground eval`'s kind expressions.
+            if k in classes and (y[test] == k).sum() == 1:
                 best = int(np.argmax(prob[:, classes.index(k)]))
                 picked += int(y[test][best] == k)
                 kinds += 1
@@ -41,8 +43,8 @@ def lopo(make, X, y, photo, copy):
 
 
 def on_proposals(make, X, y, photo, copy, props):
-    """Fitted on the labelled boxes as above; for each kind in the photo, whether its likeliest
-    proposal among all the detector's (parts and background included) covers an object of it."""
+    """Fitted on the labelled boxes as above; for each kind the photo holds one object of, whether
+    its likeliest proposal among all the detector's (parts and background included) covers it."""
     picked = kinds = 0
     for p in sorted(set(photo)):
         m = make().fit(X[photo != p], y[photo != p])
@@ -50,12 +52,44 @@ def on_proposals(make, X, y, photo, copy, props):
         if not mine:
             continue
         prob, classes = m.predict_proba(np.array([q["v"] for q in mine])), list(m.classes_)
-        for k in sorted(set(y[(photo == p) & ~copy])):
-            if k in classes:
+        here = y[(photo == p) & ~copy]
+        for k in sorted(set(here)):
+            if k in classes and (here == k).sum() == 1:
                 best = int(np.argmax(prob[:, classes.index(k)]))
                 picked += int(k in mine[best]["covers"])
                 kinds += 1
     return picked, kinds
+
+
+def fused(X, y, photo, copy, outcomes):
+    """G-Net's held-out scores of the generated expressions on the labelled boxes (`ground eval
+    --json`'s `generated.outcomes`) with LDA's held-out log-probability of the target's class added
+    to each box's logit (weight 1; the class named is the target's, generated from its label)."""
+    logp = {}
+    for p in sorted(set(photo)):
+        m = make_pipeline(StandardScaler(), LinearDiscriminantAnalysis(solver="lsqr", shrinkage="auto"))
+        m.fit(X[photo != p], y[photo != p])
+        test = (photo == p) & ~copy
+        logp[p] = (list(m.classes_), m.predict_log_proba(X[test]), list(y[test]))
+    tally = {}
+    for e in outcomes:
+        classes, lp, ys = logp[e["photo"]]
+        scores = [min(max(s, 1e-5), 1 - 1e-5) for s, _ in e["label_scores"]]
+        target = next(i for i, (_, t) in enumerate(e["label_scores"]) if t)
+        k = classes.index(ys[target]) if ys[target] in classes else None
+        row = tally.setdefault(e["form"], [0, 0, 0, 0])
+        gnet = [np.log(s / (1 - s)) for s in scores]
+        both = [g + (lp[i, k] if k is not None else 0.0) for i, g in enumerate(gnet)]
+        lda = [lp[i, k] if k is not None else 0.0 for i in range(len(scores))]
+        row[0] += int(np.argmax(gnet) == target)
+        row[1] += int(np.argmax(lda) == target and k is not None)
+        row[2] += int(np.argmax(both) == target)
+        row[3] += 1
+    print("\n| generated form | expressions | G-Net | LDA alone | G-Net + LDA |\n|---|---:|---:|---:|---:|")
+    for form, (g, l, b, n) in sorted(tally.items()):
+        print(f"| {form} | {n} | {g} | {l} | {b} |")
+    t = [sum(r[i] for r in tally.values()) for i in range(4)]
+    print(f"| all | {t[3]} | {t[0]} | {t[1]} | {t[2]} |")
 
 
 def main():
@@ -75,6 +109,8 @@ def main():
         r, t, p, k = lopo(make, X, y, photo, copy)
         pp, pk = on_proposals(make, X, y, photo, copy, props) if props else (0, 0)
         print(f"| {name} | {r} ({100 * r / t:.1f}%) | {p} of {k} | {pp} of {pk} |")
+    if len(sys.argv) > 2:
+        fused(X, y, photo, copy, json.load(open(sys.argv[2]))["generated"]["outcomes"])
 
 
 if __name__ == "__main__":

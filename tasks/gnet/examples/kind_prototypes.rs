@@ -127,7 +127,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         let protos: Vec<(&str, Vec<f32>)> =
             sums.into_iter().map(|(c, (s, _))| (c, unit(s))).collect();
-        // As G-Net's kind figure: for each kind in the photo, the photo's box nearest its prototype.
+        // As `ground eval`'s kind expressions: for each kind the photo holds one object of, whether
+        // the photo's box nearest the kind's prototype is that object.
         let vs: Vec<Vec<f32>> = test
             .objects
             .iter()
@@ -140,6 +141,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let Some((_, p)) = protos.iter().find(|(c, _)| *c == k) else {
                 continue;
             };
+            if test.objects.iter().filter(|o| o.class == k).count() != 1 {
+                continue;
+            }
             let best = (0..vs.len())
                 .max_by(|&a, &b| {
                     let d = |i: usize| p.iter().zip(&vs[i]).map(|(x, y)| x * y).sum::<f32>();
@@ -169,7 +173,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         100.0 * right as f64 / total.max(1) as f64
     );
     println!(
-        "each kind in a photo, the photo's box nearest its prototype is of it: {} of {}",
+        "each kind a photo holds one object of, the photo's box nearest its prototype is it: {} of {}",
         picked.0, picked.1
     );
     for (c, (r, n)) in per_class {
