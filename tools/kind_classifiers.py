@@ -24,6 +24,9 @@ from sklearn.preprocessing import StandardScaler
 
 warnings.filterwarnings("ignore")
 
+# LDA's log-probability times these, added to G-Net's logit.
+TEMPERATURES = [0.05, 0.2, 1.0]
+
 
 def lopo(make, X, y, photo, copy):
     right = total = picked = kinds = 0
@@ -64,7 +67,8 @@ def on_proposals(make, X, y, photo, copy, props):
 def fused(X, y, photo, copy, outcomes):
     """G-Net's held-out scores of the generated expressions on the labelled boxes (`ground eval
     --json`'s `generated.outcomes`) with LDA's held-out log-probability of the target's class added
-    to each box's logit (weight 1; the class named is the target's, generated from its label)."""
+    to each box's logit, times a temperature (the class named is the target's, generated from its
+    label). The temperatures are what the development figure would choose among."""
     logp = {}
     for p in sorted(set(photo)):
         m = make_pipeline(StandardScaler(), LinearDiscriminantAnalysis(solver="lsqr", shrinkage="auto"))
@@ -77,19 +81,22 @@ def fused(X, y, photo, copy, outcomes):
         scores = [min(max(s, 1e-5), 1 - 1e-5) for s, _ in e["label_scores"]]
         target = next(i for i, (_, t) in enumerate(e["label_scores"]) if t)
         k = classes.index(ys[target]) if ys[target] in classes else None
-        row = tally.setdefault(e["form"], [0, 0, 0, 0])
+        row = tally.setdefault(e["form"], [0] * (3 + len(TEMPERATURES)))
         gnet = [np.log(s / (1 - s)) for s in scores]
-        both = [g + (lp[i, k] if k is not None else 0.0) for i, g in enumerate(gnet)]
         lda = [lp[i, k] if k is not None else 0.0 for i in range(len(scores))]
-        row[0] += int(np.argmax(gnet) == target)
-        row[1] += int(np.argmax(lda) == target and k is not None)
-        row[2] += int(np.argmax(both) == target)
-        row[3] += 1
-    print("\n| generated form | expressions | G-Net | LDA alone | G-Net + LDA |\n|---|---:|---:|---:|---:|")
-    for form, (g, l, b, n) in sorted(tally.items()):
-        print(f"| {form} | {n} | {g} | {l} | {b} |")
-    t = [sum(r[i] for r in tally.values()) for i in range(4)]
-    print(f"| all | {t[3]} | {t[0]} | {t[1]} | {t[2]} |")
+        row[0] += 1
+        row[1] += int(np.argmax(gnet) == target)
+        row[2] += int(np.argmax(lda) == target and k is not None)
+        for j, t in enumerate(TEMPERATURES):
+            both = [g + t * l for g, l in zip(gnet, lda)]
+            row[3 + j] += int(np.argmax(both) == target)
+    heads = " | ".join(f"G-Net + {t} LDA" for t in TEMPERATURES)
+    print(f"\n| generated form | expressions | G-Net | LDA alone | {heads} |")
+    print("|---|" + "---:|" * (3 + len(TEMPERATURES)))
+    for form, row in sorted(tally.items()):
+        print(f"| {form} | " + " | ".join(str(v) for v in row) + " |")
+    total = [sum(r[i] for r in tally.values()) for i in range(3 + len(TEMPERATURES))]
+    print("| all | " + " | ".join(str(v) for v in total) + " |")
 
 
 def main():
