@@ -37,21 +37,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // (`POOL=levels1|levels2`: every level's map, 1x1 or 2x2 bins, concatenated).
     let pool = std::env::var("POOL").ok();
     let mut pooled: Vec<Vec<Vec<f32>>> = vec![];
-    let scenes = data::load_with(&detector, &root, true, |frame, _, s| {
+    let mut scenes = data::load_with(&detector, &root, true, |frame, _, s| {
         if let (Some(p), Some(maps)) = (&pool, frame.features.as_ref()) {
             let bins = if p == "levels1" { 1 } else { 2 };
             pooled.push(
                 s.objects
                     .iter()
                     .map(|o| {
-                        let lb = &maps.letterbox;
-                        let b = o.feat.bbox;
-                        let ib = [
-                            b[0] * lb.scale + lb.tx,
-                            b[1] * lb.scale + lb.ty,
-                            b[2] * lb.scale + lb.tx,
-                            b[3] * lb.scale + lb.ty,
-                        ];
+                        let ib = maps.letterbox.to_input(o.feat.bbox);
                         maps.levels
                             .iter()
                             .flat_map(|l| l.roi_align(ib, bins, 2))
@@ -62,7 +55,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         Ok(())
     })?;
-    let mut scenes = scenes;
     if pool.is_some() {
         for (s, p) in scenes.iter_mut().zip(pooled) {
             for (o, v) in s.objects.iter_mut().zip(p) {

@@ -133,13 +133,7 @@ impl FeatureMaps {
 
     /// Pooled features of an image box (image pixels): `BINS * BINS * channels` values.
     pub fn region(&self, image_box: [f64; 4]) -> Vec<f32> {
-        let lb = &self.letterbox;
-        let b = [
-            image_box[0] * lb.scale + lb.tx,
-            image_box[1] * lb.scale + lb.ty,
-            image_box[2] * lb.scale + lb.tx,
-            image_box[3] * lb.scale + lb.ty,
-        ];
+        let b = self.letterbox.to_input(image_box);
         self.levels[self.level_for(b)].roi_align(b, BINS, SAMPLES)
     }
 }

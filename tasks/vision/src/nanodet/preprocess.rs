@@ -129,6 +129,16 @@ impl Letterbox {
         let y = |v: f64| ((v - self.ty) / self.scale).clamp(0.0, h);
         [x(b[0]), y(b[1]), x(b[2]), y(b[3])]
     }
+
+    /// Image-pixel box to input space (not clipped: `to_image`'s inverse inside the image).
+    pub fn to_input(&self, b: [f64; 4]) -> [f64; 4] {
+        [
+            b[0] * self.scale + self.tx,
+            b[1] * self.scale + self.ty,
+            b[2] * self.scale + self.tx,
+            b[3] * self.scale + self.ty,
+        ]
+    }
 }
 
 /// NanoDet's recipe: scale to fit `size` keeping the aspect ratio (antialiased bilinear, Pillow-exact), centre on
@@ -235,6 +245,25 @@ pub fn synthetic_image(width: u32, height: u32) -> RgbImage {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A 640 x 320 photo at 416: scaled by 0.65 to 416 x 208, centred with 104 rows of border above
+    /// and below, three whole 32-row blocks of it trimmed: the photo starts 8 rows down the input.
+    #[test]
+    fn image_boxes_go_to_the_input_and_back() {
+        let (_, lb) = letterbox(&RgbImage::new(640, 320), 416, 32).unwrap();
+        let whole = lb.to_input([0.0, 0.0, 640.0, 320.0]);
+        let want = [0.0, 8.0, 416.0, 216.0];
+        assert!(
+            whole.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-9),
+            "{whole:?}"
+        );
+        let b = [100.0, 40.0, 300.0, 250.0];
+        let back = lb.to_image(lb.to_input(b));
+        assert!(
+            back.iter().zip(b).all(|(a, b)| (a - b).abs() < 1e-9),
+            "{back:?}"
+        );
+    }
 
     #[test]
     fn camera_encodings_convert_and_bad_buffers_are_named() {
