@@ -1,14 +1,15 @@
 //! Q-Net's category head: which kind of object a box shows, among the classes of the labelled
-//! training objects (softmax regression on the box's features). It names the kind in the robot's
-//! captions; grounding never reads it (G-Net matches boxes with any noun through word vectors).
+//! training objects (linear discriminant analysis with a shrunk covariance on the box's features). It names the kind in the robot's
+//! captions, and G-Net's subject module reads its probability of the class a noun names, beside the
+//! word-vector match that covers any noun.
 
-use candle_core::{Device, Tensor};
 use invigorate_vision::pool::iou;
 use serde::{Deserialize, Serialize};
 
 use crate::data::Scene;
 use crate::features::{BoxFeatures, Standardise};
-use crate::nn::{self, Init, Params};
+use crate::lda;
+use crate::nn;
 use crate::GnetError;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -23,7 +24,7 @@ pub struct Category {
 
 impl Category {
     /// Trained on every labelled box of `scenes` and every proposal covering one (IoU >= 0.5).
-    pub fn train(scenes: &[&Scene], seed: u64) -> Result<Category, GnetError> {
+    pub fn train(scenes: &[&Scene]) -> Result<Category, GnetError> {
         let mut classes: Vec<String> = scenes
             .iter()
             .flat_map(|s| s.objects.iter().map(|o| o.class.clone()))
@@ -51,30 +52,12 @@ impl Category {
         }
         let standardise = Standardise::fit(&xs);
         let rows: Vec<Vec<f32>> = xs.iter().map(|x| standardise.apply(x)).collect();
-        let (n, d, c) = (rows.len(), rows[0].len(), classes.len());
-        let x = nn::matrix(&rows)?;
-        let mut onehot = vec![0f32; n * c];
-        for (i, &k) in ys.iter().enumerate() {
-            onehot[i * c + k] = 1.0;
-        }
-        let y = Tensor::from_vec(onehot, (n, c), &Device::Cpu)?;
-        let mut rng = nn::rng(seed);
-        let mut p = Params::default();
-        let w = p.add("w", &[d, c], Init::Uniform(0.01), &mut rng)?;
-        let b = p.add("b", &[c], Init::Fill(0.0), &mut rng)?;
-        nn::fit(&p, 300, 0.01, 0.0, || {
-            let z = x.matmul(&w)?.broadcast_add(&b)?;
-            let ce = (candle_nn::ops::log_softmax(&z, candle_core::D::Minus1)? * &y)?
-                .sum_all()?
-                .neg()?
-                / n as f64;
-            ce? + (w.sqr()?.sum_all()? * 0.01)?
-        })?;
+        let lda = lda::fit(&rows, &ys, classes.len())?;
         Ok(Category {
             classes,
             standardise,
-            w: nn::flat(&w)?,
-            b: nn::flat(&b)?,
+            w: lda.w,
+            b: lda.b,
         })
     }
 
@@ -107,6 +90,23 @@ impl Category {
             })
             .collect();
         nn::softmax(&z)
+    }
+
+    /// log(P(class) + 0.02) of one box for each of `classes` (a class this head lacks has P = 0):
+    /// G-Net's category term, bounded as its COCO term is.
+    pub fn log_evidence(&self, f: &BoxFeatures, classes: &[String]) -> Vec<f32> {
+        let p = self.probabilities(f);
+        classes
+            .iter()
+            .map(|c| {
+                let share = self
+                    .classes
+                    .iter()
+                    .position(|k| k == c)
+                    .map_or(0.0, |i| p[i]);
+                (share + 0.02).ln()
+            })
+            .collect()
     }
 
     /// The classes of one box, most likely first, with their probabilities.

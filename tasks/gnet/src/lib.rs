@@ -12,6 +12,7 @@ pub mod eval;
 pub mod features;
 pub mod generate;
 pub mod grounding;
+pub mod lda;
 pub mod model;
 pub mod nn;
 pub mod objectness;

@@ -20,7 +20,7 @@ use candle_core::{Device, Tensor, D};
 
 use crate::features::COLOURS;
 use crate::nn::{self, Init, Params};
-use crate::query::{noun_input, Geometry, Query};
+use crate::query::{noun_input, Geometry, PhraseQuery, Query};
 use crate::words::DIM;
 use crate::GnetError;
 
@@ -42,11 +42,12 @@ pub struct Weights {
     pub w_kind: Tensor,
     pub w_other: Tensor,
     pub w_part: Tensor,
+    pub w_class: Tensor,
 }
 
-pub const NAMES: [&str; 12] = [
+pub const NAMES: [&str; 13] = [
     "wv", "wn", "kappa", "colour", "w_rel", "w_loc", "a", "b", "w_prior", "w_kind", "w_other",
-    "w_part",
+    "w_part", "w_class",
 ];
 
 impl Weights {
@@ -69,6 +70,7 @@ impl Weights {
             w_kind: params.add("w_kind", &[1], Init::Fill(1.0), rng)?,
             w_other: params.add("w_other", &[1], Init::Fill(1.0), rng)?,
             w_part: params.add("w_part", &[1], Init::Fill(1.0), rng)?,
+            w_class: params.add("w_class", &[1], Init::Fill(0.5), rng)?,
         })
     }
 
@@ -94,6 +96,7 @@ impl Weights {
             w_kind: g("w_kind")?,
             w_other: g("w_other")?,
             w_part: g("w_part")?,
+            w_class: g("w_class")?,
         })
     }
 
@@ -111,6 +114,7 @@ impl Weights {
             &self.w_kind,
             &self.w_other,
             &self.w_part,
+            &self.w_class,
         ];
         NAMES.iter().copied().zip(v).collect()
     }
@@ -129,11 +133,14 @@ pub struct Batch {
     /// The COCO classes the noun names `[B, 80]`, and whether it is a known non-COCO kind `[B, 1]`.
     pub coco: Tensor,
     pub other_kind: Tensor,
+    /// The category head's class the noun names, one-hot `[B, classes]` (zeros for none).
+    pub class: Tensor,
     pub ctx_noun: Tensor,
     pub ctx_has_noun: Tensor,
     pub ctx_colours: Tensor,
     pub ctx_coco: Tensor,
     pub ctx_other_kind: Tensor,
+    pub ctx_class: Tensor,
     pub has_rel: Tensor,
     pub relation: Tensor,
     pub place: Tensor,
@@ -153,9 +160,17 @@ pub struct Item<'a> {
     pub prior: Vec<f32>,
 }
 
+/// One-hot over `classes` of the kind a phrase names (zeros where none is among them).
+fn class_input(p: &PhraseQuery, classes: &[String]) -> Vec<f32> {
+    classes
+        .iter()
+        .map(|c| f32::from(p.kind.as_deref() == Some(c.as_str())))
+        .collect()
+}
+
 impl Batch {
-    /// `pad_row`: the table's zero row.
-    pub fn new(items: &[Item], pad_row: u32) -> Result<Batch, GnetError> {
+    /// `pad_row`: the table's zero row; `classes`: the category head's, in the table's order.
+    pub fn new(items: &[Item], pad_row: u32, classes: &[String]) -> Result<Batch, GnetError> {
         let b = items.len();
         let k = items.iter().map(|i| i.rows.len()).max().unwrap_or(0).max(1);
         let dev = &Device::Cpu;
@@ -163,7 +178,7 @@ impl Batch {
         let mut mask = vec![0f32; b * k];
         let mut prior = vec![0f32; b * k];
         let (mut noun, mut has_noun, mut colours) = (vec![], vec![], vec![]);
-        let (mut coco, mut other) = (vec![], vec![]);
+        let (mut coco, mut other, mut class, mut ctx_class) = (vec![], vec![], vec![], vec![]);
         let (mut ctx_noun, mut ctx_has, mut ctx_col, mut has_rel) =
             (vec![], vec![], vec![], vec![]);
         let (mut ctx_coco, mut ctx_other) = (vec![], vec![]);
@@ -191,6 +206,7 @@ impl Batch {
             colours.extend(it.query.subject.colours);
             coco.extend(coco_input(&it.query.subject.coco));
             other.push(it.query.subject.other_kind);
+            class.extend(class_input(&it.query.subject, classes));
             match &it.query.relation {
                 Some((_, p)) => {
                     let (v, h) = noun_input(p);
@@ -199,6 +215,7 @@ impl Batch {
                     ctx_col.extend(p.colours);
                     ctx_coco.extend(coco_input(&p.coco));
                     ctx_other.push(p.other_kind);
+                    ctx_class.extend(class_input(p, classes));
                     has_rel.push(1.0);
                 }
                 None => {
@@ -207,6 +224,7 @@ impl Batch {
                     ctx_col.extend([0.0; COLOURS]);
                     ctx_coco.extend([0.0; COCO_CLASSES]);
                     ctx_other.push(0.0);
+                    ctx_class.extend(vec![0.0; classes.len()]);
                     has_rel.push(0.0);
                 }
             }
@@ -224,11 +242,13 @@ impl Batch {
             colours: t(colours, &[b, COLOURS])?,
             coco: t(coco, &[b, COCO_CLASSES])?,
             other_kind: t(other, &[b, 1])?,
+            class: t(class, &[b, classes.len()])?,
             ctx_noun: t(ctx_noun, &[b, DIM])?,
             ctx_has_noun: t(ctx_has, &[b, 1])?,
             ctx_colours: t(ctx_col, &[b, COLOURS])?,
             ctx_coco: t(ctx_coco, &[b, COCO_CLASSES])?,
             ctx_other_kind: t(ctx_other, &[b, 1])?,
+            ctx_class: t(ctx_class, &[b, classes.len()])?,
             has_rel: t(has_rel, &[b, 1])?,
             relation: t(relation, &[b, k, k])?,
             place: t(place, &[b, k, k])?,
@@ -259,6 +279,9 @@ pub struct Table {
     pub coco: Tensor,
     /// `[rows, 1]` the detector's best score over the vocabulary's COCO kinds (`known_kind_score`).
     pub known: Tensor,
+    /// `[rows, classes]` log(P(class) + 0.02) by the category head, held out from the head's
+    /// training for the boxes G-Net trains on (`train::held_out_classes`).
+    pub class: Tensor,
 }
 
 /// A box's COCO scores padded or cut to the 80 classes.
@@ -313,11 +336,17 @@ pub fn forward(
             .reshape((b, k))?
             .clamp(0.0, 1.0)?)?
     .log()?;
+    let classes = table.class.dim(1)?;
+    let class_logp = table
+        .class
+        .index_select(&x.index, 0)?
+        .reshape((b, k, classes))?;
     let subject = |noun: &Tensor,
                    has: &Tensor,
                    said: &Tensor,
                    named: &Tensor,
-                   other: &Tensor|
+                   other: &Tensor,
+                   class: &Tensor|
      -> candle_core::Result<Tensor> {
         let u = normalise(&noun.matmul(&w.wn)?)?.unsqueeze(1)?;
         let cat = e
@@ -337,15 +366,28 @@ pub fn forward(
             .broadcast_mul(&has_coco)?
             .broadcast_mul(&w.w_kind)?
             + not_known.broadcast_mul(other)?.broadcast_mul(&w.w_other)?)?;
-        (cat + col.broadcast_mul(&wanted)?.sum(2)?)? + kind
+        // The category head's word for the kind, where the noun is one of its classes.
+        let by_class = class_logp
+            .broadcast_mul(&class.unsqueeze(1)?)?
+            .sum(2)?
+            .broadcast_mul(&w.w_class)?;
+        ((cat + col.broadcast_mul(&wanted)?.sum(2)?)? + kind)? + by_class
     };
-    let subj = subject(&x.noun, &x.has_noun, &x.colours, &x.coco, &x.other_kind)?;
+    let subj = subject(
+        &x.noun,
+        &x.has_noun,
+        &x.colours,
+        &x.coco,
+        &x.other_kind,
+        &x.class,
+    )?;
     let ctx = subject(
         &x.ctx_noun,
         &x.ctx_has_noun,
         &x.ctx_colours,
         &x.ctx_coco,
         &x.ctx_other_kind,
+        &x.ctx_class,
     )?;
     let q = masked_softmax(&ctx, &x.mask)?;
     let held = x.relation.matmul(&q.unsqueeze(2)?)?.squeeze(2)?;

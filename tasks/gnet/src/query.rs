@@ -26,6 +26,8 @@ pub struct PhraseQuery {
     /// 1 for a known noun no COCO class covers (box, toy, can ...): such an object is likely one the
     /// detector is not sure is any COCO object.
     pub other_kind: f32,
+    /// The kind named, as the vocabulary names it (the labels' class names); None for "object".
+    pub kind: Option<String>,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -62,6 +64,7 @@ fn phrase(p: &Phrase, words: &WordVectors) -> PhraseQuery {
         colours,
         coco,
         other_kind,
+        kind: (p.noun != "object").then(|| p.noun.clone()),
     }
 }
 

@@ -112,7 +112,7 @@ impl GNet {
         }
         let objectness = Objectness::train(scenes, cfg.seed)?;
         let pairs = PairModel::train(scenes, cfg.seed)?;
-        let category = Category::train(scenes, cfg.seed)?;
+        let category = Category::train(scenes)?;
         // The box table: every labelled box, then every proposal, of every scene.
         let mut table: Vec<&BoxFeatures> = vec![];
         let mut examples = vec![];
@@ -173,7 +173,8 @@ impl GNet {
         counts.examples = examples.len();
         let rows: Vec<Vec<f32>> = table.iter().map(|f| f.visual()).collect();
         let standardise = Standardise::fit(&rows);
-        let boxes = box_table(&standardise, &table)?;
+        let held_out = held_out_classes(scenes, &category)?;
+        let boxes = box_table(&standardise, &table, held_out)?;
         let pad = table.len() as u32;
         let items: Vec<Item> = examples
             .iter()
@@ -191,7 +192,7 @@ impl GNet {
                 })
             })
             .collect::<Result<_, GnetError>>()?;
-        let batch = Batch::new(&items, pad)?;
+        let batch = Batch::new(&items, pad, &category.classes)?;
         let mut positive = vec![0f32; batch.b * batch.k];
         for (bi, e) in examples.iter().enumerate() {
             for (c, &p) in e.positive.iter().enumerate() {
@@ -259,7 +260,11 @@ impl GNet {
         if k == 0 || queries.is_empty() {
             return Ok(vec![Heard::default(); queries.len()]);
         }
-        let table = box_table(&self.standardise, candidates)?;
+        let evidence = candidates
+            .iter()
+            .map(|c| self.category.log_evidence(c, &self.category.classes))
+            .collect();
+        let table = box_table(&self.standardise, candidates, evidence)?;
         let boxes: Vec<[f64; 4]> = candidates.iter().map(|c| c.bbox).collect();
         let computed;
         let rel3 = match pairs {
@@ -285,7 +290,7 @@ impl GNet {
                 })
             })
             .collect::<Result<_, GnetError>>()?;
-        let batch = Batch::new(&items, k as u32)?;
+        let batch = Batch::new(&items, k as u32, &self.category.classes)?;
         if self.weights.is_empty() {
             return Err(GnetError::Invalid("G-Net without a member".into()));
         }
@@ -464,9 +469,48 @@ fn member_prefix(m: usize) -> String {
     }
 }
 
-/// The boxes' standardised visual vectors, colour shares and COCO scores, with a zero last row for
-/// padding.
-fn box_table(st: &Standardise, boxes: &[&BoxFeatures]) -> Result<model::Table, GnetError> {
+/// Photos are split into this many folds for the category evidence G-Net trains on.
+const CLASS_FOLDS: usize = 5;
+
+/// The category head's evidence (`Category::log_evidence` over `full`'s classes) for every box of
+/// the G-Net table (each scene's labelled boxes, then its proposals), each photo's boxes scored by a
+/// head trained without that photo's fold: in-sample probabilities of a head fitted on these very
+/// boxes are surer than any it gives a new photo, and G-Net would learn to trust them too much.
+/// With a single photo there is nothing to hold out, and `full` scores its own boxes.
+fn held_out_classes(scenes: &[&Scene], full: &Category) -> Result<Vec<Vec<f32>>, GnetError> {
+    let mut photos: Vec<&str> = scenes.iter().map(|s| s.name.as_str()).collect();
+    photos.sort();
+    photos.dedup();
+    let fold = |s: &Scene| photos.iter().position(|p| *p == s.name).unwrap_or(0) % CLASS_FOLDS;
+    let folds = photos.len().min(CLASS_FOLDS);
+    let mut heads = vec![];
+    for f in 0..folds {
+        let train: Vec<&Scene> = scenes.iter().copied().filter(|s| fold(s) != f).collect();
+        heads.push(match train.is_empty() {
+            true => None,
+            false => Some(Category::train(&train)?),
+        });
+    }
+    let mut rows = vec![];
+    for s in scenes {
+        let head = heads.get(fold(s)).and_then(Option::as_ref).unwrap_or(full);
+        let feats = s.objects.iter().map(|o| &o.feat);
+        rows.extend(
+            feats
+                .chain(s.proposals.iter().map(|p| &p.feat))
+                .map(|f| head.log_evidence(f, &full.classes)),
+        );
+    }
+    Ok(rows)
+}
+
+/// The boxes' standardised visual vectors, colour shares, COCO scores and category evidence (one
+/// row per box), with a zero last row for padding.
+fn box_table(
+    st: &Standardise,
+    boxes: &[&BoxFeatures],
+    mut class: Vec<Vec<f32>>,
+) -> Result<model::Table, GnetError> {
     let mut vis: Vec<Vec<f32>> = boxes.iter().map(|b| st.apply(&b.visual())).collect();
     let d = st.mean.len();
     if let Some(bad) = vis.iter().find(|v| v.len() != d) {
@@ -485,11 +529,21 @@ fn box_table(st: &Standardise, boxes: &[&BoxFeatures]) -> Result<model::Table, G
         .map(|b| vec![model::known_kind_score(&b.coco)])
         .collect();
     known.push(vec![0.0]);
+    let classes = class.first().map_or(0, Vec::len);
+    if class.len() != boxes.len() || class.iter().any(|r| r.len() != classes) {
+        return Err(GnetError::Invalid(format!(
+            "category evidence for {} of {} boxes",
+            class.len(),
+            boxes.len()
+        )));
+    }
+    class.push(vec![0.0; classes]);
     Ok(model::Table {
         visual: nn::matrix(&vis)?,
         colour: nn::matrix(&col)?,
         coco: nn::matrix(&coco)?,
         known: nn::matrix(&known)?,
+        class: nn::matrix(&class)?,
     })
 }
 

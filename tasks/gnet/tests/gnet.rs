@@ -318,8 +318,9 @@ fn the_critic_picks_the_caption_that_singles_out_its_object() {
     let c = critique(&net, &w, &cands, (640, 480), &options, None).unwrap();
     assert_eq!(c[0].critiqued.text, format!("the {} cup", colour(3)));
     assert_eq!(c[1].critiqued.text, format!("the {} cup", colour(7)));
-    // "the cup" leaves the person guessing between the two; the colour settles it.
-    assert!(c[0].plain.p(0) < 0.7 && c[0].critiqued.p(0) > 0.8, "{c:?}");
+    // "the cup" leaves the person guessing between the two (the category head's colour shares tip
+    // it a little towards one); the colour settles it.
+    assert!(c[0].plain.p(0) < 0.8 && c[0].critiqued.p(0) > 0.95, "{c:?}");
     assert_eq!(c[2].considered, 1);
     assert!(critique(&net, &w, &cands, (640, 480), &options[..2], None).is_err());
 }
