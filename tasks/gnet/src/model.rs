@@ -4,7 +4,9 @@
 //!   against the box's colour shares through a learned colour-word x pixel-colour matrix, plus the
 //!   detector's own word for the kind (the log of its score for the COCO classes the noun names, or
 //!   for a known non-COCO noun how unsure it is that the box is any COCO object), which holds on
-//!   photos the network never saw where the learned projection of 20 photos does not;
+//!   photos the network never saw where the learned projection of 20 photos does not, plus the
+//!   category head's log-probability of the labelled class the noun names (a shrunk LDA over the
+//!   same features, which tells the kind better than the projection learned with everything else);
 //! - location: the asked place (left, right, middle, front, back, top) among objects of the same kind,
 //!   "same kind" being the subject module's own distribution over the candidates;
 //! - relation: the context phrase grounded by the subject module, and how well "i <relation> j" holds
