@@ -12,6 +12,9 @@ use crate::lda;
 use crate::nn;
 use crate::GnetError;
 
+/// The class of the proposals over no labelled object (IoU under 0.3 with every one): no noun names it.
+pub const BACKGROUND: &str = "";
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Category {
     /// The class names, sorted; the order of the outputs.
@@ -31,6 +34,7 @@ impl Category {
             .collect();
         classes.sort();
         classes.dedup();
+        let objects = classes.len();
         if classes.is_empty() {
             return Err(GnetError::Invalid(
                 "no labelled objects to train the category head on".into(),
@@ -49,6 +53,17 @@ impl Category {
                     }
                 }
             }
+            if std::env::var("CAT_BG").is_ok() {
+                for p in &s.proposals {
+                    if s.objects.iter().all(|o| iou(&p.feat.bbox, &o.feat.bbox) < 0.3) {
+                        xs.push(p.feat.visual());
+                        ys.push(objects);
+                    }
+                }
+            }
+        }
+        if ys.contains(&objects) {
+            classes.push(BACKGROUND.to_string());
         }
         let standardise = Standardise::fit(&xs);
         let rows: Vec<Vec<f32>> = xs.iter().map(|x| standardise.apply(x)).collect();
@@ -109,7 +124,7 @@ impl Category {
             .collect()
     }
 
-    /// The classes of one box, most likely first, with their probabilities.
+    /// The classes of one box, most likely first, with their probabilities (never the background).
     pub fn ranked(&self, f: &BoxFeatures) -> Vec<(&str, f32)> {
         let mut r: Vec<(&str, f32)> = self
             .classes
@@ -117,6 +132,7 @@ impl Category {
             .map(String::as_str)
             .zip(self.probabilities(f))
             .collect();
+        r.retain(|c| c.0 != BACKGROUND);
         r.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(b.0)));
         r
     }

@@ -1,4 +1,4 @@
-//! The shrunk LDA of the category head against scikit-learn's (tools/lda_golden.py writes the
+//! The shrunk LDA of the category head against scikit-learn's (tools/golden/lda_golden.py writes the
 //! reference: its Ledoit-Wolf intensity and its `lsqr` LDA at that intensity, on a random set with
 //! fewer rows per class than features).
 

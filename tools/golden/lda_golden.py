@@ -2,7 +2,7 @@
 """The reference for `lda::fit` (tasks/gnet/tests/lda.rs): scikit-learn's LDA on a small random set.
 
     python3 -m venv /tmp/v && /tmp/v/bin/pip install numpy scikit-learn
-    /tmp/v/bin/python tools/lda_golden.py > tasks/gnet/tests/data/lda_golden.json
+    /tmp/v/bin/python tools/golden/lda_golden.py > tasks/gnet/tests/data/lda_golden.json
 
 The shrinkage is Ledoit-Wolf's of the pooled within-class residuals
 (`sklearn.covariance.ledoit_wolf_shrinkage`); with that intensity given, scikit-learn's `lsqr` solver
