@@ -1,7 +1,7 @@
 //! Q-Net's category head: which kind of object a box shows, among the classes of the labelled
-//! training objects (linear discriminant analysis with a shrunk covariance on the box's features). It names the kind in the robot's
-//! captions, and G-Net's subject module reads its probability of the class a noun names, beside the
-//! word-vector match that covers any noun.
+//! training objects and the background (linear discriminant analysis with a shrunk covariance on the
+//! box's features). It names the kind in the robot's captions, and G-Net's subject module reads its
+//! probability of the class a noun names, beside the word-vector match that covers any noun.
 
 use invigorate_vision::pool::iou;
 use serde::{Deserialize, Serialize};
@@ -12,12 +12,13 @@ use crate::lda;
 use crate::nn;
 use crate::GnetError;
 
-/// The class of the proposals over no labelled object (IoU under 0.3 with every one): no noun names it.
+/// The class of the proposals over no labelled object (IoU under 0.3 with each): no noun names it.
 pub const BACKGROUND: &str = "";
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Category {
-    /// The class names, sorted; the order of the outputs.
+    /// The class names, sorted, then `BACKGROUND` (where the training had background proposals):
+    /// the order of the outputs.
     pub classes: Vec<String>,
     pub standardise: Standardise,
     /// `[inputs, classes]`, row-major.
@@ -26,7 +27,8 @@ pub struct Category {
 }
 
 impl Category {
-    /// Trained on every labelled box of `scenes` and every proposal covering one (IoU >= 0.5).
+    /// Trained on every labelled box of `scenes` and every proposal covering one (IoU >= 0.5), and on
+    /// the proposals over none (`BACKGROUND`).
     pub fn train(scenes: &[&Scene]) -> Result<Category, GnetError> {
         let mut classes: Vec<String> = scenes
             .iter()
@@ -53,12 +55,15 @@ impl Category {
                     }
                 }
             }
-            if std::env::var("CAT_BG").is_ok() {
-                for p in &s.proposals {
-                    if s.objects.iter().all(|o| iou(&p.feat.bbox, &o.feat.bbox) < 0.3) {
-                        xs.push(p.feat.visual());
-                        ys.push(objects);
-                    }
+            // The background as a class of its own: without it every box is some labelled kind, and
+            // a patch of table or a part of an object can be the likeliest of the kind asked for.
+            for p in &s.proposals {
+                if s.objects
+                    .iter()
+                    .all(|o| iou(&p.feat.bbox, &o.feat.bbox) < 0.3)
+                {
+                    xs.push(p.feat.visual());
+                    ys.push(objects);
                 }
             }
         }

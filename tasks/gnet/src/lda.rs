@@ -3,8 +3,8 @@
 //! towards a scaled identity is chosen from the data (no setting to tune). The result is a linear
 //! classifier, P(class | x) = softmax(x W + b).
 
-use faer::prelude::*;
 use faer::linalg::solvers::Solve;
+use faer::prelude::*;
 use faer::Side;
 
 use crate::GnetError;

@@ -477,7 +477,7 @@ const CLASS_FOLDS: usize = 5;
 /// head trained without that photo's fold: in-sample probabilities of a head fitted on these very
 /// boxes are surer than any it gives a new photo, and G-Net would learn to trust them too much.
 /// With a single photo there is nothing to hold out, and `full` scores its own boxes.
-fn held_out_classes(scenes: &[&Scene], full: &Category) -> Result<Vec<Vec<f32>>, GnetError> {
+pub fn held_out_classes(scenes: &[&Scene], full: &Category) -> Result<Vec<Vec<f32>>, GnetError> {
     let mut photos: Vec<&str> = scenes.iter().map(|s| s.name.as_str()).collect();
     photos.sort();
     photos.dedup();
@@ -486,10 +486,11 @@ fn held_out_classes(scenes: &[&Scene], full: &Category) -> Result<Vec<Vec<f32>>,
     let mut heads = vec![];
     for f in 0..folds {
         let train: Vec<&Scene> = scenes.iter().copied().filter(|s| fold(s) != f).collect();
-        heads.push(match train.is_empty() {
-            true => None,
-            false => Some(Category::train(&train)?),
-        });
+        heads.push(
+            (!train.is_empty())
+                .then(|| Category::train(&train))
+                .transpose()?,
+        );
     }
     let mut rows = vec![];
     for s in scenes {

@@ -100,6 +100,47 @@ fn quick() -> TrainConfig {
 }
 
 #[test]
+fn the_category_evidence_g_net_trains_on_comes_from_heads_that_never_saw_the_photo() {
+    use invigorate_gnet::category::Category;
+    let mut scenes: Vec<Scene> = (0..6).map(scene).collect();
+    // One photo holds the only plant: a head trained without that photo has no such class.
+    scenes[2].objects[0].class = "plant".into();
+    let refs: Vec<&Scene> = scenes.iter().collect();
+    let full = Category::train(&refs).unwrap();
+    let plant = full.classes.iter().position(|c| c == "plant").unwrap();
+    let rows = invigorate_gnet::train::held_out_classes(&refs, &full).unwrap();
+    let per_scene: Vec<usize> = scenes
+        .iter()
+        .map(|s| s.objects.len() + s.proposals.len())
+        .collect();
+    assert_eq!(rows.len(), per_scene.iter().sum::<usize>());
+    let first = per_scene[..2].iter().sum::<usize>();
+    let floor = 0.02f32.ln();
+    // Held out, the plant's box gets the floor; the head trained on it is sure of it.
+    assert!(
+        (rows[first][plant] - floor).abs() < 1e-6,
+        "{}",
+        rows[first][plant]
+    );
+    let seen = full.log_evidence(&scenes[2].objects[0].feat, &full.classes)[plant];
+    assert!(seen > 0.5f32.ln(), "in-sample {seen}");
+    // Every other box's evidence is a log-probability (with the floor), over the full head's classes.
+    assert!(rows.iter().all(|r| r.len() == full.classes.len()));
+    assert!(rows
+        .iter()
+        .flatten()
+        .all(|&v| v >= floor - 1e-6 && v <= 1.02f32.ln() + 1e-6));
+    // The proposals over no object (the three small boxes along the top) are the background class,
+    // which the head knows but never names.
+    use invigorate_gnet::category::BACKGROUND;
+    assert_eq!(full.classes.last().map(String::as_str), Some(BACKGROUND));
+    let top = &scenes[0].proposals[5].feat;
+    let p = full.probabilities(top);
+    assert!(p[full.classes.len() - 1] > 0.5, "{p:?}");
+    assert!(full.ranked(top).iter().all(|(c, _)| *c != BACKGROUND));
+}
+
+#[test]
 fn training_twice_with_one_seed_gives_identical_weights() {
     let w = words();
     let scenes: Vec<Scene> = (0..4).map(scene).collect();

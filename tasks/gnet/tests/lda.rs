@@ -65,14 +65,22 @@ fn bad_input_is_refused_by_name() {
         .unwrap()
         .to_string();
     assert!(e.contains("LDA"), "{e}");
-    let e = lda::fit(&[vec![1.0, 2.0]], &[3], 2).err().unwrap().to_string();
+    let e = lda::fit(&[vec![1.0, 2.0]], &[3], 2)
+        .err()
+        .unwrap()
+        .to_string();
     assert!(e.contains("class 3 of 2"), "{e}");
 }
 
 #[test]
 fn classes_without_spread_are_an_error_not_a_nan() {
     // Every row its class's mean: no covariance to shrink, nothing to solve.
-    let x = vec![vec![0.0, 1.0], vec![0.0, 1.0], vec![2.0, 0.0], vec![2.0, 0.0]];
+    let x = vec![
+        vec![0.0, 1.0],
+        vec![0.0, 1.0],
+        vec![2.0, 0.0],
+        vec![2.0, 0.0],
+    ];
     let e = lda::fit(&x, &[0, 0, 1, 1], 2).err().unwrap().to_string();
     assert!(e.contains("not positive definite"), "{e}");
 }
