@@ -12,7 +12,8 @@
 use std::collections::BTreeMap;
 
 use invigorate_gnet::data::{Rel, Scene};
-use invigorate_msg::Action;
+use invigorate_msg::{Action, MonitorEvent};
+use invigorate_transport::{keys, ros1};
 
 use crate::appliance::planning::{PlanInput, StepRecord};
 use invigorate_vision::pool::iou;
@@ -201,6 +202,48 @@ pub fn judge(scene: &Scene, target: usize, grasps: &[Grasp], ended: &str) -> Ver
     }
     Verdict::Ended {
         reason: ended.to_string(),
+    }
+}
+
+/// The scripted person on the robot's own keys: it watches the monitor for what the robot sees and
+/// asks, and answers each question from the labels.
+pub async fn scripted_person(
+    session: zenoh::Session,
+    namespace: String,
+    target: [f64; 4],
+    description: String,
+    mut stop: tokio::sync::watch::Receiver<bool>,
+) -> anyhow::Result<()> {
+    let monitor = session
+        .declare_subscriber(format!("{}/**", keys::MONITOR_PREFIX))
+        .await
+        .map_err(|e| anyhow::anyhow!("scripted person: {e}"))?;
+    let answer_key = keys::ros_key(ros1::STRING, &namespace, keys::ANSWER);
+    let mut boxes: BTreeMap<u32, [f64; 4]> = BTreeMap::new();
+    loop {
+        tokio::select! {
+            _ = stop.changed() => return Ok(()),
+            s = monitor.recv_async() => {
+                let Ok(s) = s else { return Ok(()) };
+                match serde_json::from_slice::<MonitorEvent>(&s.payload().to_bytes()) {
+                    Ok(MonitorEvent::Percept { objects, .. }) => {
+                        boxes = objects.iter().map(|o| (o.id, o.bbox)).collect();
+                    }
+                    Ok(MonitorEvent::Question { object, .. }) => {
+                        let reply = match object {
+                            Some(o) => answer(boxes.get(&o).copied(), target),
+                            // "Which one do you mean?": a description from the labels.
+                            None => description.as_str(),
+                        };
+                        session
+                            .put(&answer_key, ros1::encode_string(reply))
+                            .await
+                            .map_err(|e| anyhow::anyhow!("scripted person: {e}"))?;
+                    }
+                    _ => {}
+                }
+            }
+        }
     }
 }
 

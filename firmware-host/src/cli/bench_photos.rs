@@ -18,9 +18,7 @@ use invigorate_gnet::data::Scene;
 use invigorate_gnet::relate::{self, RelPhoto};
 use invigorate_gnet::rnet::{RNet, RNetConfig};
 use invigorate_gnet::{GNet, Grounding, TrainConfig, WordVectors};
-use invigorate_msg::MonitorEvent;
 use invigorate_planner::Policy;
-use invigorate_transport::{keys, ros1};
 use invigorate_vision::nanodet::Detector;
 use serde::Serialize;
 
@@ -76,48 +74,6 @@ struct PolicyRow {
     blocked_success: f64,
     /// Episodes in which the robot set something lying on the target aside on purpose.
     clearing_episodes: usize,
-}
-
-/// The scripted person on the robot's own keys: it watches the monitor for what the robot sees and
-/// asks, and answers each question from the labels.
-async fn scripted_person(
-    session: zenoh::Session,
-    namespace: String,
-    target: [f64; 4],
-    description: String,
-    mut stop: tokio::sync::watch::Receiver<bool>,
-) -> anyhow::Result<()> {
-    let monitor = session
-        .declare_subscriber(format!("{}/**", keys::MONITOR_PREFIX))
-        .await
-        .map_err(|e| anyhow::anyhow!("scripted person: {e}"))?;
-    let answer_key = keys::ros_key(ros1::STRING, &namespace, keys::ANSWER);
-    let mut boxes: BTreeMap<u32, [f64; 4]> = BTreeMap::new();
-    loop {
-        tokio::select! {
-            _ = stop.changed() => return Ok(()),
-            s = monitor.recv_async() => {
-                let Ok(s) = s else { return Ok(()) };
-                match serde_json::from_slice::<MonitorEvent>(&s.payload().to_bytes()) {
-                    Ok(MonitorEvent::Percept { objects, .. }) => {
-                        boxes = objects.iter().map(|o| (o.id, o.bbox)).collect();
-                    }
-                    Ok(MonitorEvent::Question { object, .. }) => {
-                        let reply = match object {
-                            Some(o) => photo_bench::answer(boxes.get(&o).copied(), target),
-                            // "Which one do you mean?": a description from the labels.
-                            None => description.as_str(),
-                        };
-                        session
-                            .put(&answer_key, ros1::encode_string(reply))
-                            .await
-                            .map_err(|e| anyhow::anyhow!("scripted person: {e}"))?;
-                    }
-                    _ => {}
-                }
-            }
-        }
-    }
 }
 
 /// One photo's held-out samples: grounding scores of the meant and of other objects, and the open
@@ -313,7 +269,7 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
                     .collect();
                 let removed = robot.removed.clone();
                 let (robot, stop, task) = robot.spawn(a.port, ns.clone()).await?;
-                let person = tokio::spawn(scripted_person(
+                let person = tokio::spawn(photo_bench::scripted_person(
                     robot.clone(),
                     ns.clone(),
                     target_box,
