@@ -1935,53 +1935,27 @@ async fn it_isnt_here_ends_the_episode_with_the_robot_saying_so_and_nothing_gras
 )]
 async fn a_vague_request_gets_the_open_question_and_the_description_finds_the_object() {
     let knife = [921.0, 418.0, 1127.0, 499.0];
-    let (config, appliance, robot, stop, task) = photo_table("6.jpeg", 17558, None, vec![]).await;
-    let ns = config.zenoh.bridge_namespace.clone();
-    let monitor = robot
-        .declare_subscriber(format!("{}/**", keys::MONITOR_PREFIX))
-        .await
-        .unwrap();
-    let answer_key = keys::ros_key(ros1::STRING, &ns, keys::ANSWER);
+    // Every question is the scripted person's to answer, not the stand-in's.
+    let (config, appliance, robot, stop, task) = photo_table_with("6.jpeg", 17558, |r| {
+        r.replies = None;
+        r.open_reply = None;
+    })
+    .await;
+    let person = tokio::spawn(invigorate::photo_bench::scripted_person(
+        robot.clone(),
+        config.zenoh.bridge_namespace.clone(),
+        knife,
+        "the pink knife".into(),
+        stop.subscribe(),
+    ));
     let run = with_gnet(config, "pass me that thing", "open-question");
-    let session = appliance.clone();
-    let episode = tokio::spawn(async move { run.run(session).await });
-    let mut boxes = std::collections::BTreeMap::new();
-    let mut questions = vec![];
-    while !episode.is_finished() {
-        let Ok(Ok(s)) =
-            tokio::time::timeout(Duration::from_millis(500), monitor.recv_async()).await
-        else {
-            continue;
-        };
-        match serde_json::from_slice(&s.payload().to_bytes()) {
-            Ok(invigorate_msg::MonitorEvent::Percept { objects, .. }) => {
-                boxes = objects.iter().map(|o| (o.id, o.bbox)).collect();
-            }
-            Ok(invigorate_msg::MonitorEvent::Question {
-                object,
-                text,
-                pointing,
-            }) => {
-                let reply = match object {
-                    None => "the pink knife",
-                    Some(o) => invigorate::photo_bench::answer(boxes.get(&o).copied(), knife),
-                };
-                questions.push((object, text, pointing));
-                robot
-                    .put(&answer_key, ros1::encode_string(reply))
-                    .await
-                    .unwrap();
-            }
-            _ => {}
-        }
-    }
-    let report = tokio::time::timeout(Duration::from_secs(120), episode)
+    let report = tokio::time::timeout(Duration::from_secs(120), run.run(appliance.clone()))
         .await
         .expect("the episode ends")
-        .unwrap()
         .unwrap();
     let _ = stop.send(true);
     task.await.unwrap().unwrap();
+    let questions = person.await.unwrap().unwrap();
     // The first question was the open one, asked without pointing.
     assert_eq!(
         questions.first(),

@@ -205,36 +205,42 @@ pub fn judge(scene: &Scene, target: usize, grasps: &[Grasp], ended: &str) -> Ver
     }
 }
 
+/// A question as the monitor showed it: the candidate asked about (None for the open question),
+/// the words, and whether the robot pointed.
+pub type Heard = (Option<u32>, String, bool);
+
 /// The scripted person on the robot's own keys: it watches the monitor for what the robot sees and
-/// asks, and answers each question from the labels.
+/// asks, and answers each question from the labels; on `stop`, the questions it answered.
 pub async fn scripted_person(
     session: zenoh::Session,
     namespace: String,
     target: [f64; 4],
     description: String,
     mut stop: tokio::sync::watch::Receiver<bool>,
-) -> anyhow::Result<()> {
+) -> anyhow::Result<Vec<Heard>> {
     let monitor = session
         .declare_subscriber(format!("{}/**", keys::MONITOR_PREFIX))
         .await
         .map_err(|e| anyhow::anyhow!("scripted person: {e}"))?;
     let answer_key = keys::ros_key(ros1::STRING, &namespace, keys::ANSWER);
     let mut boxes: BTreeMap<u32, [f64; 4]> = BTreeMap::new();
+    let mut heard = vec![];
     loop {
         tokio::select! {
-            _ = stop.changed() => return Ok(()),
+            _ = stop.changed() => return Ok(heard),
             s = monitor.recv_async() => {
-                let Ok(s) = s else { return Ok(()) };
+                let Ok(s) = s else { return Ok(heard) };
                 match serde_json::from_slice::<MonitorEvent>(&s.payload().to_bytes()) {
                     Ok(MonitorEvent::Percept { objects, .. }) => {
                         boxes = objects.iter().map(|o| (o.id, o.bbox)).collect();
                     }
-                    Ok(MonitorEvent::Question { object, .. }) => {
+                    Ok(MonitorEvent::Question { object, text, pointing }) => {
                         let reply = match object {
                             Some(o) => answer(boxes.get(&o).copied(), target),
                             // "Which one do you mean?": a description from the labels.
                             None => description.as_str(),
                         };
+                        heard.push((object, text, pointing));
                         session
                             .put(&answer_key, ros1::encode_string(reply))
                             .await
