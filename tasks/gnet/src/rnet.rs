@@ -75,9 +75,18 @@ pub fn outside_part(a: [f64; 4], inner: [f64; 4]) -> Option<[f64; 4]> {
         .filter(|s| area(s) >= 0.1 * area(&a))
 }
 
-/// R-Net's input for the ordered pair (a, b), boxes in image pixels.
-pub fn pair_input(maps: &FeatureMaps, img: &RgbImage, a: [f64; 4], b: [f64; 4]) -> PairInput {
-    let mut cues = pair_features(a, b, (img.width(), img.height())).to_vec();
+/// R-Net's inputs for the ordered pairs (a, b) and (b, a), boxes in image pixels. The two orders
+/// share the overlap, each box's part outside it and the union, so each is pooled once (the pooling
+/// is most of R-Net's time).
+pub fn pair_inputs(
+    maps: &FeatureMaps,
+    img: &RgbImage,
+    a: [f64; 4],
+    b: [f64; 4],
+) -> (PairInput, PairInput) {
+    let size = (img.width(), img.height());
+    let mut ab = pair_features(a, b, size).to_vec();
+    let mut ba = pair_features(b, a, size).to_vec();
     let union = [
         a[0].min(b[0]),
         a[1].min(b[1]),
@@ -85,7 +94,10 @@ pub fn pair_input(maps: &FeatureMaps, img: &RgbImage, a: [f64; 4], b: [f64; 4]) 
         a[3].max(b[3]),
     ];
     match invigorate_vision::stacking::intersection(&a, &b) {
-        None => cues.extend([0.0; 7]),
+        None => {
+            ab.extend([0.0; 7]);
+            ba.extend([0.0; 7]);
+        }
         Some(i) => {
             let (ri, ci) = (maps.region(i), colour_histogram(img, i));
             let look = |own: [f64; 4]| match outside_part(own, i) {
@@ -98,13 +110,18 @@ pub fn pair_input(maps: &FeatureMaps, img: &RgbImage, a: [f64; 4], b: [f64; 4]) 
             };
             let (fa, ca, na) = look(a);
             let (fb, cb, nb) = look(b);
-            cues.extend([1.0, fa, ca, fb, cb, na, nb]);
+            ab.extend([1.0, fa, ca, fb, cb, na, nb]);
+            ba.extend([1.0, fb, cb, fa, ca, nb, na]);
         }
     }
-    PairInput {
-        cues,
-        union: maps.region(union),
-    }
+    let union = maps.region(union);
+    (
+        PairInput {
+            cues: ab,
+            union: union.clone(),
+        },
+        PairInput { cues: ba, union },
+    )
 }
 
 /// One photo's boxes as R-Net sees them: each box's visual vector, the input of every ordered pair
@@ -127,12 +144,14 @@ impl PairSet {
         truth: Vec<Vec<Rel>>,
     ) -> PairSet {
         let n = boxes.len();
-        let pairs = (0..n * n)
-            .map(|k| {
-                let (i, j) = (k / n, k % n);
-                (i != j).then(|| pair_input(maps, img, boxes[i], boxes[j]))
-            })
-            .collect();
+        let mut pairs = vec![None; n * n];
+        for i in 0..n {
+            for j in i + 1..n {
+                let (ij, ji) = pair_inputs(maps, img, boxes[i], boxes[j]);
+                pairs[i * n + j] = Some(ij);
+                pairs[j * n + i] = Some(ji);
+            }
+        }
         PairSet {
             boxes,
             visual,
@@ -729,6 +748,33 @@ mod tests {
             .to_string()
             .contains("rnet.safetensors"));
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn the_overlap_reads_like_the_box_painted_over_it_in_either_order() {
+        // A red box painted over a blue one: the overlap's colours are all the red box's outside part's
+        // and none of the blue one's.
+        let mut img = RgbImage::from_pixel(320, 240, Rgb([200, 200, 200]));
+        let (blue, red) = ([40.0, 40.0, 160.0, 140.0], [120.0, 100.0, 260.0, 200.0]);
+        paint(&mut img, blue, [30, 30, 220]);
+        paint(&mut img, red, [220, 30, 30]);
+        let maps = colour_maps(&img);
+        let (rb, br) = pair_inputs(&maps, &img, red, blue);
+        let g = pairs::FEATURES;
+        // Overlaps; red's colours match, blue's do not; both have a part outside the overlap.
+        assert_eq!(rb.cues[g], 1.0);
+        assert!((rb.cues[g + 2] - 1.0).abs() < 1e-6, "{:?}", rb.cues);
+        assert!(rb.cues[g + 4].abs() < 1e-6, "{:?}", rb.cues);
+        assert_eq!(&rb.cues[g + 5..], &[0.0, 0.0]);
+        assert!(rb.cues[g + 1] > rb.cues[g + 3] + 0.5, "{:?}", rb.cues);
+        // The other order is the same pair seen from blue: its cues swapped, computed from scratch.
+        let (br2, rb2) = pair_inputs(&maps, &img, blue, red);
+        assert_eq!((&br, &rb), (&br2, &rb2));
+        assert_eq!(&br.cues[..g], &pair_features(blue, red, (320, 240))[..]);
+        assert!(br.cues[g + 4] > 0.99 && br.cues[g + 2] < 1e-6);
+        // Apart: no overlap cues at all.
+        let (x, _) = pair_inputs(&maps, &img, [0.0, 0.0, 20.0, 20.0], red);
+        assert_eq!(&x.cues[g..], &[0.0; 7]);
     }
 
     #[test]
