@@ -138,6 +138,45 @@ pub fn judge(scene: &Scene, k: usize, grasp: &Grasp, g: &Gripper) -> Judged {
     Judged::Holds
 }
 
+/// Whether any top-down grasp holds the object by `judge` (the true boxes): the pads' centre on a
+/// 1 cm grid over its footprint, yaw in 15 degree steps, the opening from 0.1 m down in 1 cm steps,
+/// the pads' height at five levels from the table up to the object's top. An object walled in by
+/// neighbours closer than a finger, or under another's overhang, has none: no planner could hold it.
+pub fn some_grasp_holds(scene: &Scene, k: usize, g: &Gripper) -> bool {
+    let o = &scene.objects[k];
+    let (lo, hi) = (o.min(), o.max());
+    let table = scene.table.height;
+    let steps = |a: f64, b: f64, d: f64| {
+        let n = ((b - a) / d).floor().max(0.0) as usize;
+        (0..=n).map(move |i| a + (b - a) * (i as f64 + 0.5) / (n + 1) as f64)
+    };
+    let low = table + g.table_clearance + g.pad_height / 2.0;
+    let heights: Vec<f64> = (0..5)
+        .map(|i| low + (o.top() - low).max(0.0) * i as f64 / 4.0)
+        .collect();
+    for yaw in (0..12).map(|i| (i as f64 * 15.0).to_radians()) {
+        for x in steps(lo[0], hi[0], 0.01) {
+            for y in steps(lo[1], hi[1], 0.01) {
+                for &z in &heights {
+                    for width in (2..=10).rev().map(|w| w as f64 / 100.0) {
+                        let grasp = Grasp {
+                            position: [x, y, z],
+                            yaw,
+                            width,
+                            held: 0,
+                            held_share: 0.0,
+                        };
+                        if judge(scene, k, &grasp, g) == Judged::Holds {
+                            return true;
+                        }
+                    }
+                }
+            }
+        }
+    }
+    false
+}
+
 #[derive(Default, serde::Serialize)]
 struct Tally {
     objects: usize,
@@ -151,6 +190,9 @@ struct Tally {
     wider_than_the_gripper: usize,
     /// Holds among the objects no wider than the gripper opens: the headline share's numerator.
     graspable_holds: usize,
+    /// Of the objects no wider than the gripper whose grasp did not hold, those no grasp holds at all
+    /// (`some_grasp_holds`): walled in by neighbours or under another's overhang.
+    no_grasp_holds: usize,
 }
 
 /// Whether the object's narrowest footprint side is within the gripper's opening (the headline
@@ -258,6 +300,10 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
         let seen: Vec<usize> = (0..scene.objects.len())
             .filter(|&k| bbox[k][2] > bbox[k][0])
             .collect();
+        // Asked only of the misses: a grasp that holds shows that one does.
+        let mut memo: Vec<Option<bool>> = vec![None; scene.objects.len()];
+        let mut holdable =
+            |k: usize| *memo[k].get_or_insert_with(|| some_grasp_holds(&scene, k, &g));
         let boxes: Vec<[f64; 4]> = seen.iter().map(|&k| bbox[k]).collect();
         for ((cut, tallies), why) in cuts
             .iter()
@@ -300,6 +346,9 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
                 let fit = seen.iter().position(|&s| s == k).map(|i| &fitted[i]);
                 let Some(pose) = fit.and_then(|f| f.grasp.as_ref()) else {
                     t.no_grasp += 1;
+                    if !is_blocked && graspable && !holdable(k) {
+                        t.no_grasp_holds += 1;
+                    }
                     note(match fit.and_then(|f| f.no_grasp.as_ref()) {
                         Some(grasp::NoGrasp::TooWide(..)) => "wider than the gripper opens".into(),
                         Some(why) => why.to_string(),
@@ -312,6 +361,9 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
                 t.count(&j, graspable);
                 if j != Judged::Holds {
                     note(format!("{j:?}"));
+                    if !is_blocked && graspable && !holdable(k) {
+                        t.no_grasp_holds += 1;
+                    }
                 }
             }
         }
@@ -344,10 +396,29 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
                     times.push(t0.elapsed().as_secs_f64() * 1e3);
                 }
             }
-            let failure = |why: String, grasp: Option<&Grasp>| {
+            // What stands within a gripper's reach of the object's footprint (gaps along x and
+            // y; negative: the footprints overlap there), to read a failure by.
+            let near: Vec<serde_json::Value> = scene
+                .objects
+                .iter()
+                .filter(|n| n.id != o.id)
+                .filter_map(|n| {
+                    let gap = |a: usize| (n.min()[a] - o.max()[a]).max(o.min()[a] - n.max()[a]);
+                    let (gx, gy) = (gap(0), gap(1));
+                    (gx.max(gy) < g.max_width).then(|| {
+                        serde_json::json!({
+                            "category": n.category, "centre": [n.x, n.y, n.z], "size": n.size,
+                            "gap": [gx, gy], "on": n.rests_on.contains(&o.id),
+                        })
+                    })
+                })
+                .collect();
+            let failure = |why: String, grasp: Option<&Grasp>, holdable: bool| {
                 serde_json::json!({
+                    "some_grasp_holds": holdable,
                     "scene": si, "object": k, "category": o.category, "why": why,
                     "centre": [o.x, o.y, o.z], "size": o.size, "points": clouds[k].len(),
+                    "near": near,
                     "grasp": grasp.map(|g| serde_json::json!({
                         "position": g.position, "yaw": g.yaw, "width": g.width, "held": g.held,
                     })),
@@ -356,7 +427,9 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
             match fitted {
                 Err(e) => {
                     if !is_blocked && graspable {
-                        failures.push(failure(e.to_string(), None));
+                        let h = holdable(k);
+                        t.no_grasp_holds += usize::from(!h);
+                        failures.push(failure(e.to_string(), None, h));
                     }
                     t.no_grasp += 1;
                     let kind = match e {
@@ -376,7 +449,9 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
                     let j = judge(&scene, k, &gr, &g);
                     t.count(&j, graspable);
                     if j != Judged::Holds && !is_blocked && graspable {
-                        failures.push(failure(format!("{j:?}"), Some(&gr)));
+                        let h = holdable(k);
+                        t.no_grasp_holds += usize::from(!h);
+                        failures.push(failure(format!("{j:?}"), Some(&gr), h));
                     }
                     if j != Judged::Holds {
                         *reasons
@@ -427,10 +502,12 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
         for (which, t) in [("unblocked", u), ("something on them", b)] {
             let hold = if which == "unblocked" {
                 let n = t.objects - t.wider_than_the_gripper;
+                let m = n - t.no_grasp_holds;
                 format!(
-                    "{} of {n} ({:.1}%)",
+                    "{} of {n} ({:.1}%); of the {m} some grasp holds, {:.1}%",
                     t.graspable_holds,
-                    100.0 * t.graspable_holds as f64 / n.max(1) as f64
+                    100.0 * t.graspable_holds as f64 / n.max(1) as f64,
+                    100.0 * t.graspable_holds as f64 / m.max(1) as f64
                 )
             } else {
                 String::new()
@@ -457,10 +534,13 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
     let median = times.get(times.len() / 2).copied().unwrap_or(f64::NAN);
     println!("\nmedian {median:.3} ms per grasp ({} timed)", times.len());
     let graspable = unblocked.objects - unblocked.wider_than_the_gripper;
+    let holdable = graspable - unblocked.no_grasp_holds;
     println!(
-        "unblocked and no wider than the gripper opens: {} of {graspable} hold ({:.1}%)",
+        "unblocked and no wider than the gripper opens: {} of {graspable} hold ({:.1}%); \
+         of the {holdable} that some grasp holds by the judge, {:.1}%",
         unblocked.graspable_holds,
-        100.0 * unblocked.graspable_holds as f64 / graspable.max(1) as f64
+        100.0 * unblocked.graspable_holds as f64 / graspable.max(1) as f64,
+        100.0 * unblocked.graspable_holds as f64 / holdable.max(1) as f64
     );
     println!("\nwhat did not hold, by category (\"blocked\": something on them): {reasons:?}");
     if let Some(path) = json {
@@ -468,6 +548,7 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
             "scenes": scenes, "seed": seed, "unblocked": unblocked, "blocked": blocked,
             "unblocked_hold_share": share(&unblocked),
             "unblocked_graspable_hold_share": unblocked.graspable_holds as f64 / graspable.max(1) as f64,
+            "unblocked_holdable_hold_share": unblocked.graspable_holds as f64 / holdable.max(1) as f64,
             "median_ms_per_grasp": median,
             "median_ms_per_view_through_the_appliance": view_ms,
             "median_ms_per_object_through_the_appliance": view_ms_per_object,
@@ -601,6 +682,53 @@ mod tests {
         t.count(&j, false);
         t.count(&Judged::Holds, true);
         assert_eq!((t.holds, t.graspable_holds), (2, 1));
+    }
+
+    /// Whether any grasp could hold an object, by the judge: a can alone yes; walled in on all four
+    /// sides by boxes 5 mm off (thinner than a finger) no; a low box under a plank's overhang 1 cm
+    /// above it no; with the plank 3 cm shorter, its far half free, yes.
+    #[test]
+    fn some_grasp_holds_unless_walled_in_or_under_an_overhang() {
+        let cfg = invigorate::defaults::sim_config(None).unwrap();
+        let z = cfg.table.height;
+        let g = Gripper::default();
+        let scene = |objects| Scene {
+            table: cfg.table.clone(),
+            objects,
+        };
+        let can = object(1, "can", 0.70, 0.0, z, [0.066, 0.066, 0.12]);
+        assert!(some_grasp_holds(&scene(vec![can.clone()]), 0, &g));
+        // Walls 5 mm from each side of the can: a 12 mm finger fits nowhere.
+        let gap = 0.033 + 0.005;
+        let walled = scene(vec![
+            can.clone(),
+            object(2, "box", 0.70 + gap + 0.02, 0.0, z, [0.04, 0.2, 0.15]),
+            object(3, "box", 0.70 - gap - 0.02, 0.0, z, [0.04, 0.2, 0.15]),
+            object(4, "box", 0.70, gap + 0.02, z, [0.2, 0.04, 0.15]),
+            object(5, "box", 0.70, -gap - 0.02, z, [0.2, 0.04, 0.15]),
+        ]);
+        assert!(!some_grasp_holds(&walled, 0, &g));
+        // One wall gone: the fingers close from opposite sides, and one of each pair is still walled.
+        let mut open = walled.clone();
+        open.objects.remove(1);
+        assert!(!some_grasp_holds(&open, 0, &g));
+        // Both walls along x gone: closed across x, it is held.
+        open.objects.remove(1);
+        assert!(some_grasp_holds(&open, 0, &g));
+        // A flat box 4 cm high under a plank resting on two posts 1 cm over it.
+        let low = object(1, "box", 0.70, 0.0, z, [0.06, 0.06, 0.04]);
+        let posts = [
+            object(2, "box", 0.70, 0.09, z, [0.04, 0.04, 0.05]),
+            object(3, "box", 0.70, -0.09, z, [0.04, 0.04, 0.05]),
+        ];
+        let plank = |len: f64, y: f64| object(4, "box", 0.70, y, z + 0.05, [0.12, len, 0.01]);
+        let mut under = vec![low.clone()];
+        under.extend(posts.iter().cloned());
+        under.push(plank(0.22, 0.0));
+        assert!(!some_grasp_holds(&scene(under.clone()), 0, &g));
+        // The plank from the +y post only, ending 1.5 cm past the box's middle: the -y half free.
+        under[3] = plank(0.095, 0.0625);
+        assert!(some_grasp_holds(&scene(under), 0, &g));
     }
 
     /// A cup whose near half a box in front hides from the head camera (the simulator's ray caster
