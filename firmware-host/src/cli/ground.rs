@@ -403,6 +403,22 @@ fn gnet_eval(a: GnetEvalArgs) -> anyhow::Result<()> {
         100.0 * resolved as f64 / asked.max(1) as f64,
         missed.len(),
     );
+    // The same two ways on the generated expressions (the development figure), and heard apart.
+    for (who, gen) in [("people's", false), ("generated", true)] {
+        let these: Vec<_> = exprs
+            .iter()
+            .filter(|e| e.generated == gen && e.second_top1.is_some())
+            .collect();
+        let n =
+            |f: &dyn Fn(&&eval::ExpressionResult) -> bool| these.iter().filter(|e| f(e)).count();
+        println!(
+            "open question, {who}: {} asked; alone {}, folded {}, heard apart {}",
+            these.len(),
+            n(&|e| e.proposals_top1),
+            n(&|e| e.second_top1 == Some(true)),
+            n(&|e| e.second_product_top1 == Some(true))
+        );
+    }
     json.insert(
         "open_question".into(),
         serde_json::json!({"asked": asked, "resolved": resolved, "missed_alone": missed.len(), "put_right": put_right}),

@@ -43,6 +43,10 @@ pub struct ExpressionResult {
     /// ...and whether, folded into the request, the best-scored kept proposal covers the target.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub second_top1: Option<bool>,
+    /// ...and whether, heard apart and the two listeners' logits added (a product of their choice
+    /// distributions), the best kept proposal covers it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub second_product_top1: Option<bool>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -129,17 +133,22 @@ pub fn expression_results(
         let t = &scene.objects[*target].feat.bbox;
         let p = net.scores(&q, &kept, scene.size)?;
         let covers: Vec<bool> = kept.iter().map(|k| iou(&k.bbox, t) >= 0.5).collect();
-        let second = match generated {
-            true => None,
-            false => crate::generate::describe(scene, *target, text),
-        };
-        let second_top1 = match &second {
+        let second = crate::generate::describe(scene, *target, text);
+        let (second_top1, second_product_top1) = match &second {
             Some(d) => {
                 let q2 = Query::parse_merged(&[text.as_str(), d.as_str()], words)?;
                 let p2 = net.scores(&q2, &kept, scene.size)?;
-                Some(best(&p2).is_some_and(|b| covers[b]))
+                let first = net.hear(&q, &kept, scene.size)?.logits;
+                let then = net
+                    .hear(&Query::parse(d, words)?, &kept, scene.size)?
+                    .logits;
+                let sum: Vec<f32> = first.iter().zip(&then).map(|(a, b)| a + b).collect();
+                (
+                    Some(best(&p2).is_some_and(|b| covers[b])),
+                    Some(best(&sum).is_some_and(|b| covers[b])),
+                )
             }
-            None => None,
+            None => (None, None),
         };
         out.push(ExpressionResult {
             photo: scene.name.clone(),
@@ -166,6 +175,7 @@ pub fn expression_results(
                 .collect(),
             second_description: second,
             second_top1,
+            second_product_top1,
         });
     }
     Ok(out)
