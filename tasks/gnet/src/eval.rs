@@ -37,7 +37,8 @@ pub struct ExpressionResult {
     pub candidates: usize,
     /// Each kept proposal's score and its IoU with the target.
     pub proposal_scores: Vec<(f32, f64)>,
-    /// For what a person said: the answer to "Which one do you mean?" (`generate::describe`)...
+    /// The answer to "Which one do you mean?" (`generate::describe`; for the generated expressions
+    /// too: the open question on the development figure)...
     #[serde(skip_serializing_if = "Option::is_none")]
     pub second_description: Option<String>,
     /// ...and whether, folded into the request, the best-scored kept proposal covers the target.
