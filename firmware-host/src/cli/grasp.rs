@@ -281,6 +281,8 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
     // Every unblocked object no wider than the gripper whose grasp does not hold (own cloud): the
     // headline figure's misses, each with its box and grasp, for whoever looks next.
     let mut failures: Vec<serde_json::Value> = vec![];
+    // The same through the appliance's surface cut (scene, object, why).
+    let mut through_failures: Vec<serde_json::Value> = vec![];
     for si in 0..scenes {
         let n = rand::Rng::gen_range(&mut rng, cfg.scene.min_objects..=cfg.scene.max_objects);
         let scene = Scene::generate(&mut rng, &cfg.table, n, cfg.scene.stack_rate);
@@ -328,8 +330,14 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
             }
             for (k, o) in scene.objects.iter().enumerate() {
                 let is_blocked = !scene.resting_on(o.id).is_empty();
+                let graspable = fits(o, &g);
                 let mut note = |what: String| {
                     if !is_blocked {
+                        if graspable && *cut == Segmentation::Surface {
+                            through_failures.push(serde_json::json!({
+                                "scene": si, "object": k, "category": o.category, "why": what,
+                            }));
+                        }
                         *why.entry(format!("{}: {what}", o.category)).or_default() += 1;
                     }
                 };
@@ -339,7 +347,6 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
                     &mut tallies.1
                 };
                 t.objects += 1;
-                let graspable = fits(o, &g);
                 if !graspable {
                     t.wider_than_the_gripper += 1;
                 }
@@ -555,7 +562,7 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
             "not_holding": reasons,
             "unblocked_failures": failures,
             "through_the_appliance": {
-                "surface": {"unblocked": &through[0].0, "blocked": &through[0].1, "not_holding": &through_reasons[0]},
+                "surface": {"unblocked": &through[0].0, "blocked": &through[0].1, "not_holding": &through_reasons[0], "unblocked_failures": through_failures},
                 "box_only": {"unblocked": &through[1].0, "blocked": &through[1].1, "not_holding": &through_reasons[1]},
             },
         });
