@@ -399,11 +399,13 @@ pub fn fit_grasps_with(
         .collect();
     let sizes = segment::sizes(&labels);
     let (mut object, mut others) = (Vec::new(), Vec::with_capacity(above.len()));
-    boxes
+    // The grid cell of each of the object's points.
+    let mut object_cells: Vec<usize> = Vec::new();
+    // The grid cells whose pixel (2x, 2y) lies in each box: [x0, y0, x1, y1].
+    let spans: Vec<[usize; 4]> = boxes
         .iter()
         .map(|&b| {
             let px = to_cloud_px(b, image, c);
-            // The grid cells whose pixel (2x, 2y) lies in the box.
             let span = |lo: f64, hi: f64, n: usize| {
                 // An empty or NaN span holds no cell.
                 if lo.partial_cmp(&hi) != Some(std::cmp::Ordering::Less) {
@@ -415,7 +417,16 @@ pub fn fit_grasps_with(
             };
             let (x0, x1) = span(px[0], px[2], gw);
             let (y0, y1) = span(px[1], px[3], gh);
-            let inside = |i: usize| (x0..x1).contains(&(i % gw)) && (y0..y1).contains(&(i / gw));
+            [x0, y0, x1, y1]
+        })
+        .collect();
+    let in_span = |s: &[usize; 4], i: usize| {
+        (s[0]..s[2]).contains(&(i % gw)) && (s[1]..s[3]).contains(&(i / gw))
+    };
+    (0..boxes.len())
+        .map(|bi| {
+            let [x0, y0, x1, y1] = spans[bi];
+            let inside = |i: usize| in_span(&spans[bi], i);
             let surface = match segmentation {
                 Segmentation::Surface => {
                     segment::object_in_box(&labels, &sizes, gw, [x0, y0, x1, y1])
@@ -427,10 +438,12 @@ pub fn fit_grasps_with(
                 Segmentation::Surface => surface.is_some_and(|l| labels[i] == l) && inside(i),
             };
             object.clear();
+            object_cells.clear();
             others.clear();
             for &(i, p) in &above {
                 if is_object(i) {
                     object.push(p);
+                    object_cells.push(i);
                 } else {
                     others.push(p);
                 }
@@ -439,7 +452,11 @@ pub fn fit_grasps_with(
                 if let Some(top) = segment::support_top(&object, |p| table.height(p)) {
                     let support = |p: &[f64; 3]| table.height(p) <= top;
                     others.extend(object.iter().filter(|p| support(p)));
-                    object.retain(|p| !support(p));
+                    let keep: Vec<bool> = object.iter().map(|p| !support(p)).collect();
+                    let mut k = keep.iter();
+                    object.retain(|_| *k.next().unwrap_or(&false));
+                    let mut k = keep.iter();
+                    object_cells.retain(|_| *k.next().unwrap_or(&false));
                 }
             }
             if object.len() < 3 {
@@ -448,7 +465,29 @@ pub fn fit_grasps_with(
             let n = object.len() as f64;
             let centroid = [0, 1, 2].map(|k| object.iter().map(|p| p[k]).sum::<f64>() / n);
             let extent = super::viz3d::extent(object.iter().copied());
-            match grasp::plan_grasp(&object, &others, &table, &gripper, eye) {
+            let mut planned = grasp::plan_grasp(&object, &others, &table, &gripper, eye);
+            // Too wide where a touching neighbour joined the object's surface (no depth step parts
+            // them): without the cells another box holds too, the neighbour's part goes to the
+            // others the fingers must miss.
+            if segmentation == Segmentation::Surface
+                && matches!(planned, Err(grasp::NoGrasp::TooWide(..)))
+            {
+                let shared = |i: usize| (0..boxes.len()).any(|o| o != bi && in_span(&spans[o], i));
+                let (mut own, mut rest) = (vec![], others.clone());
+                for (&i, &p) in object_cells.iter().zip(&object) {
+                    if shared(i) {
+                        rest.push(p);
+                    } else {
+                        own.push(p);
+                    }
+                }
+                if own.len() >= 3 {
+                    if let Ok(g) = grasp::plan_grasp(&own, &rest, &table, &gripper, eye) {
+                        planned = Ok(g);
+                    }
+                }
+            }
+            match planned {
                 Ok(g) => Fitted {
                     centroid: Some(centroid),
                     extent,

@@ -825,6 +825,41 @@ mod tests {
         assert_eq!(surface[1].1, Some(Judged::Holds), "{surface:?}");
     }
 
+    /// A toy and a mouse on a notebook lying on an apple (seed 2's table 6 of `grasp eval`, the
+    /// rest of it left out): the notebook's top around the toy joins the toy's surface, 12 cm and
+    /// more across every way inside the toy's box; without the cells the notebook's and the mouse's
+    /// boxes hold too, what is left is the toy's upper part, narrow enough, and it is held.
+    #[test]
+    fn a_neighbour_joined_into_the_surface_is_parted_by_its_box() {
+        let table = invigorate::defaults::sim_config(None).unwrap().table;
+        let on = |id: u32, o: SceneObject| SceneObject {
+            rests_on: vec![id],
+            ..o
+        };
+        let scene = Scene {
+            table,
+            objects: vec![
+                object(1, "apple", 0.760, -0.226, 0.720, [0.077, 0.07, 0.072]),
+                on(
+                    1,
+                    object(4, "notebook", 0.761, -0.218, 0.792, [0.247, 0.15, 0.011]),
+                ),
+                on(
+                    4,
+                    object(5, "mouse", 0.730, -0.143, 0.803, [0.109, 0.068, 0.03]),
+                ),
+                on(
+                    4,
+                    object(8, "toy", 0.778, -0.232, 0.803, [0.095, 0.063, 0.09]),
+                ),
+            ],
+        };
+        let surface = through_the_appliance(&scene, Segmentation::Surface);
+        assert_eq!(surface[3].1, Some(Judged::Holds), "{surface:?}");
+        // Nothing lies on the mouse either, and it is held too.
+        assert_eq!(surface[2].1, Some(Judged::Holds), "{surface:?}");
+    }
+
     /// A small box lying on a wide one: the two touch, so one surface holds both; the support's top
     /// around the small box is left out of it, and the small box is held.
     #[test]
