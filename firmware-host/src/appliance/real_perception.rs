@@ -452,11 +452,12 @@ pub fn fit_grasps_with(
                 if let Some(top) = segment::support_top(&object, |p| table.height(p)) {
                     let support = |p: &[f64; 3]| table.height(p) <= top;
                     others.extend(object.iter().filter(|p| support(p)));
-                    let keep: Vec<bool> = object.iter().map(|p| !support(p)).collect();
-                    let mut k = keep.iter();
-                    object.retain(|_| *k.next().unwrap_or(&false));
-                    let mut k = keep.iter();
-                    object_cells.retain(|_| *k.next().unwrap_or(&false));
+                    (object, object_cells) = object
+                        .iter()
+                        .zip(&object_cells)
+                        .filter(|(p, _)| !support(p))
+                        .map(|(p, i)| (*p, *i))
+                        .unzip();
                 }
             }
             if object.len() < 3 {
