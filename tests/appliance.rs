@@ -736,6 +736,33 @@ async fn photo_table_with(
     (config, appliance, robot, stop, task)
 }
 
+/// As `photo_table_with`, every question left to the photo benchmark's scripted person: yes where the
+/// robot points at a box over `target`, no elsewhere, `description` when asked to say more. The
+/// person's task returns the questions it answered.
+async fn photo_table_with_person(
+    file: &str,
+    port: u16,
+    target: [f64; 4],
+    description: &str,
+) -> (
+    PhotoTable,
+    tokio::task::JoinHandle<anyhow::Result<Vec<invigorate::photo_bench::Heard>>>,
+) {
+    let table = photo_table_with(file, port, |r| {
+        r.replies = None;
+        r.open_reply = None;
+    })
+    .await;
+    let person = tokio::spawn(invigorate::photo_bench::scripted_person(
+        table.2.clone(),
+        table.0.zenoh.bridge_namespace.clone(),
+        target,
+        description.into(),
+        table.3.subscribe(),
+    ));
+    (table, person)
+}
+
 /// The episode handed over an object whose box, as last perceived, covers `labelled` (IoU >= 0.5).
 fn handed_over_as_last_seen(report: &invigorate::appliance::EpisodeReport, labelled: [f64; 4]) {
     handed_over_as_last_seen_at(report, labelled, 0.5)
@@ -816,18 +843,13 @@ fn grounding() -> std::sync::Arc<invigorate_gnet::Grounding> {
     ignore = "the real-scene group: no ../shared/data/real-scenes beside the repository, INVIGORATE_SHARED unset"
 )]
 async fn with_gnet_an_unknown_word_is_left_out_and_the_named_object_handed_over() {
-    let (config, appliance, robot, stop, task) = photo_table_with("4.jpeg", 17555, |r| {
-        r.replies = None;
-        r.open_reply = None;
-    })
-    .await;
-    let person = tokio::spawn(invigorate::photo_bench::scripted_person(
-        robot.clone(),
-        config.zenoh.bridge_namespace.clone(),
+    let ((config, appliance, robot, stop, task), person) = photo_table_with_person(
+        "4.jpeg",
+        17555,
         [763.0, 385.0, 973.0, 645.0],
-        "the yellow cup".into(),
-        stop.subscribe(),
-    ));
+        "the yellow cup",
+    )
+    .await;
     let mut feed = invigorate::monitor_feed::MonitorFeed::open(appliance.clone())
         .await
         .unwrap();
@@ -1936,18 +1958,8 @@ async fn it_isnt_here_ends_the_episode_with_the_robot_saying_so_and_nothing_gras
 async fn a_vague_request_gets_the_open_question_and_the_description_finds_the_object() {
     let knife = [921.0, 418.0, 1127.0, 499.0];
     // Every question is the scripted person's to answer, not the stand-in's.
-    let (config, appliance, robot, stop, task) = photo_table_with("6.jpeg", 17558, |r| {
-        r.replies = None;
-        r.open_reply = None;
-    })
-    .await;
-    let person = tokio::spawn(invigorate::photo_bench::scripted_person(
-        robot.clone(),
-        config.zenoh.bridge_namespace.clone(),
-        knife,
-        "the pink knife".into(),
-        stop.subscribe(),
-    ));
+    let ((config, appliance, robot, stop, task), person) =
+        photo_table_with_person("6.jpeg", 17558, knife, "the pink knife").await;
     let run = with_gnet(config, "pass me that thing", "open-question");
     let report = tokio::time::timeout(Duration::from_secs(120), run.run(appliance.clone()))
         .await

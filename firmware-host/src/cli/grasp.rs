@@ -351,23 +351,28 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
                     t.wider_than_the_gripper += 1;
                 }
                 let fit = seen.iter().position(|&s| s == k).map(|i| &fitted[i]);
-                let Some(pose) = fit.and_then(|f| f.grasp.as_ref()) else {
-                    t.no_grasp += 1;
-                    if !is_blocked && graspable && !holdable(k) {
-                        t.no_grasp_holds += 1;
+                let missed = match fit.and_then(|f| f.grasp.as_ref()) {
+                    None => {
+                        t.no_grasp += 1;
+                        Some(match fit.and_then(|f| f.no_grasp.as_ref()) {
+                            Some(grasp::NoGrasp::TooWide(..)) => {
+                                "wider than the gripper opens".into()
+                            }
+                            Some(why) => why.to_string(),
+                            None if fit.is_some() => {
+                                "no points of the object above the table".into()
+                            }
+                            None => "not seen".into(),
+                        })
                     }
-                    note(match fit.and_then(|f| f.no_grasp.as_ref()) {
-                        Some(grasp::NoGrasp::TooWide(..)) => "wider than the gripper opens".into(),
-                        Some(why) => why.to_string(),
-                        None if fit.is_some() => "no points of the object above the table".into(),
-                        None => "not seen".into(),
-                    });
-                    continue;
+                    Some(pose) => {
+                        let j = judge(&scene, k, &as_grasp(pose), &g);
+                        t.count(&j, graspable);
+                        (j != Judged::Holds).then(|| format!("{j:?}"))
+                    }
                 };
-                let j = judge(&scene, k, &as_grasp(pose), &g);
-                t.count(&j, graspable);
-                if j != Judged::Holds {
-                    note(format!("{j:?}"));
+                if let Some(what) = missed {
+                    note(what);
                     if !is_blocked && graspable && !holdable(k) {
                         t.no_grasp_holds += 1;
                     }
@@ -403,24 +408,24 @@ pub fn run(cmd: GraspCmd) -> anyhow::Result<()> {
                     times.push(t0.elapsed().as_secs_f64() * 1e3);
                 }
             }
-            // What stands within a gripper's reach of the object's footprint (gaps along x and
-            // y; negative: the footprints overlap there), to read a failure by.
-            let near: Vec<serde_json::Value> = scene
-                .objects
-                .iter()
-                .filter(|n| n.id != o.id)
-                .filter_map(|n| {
-                    let gap = |a: usize| (n.min()[a] - o.max()[a]).max(o.min()[a] - n.max()[a]);
-                    let (gx, gy) = (gap(0), gap(1));
-                    (gx.max(gy) < g.max_width).then(|| {
-                        serde_json::json!({
-                            "category": n.category, "centre": [n.x, n.y, n.z], "size": n.size,
-                            "gap": [gx, gy], "on": n.rests_on.contains(&o.id),
+            let failure = |why: String, grasp: Option<&Grasp>, holdable: bool| {
+                // What stands within a gripper's reach of the object's footprint (gaps along x
+                // and y; negative: the footprints overlap there), to read the failure by.
+                let near: Vec<serde_json::Value> = scene
+                    .objects
+                    .iter()
+                    .filter(|n| n.id != o.id)
+                    .filter_map(|n| {
+                        let gap = |a: usize| (n.min()[a] - o.max()[a]).max(o.min()[a] - n.max()[a]);
+                        let (gx, gy) = (gap(0), gap(1));
+                        (gx.max(gy) < g.max_width).then(|| {
+                            serde_json::json!({
+                                "category": n.category, "centre": [n.x, n.y, n.z], "size": n.size,
+                                "gap": [gx, gy], "on": n.rests_on.contains(&o.id),
+                            })
                         })
                     })
-                })
-                .collect();
-            let failure = |why: String, grasp: Option<&Grasp>, holdable: bool| {
+                    .collect();
                 serde_json::json!({
                     "some_grasp_holds": holdable,
                     "scene": si, "object": k, "category": o.category, "why": why,

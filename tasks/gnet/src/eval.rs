@@ -132,18 +132,18 @@ pub fn expression_results(
         let q = Query::parse(text, words)?;
         let s = net.scores(&q, &labels, scene.size)?;
         let t = &scene.objects[*target].feat.bbox;
-        let p = net.scores(&q, &kept, scene.size)?;
+        let heard = net.hear(&q, &kept, scene.size)?;
+        let p = &heard.scores;
         let covers: Vec<bool> = kept.iter().map(|k| iou(&k.bbox, t) >= 0.5).collect();
         let second = crate::generate::describe(scene, *target, text);
         let (second_top1, second_product_top1) = match &second {
             Some(d) => {
                 let q2 = Query::parse_merged(&[text.as_str(), d.as_str()], words)?;
                 let p2 = net.scores(&q2, &kept, scene.size)?;
-                let first = net.hear(&q, &kept, scene.size)?.logits;
                 let then = net
                     .hear(&Query::parse(d, words)?, &kept, scene.size)?
                     .logits;
-                let sum: Vec<f32> = first.iter().zip(&then).map(|(a, b)| a + b).collect();
+                let sum: Vec<f32> = heard.logits.iter().zip(&then).map(|(a, b)| a + b).collect();
                 (
                     Some(best(&p2).is_some_and(|b| covers[b])),
                     Some(best(&sum).is_some_and(|b| covers[b])),
