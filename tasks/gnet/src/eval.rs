@@ -167,7 +167,7 @@ pub fn expression_results(
                 .map(|(i, &v)| (v, i == *target))
                 .collect(),
             proposals_reachable: covers.iter().any(|&c| c),
-            proposals_top1: best(&p).is_some_and(|b| covers[b]),
+            proposals_top1: best(p).is_some_and(|b| covers[b]),
             candidates: kept.len(),
             proposal_scores: p
                 .iter()
