@@ -2027,8 +2027,13 @@ async fn the_object_the_request_says_lies_on_the_target_is_cleared_first() {
         bbox: knife,
         keep: vec![blue_box],
     }];
-    let (config, appliance, robot, stop, task) =
-        photo_table("5.jpeg", 17572, None, removable).await;
+    let (mut removed, mut closed_at) = (Default::default(), Default::default());
+    let (config, appliance, robot, stop, task) = photo_table_with("5.jpeg", 17572, |r| {
+        r.removable = removable;
+        removed = r.removed.clone();
+        closed_at = r.closed_at.clone();
+    })
+    .await;
     let mut run = with_gnet(config, "the box under the knife", "stated-relation");
     run.policy = invigorate_planner::Policy::NoInteraction;
     let report = tokio::time::timeout(Duration::from_secs(120), run.run(appliance.clone()))
@@ -2080,6 +2085,13 @@ async fn the_object_the_request_says_lies_on_the_target_is_cleared_first() {
     assert!(covering(knife).contains(&object), "grasped {object}");
     assert!(covering(blue_box).contains(&goal), "goal {goal}");
     handed_over_as_last_seen(&report, blue_box);
+    // On the photo the gripper closed over the knife, which left the picture, then over the box.
+    let inside = |[u, v]: [f64; 2], b: [f64; 4]| u >= b[0] && u < b[2] && v >= b[1] && v < b[3];
+    let closes = closed_at.lock().unwrap().clone();
+    assert_eq!(closes.len(), 2, "{closes:?}");
+    assert!(inside(closes[0], knife), "{closes:?}");
+    assert!(inside(closes[1], blue_box), "{closes:?}");
+    assert_eq!(*removed.lock().unwrap(), vec![knife]);
     // The log says what the words were taken to mean.
     let events = record::read_events(&report.log).unwrap();
     let said = format!("  said: the request puts {object} (");

@@ -59,6 +59,19 @@ struct Outcome {
     clearing_grasps: usize,
     reward: f64,
     seconds: f64,
+    /// Every grasp, for diagnosis.
+    grasps: Vec<GraspSeen>,
+}
+
+/// A grasp as the judge saw it and where the gripper closed on the photo.
+#[derive(Clone, Debug, Serialize)]
+struct GraspSeen {
+    bbox: [f64; 4],
+    hand_over: bool,
+    /// The image pixel below the gripper when it closed.
+    closed_at: Option<[f64; 2]>,
+    /// The labelled objects whose boxes hold that pixel (index and class).
+    under_gripper: Vec<(usize, String)>,
 }
 
 #[derive(Clone, Debug, Default, Serialize)]
@@ -268,6 +281,7 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
                     })
                     .collect();
                 let removed = robot.removed.clone();
+                let closed_at = robot.closed_at.clone();
                 let (robot, stop, task) = robot.spawn(a.port, ns.clone()).await?;
                 let person = tokio::spawn(photo_bench::scripted_person(
                     robot.clone(),
@@ -305,6 +319,32 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
                 };
                 let verdict = photo_bench::judge(p, *target, &grasps, &ended);
                 let taken_off = removed.lock().map(|r| r.len()).unwrap_or(0);
+                let closed_at = closed_at.lock().map(|c| c.clone()).unwrap_or_default();
+                let grasps_seen = grasps
+                    .iter()
+                    .enumerate()
+                    .map(|(k, g)| {
+                        let at = closed_at.get(k).copied();
+                        GraspSeen {
+                            bbox: g.bbox,
+                            hand_over: g.hand_over,
+                            closed_at: at,
+                            under_gripper: at
+                                .map(|[u, v]| {
+                                    p.objects
+                                        .iter()
+                                        .enumerate()
+                                        .filter(|(_, o)| {
+                                            let b = o.feat.bbox;
+                                            u >= b[0] && u < b[2] && v >= b[1] && v < b[3]
+                                        })
+                                        .map(|(i, o)| (i, o.class.clone()))
+                                        .collect()
+                                })
+                                .unwrap_or_default(),
+                        }
+                    })
+                    .collect();
                 if !verdict.success() {
                     reward += planner.fail_reward;
                 }
@@ -321,6 +361,7 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
                     clearing_grasps: photo_bench::clearing_grasps(p, *target, &grasps),
                     reward,
                     seconds: t.elapsed().as_secs_f64(),
+                    grasps: grasps_seen,
                 };
                 eprintln!(
                     "  {} \"{}\" {}: {:?}, {} questions, {} cleared",

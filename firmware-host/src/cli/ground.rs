@@ -71,6 +71,13 @@ pub struct GnetEvalArgs {
     /// Also write the observation-model samples of the same run (what `fit-model` writes).
     #[arg(long)]
     observation_model: Option<PathBuf>,
+    /// Leave-one-photo-out on fewer training photos, for a learning curve: each photo is tested by
+    /// networks trained on this many of the others (with their mirror images), drawn by `--draw`.
+    #[arg(long)]
+    train_photos: Option<usize>,
+    /// Which draw of `--train-photos` photos.
+    #[arg(long, default_value_t = 1)]
+    draw: u64,
 }
 
 fn write_observation_model(
@@ -239,17 +246,22 @@ fn per_photo<T>(
         .as_deref()
         .map(invigorate_gnet::GNet::load)
         .transpose()?;
+    let sub = super::relate::train_photos_arg(a.train_photos, a.draw, a.weights_as_is.is_some())?;
     let results = invigorate_gnet::eval::per_photo(
         &scenes,
         &words,
         &cfg,
         as_is.as_ref(),
+        sub,
         |p| eprintln!("  left out {p}"),
         |net, s| test(net, s, &words),
     )?;
     let how = match &a.weights_as_is {
         Some(w) => format!("weights {} as they are", w.display()),
-        None => "leave-one-photo-out (retrained without each photo)".to_string(),
+        None => format!(
+            "leave-one-photo-out (retrained without each photo){}",
+            super::relate::train_photos_said(a.train_photos, a.draw)
+        ),
     };
     Ok((how, results))
 }

@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use invigorate_gnet::data::Rel;
+use invigorate_gnet::eval::TrainPhotos;
 use invigorate_gnet::relate::{self, Figures, PairOutcome};
 use invigorate_gnet::rnet::{RNet, RNetConfig};
 use invigorate_vision::nanodet::Detector;
@@ -141,6 +142,13 @@ pub struct RelateEvalArgs {
     /// Write reliability diagrams (one PNG per relation class) into this folder.
     #[arg(long)]
     pub diagrams: Option<PathBuf>,
+    /// Leave-one-photo-out on fewer training photos, for a learning curve: each photo is tested by
+    /// networks trained on this many of the others (with their mirror images), drawn by `--draw`.
+    #[arg(long)]
+    pub train_photos: Option<usize>,
+    /// Which draw of `--train-photos` photos.
+    #[arg(long, default_value_t = 1)]
+    pub draw: u64,
 }
 
 #[derive(serde::Serialize)]
@@ -167,8 +175,30 @@ fn row(name: &str, f: &Figures) {
     );
 }
 
+/// `--train-photos` and `--draw` as the evals take them (not with weights as they are).
+pub fn train_photos_arg(
+    count: Option<usize>,
+    draw: u64,
+    as_is: bool,
+) -> anyhow::Result<Option<TrainPhotos>> {
+    anyhow::ensure!(
+        count.is_none() || !as_is,
+        "--train-photos retrains per photo: it does not go with --weights-as-is"
+    );
+    Ok(count.map(|count| TrainPhotos { count, draw }))
+}
+
+/// What `--train-photos` adds to an eval's "how".
+pub fn train_photos_said(count: Option<usize>, draw: u64) -> String {
+    match count {
+        Some(k) => format!(", each time on {k} of the other photos only (draw {draw})"),
+        None => String::new(),
+    }
+}
+
 pub fn eval(a: RelateEvalArgs) -> anyhow::Result<()> {
     let t0 = std::time::Instant::now();
+    let sub = train_photos_arg(a.train_photos, a.draw, a.weights_as_is.is_some())?;
     let detector = Detector::load(&a.detector)?;
     let lopo = a.weights_as_is.is_none();
     let (scenes, photos) = relate::load(&detector, &a.data, lopo)?;
@@ -204,11 +234,12 @@ pub fn eval(a: RelateEvalArgs) -> anyhow::Result<()> {
             format!(
                 "leave-one-photo-out: R-Net (setting chosen by {}-fold cross-validation inside the training \
                  photos among {} settings) and the geometry-only pair model retrained without each photo and \
-                 its mirror image",
+                 its mirror image{}",
                 relate::INNER_FOLDS,
-                relate::grid(&base).len()
+                relate::grid(&base).len(),
+                train_photos_said(a.train_photos, a.draw)
             ),
-            relate::held_out(&scenes, &photos, &base, |_| true, |p| {
+            relate::held_out_on(&scenes, &photos, &base, sub, |_| true, |p| {
                 eprintln!("  held out {p}")
             })?,
         ),

@@ -33,6 +33,8 @@ pub struct PhotoRobot {
     pub removable: Vec<Removable>,
     /// The boxes taken off so far, in order.
     pub removed: std::sync::Arc<std::sync::Mutex<Vec<[f64; 4]>>>,
+    /// The image pixel below the gripper at every close, in order.
+    pub closed_at: std::sync::Arc<std::sync::Mutex<Vec<[f64; 2]>>>,
     /// Where the arm is when it starts (tucked; a test leaves it where an episode ended).
     pub arm: invigorate_motion::kinematics::ArmConfig,
 }
@@ -344,6 +346,7 @@ impl PhotoRobot {
         let (u, v) = self
             .table
             .pixel_of(p.x, p.y, (self.photo.width(), self.photo.height()));
+        self.closed_at.lock().expect("lock").push([u, v]);
         let area = |b: &[f64; 4]| (b[2] - b[0]) * (b[3] - b[1]);
         let Some(k) = (0..self.removable.len())
             .filter(|&k| inside(&self.removable[k].bbox, u, v))
@@ -391,6 +394,7 @@ impl PhotoRobot {
             frames_sent: Default::default(),
             removable: vec![],
             removed: Default::default(),
+            closed_at: Default::default(),
         }
     }
 

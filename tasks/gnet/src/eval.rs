@@ -189,13 +189,70 @@ pub fn held_out<T>(
     words: &WordVectors,
     cfg: &TrainConfig,
     which: impl Fn(&Scene) -> bool,
+    progress: impl FnMut(&str),
+    test: impl FnMut(GNet, &Scene) -> Result<T, GnetError>,
+) -> Result<Vec<T>, GnetError> {
+    held_out_on(scenes, words, cfg, None, which, progress, test)
+}
+
+/// Fewer training photos than all the others, for a learning curve: `count` of the photos other
+/// than the held-out one, drawn by `draw` (the same draw for the same held-out photo every run).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TrainPhotos {
+    pub count: usize,
+    pub draw: u64,
+}
+
+/// The photos to train on when `held_out` is tested: every other name in `names`, or `sub.count`
+/// of them drawn by `sub.draw` (an error where fewer are there).
+pub fn training_photos<'a>(
+    names: &[&'a str],
+    held_out: &str,
+    sub: Option<TrainPhotos>,
+) -> Result<Vec<&'a str>, GnetError> {
+    use rand::seq::SliceRandom;
+    let mut others: Vec<&str> = names.iter().copied().filter(|n| *n != held_out).collect();
+    others.sort();
+    others.dedup();
+    let Some(sub) = sub else {
+        return Ok(others);
+    };
+    if sub.count == 0 || sub.count > others.len() {
+        return Err(GnetError::Invalid(format!(
+            "{} training photos asked for, {} other than {held_out} are there",
+            sub.count,
+            others.len()
+        )));
+    }
+    // One stream per held-out photo and draw: a photo's subset does not depend on the others'.
+    let salt = held_out
+        .bytes()
+        .fold(0u64, |h, b| h.wrapping_mul(131).wrapping_add(b as u64));
+    others.shuffle(&mut crate::nn::rng(sub.draw ^ salt));
+    others.truncate(sub.count);
+    others.sort();
+    Ok(others)
+}
+
+/// `held_out` with the training photos of each fold cut to `sub` (None: all the others).
+pub fn held_out_on<T>(
+    scenes: &[Scene],
+    words: &WordVectors,
+    cfg: &TrainConfig,
+    sub: Option<TrainPhotos>,
+    which: impl Fn(&Scene) -> bool,
     mut progress: impl FnMut(&str),
     mut test: impl FnMut(GNet, &Scene) -> Result<T, GnetError>,
 ) -> Result<Vec<T>, GnetError> {
+    let names: Vec<&str> = scenes.iter().map(|s| s.name.as_str()).collect();
     let mut out = vec![];
     for s in scenes.iter().filter(|s| !s.mirrored && which(s)) {
         // The photo and its mirror image both stay out.
-        let train: Vec<&Scene> = scenes.iter().filter(|t| t.name != s.name).collect();
+        let keep = training_photos(&names, &s.name, sub)?;
+        let train: Vec<&Scene> = scenes
+            .iter()
+            .filter(|t| keep.contains(&t.name.as_str()))
+            .collect();
         let net = GNet::train(&train, words, cfg)?;
         out.push(test(net, s)?);
         progress(&s.name);
@@ -210,6 +267,7 @@ pub fn per_photo<T>(
     words: &WordVectors,
     cfg: &TrainConfig,
     as_is: Option<&GNet>,
+    sub: Option<TrainPhotos>,
     progress: impl FnMut(&str),
     mut test: impl FnMut(&GNet, &Scene) -> Result<T, GnetError>,
 ) -> Result<Vec<T>, GnetError> {
@@ -219,10 +277,11 @@ pub fn per_photo<T>(
             .filter(|s| !s.mirrored)
             .map(|s| test(net, s))
             .collect(),
-        None => held_out(
+        None => held_out_on(
             scenes,
             words,
             cfg,
+            sub,
             |_| true,
             progress,
             |net, s| test(&net, s),
@@ -315,5 +374,56 @@ pub fn summarise(r: &[&ExpressionResult], on_proposals: bool) -> Summary {
         l1: l1(&|s| s),
         mean_accuracy_all_zero: acc(&|_| 0.0),
         l1_all_zero: l1(&|_| 0.0),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_learning_curves_training_photos_leave_the_held_out_one_out_and_are_drawn_reproducibly() {
+        // Each photo twice, as the scenes list it with its mirror image.
+        let names: Vec<String> = (1..=20).map(|k| format!("p/{k}.jpeg")).collect();
+        let listed: Vec<&str> = names
+            .iter()
+            .flat_map(|n| [n.as_str(), n.as_str()])
+            .collect();
+        let all = training_photos(&listed, "p/3.jpeg", None).unwrap();
+        assert_eq!(all.len(), 19);
+        assert!(!all.contains(&"p/3.jpeg"));
+        let sub = |count, draw| TrainPhotos { count, draw };
+        let five = training_photos(&listed, "p/3.jpeg", Some(sub(5, 1))).unwrap();
+        assert_eq!(five.len(), 5);
+        assert!(!five.contains(&"p/3.jpeg"));
+        assert!(
+            five.windows(2).all(|w| w[0] < w[1]),
+            "sorted, no repeats: {five:?}"
+        );
+        assert_eq!(
+            five,
+            training_photos(&listed, "p/3.jpeg", Some(sub(5, 1))).unwrap()
+        );
+        // Another draw, and another held-out photo, draw other subsets.
+        assert_ne!(
+            five,
+            training_photos(&listed, "p/3.jpeg", Some(sub(5, 2))).unwrap()
+        );
+        assert_ne!(
+            five,
+            training_photos(&listed, "p/4.jpeg", Some(sub(5, 1))).unwrap()
+        );
+        assert_eq!(
+            training_photos(&listed, "p/3.jpeg", Some(sub(19, 7))).unwrap(),
+            all
+        );
+        let err = training_photos(&listed, "p/3.jpeg", Some(sub(20, 1)))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("20 training photos") && err.contains("19 other"),
+            "{err}"
+        );
+        assert!(training_photos(&listed, "p/3.jpeg", Some(sub(0, 1))).is_err());
     }
 }

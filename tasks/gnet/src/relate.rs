@@ -10,6 +10,7 @@ use invigorate_vision::pool::iou;
 use serde::Serialize;
 
 use crate::data::{self, Rel, Scene};
+use crate::eval::{training_photos, TrainPhotos};
 use crate::pairs::PairModel;
 use crate::rnet::{most_likely, PairSet, RNet, RNetConfig};
 use crate::GnetError;
@@ -310,15 +311,36 @@ pub fn held_out(
     photos: &[RelPhoto],
     base: &RNetConfig,
     which: impl Fn(&str) -> bool,
+    progress: impl FnMut(&str),
+) -> Result<Vec<HeldOut>, GnetError> {
+    held_out_on(scenes, photos, base, None, which, progress)
+}
+
+/// `held_out` with each fold's training photos cut to `sub` (None: all the others): R-Net, its
+/// setting search and the geometry baseline see only those.
+pub fn held_out_on(
+    scenes: &[Scene],
+    photos: &[RelPhoto],
+    base: &RNetConfig,
+    sub: Option<TrainPhotos>,
+    which: impl Fn(&str) -> bool,
     mut progress: impl FnMut(&str),
 ) -> Result<Vec<HeldOut>, GnetError> {
+    let names: Vec<&str> = photos.iter().map(|p| p.name.as_str()).collect();
     let mut out = vec![];
     for p in photos.iter().filter(|p| !p.mirrored && which(&p.name)) {
-        let train: Vec<&RelPhoto> = photos.iter().filter(|t| t.name != p.name).collect();
+        let keep = training_photos(&names, &p.name, sub)?;
+        let train: Vec<&RelPhoto> = photos
+            .iter()
+            .filter(|t| keep.contains(&t.name.as_str()))
+            .collect();
         let (chosen, _) = select(&train, base)?;
         let sets: Vec<&PairSet> = train.iter().map(|t| &t.labelled).collect();
         let net = RNet::train(&sets, &chosen)?;
-        let others: Vec<&Scene> = scenes.iter().filter(|s| s.name != p.name).collect();
+        let others: Vec<&Scene> = scenes
+            .iter()
+            .filter(|s| keep.contains(&s.name.as_str()))
+            .collect();
         let geometry = PairModel::train(&others, base.seed)?;
         out.push(HeldOut {
             photo: p.name.clone(),
