@@ -103,34 +103,6 @@ pub fn answer(asked: Option<[f64; 4]>, target: [f64; 4]) -> &'static str {
     }
 }
 
-/// The labelled objects lying on `target`, and on those, and so on (obr.json: `i` on `j`).
-pub fn lying_on(scene: &Scene, target: usize) -> Vec<usize> {
-    stacked(scene, target, |rel, t, i| rel[i][t] == Rel::On)
-}
-
-/// Every object reached from `start` through `edge(rel, from, to)`, sorted, `start` left out.
-fn stacked(
-    scene: &Scene,
-    start: usize,
-    edge: impl Fn(&[Vec<Rel>], usize, usize) -> bool,
-) -> Vec<usize> {
-    let Some(rel) = &scene.relations else {
-        return vec![];
-    };
-    let mut found: Vec<usize> = vec![];
-    let mut frontier = vec![start];
-    while let Some(t) = frontier.pop() {
-        for i in 0..rel.len() {
-            if i != start && !found.contains(&i) && edge(rel, t, i) {
-                found.push(i);
-                frontier.push(i);
-            }
-        }
-    }
-    found.sort();
-    found
-}
-
 /// The labelled object a box covers best (IoU >= 0.5), if any.
 pub fn covered(scene: &Scene, bbox: [f64; 4]) -> Option<usize> {
     scene
@@ -146,7 +118,7 @@ pub fn covered(scene: &Scene, bbox: [f64; 4]) -> Option<usize> {
 /// The labelled objects `i` lies on, and what those lie on, and so on, topmost first: each before
 /// everything it lies on (what shows first once `i` is gone).
 pub fn beneath(scene: &Scene, i: usize) -> Vec<usize> {
-    let mut left = stacked(scene, i, |rel, t, j| rel[t][j] == Rel::On);
+    let mut left = scene.stacked(i, |rel, t, j| rel[t][j] == Rel::On);
     let Some(rel) = &scene.relations else {
         return left;
     };
@@ -165,7 +137,7 @@ pub fn beneath(scene: &Scene, i: usize) -> Vec<usize> {
 /// The grasps that took something lying on the target aside on purpose (no hand-over): the robot
 /// clearing a blocker it believed in, whatever the episode came to.
 pub fn clearing_grasps(scene: &Scene, target: usize, grasps: &[Grasp]) -> usize {
-    let blockers = lying_on(scene, target);
+    let blockers = scene.lying_on(target);
     grasps
         .iter()
         .filter(|g| !g.hand_over && covered(scene, g.bbox).is_some_and(|k| blockers.contains(&k)))
@@ -176,7 +148,7 @@ pub fn clearing_grasps(scene: &Scene, target: usize, grasps: &[Grasp]) -> usize 
 /// grasp stopped. A clearing grasp (no hand-over) of something lying on the target takes it off
 /// the table (the photo robot paints it out) and the episode goes on.
 pub fn judge(scene: &Scene, target: usize, grasps: &[Grasp], ended: &str) -> Verdict {
-    let mut blockers = lying_on(scene, target);
+    let mut blockers = scene.lying_on(target);
     for g in grasps {
         let Some(k) = covered(scene, g.bbox) else {
             return Verdict::Unlabelled;
@@ -278,8 +250,8 @@ mod tests {
     fn grasps_are_judged_by_the_labels_and_what_lies_on_what() {
         let s = table();
         let g = |b: [f64; 4], hand_over| Grasp { bbox: b, hand_over };
-        assert_eq!(lying_on(&s, 0), vec![1, 2]);
-        assert!(lying_on(&s, 3).is_empty());
+        assert_eq!(s.lying_on(0), vec![1, 2]);
+        assert!(s.lying_on(3).is_empty());
         // The knife, free: handed over, success; a box a little off still covers it.
         let knife = g([505.0, 98.0, 598.0, 133.0], true);
         assert_eq!(

@@ -270,7 +270,8 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
                 // What lies on the target can be taken off the photo by a grasp; what it lies on
                 // stays in the picture.
                 let mut robot = PhotoRobot::new(photo.clone(), None);
-                robot.removable = photo_bench::lying_on(p, *target)
+                robot.removable = p
+                    .lying_on(*target)
                     .into_iter()
                     .map(|b| Removable {
                         bbox: p.objects[b].feat.bbox,
@@ -356,7 +357,7 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
                     verdict,
                     questions,
                     open_questions,
-                    blocked: !photo_bench::lying_on(p, *target).is_empty(),
+                    blocked: !p.lying_on(*target).is_empty(),
                     cleared: taken_off,
                     clearing_grasps: photo_bench::clearing_grasps(p, *target, &grasps),
                     reward,

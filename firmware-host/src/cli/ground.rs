@@ -357,6 +357,20 @@ fn gnet_eval(a: GnetEvalArgs) -> anyhow::Result<()> {
         props as f64 / photos,
         t0.elapsed().as_secs_f64()
     );
+    // The episodes whose target must be cleared first: which the candidates leave winnable at all.
+    let people: Vec<&eval::ExpressionResult> = exprs.iter().filter(|e| !e.generated).collect();
+    let blocked: Vec<&&eval::ExpressionResult> =
+        people.iter().filter(|e| !e.on_target.is_empty()).collect();
+    let clearable = blocked.iter().filter(|e| e.clearable).count();
+    println!(
+        "people's expressions whose target has something on it (obr.json): {}; the kept candidates cover \
+         the target and everything on it in {clearable} (the rest no planner can clear)",
+        blocked.len()
+    );
+    json.insert(
+        "blocked_targets".into(),
+        serde_json::json!({"expressions": blocked.len(), "clearable": clearable}),
+    );
     // What settings are chosen on: the expressions generated from the labels, never the people's.
     let made: Vec<&eval::ExpressionResult> = exprs.iter().filter(|e| e.generated).collect();
     let (made_labels, made_props) = (summarise(&made, false), summarise(&made, true));

@@ -70,6 +70,34 @@ impl Object {
 }
 
 impl Scene {
+    /// The labelled objects lying on `target`, and on those, and so on (obr.json: `i` on `j`).
+    pub fn lying_on(&self, target: usize) -> Vec<usize> {
+        self.stacked(target, |rel, t, i| rel[i][t] == Rel::On)
+    }
+
+    /// Every object reached from `start` through `edge(rel, from, to)`, sorted, `start` left out.
+    pub fn stacked(
+        &self,
+        start: usize,
+        edge: impl Fn(&[Vec<Rel>], usize, usize) -> bool,
+    ) -> Vec<usize> {
+        let Some(rel) = &self.relations else {
+            return vec![];
+        };
+        let mut found: Vec<usize> = vec![];
+        let mut frontier = vec![start];
+        while let Some(t) = frontier.pop() {
+            for i in 0..rel.len() {
+                if i != start && !found.contains(&i) && edge(rel, t, i) {
+                    found.push(i);
+                    frontier.push(i);
+                }
+            }
+        }
+        found.sort();
+        found
+    }
+
     /// A 640 x 480 photo's labels alone (no proposals, nothing said), where `(i, j)` in `on` says
     /// object i lies on object j.
     pub fn labelled(objects: Vec<Object>, on: &[(usize, usize)]) -> Scene {

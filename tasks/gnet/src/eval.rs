@@ -48,6 +48,11 @@ pub struct ExpressionResult {
     /// distributions), the best kept proposal covers it.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub second_product_top1: Option<bool>,
+    /// What lies on the target (obr.json, and on that, and so on): to be cleared first...
+    pub on_target: Vec<usize>,
+    /// ...and whether the kept proposals cover the target and every one of them (IoU >= 0.5): an
+    /// episode a planner that knew what lies on what could win at all.
+    pub clearable: bool,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -135,6 +140,14 @@ pub fn expression_results(
         let heard = net.hear(&q, &kept, scene.size)?;
         let p = &heard.scores;
         let covers: Vec<bool> = kept.iter().map(|k| iou(&k.bbox, t) >= 0.5).collect();
+        let on_target = scene.lying_on(*target);
+        let kept_covers = |i: usize| {
+            kept.iter()
+                .any(|k| iou(&k.bbox, &scene.objects[i].feat.bbox) >= 0.5)
+        };
+        let clearable = std::iter::once(*target)
+            .chain(on_target.iter().copied())
+            .all(kept_covers);
         let second = crate::generate::describe(scene, *target, text);
         let (second_top1, second_product_top1) = match &second {
             Some(d) => {
@@ -168,6 +181,8 @@ pub fn expression_results(
                 .collect(),
             proposals_reachable: covers.iter().any(|&c| c),
             proposals_top1: best(p).is_some_and(|b| covers[b]),
+            on_target,
+            clearable,
             candidates: kept.len(),
             proposal_scores: p
                 .iter()
