@@ -63,7 +63,7 @@ def line(points):
 def table(what, figures, runs):
     sizes = sorted(runs)
     print(f"\n{what}: mean over draws (each draw's value in brackets)\n")
-    print("| figure | " + " | ".join(f"K = {k} ({len(runs[k])} draws)" for k in sizes) + " | per ln K | K for the target |")
+    print("| figure | " + " | ".join(f"K = {k} ({len(runs[k])} draw{'s' if len(runs[k]) > 1 else ''})" for k in sizes) + " | per ln K | K for the target |")
     print("|---|" + "---:|" * (len(sizes) + 2))
     for name, get, target in figures:
         cells, means = [], []
@@ -78,7 +78,8 @@ def table(what, figures, runs):
         elif b <= 0:
             reach = f"{target}: not on this line"
         else:
-            reach = f"{target}: {math.exp((target - a) / b):.0f}"
+            k = math.exp(min((target - a) / b, 50.0))
+            reach = f"{target}: {k:.0f}" if k <= 1000 else f"{target}: beyond 1000"
         print(f"| {name} | " + " | ".join(cells) + f" | {b:+.3f} | {reach} |")
 
 
