@@ -2086,7 +2086,7 @@ async fn the_object_the_request_says_lies_on_the_target_is_cleared_first() {
     assert!(covering(blue_box).contains(&goal), "goal {goal}");
     handed_over_as_last_seen(&report, blue_box);
     // On the photo the gripper closed over the knife, which left the picture, then over the box.
-    let inside = |[u, v]: [f64; 2], b: [f64; 4]| u >= b[0] && u < b[2] && v >= b[1] && v < b[3];
+    let inside = |[u, v]: [f64; 2], b: [f64; 4]| invigorate::standin::photo_robot::inside(&b, u, v);
     let closes = closed_at.lock().unwrap().clone();
     assert_eq!(closes.len(), 2, "{closes:?}");
     assert!(inside(closes[0], knife), "{closes:?}");

@@ -13,7 +13,7 @@ use anyhow::Context;
 use invigorate::appliance::camera_run::CameraRun;
 use invigorate::appliance::{ApplianceConfig, EpisodeEnd};
 use invigorate::photo_bench::{self, Asked, Verdict};
-use invigorate::standin::photo_robot::{PhotoRobot, Removable};
+use invigorate::standin::photo_robot::{inside, PhotoRobot, Removable};
 use invigorate_gnet::data::Scene;
 use invigorate_gnet::relate::{self, RelPhoto};
 use invigorate_gnet::rnet::{RNet, RNetConfig};
@@ -320,6 +320,7 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
                 };
                 let verdict = photo_bench::judge(p, *target, &grasps, &ended);
                 let taken_off = removed.lock().map(|r| r.len()).unwrap_or(0);
+                // Each grasp closes the gripper once, in the same order.
                 let closed_at = closed_at.lock().map(|c| c.clone()).unwrap_or_default();
                 let grasps_seen = grasps
                     .iter()
@@ -335,10 +336,7 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
                                     p.objects
                                         .iter()
                                         .enumerate()
-                                        .filter(|(_, o)| {
-                                            let b = o.feat.bbox;
-                                            u >= b[0] && u < b[2] && v >= b[1] && v < b[3]
-                                        })
+                                        .filter(|(_, o)| inside(&o.feat.bbox, u, v))
                                         .map(|(i, o)| (i, o.class.clone()))
                                         .collect()
                                 })

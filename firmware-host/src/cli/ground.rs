@@ -246,7 +246,7 @@ fn per_photo<T>(
         .as_deref()
         .map(invigorate_gnet::GNet::load)
         .transpose()?;
-    let sub = super::relate::train_photos_arg(a.train_photos, a.draw, a.weights_as_is.is_some())?;
+    let sub = super::train_photos_arg(a.train_photos, a.draw, a.weights_as_is.is_some())?;
     let results = invigorate_gnet::eval::per_photo(
         &scenes,
         &words,
@@ -260,7 +260,7 @@ fn per_photo<T>(
         Some(w) => format!("weights {} as they are", w.display()),
         None => format!(
             "leave-one-photo-out (retrained without each photo){}",
-            super::relate::train_photos_said(a.train_photos, a.draw)
+            super::train_photos_said(a.train_photos, a.draw)
         ),
     };
     Ok((how, results))

@@ -67,3 +67,46 @@ pub fn report_end(
     }
     Ok(())
 }
+
+/// `--train-photos` and `--draw` as the evals take them (not with weights as they are).
+pub fn train_photos_arg(
+    count: Option<usize>,
+    draw: u64,
+    as_is: bool,
+) -> anyhow::Result<Option<invigorate_gnet::eval::TrainPhotos>> {
+    anyhow::ensure!(
+        count.is_none() || !as_is,
+        "--train-photos retrains per photo: it does not go with --weights-as-is"
+    );
+    Ok(count.map(|count| invigorate_gnet::eval::TrainPhotos { count, draw }))
+}
+
+/// What `--train-photos` adds to an eval's "how".
+pub fn train_photos_said(count: Option<usize>, draw: u64) -> String {
+    match count {
+        Some(k) => format!(", each time on {k} of the other photos only (draw {draw})"),
+        None => String::new(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fewer_training_photos_go_with_retraining_only() {
+        assert_eq!(train_photos_arg(None, 1, true).unwrap(), None);
+        let sub = train_photos_arg(Some(10), 3, false).unwrap().unwrap();
+        assert_eq!((sub.count, sub.draw), (10, 3));
+        let err = train_photos_arg(Some(10), 1, true).unwrap_err().to_string();
+        assert!(
+            err.contains("--train-photos") && err.contains("--weights-as-is"),
+            "{err}"
+        );
+        assert_eq!(
+            train_photos_said(Some(10), 2),
+            ", each time on 10 of the other photos only (draw 2)"
+        );
+        assert_eq!(train_photos_said(None, 2), "");
+    }
+}

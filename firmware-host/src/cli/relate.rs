@@ -7,7 +7,6 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use invigorate_gnet::data::Rel;
-use invigorate_gnet::eval::TrainPhotos;
 use invigorate_gnet::relate::{self, Figures, PairOutcome};
 use invigorate_gnet::rnet::{RNet, RNetConfig};
 use invigorate_vision::nanodet::Detector;
@@ -175,30 +174,9 @@ fn row(name: &str, f: &Figures) {
     );
 }
 
-/// `--train-photos` and `--draw` as the evals take them (not with weights as they are).
-pub fn train_photos_arg(
-    count: Option<usize>,
-    draw: u64,
-    as_is: bool,
-) -> anyhow::Result<Option<TrainPhotos>> {
-    anyhow::ensure!(
-        count.is_none() || !as_is,
-        "--train-photos retrains per photo: it does not go with --weights-as-is"
-    );
-    Ok(count.map(|count| TrainPhotos { count, draw }))
-}
-
-/// What `--train-photos` adds to an eval's "how".
-pub fn train_photos_said(count: Option<usize>, draw: u64) -> String {
-    match count {
-        Some(k) => format!(", each time on {k} of the other photos only (draw {draw})"),
-        None => String::new(),
-    }
-}
-
 pub fn eval(a: RelateEvalArgs) -> anyhow::Result<()> {
     let t0 = std::time::Instant::now();
-    let sub = train_photos_arg(a.train_photos, a.draw, a.weights_as_is.is_some())?;
+    let sub = super::train_photos_arg(a.train_photos, a.draw, a.weights_as_is.is_some())?;
     let detector = Detector::load(&a.detector)?;
     let lopo = a.weights_as_is.is_none();
     let (scenes, photos) = relate::load(&detector, &a.data, lopo)?;
@@ -237,7 +215,7 @@ pub fn eval(a: RelateEvalArgs) -> anyhow::Result<()> {
                  its mirror image{}",
                 relate::INNER_FOLDS,
                 relate::grid(&base).len(),
-                train_photos_said(a.train_photos, a.draw)
+                super::train_photos_said(a.train_photos, a.draw)
             ),
             relate::held_out_on(&scenes, &photos, &base, sub, |_| true, |p| {
                 eprintln!("  held out {p}")

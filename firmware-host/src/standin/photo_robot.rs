@@ -47,7 +47,8 @@ pub struct Removable {
     pub keep: Vec<[f64; 4]>,
 }
 
-fn inside(b: &[f64; 4], x: f64, y: f64) -> bool {
+/// The pixel (x, y) lies in box b (image pixels, right and bottom edges out).
+pub fn inside(b: &[f64; 4], x: f64, y: f64) -> bool {
     x >= b[0] && x < b[2] && y >= b[1] && y < b[3]
 }
 
