@@ -358,9 +358,10 @@ fn gnet_eval(a: GnetEvalArgs) -> anyhow::Result<()> {
         t0.elapsed().as_secs_f64()
     );
     // The episodes whose target must be cleared first: which the candidates leave winnable at all.
-    let people: Vec<&eval::ExpressionResult> = exprs.iter().filter(|e| !e.generated).collect();
-    let blocked: Vec<&&eval::ExpressionResult> =
-        people.iter().filter(|e| !e.on_target.is_empty()).collect();
+    let blocked: Vec<&eval::ExpressionResult> = exprs
+        .iter()
+        .filter(|e| !e.generated && !e.on_target.is_empty())
+        .collect();
     let clearable = blocked.iter().filter(|e| e.clearable).count();
     println!(
         "people's expressions whose target has something on it (obr.json): {}; the kept candidates cover \

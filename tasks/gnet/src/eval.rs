@@ -75,11 +75,13 @@ pub fn candidates<'a>(net: &GNet, scene: &'a Scene) -> Vec<&'a BoxFeatures> {
         .collect()
 }
 
+/// Some box of `boxes` covers `b` (IoU >= 0.5).
+fn covered_by(boxes: &[&BoxFeatures], b: &[f64; 4]) -> bool {
+    boxes.iter().any(|k| iou(&k.bbox, b) >= 0.5)
+}
+
 pub fn candidate_result(net: &GNet, scene: &Scene) -> CandidateResult {
     let kept = candidates(net, scene);
-    let covered = |boxes: &[&BoxFeatures], o: &BoxFeatures| {
-        boxes.iter().any(|b| iou(&b.bbox, &o.bbox) >= 0.5)
-    };
     let all: Vec<&BoxFeatures> = scene.proposals.iter().map(|p| &p.feat).collect();
     CandidateResult {
         photo: scene.name.clone(),
@@ -87,12 +89,12 @@ pub fn candidate_result(net: &GNet, scene: &Scene) -> CandidateResult {
         recalled: scene
             .objects
             .iter()
-            .filter(|o| covered(&kept, &o.feat))
+            .filter(|o| covered_by(&kept, &o.feat.bbox))
             .count(),
         recalled_by_any_proposal: scene
             .objects
             .iter()
-            .filter(|o| covered(&all, &o.feat))
+            .filter(|o| covered_by(&all, &o.feat.bbox))
             .count(),
         candidates: kept.len(),
         proposals: scene.proposals.len(),
@@ -141,13 +143,10 @@ pub fn expression_results(
         let p = &heard.scores;
         let covers: Vec<bool> = kept.iter().map(|k| iou(&k.bbox, t) >= 0.5).collect();
         let on_target = scene.lying_on(*target);
-        let kept_covers = |i: usize| {
-            kept.iter()
-                .any(|k| iou(&k.bbox, &scene.objects[i].feat.bbox) >= 0.5)
-        };
-        let clearable = std::iter::once(*target)
-            .chain(on_target.iter().copied())
-            .all(kept_covers);
+        let clearable = covers.iter().any(|&c| c)
+            && on_target
+                .iter()
+                .all(|&i| covered_by(&kept, &scene.objects[i].feat.bbox));
         let second = crate::generate::describe(scene, *target, text);
         let (second_top1, second_product_top1) = match &second {
             Some(d) => {
@@ -239,7 +238,8 @@ pub fn training_photos<'a>(
             others.len()
         )));
     }
-    // One stream per held-out photo and draw: a photo's subset does not depend on the others'.
+    // One stream per held-out photo and draw: a photo's subset does not depend on the others'
+    // (a fixed hash of the name: std's hasher may change between Rust releases).
     let salt = held_out
         .bytes()
         .fold(0u64, |h, b| h.wrapping_mul(131).wrapping_add(b as u64));
