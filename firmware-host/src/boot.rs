@@ -134,6 +134,8 @@ pub struct Networks {
     pub detector: Option<std::sync::Arc<invigorate_vision::nanodet::Detector>>,
     /// G-Net with its objectness and the word vectors it reads (both entries in the manifest).
     pub grounding: Option<std::sync::Arc<invigorate_gnet::Grounding>>,
+    /// The ImageNet crop encoder, where the manifest boots it.
+    pub encoder: Option<std::sync::Arc<invigorate_vision::efficientnet::EfficientNetLite0>>,
     pub ready: Vec<NetworkReady>,
 }
 
@@ -142,6 +144,7 @@ pub fn boot_networks(manifest: &Path) -> anyhow::Result<Networks> {
     let mut nets = Networks {
         detector: None,
         grounding: None,
+        encoder: None,
         ready: vec![],
     };
     let (mut gnet, mut words, mut rnet, mut depth) = (None, None, None, None);
@@ -159,6 +162,15 @@ pub fn boot_networks(manifest: &Path) -> anyhow::Result<Networks> {
                 det.detect(&grey)
                     .map_err(|e| anyhow::anyhow!("{}: warm-up pass failed: {e}", path.display()))?;
                 nets.detector = Some(std::sync::Arc::new(det));
+            }
+            "efficientnet-lite0" => {
+                let net = invigorate_vision::efficientnet::EfficientNetLite0::from_bytes(bytes)
+                    .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+                let side = invigorate_vision::efficientnet::IMAGENET_SIDE;
+                let grey = image::RgbImage::from_pixel(side, side, image::Rgb([128, 128, 128]));
+                net.pooled(&grey)
+                    .map_err(|e| anyhow::anyhow!("{}: warm-up pass failed: {e}", path.display()))?;
+                nets.encoder = Some(std::sync::Arc::new(net));
             }
             "gnet" => {
                 gnet = Some(
@@ -333,6 +345,7 @@ mod tests {
         let nets = boot_networks(&path).unwrap();
         assert!(nets.grounding.unwrap().rnet.is_some());
         assert!(nets.ready.iter().any(|n| n.name == "rnet"));
+        assert!(nets.encoder.is_some());
         m.weights
             .retain(|w| w.name == "rnet" || w.name == "nanodet-coco");
         std::fs::write(&path, toml::to_string(&m).unwrap()).unwrap();

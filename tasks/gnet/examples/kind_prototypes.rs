@@ -3,12 +3,16 @@
 //! comparison with G-Net's subject module (the kind figure of `ground eval`'s development split).
 //! `cargo run --release -p invigorate-gnet --example kind_prototypes [DATA]`; with `DUMP=FILE` it
 //! also writes the vectors for `tools/kind_classifiers.py` (other classifiers on the same vectors).
+//! `ENCODER=replace|concat` puts the ImageNet crop encoder's pooled vector (EfficientNet-Lite0 on a
+//! square crop around the box, `MARGIN` of its longer side on each side, resized to `SIDE`) in place
+//! of the region features or beside them.
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use invigorate_gnet::data;
 use invigorate_gnet::features::Standardise;
+use invigorate_vision::efficientnet::{square_crop, EfficientNetLite0};
 use invigorate_vision::nanodet::Detector;
 
 /// Which part of the visual vector is compared: all, or the region features, the COCO scores or the
@@ -36,8 +40,33 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // Other poolings of the region features, per labelled box of each scene in load order
     // (`POOL=levels1|levels2`: every level's map, 1x1 or 2x2 bins, concatenated).
     let pool = std::env::var("POOL").ok();
+    let encoder = std::env::var("ENCODER").ok();
+    let net = match &encoder {
+        Some(_) => Some(EfficientNetLite0::from_bytes(std::fs::read(
+            "weights/efficientnet-lite0.safetensors",
+        )?)?),
+        None => None,
+    };
+    let env = |k: &str, d: f64| {
+        std::env::var(k)
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(d)
+    };
+    let (margin, side) = (env("MARGIN", 0.1), env("SIDE", 224.0) as u32);
     let mut pooled: Vec<Vec<Vec<f32>>> = vec![];
-    let mut scenes = data::load_with(&detector, &root, true, |frame, _, s| {
+    let mut encoded: Vec<Vec<Vec<f32>>> = vec![];
+    let mut scenes = data::load_with(&detector, &root, true, |frame, img, s| {
+        if let Some(net) = &net {
+            let boxes = s.objects.iter().map(|o| o.feat.bbox);
+            let boxes = boxes.chain(s.proposals.iter().map(|p| p.feat.bbox));
+            encoded.push(
+                boxes
+                    .map(|b| net.pooled(&square_crop(img, b, margin, side)))
+                    .collect::<Result<_, _>>()
+                    .map_err(|e| invigorate_gnet::GnetError::Invalid(e.to_string()))?,
+            );
+        }
         if let (Some(p), Some(maps)) = (&pool, frame.features.as_ref()) {
             let bins = if p == "levels1" { 1 } else { 2 };
             pooled.push(
@@ -59,6 +88,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         for (s, p) in scenes.iter_mut().zip(pooled) {
             for (o, v) in s.objects.iter_mut().zip(p) {
                 o.feat.region = v;
+            }
+        }
+    }
+    if let Some(how) = &encoder {
+        for (s, e) in scenes.iter_mut().zip(encoded) {
+            let feats = s.objects.iter_mut().map(|o| &mut o.feat);
+            let feats = feats.chain(s.proposals.iter_mut().map(|p| &mut p.feat));
+            for (f, v) in feats.zip(e) {
+                f.region = match how.as_str() {
+                    "concat" => f.region.iter().copied().chain(v).collect(),
+                    _ => v,
+                };
             }
         }
     }

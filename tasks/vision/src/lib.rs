@@ -4,6 +4,7 @@
 
 pub mod assignment;
 pub mod colour;
+pub mod efficientnet;
 pub mod eval;
 pub mod grasp;
 pub mod nanodet;

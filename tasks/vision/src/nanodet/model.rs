@@ -5,7 +5,7 @@
 use candle_core::{DType, Device, Result, Tensor};
 use candle_nn::VarBuilder;
 
-use super::nhwc::{ConvNhwc, MaxPool3x3S2};
+use super::nhwc::{Activation, ConvNhwc, MaxPool3x3S2};
 use serde::{Deserialize, Serialize};
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -154,7 +154,7 @@ impl Config {
 }
 
 /// Reads one convolution (OIHW in the file) into the NHWC kernel's HWIO layout.
-fn conv(vb: &VarBuilder, s: &ConvSpec, leaky: Option<f32>) -> Result<ConvNhwc> {
+fn conv(vb: &VarBuilder, s: &ConvSpec, act: Activation) -> Result<ConvNhwc> {
     let w = vb.get(
         (s.out_ch, s.in_ch, s.kernel, s.kernel),
         &format!("{}.weight", s.key),
@@ -172,7 +172,7 @@ fn conv(vb: &VarBuilder, s: &ConvSpec, leaky: Option<f32>) -> Result<ConvNhwc> {
         cout: s.out_ch,
         k: s.kernel,
         stride: s.stride,
-        leaky,
+        act,
     })
 }
 
@@ -206,14 +206,8 @@ impl NanoDet {
             .map_err(|e| candle_core::Error::Msg(format!("nanodet config: {e}")))?;
         let specs = cfg.conv_specs();
         let mut it = specs.iter();
-        let slope = Some(cfg.leaky_slope as f32);
-        let mut next = |leaky| {
-            conv(
-                &vb,
-                it.next().expect("conv_specs covers the network"),
-                leaky,
-            )
-        };
+        let slope = Activation::Leaky(cfg.leaky_slope as f32);
+        let mut next = |act| conv(&vb, it.next().expect("conv_specs covers the network"), act);
         let stem = next(slope)?;
         let mut stages = Vec::new();
         for &blocks in &cfg.stage_blocks {
@@ -229,10 +223,10 @@ impl NanoDet {
         }
         // The neck's lateral convolutions and the heads' last ones have no activation.
         let lateral = (0..cfg.strides.len())
-            .map(|_| next(None))
+            .map(|_| next(Activation::Linear))
             .collect::<Result<Vec<_>>>()?;
         let heads = (0..cfg.strides.len())
-            .map(|_| Ok((next(slope)?, next(None)?)))
+            .map(|_| Ok((next(slope)?, next(Activation::Linear)?)))
             .collect::<Result<Vec<_>>>()?;
         Ok(NanoDet {
             cfg: cfg.clone(),

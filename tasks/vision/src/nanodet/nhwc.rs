@@ -1,5 +1,6 @@
-//! CPU kernels the detector runs as candle custom ops, on NHWC activations (batch 1): a convolution with
-//! bias and LeakyReLU fused, and the -inf-padded 3x3/2 max-pool. Candle's own conv2d goes through an
+//! CPU kernels the detector and the crop encoder run as candle custom ops, on NHWC activations (batch
+//! 1): a convolution with bias and its activation fused, a depthwise convolution (the crop encoder's),
+//! and the -inf-padded 3x3/2 max-pool. Candle's own conv2d goes through an
 //! NCHW im2col that costs more than the matrix products on these narrow layers; here a stride-1 3x3
 //! convolution is nine matrix products over shifted views of one zero-padded buffer, accumulated in place.
 
@@ -52,7 +53,29 @@ fn input_of<'a>(
     Ok((&data[start..end], d[1], d[2], d[3]))
 }
 
-/// `k` x `k` convolution (k = 1 or 3, zero padding k / 2), stride 1 or 2, bias, optional LeakyReLU.
+/// What follows a convolution's bias.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Activation {
+    Linear,
+    /// LeakyReLU with this slope below zero (the detector's).
+    Leaky(f32),
+    /// min(max(x, 0), 6) (the crop encoder's).
+    Relu6,
+}
+
+impl Activation {
+    #[inline]
+    fn apply(self, v: f32) -> f32 {
+        match self {
+            Activation::Linear => v,
+            Activation::Leaky(a) if v < 0.0 => v * a,
+            Activation::Leaky(_) => v,
+            Activation::Relu6 => v.clamp(0.0, 6.0),
+        }
+    }
+}
+
+/// `k` x `k` convolution (k = 1 or 3, zero padding k / 2), stride 1 or 2, bias, activation.
 pub struct ConvNhwc {
     /// HWIO: `[(dy * k + dx) * cin + ci][co]`.
     pub weight: Vec<f32>,
@@ -61,7 +84,7 @@ pub struct ConvNhwc {
     pub cout: usize,
     pub k: usize,
     pub stride: usize,
-    pub leaky: Option<f32>,
+    pub act: Activation,
 }
 
 impl ConvNhwc {
@@ -111,11 +134,7 @@ impl ConvNhwc {
     }
 
     fn finish(&self, v: f32, c: usize) -> f32 {
-        let v = v + self.bias[c];
-        match self.leaky {
-            Some(a) if v < 0.0 => v * a,
-            _ => v,
-        }
+        self.act.apply(v + self.bias[c])
     }
 }
 
@@ -239,6 +258,72 @@ impl CustomOp1 for ConvNhwc {
     }
 }
 
+/// Depthwise `k` x `k` convolution (one filter per channel, any odd k, zero padding k / 2), stride 1
+/// or 2, bias, activation. Channels are innermost, so each tap is one pass over a pixel's channels.
+pub struct DepthwiseNhwc {
+    /// `[(dy * k + dx) * c + ch]`.
+    pub weight: Vec<f32>,
+    pub bias: Vec<f32>,
+    pub channels: usize,
+    pub k: usize,
+    pub stride: usize,
+    pub act: Activation,
+}
+
+impl CustomOp1 for DepthwiseNhwc {
+    fn name(&self) -> &'static str {
+        "depthwise-nhwc"
+    }
+
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
+        let (x, h, w, c) = input_of(s, l, "depthwise-nhwc")?;
+        let k = self.k;
+        if c != self.channels
+            || k % 2 == 0
+            || !matches!(self.stride, 1 | 2)
+            || self.weight.len() != k * k * c
+            || self.bias.len() != c
+        {
+            candle_core::bail!(
+                "depthwise-nhwc: a {k}x{k}/{} kernel over {} channels ({} weights, {} biases) \
+                 cannot take an input of {c} channels",
+                self.stride,
+                self.channels,
+                self.weight.len(),
+                self.bias.len()
+            );
+        }
+        let (p, st) = (k / 2, self.stride);
+        let (ho, wo) = ((h + 2 * p - k) / st + 1, (w + 2 * p - k) / st + 1);
+        let mut out = vec![0f32; ho * wo * c];
+        for oy in 0..ho {
+            for ox in 0..wo {
+                let dst = &mut out[(oy * wo + ox) * c..][..c];
+                dst.copy_from_slice(&self.bias);
+                for dy in 0..k {
+                    let Some(y) = (oy * st + dy).checked_sub(p).filter(|&y| y < h) else {
+                        continue;
+                    };
+                    for dx in 0..k {
+                        let Some(xx) = (ox * st + dx).checked_sub(p).filter(|&v| v < w) else {
+                            continue;
+                        };
+                        let src = &x[(y * w + xx) * c..][..c];
+                        let tap = &self.weight[(dy * k + dx) * c..][..c];
+                        for ((d, &v), &t) in dst.iter_mut().zip(src).zip(tap) {
+                            *d += v * t;
+                        }
+                    }
+                }
+                for d in dst.iter_mut() {
+                    *d = self.act.apply(*d);
+                }
+            }
+        }
+        Ok((CpuStorage::F32(out), Shape::from((1, ho, wo, c))))
+    }
+}
+
 /// 3x3 max-pool, stride 2, padding 1 with -inf (so padding never wins).
 pub struct MaxPool3x3S2;
 
@@ -329,7 +414,7 @@ mod tests {
                 cout: co,
                 k,
                 stride,
-                leaky: Some(0.1),
+                act: Activation::Leaky(0.1),
             };
             let ours = xt
                 .permute((0, 2, 3, 1))
@@ -352,6 +437,66 @@ mod tests {
         }
     }
 
+    /// Against candle's own grouped conv2d (groups = channels) on random data.
+    #[test]
+    fn depthwise_convolutions_equal_candles_grouped_conv2d() {
+        let dev = Device::Cpu;
+        for (c, k, stride, h, w) in [
+            (4, 3, 1, 7, 9),
+            (5, 5, 2, 9, 8),
+            (3, 3, 2, 6, 6),
+            (6, 5, 1, 5, 4),
+        ] {
+            let x = lcg(c * h * w, 4);
+            let wt = lcg(c * k * k, 5);
+            let b = lcg(c, 6);
+            let xt = Tensor::from_vec(x, (1, c, h, w), &dev).unwrap();
+            let wtt = Tensor::from_vec(wt, (c, 1, k, k), &dev).unwrap();
+            let reference = xt
+                .conv2d(&wtt, k / 2, stride, 1, c)
+                .unwrap()
+                .broadcast_add(&Tensor::from_vec(b.clone(), (1, c, 1, 1), &dev).unwrap())
+                .unwrap()
+                .clamp(0f32, 6f32)
+                .unwrap();
+            let op = DepthwiseNhwc {
+                weight: wtt
+                    .permute((2, 3, 1, 0))
+                    .unwrap()
+                    .contiguous()
+                    .unwrap()
+                    .flatten_all()
+                    .unwrap()
+                    .to_vec1()
+                    .unwrap(),
+                bias: b,
+                channels: c,
+                k,
+                stride,
+                act: Activation::Relu6,
+            };
+            let ours = xt
+                .permute((0, 2, 3, 1))
+                .unwrap()
+                .contiguous()
+                .unwrap()
+                .apply_op1_no_bwd(&op)
+                .unwrap()
+                .permute((0, 3, 1, 2))
+                .unwrap();
+            assert_eq!(ours.dims(), reference.dims(), "{c} k{k} s{stride}");
+            let d = (ours - &reference)
+                .unwrap()
+                .abs()
+                .unwrap()
+                .max_all()
+                .unwrap()
+                .to_scalar::<f32>()
+                .unwrap();
+            assert!(d < 1e-5, "depthwise {c} k{k} s{stride}: max diff {d}");
+        }
+    }
+
     #[test]
     fn mis_sized_kernels_and_empty_inputs_are_errors() {
         let bad = ConvNhwc {
@@ -361,7 +506,7 @@ mod tests {
             cout: 4,
             k: 3,
             stride: 1,
-            leaky: None,
+            act: Activation::Linear,
         };
         let x = Tensor::zeros((1, 5, 5, 3), candle_core::DType::F32, &Device::Cpu).unwrap();
         assert!(x
