@@ -222,6 +222,14 @@ pub fn boot_networks(manifest: &Path) -> anyhow::Result<Networks> {
             if let Some(d) = depth.take() {
                 g = g.with_depth_relations(d);
             }
+            match (&nets.encoder, g.crops().is_some()) {
+                (Some(e), _) => g = g.with_encoder(e.clone()),
+                (None, true) => anyhow::bail!(
+                    "{}: G-Net's category head reads the crop encoder's appearance; the manifest does not boot 'efficientnet-lite0'",
+                    manifest.display()
+                ),
+                (None, false) => {}
+            }
             // Warm-up: a request parsed, scored and captioned on a blank frame's boxes.
             if let Some(det) = &nets.detector {
                 let grey = image::RgbImage::from_pixel(640, 480, image::Rgb([128, 128, 128]));
@@ -230,7 +238,8 @@ pub fn boot_networks(manifest: &Path) -> anyhow::Result<Networks> {
                 let warm = || -> Result<(), invigorate_gnet::GnetError> {
                     let seen = g.see(&frame, &grey)?;
                     let boxes = [[10.0, 10.0, 200.0, 200.0], [100.0, 100.0, 300.0, 300.0]];
-                    let feats = g.features(&frame, &grey, &seen, &boxes)?;
+                    let mut feats = g.features(&frame, &grey, &seen, &boxes)?;
+                    g.encode_missing(&grey, &mut feats)?;
                     g.scores(&e, &feats, seen.image)?;
                     g.captions(&feats, seen.image)?;
                     g.relations(&frame, &grey, &feats).transpose()?;
@@ -259,6 +268,29 @@ pub fn boot_networks(manifest: &Path) -> anyhow::Result<Networks> {
         );
     }
     Ok(nets)
+}
+
+/// `g` with the ImageNet crop encoder beside it where its category head reads the boxes' appearance
+/// (the encoder's weights from the default manifest's folder, verified there).
+pub fn with_encoder_if_needed(
+    g: invigorate_gnet::Grounding,
+) -> anyhow::Result<invigorate_gnet::Grounding> {
+    if g.crops().is_none() || g.encoder.is_some() {
+        return Ok(g);
+    }
+    let manifest = default_manifest();
+    let v = verify(&manifest)?
+        .into_iter()
+        .find(|v| v.entry.name == "efficientnet-lite0")
+        .ok_or_else(|| {
+            anyhow::anyhow!(
+                "{}: G-Net's category head reads the crop encoder's appearance; the manifest lists no 'efficientnet-lite0'",
+                manifest.display()
+            )
+        })?;
+    let net = invigorate_vision::efficientnet::EfficientNetLite0::from_bytes(v.bytes)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", v.path.display()))?;
+    Ok(g.with_encoder(std::sync::Arc::new(net)))
 }
 
 /// Where the weights are: `$INVIGORATE_WEIGHTS` (a folder holding manifest.toml), else the

@@ -138,11 +138,12 @@ mod tests {
     fn each_relation_source_plans_with_the_samples_measured_for_it() {
         let w = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../weights");
         let grounding = || {
-            invigorate_gnet::Grounding::new(
+            crate::boot::with_encoder_if_needed(invigorate_gnet::Grounding::new(
                 invigorate_gnet::GNet::load(&w.join("gnet.safetensors")).unwrap(),
                 invigorate_gnet::WordVectors::load(&w.join("glove-6b-50d-top.safetensors"))
                     .unwrap(),
-            )
+            ))
+            .unwrap()
         };
         let camera: invigorate_planner::ObservationSamples =
             serde_json::from_str(defaults::OBSERVATION_MODEL_CAMERA_JSON).unwrap();

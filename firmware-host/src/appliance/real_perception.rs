@@ -281,6 +281,10 @@ pub struct RealPerception {
     pub last_ms: [f64; 2],
     /// The last `observe`'s candidates' extents in the base frame (their points above the table).
     pub last_extents: std::collections::BTreeMap<u32, ([f64; 3], [f64; 3])>,
+    /// Each track's appearance (the crop encoder's vector), encoded when the track first showed.
+    appearance: std::collections::BTreeMap<u32, Vec<f32>>,
+    /// Boxes the last `observe` encoded (new tracks).
+    pub last_encoded: usize,
 }
 
 /// R-Net's `[on, under, none]` rows (`[i * n + j]`) as the planner's relation scores of every pair
@@ -610,6 +614,8 @@ impl RealPerception {
             descriptions: vec![],
             last_ms: [0.0; 2],
             last_extents: Default::default(),
+            appearance: Default::default(),
+            last_encoded: 0,
         }
     }
 
@@ -694,7 +700,26 @@ impl RealPerception {
             .collect();
         let overlap_height = |b: [f64; 4]| centre(b).map(|p| p[2]);
         let feats = match &gnet {
-            Some((g, seen)) => Some(g.features(&frame, &f.rgb, seen, &boxes)?),
+            Some((g, seen)) => {
+                let mut feats = g.features(&frame, &f.rgb, seen, &boxes)?;
+                // A track's appearance is encoded once, from the box it first showed with.
+                let ids: Vec<u32> = tracks.iter().map(|t| t.id).collect();
+                self.appearance.retain(|id, _| ids.contains(id));
+                for (id, ft) in ids.iter().zip(feats.iter_mut()) {
+                    if let Some(a) = self.appearance.get(id) {
+                        ft.appearance = a.clone();
+                    }
+                }
+                self.last_encoded = g.encode_missing(&f.rgb, &mut feats)?;
+                for (id, ft) in ids.iter().zip(&feats) {
+                    if !ft.appearance.is_empty() {
+                        self.appearance
+                            .entry(*id)
+                            .or_insert_with(|| ft.appearance.clone());
+                    }
+                }
+                Some(feats)
+            }
             None => None,
         };
         // R-Net's depth half where it is booted and a cloud is registered, its image half where that

@@ -171,7 +171,10 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
             let nets = photos
                 .iter()
                 .map(|p| {
-                    let g = Grounding::new(GNet::load(w)?, words.clone());
+                    let g = invigorate::boot::with_encoder_if_needed(Grounding::new(
+                        GNet::load(w)?,
+                        words.clone(),
+                    ))?;
                     Ok(Arc::new(match rnets.get(&p.name) {
                         Some((r, _)) => g.with_rnet(r.clone()),
                         None => g,
@@ -204,7 +207,11 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
                     let e = invigorate_gnet::eval::expression_results(&net, p, &words, true)?;
                     let (pos, neg) = invigorate_gnet::eval::observation_samples(&e);
                     let open = invigorate_gnet::eval::open_question_counts(&e);
-                    let g = Grounding::new(net, words.clone());
+                    let g = invigorate::boot::with_encoder_if_needed(Grounding::new(
+                        net,
+                        words.clone(),
+                    ))
+                    .map_err(|e| invigorate_gnet::GnetError::Invalid(e.to_string()))?;
                     Ok((
                         (pos, neg, open),
                         Arc::new(match rnets.get(&p.name) {

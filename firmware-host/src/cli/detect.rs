@@ -455,12 +455,53 @@ fn bench(a: BenchArgs) -> anyhow::Result<()> {
     {
         println!("| {n} | {:.1} |", median(v));
     }
+    time_encoder(&img, a.iters)?;
     let t = Instant::now();
     let f = det.detect(&img)?;
     println!("\nwhole detect() (letterbox, forward, decode, NMS; {} pass(es)) on the photo: {:.1} ms, {} proposals", f.passes, t.elapsed().as_secs_f64() * 1e3, f.proposals.len());
     if let Some(mb) = super::peak_rss_mb() {
         println!("peak memory (VmHWM): {mb:.0} MB");
     }
+    Ok(())
+}
+
+/// The ImageNet crop encoder's time per crop (square crop of a 200-pixel box, resize, forward, mean)
+/// at the side it was trained at and two smaller ones, with 1 and 2 threads.
+fn time_encoder(img: &image::RgbImage, iters: usize) -> anyhow::Result<()> {
+    use invigorate_vision::efficientnet::{square_crop, EfficientNetLite0};
+    let dir = invigorate::boot::default_manifest();
+    let path = dir.with_file_name("efficientnet-lite0.safetensors");
+    let net = EfficientNetLite0::from_bytes(
+        std::fs::read(&path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?,
+    )?;
+    let (cx, cy) = (img.width() as f64 / 2.0, img.height() as f64 / 2.0);
+    let b = [cx - 100.0, cy - 100.0, cx + 100.0, cy + 100.0];
+    println!("\n| EfficientNet-Lite0 crop encoder, per crop | threads | median ms | min | max |\n|---|---|---|---|---|");
+    for threads in [1, 2] {
+        invigorate_vision::nanodet::nhwc::set_threads(threads);
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()?;
+        for side in [224u32, 160, 128] {
+            let v = pool.install(|| -> anyhow::Result<Vec<f64>> {
+                net.pooled(&square_crop(img, b, 0.1, side))?;
+                let mut v = Vec::with_capacity(iters);
+                for _ in 0..iters {
+                    let t = Instant::now();
+                    net.pooled(&square_crop(img, b, 0.1, side))?;
+                    v.push(t.elapsed().as_secs_f64() * 1e3);
+                }
+                Ok(v)
+            })?;
+            println!(
+                "| {side}x{side} | {threads} | {:.1} | {:.1} | {:.1} |",
+                median(v.clone()),
+                v.iter().cloned().fold(f64::MAX, f64::min),
+                v.iter().cloned().fold(0.0, f64::max)
+            );
+        }
+    }
+    invigorate_vision::nanodet::nhwc::set_threads(0);
     Ok(())
 }
 

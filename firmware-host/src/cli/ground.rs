@@ -78,6 +78,8 @@ pub struct GnetEvalArgs {
     /// Which draw of `--train-photos` photos.
     #[arg(long, default_value_t = 1)]
     draw: u64,
+    #[command(flatten)]
+    crops: super::CropArgs,
 }
 
 fn write_observation_model(
@@ -139,10 +141,10 @@ fn speed(a: GnetEvalArgs, gnet: PathBuf, repeats: usize) -> anyhow::Result<()> {
     use invigorate_language::{Candidate, LexicalGrounder};
     use invigorate_vision::nanodet::labels::COCO;
     let detector = Detector::load(&a.detector)?;
-    let g = invigorate_gnet::Grounding::new(
+    let g = invigorate::boot::with_encoder_if_needed(invigorate_gnet::Grounding::new(
         invigorate_gnet::GNet::load(&gnet)?,
         invigorate_gnet::WordVectors::load(&a.words)?,
-    );
+    ))?;
     let lexical = LexicalGrounder::new(&COCO);
     let images = invigorate_vision::eval::load_dataset(&a.data)?;
     let said = "the red box under the knife";
@@ -161,7 +163,9 @@ fn speed(a: GnetEvalArgs, gnet: PathBuf, repeats: usize) -> anyhow::Result<()> {
                 .iter()
                 .map(|&i| frame.proposals[i].bbox)
                 .collect();
-            let feats = g.features(&frame, &img, &seen, &kept)?;
+            // Every candidate encoded, as on a frame where all the tracks are new.
+            let mut feats = g.features(&frame, &img, &seen, &kept)?;
+            g.encode_missing(&img, &mut feats)?;
             let s = g.scores(&e, &feats, seen.image)?;
             let t1 = std::time::Instant::now();
             let c = g.captions(&feats, seen.image)?;
@@ -235,17 +239,22 @@ fn per_photo<T>(
 ) -> anyhow::Result<(String, Vec<T>)> {
     let detector = Detector::load(&a.detector)?;
     let words = invigorate_gnet::WordVectors::load(&a.words)?;
-    let scenes = invigorate_gnet::data::load(&detector, &a.data, a.weights_as_is.is_none())?;
-    let cfg = invigorate_gnet::TrainConfig {
-        seed: a.seed,
-        members: a.members,
-        ..Default::default()
-    };
     let as_is = a
         .weights_as_is
         .as_deref()
         .map(invigorate_gnet::GNet::load)
         .transpose()?;
+    let scenes = a.crops.load(
+        &detector,
+        &a.data,
+        a.weights_as_is.is_none(),
+        as_is.as_ref().and_then(|n| n.config.crops.as_ref()),
+    )?;
+    let cfg = a.crops.config(invigorate_gnet::TrainConfig {
+        seed: a.seed,
+        members: a.members,
+        ..Default::default()
+    });
     let sub = super::train_photos_arg(a.train_photos, a.draw, a.weights_as_is.is_some())?;
     let results = invigorate_gnet::eval::per_photo(
         &scenes,

@@ -84,10 +84,12 @@ impl PhotoArgs {
     }
 
     pub fn grounding(&self) -> anyhow::Result<Arc<invigorate_gnet::Grounding>> {
-        Ok(Arc::new(invigorate_gnet::Grounding::new(
-            invigorate_gnet::GNet::load(&self.gnet)?,
-            invigorate_gnet::WordVectors::load(&self.words)?,
-        )))
+        Ok(Arc::new(invigorate::boot::with_encoder_if_needed(
+            invigorate_gnet::Grounding::new(
+                invigorate_gnet::GNet::load(&self.gnet)?,
+                invigorate_gnet::WordVectors::load(&self.words)?,
+            ),
+        )?))
     }
 
     /// Every labelled photo with its first expression; none is an error naming the folder.

@@ -68,6 +68,66 @@ pub fn report_end(
     Ok(())
 }
 
+/// What the trainers and evals take of the ImageNet crop encoder.
+#[derive(clap::Args, Clone, Debug)]
+pub struct CropArgs {
+    /// Encode every box with the ImageNet crop encoder for the category head: the margins of its
+    /// square crops, optionally `@SIDE` ("0,0.3" or "0,0.3@160"). Weights as they are bring their own.
+    #[arg(long, value_parser = crops_arg)]
+    pub crops: Option<invigorate_vision::efficientnet::CropSettings>,
+    /// The category head reads the appearance, the COCO scores and the colours alone (not the
+    /// detector's region features and the box's place).
+    #[arg(long)]
+    pub kind_cues_only: bool,
+    #[arg(long, default_value = "weights/efficientnet-lite0.safetensors")]
+    pub encoder: std::path::PathBuf,
+}
+
+fn crops_arg(s: &str) -> Result<invigorate_vision::efficientnet::CropSettings, String> {
+    invigorate_vision::efficientnet::CropSettings::parse(s)
+}
+
+impl CropArgs {
+    /// The photos under `data` with the detector's features, and the encoder's where `crops` says
+    /// (the settings of weights as they are win over `--crops`).
+    pub fn load(
+        &self,
+        detector: &invigorate_vision::nanodet::Detector,
+        data: &std::path::Path,
+        mirrored: bool,
+        crops: Option<&invigorate_vision::efficientnet::CropSettings>,
+    ) -> anyhow::Result<Vec<invigorate_gnet::data::Scene>> {
+        let crops = crops.or(self.crops.as_ref());
+        let net = match crops {
+            Some(_) => Some(
+                invigorate_vision::efficientnet::EfficientNetLite0::from_bytes(
+                    std::fs::read(&self.encoder)
+                        .map_err(|e| anyhow::anyhow!("{}: {e}", self.encoder.display()))?,
+                )
+                .map_err(|e| anyhow::anyhow!("{}: {e}", self.encoder.display()))?,
+            ),
+            None => None,
+        };
+        let encoder = net.as_ref().zip(crops);
+        Ok(invigorate_gnet::data::load_encoded(
+            detector,
+            encoder,
+            data,
+            mirrored,
+            |_, _, _| Ok(()),
+        )?)
+    }
+
+    /// The training settings these arguments add.
+    pub fn config(&self, cfg: invigorate_gnet::TrainConfig) -> invigorate_gnet::TrainConfig {
+        invigorate_gnet::TrainConfig {
+            crops: self.crops.clone(),
+            category_region: !self.kind_cues_only,
+            ..cfg
+        }
+    }
+}
+
 /// `--train-photos` and `--draw` as the evals take them (not with weights as they are).
 pub fn train_photos_arg(
     count: Option<usize>,

@@ -137,6 +137,8 @@ pub struct GnetArgs {
     /// Members trained from seeds `seed`, `seed + 1`, ... and averaged.
     #[arg(long, default_value_t = TrainConfig::default().members)]
     pub members: usize,
+    #[command(flatten)]
+    pub crops: super::CropArgs,
 }
 
 pub fn run(cmd: TrainCmd) -> anyhow::Result<()> {
@@ -147,14 +149,14 @@ pub fn run(cmd: TrainCmd) -> anyhow::Result<()> {
             let t0 = std::time::Instant::now();
             let detector = Detector::load(&a.detector)?;
             let words = WordVectors::load(&a.words)?;
-            let scenes = data::load(&detector, &a.data, true)?;
+            let scenes = a.crops.load(&detector, &a.data, true, None)?;
             let refs: Vec<&data::Scene> = scenes.iter().collect();
-            let cfg = TrainConfig {
+            let cfg = a.crops.config(TrainConfig {
                 seed: a.seed,
                 epochs: a.epochs,
                 members: a.members,
                 ..Default::default()
-            };
+            });
             let net = GNet::train(&refs, &words, &cfg)?;
             let mut meta = BTreeMap::new();
             meta.insert("data".into(), a.data.display().to_string());

@@ -3,26 +3,36 @@
 //! comparison with G-Net's subject module (the kind figure of `ground eval`'s development split).
 //! `cargo run --release -p invigorate-gnet --example kind_prototypes [DATA]`; with `DUMP=FILE` it
 //! also writes the vectors for `tools/kind_classifiers.py` (other classifiers on the same vectors).
-//! `ENCODER=replace|concat` puts the ImageNet crop encoder's pooled vector (EfficientNet-Lite0 on a
-//! square crop around the box, `MARGIN` of its longer side on each side, resized to `SIDE`) in place
-//! of the region features or beside them.
+//! `CROPS=M[,M...][@SIDE]` also encodes every box with the ImageNet crop encoder (EfficientNet-Lite0
+//! on a square crop around the box, widened by each margin M, resized to SIDE: `CropSettings`): its
+//! vector follows the visual one (`PART=appearance`: it alone), and the category head reads it.
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
+use invigorate_gnet::category::Category;
 use invigorate_gnet::data;
 use invigorate_gnet::features::Standardise;
-use invigorate_vision::efficientnet::{square_crop, EfficientNetLite0};
+use invigorate_vision::efficientnet::{CropSettings, EfficientNetLite0};
 use invigorate_vision::nanodet::Detector;
 
+/// The appearance vectors of a scene's labelled boxes, then its proposals'.
+fn each(s: &mut data::Scene) -> Vec<&mut Vec<f32>> {
+    let objects = s.objects.iter_mut().map(|o| &mut o.feat.appearance);
+    objects
+        .chain(s.proposals.iter_mut().map(|p| &mut p.feat.appearance))
+        .collect()
+}
+
 /// Which part of the visual vector is compared: all, or the region features, the COCO scores or the
-/// colour shares alone (`PART=region|coco|colour`).
+/// colour shares alone (`PART=region|coco|colour|appearance`).
 fn part(f: &invigorate_gnet::features::BoxFeatures) -> Vec<f32> {
     match std::env::var("PART").as_deref() {
         Ok("region") => f.region.clone(),
         Ok("coco") => f.coco.clone(),
         Ok("colour") => f.colour.to_vec(),
-        _ => f.visual(),
+        Ok("appearance") => f.appearance.clone(),
+        _ => [f.visual(), f.appearance.clone()].concat(),
     }
 }
 
@@ -40,33 +50,29 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // Other poolings of the region features, per labelled box of each scene in load order
     // (`POOL=levels1|levels2`: every level's map, 1x1 or 2x2 bins, concatenated).
     let pool = std::env::var("POOL").ok();
-    let encoder = std::env::var("ENCODER").ok();
-    let net = match &encoder {
+    let crops = match std::env::var("CROPS") {
+        Ok(c) => Some(CropSettings::parse(&c)?),
+        Err(_) => None,
+    };
+    let net = match &crops {
         Some(_) => Some(EfficientNetLite0::from_bytes(std::fs::read(
             "weights/efficientnet-lite0.safetensors",
         )?)?),
         None => None,
     };
-    let env = |k: &str, d: f64| {
-        std::env::var(k)
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(d)
-    };
-    let (margin, side) = (env("MARGIN", 0.1), env("SIDE", 224.0) as u32);
     let mut pooled: Vec<Vec<Vec<f32>>> = vec![];
-    let mut encoded: Vec<Vec<Vec<f32>>> = vec![];
-    let mut scenes = data::load_with(&detector, &root, true, |frame, img, s| {
-        if let Some(net) = &net {
-            let boxes = s.objects.iter().map(|o| o.feat.bbox);
-            let boxes = boxes.chain(s.proposals.iter().map(|p| p.feat.bbox));
-            encoded.push(
-                boxes
-                    .map(|b| net.pooled(&square_crop(img, b, margin, side)))
-                    .collect::<Result<_, _>>()
-                    .map_err(|e| invigorate_gnet::GnetError::Invalid(e.to_string()))?,
-            );
-        }
+    // `CACHE=FILE`: the boxes' appearance vectors, written by the first run of these CROPS and read
+    // by the next (the encoding is most of the run's time).
+    let cache = std::env::var("CACHE").ok().map(PathBuf::from);
+    let cached: Option<Vec<Vec<Vec<f32>>>> = match &cache {
+        Some(c) if c.is_file() => Some(serde_json::from_slice(&std::fs::read(c)?)?),
+        _ => None,
+    };
+    let encoder = net
+        .as_ref()
+        .zip(crops.as_ref())
+        .filter(|_| cached.is_none());
+    let mut scenes = data::load_encoded(&detector, encoder, &root, true, |frame, _, s| {
         if let (Some(p), Some(maps)) = (&pool, frame.features.as_ref()) {
             let bins = if p == "levels1" { 1 } else { 2 };
             pooled.push(
@@ -84,22 +90,27 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         Ok(())
     })?;
+    match (&cache, cached) {
+        (Some(_), Some(c)) => {
+            for (s, c) in scenes.iter_mut().zip(c) {
+                for (a, v) in each(s).into_iter().zip(c) {
+                    *a = v;
+                }
+            }
+        }
+        (Some(path), None) if crops.is_some() => {
+            let all: Vec<Vec<Vec<f32>>> = scenes
+                .iter_mut()
+                .map(|s| each(s).into_iter().map(|a| a.clone()).collect())
+                .collect();
+            std::fs::write(path, serde_json::to_vec(&all)?)?;
+        }
+        _ => {}
+    }
     if pool.is_some() {
         for (s, p) in scenes.iter_mut().zip(pooled) {
             for (o, v) in s.objects.iter_mut().zip(p) {
                 o.feat.region = v;
-            }
-        }
-    }
-    if let Some(how) = &encoder {
-        for (s, e) in scenes.iter_mut().zip(encoded) {
-            let feats = s.objects.iter_mut().map(|o| &mut o.feat);
-            let feats = feats.chain(s.proposals.iter_mut().map(|p| &mut p.feat));
-            for (f, v) in feats.zip(e) {
-                f.region = match how.as_str() {
-                    "concat" => f.region.iter().copied().chain(v).collect(),
-                    _ => v,
-                };
             }
         }
     }
@@ -201,6 +212,31 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             e.1 += 1;
         }
     }
+    // Q-Net's category head as `train gnet` fits it (LDA over the labelled boxes, the proposals
+    // covering them and the background), on the other photos and their mirror images.
+    let mut head = 0usize;
+    for test in scenes.iter().filter(|s| !s.mirrored) {
+        let train: Vec<&data::Scene> = scenes.iter().filter(|s| s.name != test.name).collect();
+        let c = Category::train_with(
+            &train,
+            crops.as_ref(),
+            std::env::var("HEAD").as_deref() != Ok("kind-cues"),
+        )?;
+        head += test
+            .objects
+            .iter()
+            .filter(|o| c.ranked(&o.feat).first().map(|r| r.0) == Some(o.class.as_str()))
+            .count();
+    }
+    println!(
+        "category head ({}), leave-one-photo-out: {head} of {total} labelled boxes ({:.1}%)",
+        if crops.is_some() {
+            "softmax regression with the crop encoder"
+        } else {
+            "LDA"
+        },
+        100.0 * head as f64 / total.max(1) as f64
+    );
     println!(
         "nearest class prototype, leave-one-photo-out: {right} of {total} labelled boxes ({:.1}%)",
         100.0 * right as f64 / total.max(1) as f64

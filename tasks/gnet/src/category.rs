@@ -7,6 +7,8 @@ use invigorate_vision::pool::iou;
 use serde::{Deserialize, Serialize};
 
 use crate::data::Scene;
+use invigorate_vision::efficientnet::CropSettings;
+
 use crate::features::{BoxFeatures, Standardise};
 use crate::lda;
 use crate::nn;
@@ -24,12 +26,95 @@ pub struct Category {
     /// `[inputs, classes]`, row-major.
     pub w: Vec<f32>,
     pub b: Vec<f32>,
+    /// How the boxes it reads were cropped for the ImageNet encoder, where it reads their
+    /// appearance beside the visual vector (every training box had one); None: the visual vector only.
+    #[serde(default)]
+    pub appearance: Option<CropSettings>,
+    /// Whether it reads the detector's region features and the box's place (else the appearance,
+    /// the COCO scores and the colours alone).
+    #[serde(default = "yes")]
+    pub region: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// What the head reads of a box: the visual vector, or without the region features and the place.
+fn head_input(f: &BoxFeatures, region: bool) -> Vec<f32> {
+    if region {
+        f.visual()
+    } else {
+        [f.coco.as_slice(), f.colour.as_slice()].concat()
+    }
+}
+
+/// Multinomial logistic regression on standardised rows: mean cross-entropy plus an L2 penalty of
+/// 1 / (2n) on the weights (scikit-learn's C = 1 scaled by the rows), full-batch Adam from zero
+/// (convex: no seed). `[inputs, classes]` row-major weights and the biases.
+fn softmax_regression(
+    rows: &[Vec<f32>],
+    labels: &[usize],
+    classes: usize,
+) -> Result<(Vec<f32>, Vec<f32>), GnetError> {
+    let (n, d) = (rows.len(), rows.first().map_or(0, Vec::len));
+    let x = nn::matrix(rows)?;
+    let mut onehot = vec![0f32; n * classes];
+    for (i, &k) in labels.iter().enumerate() {
+        onehot[i * classes + k] = 1.0;
+    }
+    let y = candle_core::Tensor::from_vec(onehot, (n, classes), &candle_core::Device::Cpu)?;
+    let mut p = nn::Params::default();
+    let mut rng = nn::rng(0);
+    let w = p.add("w", &[d, classes], nn::Init::Fill(0.0), &mut rng)?;
+    let b = p.add("b", &[classes], nn::Init::Fill(0.0), &mut rng)?;
+    let l2 = 0.5 / n as f64;
+    nn::fit(&p, 400, 0.01, 0.0, || {
+        let z = x.matmul(&w)?.broadcast_add(&b)?;
+        let logp = candle_nn::ops::log_softmax(&z, 1)?;
+        let ce = ((&logp * &y)?.sum_all()? / -(n as f64))?;
+        ce + (w.sqr()?.sum_all()? * l2)?
+    })?;
+    Ok((nn::flat(&w)?, nn::flat(&b)?))
 }
 
 impl Category {
     /// Trained on every labelled box of `scenes` and every proposal covering one (IoU >= 0.5), and on
     /// the proposals over none (`BACKGROUND`).
     pub fn train(scenes: &[&Scene]) -> Result<Category, GnetError> {
+        Self::train_with(scenes, None, true)
+    }
+
+    /// `train`, reading each box's appearance too where `appearance` says how the scenes' boxes
+    /// were encoded (every box must have its vector), and the region features and place where
+    /// `region`.
+    pub fn train_with(
+        scenes: &[&Scene],
+        appearance: Option<&CropSettings>,
+        region: bool,
+    ) -> Result<Category, GnetError> {
+        if let Some(a) = appearance {
+            let boxes = scenes.iter().flat_map(|s| {
+                let objects = s.objects.iter().map(|o| &o.feat);
+                objects
+                    .chain(s.proposals.iter().map(|p| &p.feat))
+                    .map(move |f| (s, f))
+            });
+            for (s, f) in boxes {
+                if f.appearance.len() != a.len() {
+                    return Err(GnetError::Invalid(format!(
+                        "{}: a box with {} appearance values where the crops give {}",
+                        s.name,
+                        f.appearance.len(),
+                        a.len()
+                    )));
+                }
+            }
+        }
+        let input = |f: &BoxFeatures| match appearance {
+            Some(_) => [head_input(f, region), f.appearance.clone()].concat(),
+            None => head_input(f, region),
+        };
         let mut classes: Vec<String> = scenes
             .iter()
             .flat_map(|s| s.objects.iter().map(|o| o.class.clone()))
@@ -46,11 +131,11 @@ impl Category {
         for s in scenes {
             for o in &s.objects {
                 let k = classes.iter().position(|c| *c == o.class).unwrap_or(0);
-                xs.push(o.feat.visual());
+                xs.push(input(&o.feat));
                 ys.push(k);
                 for p in &s.proposals {
                     if iou(&p.feat.bbox, &o.feat.bbox) >= 0.5 {
-                        xs.push(p.feat.visual());
+                        xs.push(input(&p.feat));
                         ys.push(k);
                     }
                 }
@@ -62,7 +147,7 @@ impl Category {
                     .iter()
                     .all(|o| iou(&p.feat.bbox, &o.feat.bbox) < 0.3)
                 {
-                    xs.push(p.feat.visual());
+                    xs.push(input(&p.feat));
                     ys.push(objects);
                 }
             }
@@ -72,13 +157,37 @@ impl Category {
         }
         let standardise = Standardise::fit(&xs);
         let rows: Vec<Vec<f32>> = xs.iter().map(|x| standardise.apply(x)).collect();
-        let lda = lda::fit(&rows, &ys, classes.len())?;
+        // LDA's shared covariance does not fit the encoder's thousands of sparse, non-Gaussian
+        // values on a few hundred boxes; a regularised softmax regression does (BENCHMARKS.md).
+        let (w, b) = match appearance {
+            None => {
+                let lda = lda::fit(&rows, &ys, classes.len())?;
+                (lda.w, lda.b)
+            }
+            Some(_) => softmax_regression(&rows, &ys, classes.len())?,
+        };
         Ok(Category {
             classes,
             standardise,
-            w: lda.w,
-            b: lda.b,
+            w,
+            b,
+            appearance: appearance.cloned(),
+            region,
         })
+    }
+
+    /// What the head reads of a box. A box without the appearance the head reads gets the training
+    /// mean in its place (no evidence either way); the appliance encodes every candidate it shows.
+    fn input(&self, f: &BoxFeatures) -> Vec<f32> {
+        let mut x = head_input(f, self.region);
+        if let Some(a) = &self.appearance {
+            if f.appearance.len() == a.len() {
+                x.extend(&f.appearance);
+            } else {
+                x.extend(self.standardise.mean.iter().skip(x.len()).take(a.len()));
+            }
+        }
+        x
     }
 
     /// The shapes agree (a weights file read back).
@@ -98,7 +207,7 @@ impl Category {
 
     /// P(class) of one box, in the order of `classes`.
     pub fn probabilities(&self, f: &BoxFeatures) -> Vec<f32> {
-        let x = self.standardise.apply(&f.visual());
+        let x = self.standardise.apply(&self.input(f));
         let c = self.classes.len();
         let z: Vec<f32> = (0..c)
             .map(|k| {

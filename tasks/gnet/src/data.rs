@@ -5,11 +5,12 @@
 use std::path::{Path, PathBuf};
 
 use image::RgbImage;
+use invigorate_vision::efficientnet::{CropSettings, EfficientNetLite0};
 use invigorate_vision::eval::load_dataset;
 use invigorate_vision::nanodet::{preprocess, Detector, Frame};
 use serde::Deserialize;
 
-use crate::features::{box_features, BoxFeatures};
+use crate::features::{box_features, encode_appearance, BoxFeatures};
 use crate::GnetError;
 
 /// How object i stands to object j.
@@ -64,6 +65,7 @@ impl Object {
                 coco: vec![],
                 colour,
                 geometry: [0.0; crate::features::GEOMETRY],
+                appearance: vec![],
             },
         }
     }
@@ -199,6 +201,18 @@ pub fn load_with(
     detector: &Detector,
     root: &Path,
     mirrored: bool,
+    each: impl FnMut(&Frame, &RgbImage, &Scene) -> Result<(), GnetError>,
+) -> Result<Vec<Scene>, GnetError> {
+    load_encoded(detector, None, root, mirrored, each)
+}
+
+/// `load_with`, every labelled box and proposal also encoded by the ImageNet crop encoder where one
+/// is given (`BoxFeatures::appearance`).
+pub fn load_encoded(
+    detector: &Detector,
+    encoder: Option<(&EfficientNetLite0, &CropSettings)>,
+    root: &Path,
+    mirrored: bool,
     mut each: impl FnMut(&Frame, &RgbImage, &Scene) -> Result<(), GnetError>,
 ) -> Result<Vec<Scene>, GnetError> {
     let images = load_dataset(root).map_err(|e| GnetError::Invalid(e.to_string()))?;
@@ -242,7 +256,7 @@ pub fn load_with(
                 .detect(&img)
                 .map_err(|e| GnetError::Invalid(format!("{name}: {e}")))?;
             let boxes: Vec<[f64; 4]> = li.objects.iter().map(|o| flip(o.bbox)).collect();
-            let objects: Vec<Object> = li
+            let mut objects: Vec<Object> = li
                 .objects
                 .iter()
                 .zip(box_features(&frame, &img, &boxes)?)
@@ -252,7 +266,7 @@ pub fn load_with(
                 })
                 .collect();
             let pboxes: Vec<[f64; 4]> = frame.proposals.iter().map(|p| p.bbox).collect();
-            let proposals = frame
+            let mut proposals: Vec<Proposal> = frame
                 .proposals
                 .iter()
                 .zip(box_features(&frame, &img, &pboxes)?)
@@ -261,6 +275,12 @@ pub fn load_with(
                     feat,
                 })
                 .collect();
+            if let Some((net, settings)) = encoder {
+                let what = |e: GnetError| GnetError::Invalid(format!("{name}: {e}"));
+                let feats = objects.iter_mut().map(|o| &mut o.feat);
+                let feats = feats.chain(proposals.iter_mut().map(|p| &mut p.feat));
+                encode_appearance(net, settings, &img, feats).map_err(what)?;
+            }
             let relations = match obr
                 .as_ref()
                 .and_then(|o| o.iter().find(|e| e.file_name == file))

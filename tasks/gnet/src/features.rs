@@ -4,6 +4,7 @@
 
 use image::RgbImage;
 use invigorate_vision::colour;
+use invigorate_vision::efficientnet::{CropSettings, EfficientNetLite0};
 use invigorate_vision::nanodet::{rescore, Frame};
 use serde::{Deserialize, Serialize};
 
@@ -19,6 +20,10 @@ pub struct BoxFeatures {
     pub colour: [f32; COLOURS],
     /// x1, y1, x2, y2 over the image's size, and the box's share of the image.
     pub geometry: [f32; GEOMETRY],
+    /// The ImageNet crop encoder's vector of the box (`CropSettings`), where it was encoded: what
+    /// kind of thing the box shows, read by the category head. Empty where no encoder ran.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub appearance: Vec<f32>,
 }
 
 impl BoxFeatures {
@@ -69,8 +74,22 @@ pub fn box_features(
                 (b[3] / h) as f32,
                 (((b[2] - b[0]) * (b[3] - b[1])) / (w * h)) as f32,
             ],
+            appearance: vec![],
         })
         .collect())
+}
+
+/// Fills `appearance` of each of `feats` from its box in `img`.
+pub fn encode_appearance<'a>(
+    net: &EfficientNetLite0,
+    settings: &CropSettings,
+    img: &RgbImage,
+    feats: impl IntoIterator<Item = &'a mut BoxFeatures>,
+) -> Result<(), crate::GnetError> {
+    for f in feats {
+        f.appearance = net.appearance(img, f.bbox, settings)?;
+    }
+    Ok(())
 }
 
 /// Per-dimension mean and spread of the training boxes' visual vectors, kept with the weights so a

@@ -4,12 +4,14 @@
 
 use image::RgbImage;
 use invigorate_language::{Expression, LanguageError};
+use invigorate_vision::efficientnet::{CropSettings, EfficientNetLite0};
 use invigorate_vision::nanodet::Frame;
+use std::sync::Arc;
 
 use crate::caption::{self, Captioned};
 use crate::data::Rel;
 use crate::depth_relations::DepthRelations;
-use crate::features::{box_features, BoxFeatures};
+use crate::features::{box_features, encode_appearance, BoxFeatures};
 use crate::query::Query;
 use crate::rnet::{PairSet, RNet};
 use crate::train::{GNet, Heard};
@@ -23,6 +25,8 @@ pub struct Grounding {
     pub rnet: Option<RNet>,
     /// R-Net's depth half, where its weights are booted: what lies on what from the point cloud.
     pub depth: Option<DepthRelations>,
+    /// The ImageNet crop encoder, where the category head reads the boxes' appearance.
+    pub encoder: Option<Arc<EfficientNetLite0>>,
 }
 
 /// What the networks see of one frame: the features of each of the detector's proposals.
@@ -38,7 +42,42 @@ impl Grounding {
             words,
             rnet: None,
             depth: None,
+            encoder: None,
         }
+    }
+
+    pub fn with_encoder(mut self, encoder: Arc<EfficientNetLite0>) -> Grounding {
+        self.encoder = Some(encoder);
+        self
+    }
+
+    /// How the category head wants boxes cropped for the encoder; None where it reads no appearance.
+    pub fn crops(&self) -> Option<&CropSettings> {
+        self.net.category.appearance.as_ref()
+    }
+
+    /// Fills the appearance of those of `feats` that lack it, where the category head reads it
+    /// (the appliance keeps each track's and encodes a box once per track); the number encoded.
+    pub fn encode_missing(
+        &self,
+        img: &RgbImage,
+        feats: &mut [BoxFeatures],
+    ) -> Result<usize, GnetError> {
+        let Some(crops) = self.crops() else {
+            return Ok(0);
+        };
+        let encoder = self.encoder.as_ref().ok_or_else(|| {
+            GnetError::Invalid(
+                "G-Net's category head reads the crop encoder's appearance ('efficientnet-lite0'), which is not loaded".into(),
+            )
+        })?;
+        let missing: Vec<&mut BoxFeatures> = feats
+            .iter_mut()
+            .filter(|f| f.appearance.len() != crops.len())
+            .collect();
+        let n = missing.len();
+        encode_appearance(encoder, crops, img, missing)?;
+        Ok(n)
     }
 
     pub fn with_depth_relations(mut self, depth: DepthRelations) -> Grounding {

@@ -19,6 +19,7 @@ use crate::pairs::PairModel;
 use crate::query::{geometry, geometry_with, Query};
 use crate::words::WordVectors;
 use crate::GnetError;
+use invigorate_vision::efficientnet::CropSettings;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TrainConfig {
@@ -34,6 +35,17 @@ pub struct TrainConfig {
     /// Ensembles of neighbouring seeds share members: compare them at seeds `members` apart.
     #[serde(default = "one_member")]
     pub members: usize,
+    /// Where the boxes carry the ImageNet crop encoder's appearance: how they were cropped (the
+    /// category head reads it); None, the visual vector alone (weights written before it existed).
+    #[serde(default)]
+    pub crops: Option<CropSettings>,
+    /// Whether the category head reads the detector's region features and the box's place too.
+    #[serde(default = "yes")]
+    pub category_region: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 fn one_member() -> usize {
@@ -51,6 +63,8 @@ impl Default for TrainConfig {
             // Three members were measured (BENCHMARKS.md, G-Net): steadier over seeds, no better
             // than this one network in the photo episodes, three times the training.
             members: 1,
+            crops: None,
+            category_region: true,
         }
     }
 }
@@ -112,7 +126,7 @@ impl GNet {
         }
         let objectness = Objectness::train(scenes, cfg.seed)?;
         let pairs = PairModel::train(scenes, cfg.seed)?;
-        let category = Category::train(scenes)?;
+        let category = Category::train_with(scenes, cfg.crops.as_ref(), cfg.category_region)?;
         // The box table: every labelled box, then every proposal, of every scene.
         let mut table: Vec<&BoxFeatures> = vec![];
         let mut examples = vec![];
@@ -383,6 +397,13 @@ impl GNet {
             "category_classes".into(),
             serde_json::to_string(&self.category.classes).unwrap_or_default(),
         );
+        meta.insert("category_region".into(), self.category.region.to_string());
+        if let Some(a) = &self.category.appearance {
+            meta.insert(
+                "category_appearance".into(),
+                serde_json::to_string(a).unwrap_or_default(),
+            );
+        }
         meta.insert(
             "config".into(),
             serde_json::to_string(&self.config).unwrap_or_default(),
@@ -453,6 +474,13 @@ impl GNet {
                 },
                 w: get("category.w")?,
                 b: get("category.b")?,
+                appearance: match meta.get("category_appearance") {
+                    None => None,
+                    Some(j) => Some(serde_json::from_str(j).map_err(|e| {
+                        GnetError::Invalid(format!("metadata 'category_appearance': {e}"))
+                    })?),
+                },
+                region: meta.get("category_region").is_none_or(|r| r == "true"),
             },
         };
         net.category.check()?;
@@ -488,7 +516,7 @@ pub fn held_out_classes(scenes: &[&Scene], full: &Category) -> Result<Vec<Vec<f3
         let train: Vec<&Scene> = scenes.iter().copied().filter(|s| fold(s) != f).collect();
         heads.push(
             (!train.is_empty())
-                .then(|| Category::train(&train))
+                .then(|| Category::train_with(&train, full.appearance.as_ref(), full.region))
                 .transpose()?,
         );
     }

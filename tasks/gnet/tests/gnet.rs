@@ -44,6 +44,7 @@ fn object(
             (bbox[3] / 480.0) as f32,
             0.05,
         ],
+        appearance: vec![],
     }
 }
 

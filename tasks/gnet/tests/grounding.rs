@@ -45,3 +45,43 @@ fn features_pooled_once_per_frame_equal_fresh_pooling_and_every_candidate_is_cap
     assert_eq!(s.len(), 3);
     assert!(s.iter().all(|v| (0.0..=1.0).contains(v)));
 }
+
+#[test]
+fn a_head_that_reads_appearance_gets_each_missing_box_encoded_once_and_none_without_the_encoder() {
+    use invigorate_vision::efficientnet::{CropSettings, EfficientNetLite0, FEATURES};
+    let detector = Detector::load(&weights("nanodet-coco.safetensors")).unwrap();
+    let load = || GNet::load(&weights("gnet.safetensors")).unwrap();
+    let words = WordVectors::load(&weights("glove-6b-50d-top.safetensors")).unwrap();
+    let img = preprocess::synthetic_image(640, 480);
+    let frame = detector.detect(&img).unwrap();
+    let boxes = [frame.proposals[0].bbox, [10.0, 20.0, 200.0, 180.0]];
+    // A head that reads no appearance encodes nothing, encoder or not.
+    let plain = Grounding::new(load(), words.clone());
+    let seen = plain.see(&frame, &img).unwrap();
+    let mut feats = plain.features(&frame, &img, &seen, &boxes).unwrap();
+    assert_eq!(plain.encode_missing(&img, &mut feats).unwrap(), 0);
+    assert!(feats.iter().all(|f| f.appearance.is_empty()));
+    let crops = CropSettings {
+        margins: vec![0.0, 0.3],
+        side: 128,
+    };
+    let mut net = load();
+    net.category.appearance = Some(crops.clone());
+    let bytes = std::fs::read(weights("efficientnet-lite0.safetensors")).unwrap();
+    let encoder = std::sync::Arc::new(EfficientNetLite0::from_bytes(bytes).unwrap());
+    let g = Grounding::new(net, words.clone());
+    let e = g.encode_missing(&img, &mut feats).unwrap_err().to_string();
+    assert!(
+        e.contains("efficientnet-lite0") && e.contains("not loaded"),
+        "{e}"
+    );
+    let g = g.with_encoder(encoder.clone());
+    // The second box already carries its vector (a track seen before): only the first is encoded.
+    feats[1].appearance = vec![0.5; 2 * FEATURES];
+    assert_eq!(g.encode_missing(&img, &mut feats).unwrap(), 1);
+    assert_eq!(feats[1].appearance, vec![0.5; 2 * FEATURES]);
+    let direct = encoder.appearance(&img, boxes[0], &crops).unwrap();
+    assert_eq!(feats[0].appearance, direct);
+    assert_eq!(direct.len(), 2 * FEATURES);
+    assert_eq!(g.encode_missing(&img, &mut feats).unwrap(), 0);
+}

@@ -256,3 +256,69 @@ pub fn square_crop(img: &RgbImage, b: [f64; 4], margin: f64, side: u32) -> RgbIm
     }
     resize_bilinear_aa(&sq, side, side)
 }
+
+/// How a box is cropped for the encoder, and how the crops' vectors make its appearance.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct CropSettings {
+    /// One crop per margin (see `square_crop`); the appearance is their vectors side by side.
+    pub margins: Vec<f64>,
+    pub side: u32,
+}
+
+impl Default for CropSettings {
+    fn default() -> Self {
+        CropSettings {
+            margins: vec![0.1],
+            side: IMAGENET_SIDE,
+        }
+    }
+}
+
+impl CropSettings {
+    /// The appearance vector's length.
+    pub fn len(&self) -> usize {
+        self.margins.len() * FEATURES
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.margins.is_empty()
+    }
+
+    /// Settings from text: `M[,M...]` margins, optionally `@SIDE` ("0,0.3@224").
+    pub fn parse(text: &str) -> std::result::Result<CropSettings, String> {
+        let (m, side) = match text.split_once('@') {
+            Some((m, s)) => (
+                m,
+                s.trim()
+                    .parse::<u32>()
+                    .map_err(|e| format!("crop side '{s}': {e}"))?,
+            ),
+            None => (text, IMAGENET_SIDE),
+        };
+        let margins = m
+            .split(',')
+            .map(|v| {
+                v.trim()
+                    .parse::<f64>()
+                    .ok()
+                    .filter(|x| x.is_finite() && *x >= 0.0)
+                    .ok_or_else(|| format!("crop margin '{v}': a number of at least 0"))
+            })
+            .collect::<std::result::Result<Vec<_>, _>>()?;
+        if side < 32 {
+            return Err(format!("crop side {side}: at least 32"));
+        }
+        Ok(CropSettings { margins, side })
+    }
+}
+
+impl EfficientNetLite0 {
+    /// The appearance of box `b` (image pixels) of `img`: each margin's crop encoded, side by side.
+    pub fn appearance(&self, img: &RgbImage, b: [f64; 4], s: &CropSettings) -> Result<Vec<f32>> {
+        let mut v = Vec::with_capacity(s.len());
+        for &m in &s.margins {
+            v.extend(self.pooled(&square_crop(img, b, m, s.side))?);
+        }
+        Ok(v)
+    }
+}
