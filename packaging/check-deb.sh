@@ -23,7 +23,8 @@ dpkg-deb --contents "$deb" | awk '{print $NF}' | sed 's|^\./|/|' > "$scratch/con
 for path in /usr/bin/invigorate /etc/invigorate/robot.toml /lib/systemd/system/invigorate.service \
   /usr/share/invigorate/weights/manifest.toml /usr/share/invigorate/weights/nanodet-coco.safetensors \
   /usr/share/invigorate/weights/gnet.safetensors /usr/share/invigorate/weights/glove-6b-50d-top.safetensors \
-  /usr/share/invigorate/weights/rnet.safetensors /usr/share/invigorate/config/appliance.toml \
+  /usr/share/invigorate/weights/rnet.safetensors /usr/share/invigorate/weights/efficientnet-lite0.safetensors \
+  /usr/share/invigorate/config/appliance.toml \
   /usr/share/invigorate/zenoh-credentials.sh /usr/share/invigorate/config/zenoh-bridge-ros1.json5 \
   /usr/share/doc/invigorate/copyright /usr/share/doc/invigorate/THIRD-PARTY-NOTICES.md; do
   grep -qx "$path" "$scratch/contents" || fail "$deb lacks $path"

@@ -6,15 +6,14 @@ them and tried on the held-out photo once). Also prints each setting's plain lea
 figure, which is the development figure and chooses nothing.
 
     for m in 0.0 0.1 0.3; do
-      ENCODER=concat PART=all MARGIN=$m DUMP=out/cat-m$m-224.jsonl \\
+      CROPS=$m PART=appearance DUMP=out/app-m$m.jsonl \\
         cargo run -p invigorate-gnet --example kind_prototypes
     done
     python3 -m venv out/kind-venv && out/kind-venv/bin/pip install numpy scikit-learn
-    out/kind-venv/bin/python tools/appearance_cv.py out/cat-m{0.0,0.1,0.3}-224.jsonl
+    out/kind-venv/bin/python tools/appearance_cv.py out/app-m{0.0,0.1,0.3}.jsonl
 
-Each dump holds the detector's 512 region features, then the encoder's 1280 (a square crop widened by
-MARGIN), the 80 COCO scores, 11 colour shares and 5 geometry values of every labelled box and its
-mirror image. The candidate settings: each margin's crop alone, the mean of all margins' vectors, and
+Each dump holds the encoder's 1280 values (a square crop widened by the margin, at 224) of every
+labelled box and its mirror image. The candidate settings: each margin's crop alone, the mean of all margins' vectors, and
 the concatenation of the tightest and the widest. The classifier: standardised multinomial logistic
 regression, C = 1 (not tuned)."""
 import json
@@ -28,16 +27,15 @@ from sklearn.preprocessing import StandardScaler
 
 warnings.filterwarnings("ignore")
 ENC = 1280
-TAIL = 80 + 11 + 5
 
 
 def load(path):
     rows = [json.loads(line) for line in open(path)]
     rows = [r for r in rows if not r.get("proposal")]
     X = np.array([r["v"] for r in rows], dtype=np.float32)
-    reg = X.shape[1] - TAIL - ENC
+    assert X.shape[1] == ENC, f"{path}: {X.shape[1]} values a box, not the encoder's {ENC} (PART=appearance)"
     meta = [(r["photo"], r["copy"], r["class"]) for r in rows]
-    return X[:, reg : reg + ENC], meta
+    return X, meta
 
 
 def make():

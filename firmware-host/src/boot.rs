@@ -392,6 +392,15 @@ mod tests {
         std::fs::write(&path, toml::to_string(&m).unwrap()).unwrap();
         let e = boot_networks(&path).err().unwrap().to_string();
         assert!(e.contains("('rnet-depth') boots beside G-Net"), "{e}");
+        // G-Net's head reads the crop encoder's appearance: without the encoder it does not boot.
+        let mut m: Manifest = toml::from_str(&text).unwrap();
+        m.weights.retain(|w| w.name != "efficientnet-lite0");
+        for w in &mut m.weights {
+            w.file = weights.join(&w.file).display().to_string();
+        }
+        std::fs::write(&path, toml::to_string(&m).unwrap()).unwrap();
+        let e = boot_networks(&path).err().unwrap().to_string();
+        assert!(e.contains("does not boot 'efficientnet-lite0'"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
@@ -406,11 +415,20 @@ mod tests {
         // episodes on the photos, BENCHMARKS.md).
         assert_eq!(
             names,
-            ["nanodet-coco", "glove-6b-50d", "gnet", "rnet-depth"]
+            [
+                "nanodet-coco",
+                "glove-6b-50d",
+                "gnet",
+                "rnet-depth",
+                "efficientnet-lite0"
+            ]
         );
         assert!(nets.ready[0].warmup_ms > 0.0);
         // G-Net reads what the lexical stand-in refused: an unknown word is listed, not an error.
         let g = nets.grounding.unwrap();
+        // Its category head reads the crop encoder's appearance, and the encoder boots beside it.
+        assert_eq!(g.crops().map(|c| c.margins.clone()), Some(vec![0.0, 0.3]));
+        assert!(g.encoder.is_some() && nets.encoder.is_some());
         assert!(g.rnet.is_none());
         // R-Net's depth half boots beside G-Net, and not without it.
         assert!(g.depth.is_some());

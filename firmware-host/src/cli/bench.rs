@@ -11,6 +11,8 @@ use invigorate::defaults;
 
 #[derive(clap::Args)]
 pub struct BenchArgs {
+    #[command(flatten)]
+    crops: super::CropArgs,
     #[arg(long, default_value_t = 2000)]
     cases: usize,
     #[arg(long, default_value_t = 1)]
@@ -86,6 +88,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
             port: a.port,
             seed: a.seed,
             members: a.members,
+            crops: a.crops,
             log: a.out.join("photo-episode.mcap"),
         };
         return tokio::runtime::Builder::new_multi_thread()

@@ -37,6 +37,8 @@ pub struct PhotoBenchArgs {
     pub seed: u64,
     /// G-Net members retrained per photo (`TrainConfig::members`).
     pub members: usize,
+    /// The crop encoder's settings for retrained networks (weights as they are bring their own).
+    pub crops: super::CropArgs,
     pub log: PathBuf,
 }
 
@@ -154,7 +156,13 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
     let detector = Arc::new(Detector::load(&a.detector)?);
     let words = WordVectors::load(&a.words)?;
     let lopo = a.weights_as_is.is_none();
-    let (scenes, rel_photos) = relate::load(&detector, &a.photos, lopo)?;
+    let as_is_crops = match &a.weights_as_is {
+        Some(w) => GNet::load(w)?.config.crops,
+        None => None,
+    };
+    let enc = a.crops.encoder(as_is_crops.as_ref())?;
+    let (scenes, rel_photos) =
+        relate::load_encoded(&detector, enc.as_ref().map(|(n, c)| (n, c)), &a.photos, lopo)?;
     let rnets = relation_nets(&a, &scenes, &rel_photos)?;
     let photos: Vec<&Scene> = scenes
         .iter()
@@ -191,11 +199,11 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
             )
         }
         None => {
-            let cfg = TrainConfig {
+            let cfg = a.crops.config(TrainConfig {
                 seed: a.seed,
                 members: a.members,
                 ..Default::default()
-            };
+            });
             let (samples, nets) = invigorate_gnet::eval::held_out(
                 &scenes,
                 &words,

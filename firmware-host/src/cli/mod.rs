@@ -88,6 +88,26 @@ fn crops_arg(s: &str) -> Result<invigorate_vision::efficientnet::CropSettings, S
 }
 
 impl CropArgs {
+    /// The encoder, where `crops` (or `--crops`) asks for one, with the settings to use.
+    pub fn encoder(
+        &self,
+        crops: Option<&invigorate_vision::efficientnet::CropSettings>,
+    ) -> anyhow::Result<
+        Option<(
+            invigorate_vision::efficientnet::EfficientNetLite0,
+            invigorate_vision::efficientnet::CropSettings,
+        )>,
+    > {
+        let Some(crops) = crops.or(self.crops.as_ref()) else {
+            return Ok(None);
+        };
+        let bytes = std::fs::read(&self.encoder)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", self.encoder.display()))?;
+        let net = invigorate_vision::efficientnet::EfficientNetLite0::from_bytes(bytes)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", self.encoder.display()))?;
+        Ok(Some((net, crops.clone())))
+    }
+
     /// The photos under `data` with the detector's features, and the encoder's where `crops` says
     /// (the settings of weights as they are win over `--crops`).
     pub fn load(
@@ -97,21 +117,10 @@ impl CropArgs {
         mirrored: bool,
         crops: Option<&invigorate_vision::efficientnet::CropSettings>,
     ) -> anyhow::Result<Vec<invigorate_gnet::data::Scene>> {
-        let crops = crops.or(self.crops.as_ref());
-        let net = match crops {
-            Some(_) => Some(
-                invigorate_vision::efficientnet::EfficientNetLite0::from_bytes(
-                    std::fs::read(&self.encoder)
-                        .map_err(|e| anyhow::anyhow!("{}: {e}", self.encoder.display()))?,
-                )
-                .map_err(|e| anyhow::anyhow!("{}: {e}", self.encoder.display()))?,
-            ),
-            None => None,
-        };
-        let encoder = net.as_ref().zip(crops);
+        let enc = self.encoder(crops)?;
         Ok(invigorate_gnet::data::load_encoded(
             detector,
-            encoder,
+            enc.as_ref().map(|(n, c)| (n, c)),
             data,
             mirrored,
             |_, _, _| Ok(()),

@@ -3,6 +3,7 @@
 //! photos, and leave-one-photo-out figures against the all-"none" answer and the geometry-only pair
 //! model.
 
+use invigorate_vision::efficientnet::{CropSettings, EfficientNetLite0};
 use std::path::Path;
 
 use invigorate_vision::nanodet::Detector;
@@ -58,8 +59,18 @@ pub fn load(
     root: &Path,
     mirrored: bool,
 ) -> Result<(Vec<Scene>, Vec<RelPhoto>), GnetError> {
+    load_encoded(detector, None, root, mirrored)
+}
+
+/// `load`, every box also encoded by the ImageNet crop encoder where one is given.
+pub fn load_encoded(
+    detector: &Detector,
+    encoder: Option<(&EfficientNetLite0, &CropSettings)>,
+    root: &Path,
+    mirrored: bool,
+) -> Result<(Vec<Scene>, Vec<RelPhoto>), GnetError> {
     let mut photos = vec![];
-    let scenes = data::load_with(detector, root, mirrored, |frame, img, s| {
+    let scenes = data::load_encoded(detector, encoder, root, mirrored, |frame, img, s| {
         let Some(rel) = &s.relations else {
             return Ok(());
         };
