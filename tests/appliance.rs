@@ -824,10 +824,11 @@ fn with_gnet(config: invigorate::appliance::ApplianceConfig, say: &str, name: &s
 
 fn grounding() -> std::sync::Arc<invigorate_gnet::Grounding> {
     let w = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../weights");
-    std::sync::Arc::new(invigorate_gnet::Grounding::new(
+    let g = invigorate_gnet::Grounding::new(
         invigorate_gnet::GNet::load(&w.join("gnet.safetensors")).unwrap(),
         invigorate_gnet::WordVectors::load(&w.join("glove-6b-50d-top.safetensors")).unwrap(),
-    ))
+    );
+    std::sync::Arc::new(invigorate::boot::with_encoder_if_needed(g).unwrap())
 }
 
 /// G-Net on `run`'s path: a word nobody taught the robot ("zxqv") does not end the request; it is

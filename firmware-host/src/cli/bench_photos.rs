@@ -161,8 +161,12 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
         None => None,
     };
     let enc = a.crops.encoder(as_is_crops.as_ref())?;
-    let (scenes, rel_photos) =
-        relate::load_encoded(&detector, enc.as_ref().map(|(n, c)| (n, c)), &a.photos, lopo)?;
+    let (scenes, rel_photos) = relate::load_encoded(
+        &detector,
+        enc.as_ref().map(|(n, c)| (n, c)),
+        &a.photos,
+        lopo,
+    )?;
     let rnets = relation_nets(&a, &scenes, &rel_photos)?;
     let photos: Vec<&Scene> = scenes
         .iter()

@@ -56,7 +56,9 @@ fn a_head_that_reads_appearance_gets_each_missing_box_encoded_once_and_none_with
     let frame = detector.detect(&img).unwrap();
     let boxes = [frame.proposals[0].bbox, [10.0, 20.0, 200.0, 180.0]];
     // A head that reads no appearance encodes nothing, encoder or not.
-    let plain = Grounding::new(load(), words.clone());
+    let mut bare = load();
+    bare.category.appearance = None;
+    let plain = Grounding::new(bare, words.clone());
     let seen = plain.see(&frame, &img).unwrap();
     let mut feats = plain.features(&frame, &img, &seen, &boxes).unwrap();
     assert_eq!(plain.encode_missing(&img, &mut feats).unwrap(), 0);
