@@ -13,7 +13,7 @@ use candle_core::{DType, Device, Result, Tensor};
 use candle_nn::VarBuilder;
 use image::{Rgb, RgbImage};
 
-use crate::nanodet::nhwc::{Activation, ConvNhwc, DepthwiseNhwc};
+use crate::nanodet::nhwc::{hwio, Activation, ConvNhwc, DepthwiseNhwc};
 use crate::resample::resize_bilinear_aa;
 
 /// The pooled vector's length.
@@ -80,11 +80,7 @@ fn conv(
 ) -> Result<ConvNhwc> {
     let (w, b) = folded(&vb, (cout, cin, k, k), &bn)?;
     Ok(ConvNhwc {
-        weight: w
-            .permute((2, 3, 1, 0))?
-            .contiguous()?
-            .flatten_all()?
-            .to_vec1()?,
+        weight: hwio(&w)?,
         bias: b.to_vec1()?,
         cin,
         cout,
@@ -103,11 +99,7 @@ fn depthwise(
 ) -> Result<DepthwiseNhwc> {
     let (w, b) = folded(&vb, (c, 1, k, k), &bn)?;
     Ok(DepthwiseNhwc {
-        weight: w
-            .permute((2, 3, 1, 0))?
-            .contiguous()?
-            .flatten_all()?
-            .to_vec1()?,
+        weight: hwio(&w)?,
         bias: b.to_vec1()?,
         channels: c,
         k,

@@ -160,13 +160,8 @@ fn conv(vb: &VarBuilder, s: &ConvSpec, act: Activation) -> Result<ConvNhwc> {
         &format!("{}.weight", s.key),
     )?;
     let b = vb.get(s.out_ch, &format!("{}.bias", s.key))?;
-    let hwio = w
-        .permute((2, 3, 1, 0))?
-        .contiguous()?
-        .flatten_all()?
-        .to_vec1::<f32>()?;
     Ok(ConvNhwc {
-        weight: hwio,
+        weight: super::nhwc::hwio(&w)?,
         bias: b.to_vec1::<f32>()?,
         cin: s.in_ch,
         cout: s.out_ch,

@@ -76,6 +76,14 @@ impl Activation {
 }
 
 /// `k` x `k` convolution (k = 1 or 3, zero padding k / 2), stride 1 or 2, bias, activation.
+/// An OIHW kernel (PyTorch's and candle's order) as the HWIO values these kernels read.
+pub fn hwio(oihw: &candle_core::Tensor) -> Result<Vec<f32>> {
+    oihw.permute((2, 3, 1, 0))?
+        .contiguous()?
+        .flatten_all()?
+        .to_vec1()
+}
+
 pub struct ConvNhwc {
     /// HWIO: `[(dy * k + dx) * cin + ci][co]`.
     pub weight: Vec<f32>,
@@ -400,15 +408,7 @@ mod tests {
                 .unwrap();
             let reference = reference.maximum(&(&reference * 0.1).unwrap()).unwrap();
             let op = ConvNhwc {
-                weight: wtt
-                    .permute((2, 3, 1, 0))
-                    .unwrap()
-                    .contiguous()
-                    .unwrap()
-                    .flatten_all()
-                    .unwrap()
-                    .to_vec1()
-                    .unwrap(),
+                weight: hwio(&wtt).unwrap(),
                 bias: b,
                 cin: ci,
                 cout: co,
@@ -460,15 +460,7 @@ mod tests {
                 .clamp(0f32, 6f32)
                 .unwrap();
             let op = DepthwiseNhwc {
-                weight: wtt
-                    .permute((2, 3, 1, 0))
-                    .unwrap()
-                    .contiguous()
-                    .unwrap()
-                    .flatten_all()
-                    .unwrap()
-                    .to_vec1()
-                    .unwrap(),
+                weight: hwio(&wtt).unwrap(),
                 bias: b,
                 channels: c,
                 k,
