@@ -287,7 +287,7 @@ impl CustomOp1 for DepthwiseNhwc {
         let (x, h, w, c) = input_of(s, l, "depthwise-nhwc")?;
         let k = self.k;
         if c != self.channels
-            || k % 2 == 0
+            || k.is_multiple_of(2)
             || !matches!(self.stride, 1 | 2)
             || self.weight.len() != k * k * c
             || self.bias.len() != c
