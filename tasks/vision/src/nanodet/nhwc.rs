@@ -374,6 +374,26 @@ mod tests {
     use super::*;
     use candle_core::{Device, Tensor};
 
+    /// An NCHW tensor through an NHWC op, back to NCHW.
+    fn through_nhwc(x: &Tensor, op: &impl CustomOp1) -> Tensor {
+        let y = x.permute((0, 2, 3, 1)).unwrap().contiguous().unwrap();
+        y.apply_op1_no_bwd(op)
+            .unwrap()
+            .permute((0, 3, 1, 2))
+            .unwrap()
+    }
+
+    fn max_diff(a: &Tensor, b: &Tensor) -> f32 {
+        (a - b)
+            .unwrap()
+            .abs()
+            .unwrap()
+            .max_all()
+            .unwrap()
+            .to_scalar::<f32>()
+            .unwrap()
+    }
+
     fn lcg(n: usize, seed: u64) -> Vec<f32> {
         let mut s = seed;
         (0..n)
@@ -416,23 +436,9 @@ mod tests {
                 stride,
                 act: Activation::Leaky(0.1),
             };
-            let ours = xt
-                .permute((0, 2, 3, 1))
-                .unwrap()
-                .contiguous()
-                .unwrap()
-                .apply_op1_no_bwd(&op)
-                .unwrap();
-            let ours = ours.permute((0, 3, 1, 2)).unwrap();
+            let ours = through_nhwc(&xt, &op);
             assert_eq!(ours.dims(), reference.dims(), "{ci} {co} {k} {stride}");
-            let d = (ours - &reference)
-                .unwrap()
-                .abs()
-                .unwrap()
-                .max_all()
-                .unwrap()
-                .to_scalar::<f32>()
-                .unwrap();
+            let d = max_diff(&ours, &reference);
             assert!(d < 1e-5, "conv {ci}->{co} k{k} s{stride}: max diff {d}");
         }
     }
@@ -467,24 +473,9 @@ mod tests {
                 stride,
                 act: Activation::Relu6,
             };
-            let ours = xt
-                .permute((0, 2, 3, 1))
-                .unwrap()
-                .contiguous()
-                .unwrap()
-                .apply_op1_no_bwd(&op)
-                .unwrap()
-                .permute((0, 3, 1, 2))
-                .unwrap();
+            let ours = through_nhwc(&xt, &op);
             assert_eq!(ours.dims(), reference.dims(), "{c} k{k} s{stride}");
-            let d = (ours - &reference)
-                .unwrap()
-                .abs()
-                .unwrap()
-                .max_all()
-                .unwrap()
-                .to_scalar::<f32>()
-                .unwrap();
+            let d = max_diff(&ours, &reference);
             assert!(d < 1e-5, "depthwise {c} k{k} s{stride}: max diff {d}");
         }
     }
