@@ -105,26 +105,30 @@ pub fn verify(manifest: &Path) -> Result<Vec<Verified>, BootError> {
         .map_err(|e| BootError::Manifest(manifest.into(), e.to_string()))?;
     let m = parse_manifest(&text).map_err(|e| BootError::Manifest(manifest.into(), e))?;
     let dir = manifest.parent().unwrap_or(Path::new("."));
-    let mut ok = vec![];
-    for w in m.weights {
-        let path = dir.join(&w.file);
-        let bytes =
-            std::fs::read(&path).map_err(|_| BootError::Missing(path.clone(), w.name.clone()))?;
-        let got = sha256_hex(&bytes);
-        if !got.eq_ignore_ascii_case(w.sha256.trim()) {
-            return Err(BootError::Corrupt {
-                path,
-                want: w.sha256,
-                got,
-            });
-        }
-        ok.push(Verified {
-            entry: w,
+    m.weights
+        .into_iter()
+        .map(|w| verify_entry(dir, w))
+        .collect()
+}
+
+/// Checks one listed file (in the manifest's folder `dir`) against its sha256.
+fn verify_entry(dir: &Path, w: WeightEntry) -> Result<Verified, BootError> {
+    let path = dir.join(&w.file);
+    let bytes =
+        std::fs::read(&path).map_err(|_| BootError::Missing(path.clone(), w.name.clone()))?;
+    let got = sha256_hex(&bytes);
+    if !got.eq_ignore_ascii_case(w.sha256.trim()) {
+        return Err(BootError::Corrupt {
             path,
-            bytes,
+            want: w.sha256,
+            got,
         });
     }
-    Ok(ok)
+    Ok(Verified {
+        entry: w,
+        path,
+        bytes,
+    })
 }
 
 pub use invigorate_msg::NetworkReady;
@@ -279,15 +283,22 @@ pub fn with_encoder_if_needed(
         return Ok(g);
     }
     let manifest = default_manifest();
-    let v = verify(&manifest)?
+    let text = std::fs::read_to_string(&manifest)
+        .map_err(|e| BootError::Manifest(manifest.clone(), e.to_string()))?;
+    let m = parse_manifest(&text).map_err(|e| BootError::Manifest(manifest.clone(), e))?;
+    let dir = manifest.parent().unwrap_or(Path::new("."));
+    // Only the encoder's file is read and hashed: the caller has its other networks already.
+    let entry = m
+        .weights
         .into_iter()
-        .find(|v| v.entry.name == "efficientnet-lite0")
+        .find(|w| w.name == "efficientnet-lite0")
         .ok_or_else(|| {
             anyhow::anyhow!(
                 "{}: G-Net's category head reads the crop encoder's appearance; the manifest lists no 'efficientnet-lite0'",
                 manifest.display()
             )
         })?;
+    let v = verify_entry(dir, entry)?;
     let net = invigorate_vision::efficientnet::EfficientNetLite0::from_bytes(v.bytes)
         .map_err(|e| anyhow::anyhow!("{}: {e}", v.path.display()))?;
     Ok(g.with_encoder(std::sync::Arc::new(net)))

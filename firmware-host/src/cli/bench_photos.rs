@@ -161,9 +161,14 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
         None => None,
     };
     let enc = a.crops.encoder(as_is_crops.as_ref())?;
+    // Every photo's networks share the encoder the scenes were encoded with.
+    let with_encoder = |g: Grounding| match &enc {
+        Some((net, _)) => g.with_encoder(net.clone()),
+        None => g,
+    };
     let (scenes, rel_photos) = relate::load_encoded(
         &detector,
-        enc.as_ref().map(|(n, c)| (n, c)),
+        enc.as_ref().map(|(n, c)| (n.as_ref(), c)),
         &a.photos,
         lopo,
     )?;
@@ -183,10 +188,7 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
             let nets = photos
                 .iter()
                 .map(|p| {
-                    let g = invigorate::boot::with_encoder_if_needed(Grounding::new(
-                        GNet::load(w)?,
-                        words.clone(),
-                    ))?;
+                    let g = with_encoder(Grounding::new(GNet::load(w)?, words.clone()));
                     Ok(Arc::new(match rnets.get(&p.name) {
                         Some((r, _)) => g.with_rnet(r.clone()),
                         None => g,
@@ -219,11 +221,7 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
                     let e = invigorate_gnet::eval::expression_results(&net, p, &words, true)?;
                     let (pos, neg) = invigorate_gnet::eval::observation_samples(&e);
                     let open = invigorate_gnet::eval::open_question_counts(&e);
-                    let g = invigorate::boot::with_encoder_if_needed(Grounding::new(
-                        net,
-                        words.clone(),
-                    ))
-                    .map_err(|e| invigorate_gnet::GnetError::Invalid(e.to_string()))?;
+                    let g = with_encoder(Grounding::new(net, words.clone()));
                     Ok((
                         (pos, neg, open),
                         Arc::new(match rnets.get(&p.name) {

@@ -94,7 +94,7 @@ impl CropArgs {
         crops: Option<&invigorate_vision::efficientnet::CropSettings>,
     ) -> anyhow::Result<
         Option<(
-            invigorate_vision::efficientnet::EfficientNetLite0,
+            std::sync::Arc<invigorate_vision::efficientnet::EfficientNetLite0>,
             invigorate_vision::efficientnet::CropSettings,
         )>,
     > {
@@ -105,7 +105,7 @@ impl CropArgs {
             .map_err(|e| anyhow::anyhow!("{}: {e}", self.encoder.display()))?;
         let net = invigorate_vision::efficientnet::EfficientNetLite0::from_bytes(bytes)
             .map_err(|e| anyhow::anyhow!("{}: {e}", self.encoder.display()))?;
-        Ok(Some((net, crops.clone())))
+        Ok(Some((std::sync::Arc::new(net), crops.clone())))
     }
 
     /// The photos under `data` with the detector's features, and the encoder's where `crops` says
@@ -120,7 +120,7 @@ impl CropArgs {
         let enc = self.encoder(crops)?;
         Ok(invigorate_gnet::data::load_encoded(
             detector,
-            enc.as_ref().map(|(n, c)| (n, c)),
+            enc.as_ref().map(|(n, c)| (n.as_ref(), c)),
             data,
             mirrored,
             |_, _, _| Ok(()),
