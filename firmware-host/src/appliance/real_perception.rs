@@ -283,8 +283,6 @@ pub struct RealPerception {
     pub last_extents: std::collections::BTreeMap<u32, ([f64; 3], [f64; 3])>,
     /// Each track's appearance (the crop encoder's vector), encoded when the track first showed.
     appearance: std::collections::BTreeMap<u32, Vec<f32>>,
-    /// Boxes the last `observe` encoded (new tracks).
-    pub last_encoded: usize,
 }
 
 /// R-Net's `[on, under, none]` rows (`[i * n + j]`) as the planner's relation scores of every pair
@@ -615,7 +613,6 @@ impl RealPerception {
             last_ms: [0.0; 2],
             last_extents: Default::default(),
             appearance: Default::default(),
-            last_encoded: 0,
         }
     }
 
@@ -710,12 +707,10 @@ impl RealPerception {
                         ft.appearance = a.clone();
                     }
                 }
-                self.last_encoded = g.encode_missing(&f.rgb, &mut feats)?;
+                g.encode_missing(&f.rgb, &mut feats)?;
                 for (id, ft) in ids.iter().zip(&feats) {
-                    if !ft.appearance.is_empty() {
-                        self.appearance
-                            .entry(*id)
-                            .or_insert_with(|| ft.appearance.clone());
+                    if !ft.appearance.is_empty() && !self.appearance.contains_key(id) {
+                        self.appearance.insert(*id, ft.appearance.clone());
                     }
                 }
                 Some(feats)
