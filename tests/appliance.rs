@@ -134,7 +134,8 @@ async fn an_episode_over_zenoh_hands_over_the_target_and_replays_identically() {
     assert!(after_motion >= 1, "no percept after the clearing grasp");
     // Each decision acted on is on the act channel with the robot's report beside it.
     let full = record::read_log(&report.log).unwrap();
-    assert!(!full.acts.is_empty() && full.acts.len() == full.robot.len());
+    // (and the gripper's release at the hand-over, a report of its own after the person's answer)
+    assert!(!full.acts.is_empty() && full.acts.len() + 1 == full.robot.len());
     assert!(full.robot.iter().all(|r| r.failed.is_none()));
     // Each channel carries its message type's JSON Schema (tools/schemas/validate_log.py checks
     // every message against it with the reference validator); the plan step's names its fields.
@@ -630,6 +631,100 @@ async fn a_task_that_fails_more_often_than_allowed_ends_in_a_safe_stop() {
     assert_eq!(
         health_lines(&report.log),
         ["health: perceive task panicked again after 0 restarts; stopping"]
+    );
+}
+
+/// The episode's event lines with their log times (epoch ns), in order.
+fn timed_events(log: &std::path::Path) -> Vec<(u64, String)> {
+    record::messages(log)
+        .unwrap()
+        .into_iter()
+        .filter(|m| m.topic == "/invigorate/events")
+        .map(|m| {
+            let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+            (m.log_time, v["text"].as_str().unwrap().to_string())
+        })
+        .collect()
+}
+
+/// The first event line containing `what`: its index and log time.
+fn event_at(events: &[(u64, String)], what: &str) -> (usize, u64) {
+    events
+        .iter()
+        .position(|(_, e)| e.contains(what))
+        .map(|i| (i, events[i].0))
+        .unwrap_or_else(|| panic!("no event with {what:?} in {events:#?}"))
+}
+
+/// At the hand-over the gripper opens only after the person says they have the object: the robot
+/// offers it, the simulated person answers, then the release goes out (the simulated robot counts
+/// an object let go of before the person took it as dropped, not handed over). The log shows the
+/// order, and the release is a robot report of its own after the answer.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_gripper_opens_at_the_hand_over_only_once_the_person_has_the_object() {
+    let spec = DemoSpec::new(5, 17580, log("hand-over")).unwrap();
+    let (report, outcome, target) = demo_episode(spec).await.unwrap();
+    assert_handed_over(&report, &outcome, target);
+    assert_eq!(outcome.dropped, None);
+    let events = timed_events(&report.log);
+    let (offer, _) = event_at(&events, "robot: \"Here you go.");
+    let (taken, taken_at) = event_at(&events, "person: \"thank you\" (has the object)");
+    let (opened, _) = event_at(
+        &events,
+        "robot: the gripper opens at the hand-over pose (the person has it)",
+    );
+    assert!(offer < taken && taken < opened, "{events:#?}");
+    assert!(!events.iter().any(|(_, e)| e.contains("Letting go")));
+    // The release is the last robot report: one gripper goal at the open position, after the answer.
+    let messages = record::messages(&report.log).unwrap();
+    let last_robot = messages.iter().rfind(|m| m.topic == record::ROBOT).unwrap();
+    assert!(last_robot.log_time >= taken_at);
+    let full = record::read_log(&report.log).unwrap();
+    assert_eq!(full.robot.last().unwrap().finished, 1);
+    let Some(ActPlan::Grasp {
+        hand_over: true,
+        release: Some(invigorate_msg::ControllerCommand::Gripper { position, .. }),
+        commands,
+        ..
+    }) = full.acts.last().map(|a| &a.output)
+    else {
+        panic!("{:?}", full.acts.last())
+    };
+    assert_eq!(*position, 0.1);
+    assert!(matches!(
+        commands.last(),
+        Some(invigorate_msg::ControllerCommand::Arm(_))
+    ));
+    assert!(replay(&report.log).unwrap().1.is_empty());
+}
+
+/// Nobody answers at the hand-over: the arm holds the object out for the whole hold time, the
+/// robot counts down aloud, then lets go (here nobody took it, so the simulated robot drops it).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn without_an_answer_the_hand_over_holds_for_the_hold_time_counting_down() {
+    let mut spec = DemoSpec::new(5, 17581, log("hand-over-hold")).unwrap();
+    spec.faults.mute_human = true;
+    spec.config.hand_over_hold_ms = 2500;
+    let (report, outcome, target) = demo_episode(spec).await.unwrap();
+    assert_eq!(report.end, EpisodeEnd::HandedOver(target));
+    assert_eq!((outcome.handed_over, outcome.dropped), (None, Some(target)));
+    let events = timed_events(&report.log);
+    let (offer, offered_at) = event_at(&events, "robot: \"Here you go.");
+    let (two, _) = event_at(&events, "robot: \"I will let go in 2.\"");
+    let (one, _) = event_at(&events, "robot: \"1.\"");
+    let (go, _) = event_at(&events, "robot: \"Letting go now.\"");
+    let (opened, opened_at) = event_at(
+        &events,
+        "robot: the gripper opens at the hand-over pose (the hold time is over, nobody answered)",
+    );
+    assert!(
+        offer < two && two < one && one < go && go < opened,
+        "{events:#?}"
+    );
+    let held = Duration::from_nanos(opened_at - offered_at);
+    assert!(
+        held >= Duration::from_millis(2500) && held < Duration::from_millis(4500),
+        "{held:?}"
     );
 }
 

@@ -54,11 +54,15 @@ pub enum ActPlan {
     AskOpen {
         question: String,
     },
-    /// Grasp, then open at the hand-over pose or put the object aside.
+    /// Grasp, then hold the object out at the hand-over pose or put it aside.
     Grasp {
         object: ObjectId,
         hand_over: bool,
         commands: Vec<ControllerCommand>,
+        /// At the hand-over pose, the gripper's opening: sent only once the person has it (an answer,
+        /// or the hold time over). The Fetch has no wrist force sensor to feel them take it.
+        #[serde(default)]
+        release: Option<ControllerCommand>,
         arm_after: ArmConfig,
         /// Seconds of arm motion in `commands`.
         motion_s: f64,
@@ -162,8 +166,9 @@ pub fn plan(motion: &MotionPlanner, input: &ActInput) -> ActPlan {
             let mut commands = plan.commands.clone();
             let mut arm_after = *plan.waypoints.last().expect("hand-over pose");
             let mut motion_s: f64 = plan.arm.iter().map(|a| a.duration()).sum();
+            let mut release = None;
             if hand_over {
-                commands.push(ControllerCommand::Gripper {
+                release = Some(ControllerCommand::Gripper {
                     position: motion.kin.cfg.gripper.open,
                     max_effort: motion.kin.cfg.gripper.max_effort,
                 });
@@ -193,6 +198,7 @@ pub fn plan(motion: &MotionPlanner, input: &ActInput) -> ActPlan {
                 object,
                 hand_over,
                 commands,
+                release,
                 arm_after,
                 motion_s,
             }
@@ -486,24 +492,95 @@ mod tests {
     }
 
     #[test]
-    fn a_hand_over_grasp_ends_with_the_gripper_opening_at_the_hand_over_pose() {
+    fn a_hand_over_grasp_holds_the_object_out_and_opens_only_as_its_release() {
         let (motion, i, commands, arm_after) = grasp_of_3(true);
         let open = motion.kin.cfg.gripper.open;
+        // The motion ends with the arm at the hand-over pose, the gripper still closed on it.
+        assert!(matches!(commands.last(), Some(ControllerCommand::Arm(_))));
+        let ActPlan::Grasp { release, .. } = plan(&motion, &i) else {
+            panic!()
+        };
         assert!(
-            matches!(commands.last(), Some(ControllerCommand::Gripper { position, .. }) if *position == open)
+            matches!(release, Some(ControllerCommand::Gripper { position, .. }) if position == open)
         );
-        // The gripper closes on the object before it opens for the person.
-        let closes = commands
+        // The gripper opens before the approach and closes once on the object.
+        let grips: Vec<f64> = commands
             .iter()
-            .filter(|c| matches!(c, ControllerCommand::Gripper { position, .. } if *position < open / 2.0))
-            .count();
-        assert_eq!(closes, 1);
+            .filter_map(|c| match c {
+                ControllerCommand::Gripper { position, .. } => Some(*position),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(grips, [open, 0.0]);
+        // Put aside, nothing is left to release.
+        let (motion, i) = input(
+            Action::Grasp {
+                object: 3,
+                goal: invigorate_msg::Goal::Object(9),
+                hand_over: false,
+            },
+            Some(seen(3, Some([0.75, 0.05, 0.78]))),
+        );
+        assert!(matches!(
+            plan(&motion, &i),
+            ActPlan::Grasp { release: None, .. }
+        ));
         // It ends where the hand-over pose is, through the same kinematics the robot runs.
         let at = motion.kin.forward(i.torso, &arm_after).translation.vector;
         let h = motion.kin.cfg.poses.handover_position;
         assert!(
             (at - nalgebra::Vector3::from(h)).norm() < 0.01,
             "{at:?} vs {h:?}"
+        );
+    }
+
+    /// Every gripper goal of a hand-over, a put-aside and a pointing gesture lies in the range
+    /// the Fetch's gripper controller accepts: the gap between two fingers of 0-0.05 m each
+    /// (fetch.urdf's finger joints; the Fetch's own gripper_keyboard.py: 0.1 is maximum).
+    #[test]
+    fn no_gripper_goal_lies_outside_the_controllers_range() {
+        const WIDEST: f64 = 2.0 * 0.05;
+        let mut goals = vec![];
+        for (hand_over, at) in [
+            (true, [0.75, 0.05, 0.78]),
+            (false, [0.75, 0.05, 0.78]),
+            (true, [0.62, -0.2, 0.76]),
+            (false, [0.9, 0.25, 0.8]),
+        ] {
+            let (motion, i) = input(
+                Action::Grasp {
+                    object: 3,
+                    goal: invigorate_msg::Goal::Object(if hand_over { 3 } else { 9 }),
+                    hand_over,
+                },
+                Some(seen(3, Some(at))),
+            );
+            let ActPlan::Grasp {
+                commands, release, ..
+            } = plan(&motion, &i)
+            else {
+                panic!("{:?}", plan(&motion, &i))
+            };
+            goals.extend(commands.into_iter().chain(release));
+        }
+        let positions: Vec<f64> = goals
+            .iter()
+            .filter_map(|c| match c {
+                ControllerCommand::Gripper { position, .. } => Some(*position),
+                _ => None,
+            })
+            .collect();
+        assert!(positions.len() >= 8, "{positions:?}");
+        assert!(
+            positions.iter().all(|p| (0.0..=WIDEST).contains(p)),
+            "{positions:?}"
+        );
+        // A config that would command past it is refused at load, naming the gripper.
+        let text = invigorate_motion::FETCH_TOML.replace("open = 0.1\n", "open = 0.115\n");
+        let e = invigorate_motion::kinematics::FetchConfig::from_toml(&text).unwrap_err();
+        assert!(
+            e.to_string().contains("gripper: closed 0 and open 0.115"),
+            "{e}"
         );
     }
 

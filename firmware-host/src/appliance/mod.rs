@@ -12,6 +12,7 @@ pub mod annotate;
 pub mod answer;
 pub mod camera;
 pub mod camera_run;
+pub mod hand_over;
 pub mod joints;
 pub mod live;
 pub mod live_client;
@@ -82,6 +83,10 @@ pub struct ApplianceConfig {
     /// saying so (the object may be out of the gripper's reach of what the camera saw of it).
     #[serde(default = "default_max_missed_grasps")]
     pub max_missed_grasps: u32,
+    /// At the hand-over the arm holds the object out until the person answers ("got it"), or this
+    /// long (with a spoken countdown), before the gripper opens.
+    #[serde(default = "default_hand_over_hold_ms")]
+    pub hand_over_hold_ms: u64,
     /// `invigorate service` on the robot: its boot waits, episode logs and policy.
     #[serde(default)]
     pub service: crate::service::ServiceConfig,
@@ -122,6 +127,10 @@ fn default_robot_wait_ms() -> u64 {
 
 fn default_max_missed_grasps() -> u32 {
     3
+}
+
+fn default_hand_over_hold_ms() -> u64 {
+    10_000
 }
 
 pub const APPLIANCE_TOML: &str = include_str!("../../../config/appliance.toml");
@@ -1418,7 +1427,60 @@ pub async fn run_episode(
                     steps.push(acted);
                     // Without points behind the box, or after an empty close, nothing to hand over.
                     if hand_over && held {
-                        say("Here you go.".into()).await?;
+                        let release = match &planned {
+                            ActPlan::Grasp { release, .. } => release.clone(),
+                            _ => None,
+                        };
+                        // Only what is said to the offer counts.
+                        while let Ok(Some(s)) = answers_sub.try_recv() {
+                            let said = ros1::decode_string(&s.payload().to_bytes())
+                                .unwrap_or_else(|e| format!("(malformed: {e})"));
+                            log_line(
+                                &mut rec,
+                                format!(
+                                    "  dropping an answer given before the hand-over: \"{said}\""
+                                ),
+                            );
+                        }
+                        log_line(&mut rec, format!("  robot: \"{}\"", hand_over::OFFER));
+                        say(hand_over::OFFER.into()).await?;
+                        let hold = Duration::from_millis(cfg.hand_over_hold_ms);
+                        let released =
+                            hand_over::hold_out(&answers_sub, hold, &mut shutdown, say, &mut |t| {
+                                log_line(&mut rec, t)
+                            })
+                            .await?;
+                        if released == hand_over::Released::ShutDown {
+                            // The gripper stays closed on the object: nobody may be there to take it.
+                            link.safe_stop().await;
+                            break 'episode EpisodeEnd::SafeStop(SHUT_DOWN.into());
+                        }
+                        if let Some(open) = release {
+                            let report = execute(
+                                &mut link,
+                                std::slice::from_ref(&open),
+                                &clock,
+                                &setup.shutdown,
+                                close_below,
+                            )
+                            .await;
+                            let _ = rec.robot(clock.now_ns(), &report);
+                            if let Some(why) = report.failed {
+                                log_line(&mut rec, format!("  safe stop: {why}"));
+                                link.safe_stop().await;
+                                break 'episode EpisodeEnd::SafeStop(why);
+                            }
+                            log_line(
+                                &mut rec,
+                                format!(
+                                    "  robot: the gripper opens at the hand-over pose ({})",
+                                    match released {
+                                        hand_over::Released::Taken(_) => "the person has it",
+                                        _ => "the hold time is over, nobody answered",
+                                    }
+                                ),
+                            );
+                        }
                         break 'episode EpisodeEnd::HandedOver(object);
                     }
                     after_ns = clock.now_ns();

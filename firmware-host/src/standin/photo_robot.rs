@@ -318,7 +318,10 @@ impl PhotoRobot {
                 }
                 Ok(s) = say.recv_async() => {
                     let Ok(text) = ros1::decode_string(&s.payload().to_bytes()) else { continue };
-                    let reply = if text == crate::appliance::act::OPEN_QUESTION {
+                    let reply = if text == crate::appliance::hand_over::OFFER && self.replies.is_some() {
+                        // A scripted person takes what is held out to them.
+                        "thank you".to_string()
+                    } else if text == crate::appliance::act::OPEN_QUESTION {
                         let Some(r) = self.open_reply.clone() else { continue };
                         r
                     } else {

@@ -100,7 +100,11 @@ const RECALLED_TEXT: &str =
 /// What happened on the simulated side, for tests and the demo's summary.
 #[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct SimOutcome {
+    /// The object the gripper let go of at the hand-over pose into the person's hand.
     pub handed_over: Option<u32>,
+    /// One it let go of there before the person had taken it (it fell).
+    #[serde(default)]
+    pub dropped: Option<u32>,
     pub removed: Vec<u32>,
     pub answers: Vec<String>,
 }
@@ -112,6 +116,8 @@ pub struct SimRobot {
     pub torso: f64,
     pub arm: ArmConfig,
     pub held: Option<u32>,
+    /// The person has taken hold of the object held out (they said so).
+    pub taken: bool,
     pub faults: SimFaults,
     pub outcome: Arc<Mutex<SimOutcome>>,
     pub clock: crate::appliance::Clock,
@@ -135,6 +141,7 @@ impl SimRobot {
             arm: kin.cfg.poses.tuck,
             kin,
             held: None,
+            taken: false,
             faults,
             outcome: Default::default(),
             clock,
@@ -338,7 +345,12 @@ impl SimRobot {
                         let at = self.gripper_pose().translation.vector;
                         let h = self.kin.cfg.poses.handover_position;
                         if (at - Vector3::from(h)).norm() < 0.05 {
-                            self.outcome.lock().expect("lock").handed_over = Some(id);
+                            let mut outcome = self.outcome.lock().expect("lock");
+                            if std::mem::take(&mut self.taken) {
+                                outcome.handed_over = Some(id);
+                            } else {
+                                outcome.dropped = Some(id);
+                            }
                         }
                     }
                     let o = ActionOutcome { goal, status: status::SUCCEEDED, text: String::new(), error_code: 0 };
@@ -350,11 +362,20 @@ impl SimRobot {
                 }
                 Ok(s) = say.recv_async() => {
                     let Ok(text) = ros1::decode_string(&s.payload().to_bytes()) else { continue };
-                    if !text.starts_with("Do you mean") || self.faults.mute_human {
+                    if self.faults.mute_human {
                         continue;
                     }
-                    let reply = self.answer(&text);
-                    self.outcome.lock().expect("lock").answers.push(reply.clone());
+                    // Held out to them, the person takes it and says so.
+                    let reply = if text == crate::appliance::hand_over::OFFER && self.held.is_some() {
+                        self.taken = true;
+                        "thank you".to_string()
+                    } else if text.starts_with("Do you mean") {
+                        let reply = self.answer(&text);
+                        self.outcome.lock().expect("lock").answers.push(reply.clone());
+                        reply
+                    } else {
+                        continue;
+                    };
                     let key = keys::ros_key(ros1::STRING, &namespace, keys::ANSWER);
                     qos::put_control(&session, key, ros1::encode_string(&reply)).await.map_err(|e| anyhow::anyhow!("{e}"))?;
                 }

@@ -75,8 +75,11 @@ pub struct TorsoSpec {
 #[serde(deny_unknown_fields)]
 pub struct GripperSpec {
     pub offset: [f64; 3],
+    /// Goal positions: the gap between the fingers (the sum of the two finger joints), metres.
     pub closed: f64,
     pub open: f64,
+    /// The widest gap the gripper controller accepts (each finger 0-0.05 m in the URDF).
+    pub max_opening: f64,
     pub max_effort: f64,
 }
 
@@ -138,6 +141,14 @@ impl FetchConfig {
             return Err(MotionError::Config(format!(
                 "fetch config: arm has {} joints, expected {ARM_DOF}",
                 cfg.arm.len()
+            )));
+        }
+        let g = &cfg.gripper;
+        if !(0.0 <= g.closed && g.closed < g.open && g.open <= g.max_opening) {
+            return Err(MotionError::Config(format!(
+                "fetch config: gripper: closed {} and open {} must lie in 0..={} m (the gripper \
+                 controller's range, max_opening), closed below open",
+                g.closed, g.open, g.max_opening
             )));
         }
         for j in &cfg.arm {

@@ -154,7 +154,7 @@ fn grasp_motion_is_within_limits_and_lasts_what_ruckig_says() {
     };
     let plan = p.grasp(&p.kin.cfg.poses.tuck, torso, &target).unwrap();
     assert!(
-        matches!(plan.commands[0], ControllerCommand::Gripper { position, .. } if position == 0.115)
+        matches!(plan.commands[0], ControllerCommand::Gripper { position, .. } if position == 0.1)
     );
     assert!(
         matches!(plan.commands[2], ControllerCommand::Gripper { position, .. } if position == 0.0)

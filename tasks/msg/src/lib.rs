@@ -308,6 +308,7 @@ pub enum ControllerCommand {
     Torso(JointTrajectory),
     /// head_controller/follow_joint_trajectory (head_pan_joint, head_tilt_joint).
     Head(JointTrajectory),
-    /// gripper_controller/gripper_action: 0.0 closed, 0.115 open.
+    /// gripper_controller/gripper_action: the gap between the fingers, 0.0 closed, 0.1 open (the
+    /// controller's widest).
     Gripper { position: f64, max_effort: f64 },
 }
