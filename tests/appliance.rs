@@ -2252,19 +2252,24 @@ async fn a_shutdown_during_a_motion_cancels_it_within_a_second_and_closes_the_lo
     assert_eq!(steps, report.steps);
 }
 
-/// The robot dies on its first arm goal (its Zenoh session closes mid-motion). The appliance waits
-/// for that trajectory's duration plus the margin (1 s here), no longer, then cancels the goal it
-/// sent (seen by a third peer, as the bridge would relay it to the controller) and stops.
+/// The robot dies on its first arm goal (its Zenoh session closes mid-motion: the bridge going down
+/// looks the same). Its joint states stop with it, and the appliance waits no longer than their
+/// silence limit (joints-in's deadline, 1 s), not the motion's deadline (its duration plus the
+/// margin): it cancels the goal it sent (seen by a third peer, as the bridge would relay it) and
+/// stops, saying what it knows: the link is lost, and nothing confirms the cancel arrived.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_robot_killed_mid_motion_is_a_safe_stop_within_the_motion_and_margin_and_cancelled() {
+async fn a_robot_killed_mid_motion_is_a_safe_stop_within_the_joint_state_silence_and_cancelled() {
     let watcher = listening_peer(17544).await;
     let goals = hear(&watcher, &keys::ARM.goal_topic()).await;
     let cancels = hear(&watcher, &keys::ARM.cancel_topic()).await;
     let mut spec = DemoSpec::new(ASKING_SEED, 17543, log("robot-killed")).unwrap();
     spec.faults.die_at_arm_goal = Some(1);
+    let silence = Duration::from_millis(1000);
     for t in &mut spec.config.tasks {
-        if t.kind.as_str() == "robot" {
-            t.deadline_ms = 1000;
+        match t.kind.as_str() {
+            "robot" => t.deadline_ms = 5000,
+            "joints_in" => t.deadline_ms = silence.as_millis() as u64,
+            _ => {}
         }
     }
     spec.config.zenoh.connect = vec!["tcp/127.0.0.1:17544".into()];
@@ -2275,8 +2280,8 @@ async fn a_robot_killed_mid_motion_is_a_safe_stop_within_the_motion_and_margin_a
         .unwrap();
     let sent = std::time::Instant::now();
     let (goal_id, trajectory) = ros1::decode_trajectory_goal(&goal.payload().to_bytes()).unwrap();
-    let duration = trajectory.points.last().unwrap().time_from_start;
-    let deadline = Duration::from_secs_f64(duration) + Duration::from_millis(1000);
+    let deadline = Duration::from_secs_f64(trajectory.points.last().unwrap().time_from_start)
+        + Duration::from_millis(5000);
     let cancel = tokio::time::timeout(deadline + Duration::from_secs(2), cancels.recv_async())
         .await
         .expect("a cancel of the arm's goal")
@@ -2286,23 +2291,30 @@ async fn a_robot_killed_mid_motion_is_a_safe_stop_within_the_motion_and_margin_a
         ros1::decode_goal_id(&cancel.payload().to_bytes()).unwrap(),
         goal_id
     );
-    // Not cut short, and not much later than the deadline (transport and scheduling).
+    // Within the silence (plus the 20 ms check and transport), long before the motion's deadline.
     assert!(
-        cancelled_after >= deadline - Duration::from_millis(50)
-            && cancelled_after < deadline + Duration::from_millis(700),
-        "cancelled {cancelled_after:?} after the goal; its deadline {deadline:?}"
+        cancelled_after >= silence - Duration::from_millis(50)
+            && cancelled_after < silence + Duration::from_millis(700),
+        "cancelled {cancelled_after:?} after the goal; the silence limit {silence:?}, the deadline {deadline:?}"
     );
     let (report, outcome, _) = episode.await.unwrap().unwrap();
     let _ = watcher.close().await;
     let EpisodeEnd::SafeStop(why) = &report.end else {
         panic!("{:?}", report.end)
     };
-    assert_eq!(
-        why,
-        &format!(
-            "arm_controller/follow_joint_trajectory: no result within {} ms (goal cancelled, robot stopped)",
-            deadline.as_millis()
-        )
+    let prefix = "robot link lost: no joint state for ";
+    let ms: u64 = why
+        .strip_prefix(prefix)
+        .and_then(|rest| rest.split_once(" ms"))
+        .and_then(|(n, _)| n.parse().ok())
+        .unwrap_or_else(|| panic!("{why}"));
+    assert!((1000..1700).contains(&ms), "{why}");
+    assert!(
+        why.ends_with(
+            " ms during the arm_controller/follow_joint_trajectory goal; a cancel was sent, but \
+             nothing confirms it arrived; the arm may still be moving"
+        ),
+        "{why}"
     );
     assert_eq!(outcome.handed_over, None);
     let full = record::read_log(&report.log).unwrap();
@@ -2310,6 +2322,28 @@ async fn a_robot_killed_mid_motion_is_a_safe_stop_within_the_motion_and_margin_a
         full.robot.last().unwrap().failed.as_deref(),
         Some(why.as_str())
     );
+}
+
+/// With no other peer left when the robot dies, the cancel has nowhere to go, and the stop says so.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_robot_killed_with_no_peer_left_says_the_cancel_could_not_be_delivered() {
+    let mut spec = DemoSpec::new(ASKING_SEED, 17582, log("robot-killed-alone")).unwrap();
+    spec.faults.die_at_arm_goal = Some(1);
+    let t0 = std::time::Instant::now();
+    let (report, _, _) = demo_episode(spec).await.unwrap();
+    let EpisodeEnd::SafeStop(why) = &report.end else {
+        panic!("{:?}", report.end)
+    };
+    assert!(
+        why.starts_with("robot link lost: no joint state for ")
+            && why.ends_with(
+                "goal; the cancel could not be delivered (no Zenoh peer is connected); the arm \
+                 may still be moving"
+            ),
+        "{why}"
+    );
+    // The graph file's silence limit (1 s), not the motion's deadline (its duration plus 5 s).
+    assert!(t0.elapsed() < Duration::from_secs(20), "{:?}", t0.elapsed());
 }
 
 /// A target beyond the arm's reach: no motion is sent for it, and the episode stops naming it.
@@ -2465,7 +2499,12 @@ async fn a_robot_link_cut_for_2_s_and_restored_completes_or_stops_safely() {
             assert_eq!(*id, target);
             assert_eq!(robot_side["outcome"]["handed_over"], target);
         }
-        EpisodeEnd::SafeStop(why) => assert!(why.contains("no result within"), "{why}"),
+        // Joint states silent past joints-in's 1 s deadline while a motion runs: the link is lost.
+        EpisodeEnd::SafeStop(why) => assert!(
+            why.starts_with("robot link lost: no joint state for ")
+                || why.contains("no result within"),
+            "{why}"
+        ),
         other => panic!("{other:?}"),
     }
     let events = record::read_events(&report.log).unwrap();

@@ -668,6 +668,10 @@ pub async fn run_episode(
     let answer_timeout = Duration::from_millis(cfg.answer_timeout_ms);
     // A gripper goal nearer closed than half open is a close.
     let close_below = setup.motion.kin.cfg.gripper.open / 2.0;
+    let heartbeat = Heartbeat {
+        joints: joints_meter.clone(),
+        silence: Duration::from_millis(graph.task(TaskKind::JointsIn).deadline_ms),
+    };
     let print = setup.print;
     let log_line = |rec: &mut Recorder, text: String| {
         if print {
@@ -816,7 +820,15 @@ pub async fn run_episode(
                 Err(e) => log_line(&mut rec, format!("  head: cannot look at {p:?}: {e}")),
             }
         }
-        let ready = execute(&mut link, &cmds, &clock, &setup.shutdown, close_below).await;
+        let ready = execute(
+            &mut link,
+            &cmds,
+            &clock,
+            &setup.shutdown,
+            close_below,
+            &heartbeat,
+        )
+        .await;
         for w in link.take_ignored() {
             log_line(&mut rec, format!("  robot link: {w}"));
         }
@@ -1203,7 +1215,15 @@ pub async fn run_episode(
                 break 'episode EpisodeEnd::SafeStop(format!("episode log: {why}"));
             }
             // robot: the commands in order; its report goes on the log and back to the planner.
-            let report = execute(&mut link, commands, &clock, &setup.shutdown, close_below).await;
+            let report = execute(
+                &mut link,
+                commands,
+                &clock,
+                &setup.shutdown,
+                close_below,
+                &heartbeat,
+            )
+            .await;
             for w in link.take_ignored() {
                 log_line(&mut rec, format!("  robot link: {w}"));
             }
@@ -1346,6 +1366,7 @@ pub async fn run_episode(
                                     &clock,
                                     &setup.shutdown,
                                     close_below,
+                                    &heartbeat,
                                 )
                                 .await;
                                 let _ = rec.robot(clock.now_ns(), &report);
@@ -1462,6 +1483,7 @@ pub async fn run_episode(
                                 &clock,
                                 &setup.shutdown,
                                 close_below,
+                                &heartbeat,
                             )
                             .await;
                             let _ = rec.robot(clock.now_ns(), &report);
@@ -1689,6 +1711,28 @@ async fn refresh(
     q
 }
 
+/// What tells the robot task that the robot is still there while a goal runs: its joint states
+/// (100 Hz on a Fetch), and how long they may fall silent (joints-in's `deadline_ms`).
+pub(crate) struct Heartbeat {
+    pub joints: Arc<crate::runtime::InputMeter>,
+    pub silence: Duration,
+}
+
+impl Heartbeat {
+    /// Resolves once no joint state has come for `silence` since `since` (or since the last one
+    /// after it), with how long it was; never before the first joint state of the episode.
+    async fn silence_since(&self, since: Instant) -> Duration {
+        let mut tick = tokio::time::interval(Duration::from_millis(20));
+        loop {
+            tick.tick().await;
+            let quiet = self.joints.silent_for(since, Instant::now());
+            if self.joints.count() > 0 && quiet >= self.silence {
+                return quiet;
+            }
+        }
+    }
+}
+
 /// The reason an episode ends on SIGINT/SIGTERM.
 const SHUT_DOWN: &str = "shut down (SIGINT/SIGTERM)";
 
@@ -1702,6 +1746,7 @@ async fn execute(
     clock: &Clock,
     shutdown: &watch::Receiver<bool>,
     close_below: f64,
+    heard: &Heartbeat,
 ) -> act::RobotReport {
     let mut report = act::RobotReport {
         finished: 0,
@@ -1714,17 +1759,28 @@ async fn execute(
             report.failed = Some(SHUT_DOWN.into());
             break;
         }
+        let sent = Instant::now();
         let done = tokio::select! {
             r = link.execute(c, clock.now_ns()) => match r {
-                Ok(d) => d,
+                Ok(d) => Ok(d),
                 Err(e) => {
                     report.failed = Some(e.to_string());
                     break;
                 }
             },
+            // The robot fell silent mid-motion: no result may ever come, so the wait ends now.
+            silent = heard.silence_since(sent) => Err(silent),
             // A closed channel (nobody can signal) never shuts down.
             Ok(_) = shutdown.wait_for(|s| *s) => {
                 report.failed = Some(SHUT_DOWN.into());
+                break;
+            }
+        };
+        let done = match done {
+            Ok(d) => d,
+            Err(silent) => {
+                let lost = link.abandon(silent).await.map(|e| e.to_string());
+                report.failed = Some(lost.unwrap_or_else(|| "robot link lost".into()));
                 break;
             }
         };

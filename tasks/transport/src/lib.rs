@@ -17,8 +17,21 @@ pub enum TransportError {
     Config(String),
     #[error("zenoh: {0}")]
     Zenoh(String),
-    #[error("{controller}: no result within {after_ms} ms (goal cancelled, robot stopped)")]
+    /// The controller stayed silent past the deadline while the robot was heard: the cancel went
+    /// out (what the controller made of it, only its next result could say).
+    #[error("{controller}: no result within {after_ms} ms (cancel sent)")]
     Timeout { controller: String, after_ms: u64 },
+    /// Nothing is heard from the robot any more (no joint state for `silent_ms`): whether the cancel
+    /// reached it is unknown, or known not to have (no peer to carry it).
+    #[error(
+        "robot link lost: no joint state for {silent_ms} ms during the {controller} goal; {}; the arm may still be moving",
+        if *delivered { "a cancel was sent, but nothing confirms it arrived" } else { "the cancel could not be delivered (no Zenoh peer is connected)" }
+    )]
+    LinkLost {
+        controller: String,
+        silent_ms: u64,
+        delivered: bool,
+    },
     #[error("{controller}: {} (status {status}), error code {code}: {text}", ros1::status::name(*status))]
     ControllerFailed {
         controller: String,

@@ -47,6 +47,8 @@ pub struct RobotLink {
     strangers: std::collections::HashSet<String>,
     /// What was ignored since the caller last asked (`take_ignored`), for its log.
     ignored: Vec<String>,
+    /// The goal sent and not yet answered: what `abandon` cancels when its wait is cut short.
+    in_flight: Option<(ActionTopics, GoalId)>,
 }
 
 /// 128 bits from the operating system's randomness (std's hasher keys are drawn from it), as hex.
@@ -88,6 +90,7 @@ impl RobotLink {
             next_goal: 0,
             strangers: Default::default(),
             ignored: vec![],
+            in_flight: None,
         })
     }
 
@@ -123,7 +126,10 @@ impl RobotLink {
             .await
             .map_err(|e| TransportError::Zenoh(format!("sending the {} goal: {e}", topics.name)))?;
         let deadline = deadline_for(cmd, self.timeout);
-        match tokio::time::timeout(deadline, self.await_result(topics, &goal)).await {
+        self.in_flight = Some((topics, goal.clone()));
+        let result = tokio::time::timeout(deadline, self.await_result(topics, &goal)).await;
+        self.in_flight = None;
+        match result {
             Ok(r) => r,
             Err(_) => {
                 self.cancel(topics, &goal).await;
@@ -195,6 +201,21 @@ impl RobotLink {
     /// The results ignored since the last call (forged, stale or another client's), each said once.
     pub fn take_ignored(&mut self) -> Vec<String> {
         std::mem::take(&mut self.ignored)
+    }
+
+    /// The robot fell silent while `execute` waited (its future dropped): cancels the goal that was
+    /// in flight, and says what is known of it. None if no goal was in flight.
+    pub async fn abandon(&mut self, silent: Duration) -> Option<TransportError> {
+        let (topics, goal) = self.in_flight.take()?;
+        self.cancel(topics, &goal).await;
+        let info = self.session.info();
+        let delivered =
+            info.peers_zid().await.next().is_some() || info.routers_zid().await.next().is_some();
+        Some(TransportError::LinkLost {
+            controller: topics.action.to_string(),
+            silent_ms: silent.as_millis() as u64,
+            delivered,
+        })
     }
 
     /// Asks the controller to drop a goal (actionlib cancel).
