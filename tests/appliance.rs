@@ -503,6 +503,52 @@ async fn a_namespaced_bridge_is_served_when_the_graph_file_names_its_namespace()
     assert!(released.try_recv().unwrap().is_none());
 }
 
+/// Everything the appliance put on ROS topics in a whole episode (a pointed question, grasps, the
+/// hand-over, speech), heard by a third peer on `**`, is a topic the shipped bridge config relays
+/// towards the robot's ROS nodes (config/zenoh-bridge-ros1.json5's subscriber list).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn every_ros_topic_the_appliance_puts_is_in_the_bridges_allow_list() {
+    let watcher = listening_peer(17584).await;
+    let all = watcher.declare_subscriber("**").await.unwrap();
+    let mut spec = DemoSpec::new(ASKING_SEED, 17583, log("allow-list")).unwrap();
+    spec.config.zenoh.connect = vec!["tcp/127.0.0.1:17584".into()];
+    let (report, outcome, target) = demo_episode(spec).await.unwrap();
+    assert_handed_over(&report, &outcome, target);
+    let text = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/zenoh-bridge-ros1.json5"),
+    )
+    .unwrap();
+    let config = zenoh::Config::from_json5(&text).unwrap();
+    let relayed: serde_json::Value = serde_json::from_str(
+        &config
+            .get_json("plugins/ros1/subscriber_topic_custom_bridging_mode")
+            .unwrap(),
+    )
+    .unwrap();
+    let mut put = std::collections::BTreeSet::new();
+    while let Ok(Some(s)) = all.try_recv() {
+        let key = s.key_expr().as_str().to_string();
+        let mut parts = key.splitn(3, '/');
+        let (ty, md5, topic) = (parts.next(), parts.next(), parts.next());
+        if let (Some(ty), Some(md5), Some(topic)) = (ty, md5, topic) {
+            if md5.len() == 32 && ty.bytes().all(|b| b.is_ascii_hexdigit()) {
+                put.insert(format!("/{topic}"));
+            }
+        }
+    }
+    let _ = watcher.close().await;
+    for t in [
+        "/arm_controller/follow_joint_trajectory/goal",
+        "/gripper_controller/gripper_action/goal",
+        "/invigorate/say",
+    ] {
+        assert!(put.contains(t), "{t} not put: {put:?}");
+    }
+    for t in &put {
+        assert_eq!(relayed.get(t), Some(&serde_json::json!("auto")), "{t} is not relayed");
+    }
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_monitor_receives_the_belief_stream() {
     // The monitor listens; the appliance connects to it as well as listening for the robot.

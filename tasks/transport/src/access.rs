@@ -82,18 +82,46 @@ fn bridge_grants(ns: &str) -> Grants {
         keys::SIM_FRAME.to_string(),
     ];
     let mut outbound = vec![keys::ros_key(ros1::STRING, ns, keys::SAY)];
-    for a in [
-        keys::ARM,
-        keys::TORSO,
-        keys::HEAD,
-        keys::POINT_HEAD,
-        keys::GRIPPER,
-    ] {
+    // (point_head is not used: the head is moved by a joint trajectory.)
+    for a in [keys::ARM, keys::TORSO, keys::HEAD, keys::GRIPPER] {
         inbound.push(keys::ros_key(a.result, ns, &a.result_topic()));
         outbound.push(keys::ros_key(a.goal, ns, &a.goal_topic()));
         outbound.push(keys::ros_key(ros1::GOAL_ID, ns, &a.cancel_topic()));
     }
     Grants { inbound, outbound }
+}
+
+/// The ROS topics the robot's bridge carries for the appliance, as zenoh-bridge-ros1 names them
+/// (a leading '/'): `published` by ROS nodes on the robot (joint states, the head camera,
+/// controller results, a speech-to-text node's answers and requests), `subscribed` by them (goals,
+/// cancels, speech). Read from the bridge's and the speech role's grants, which the access control
+/// enforces, so nothing the appliance uses is missing and nothing else is there.
+pub fn bridged_ros_topics() -> (Vec<String>, Vec<String>) {
+    let topic = |key: &String| {
+        // `{hex(type)}/{md5}/{topic}`: the released bridges' scheme; other keys are not ROS topics.
+        let mut parts = key.splitn(3, '/');
+        let (ty, md5, topic) = (parts.next()?, parts.next()?, parts.next()?);
+        let hex_type = ty.len() % 2 == 0 && ty.bytes().all(|b| b.is_ascii_hexdigit());
+        (hex_type && md5.len() == 32).then(|| format!("/{topic}"))
+    };
+    let (bridge, speech) = (bridge_grants(""), speech_grants(""));
+    let mut published: Vec<String> = bridge
+        .inbound
+        .iter()
+        .chain(&speech.inbound)
+        .filter_map(topic)
+        .collect();
+    let mut subscribed: Vec<String> = bridge
+        .outbound
+        .iter()
+        .chain(&speech.outbound)
+        .filter_map(topic)
+        .collect();
+    for v in [&mut published, &mut subscribed] {
+        v.sort();
+        v.dedup();
+    }
+    (published, subscribed)
 }
 
 fn speech_grants(ns: &str) -> Grants {

@@ -259,3 +259,50 @@ async fn the_shipped_robot_profile_lets_the_bridge_in_with_its_generated_login()
         let _ = s.close().await;
     }
 }
+
+/// config/zenoh-bridge-ros1.json5 relays exactly the ROS topics the appliance uses, each in its
+/// direction, and nothing by default: the bridge's four global modes are "disabled" and its two
+/// per-topic lists name the topics of the appliance's access-control grants (ROS publishers: joint
+/// states, camera, controller results, answers, requests; ROS subscribers: goals, cancels, speech).
+/// Read through Zenoh's own config parser, as the bridge reads it.
+#[test]
+fn the_shipped_bridge_relays_exactly_the_appliances_topics() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let text = std::fs::read_to_string(root.join("config/zenoh-bridge-ros1.json5")).unwrap();
+    let config = zenoh::Config::from_json5(&text).unwrap();
+    let get = |key: &str| -> serde_json::Value {
+        serde_json::from_str(&config.get_json(&format!("plugins/ros1/{key}")).unwrap()).unwrap()
+    };
+    for mode in ["publisher", "subscriber", "service", "client"] {
+        assert_eq!(get(&format!("{mode}_bridging_mode")), "disabled", "{mode}");
+    }
+    let listed = |key: &str| -> Vec<String> {
+        let v = get(key);
+        let map = v.as_object().unwrap_or_else(|| panic!("{key}: {v}"));
+        assert!(map.values().all(|m| m == "auto"), "{key}: {v}");
+        let mut topics: Vec<String> = map.keys().cloned().collect();
+        topics.sort();
+        topics
+    };
+    let (published, subscribed) = invigorate_transport::access::bridged_ros_topics();
+    assert_eq!(listed("publisher_topic_custom_bridging_mode"), published);
+    assert_eq!(listed("subscriber_topic_custom_bridging_mode"), subscribed);
+    // What the appliance decodes and sends, written out (README's topic table).
+    assert_eq!(
+        published,
+        [
+            "/arm_controller/follow_joint_trajectory/result",
+            "/gripper_controller/gripper_action/result",
+            "/head_camera/depth_registered/points",
+            "/head_camera/rgb/image_raw",
+            "/head_controller/follow_joint_trajectory/result",
+            "/invigorate/answer",
+            "/invigorate/request",
+            "/joint_states",
+            "/torso_controller/follow_joint_trajectory/result",
+        ]
+    );
+    assert_eq!(subscribed.len(), 9, "{subscribed:?}");
+    assert!(subscribed.contains(&"/invigorate/say".to_string()));
+    assert!(!published.iter().chain(&subscribed).any(|t| t.contains("point_head")));
+}
