@@ -545,7 +545,11 @@ async fn every_ros_topic_the_appliance_puts_is_in_the_bridges_allow_list() {
         assert!(put.contains(t), "{t} not put: {put:?}");
     }
     for t in &put {
-        assert_eq!(relayed.get(t), Some(&serde_json::json!("auto")), "{t} is not relayed");
+        assert_eq!(
+            relayed.get(t),
+            Some(&serde_json::json!("auto")),
+            "{t} is not relayed"
+        );
     }
 }
 
@@ -771,6 +775,35 @@ async fn without_an_answer_the_hand_over_holds_for_the_hold_time_counting_down()
     assert!(
         held >= Duration::from_millis(2500) && held < Duration::from_millis(4500),
         "{held:?}"
+    );
+}
+
+/// A robot clock 1 s behind the appliance's: the skew is said once in the log, and taken out of the
+/// comparisons, so no look and no arm action waits for a state or frame "after" the motion (without
+/// the correction every arm action would wait 500 ms and plan from where the arm was sent, saying
+/// so, and every look would wait a second).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_robot_clock_behind_the_hosts_is_warned_once_and_costs_no_waits() {
+    let mut spec = DemoSpec::new(ASKING_SEED, 17585, log("skew")).unwrap();
+    spec.faults.clock_behind_ms = 1000;
+    let (report, outcome, target) = demo_episode(spec).await.unwrap();
+    assert_handed_over(&report, &outcome, target);
+    let events = record::read_events(&report.log).unwrap();
+    let warned: Vec<&String> = events
+        .iter()
+        .filter(|e| e.contains("the robot's clock is"))
+        .collect();
+    assert_eq!(warned.len(), 1, "{events:#?}");
+    assert!(
+        warned[0].contains("1.00 s behind this host's"),
+        "{}",
+        warned[0]
+    );
+    assert!(
+        !events
+            .iter()
+            .any(|e| e.contains("no joint state stamped after the last motion")),
+        "{events:#?}"
     );
 }
 
@@ -2891,6 +2924,9 @@ async fn a_cloud_is_placed_with_the_head_joints_of_the_moment_it_was_taken() {
         JointOutputs {
             arm: std::sync::Arc::new(arm_tx),
             head: std::sync::Arc::new(head_tx),
+            skew: std::sync::Arc::new(invigorate::appliance::skew::ClockSkew::new(
+                invigorate::appliance::Clock::wall(),
+            )),
         },
         None,
         Default::default(),

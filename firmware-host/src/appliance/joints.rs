@@ -16,6 +16,8 @@ use tokio::sync::watch;
 pub struct JointOutputs {
     pub arm: Arc<watch::Sender<Option<(u64, ArmConfig)>>>,
     pub head: Arc<watch::Sender<HeadStates>>,
+    /// The robot's clock against the host's, read from the states' stamps.
+    pub skew: Arc<super::skew::ClockSkew>,
 }
 
 /// How far back the head's states are kept: a cloud is placed with the head as it was when the
@@ -111,6 +113,7 @@ pub async fn joints_in(
         let Ok(js) = ros1::decode_joint_state(&s.payload().to_bytes()) else {
             continue;
         };
+        out.skew.observe(js.stamp_ns);
         let group = |names: &[String]| -> Option<Vec<f64>> {
             names
                 .iter()

@@ -23,6 +23,7 @@ pub mod record;
 pub mod remote;
 pub mod replay;
 pub mod sim_perception;
+pub mod skew;
 pub mod viz;
 pub mod viz3d;
 
@@ -554,9 +555,11 @@ pub async fn run_episode(
     let mut arm_stopped_ns = 0u64;
     let (head_tx, head_rx) = watch::channel(joints::HeadStates::default());
     let mut head_measured = head_rx.clone();
+    let skew = Arc::new(skew::ClockSkew::new(clock.clone()));
     let joint_outputs = joints::JointOutputs {
         arm: Arc::new(joints_tx),
         head: Arc::new(head_tx),
+        skew: skew.clone(),
     };
     let joints_id = graph
         .node(TaskKind::JointsIn)
@@ -880,8 +883,12 @@ pub async fn run_episode(
         step_no += 1;
         let t_req = clock.now_ns();
         let asked = Instant::now();
+        if let Some(w) = skew.take_warning() {
+            log_line(&mut rec, w);
+        }
         let request = PerceiveRequest {
-            after_ns,
+            // The frames' stamps are the robot's clock.
+            after_ns: skew.robot_time(after_ns),
             step: step_no,
             descriptions: planning.descriptions.clone(),
         };
@@ -1119,7 +1126,8 @@ pub async fn run_episode(
                 // A driven clock's run is compared byte for byte: a loaded host's stall must not
                 // end its wait (the simulated robot sends a state every 10 ms).
                 let wait = Duration::from_millis(if clock.is_driven() { 5000 } else { 500 });
-                arm = refresh(&mut joints_rx, arm, arm_stopped_ns, wait, &mut |t| {
+                let since = skew.robot_time(arm_stopped_ns);
+                arm = refresh(&mut joints_rx, arm, since, wait, &mut |t| {
                     log_line(&mut rec, t)
                 })
                 .await;

@@ -227,6 +227,8 @@ fn start_pipeline(
     let joints = super::joints::JointOutputs {
         arm: Arc::new(arm_tx),
         head: Arc::new(head_tx),
+        // The appliance compares the stamps (its requests carry the robot's time).
+        skew: Arc::new(super::skew::ClockSkew::new(crate::runtime::Clock::wall())),
     };
     let (s, m, ns) = (session.clone(), motion.clone(), served.namespace.clone());
     let mut tasks = vec![supervise(

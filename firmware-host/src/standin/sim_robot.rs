@@ -68,6 +68,9 @@ pub struct SimFaults {
     /// The robot dies (its Zenoh session closes, nothing more is sent) on receiving its n-th arm
     /// goal, mid-motion.
     pub die_at_arm_goal: Option<u32>,
+    /// The robot's clock runs this far behind the appliance's: every stamp it sends (joint states,
+    /// camera frames) is that much earlier than the time it was taken.
+    pub clock_behind_ms: u64,
 }
 
 /// actionlib's SimpleActionServer rule, which every Fetch controller runs: a goal stamped earlier
@@ -209,9 +212,16 @@ impl SimRobot {
         }
     }
 
+    /// Now on the robot's own clock.
+    fn stamp_ns(&self) -> u64 {
+        self.clock
+            .now_ns()
+            .saturating_sub(self.faults.clock_behind_ms * 1_000_000)
+    }
+
     fn frame(&self) -> SimFrame {
         SimFrame {
-            stamp_ns: self.clock.now_ns(),
+            stamp_ns: self.stamp_ns(),
             scene: self.scene.clone(),
             human: self.human.clone(),
         }
@@ -279,7 +289,7 @@ impl SimRobot {
                     name.push(self.kin.cfg.torso.name.clone());
                     let mut position = self.arm.to_vec();
                     position.push(self.torso);
-                    let js = ros1::JointState { stamp_ns: self.clock.now_ns(), velocity: vec![0.0; name.len()], name, position };
+                    let js = ros1::JointState { stamp_ns: self.stamp_ns(), velocity: vec![0.0; name.len()], name, position };
                     let key = keys::ros_key(ros1::JOINT_STATE, &namespace, keys::JOINT_STATES);
                     session.put(key, ros1::encode_joint_state(&js)).await.map_err(|e| anyhow::anyhow!("{e}"))?;
                 }

@@ -304,5 +304,8 @@ fn the_shipped_bridge_relays_exactly_the_appliances_topics() {
     );
     assert_eq!(subscribed.len(), 9, "{subscribed:?}");
     assert!(subscribed.contains(&"/invigorate/say".to_string()));
-    assert!(!published.iter().chain(&subscribed).any(|t| t.contains("point_head")));
+    assert!(!published
+        .iter()
+        .chain(&subscribed)
+        .any(|t| t.contains("point_head")));
 }
