@@ -3170,3 +3170,126 @@ async fn before_looking_again_the_pointing_arm_leaves_the_view() {
     let _ = robot.close().await;
     let _ = appliance.close().await;
 }
+
+/// `monitor --speak` on the robot profile: a login with the speech role speaks for the person (the
+/// simulated person is silent) and is heard; a monitor without it says the same words and is not.
+/// Before each question is spoken the speechless monitor answers "no" and 200 ms later the speaker
+/// "yes"; at the hand-over the speaker says "got it". Every answer the episode takes is the
+/// speaker's, and the speechless monitor's `Speaker` knows it is not heard. Port 17586.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_monitor_with_the_speech_role_answers_and_one_without_it_cannot() {
+    use invigorate::speaker::Speaker;
+    use invigorate_transport::{ZenohAccess, ZenohAuth};
+    let port = 17586;
+    let dir = std::env::temp_dir().join(format!("invigorate-test-{}-speak", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let users = dir.join("users");
+    std::fs::write(
+        &users,
+        "robot:r0b0t-pw\nspeaker:sp3ak-pw\nwatcher:w4tch-pw\n",
+    )
+    .unwrap();
+    let login = |user: &str, password: &str| {
+        let p = dir.join(format!("{user}.password"));
+        std::fs::write(&p, password).unwrap();
+        ZenohAuth {
+            user: user.into(),
+            password_file: Some(p),
+            users_file: None,
+        }
+    };
+    let mut spec = DemoSpec::new(ASKING_SEED, port, log("speak")).unwrap();
+    spec.config.zenoh.auth.users_file = Some(users);
+    spec.config.zenoh.access = ZenohAccess {
+        bridge: vec!["robot".into()],
+        speech: vec!["speaker".into()],
+        monitors: vec!["speaker".into(), "watcher".into()],
+        graph_hosts: vec![],
+    };
+    spec.robot_elsewhere = true;
+    spec.robot_auth = login("robot", "r0b0t-pw");
+    let episode = tokio::spawn(demo_episode(spec));
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let open = |auth: ZenohAuth| {
+        let endpoint = endpoint.clone();
+        async move {
+            ZenohSettings::peer_connecting_as(&endpoint, auth)
+                .open()
+                .await
+                .unwrap()
+        }
+    };
+    let (speaking, watching) = (
+        open(login("speaker", "sp3ak-pw")).await,
+        open(login("watcher", "w4tch-pw")).await,
+    );
+    let (speaker, watcher) = (
+        Speaker::open(&speaking, "").await.unwrap(),
+        Speaker::open(&watching, "").await.unwrap(),
+    );
+    assert!(speaker.heard_within(Duration::from_secs(20)).await);
+    assert!(!watcher.heard_within(Duration::from_millis(500)).await);
+    let said = speaking
+        .declare_subscriber(keys::ros_key(ros1::STRING, "", keys::SAY))
+        .await
+        .unwrap();
+    let world = invigorate::defaults::simulated_world(None, None, None).unwrap();
+    let case =
+        invigorate::standin::sim_episode::demo_case(&world, ASKING_SEED, None, false).unwrap();
+    let faults = invigorate::standin::sim_robot::SimFaults {
+        mute_human: true,
+        ..Default::default()
+    };
+    let robot = invigorate::standin::sim_robot::SimRobot::new(
+        &case,
+        faults,
+        invigorate::appliance::Clock::wall(),
+    );
+    let robot_session = open(login("robot", "r0b0t-pw")).await;
+    let (robot_stop, robot_stopped) = tokio::sync::watch::channel(false);
+    let robot_task = tokio::spawn(robot.run(robot_session.clone(), String::new(), robot_stopped));
+    let voices = tokio::spawn(async move {
+        while let Ok(s) = said.recv_async().await {
+            let text = ros1::decode_string(&s.payload().to_bytes()).unwrap();
+            if text.starts_with("Do you mean") {
+                watcher.answer("no").await.unwrap();
+                tokio::time::sleep(Duration::from_millis(200)).await;
+                speaker.answer("yes").await.unwrap();
+            } else if text == invigorate::appliance::hand_over::OFFER {
+                watcher.answer("no").await.unwrap();
+                tokio::time::sleep(Duration::from_millis(200)).await;
+                speaker.answer("got it").await.unwrap();
+            }
+        }
+    });
+    let (report, _, _) = tokio::time::timeout(Duration::from_secs(90), episode)
+        .await
+        .expect("the episode ends")
+        .unwrap()
+        .unwrap();
+    voices.abort();
+    let _ = robot_stop.send(true);
+    robot_task.await.unwrap().unwrap();
+    for s in [robot_session, speaking, watching] {
+        let _ = s.close().await;
+    }
+    assert!(report.questions >= 1);
+    assert!(
+        matches!(report.end, EpisodeEnd::HandedOver(_)),
+        "{:?}",
+        report.end
+    );
+    let events = record::read_events(&report.log).unwrap();
+    let heard: Vec<&String> = events.iter().filter(|e| e.contains("person: \"")).collect();
+    assert_eq!(heard.len(), report.questions + 1, "{events:#?}");
+    assert!(
+        heard[..report.questions]
+            .iter()
+            .all(|e| e.ends_with("person: \"yes\"")),
+        "{heard:#?}"
+    );
+    assert!(heard
+        .last()
+        .unwrap()
+        .contains("person: \"got it\" (has the object)"));
+}

@@ -11,4 +11,5 @@ pub mod photo_bench;
 pub mod plan_step;
 pub mod runtime;
 pub mod service;
+pub mod speaker;
 pub mod standin;

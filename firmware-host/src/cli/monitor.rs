@@ -1,6 +1,8 @@
 //! `invigorate monitor`: the appliance's monitoring stream (belief, decisions, questions, health), live.
 //! With `--foxglove PORT` it also serves the appliance's episode log, mirrored over Zenoh, as a
-//! Foxglove live view (every channel of the log, read-only), for a viewer on this machine.
+//! Foxglove live view (every channel of the log, read-only), for a viewer on this machine. With
+//! `--speak` it speaks for the person: each line typed is their answer (a login with the speech
+//! role on the robot profile).
 
 use invigorate_msg::MonitorEvent;
 use invigorate_transport::{keys, ZenohSettings};
@@ -19,6 +21,13 @@ pub struct MonitorArgs {
     /// The address the live view listens on.
     #[arg(long, default_value = "127.0.0.1")]
     foxglove_host: String,
+    /// Speak for the person: each line typed goes out as their answer ("yes", "no, the red one",
+    /// "got it" at the hand-over). On the robot profile the login needs the speech role.
+    #[arg(long)]
+    speak: bool,
+    /// zenoh-bridge-ros1's key namespace (the graph file's `bridge_namespace`), for --speak.
+    #[arg(long, default_value = "")]
+    namespace: String,
     #[command(flatten)]
     login: super::LoginArgs,
 }
@@ -126,12 +135,34 @@ pub async fn run_monitor(a: MonitorArgs) -> anyhow::Result<()> {
         keys::MONITOR_PREFIX,
         a.connect
     );
+    let (speaker, mut typed) = if a.speak {
+        let speaker = invigorate::speaker::Speaker::open(&session, &a.namespace).await?;
+        if speaker
+            .heard_within(std::time::Duration::from_secs(3))
+            .await
+        {
+            eprintln!("speaking for the person: each line typed is their answer");
+        } else {
+            eprintln!("warning: {}", invigorate::speaker::NOT_HEARD);
+        }
+        (Some(speaker), Some(invigorate::speaker::stdin_lines()))
+    } else {
+        (None, None)
+    };
     let live = std::io::stdout().is_terminal();
     let mut view = MonitorView::default();
     let mut n = 0;
     loop {
         tokio::select! {
             _ = tokio::signal::ctrl_c() => break,
+            Some(line) = async { typed.as_mut()?.recv().await }, if typed.is_some() => {
+                let speaker = speaker.as_ref().expect("a speaker where lines are read");
+                if !speaker.heard().await {
+                    eprintln!("warning: {}", invigorate::speaker::NOT_HEARD);
+                }
+                speaker.answer(&line).await?;
+                view.answer = format!("{} (said here)", line.trim());
+            }
             e = feed.next() => {
                 let Some(e) = e else { break };
                 let ev: MonitorEvent = match serde_json::from_slice(&e.payload) {

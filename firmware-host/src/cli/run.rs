@@ -4,6 +4,7 @@
 //! their networks land (`appliance::real_perception::STAND_INS`). With `--photo` the robot is a
 //! stand-in too (`standin::photo_robot`): one photo streamed as the head camera over loopback, every
 //! motion accepted, questions answered on the terminal: the whole real-camera path without a robot.
+//! On a robot the terminal answers too, beside any speech-to-text node.
 
 use std::path::PathBuf;
 
@@ -69,6 +70,10 @@ pub async fn run(a: RunArgs) -> anyhow::Result<()> {
         let (s, stop, task) = spawn_photo_robot(rgb, a.port, ns, None).await?;
         invigorate::standin::answers_from_terminal(s.clone(), &config.zenoh.bridge_namespace);
         stand_in = Some((s, stop, task));
+    } else {
+        // Beside a speech-to-text node (or without one), the terminal speaks for the person.
+        invigorate::standin::answers_from_terminal(session.clone(), &config.zenoh.bridge_namespace);
+        println!("answer the robot's questions here (a line each), or by speech");
     }
     let live = match &config.live {
         Some(l) => Some(l.start().await?),

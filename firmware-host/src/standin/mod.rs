@@ -11,18 +11,19 @@ pub mod photo_robot;
 pub mod sim_episode;
 pub mod sim_robot;
 
-use invigorate_transport::{keys, ros1};
-
 /// The person at the terminal: each line typed goes out on the answer key, as a speech-to-text
-/// node would put it, until standard input or the session ends.
+/// node would put it, until standard input or the session ends (`speaker::Speaker`).
 pub fn answers_from_terminal(session: zenoh::Session, namespace: &str) {
-    let key = keys::ros_key(ros1::STRING, namespace, keys::ANSWER);
-    std::thread::spawn(move || {
-        for line in std::io::stdin().lines() {
-            let Ok(line) = line else { break };
-            let payload = ros1::encode_string(line.trim());
-            if zenoh::Wait::wait(session.put(&key, payload)).is_err() {
-                break;
+    let namespace = namespace.to_string();
+    tokio::spawn(async move {
+        let speaker = match crate::speaker::Speaker::open(&session, &namespace).await {
+            Ok(s) => s,
+            Err(e) => return eprintln!("answers from the terminal: {e}"),
+        };
+        let mut lines = crate::speaker::stdin_lines();
+        while let Some(line) = lines.recv().await {
+            if let Err(e) = speaker.answer(&line).await {
+                return eprintln!("answers from the terminal: {e}");
             }
         }
     });
