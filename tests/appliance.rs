@@ -2012,6 +2012,10 @@ async fn a_yes_said_before_the_question_is_dropped_and_the_answer_after_it_count
     spec.faults.mute_human = true;
     spec.config.zenoh.connect = vec!["tcp/127.0.0.1:17526".into()];
     let ns = spec.config.zenoh.bridge_namespace.clone();
+    let said = person
+        .declare_subscriber(keys::ros_key(ros1::STRING, &ns, keys::SAY))
+        .await
+        .unwrap();
     let episode = tokio::spawn(demo_episode(spec));
     let answer_key = keys::ros_key(ros1::STRING, &ns, keys::ANSWER);
     let mut said_early = false;
@@ -2041,12 +2045,32 @@ async fn a_yes_said_before_the_question_is_dropped_and_the_answer_after_it_count
         }
     }
     assert!(said_early);
-    let (report, outcome, target) = episode.await.unwrap().unwrap();
+    // This peer takes the object at the hand-over too (the silent simulated person never does).
+    loop {
+        let s = tokio::time::timeout(Duration::from_secs(60), said.recv_async())
+            .await
+            .unwrap()
+            .unwrap();
+        if ros1::decode_string(&s.payload().to_bytes()).unwrap()
+            == invigorate::appliance::hand_over::OFFER
+        {
+            person
+                .put(&answer_key, ros1::encode_string("got it"))
+                .await
+                .unwrap();
+            break;
+        }
+    }
+    let (report, _, target) = episode.await.unwrap().unwrap();
     person.close().await.unwrap();
-    assert_handed_over(&report, &outcome, target);
+    assert_eq!(report.end, EpisodeEnd::HandedOver(target));
     let events = record::read_events(&report.log).unwrap();
     assert!(
         events.contains(&"  dropping an answer given before the question: \"yes\"".to_string()),
+        "{events:?}"
+    );
+    assert!(
+        events.contains(&"  person: \"got it\" (has the object)".to_string()),
         "{events:?}"
     );
     assert!(

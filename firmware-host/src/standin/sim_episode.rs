@@ -215,7 +215,10 @@ pub async fn demo_episode(
             robot_session.clone(),
             &setup.config.zenoh.bridge_namespace,
         );
-        println!("interactive: answer each question on the terminal (yes / no, optionally with a description)");
+        println!(
+            "interactive: answer each question on the terminal (yes / no, optionally with a \
+             description), and say anything (\"got it\") when the robot hands you the object"
+        );
     }
     let report = crate::appliance::run_episode(appliance.clone(), setup, &expression).await;
     let _ = stop_tx.send(true);

@@ -119,7 +119,9 @@ pub struct SimRobot {
     pub torso: f64,
     pub arm: ArmConfig,
     pub held: Option<u32>,
-    /// The person has taken hold of the object held out (they said so).
+    /// The object is held out to the person (the robot offered it).
+    pub offered: bool,
+    /// The person has taken hold of the object held out (they, or someone at a terminal, said so).
     pub taken: bool,
     pub faults: SimFaults,
     pub outcome: Arc<Mutex<SimOutcome>>,
@@ -144,6 +146,7 @@ impl SimRobot {
             arm: kin.cfg.poses.tuck,
             kin,
             held: None,
+            offered: false,
             taken: false,
             faults,
             outcome: Default::default(),
@@ -245,6 +248,12 @@ impl SimRobot {
             say,
             ..
         } = RobotInputs::subscribe(&session, &namespace).await?;
+        // What is said back to the robot (this person's words, or a terminal's: `demo
+        // --interactive`): at the hand-over, whoever answers has the object.
+        let answers = session
+            .declare_subscriber(keys::ros_key(ros1::STRING, &namespace, keys::ANSWER))
+            .await
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
         let result_key =
             |a: keys::ActionTopics| keys::ros_key(a.result, &namespace, &a.result_topic());
         // The camera at 20 Hz, joint states at 100 Hz (what the Fetch's drivers publish at).
@@ -356,6 +365,7 @@ impl SimRobot {
                         let h = self.kin.cfg.poses.handover_position;
                         if (at - Vector3::from(h)).norm() < 0.05 {
                             let mut outcome = self.outcome.lock().expect("lock");
+                            self.offered = false;
                             if std::mem::take(&mut self.taken) {
                                 outcome.handed_over = Some(id);
                             } else {
@@ -370,8 +380,16 @@ impl SimRobot {
                     let g = ros1::GripperState { position: if holding { 0.04 } else { position }, effort: if holding { 60.0 } else { 0.0 }, stalled: holding, reached_goal: !holding };
                     qos::put_control(&session, result_key(keys::GRIPPER), ros1::encode_gripper_result(&o, &g)).await.map_err(|e| anyhow::anyhow!("{e}"))?;
                 }
+                Ok(_) = answers.recv_async() => {
+                    if self.offered && self.held.is_some() {
+                        self.taken = true;
+                    }
+                }
                 Ok(s) = say.recv_async() => {
                     let Ok(text) = ros1::decode_string(&s.payload().to_bytes()) else { continue };
+                    if text == crate::appliance::hand_over::OFFER {
+                        self.offered = true;
+                    }
                     if self.faults.mute_human {
                         continue;
                     }
