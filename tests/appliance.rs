@@ -7,6 +7,7 @@ use std::time::Duration;
 
 use invigorate::appliance::act::ActPlan;
 use invigorate::appliance::camera_run::CameraRun;
+use invigorate::appliance::hand_over;
 use invigorate::appliance::record;
 use invigorate::appliance::EpisodeEnd;
 use invigorate::standin::sim_episode::{demo_episode, DemoSpec};
@@ -697,6 +698,37 @@ fn timed_events(log: &std::path::Path) -> Vec<(u64, String)> {
         .collect()
 }
 
+/// Waits (a minute at most) for the message on `cue` that `is_cue` picks, then answers `text` from
+/// `person` on `answer_key`, as the person would.
+async fn answer_on_cue(
+    cue: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    is_cue: impl Fn(&[u8]) -> bool,
+    person: &zenoh::Session,
+    answer_key: &str,
+    text: &str,
+) {
+    loop {
+        let s = tokio::time::timeout(Duration::from_secs(60), cue.recv_async())
+            .await
+            .expect("the cue within a minute")
+            .unwrap();
+        if is_cue(&s.payload().to_bytes()) {
+            person
+                .put(answer_key, ros1::encode_string(text))
+                .await
+                .unwrap();
+            return;
+        }
+    }
+}
+
+/// The one event line containing `what` (there must be exactly one).
+fn one_line_with<'a>(events: &'a [String], what: &str) -> &'a str {
+    let lines: Vec<&String> = events.iter().filter(|e| e.contains(what)).collect();
+    assert_eq!(lines.len(), 1, "lines with {what:?}: {events:#?}");
+    lines[0]
+}
+
 /// The first event line containing `what`: its index and log time.
 fn event_at(events: &[(u64, String)], what: &str) -> (usize, u64) {
     events
@@ -789,16 +821,8 @@ async fn a_robot_clock_behind_the_hosts_is_warned_once_and_costs_no_waits() {
     let (report, outcome, target) = demo_episode(spec).await.unwrap();
     assert_handed_over(&report, &outcome, target);
     let events = record::read_events(&report.log).unwrap();
-    let warned: Vec<&String> = events
-        .iter()
-        .filter(|e| e.contains("the robot's clock is"))
-        .collect();
-    assert_eq!(warned.len(), 1, "{events:#?}");
-    assert!(
-        warned[0].contains("1.00 s behind this host's"),
-        "{}",
-        warned[0]
-    );
+    let warned = one_line_with(&events, "the robot's clock is");
+    assert!(warned.contains("1.00 s behind this host's"), "{warned}");
     assert!(
         !events
             .iter()
@@ -1919,15 +1943,10 @@ async fn an_empty_close_is_a_missed_grasp_reported_and_planned_again() {
     let (report, outcome, target) = demo_episode(spec).await.unwrap();
     assert_handed_over(&report, &outcome, target);
     let events = record::read_events(&report.log).unwrap();
-    let missed: Vec<&String> = events
-        .iter()
-        .filter(|l| l.contains("missed grasp of"))
-        .collect();
-    assert_eq!(missed.len(), 1, "{events:?}");
+    let missed = one_line_with(&events, "missed grasp of");
     assert!(
-        missed[0].contains("the gripper closed on nothing (opening 0.000 m, not stalled)"),
-        "{}",
-        missed[0]
+        missed.contains("the gripper closed on nothing (opening 0.000 m, not stalled)"),
+        "{missed}"
     );
     // The miss left the object in the belief and the robot grasped again after a new look.
     let grasps = removals(&report);
@@ -2046,21 +2065,8 @@ async fn a_yes_said_before_the_question_is_dropped_and_the_answer_after_it_count
     }
     assert!(said_early);
     // This peer takes the object at the hand-over too (the silent simulated person never does).
-    loop {
-        let s = tokio::time::timeout(Duration::from_secs(60), said.recv_async())
-            .await
-            .unwrap()
-            .unwrap();
-        if ros1::decode_string(&s.payload().to_bytes()).unwrap()
-            == invigorate::appliance::hand_over::OFFER
-        {
-            person
-                .put(&answer_key, ros1::encode_string("got it"))
-                .await
-                .unwrap();
-            break;
-        }
-    }
+    let offer = |b: &[u8]| ros1::decode_string(b).is_ok_and(|t| t == hand_over::OFFER);
+    answer_on_cue(&said, offer, &person, &answer_key, "got it").await;
     let (report, _, target) = episode.await.unwrap().unwrap();
     person.close().await.unwrap();
     assert_eq!(report.end, EpisodeEnd::HandedOver(target));
@@ -2098,21 +2104,13 @@ async fn it_isnt_here_ends_the_episode_with_the_robot_saying_so_and_nothing_gras
         .unwrap();
     let episode = tokio::spawn(demo_episode(spec));
     let answer_key = keys::ros_key(ros1::STRING, &ns, keys::ANSWER);
-    loop {
-        let s = tokio::time::timeout(Duration::from_secs(60), monitor.recv_async())
-            .await
-            .unwrap()
-            .unwrap();
-        if let Ok(invigorate_msg::MonitorEvent::Question { .. }) =
-            serde_json::from_slice(&s.payload().to_bytes())
-        {
-            person
-                .put(&answer_key, ros1::encode_string("It isn't here."))
-                .await
-                .unwrap();
-            break;
-        }
-    }
+    let question = |b: &[u8]| {
+        matches!(
+            serde_json::from_slice(b),
+            Ok(invigorate_msg::MonitorEvent::Question { .. })
+        )
+    };
+    answer_on_cue(&monitor, question, &person, &answer_key, "It isn't here.").await;
     let (report, _, _) = episode.await.unwrap().unwrap();
     assert_eq!(report.end, EpisodeEnd::NotHere);
     // The robot said so, after its question.
@@ -3279,7 +3277,7 @@ async fn a_monitor_with_the_speech_role_answers_and_one_without_it_cannot() {
                 watcher.answer("no").await.unwrap();
                 tokio::time::sleep(Duration::from_millis(200)).await;
                 speaker.answer("yes").await.unwrap();
-            } else if text == invigorate::appliance::hand_over::OFFER {
+            } else if text == hand_over::OFFER {
                 watcher.answer("no").await.unwrap();
                 tokio::time::sleep(Duration::from_millis(200)).await;
                 speaker.answer("got it").await.unwrap();
