@@ -234,9 +234,13 @@ fn under_a_service_manager_ready_comes_after_the_boot_checks_and_sigterm_stops_i
         "{events:#?}"
     );
     // Every controller was told to stop.
+    // (Sent before the exit; delivered to this peer within moments, on a loaded machine too.)
     for (c, sub) in [keys::ARM, keys::TORSO, keys::HEAD].iter().zip(&cancels) {
+        let got = rt.block_on(async {
+            tokio::time::timeout(Duration::from_secs(2), sub.recv_async()).await
+        });
         assert!(
-            sub.try_recv().unwrap().is_some(),
+            matches!(got, Ok(Ok(_))),
             "no cancel on {}",
             c.cancel_topic()
         );
@@ -281,6 +285,7 @@ fn service_setup(
             notifier,
             shutdown: stop_rx,
             stall_after_ready: stall,
+            injected: Default::default(),
         },
         heard,
         stop_tx,
@@ -358,6 +363,91 @@ async fn a_stalled_control_loop_stops_the_watchdog_pets_until_it_turns_again() {
     let end = service.await.unwrap().unwrap();
     assert_eq!(end, ServiceEnd { episodes: 1 });
     assert!(heard.first(|m| m == "STOPPING=1").is_some());
+    let _ = robot_stop.send(true);
+    let _ = robot_task.await;
+    let _ = robot.close().await;
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A hung episode: its perceive task stops answering (as a deadlock in a network would) and the
+/// graph file says to wait for it, so the episode itself never moves on, while the control loop
+/// keeps turning. Past the percept's bound (perceive's deadline, 1 s) and the grace (1 s) the
+/// service names the hang, cancels every arm, torso and head goal (seen by a peer, as the bridge
+/// would relay them) and stops petting the watchdog, so systemd would restart it. Port 17587.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_hung_episode_stops_the_robot_and_the_watchdog_pets() {
+    let dir = scratch("hung");
+    let port = 17587;
+    let (mut setup, heard, stop) =
+        service_setup(&dir, port, 60_000, Some(Duration::from_millis(400)), None);
+    setup.config.on_stale_percept = invigorate::appliance::StalePercept::Wait;
+    for t in &mut setup.config.tasks {
+        if t.kind == "perceive" {
+            t.deadline_ms = 1000;
+        }
+    }
+    setup.config.service.hang_grace_ms = 1000;
+    setup.injected.perceive_stalls_at = Some(1);
+    let service = tokio::spawn(invigorate::service::run(setup));
+    let (robot, robot_stop, robot_task) = invigorate::standin::photo_robot::spawn_photo_robot(
+        grey(),
+        port,
+        String::new(),
+        Some(vec![]),
+    )
+    .await
+    .unwrap();
+    let mut cancels = vec![];
+    for a in [keys::ARM, keys::TORSO, keys::HEAD] {
+        let key = keys::ros_key(ros1::GOAL_ID, "", &a.cancel_topic());
+        cancels.push(robot.declare_subscriber(key).await.unwrap());
+    }
+    let h = heard.clone();
+    tokio::task::spawn_blocking(move || {
+        h.wait(Duration::from_secs(300), "READY=1", |m| m == "READY=1")
+    })
+    .await
+    .unwrap();
+    request(&robot, "the red cup").await;
+    let asked = Instant::now();
+    let h = heard.clone();
+    let hung = tokio::task::spawn_blocking(move || {
+        h.wait(Duration::from_secs(60), "the hang", |m| {
+            m.starts_with("STATUS=episode 1 hung: a percept overdue by ")
+        })
+    })
+    .await
+    .unwrap();
+    // Not before the percept's bound and the grace.
+    assert!(hung - asked >= Duration::from_secs(2), "{:?}", hung - asked);
+    let status = heard
+        .all()
+        .into_iter()
+        .find(|(_, m)| m.starts_with("STATUS=episode 1 hung"))
+        .unwrap()
+        .1;
+    assert!(
+        status.ends_with("(hang_grace_ms 1000); robot stopped, watchdog pets stopped"),
+        "{status}"
+    );
+    for c in &cancels {
+        let s = tokio::time::timeout(Duration::from_secs(5), c.recv_async())
+            .await
+            .expect("a cancel of every goal")
+            .unwrap();
+        let id = ros1::decode_goal_id(&s.payload().to_bytes()).unwrap();
+        assert_eq!(id.id, "", "an empty goal id cancels every goal");
+    }
+    tokio::time::sleep(Duration::from_millis(1500)).await;
+    // One pet may still fall within the 200 ms the last beat stays fresh.
+    let pets = heard.pets_between(
+        hung + Duration::from_millis(300),
+        hung + Duration::from_millis(1500),
+    );
+    assert_eq!(pets, 0, "pets after the hang");
+    assert!(heard.pets_between(hung - Duration::from_millis(1000), hung) >= 3);
+    stop.send(true).unwrap();
+    let _ = tokio::time::timeout(Duration::from_secs(20), service).await;
     let _ = robot_stop.send(true);
     let _ = robot_task.await;
     let _ = robot.close().await;

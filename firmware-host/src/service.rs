@@ -20,6 +20,7 @@ use crate::appliance::camera_run::CameraRun;
 use crate::appliance::{ApplianceConfig, EpisodeEnd, EpisodeReport};
 use crate::runtime::notify::Notifier;
 use crate::runtime::watchdog::{spawn_watchdog, Heartbeat, WatchdogTiming};
+use crate::runtime::Progress;
 
 /// `[service]` in the robot's config (/etc/invigorate/robot.toml).
 #[derive(Clone, Debug, Deserialize, PartialEq)]
@@ -41,6 +42,9 @@ pub struct ServiceConfig {
     pub pictures: bool,
     /// The weights folder (its manifest.toml); default `boot::default_manifest`.
     pub weights: Option<PathBuf>,
+    /// An episode this long past the bound of the stage it is in (a percept, a motion, an answer)
+    /// is hung: the robot is stopped and the watchdog pets stop, so systemd restarts the service.
+    pub hang_grace_ms: u64,
 }
 
 impl Default for ServiceConfig {
@@ -54,6 +58,7 @@ impl Default for ServiceConfig {
             policy: "full".into(),
             pictures: false,
             weights: None,
+            hang_grace_ms: 5_000,
         }
     }
 }
@@ -67,6 +72,8 @@ pub struct ServiceSetup {
     pub shutdown: watch::Receiver<bool>,
     /// Fault tests: the control loop blocks its thread for `.1`, starting `.0` after READY.
     pub stall_after_ready: Option<(Duration, Duration)>,
+    /// Fault tests: what each episode's tasks are made to do.
+    pub injected: crate::appliance::InjectedPanics,
 }
 
 /// How the service ended: boot failures are errors (systemd restarts on failure).
@@ -82,6 +89,7 @@ pub async fn run(setup: ServiceSetup) -> anyhow::Result<ServiceEnd> {
         notifier,
         mut shutdown,
         stall_after_ready,
+        injected,
     } = setup;
     let svc = config.service.clone();
     let policy: Policy = svc
@@ -222,6 +230,9 @@ pub async fn run(setup: ServiceSetup) -> anyhow::Result<ServiceEnd> {
     let mut running: Option<tokio::task::JoinHandle<anyhow::Result<EpisodeReport>>> = None;
     let mut last_joints = Instant::now();
     let mut link_lost = false;
+    // The running episode's promised progress, and whether it was found hung.
+    let mut progress: Option<Progress> = None;
+    let mut hung = false;
     loop {
         tokio::select! {
             r = shutdown.changed() => {
@@ -265,10 +276,15 @@ pub async fn run(setup: ServiceSetup) -> anyhow::Result<ServiceEnd> {
                 episode.networks = nets.ready.clone();
                 episode.png_dir = svc.pictures.then(|| dir.clone());
                 episode.live = live.clone();
+                episode.panics = injected;
+                let promised = Progress::new(Duration::from_millis(svc.hang_grace_ms));
+                episode.progress = Some(promised.clone());
+                progress = Some(promised);
                 running = Some(tokio::spawn(episode.run(session.clone())));
             }
             r = async { running.as_mut().expect("guarded").await }, if running.is_some() => {
                 running = None;
+                progress = None;
                 println!("service: episode {episodes} {}", outcome(r));
                 match prune_logs(&svc.log_dir, svc.max_log_mb.saturating_mul(1 << 20)) {
                     Ok(gone) => {
@@ -281,7 +297,32 @@ pub async fn run(setup: ServiceSetup) -> anyhow::Result<ServiceEnd> {
                 notifier.status(&idle);
             }
             _ = tick.tick() => {
-                heartbeat.beat();
+                // A hung episode (past its stage's bound and the grace) is not progress: the robot
+                // stops, and so do the pets; without a watchdog the episode is given up on here.
+                match progress.as_ref().and_then(|p| p.overdue(Instant::now())) {
+                    None => heartbeat.beat(),
+                    Some((late, what)) if !hung => {
+                        hung = true;
+                        let why = format!(
+                            "episode {episodes} hung: {what} overdue by {} ms (hang_grace_ms {}); robot stopped{}",
+                            late.as_millis(),
+                            svc.hang_grace_ms,
+                            if watchdog.is_some() { ", watchdog pets stopped" } else { ", episode aborted" }
+                        );
+                        println!("service: {why}");
+                        notifier.status(&why);
+                        invigorate_transport::link::safe_stop(&session, &ns).await;
+                        if watchdog.is_none() {
+                            if let Some(r) = running.take() {
+                                r.abort();
+                            }
+                            progress = None;
+                            hung = false;
+                            notifier.status(&idle);
+                        }
+                    }
+                    Some(_) => {}
+                }
                 if !link_lost && last_joints.elapsed() > Duration::from_secs(2) {
                     link_lost = true;
                     let why = format!("robot link lost: no joint state on {} for 2 s", keys::JOINT_STATES);

@@ -36,6 +36,10 @@ pub struct CameraRun {
     /// An annotated picture per decision goes here (`step-NN.png`: the camera image with the
     /// candidates, their track ids and captions, the target belief, the question or grasp).
     pub png_dir: Option<PathBuf>,
+    /// See `EpisodeSetup::progress`.
+    pub progress: Option<crate::runtime::Progress>,
+    /// Faults injected into the episode's tasks (tests).
+    pub panics: super::InjectedPanics,
 }
 
 impl CameraRun {
@@ -62,6 +66,8 @@ impl CameraRun {
             observation_model_json: None,
             png_dir: None,
             live: None,
+            progress: None,
+            panics: Default::default(),
         }
     }
 
@@ -90,7 +96,7 @@ impl CameraRun {
             motion: Arc::new(invigorate_motion::default_planner()),
             config: self.config,
             observation_model_json: model_json,
-            panics: Default::default(),
+            panics: self.panics,
             print: self.print,
             png_dir: self.png_dir,
             pictures: false,
@@ -105,6 +111,7 @@ impl CameraRun {
             monitor_linger: self.monitor_linger,
             log_fails_after: None,
             live: self.live.clone(),
+            progress: self.progress.clone(),
         };
         crate::appliance::run_episode(session, setup, &self.say).await
     }

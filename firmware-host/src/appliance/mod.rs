@@ -222,6 +222,9 @@ pub struct EpisodeSetup {
     pub log_fails_after: Option<u64>,
     /// The live view (Foxglove WebSocket) that gets every message of the log, if one is served.
     pub live: Option<Arc<live::LiveView>>,
+    /// Where the episode promises, stage by stage, by when it moves on (the service's watchdog
+    /// reads it).
+    pub progress: Option<crate::runtime::Progress>,
 }
 
 impl EpisodeSetup {
@@ -241,6 +244,8 @@ pub struct InjectedPanics {
     pub joints_in_message: Option<u64>,
     /// act at its n-th decision (1-based).
     pub act_decision: Option<u64>,
+    /// Not a panic: the camera perceive task stops answering at this step, as a deadlock would.
+    pub perceive_stalls_at: Option<u64>,
 }
 
 /// Where percepts come from.
@@ -342,6 +347,7 @@ pub(crate) async fn camera_perceive_task(
     tx: mpsc::Sender<Perceived>,
     next_id: Arc<std::sync::atomic::AtomicU32>,
     panic_at: Option<u64>,
+    stall_at: Option<u64>,
 ) {
     use std::sync::atomic::Ordering;
     let first = next_id.load(Ordering::SeqCst);
@@ -365,6 +371,9 @@ pub(crate) async fn camera_perceive_task(
     while let Some(req) = rx.lock().await.recv().await {
         if panic_at == Some(req.step) {
             panic!("injected perception fault at step {}", req.step);
+        }
+        if stall_at == Some(req.step) {
+            std::future::pending::<()>().await;
         }
         let mut frames = frames.clone();
         loop {
@@ -674,7 +683,9 @@ pub async fn run_episode(
     let heartbeat = Heartbeat {
         joints: joints_meter.clone(),
         silence: Duration::from_millis(graph.task(TaskKind::JointsIn).deadline_ms),
+        progress: setup.progress.clone(),
     };
+    let robot_margin = Duration::from_millis(graph.task(TaskKind::Robot).deadline_ms);
     let print = setup.print;
     let log_line = |rec: &mut Recorder, text: String| {
         if print {
@@ -740,6 +751,7 @@ pub async fn run_episode(
     // The robot must be there (its joint states flowing) before anything is asked of it; bounded.
     let mut cannot_start = None;
     let within = Duration::from_millis(cfg.robot_wait_ms);
+    heartbeat.promise(within, "waiting for the robot's first joint state");
     // A robot that answers within half a second is simply there: nothing to report.
     let grace = Instant::now();
     while joints_meter.count() == 0 && grace.elapsed() < within.min(Duration::from_millis(500)) {
@@ -892,6 +904,8 @@ pub async fn run_episode(
             step: step_no,
             descriptions: planning.descriptions.clone(),
         };
+        // Planning and acting on the percept come within the same promise's grace.
+        heartbeat.promise(perceive_deadline, "a percept");
         if req_tx.send(request.clone()).await.is_err() {
             break 'episode EpisodeEnd::SafeStop(format!("{perceive_id} task gone"));
         }
@@ -1294,6 +1308,7 @@ pub async fn run_episode(
                     // Wait for a well-formed answer; malformed ones are reported and skipped, the
                     // deadline counts from the question.
                     let asked_at = Instant::now();
+                    heartbeat.promise(answer_timeout, "the person's answer");
                     let reply = loop {
                         let left = answer_timeout.saturating_sub(asked_at.elapsed());
                         let got = tokio::select! {
@@ -1474,6 +1489,7 @@ pub async fn run_episode(
                         log_line(&mut rec, format!("  robot: \"{}\"", hand_over::OFFER));
                         say(hand_over::OFFER.into()).await?;
                         let hold = Duration::from_millis(cfg.hand_over_hold_ms);
+                        heartbeat.promise(hold + robot_margin, "the hand-over");
                         let released =
                             hand_over::hold_out(&answers_sub, hold, &mut shutdown, say, &mut |t| {
                                 log_line(&mut rec, t)
@@ -1520,6 +1536,10 @@ pub async fn run_episode(
         }
     };
     over.store(true, Ordering::SeqCst);
+    // Closing the log and the monitor's linger: no promise the watchdog holds it to.
+    if let Some(p) = &setup.progress {
+        p.finish();
+    }
     while let Ok(h) = health_rx.try_recv() {
         log_line(&mut rec, health_text(&h, cfg.max_restarts));
     }
@@ -1724,6 +1744,17 @@ async fn refresh(
 pub(crate) struct Heartbeat {
     pub joints: Arc<crate::runtime::InputMeter>,
     pub silence: Duration,
+    /// Each goal's wait is a stage of the episode's promised progress.
+    pub progress: Option<crate::runtime::Progress>,
+}
+
+impl Heartbeat {
+    /// The episode promises to move on within `within` (when a watchdog reads its progress).
+    fn promise(&self, within: Duration, what: &str) {
+        if let Some(p) = &self.progress {
+            p.expect(within, what);
+        }
+    }
 }
 
 impl Heartbeat {
@@ -1767,6 +1798,7 @@ async fn execute(
             report.failed = Some(SHUT_DOWN.into());
             break;
         }
+        heard.promise(link.deadline(c) + heard.silence, "the robot's controllers");
         let sent = Instant::now();
         let done = tokio::select! {
             r = link.execute(c, clock.now_ns()) => match r {

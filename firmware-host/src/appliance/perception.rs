@@ -54,6 +54,7 @@ where
     // A panic is injected into the first incarnation only.
     let first = |at: Option<u64>, incarnation: u32| at.filter(|_| incarnation == 0);
     let (camera_at, perceive_at) = (s.panics.camera_in_frame, s.panics.perceive_step);
+    let stall_at = s.panics.perceive_stalls_at;
     let session = s.session.clone();
     Ok(match s.backend {
         Backend::Simulated { world } => {
@@ -132,6 +133,7 @@ where
                     percepts.clone(),
                     ids.clone(),
                     first(perceive_at, k),
+                    stall_at,
                 )
             });
             [camera, perceive]

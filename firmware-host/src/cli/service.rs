@@ -33,6 +33,7 @@ pub async fn run(a: ServiceArgs) -> anyhow::Result<()> {
         notifier,
         shutdown: shutdown_on_signal(),
         stall_after_ready: None,
+        injected: Default::default(),
     })
     .await
     .map(|_| ())

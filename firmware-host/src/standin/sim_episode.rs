@@ -209,6 +209,7 @@ pub async fn demo_episode(
         monitor_linger,
         log_fails_after,
         live,
+        progress: None,
     };
     if interactive {
         crate::standin::answers_from_terminal(

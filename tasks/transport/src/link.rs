@@ -102,6 +102,11 @@ impl RobotLink {
         }
     }
 
+    /// How long `execute` may wait for `cmd`'s result: its motion plus the margin.
+    pub fn deadline(&self, cmd: &ControllerCommand) -> Duration {
+        deadline_for(cmd, self.timeout)
+    }
+
     /// Sends one command and waits for its controller's result.
     pub async fn execute(
         &mut self,
@@ -226,16 +231,20 @@ impl RobotLink {
 
     /// Safe stop: cancel whatever the arm, torso and head are doing (the gripper keeps its state).
     pub async fn safe_stop(&self) {
-        for t in [keys::ARM, keys::TORSO, keys::HEAD] {
-            self.cancel(
-                t,
-                &GoalId {
-                    stamp_ns: 0,
-                    id: String::new(),
-                },
-            )
-            .await;
-        }
+        safe_stop(&self.session, &self.namespace).await;
+    }
+}
+
+/// Safe stop from any session (the service's, when an episode hangs): an empty goal id cancels
+/// every goal of the arm, torso and head controllers (actionlib); the gripper keeps its state.
+pub async fn safe_stop(session: &zenoh::Session, namespace: &str) {
+    let all = GoalId {
+        stamp_ns: 0,
+        id: String::new(),
+    };
+    for t in [keys::ARM, keys::TORSO, keys::HEAD] {
+        let key = keys::ros_key(ros1::GOAL_ID, namespace, &t.cancel_topic());
+        let _ = crate::qos::put_control(session, key, ros1::encode_goal_id(&all)).await;
     }
 }
 
