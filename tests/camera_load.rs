@@ -41,8 +41,10 @@ async fn a_camera_at_200_hz_delays_no_controller_and_no_frame_from_before_a_moti
 
     let mut config = invigorate::appliance::ApplianceConfig::load(None).unwrap();
     config.zenoh.listen = vec!["tcp/127.0.0.1:17560".into()];
+    // The controllers' margin (the robot task's): a goal whose result the camera's load delayed by
+    // more than 600 ms past its motion would end the episode with a timeout.
     for t in &mut config.tasks {
-        if t.kind.as_str() == "act" {
+        if t.kind.as_str() == "robot" {
             t.deadline_ms = 600;
         }
     }
