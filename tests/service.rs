@@ -454,6 +454,89 @@ async fn a_hung_episode_stops_the_robot_and_the_watchdog_pets() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// The log folder gone after boot (a file in its place: as root, permissions would not stop the
+/// service): the request is declined, said so, and nothing moves; the service stays up, and once
+/// the folder is back the next request runs. Port 17588.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_log_folder_that_cannot_be_made_declines_the_request_and_the_service_stays_up() {
+    let dir = scratch("no-log-folder");
+    let port = 17588;
+    let (setup, heard, stop) = service_setup(&dir, port, 60_000, None, None);
+    let logs = setup.config.service.log_dir.clone();
+    let service = tokio::spawn(invigorate::service::run(setup));
+    let (robot, robot_stop, robot_task) = invigorate::standin::photo_robot::spawn_photo_robot(
+        grey(),
+        port,
+        String::new(),
+        Some(vec![]),
+    )
+    .await
+    .unwrap();
+    let said = robot
+        .declare_subscriber(keys::ros_key(ros1::STRING, "", keys::SAY))
+        .await
+        .unwrap();
+    let arm_goals = robot
+        .declare_subscriber(keys::ros_key(keys::ARM.goal, "", &keys::ARM.goal_topic()))
+        .await
+        .unwrap();
+    let h = heard.clone();
+    tokio::task::spawn_blocking(move || {
+        h.wait(Duration::from_secs(300), "READY=1", |m| m == "READY=1")
+    })
+    .await
+    .unwrap();
+    std::fs::remove_dir_all(&logs).unwrap();
+    std::fs::write(&logs, "not a folder").unwrap();
+    request(&robot, "the red cup").await;
+    let h = heard.clone();
+    tokio::task::spawn_blocking(move || {
+        h.wait(Duration::from_secs(30), "the declined episode", |m| {
+            m.starts_with("STATUS=episode 1 not started: its log folder ")
+        })
+    })
+    .await
+    .unwrap();
+    let s = tokio::time::timeout(Duration::from_secs(5), said.recv_async())
+        .await
+        .expect("the robot says why")
+        .unwrap();
+    assert_eq!(
+        ros1::decode_string(&s.payload().to_bytes()).unwrap(),
+        invigorate::service::CANNOT_LOG
+    );
+    assert!(arm_goals.try_recv().unwrap().is_none(), "nothing moves");
+    assert!(!service.is_finished(), "the service ended");
+    // The folder back: the next request is an episode, logged.
+    std::fs::remove_file(&logs).unwrap();
+    std::fs::create_dir_all(&logs).unwrap();
+    request(&robot, "the red cup").await;
+    let h = heard.clone();
+    tokio::task::spawn_blocking(move || {
+        h.wait(Duration::from_secs(120), "the second episode", |m| {
+            m == "STATUS=running an episode: \"the red cup\""
+        })
+    })
+    .await
+    .unwrap();
+    let t0 = Instant::now();
+    while std::fs::read_dir(&logs).unwrap().count() == 0 {
+        assert!(t0.elapsed() < Duration::from_secs(10), "no episode folder");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    stop.send(true).unwrap();
+    let end = tokio::time::timeout(Duration::from_secs(30), service)
+        .await
+        .expect("the service stops")
+        .unwrap()
+        .unwrap();
+    assert_eq!(end, ServiceEnd { episodes: 2 });
+    let _ = robot_stop.send(true);
+    let _ = robot_task.await;
+    let _ = robot.close().await;
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn with_no_bridge_the_boot_wait_ends_failed_naming_what_it_waited_for() {
     let dir = scratch("no-bridge");

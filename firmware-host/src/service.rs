@@ -264,7 +264,14 @@ pub async fn run(setup: ServiceSetup) -> anyhow::Result<ServiceEnd> {
                 }
                 episodes += 1;
                 let dir = svc.log_dir.join(episode_folder(std::time::SystemTime::now(), episodes));
-                std::fs::create_dir_all(&dir).with_context(|| format!("episode log folder {}", dir.display()))?;
+                // Nothing moves without its log; the service stays up for the next request.
+                if let Err(e) = std::fs::create_dir_all(&dir) {
+                    let why = format!("episode {episodes} not started: its log folder {}: {e}", dir.display());
+                    println!("service: {why}");
+                    notifier.status(&why);
+                    say(&session, &ns, CANNOT_LOG).await;
+                    continue;
+                }
                 println!("service: episode {episodes}: \"{text}\" (log {})", dir.display());
                 notifier.status(&format!("running an episode: \"{text}\""));
                 let mut episode = CameraRun::new(config.clone(), detector.clone(), &text, dir.join("episode.mcap"));
@@ -388,6 +395,9 @@ fn verdict(report: &EpisodeReport) -> String {
         report.log.display()
     )
 }
+
+/// Said when an episode cannot keep its log (a full disk, a log folder gone).
+pub const CANNOT_LOG: &str = "I cannot keep a record of what I do right now, so I will not move.";
 
 async fn say(session: &zenoh::Session, ns: &str, text: &str) {
     let key = keys::ros_key(ros1::STRING, ns, keys::SAY);
