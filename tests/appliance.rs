@@ -1726,6 +1726,92 @@ async fn an_aborted_goal_is_a_safe_stop_naming_the_status() {
         .starts_with("end: SafeStop(\"arm_controller"));
 }
 
+/// The gripper controller takes its goal and never answers: one margin (400 ms) after it the goal
+/// is cancelled by its own id (seen by a third peer, as the bridge would relay it), the episode
+/// stops naming the controller, and nothing is handed over. Ports 17589-17590.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_silent_gripper_controller_is_cancelled_by_its_goal_id_and_a_safe_stop() {
+    let watcher = listening_peer(17590).await;
+    let goals = hear(&watcher, &keys::GRIPPER.goal_topic()).await;
+    let cancels = hear(&watcher, &keys::GRIPPER.cancel_topic()).await;
+    let mut spec = DemoSpec::new(5, 17589, log("silent-gripper")).unwrap();
+    spec.faults.silent_gripper = true;
+    for t in &mut spec.config.tasks {
+        if t.kind == "robot" {
+            t.deadline_ms = 400;
+        }
+    }
+    spec.config.zenoh.connect = vec!["tcp/127.0.0.1:17590".into()];
+    let (report, outcome, _) = demo_episode(spec).await.unwrap();
+    assert_eq!(
+        report.end,
+        EpisodeEnd::SafeStop(
+            "gripper_controller/gripper_action: no result within 400 ms (cancel sent)".into()
+        )
+    );
+    assert_eq!((outcome.handed_over, outcome.dropped), (None, None));
+    let goal = goals.try_recv().unwrap().expect("a gripper goal");
+    let (sent, _, _) = ros1::decode_gripper_goal(&goal.payload().to_bytes()).unwrap();
+    assert!(goals.try_recv().unwrap().is_none(), "one gripper goal only");
+    let cancel = cancels
+        .try_recv()
+        .unwrap()
+        .expect("the gripper goal cancelled");
+    assert_eq!(
+        ros1::decode_goal_id(&cancel.payload().to_bytes()).unwrap(),
+        sent
+    );
+    let full = record::read_log(&report.log).unwrap();
+    assert_eq!(
+        full.robot.last().unwrap().failed.as_deref(),
+        Some("gripper_controller/gripper_action: no result within 400 ms (cancel sent)")
+    );
+    let _ = watcher.close().await;
+}
+
+/// On the camera path the head controller aborts the look at the table: the episode stops before
+/// any percept, naming the controller and its status, with every trajectory controller told to
+/// stop and no arm goal sent. Port 17591.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[cfg_attr(
+    not(real_scenes),
+    ignore = "the real-scene group: no ../shared/data/real-scenes beside the repository, INVIGORATE_SHARED unset"
+)]
+async fn an_aborted_head_goal_while_getting_ready_is_a_safe_stop_before_any_look() {
+    let (config, appliance, robot, stop, task) =
+        photo_table_with("1.jpeg", 17591, |r| r.abort_head = true).await;
+    let arm_goals = hear(&robot, &keys::ARM.goal_topic()).await;
+    let head_cancels = hear(&robot, &keys::HEAD.cancel_topic()).await;
+    let report = CameraRun::new(config, detector(), "pass me the apple", log("head-aborted"))
+        .run(appliance.clone())
+        .await
+        .unwrap();
+    let _ = stop.send(true);
+    let _ = task.await;
+    assert_eq!(
+        report.end,
+        EpisodeEnd::SafeStop(
+            "getting ready: head_controller/follow_joint_trajectory: ABORTED (status 4), error \
+             code -5: goal tolerance violated"
+                .into()
+        )
+    );
+    assert!(report.steps.is_empty(), "no percept was planned on");
+    assert!(arm_goals.try_recv().unwrap().is_none());
+    let cancel = head_cancels
+        .try_recv()
+        .unwrap()
+        .expect("the head told to stop");
+    assert_eq!(
+        ros1::decode_goal_id(&cancel.payload().to_bytes())
+            .unwrap()
+            .id,
+        ""
+    );
+    let _ = robot.close().await;
+    let _ = appliance.close().await;
+}
+
 /// A camera that sends nothing is named as the reason no percept came, within perceive's deadline;
 /// nothing moves; the joint states' rate is reported against the graph file's 100 Hz.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -37,6 +37,8 @@ pub struct PhotoRobot {
     pub closed_at: std::sync::Arc<std::sync::Mutex<Vec<[f64; 2]>>>,
     /// Where the arm is when it starts (tucked; a test leaves it where an episode ended).
     pub arm: invigorate_motion::kinematics::ArmConfig,
+    /// Fault tests: the head controller aborts every goal (GOAL_TOLERANCE_VIOLATED).
+    pub abort_head: bool,
 }
 
 /// An object a grasp can take off the photo: its box (image pixels), and the boxes of what it lies
@@ -304,7 +306,12 @@ impl PhotoRobot {
                     if let Some(last) = traj.points.last().filter(|p| p.positions.len() == 2) {
                         head_q = [last.positions[0], last.positions[1]];
                     }
-                    reply(result_key(keys::HEAD), ros1::encode_trajectory_result(&ok(goal)));
+                    let o = if self.abort_head {
+                        ActionOutcome { goal, status: status::ABORTED, text: "goal tolerance violated".into(), error_code: -5 }
+                    } else {
+                        ok(goal)
+                    };
+                    reply(result_key(keys::HEAD), ros1::encode_trajectory_result(&o));
                 }
                 Ok(s) = gripper.recv_async() => {
                     let Ok((goal, position, _)) = ros1::decode_gripper_goal(&s.payload().to_bytes()) else { continue };
@@ -399,6 +406,7 @@ impl PhotoRobot {
             removable: vec![],
             removed: Default::default(),
             closed_at: Default::default(),
+            abort_head: false,
         }
     }
 

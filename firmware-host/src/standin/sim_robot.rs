@@ -65,6 +65,10 @@ pub struct SimFaults {
     pub start_after_ms: u64,
     /// The arm controller aborts every goal (PATH_TOLERANCE_VIOLATED).
     pub abort_arm: bool,
+    /// The gripper controller takes goals and never replies.
+    pub silent_gripper: bool,
+    /// The head controller aborts every goal (GOAL_TOLERANCE_VIOLATED).
+    pub abort_head: bool,
     /// The robot dies (its Zenoh session closes, nothing more is sent) on receiving its n-th arm
     /// goal, mid-motion.
     pub die_at_arm_goal: Option<u32>,
@@ -338,7 +342,9 @@ impl SimRobot {
                 Ok(s) = head.recv_async() => {
                     let Ok((goal, traj)) = ros1::decode_trajectory_goal(&s.payload().to_bytes()) else { continue };
                     let motion_s = traj.points.last().map_or(0.0, |p| p.time_from_start);
-                    let o = if head_admission.admit(&goal, self.clock.now_ns()) {
+                    let o = if self.faults.abort_head {
+                        ActionOutcome { goal, status: status::ABORTED, text: "goal tolerance violated".into(), error_code: -5 }
+                    } else if head_admission.admit(&goal, self.clock.now_ns()) {
                         ActionOutcome { goal, status: status::SUCCEEDED, text: String::new(), error_code: 0 }
                     } else {
                         recalled(goal)
@@ -347,6 +353,9 @@ impl SimRobot {
                 }
                 Ok(s) = gripper.recv_async() => {
                     let Ok((goal, position, _)) = ros1::decode_gripper_goal(&s.payload().to_bytes()) else { continue };
+                    if self.faults.silent_gripper {
+                        continue;
+                    }
                     if !gripper_admission.admit(&goal, self.clock.now_ns()) {
                         let g = ros1::GripperState { position: 0.0, effort: 0.0, stalled: false, reached_goal: false };
                         qos::put_control(&session, result_key(keys::GRIPPER), ros1::encode_gripper_result(&recalled(goal), &g)).await.map_err(|e| anyhow::anyhow!("{e}"))?;
