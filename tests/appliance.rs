@@ -2630,14 +2630,17 @@ async fn a_camera_that_stops_after_its_first_frame_is_a_safe_stop_naming_it() {
 }
 
 /// The robot on a second host: `invigorate sim-robot` (motions at 0.3 of their duration) in a
-/// network namespace of its own, reached over a veth pair. 300 ms into the first arm motion the
-/// link goes down for 2 s, then up again. The episode completes (or stops safely), the log is
-/// complete, and nothing hangs.
+/// network namespace of its own, reached over a veth pair. 300 ms into the first arm motion (4.5 s
+/// long) the link goes down for 2 s, then up again: the joint states fall silent past joints-in's
+/// 1 s deadline mid-motion, so the episode stops saying the link is lost, the arm's goal is
+/// cancelled by its id (heard by a third peer on loopback, as a bridge on another link would), the
+/// log is complete, and nothing hangs.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_robot_link_cut_for_2_s_and_restored_completes_or_stops_safely() {
+async fn a_robot_link_cut_for_2_s_is_a_safe_stop_saying_the_link_is_lost() {
     let Some(ns) = NetNs::create(2) else { return };
     let watcher = listening_peer(17550).await;
     let goals = hear(&watcher, &keys::ARM.goal_topic()).await;
+    let cancels = hear(&watcher, &keys::ARM.cancel_topic()).await;
     let endpoint = "tcp/10.201.2.1:17549";
     let mut spec = DemoSpec::new(ASKING_SEED, 17549, log("link-cut")).unwrap();
     spec.robot_elsewhere = true;
@@ -2653,10 +2656,11 @@ async fn a_robot_link_cut_for_2_s_and_restored_completes_or_stops_safely() {
             .spawn()
             .unwrap(),
     );
-    tokio::time::timeout(Duration::from_secs(60), goals.recv_async())
+    let goal = tokio::time::timeout(Duration::from_secs(60), goals.recv_async())
         .await
         .expect("an arm goal")
         .unwrap();
+    let (goal_id, _) = ros1::decode_trajectory_goal(&goal.payload().to_bytes()).unwrap();
     tokio::time::sleep(Duration::from_millis(300)).await;
     let ip = |state: &str| {
         let s = std::process::Command::new("ip")
@@ -2681,19 +2685,22 @@ async fn a_robot_link_cut_for_2_s_and_restored_completes_or_stops_safely() {
     let _ = robot.0.wait();
     let robot_side: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
     assert_eq!(robot_side["target"], target);
-    match &report.end {
-        EpisodeEnd::HandedOver(id) => {
-            assert_eq!(*id, target);
-            assert_eq!(robot_side["outcome"]["handed_over"], target);
-        }
-        // Joint states silent past joints-in's 1 s deadline while a motion runs: the link is lost.
-        EpisodeEnd::SafeStop(why) => assert!(
-            why.starts_with("robot link lost: no joint state for ")
-                || why.contains("no result within"),
-            "{why}"
-        ),
-        other => panic!("{other:?}"),
-    }
+    let EpisodeEnd::SafeStop(why) = &report.end else {
+        panic!("{:?}", report.end)
+    };
+    assert!(
+        why.starts_with("robot link lost: no joint state for ")
+            && why.contains("during the arm_controller/follow_joint_trajectory goal"),
+        "{why}"
+    );
+    assert_eq!(
+        robot_side["outcome"]["handed_over"],
+        serde_json::Value::Null
+    );
+    let cancelled: Vec<ros1::GoalId> = std::iter::from_fn(|| cancels.try_recv().ok().flatten())
+        .map(|c| ros1::decode_goal_id(&c.payload().to_bytes()).unwrap())
+        .collect();
+    assert!(cancelled.contains(&goal_id), "{cancelled:?} vs {goal_id:?}");
     let events = record::read_events(&report.log).unwrap();
     assert!(events.last().unwrap().starts_with("end: "), "{events:?}");
     let _ = watcher.close().await;
