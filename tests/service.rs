@@ -537,6 +537,78 @@ async fn a_log_folder_that_cannot_be_made_declines_the_request_and_the_service_s
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// The robot link lost while the service waits between requests (the robot's joint states stop):
+/// the service says so, and a request that comes meanwhile is declined, said so, and starts no
+/// episode. Port 17592.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_request_while_the_robot_link_is_lost_is_declined() {
+    let dir = scratch("link-lost");
+    let port = 17592;
+    let (setup, heard, stop) = service_setup(&dir, port, 60_000, None, None);
+    let logs = setup.config.service.log_dir.clone();
+    let service = tokio::spawn(invigorate::service::run(setup));
+    let (robot, robot_stop, robot_task) = invigorate::standin::photo_robot::spawn_photo_robot(
+        grey(),
+        port,
+        String::new(),
+        Some(vec![]),
+    )
+    .await
+    .unwrap();
+    let said = robot
+        .declare_subscriber(keys::ros_key(ros1::STRING, "", keys::SAY))
+        .await
+        .unwrap();
+    let h = heard.clone();
+    tokio::task::spawn_blocking(move || {
+        h.wait(Duration::from_secs(300), "READY=1", |m| m == "READY=1")
+    })
+    .await
+    .unwrap();
+    // The robot's drivers stop (its Zenoh session stays: the bridge is up, the robot is not).
+    let _ = robot_stop.send(true);
+    let _ = robot_task.await;
+    let h = heard.clone();
+    tokio::task::spawn_blocking(move || {
+        h.wait(Duration::from_secs(10), "the lost link", |m| {
+            m == "STATUS=robot link lost: no joint state on joint_states for 2 s"
+        })
+    })
+    .await
+    .unwrap();
+    request(&robot, "the red cup").await;
+    let h = heard.clone();
+    tokio::task::spawn_blocking(move || {
+        h.wait(Duration::from_secs(10), "the declined request", |m| {
+            m == "STATUS=request \"the red cup\" declined: the robot link is lost (no joint state on joint_states)"
+        })
+    })
+    .await
+    .unwrap();
+    let s = tokio::time::timeout(Duration::from_secs(5), said.recv_async())
+        .await
+        .expect("the robot says why")
+        .unwrap();
+    assert_eq!(
+        ros1::decode_string(&s.payload().to_bytes()).unwrap(),
+        invigorate::service::NO_ROBOT
+    );
+    assert_eq!(
+        std::fs::read_dir(&logs).unwrap().count(),
+        0,
+        "an episode was started"
+    );
+    stop.send(true).unwrap();
+    let end = tokio::time::timeout(Duration::from_secs(30), service)
+        .await
+        .expect("the service stops")
+        .unwrap()
+        .unwrap();
+    assert_eq!(end, ServiceEnd { episodes: 0 });
+    let _ = robot.close().await;
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn with_no_bridge_the_boot_wait_ends_failed_naming_what_it_waited_for() {
     let dir = scratch("no-bridge");

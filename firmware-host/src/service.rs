@@ -257,6 +257,14 @@ pub async fn run(setup: ServiceSetup) -> anyhow::Result<ServiceEnd> {
                         continue;
                     }
                 };
+                // An episode would only wait for the robot and stop: nothing starts without it.
+                if link_lost {
+                    let why = format!("request \"{text}\" declined: the robot link is lost (no joint state on {})", keys::JOINT_STATES);
+                    println!("service: {why}");
+                    notifier.status(&why);
+                    say(&session, &ns, NO_ROBOT).await;
+                    continue;
+                }
                 if running.is_some() {
                     println!("service: busy, request \"{text}\" declined");
                     say(&session, &ns, "I am still on the last request; ask me again when I am done.").await;
@@ -395,6 +403,9 @@ fn verdict(report: &EpisodeReport) -> String {
         report.log.display()
     )
 }
+
+/// Said to a request while the robot's joint states are not heard.
+pub const NO_ROBOT: &str = "I cannot reach my arm's controllers right now, so I will not start.";
 
 /// Said when an episode cannot keep its log (a full disk, a log folder gone).
 pub const CANNOT_LOG: &str = "I cannot keep a record of what I do right now, so I will not move.";
