@@ -3408,3 +3408,116 @@ async fn a_monitor_with_the_speech_role_answers_and_one_without_it_cannot() {
         .unwrap()
         .contains("person: \"got it\" (has the object)"));
 }
+
+/// A secured demo (the robot profile's logins and access control on loopback): the simulated
+/// robot logs in and the episode hands over its target, while an anonymous peer is refused at the
+/// handshake the whole time the appliance waits for its robot. Then `invigorate demo --config
+/// FILE --user --password-file` runs the same profile from the command line to a hand-over.
+/// Ports 17593-17594.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_secured_demo_completes_and_an_anonymous_peer_cannot_join() {
+    use invigorate_transport::{ZenohAccess, ZenohAuth};
+    let dir = std::env::temp_dir().join(format!("invigorate-test-{}-secured", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let users = dir.join("users");
+    std::fs::write(&users, "robot:r0b0t-pw\n").unwrap();
+    let password = dir.join("robot.password");
+    std::fs::write(&password, "r0b0t-pw\n").unwrap();
+    let robot_auth = ZenohAuth {
+        user: "robot".into(),
+        password_file: Some(password.clone()),
+        users_file: None,
+    };
+    let port = 17593;
+    let mut spec = DemoSpec::new(ASKING_SEED, port, log("secured")).unwrap();
+    spec.config.zenoh.auth.users_file = Some(users.clone());
+    spec.config.zenoh.access = ZenohAccess {
+        bridge: vec!["robot".into()],
+        speech: vec!["robot".into()],
+        monitors: vec![],
+        graph_hosts: vec![],
+    };
+    spec.robot_elsewhere = true;
+    spec.robot_auth = robot_auth.clone();
+    let episode = tokio::spawn(demo_episode(spec));
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let anonymous = ZenohSettings::peer_connecting_to(&endpoint)
+        .open()
+        .await
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    while t0.elapsed() < Duration::from_secs(2) {
+        assert_eq!(
+            anonymous.info().peers_zid().await.count(),
+            0,
+            "an anonymous peer got in"
+        );
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    let world = invigorate::defaults::simulated_world(None, None, None).unwrap();
+    let case =
+        invigorate::standin::sim_episode::demo_case(&world, ASKING_SEED, None, false).unwrap();
+    let robot = invigorate::standin::sim_robot::SimRobot::new(
+        &case,
+        Default::default(),
+        invigorate::appliance::Clock::wall(),
+    );
+    let person = robot.outcome.clone();
+    let robot_session = ZenohSettings::peer_connecting_as(&endpoint, robot_auth)
+        .open()
+        .await
+        .unwrap();
+    let (robot_stop, robot_stopped) = tokio::sync::watch::channel(false);
+    let robot_task = tokio::spawn(robot.run(robot_session.clone(), String::new(), robot_stopped));
+    let (report, _, target) = tokio::time::timeout(Duration::from_secs(60), episode)
+        .await
+        .expect("the episode ends")
+        .unwrap()
+        .unwrap();
+    assert_eq!(anonymous.info().peers_zid().await.count(), 0);
+    let _ = robot_stop.send(true);
+    robot_task.await.unwrap().unwrap();
+    let outcome = person.lock().unwrap().clone();
+    assert_handed_over(&report, &outcome, target);
+    for s in [anonymous, robot_session] {
+        let _ = s.close().await;
+    }
+
+    // The same profile through the command line.
+    let secured = dir.join("secured.toml");
+    std::fs::write(
+        &secured,
+        format!(
+            "{}\n[zenoh.auth]\nusers_file = \"{}\"\n\n[zenoh.access]\nbridge = [\"robot\"]\nspeech = [\"robot\"]\n",
+            invigorate::appliance::APPLIANCE_TOML,
+            users.display()
+        ),
+    )
+    .unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_invigorate"))
+        .args([
+            "demo",
+            "--seed",
+            &ASKING_SEED.to_string(),
+            "--port",
+            "17594",
+        ])
+        .arg("--config")
+        .arg(&secured)
+        .args(["--user", "robot", "--password-file"])
+        .arg(&password)
+        .arg("--log")
+        .arg(log("secured-cli"))
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("success: handed over object 7, the person's target"),
+        "{stdout}"
+    );
+}

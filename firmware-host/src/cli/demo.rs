@@ -40,6 +40,10 @@ pub struct DemoArgs {
     foxglove: Option<u16>,
     #[arg(long, default_value_t = 0.0)]
     foxglove_wait: f64,
+    /// The simulated robot's login, for a --config with [zenoh.auth] and [zenoh.access] (its user
+    /// needs the bridge and speech roles).
+    #[command(flatten)]
+    login: super::LoginArgs,
 }
 
 pub async fn run_demo(a: DemoArgs) -> anyhow::Result<()> {
@@ -59,6 +63,7 @@ pub async fn run_demo(a: DemoArgs) -> anyhow::Result<()> {
     spec.png_dir = a.log.parent().map(|p| p.to_path_buf());
     spec.interactive = a.interactive;
     spec.networks = nets.ready.clone();
+    spec.robot_auth = a.login.auth();
     spec.shutdown = Some(shutdown_on_signal());
     // A monitor started before the demo is still connecting when a simulated episode ends.
     spec.monitor_linger = std::time::Duration::from_millis(1500);
