@@ -3521,3 +3521,56 @@ async fn a_secured_demo_completes_and_an_anonymous_peer_cannot_join() {
         "{stdout}"
     );
 }
+
+/// `run --photo` on a secured profile: its stand-in robot logs in with `--user`/`--password-file`
+/// (before, it connected anonymously and such a profile could not be run), so the appliance sees
+/// the photo and plans on it. Port 17595.
+#[test]
+#[cfg_attr(
+    not(real_scenes),
+    ignore = "the real-scene group: no ../shared/data/real-scenes beside the repository, INVIGORATE_SHARED unset"
+)]
+fn run_photo_on_a_secured_profile_logs_its_stand_in_in() {
+    let dir = std::env::temp_dir().join(format!(
+        "invigorate-test-{}-secured-run",
+        std::process::id()
+    ));
+    std::fs::create_dir_all(&dir).unwrap();
+    let users = dir.join("users");
+    std::fs::write(&users, "robot:r0b0t-pw\n").unwrap();
+    let password = dir.join("robot.password");
+    std::fs::write(&password, "r0b0t-pw\n").unwrap();
+    let toml = invigorate::appliance::APPLIANCE_TOML
+        .replace("answer_timeout_ms = 30000", "answer_timeout_ms = 2000")
+        .replace("hand_over_hold_ms = 10000", "hand_over_hold_ms = 500");
+    let secured = dir.join("secured.toml");
+    std::fs::write(
+        &secured,
+        format!(
+            "{toml}\n[zenoh.auth]\nusers_file = \"{}\"\n\n[zenoh.access]\nbridge = [\"robot\"]\nspeech = [\"robot\"]\n",
+            users.display()
+        ),
+    )
+    .unwrap();
+    let photo = real_scenes().join("nus_single/images/1.jpeg");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_invigorate"))
+        .args(["run", "--say", "the apple", "--port", "17595"])
+        .arg("--config")
+        .arg(&secured)
+        .arg("--photo")
+        .arg(&photo)
+        .args(["--user", "robot", "--password-file"])
+        .arg(&password)
+        .arg("--log")
+        .arg(dir.join("run/episode.mcap"))
+        .stdin(std::process::Stdio::null())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("step 1: saw "),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(!stdout.contains("no joint state"), "{stdout}");
+}

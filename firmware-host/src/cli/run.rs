@@ -14,7 +14,7 @@ use invigorate_planner::Policy;
 use invigorate::appliance::camera_run::CameraRun;
 use invigorate::appliance::{ApplianceConfig, EpisodeEnd};
 use invigorate::runtime::signal::shutdown_on_signal;
-use invigorate::standin::photo_robot::spawn_photo_robot;
+use invigorate::standin::photo_robot::PhotoRobot;
 
 #[derive(clap::Args)]
 pub struct RunArgs {
@@ -40,6 +40,10 @@ pub struct RunArgs {
     /// With --photo: the loopback port of the two sessions.
     #[arg(long, default_value_t = 7448)]
     port: u16,
+    /// With --photo and a config with [zenoh.auth]: the stand-in robot's login (its user needs the
+    /// bridge and speech roles).
+    #[command(flatten)]
+    login: super::LoginArgs,
 }
 
 pub async fn run(a: RunArgs) -> anyhow::Result<()> {
@@ -67,7 +71,9 @@ pub async fn run(a: RunArgs) -> anyhow::Result<()> {
     let mut stand_in = None;
     if let Some(rgb) = photo {
         let ns = config.zenoh.bridge_namespace.clone();
-        let (s, stop, task) = spawn_photo_robot(rgb, a.port, ns, None).await?;
+        let mut stand_in_robot = PhotoRobot::new(rgb, None);
+        stand_in_robot.login = a.login.auth();
+        let (s, stop, task) = stand_in_robot.spawn(a.port, ns).await?;
         invigorate::standin::answers_from_terminal(s.clone(), &config.zenoh.bridge_namespace);
         stand_in = Some((s, stop, task));
     } else {

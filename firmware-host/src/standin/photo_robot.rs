@@ -39,6 +39,9 @@ pub struct PhotoRobot {
     pub arm: invigorate_motion::kinematics::ArmConfig,
     /// Fault tests: the head controller aborts every goal (GOAL_TOLERANCE_VIOLATED).
     pub abort_head: bool,
+    /// Its login where the appliance requires one (its user needs the bridge role, and the speech
+    /// role for the scripted person's answers).
+    pub login: invigorate_transport::ZenohAuth,
 }
 
 /// An object a grasp can take off the photo: its box (image pixels), and the boxes of what it lies
@@ -407,6 +410,7 @@ impl PhotoRobot {
             removed: Default::default(),
             closed_at: Default::default(),
             abort_head: false,
+            login: Default::default(),
         }
     }
 
@@ -420,11 +424,11 @@ impl PhotoRobot {
         tokio::sync::watch::Sender<bool>,
         tokio::task::JoinHandle<anyhow::Result<()>>,
     )> {
-        let session = invigorate_transport::ZenohSettings::peer_connecting_to(&format!(
-            "tcp/127.0.0.1:{port}"
-        ))
-        .open()
-        .await?;
+        let endpoint = format!("tcp/127.0.0.1:{port}");
+        let session =
+            invigorate_transport::ZenohSettings::peer_connecting_as(&endpoint, self.login.clone())
+                .open()
+                .await?;
         let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
         let task = tokio::spawn(self.run(session.clone(), namespace, stop_rx));
         Ok((session, stop_tx, task))
