@@ -111,7 +111,26 @@ fn loopback() -> String {
 }
 
 impl LiveConfig {
+    /// What serving beyond loopback means, said at start: the foxglove server takes no login.
+    pub fn open_warning(&self) -> Option<String> {
+        let loopback = self
+            .host
+            .parse::<std::net::IpAddr>()
+            .map_or(self.host == "localhost", |a| a.is_loopback());
+        (!loopback).then(|| {
+            format!(
+                "the live view on {}:{} has no login (the Foxglove WebSocket server takes none): \
+                 anyone who reaches this address can watch the episode; keep it on 127.0.0.1 and \
+                 use `invigorate monitor --foxglove` with a Zenoh login, or an SSH tunnel",
+                self.host, self.port
+            )
+        })
+    }
+
     pub async fn start(&self) -> anyhow::Result<Arc<live::LiveView>> {
+        if let Some(w) = self.open_warning() {
+            eprintln!("warning: {w}");
+        }
         let view = live::LiveView::start(&self.host, self.port).await?;
         println!(
             "live view: ws://{}:{} (Foxglove WebSocket, read-only)",
@@ -1836,6 +1855,34 @@ async fn execute(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The robot profile keeps the live view on loopback (it takes no login); any other address is
+    /// warned about at start.
+    #[test]
+    fn a_live_view_beyond_loopback_is_warned_about_and_the_robot_profile_stays_on_loopback() {
+        let robot = ApplianceConfig::from_toml(include_str!("../../../config/robot.toml")).unwrap();
+        let live = robot.live.expect("the robot profile serves a live view");
+        assert_eq!(
+            (live.host.as_str(), live.open_warning()),
+            ("127.0.0.1", None)
+        );
+        for host in ["localhost", "::1"] {
+            let l = LiveConfig {
+                host: host.into(),
+                port: 8765,
+            };
+            assert_eq!(l.open_warning(), None, "{host}");
+        }
+        let open = LiveConfig {
+            host: "0.0.0.0".into(),
+            port: 8765,
+        };
+        let w = open.open_warning().unwrap();
+        assert!(
+            w.starts_with("the live view on 0.0.0.0:8765 has no login"),
+            "{w}"
+        );
+    }
 
     /// A state sent before the last motion and delivered after it is not where the arm is: refresh
     /// waits for one stamped after the motion, and says so when none comes.
