@@ -1,8 +1,9 @@
 //! The appliance: the task graph that turns camera frames and answers into robot motion.
 //!
 //! Tasks (config/appliance.toml names them, with their channel sizes and deadlines):
-//! camera-in (Zenoh) -> perceive (the simulated networks on the simulated table; on a real camera the
-//! real detector with stand-ins for G-Net and R-Net, labelled as such) ->
+//! camera-in (Zenoh) -> perceive (the simulated networks on the simulated table; on a real camera
+//! NanoDet, the object pool, G-Net, Q-Net and R-Net as booted, or the lexical grounder and the
+//! stacking rule where their weights are not, labelled as such) ->
 //! plan (the deterministic planning task) -> act (say / point / grasp through motion) -> robot (Zenoh,
 //! ROS 1 actionlib through zenoh-bridge-ros1); answers and controller results flow back to plan.
 //! Every planning input and decision is recorded to an MCAP log as it happens.
@@ -274,7 +275,7 @@ pub enum Backend {
     /// (`sim_perception`).
     Simulated { world: Arc<sim_perception::World> },
     /// A real head camera: sensor_msgs/Image and PointCloud2 on the camera's keys, NanoDet, and the
-    /// stand-ins for the networks still to come (`real_perception::STAND_INS`).
+    /// networks booted (`real_perception::NETWORKS*`; without G-Net, `STAND_INS`).
     Camera {
         detector: Arc<invigorate_vision::nanodet::Detector>,
         /// G-Net and its objectness; None: the lexical grounder stands in.
@@ -345,10 +346,6 @@ pub(crate) async fn newest_after<T: Clone>(
     }
 }
 
-/// The perception task on a real camera: detect, track, relate and ground the newest frame valid
-/// after `after_ns`, decoded only then. The networks run on a blocking thread; a frame perception
-/// refuses (a damaged image or cloud) is reported and the next one taken. A panic inside ends the
-/// task for the supervisor.
 /// What the camera backend's perceive task runs: the booted detector, the kinematics that place a
 /// cloud, and the expression it grounds.
 #[derive(Clone)]
@@ -359,6 +356,10 @@ pub(crate) struct CameraNetworks {
     pub expression: invigorate_language::Expression,
 }
 
+/// The perception task on a real camera: detect, track, relate and ground the newest frame valid
+/// after `after_ns`, decoded only then. The networks run on a blocking thread; a frame perception
+/// refuses (a damaged image or cloud) is reported and the next one taken. A panic inside ends the
+/// task for the supervisor.
 pub(crate) async fn camera_perceive_task(
     nets: CameraNetworks,
     frames: watch::Receiver<Option<real_perception::RawFrame>>,

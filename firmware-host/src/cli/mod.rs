@@ -22,7 +22,6 @@ pub mod soak;
 pub mod train;
 pub mod weights;
 
-/// The process's peak resident memory (VmHWM), in MB, where /proc tells it.
 /// A login for an appliance that requires authentication (`[zenoh.auth] users_file`).
 #[derive(clap::Args, Clone, Debug, Default)]
 pub struct LoginArgs {
@@ -44,6 +43,7 @@ impl LoginArgs {
     }
 }
 
+/// The process's peak resident memory (VmHWM), in MB, where /proc tells it.
 pub fn peak_rss_mb() -> Option<f64> {
     let s = std::fs::read_to_string("/proc/self/status").ok()?;
     let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;

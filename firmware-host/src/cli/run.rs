@@ -1,7 +1,7 @@
 //! `invigorate run`: the task graph against a robot's Zenoh endpoints, on its real head camera.
 //!
-//! Perception is NanoDet with the object pool; grounding and blocking relations are stand-ins until
-//! their networks land (`appliance::real_perception::STAND_INS`). With `--photo` the robot is a
+//! Perception is NanoDet with the object pool, G-Net, Q-Net and R-Net as the weights manifest boots
+//! them (`appliance::real_perception::NETWORKS*`). With `--photo` the robot is a
 //! stand-in too (`standin::photo_robot`): one photo streamed as the head camera over loopback, every
 //! motion accepted, questions answered on the terminal: the whole real-camera path without a robot.
 //! On a robot the terminal answers too, beside any speech-to-text node.
