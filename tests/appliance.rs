@@ -847,20 +847,23 @@ async fn a_person_who_never_answers_ends_in_a_safe_stop() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn malformed_messages_on_every_input_key_are_reported_and_survived() {
-    let spec = DemoSpec::new(ASKING_SEED, 17506, log("malformed")).unwrap();
+    // The noise listens and the appliance connects to it, so it is heard from the episode's start.
+    let noise = listening_peer(17596).await;
+    let mut spec = DemoSpec::new(ASKING_SEED, 17506, log("malformed")).unwrap();
+    spec.config.zenoh.connect = vec!["tcp/127.0.0.1:17596".into()];
     let ns = spec.config.zenoh.bridge_namespace.clone();
     let episode = tokio::spawn(demo_episode(spec));
-    let noise = ZenohSettings::peer_connecting_to("tcp/127.0.0.1:17506")
-        .open()
-        .await
-        .unwrap();
     let garbage = vec![0xff, 0xff, 0xff, 0xff, 0x01];
+    // Every key the simulated table's episode reads (the camera's image and cloud are the camera
+    // path's: `a_damaged_frame...` and the decoders' fuzz targets cover them).
     let inputs = [
         keys::SIM_FRAME.to_string(),
+        keys::ros_key(ros1::JOINT_STATE, &ns, keys::JOINT_STATES),
         keys::ros_key(ros1::STRING, &ns, keys::ANSWER),
         keys::ros_key(keys::ARM.result, &ns, &keys::ARM.result_topic()),
         keys::ros_key(keys::GRIPPER.result, &ns, &keys::GRIPPER.result_topic()),
         keys::ros_key(keys::HEAD.result, &ns, &keys::HEAD.result_topic()),
+        keys::ros_key(keys::TORSO.result, &ns, &keys::TORSO.result_topic()),
     ];
     let spam = tokio::spawn(async move {
         for _ in 0..200 {
@@ -875,6 +878,29 @@ async fn malformed_messages_on_every_input_key_are_reported_and_survived() {
     spam.abort();
     assert_handed_over(&report, &outcome, target);
     assert!(replay(&report.log).unwrap().1.is_empty());
+    // Each is reported: the streams' malformed counts, the controllers' results once each, and the
+    // answers where they were read.
+    let events = record::read_events(&report.log).unwrap();
+    for stream in ["health: camera: ", "health: joints: "] {
+        let line = one_line_with(&events, stream);
+        assert!(line.contains(" malformed, dropped"), "{line}");
+    }
+    for controller in [
+        "arm_controller/follow_joint_trajectory",
+        "gripper_controller/gripper_action",
+    ] {
+        one_line_with(
+            &events,
+            &format!("robot link: {controller}: dropping a malformed result ("),
+        );
+    }
+    assert!(
+        events
+            .iter()
+            .any(|e| e.contains("dropping a malformed answer")
+                || e.contains("given before the question: \"(malformed: ")),
+        "{events:#?}"
+    );
 }
 
 /// The real-scene group's photos (third-party, beside the repository, or where INVIGORATE_SHARED

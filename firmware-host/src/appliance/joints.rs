@@ -105,14 +105,16 @@ pub async fn joints_in(
     ];
     let mut n = 0;
     while let Ok(s) = sub.recv_async().await {
-        meter.saw();
         n += 1;
         if panic_at == Some(n) {
             panic!("injected joints-in fault at message {n}");
         }
+        // Only a state that decodes is the robot being heard (a stream of garbage is not).
         let Ok(js) = ros1::decode_joint_state(&s.payload().to_bytes()) else {
+            meter.refused();
             continue;
         };
+        meter.saw();
         out.skew.observe(js.stamp_ns);
         let group = |names: &[String]| -> Option<Vec<f64>> {
             names

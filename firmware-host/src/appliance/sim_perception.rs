@@ -46,16 +46,19 @@ pub async fn camera_in(
     };
     let mut n = 0;
     while let Ok(s) = sub.recv_async().await {
-        meter.saw();
         n += 1;
         if panic_at_frame == Some(n) {
             panic!("injected camera-in fault at frame {n}");
         }
         match serde_json::from_slice::<SimFrame>(&s.payload().to_bytes()) {
             Ok(f) => {
+                meter.saw();
                 let _ = frames.send(Some(f));
             }
-            Err(e) => eprintln!("camera-in: dropping a malformed frame: {e}"),
+            Err(e) => {
+                meter.refused();
+                eprintln!("camera-in: dropping a malformed frame: {e}")
+            }
         }
     }
 }

@@ -12,6 +12,8 @@ pub struct InputMeter(Mutex<Seen>);
 #[derive(Debug, Default, Clone, Copy)]
 struct Seen {
     count: u64,
+    /// Messages that did not decode: dropped, and not counted as the stream being heard.
+    malformed: u64,
     first: Option<Instant>,
     last: Option<Instant>,
 }
@@ -27,6 +29,15 @@ impl InputMeter {
         s.count += 1;
         s.first.get_or_insert(t);
         s.last = Some(t);
+    }
+
+    /// A message came that did not decode.
+    pub fn refused(&self) {
+        self.0.lock().expect("meter lock").malformed += 1;
+    }
+
+    pub fn malformed(&self) -> u64 {
+        self.0.lock().expect("meter lock").malformed
     }
 
     pub fn count(&self) -> u64 {
@@ -56,8 +67,12 @@ impl InputMeter {
         } else {
             ""
         };
+        let malformed = match self.malformed() {
+            0 => String::new(),
+            n => format!("; {n} malformed, dropped"),
+        };
         Some(format!(
-            "health: {task}: {} messages at {hz:.1} Hz (graph file: {declared_hz} Hz){slow}",
+            "health: {task}: {} messages at {hz:.1} Hz (graph file: {declared_hz} Hz){slow}{malformed}",
             self.count()
         ))
     }
@@ -95,9 +110,17 @@ mod tests {
             m.report("camera", 20.0).unwrap(),
             "health: camera: 11 messages at 20.0 Hz (graph file: 20 Hz)"
         );
+        // Malformed ones are said, and are not the stream being heard.
+        m.refused();
+        m.refused();
+        assert_eq!(
+            m.report("camera", 20.0).unwrap(),
+            "health: camera: 11 messages at 20.0 Hz (graph file: 20 Hz); 2 malformed, dropped"
+        );
+        assert_eq!(m.count(), 11);
         assert!(m
             .report("joints", 100.0)
             .unwrap()
-            .ends_with("below half its declared rate"));
+            .ends_with("below half its declared rate; 2 malformed, dropped"));
     }
 }

@@ -45,6 +45,8 @@ pub struct RobotLink {
     next_goal: u64,
     /// Results for goals this link never sent, already reported (each once).
     strangers: std::collections::HashSet<String>,
+    /// Controllers whose malformed results were already reported (each once).
+    malformed: std::collections::HashSet<&'static str>,
     /// What was ignored since the caller last asked (`take_ignored`), for its log.
     ignored: Vec<String>,
     /// The goal sent and not yet answered: what `abandon` cancels when its wait is cut short.
@@ -89,6 +91,7 @@ impl RobotLink {
             goal_prefix: format!("invigorate-{}-", random_token()),
             next_goal: 0,
             strangers: Default::default(),
+            malformed: Default::default(),
             ignored: vec![],
             in_flight: None,
         })
@@ -164,12 +167,17 @@ impl RobotLink {
             };
             let (outcome, gripper) = match outcome {
                 Ok(o) => o,
-                // A malformed result is reported and skipped: the deadline still bounds the wait.
+                // A malformed result is reported (once per controller) and skipped: the deadline
+                // still bounds the wait.
                 Err(e) => {
-                    eprintln!(
-                        "warning: {}: dropping a malformed result: {e}",
-                        topics.action
-                    );
+                    if self.malformed.insert(topics.name) {
+                        let what = format!(
+                            "{}: dropping a malformed result ({e}); later ones are dropped unsaid",
+                            topics.action
+                        );
+                        eprintln!("warning: {what}");
+                        self.ignored.push(what);
+                    }
                     continue;
                 }
             };
