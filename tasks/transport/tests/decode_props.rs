@@ -236,6 +236,25 @@ fn every_seed_decodes_and_stays_within_the_budget() {
             "seed {k}: {costs:?}"
         );
     }
+    // Each seed decodes, by its own type's decoder, to what was encoded (spot values).
+    let s = seeds();
+    assert_eq!(ros1::decode_goal_id(&s[0]).unwrap().id, "invigorate-00-1");
+    let (g, t) = ros1::decode_trajectory_goal(&s[1]).unwrap();
+    assert_eq!(
+        (g.id.as_str(), t.points[0].time_from_start),
+        ("invigorate-00-1", 1.5)
+    );
+    assert_eq!(ros1::decode_trajectory_result(&s[2]).unwrap().text, "ok");
+    assert_eq!(ros1::decode_gripper_goal(&s[3]).unwrap().2, 60.0);
+    assert!(ros1::decode_gripper_result(&s[4]).unwrap().1.stalled);
+    assert_eq!(ros1::decode_string(&s[5]).unwrap(), "yes");
+    assert_eq!(ros1::decode_joint_state(&s[6]).unwrap().position, [0.5]);
+    assert_eq!(ros1::decode_image(&s[7]).unwrap().data, [7; 12]);
+    assert_eq!(
+        ros1::decode_point_cloud(&s[8]).unwrap().points,
+        [[1.0, 2.0, 3.0]; 4]
+    );
+    assert_eq!(ros1::header_stamp("test", &s[7]), Ok(2));
     // The counter counts: decoding the image seed copies its 12 data bytes and more.
     let image = &seeds()[7];
     let (_, bytes) = decode_all(image)
