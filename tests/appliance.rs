@@ -1624,16 +1624,44 @@ async fn a_monitor_started_before_the_appliance_shows_the_whole_episode() {
     assert_eq!(kinds.iter().filter(|k| *k == "percept").count(), percepts);
 }
 
-/// The disk fills during the episode: the log's next write fails, the robot is stopped before it
-/// moves again, the episode ends with the write's error as its reason (the process would exit
-/// non-zero with it), and every task is ended.
+/// The disk fills during the episode: the log's next write fails, the robot is stopped (every
+/// trajectory controller told to, seen by a third peer) before any goal goes out, and the episode
+/// ends with the write's error as its reason (the process would exit non-zero with it).
+/// Port 17597 for the third peer.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_log_that_cannot_be_written_stops_the_robot_with_the_error() {
+    let watcher = listening_peer(17597).await;
+    let goals = [keys::ARM, keys::GRIPPER, keys::HEAD, keys::TORSO].map(|a| a.goal_topic());
+    let mut heard_goals = vec![];
+    for g in &goals {
+        heard_goals.push(hear(&watcher, g).await);
+    }
+    let mut cancels = vec![];
+    for a in [keys::ARM, keys::TORSO, keys::HEAD] {
+        cancels.push(hear(&watcher, &a.cancel_topic()).await);
+    }
     let mut spec = DemoSpec::new(ASKING_SEED, 17539, log("disk-full")).unwrap();
+    spec.config.zenoh.connect = vec!["tcp/127.0.0.1:17597".into()];
     // The header (49 kB, the observation model) and the channels' schemas (44 kB) fit; the first
     // percept and planning step do not.
     spec.log_fails_after = Some(100_000);
     let (report, outcome, _) = demo_episode(spec).await.unwrap();
+    for (sub, topic) in heard_goals.iter().zip(&goals) {
+        assert!(sub.try_recv().unwrap().is_none(), "a goal on {topic}");
+    }
+    for c in &cancels {
+        let cancel = c
+            .try_recv()
+            .unwrap()
+            .expect("every trajectory controller stopped");
+        assert_eq!(
+            ros1::decode_goal_id(&cancel.payload().to_bytes())
+                .unwrap()
+                .id,
+            ""
+        );
+    }
+    let _ = watcher.close().await;
     let EpisodeEnd::SafeStop(why) = &report.end else {
         panic!("{:?}", report.end)
     };
