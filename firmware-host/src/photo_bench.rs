@@ -194,12 +194,25 @@ pub async fn scripted_person(
         .declare_subscriber(format!("{}/**", keys::MONITOR_PREFIX))
         .await
         .map_err(|e| anyhow::anyhow!("scripted person: {e}"))?;
+    // What the robot says: the person takes what it holds out to them.
+    let said = session
+        .declare_subscriber(keys::ros_key(ros1::STRING, &namespace, keys::SAY))
+        .await
+        .map_err(|e| anyhow::anyhow!("scripted person: {e}"))?;
     let answer_key = keys::ros_key(ros1::STRING, &namespace, keys::ANSWER);
     let mut boxes: BTreeMap<u32, [f64; 4]> = BTreeMap::new();
     let mut heard = vec![];
     loop {
         tokio::select! {
             _ = stop.changed() => return Ok(heard),
+            Ok(s) = said.recv_async() => {
+                if ros1::decode_string(&s.payload().to_bytes()).is_ok_and(|t| t == crate::appliance::hand_over::OFFER) {
+                    session
+                        .put(&answer_key, ros1::encode_string("thank you"))
+                        .await
+                        .map_err(|e| anyhow::anyhow!("scripted person: {e}"))?;
+                }
+            }
             s = monitor.recv_async() => {
                 let Ok(s) = s else { return Ok(heard) };
                 match serde_json::from_slice::<MonitorEvent>(&s.payload().to_bytes()) {
