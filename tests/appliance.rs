@@ -722,6 +722,26 @@ async fn answer_on_cue(
     }
 }
 
+/// `sub` heard a cancel of every goal (actionlib's empty goal id): the safe stop reached it.
+fn assert_stopped_all(
+    sub: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    what: &str,
+) {
+    let cancel = sub
+        .try_recv()
+        .unwrap()
+        .unwrap_or_else(|| panic!("no cancel: {what}"));
+    let id = ros1::decode_goal_id(&cancel.payload().to_bytes()).unwrap();
+    assert_eq!(
+        id,
+        ros1::GoalId {
+            stamp_ns: 0,
+            id: String::new()
+        },
+        "{what}"
+    );
+}
+
 /// The one event line containing `what` (there must be exactly one).
 fn one_line_with<'a>(events: &'a [String], what: &str) -> &'a str {
     let lines: Vec<&String> = events.iter().filter(|e| e.contains(what)).collect();
@@ -1650,16 +1670,7 @@ async fn a_log_that_cannot_be_written_stops_the_robot_with_the_error() {
         assert!(sub.try_recv().unwrap().is_none(), "a goal on {topic}");
     }
     for c in &cancels {
-        let cancel = c
-            .try_recv()
-            .unwrap()
-            .expect("every trajectory controller stopped");
-        assert_eq!(
-            ros1::decode_goal_id(&cancel.payload().to_bytes())
-                .unwrap()
-                .id,
-            ""
-        );
+        assert_stopped_all(c, "every trajectory controller stopped");
     }
     let _ = watcher.close().await;
     let EpisodeEnd::SafeStop(why) = &report.end else {
@@ -1762,17 +1773,7 @@ async fn an_aborted_goal_is_a_safe_stop_naming_the_status() {
         )
     );
     assert_eq!(outcome.handed_over, None);
-    let cancel = cancels
-        .try_recv()
-        .unwrap()
-        .expect("the arm's goals cancelled");
-    assert_eq!(
-        ros1::decode_goal_id(&cancel.payload().to_bytes()).unwrap(),
-        ros1::GoalId {
-            stamp_ns: 0,
-            id: String::new()
-        }
-    );
+    assert_stopped_all(&cancels, "the arm's goals cancelled");
     let events = record::read_events(&report.log).unwrap();
     assert!(events
         .last()
@@ -1852,16 +1853,7 @@ async fn an_aborted_head_goal_while_getting_ready_is_a_safe_stop_before_any_look
     );
     assert!(report.steps.is_empty(), "no percept was planned on");
     assert!(arm_goals.try_recv().unwrap().is_none());
-    let cancel = head_cancels
-        .try_recv()
-        .unwrap()
-        .expect("the head told to stop");
-    assert_eq!(
-        ros1::decode_goal_id(&cancel.payload().to_bytes())
-            .unwrap()
-            .id,
-        ""
-    );
+    assert_stopped_all(&head_cancels, "the head told to stop");
     let _ = robot.close().await;
     let _ = appliance.close().await;
 }

@@ -369,6 +369,82 @@ async fn a_stalled_control_loop_stops_the_watchdog_pets_until_it_turns_again() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// The service under test with the grey photo's stand-in robot on its port, from READY on.
+struct Served {
+    service: tokio::task::JoinHandle<anyhow::Result<ServiceEnd>>,
+    heard: Heard,
+    stop: tokio::sync::watch::Sender<bool>,
+    robot: zenoh::Session,
+    robot_stop: tokio::sync::watch::Sender<bool>,
+    robot_task: tokio::task::JoinHandle<anyhow::Result<()>>,
+}
+
+impl Served {
+    async fn start(
+        setup: ServiceSetup,
+        heard: Heard,
+        stop: tokio::sync::watch::Sender<bool>,
+        port: u16,
+    ) -> Self {
+        let service = tokio::spawn(invigorate::service::run(setup));
+        let (robot, robot_stop, robot_task) = invigorate::standin::photo_robot::spawn_photo_robot(
+            grey(),
+            port,
+            String::new(),
+            Some(vec![]),
+        )
+        .await
+        .unwrap();
+        let served = Served {
+            service,
+            heard,
+            stop,
+            robot,
+            robot_stop,
+            robot_task,
+        };
+        served
+            .wait(Duration::from_secs(300), "READY=1", |m| m == "READY=1")
+            .await;
+        served
+    }
+
+    /// When the service manager heard a message `pred` accepts, waiting up to `within`.
+    async fn wait(
+        &self,
+        within: Duration,
+        what: &'static str,
+        pred: impl Fn(&str) -> bool + Send + 'static,
+    ) -> Instant {
+        let h = self.heard.clone();
+        tokio::task::spawn_blocking(move || h.wait(within, what, pred))
+            .await
+            .unwrap()
+    }
+
+    /// A subscription of the robot's to `key`.
+    async fn robot_hears(
+        &self,
+        key: String,
+    ) -> zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>> {
+        self.robot.declare_subscriber(key).await.unwrap()
+    }
+
+    /// Stops the service (its end, within 30 s), then the robot.
+    async fn end(self) -> ServiceEnd {
+        self.stop.send(true).unwrap();
+        let end = tokio::time::timeout(Duration::from_secs(30), self.service)
+            .await
+            .expect("the service stops")
+            .unwrap()
+            .unwrap();
+        let _ = self.robot_stop.send(true);
+        let _ = self.robot_task.await;
+        let _ = self.robot.close().await;
+        end
+    }
+}
+
 /// A hung episode: its perceive task stops answering (as a deadlock in a network would) and the
 /// graph file says to wait for it, so the episode itself never moves on, while the control loop
 /// keeps turning. Past the percept's bound (perceive's deadline, 1 s) and the grace (1 s) the
@@ -388,36 +464,20 @@ async fn a_hung_episode_stops_the_robot_and_the_watchdog_pets() {
     }
     setup.config.service.hang_grace_ms = 1000;
     setup.injected.perceive_stalls_at = Some(1);
-    let service = tokio::spawn(invigorate::service::run(setup));
-    let (robot, robot_stop, robot_task) = invigorate::standin::photo_robot::spawn_photo_robot(
-        grey(),
-        port,
-        String::new(),
-        Some(vec![]),
-    )
-    .await
-    .unwrap();
+    let served = Served::start(setup, heard, stop, port).await;
     let mut cancels = vec![];
     for a in [keys::ARM, keys::TORSO, keys::HEAD] {
         let key = keys::ros_key(ros1::GOAL_ID, "", &a.cancel_topic());
-        cancels.push(robot.declare_subscriber(key).await.unwrap());
+        cancels.push(served.robot_hears(key).await);
     }
-    let h = heard.clone();
-    tokio::task::spawn_blocking(move || {
-        h.wait(Duration::from_secs(300), "READY=1", |m| m == "READY=1")
-    })
-    .await
-    .unwrap();
-    request(&robot, "the red cup").await;
+    request(&served.robot, "the red cup").await;
     let asked = Instant::now();
-    let h = heard.clone();
-    let hung = tokio::task::spawn_blocking(move || {
-        h.wait(Duration::from_secs(60), "the hang", |m| {
+    let hung = served
+        .wait(Duration::from_secs(60), "the hang", |m| {
             m.starts_with("STATUS=episode 1 hung: a percept overdue by ")
         })
-    })
-    .await
-    .unwrap();
+        .await;
+    let heard = served.heard.clone();
     // Not before the percept's bound and the grace.
     assert!(hung - asked >= Duration::from_secs(2), "{:?}", hung - asked);
     let status = heard
@@ -446,11 +506,7 @@ async fn a_hung_episode_stops_the_robot_and_the_watchdog_pets() {
     );
     assert_eq!(pets, 0, "pets after the hang");
     assert!(heard.pets_between(hung - Duration::from_millis(1000), hung) >= 3);
-    stop.send(true).unwrap();
-    let _ = tokio::time::timeout(Duration::from_secs(20), service).await;
-    let _ = robot_stop.send(true);
-    let _ = robot_task.await;
-    let _ = robot.close().await;
+    served.end().await;
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -463,40 +519,21 @@ async fn a_log_folder_that_cannot_be_made_declines_the_request_and_the_service_s
     let port = 17588;
     let (setup, heard, stop) = service_setup(&dir, port, 60_000, None, None);
     let logs = setup.config.service.log_dir.clone();
-    let service = tokio::spawn(invigorate::service::run(setup));
-    let (robot, robot_stop, robot_task) = invigorate::standin::photo_robot::spawn_photo_robot(
-        grey(),
-        port,
-        String::new(),
-        Some(vec![]),
-    )
-    .await
-    .unwrap();
-    let said = robot
-        .declare_subscriber(keys::ros_key(ros1::STRING, "", keys::SAY))
-        .await
-        .unwrap();
-    let arm_goals = robot
-        .declare_subscriber(keys::ros_key(keys::ARM.goal, "", &keys::ARM.goal_topic()))
-        .await
-        .unwrap();
-    let h = heard.clone();
-    tokio::task::spawn_blocking(move || {
-        h.wait(Duration::from_secs(300), "READY=1", |m| m == "READY=1")
-    })
-    .await
-    .unwrap();
+    let served = Served::start(setup, heard, stop, port).await;
+    let said = served
+        .robot_hears(keys::ros_key(ros1::STRING, "", keys::SAY))
+        .await;
+    let arm_goals = served
+        .robot_hears(keys::ros_key(keys::ARM.goal, "", &keys::ARM.goal_topic()))
+        .await;
     std::fs::remove_dir_all(&logs).unwrap();
     std::fs::write(&logs, "not a folder").unwrap();
-    request(&robot, "the red cup").await;
-    let h = heard.clone();
-    tokio::task::spawn_blocking(move || {
-        h.wait(Duration::from_secs(30), "the declined episode", |m| {
+    request(&served.robot, "the red cup").await;
+    served
+        .wait(Duration::from_secs(30), "the declined episode", |m| {
             m.starts_with("STATUS=episode 1 not started: its log folder ")
         })
-    })
-    .await
-    .unwrap();
+        .await;
     let s = tokio::time::timeout(Duration::from_secs(5), said.recv_async())
         .await
         .expect("the robot says why")
@@ -506,34 +543,22 @@ async fn a_log_folder_that_cannot_be_made_declines_the_request_and_the_service_s
         invigorate::service::CANNOT_LOG
     );
     assert!(arm_goals.try_recv().unwrap().is_none(), "nothing moves");
-    assert!(!service.is_finished(), "the service ended");
+    assert!(!served.service.is_finished(), "the service ended");
     // The folder back: the next request is an episode, logged.
     std::fs::remove_file(&logs).unwrap();
     std::fs::create_dir_all(&logs).unwrap();
-    request(&robot, "the red cup").await;
-    let h = heard.clone();
-    tokio::task::spawn_blocking(move || {
-        h.wait(Duration::from_secs(120), "the second episode", |m| {
+    request(&served.robot, "the red cup").await;
+    served
+        .wait(Duration::from_secs(120), "the second episode", |m| {
             m == "STATUS=running an episode: \"the red cup\""
         })
-    })
-    .await
-    .unwrap();
+        .await;
     let t0 = Instant::now();
     while std::fs::read_dir(&logs).unwrap().count() == 0 {
         assert!(t0.elapsed() < Duration::from_secs(10), "no episode folder");
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
-    stop.send(true).unwrap();
-    let end = tokio::time::timeout(Duration::from_secs(30), service)
-        .await
-        .expect("the service stops")
-        .unwrap()
-        .unwrap();
-    assert_eq!(end, ServiceEnd { episodes: 2 });
-    let _ = robot_stop.send(true);
-    let _ = robot_task.await;
-    let _ = robot.close().await;
+    assert_eq!(served.end().await, ServiceEnd { episodes: 2 });
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -546,45 +571,23 @@ async fn a_request_while_the_robot_link_is_lost_is_declined() {
     let port = 17592;
     let (setup, heard, stop) = service_setup(&dir, port, 60_000, None, None);
     let logs = setup.config.service.log_dir.clone();
-    let service = tokio::spawn(invigorate::service::run(setup));
-    let (robot, robot_stop, robot_task) = invigorate::standin::photo_robot::spawn_photo_robot(
-        grey(),
-        port,
-        String::new(),
-        Some(vec![]),
-    )
-    .await
-    .unwrap();
-    let said = robot
-        .declare_subscriber(keys::ros_key(ros1::STRING, "", keys::SAY))
-        .await
-        .unwrap();
-    let h = heard.clone();
-    tokio::task::spawn_blocking(move || {
-        h.wait(Duration::from_secs(300), "READY=1", |m| m == "READY=1")
-    })
-    .await
-    .unwrap();
+    let served = Served::start(setup, heard, stop, port).await;
+    let said = served
+        .robot_hears(keys::ros_key(ros1::STRING, "", keys::SAY))
+        .await;
     // The robot's drivers stop (its Zenoh session stays: the bridge is up, the robot is not).
-    let _ = robot_stop.send(true);
-    let _ = robot_task.await;
-    let h = heard.clone();
-    tokio::task::spawn_blocking(move || {
-        h.wait(Duration::from_secs(10), "the lost link", |m| {
+    let _ = served.robot_stop.send(true);
+    served
+        .wait(Duration::from_secs(10), "the lost link", |m| {
             m == "STATUS=robot link lost: no joint state on joint_states for 2 s"
         })
-    })
-    .await
-    .unwrap();
-    request(&robot, "the red cup").await;
-    let h = heard.clone();
-    tokio::task::spawn_blocking(move || {
-        h.wait(Duration::from_secs(10), "the declined request", |m| {
+        .await;
+    request(&served.robot, "the red cup").await;
+    served
+        .wait(Duration::from_secs(10), "the declined request", |m| {
             m == "STATUS=request \"the red cup\" declined: the robot link is lost (no joint state on joint_states)"
         })
-    })
-    .await
-    .unwrap();
+        .await;
     let s = tokio::time::timeout(Duration::from_secs(5), said.recv_async())
         .await
         .expect("the robot says why")
@@ -598,14 +601,7 @@ async fn a_request_while_the_robot_link_is_lost_is_declined() {
         0,
         "an episode was started"
     );
-    stop.send(true).unwrap();
-    let end = tokio::time::timeout(Duration::from_secs(30), service)
-        .await
-        .expect("the service stops")
-        .unwrap()
-        .unwrap();
-    assert_eq!(end, ServiceEnd { episodes: 0 });
-    let _ = robot.close().await;
+    assert_eq!(served.end().await, ServiceEnd { episodes: 0 });
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
