@@ -1754,6 +1754,78 @@ async fn goals_are_accepted_after_another_clients_goal_and_an_older_one_is_recal
     assert_handed_over(&report, &outcome, target);
 }
 
+/// The appliance's own goal RECALLED: another client's arm goal stamped an hour ahead makes the
+/// SimpleActionServer recall every later goal stamped before it, the episode's first included.
+/// The episode stops naming the status (a recalled grasp is not retried as if it had run), every
+/// trajectory controller is told to stop, and nothing is handed over or taken off the table.
+/// Port 17598.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_appliances_own_goal_recalled_is_a_safe_stop_naming_it() {
+    let mut spec = DemoSpec::new(ASKING_SEED, 17598, log("own-recalled")).unwrap();
+    // The appliance routes, so the other client reaches the robot through it.
+    spec.config.zenoh.mode = "router".into();
+    spec.faults.start_after_ms = 700;
+    let episode = tokio::spawn(demo_episode(spec));
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let other = ZenohSettings {
+        mode: "client".into(),
+        ..ZenohSettings::peer_connecting_to("tcp/127.0.0.1:17598")
+    }
+    .open()
+    .await
+    .unwrap();
+    let results = hear(&other, &keys::ARM.result_topic()).await;
+    let cancels = hear(&other, &keys::ARM.cancel_topic()).await;
+    let states = hear(&other, keys::JOINT_STATES).await;
+    tokio::time::timeout(Duration::from_secs(10), states.recv_async())
+        .await
+        .expect("the robot comes up")
+        .unwrap();
+    let motion = invigorate_motion::default_planner();
+    let stay = invigorate_msg::JointTrajectory {
+        joint_names: motion.kin.joint_names(),
+        points: vec![invigorate_msg::TrajectoryPoint {
+            positions: motion.kin.cfg.poses.tuck.to_vec(),
+            velocities: vec![0.0; 7],
+            accelerations: vec![0.0; 7],
+            time_from_start: 0.1,
+        }],
+    };
+    let ahead = ros1::GoalId {
+        stamp_ns: invigorate::runtime::Clock::wall().now_ns() + 3_600_000_000_000,
+        id: "other-ahead".into(),
+    };
+    other
+        .put(
+            keys::ros_key(keys::ARM.goal, "", &keys::ARM.goal_topic()),
+            ros1::encode_trajectory_goal(&ahead, &stay),
+        )
+        .await
+        .unwrap();
+    let (report, outcome, _) = episode.await.unwrap().unwrap();
+    let EpisodeEnd::SafeStop(why) = &report.end else {
+        panic!("{:?}", report.end)
+    };
+    assert!(
+        why.starts_with("arm_controller/follow_joint_trajectory: RECALLED (status 8)"),
+        "{why}"
+    );
+    assert!(
+        why.contains("another goal was received by the simple action server"),
+        "{why}"
+    );
+    let recalled: Vec<ros1::ActionOutcome> =
+        std::iter::from_fn(|| results.try_recv().ok().flatten())
+            .map(|s| ros1::decode_trajectory_result(&s.payload().to_bytes()).unwrap())
+            .filter(|o| o.goal.id.starts_with("invigorate-"))
+            .collect();
+    assert_eq!(recalled.len(), 1, "{recalled:?}");
+    assert_eq!(recalled[0].status, ros1::status::RECALLED);
+    assert_stopped_all(&cancels, "the arm told to stop");
+    assert_eq!((outcome.handed_over, outcome.removed.len()), (None, 0));
+    let _ = other.close().await;
+}
+
 /// The arm controller aborts: a safe stop naming the status and the controller's error, the robot
 /// stopped (cancels on every trajectory controller), nothing handed over.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
