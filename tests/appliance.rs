@@ -3692,3 +3692,104 @@ fn run_photo_on_a_secured_profile_logs_its_stand_in_in() {
     );
     assert!(!stdout.contains("no joint state"), "{stdout}");
 }
+
+/// `invigorate demo` (the simulated robot in real time, `--pace 1`) told SIGINT mid-grasp, as a
+/// person at its terminal would: every trajectory controller is told to stop (heard by a third
+/// peer the demo connects to), the log ends with the shutdown as the reason, and the process exits
+/// non-zero saying so. Told twice in a row, it exits at once with status 130. Ports 17599, 17600
+/// (the demos) and 17601, 17602 (the peers).
+#[test]
+fn sigint_mid_grasp_stops_the_robot_and_a_second_exits_at_once() {
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    for (k, twice) in [(0u16, false), (1, true)] {
+        let (demo_port, peer_port) = (17599 + k, 17601 + k);
+        let (watcher, goals, cancels) = rt.block_on(async {
+            let w = listening_peer(peer_port).await;
+            let g = hear(&w, &keys::ARM.goal_topic()).await;
+            let c = hear(&w, &keys::ARM.cancel_topic()).await;
+            (w, g, c)
+        });
+        let dir =
+            std::env::temp_dir().join(format!("invigorate-test-{}-sigint-{k}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let config = dir.join("appliance.toml");
+        std::fs::write(
+            &config,
+            invigorate::appliance::APPLIANCE_TOML.replace(
+                "connect = []",
+                &format!("connect = [\"tcp/127.0.0.1:{peer_port}\"]"),
+            ),
+        )
+        .unwrap();
+        let log = dir.join("episode.mcap");
+        let mut demo = Child(
+            std::process::Command::new(env!("CARGO_BIN_EXE_invigorate"))
+                .args(["demo", "--seed", &ASKING_SEED.to_string(), "--pace", "1"])
+                .args(["--port", &demo_port.to_string()])
+                .arg("--config")
+                .arg(&config)
+                .arg("--log")
+                .arg(&log)
+                .stdout(std::process::Stdio::piped())
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .unwrap(),
+        );
+        // The first arm goal is the grasp's approach (seconds long at --pace 1).
+        rt.block_on(async {
+            tokio::time::timeout(Duration::from_secs(120), goals.recv_async()).await
+        })
+        .expect("an arm goal")
+        .unwrap();
+        std::thread::sleep(Duration::from_millis(200));
+        let sent = std::time::Instant::now();
+        let int = || {
+            let s = std::process::Command::new("kill")
+                .args(["-INT", &demo.0.id().to_string()])
+                .status()
+                .unwrap();
+            assert!(s.success());
+        };
+        int();
+        if twice {
+            std::thread::sleep(Duration::from_millis(30));
+            int();
+        }
+        let exit = demo.0.wait().unwrap();
+        let took = sent.elapsed();
+        let mut err = String::new();
+        std::io::Read::read_to_string(demo.0.stderr.as_mut().unwrap(), &mut err).unwrap();
+        if twice {
+            assert_eq!(exit.code(), Some(130), "{err}");
+            assert!(err.contains("second signal: exiting now"), "{err}");
+        } else {
+            assert_eq!(exit.code(), Some(1), "{err}");
+            assert!(
+                err.contains("safe stop: shut down (SIGINT/SIGTERM)"),
+                "{err}"
+            );
+            let cancel = rt
+                .block_on(async {
+                    tokio::time::timeout(Duration::from_secs(2), cancels.recv_async()).await
+                })
+                .expect("the arm told to stop")
+                .unwrap();
+            assert_eq!(
+                ros1::decode_goal_id(&cancel.payload().to_bytes())
+                    .unwrap()
+                    .id,
+                ""
+            );
+            let events = record::read_events(&log).unwrap();
+            assert_eq!(
+                events.last().map(String::as_str),
+                Some("end: SafeStop(\"shut down (SIGINT/SIGTERM)\")"),
+                "{events:#?}"
+            );
+        }
+        assert!(took < Duration::from_secs(5), "{took:?}");
+        rt.block_on(async {
+            let _ = watcher.close().await;
+        });
+    }
+}

@@ -40,6 +40,10 @@ pub struct DemoArgs {
     foxglove: Option<u16>,
     #[arg(long, default_value_t = 0.0)]
     foxglove_wait: f64,
+    /// The simulated robot's motions take their trajectory's duration times this (1: real time;
+    /// default 0: at once).
+    #[arg(long, default_value_t = 0.0)]
+    pace: f64,
     /// The simulated robot's login, for a --config with [zenoh.auth] and [zenoh.access] (its user
     /// needs the bridge and speech roles).
     #[command(flatten)]
@@ -64,6 +68,12 @@ pub async fn run_demo(a: DemoArgs) -> anyhow::Result<()> {
     spec.interactive = a.interactive;
     spec.networks = nets.ready.clone();
     spec.robot_auth = a.login.auth();
+    anyhow::ensure!(
+        a.pace.is_finite() && a.pace >= 0.0,
+        "--pace: {} is not a factor >= 0",
+        a.pace
+    );
+    spec.pace = a.pace;
     spec.shutdown = Some(shutdown_on_signal());
     // A monitor started before the demo is still connecting when a simulated episode ends.
     spec.monitor_linger = std::time::Duration::from_millis(1500);

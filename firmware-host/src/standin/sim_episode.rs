@@ -54,6 +54,8 @@ pub struct DemoSpec {
     pub robot_elsewhere: bool,
     /// The user the simulated robot (the bridge and the person's speech here) presents to an
     /// appliance whose config requires authentication.
+    /// The simulated robot's motions take their trajectory's duration times this (0: at once).
+    pub pace: f64,
     pub robot_auth: invigorate_transport::ZenohAuth,
 }
 
@@ -87,6 +89,7 @@ impl DemoSpec {
             arrange: None,
             robot_elsewhere: false,
             robot_auth: Default::default(),
+            pace: 0.0,
         })
     }
 }
@@ -162,6 +165,7 @@ pub async fn demo_episode(
         arrange,
         robot_elsewhere,
         robot_auth,
+        pace,
     } = spec;
     let mut faults = faults;
     faults.mute_human |= interactive;
@@ -179,7 +183,8 @@ pub async fn demo_episode(
         ZenohSettings::peer_connecting_as(&format!("tcp/127.0.0.1:{port}"), robot_auth)
             .open()
             .await?;
-    let robot = SimRobot::new(&case, faults, clock.clone());
+    let mut robot = SimRobot::new(&case, faults, clock.clone());
+    robot.pace = pace;
     let outcome = robot.outcome.clone();
     let motion = Arc::new(invigorate_motion::default_planner());
     let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
