@@ -3793,3 +3793,25 @@ fn sigint_mid_grasp_stops_the_robot_and_a_second_exits_at_once() {
         });
     }
 }
+
+/// A real full disk (Linux's /dev/full: every write fails with ENOSPC) as the episode log: the
+/// episode does not start, nothing moves, and the error names the device and the cause.
+/// Ports 17606 (the demo) and 17607 (a third peer).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_log_on_a_full_disk_starts_nothing_and_names_the_error() {
+    let watcher = listening_peer(17607).await;
+    let goals = hear(&watcher, &keys::ARM.goal_topic()).await;
+    let mut spec = DemoSpec::new(ASKING_SEED, 17606, PathBuf::from("/dev/full")).unwrap();
+    spec.config.zenoh.connect = vec!["tcp/127.0.0.1:17607".into()];
+    let got = demo_episode(spec).await;
+    let e = match got {
+        Err(e) => format!("{e:#}"),
+        Ok((report, _, _)) => format!("{:?}", report.end),
+    };
+    assert!(
+        e.contains("/dev/full") && e.contains("No space left on device"),
+        "{e}"
+    );
+    assert!(goals.try_recv().unwrap().is_none(), "a goal went out");
+    let _ = watcher.close().await;
+}

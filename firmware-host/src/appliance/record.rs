@@ -228,10 +228,22 @@ impl Recorder {
         fail_after: Option<u64>,
         mirrors: Mirrors,
     ) -> anyhow::Result<Self> {
+        // Whatever fails (a full disk under the header's first write), the error names the log.
+        Self::open(path, header, clock, fail_after, mirrors)
+            .with_context(|| format!("the episode log {}", path.display()))
+    }
+
+    fn open(
+        path: &Path,
+        header: &EpisodeHeader,
+        clock: Clock,
+        fail_after: Option<u64>,
+        mirrors: Mirrors,
+    ) -> anyhow::Result<Self> {
         if let Some(dir) = path.parent() {
             std::fs::create_dir_all(dir).ok();
         }
-        let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
+        let file = File::create(path).context("creating it")?;
         let mut writer = mcap::WriteOptions::new()
             .compression(None)
             .profile("invigorate")
