@@ -59,6 +59,38 @@ const MANIFEST_HEADER: &str = "\
 # Written by the converters (`invigorate weights convert-nanodet ...`); `source` says how to remake a file.
 ";
 
+/// Whether `weights` were trained on the photos under `data`: the manifest beside them lists the
+/// file (by its sha256) with a source that names the folder it read ("(data ../shared/data/...:",
+/// relative to the folder above the manifest's). The entry's name if so: a figure of these weights
+/// on these photos is in-sample.
+pub fn trained_on(weights: &Path, data: &Path) -> Option<String> {
+    let weights = weights.canonicalize().ok()?;
+    let folder = weights.parent()?;
+    let m = parse_manifest(&std::fs::read_to_string(folder.join("manifest.toml")).ok()?).ok()?;
+    let sha = sha256_hex(&std::fs::read(&weights).ok()?);
+    let entry = m.weights.iter().find(|w| w.sha256 == sha)?;
+    let named = entry
+        .source
+        .split("(data ")
+        .nth(1)?
+        .split([':', ')'])
+        .next()?;
+    let read = folder.parent()?.join(named.trim()).canonicalize().ok()?;
+    (read == data.canonicalize().ok()?).then(|| entry.name.clone())
+}
+
+/// What a `--weights-as-is` figure on `data` says of itself: in-sample where the weights were
+/// trained on those photos (`trained_on`), nothing otherwise.
+pub fn in_sample_note(weights: &Path, data: &Path) -> String {
+    match trained_on(weights, data) {
+        Some(name) => format!(
+            "; IN-SAMPLE: weights/manifest.toml's '{name}' was trained on these photos, so this is \
+             no held-out figure (leave-one-photo-out, without --weights-as-is, is the one that counts)"
+        ),
+        None => String::new(),
+    }
+}
+
 /// A manifest's text, parsed (every field named; an unknown one is an error).
 pub fn parse_manifest(text: &str) -> Result<Manifest, String> {
     toml::from_str(text).map_err(|e| e.to_string())
@@ -344,6 +376,49 @@ pub fn boot_and_report_from(manifest: &Path) -> anyhow::Result<Networks> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A figure of the shipped G-Net on the real scenes is in-sample (its manifest entry says it
+    /// read them); on another folder, or for a file the manifest does not list, nothing is said.
+    #[test]
+    #[cfg_attr(
+        not(real_scenes),
+        ignore = "the real-scene group: no ../shared/data/real-scenes beside the repository, INVIGORATE_SHARED unset"
+    )]
+    fn a_figure_of_weights_on_their_own_training_photos_says_it_is_in_sample() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let shared = std::env::var_os("INVIGORATE_SHARED")
+            .map(PathBuf::from)
+            .unwrap_or_else(|| root.join("../shared"));
+        let scenes = shared.join("data/real-scenes");
+        let gnet = root.join("weights/gnet.safetensors");
+        // The manifest names ../shared beside the repository: where INVIGORATE_SHARED points
+        // elsewhere, the shipped entry does not name that folder.
+        let beside = root.join("../shared/data/real-scenes");
+        if scenes.canonicalize().ok() == beside.canonicalize().ok() {
+            assert_eq!(trained_on(&gnet, &scenes).as_deref(), Some("gnet"));
+            let note = in_sample_note(&gnet, &scenes);
+            assert!(
+                note.starts_with("; IN-SAMPLE: weights/manifest.toml's 'gnet'"),
+                "{note}"
+            );
+        }
+        // Another folder: nothing said.
+        assert_eq!(trained_on(&gnet, &scenes.join("nus_single")), None);
+        // A file the manifest does not list (changed bytes, beside a copy of the manifest): nothing.
+        let dir = std::env::temp_dir().join(format!("trained-on-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::copy(
+            root.join("weights/manifest.toml"),
+            dir.join("manifest.toml"),
+        )
+        .unwrap();
+        let mut bytes = std::fs::read(&gnet).unwrap();
+        *bytes.last_mut().unwrap() ^= 1;
+        std::fs::write(dir.join("gnet.safetensors"), bytes).unwrap();
+        assert_eq!(trained_on(&dir.join("gnet.safetensors"), &scenes), None);
+        assert_eq!(in_sample_note(&dir.join("gnet.safetensors"), &scenes), "");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn missing_and_corrupt_files_are_named() {

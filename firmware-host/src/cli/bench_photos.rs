@@ -197,8 +197,9 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
                 .collect::<anyhow::Result<Vec<_>>>()?;
             (
                 format!(
-                    "weights {} as they are (in-sample where they were trained on these photos), the built-in observation model",
-                    w.display()
+                    "weights {} as they are, the built-in observation model{}",
+                    w.display(),
+                    invigorate::boot::in_sample_note(w, &a.photos)
                 ),
                 nets,
                 vec![],

@@ -266,7 +266,11 @@ fn per_photo<T>(
         |net, s| test(net, s, &words),
     )?;
     let how = match &a.weights_as_is {
-        Some(w) => format!("weights {} as they are", w.display()),
+        Some(w) => format!(
+            "weights {} as they are{}",
+            w.display(),
+            invigorate::boot::in_sample_note(w, &a.data)
+        ),
         None => format!(
             "leave-one-photo-out (retrained without each photo){}",
             super::train_photos_said(a.train_photos, a.draw)

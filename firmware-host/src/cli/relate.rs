@@ -206,7 +206,8 @@ pub fn eval(a: RelateEvalArgs) -> anyhow::Result<()> {
                     })
                 })
                 .collect::<Result<Vec<_>, invigorate_gnet::GnetError>>()?;
-            (format!("weights {} as they are", w.display()), held)
+            let note = invigorate::boot::in_sample_note(w, &a.data);
+            (format!("weights {} as they are{note}", w.display()), held)
         }
         None => (
             format!(
