@@ -1684,14 +1684,23 @@ async fn a_log_that_cannot_be_written_stops_the_robot_with_the_error() {
     assert_eq!((outcome.handed_over, outcome.removed.len()), (None, 0));
 }
 
-/// Every Fetch controller is a SimpleActionServer: it recalls a goal stamped earlier than the last
-/// one it accepted from any client. Another client's goal stamped with ROS (wall-clock) time comes
-/// first; the episode's goals, stamped the same way, are still accepted. (Stamped with the time
-/// since the appliance started, as they once were, every one would be recalled.)
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn goals_are_accepted_after_another_clients_goal_and_an_older_one_is_recalled() {
-    let mut spec = DemoSpec::new(ASKING_SEED, 17540, log("stamps")).unwrap();
-    // The appliance routes, so the other client reaches the robot through it.
+/// An episode of `ASKING_SEED` on `port` routed by the appliance (router mode, the robot up 700 ms
+/// after it) and another actionlib client of the arm: its session, once the robot's first joint
+/// state reached it, and the episode. The other client reaches the robot through the appliance.
+async fn episode_with_another_arm_client(
+    port: u16,
+    name: &str,
+) -> (
+    zenoh::Session,
+    tokio::task::JoinHandle<
+        anyhow::Result<(
+            invigorate::appliance::EpisodeReport,
+            invigorate::standin::sim_robot::SimOutcome,
+            u32,
+        )>,
+    >,
+) {
+    let mut spec = DemoSpec::new(ASKING_SEED, port, log(name)).unwrap();
     spec.config.zenoh.mode = "router".into();
     spec.faults.start_after_ms = 700;
     let episode = tokio::spawn(demo_episode(spec));
@@ -1699,18 +1708,21 @@ async fn goals_are_accepted_after_another_clients_goal_and_an_older_one_is_recal
     tokio::time::sleep(Duration::from_millis(300)).await;
     let other = ZenohSettings {
         mode: "client".into(),
-        ..ZenohSettings::peer_connecting_to("tcp/127.0.0.1:17540")
+        ..ZenohSettings::peer_connecting_to(&format!("tcp/127.0.0.1:{port}"))
     }
     .open()
     .await
     .unwrap();
-    let results = hear(&other, &keys::ARM.result_topic()).await;
-    // Once the robot is up (its first joint state reaches us), send two goals.
     let states = hear(&other, keys::JOINT_STATES).await;
     tokio::time::timeout(Duration::from_secs(10), states.recv_async())
         .await
         .expect("the robot comes up")
         .unwrap();
+    (other, episode)
+}
+
+/// An arm goal that holds the tuck pose for 0.1 s, as another client would send it.
+fn arm_goal_staying_tucked(goal: &ros1::GoalId) -> Vec<u8> {
     let motion = invigorate_motion::default_planner();
     let stay = invigorate_msg::JointTrajectory {
         joint_names: motion.kin.joint_names(),
@@ -1721,6 +1733,18 @@ async fn goals_are_accepted_after_another_clients_goal_and_an_older_one_is_recal
             time_from_start: 0.1,
         }],
     };
+    ros1::encode_trajectory_goal(goal, &stay)
+}
+
+/// Every Fetch controller is a SimpleActionServer: it recalls a goal stamped earlier than the last
+/// one it accepted from any client. Another client's goal stamped with ROS (wall-clock) time comes
+/// first; the episode's goals, stamped the same way, are still accepted. (Stamped with the time
+/// since the appliance started, as they once were, every one would be recalled.)
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn goals_are_accepted_after_another_clients_goal_and_an_older_one_is_recalled() {
+    let (other, episode) = episode_with_another_arm_client(17540, "stamps").await;
+    // The robot is up: two goals, subscribed to their results first.
+    let results = hear(&other, &keys::ARM.result_topic()).await;
     let now = invigorate::runtime::Clock::wall().now_ns();
     let goal_key = keys::ros_key(keys::ARM.goal, "", &keys::ARM.goal_topic());
     for (stamp, id) in [(now, "other-1"), (now - 3_600_000_000_000, "other-2")] {
@@ -1729,7 +1753,7 @@ async fn goals_are_accepted_after_another_clients_goal_and_an_older_one_is_recal
             id: id.into(),
         };
         other
-            .put(&goal_key, ros1::encode_trajectory_goal(&g, &stay))
+            .put(&goal_key, arm_goal_staying_tucked(&g))
             .await
             .unwrap();
         let r = tokio::time::timeout(Duration::from_secs(5), async {
@@ -1761,36 +1785,9 @@ async fn goals_are_accepted_after_another_clients_goal_and_an_older_one_is_recal
 /// Port 17598.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_appliances_own_goal_recalled_is_a_safe_stop_naming_it() {
-    let mut spec = DemoSpec::new(ASKING_SEED, 17598, log("own-recalled")).unwrap();
-    // The appliance routes, so the other client reaches the robot through it.
-    spec.config.zenoh.mode = "router".into();
-    spec.faults.start_after_ms = 700;
-    let episode = tokio::spawn(demo_episode(spec));
-    tokio::time::sleep(Duration::from_millis(300)).await;
-    let other = ZenohSettings {
-        mode: "client".into(),
-        ..ZenohSettings::peer_connecting_to("tcp/127.0.0.1:17598")
-    }
-    .open()
-    .await
-    .unwrap();
+    let (other, episode) = episode_with_another_arm_client(17598, "own-recalled").await;
     let results = hear(&other, &keys::ARM.result_topic()).await;
     let cancels = hear(&other, &keys::ARM.cancel_topic()).await;
-    let states = hear(&other, keys::JOINT_STATES).await;
-    tokio::time::timeout(Duration::from_secs(10), states.recv_async())
-        .await
-        .expect("the robot comes up")
-        .unwrap();
-    let motion = invigorate_motion::default_planner();
-    let stay = invigorate_msg::JointTrajectory {
-        joint_names: motion.kin.joint_names(),
-        points: vec![invigorate_msg::TrajectoryPoint {
-            positions: motion.kin.cfg.poses.tuck.to_vec(),
-            velocities: vec![0.0; 7],
-            accelerations: vec![0.0; 7],
-            time_from_start: 0.1,
-        }],
-    };
     let ahead = ros1::GoalId {
         stamp_ns: invigorate::runtime::Clock::wall().now_ns() + 3_600_000_000_000,
         id: "other-ahead".into(),
@@ -1798,7 +1795,7 @@ async fn the_appliances_own_goal_recalled_is_a_safe_stop_naming_it() {
     other
         .put(
             keys::ros_key(keys::ARM.goal, "", &keys::ARM.goal_topic()),
-            ros1::encode_trajectory_goal(&ahead, &stay),
+            arm_goal_staying_tucked(&ahead),
         )
         .await
         .unwrap();
@@ -1819,8 +1816,9 @@ async fn the_appliances_own_goal_recalled_is_a_safe_stop_naming_it() {
             .map(|s| ros1::decode_trajectory_result(&s.payload().to_bytes()).unwrap())
             .filter(|o| o.goal.id.starts_with("invigorate-"))
             .collect();
-    assert_eq!(recalled.len(), 1, "{recalled:?}");
-    assert_eq!(recalled[0].status, ros1::status::RECALLED);
+    // (a goal of the episode's sent before the other client's may have run: the last is recalled)
+    let last = recalled.last().expect("a result for the episode's goal");
+    assert_eq!(last.status, ros1::status::RECALLED, "{recalled:?}");
     assert_stopped_all(&cancels, "the arm told to stop");
     assert_eq!((outcome.handed_over, outcome.removed.len()), (None, 0));
     let _ = other.close().await;
