@@ -528,14 +528,7 @@ async fn every_ros_topic_the_appliance_puts_is_in_the_bridges_allow_list() {
     .unwrap();
     let mut put = std::collections::BTreeSet::new();
     while let Ok(Some(s)) = all.try_recv() {
-        let key = s.key_expr().as_str().to_string();
-        let mut parts = key.splitn(3, '/');
-        let (ty, md5, topic) = (parts.next(), parts.next(), parts.next());
-        if let (Some(ty), Some(md5), Some(topic)) = (ty, md5, topic) {
-            if md5.len() == 32 && ty.bytes().all(|b| b.is_ascii_hexdigit()) {
-                put.insert(format!("/{topic}"));
-            }
-        }
+        put.extend(keys::ros_topic(s.key_expr().as_str()));
     }
     let _ = watcher.close().await;
     for t in [
@@ -3155,9 +3148,7 @@ async fn a_cloud_is_placed_with_the_head_joints_of_the_moment_it_was_taken() {
         JointOutputs {
             arm: std::sync::Arc::new(arm_tx),
             head: std::sync::Arc::new(head_tx),
-            skew: std::sync::Arc::new(invigorate::appliance::skew::ClockSkew::new(
-                invigorate::appliance::Clock::wall(),
-            )),
+            skew: None,
         },
         None,
         Default::default(),

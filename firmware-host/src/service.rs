@@ -260,9 +260,7 @@ pub async fn run(setup: ServiceSetup) -> anyhow::Result<ServiceEnd> {
                 // An episode would only wait for the robot and stop: nothing starts without it.
                 if link_lost {
                     let why = format!("request \"{text}\" declined: the robot link is lost (no joint state on {})", keys::JOINT_STATES);
-                    println!("service: {why}");
-                    notifier.status(&why);
-                    say(&session, &ns, NO_ROBOT).await;
+                    decline(&notifier, &session, &ns, &why, NO_ROBOT).await;
                     continue;
                 }
                 if running.is_some() {
@@ -275,9 +273,7 @@ pub async fn run(setup: ServiceSetup) -> anyhow::Result<ServiceEnd> {
                 // Nothing moves without its log; the service stays up for the next request.
                 if let Err(e) = std::fs::create_dir_all(&dir) {
                     let why = format!("episode {episodes} not started: its log folder {}: {e}", dir.display());
-                    println!("service: {why}");
-                    notifier.status(&why);
-                    say(&session, &ns, CANNOT_LOG).await;
+                    decline(&notifier, &session, &ns, &why, CANNOT_LOG).await;
                     continue;
                 }
                 println!("service: episode {episodes}: \"{text}\" (log {})", dir.display());
@@ -300,6 +296,8 @@ pub async fn run(setup: ServiceSetup) -> anyhow::Result<ServiceEnd> {
             r = async { running.as_mut().expect("guarded").await }, if running.is_some() => {
                 running = None;
                 progress = None;
+                // (an episode found hung that ended after all: the next one is watched afresh)
+                hung = false;
                 println!("service: episode {episodes} {}", outcome(r));
                 match prune_logs(&svc.log_dir, svc.max_log_mb.saturating_mul(1 << 20)) {
                     Ok(gone) => {
@@ -409,6 +407,13 @@ pub const NO_ROBOT: &str = "I cannot reach my arm's controllers right now, so I 
 
 /// Said when an episode cannot keep its log (a full disk, a log folder gone).
 pub const CANNOT_LOG: &str = "I cannot keep a record of what I do right now, so I will not move.";
+
+/// A request not taken: `why` on the service's output and status, `spoken` to the person.
+async fn decline(notifier: &Notifier, session: &zenoh::Session, ns: &str, why: &str, spoken: &str) {
+    println!("service: {why}");
+    notifier.status(why);
+    say(session, ns, spoken).await;
+}
 
 async fn say(session: &zenoh::Session, ns: &str, text: &str) {
     let key = keys::ros_key(ros1::STRING, ns, keys::SAY);

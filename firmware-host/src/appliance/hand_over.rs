@@ -31,7 +31,7 @@ pub enum Released {
 /// The countdown said while nobody answers, as (when after the offer, what): the last whole
 /// seconds of the hold, at most three ("3", "2", "1"), then `LETTING_GO` at its end.
 pub fn countdown(hold: Duration) -> Vec<(Duration, String)> {
-    let n = (hold.as_secs()).min(3);
+    let n = hold.as_secs().min(3);
     let mut lines: Vec<(Duration, String)> = (1..=n)
         .rev()
         .map(|k| (hold - Duration::from_secs(k), format!("{k}.")))

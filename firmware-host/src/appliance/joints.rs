@@ -16,8 +16,9 @@ use tokio::sync::watch;
 pub struct JointOutputs {
     pub arm: Arc<watch::Sender<Option<(u64, ArmConfig)>>>,
     pub head: Arc<watch::Sender<HeadStates>>,
-    /// The robot's clock against the host's, read from the states' stamps.
-    pub skew: Arc<super::skew::ClockSkew>,
+    /// The robot's clock against the host's, read from the states' stamps (where the stamps are
+    /// compared: in the appliance, not in a host serving perceive).
+    pub skew: Option<Arc<super::skew::ClockSkew>>,
 }
 
 /// How far back the head's states are kept: a cloud is placed with the head as it was when the
@@ -115,7 +116,9 @@ pub async fn joints_in(
             continue;
         };
         meter.saw();
-        out.skew.observe(js.stamp_ns);
+        if let Some(skew) = &out.skew {
+            skew.observe(js.stamp_ns);
+        }
         let group = |names: &[String]| -> Option<Vec<f64>> {
             names
                 .iter()

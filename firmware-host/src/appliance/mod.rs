@@ -588,7 +588,7 @@ pub async fn run_episode(
     let joint_outputs = joints::JointOutputs {
         arm: Arc::new(joints_tx),
         head: Arc::new(head_tx),
-        skew: skew.clone(),
+        skew: Some(skew.clone()),
     };
     let joints_id = graph
         .node(TaskKind::JointsIn)
@@ -699,11 +699,13 @@ pub async fn run_episode(
     let perceive_deadline = Duration::from_millis(graph.task(TaskKind::Perceive).deadline_ms);
     let answer_timeout = Duration::from_millis(cfg.answer_timeout_ms);
     // A gripper goal nearer closed than half open is a close.
-    let close_below = setup.motion.kin.cfg.gripper.open / 2.0;
-    let heartbeat = Heartbeat {
+    let robot = RobotTask {
         joints: joints_meter.clone(),
         silence: Duration::from_millis(graph.task(TaskKind::JointsIn).deadline_ms),
         progress: setup.progress.clone(),
+        shutdown: setup.shutdown.clone(),
+        close_below: setup.motion.kin.cfg.gripper.open / 2.0,
+        clock: clock.clone(),
     };
     let robot_margin = Duration::from_millis(graph.task(TaskKind::Robot).deadline_ms);
     let print = setup.print;
@@ -771,7 +773,7 @@ pub async fn run_episode(
     // The robot must be there (its joint states flowing) before anything is asked of it; bounded.
     let mut cannot_start = None;
     let within = Duration::from_millis(cfg.robot_wait_ms);
-    heartbeat.promise(within, "waiting for the robot's first joint state");
+    robot.promise(within, "waiting for the robot's first joint state");
     // A robot that answers within half a second is simply there: nothing to report.
     let grace = Instant::now();
     while joints_meter.count() == 0 && grace.elapsed() < within.min(Duration::from_millis(500)) {
@@ -855,23 +857,8 @@ pub async fn run_episode(
                 Err(e) => log_line(&mut rec, format!("  head: cannot look at {p:?}: {e}")),
             }
         }
-        let ready = execute(
-            &mut link,
-            &cmds,
-            &clock,
-            &setup.shutdown,
-            close_below,
-            &heartbeat,
-        )
-        .await;
-        for w in link.take_ignored() {
-            log_line(&mut rec, format!("  robot link: {w}"));
-        }
-        let _ = rec.robot(clock.now_ns(), &ready);
-        if let Some(e) = ready.failed {
-            log_line(&mut rec, format!("  getting ready: {e}"));
-            // Whatever cut the motion short (a shutdown, a timeout), every controller stops.
-            link.safe_stop().await;
+        // Whatever cuts the motion short (a shutdown, a timeout), every controller stops.
+        if let Err(e) = robot.turn(&mut link, &cmds, &mut rec, &log_line).await {
             cannot_start = Some(format!("getting ready: {e}"));
         }
         after_ns = clock.now_ns();
@@ -925,7 +912,7 @@ pub async fn run_episode(
             descriptions: planning.descriptions.clone(),
         };
         // Planning and acting on the percept come within the same promise's grace.
-        heartbeat.promise(perceive_deadline, "a percept");
+        robot.promise(perceive_deadline, "a percept");
         if req_tx.send(request.clone()).await.is_err() {
             break 'episode EpisodeEnd::SafeStop(format!("{perceive_id} task gone"));
         }
@@ -1257,24 +1244,10 @@ pub async fn run_episode(
                 break 'episode EpisodeEnd::SafeStop(format!("episode log: {why}"));
             }
             // robot: the commands in order; its report goes on the log and back to the planner.
-            let report = execute(
-                &mut link,
-                commands,
-                &clock,
-                &setup.shutdown,
-                close_below,
-                &heartbeat,
-            )
-            .await;
-            for w in link.take_ignored() {
-                log_line(&mut rec, format!("  robot link: {w}"));
-            }
-            let _ = rec.robot(clock.now_ns(), &report);
-            if let Some(why) = report.failed {
-                log_line(&mut rec, format!("  safe stop: {why}"));
-                link.safe_stop().await;
-                break 'episode EpisodeEnd::SafeStop(why);
-            }
+            let report = match robot.turn(&mut link, commands, &mut rec, &log_line).await {
+                Ok(r) => r,
+                Err(why) => break 'episode EpisodeEnd::SafeStop(why),
+            };
             if !commands.is_empty() {
                 // Only a joint state stamped after this motion counts: one sent before it and
                 // delivered late (a loaded host, a queued transport) shows where the arm was.
@@ -1303,14 +1276,9 @@ pub async fn run_episode(
                         _ => unreachable!("a question plan"),
                     };
                     // Only a reply to this question counts: whatever was said before it is dropped.
-                    while let Ok(Some(s)) = answers_sub.try_recv() {
-                        let said = ros1::decode_string(&s.payload().to_bytes())
-                            .unwrap_or_else(|e| format!("(malformed: {e})"));
-                        log_line(
-                            &mut rec,
-                            format!("  dropping an answer given before the question: \"{said}\""),
-                        );
-                    }
+                    drop_answers_before(&answers_sub, "the question", &mut |t| {
+                        log_line(&mut rec, t)
+                    });
                     log_line(
                         &mut rec,
                         format!(
@@ -1328,7 +1296,7 @@ pub async fn run_episode(
                     // Wait for a well-formed answer; malformed ones are reported and skipped, the
                     // deadline counts from the question.
                     let asked_at = Instant::now();
-                    heartbeat.promise(answer_timeout, "the person's answer");
+                    robot.promise(answer_timeout, "the person's answer");
                     let reply = loop {
                         let left = answer_timeout.saturating_sub(asked_at.elapsed());
                         let got = tokio::select! {
@@ -1403,19 +1371,9 @@ pub async fn run_episode(
                                     &mut rec,
                                     format!("  robot: the arm back to a rest pose, out of the camera's view ({s:.1} s)"),
                                 );
-                                let report = execute(
-                                    &mut link,
-                                    &back.commands,
-                                    &clock,
-                                    &setup.shutdown,
-                                    close_below,
-                                    &heartbeat,
-                                )
-                                .await;
-                                let _ = rec.robot(clock.now_ns(), &report);
-                                if let Some(why) = report.failed {
-                                    log_line(&mut rec, format!("  safe stop: {why}"));
-                                    link.safe_stop().await;
+                                let back_turn =
+                                    robot.turn(&mut link, &back.commands, &mut rec, &log_line);
+                                if let Err(why) = back_turn.await {
                                     break 'episode EpisodeEnd::SafeStop(why);
                                 }
                                 arm = back.waypoints[0];
@@ -1496,20 +1454,13 @@ pub async fn run_episode(
                             _ => None,
                         };
                         // Only what is said to the offer counts.
-                        while let Ok(Some(s)) = answers_sub.try_recv() {
-                            let said = ros1::decode_string(&s.payload().to_bytes())
-                                .unwrap_or_else(|e| format!("(malformed: {e})"));
-                            log_line(
-                                &mut rec,
-                                format!(
-                                    "  dropping an answer given before the hand-over: \"{said}\""
-                                ),
-                            );
-                        }
+                        drop_answers_before(&answers_sub, "the hand-over", &mut |t| {
+                            log_line(&mut rec, t)
+                        });
                         log_line(&mut rec, format!("  robot: \"{}\"", hand_over::OFFER));
                         say(hand_over::OFFER.into()).await?;
                         let hold = Duration::from_millis(cfg.hand_over_hold_ms);
-                        heartbeat.promise(hold + robot_margin, "the hand-over");
+                        robot.promise(hold + robot_margin, "the hand-over");
                         let released =
                             hand_over::hold_out(&answers_sub, hold, &mut shutdown, say, &mut |t| {
                                 log_line(&mut rec, t)
@@ -1521,19 +1472,13 @@ pub async fn run_episode(
                             break 'episode EpisodeEnd::SafeStop(SHUT_DOWN.into());
                         }
                         if let Some(open) = release {
-                            let report = execute(
+                            let opened = robot.turn(
                                 &mut link,
                                 std::slice::from_ref(&open),
-                                &clock,
-                                &setup.shutdown,
-                                close_below,
-                                &heartbeat,
-                            )
-                            .await;
-                            let _ = rec.robot(clock.now_ns(), &report);
-                            if let Some(why) = report.failed {
-                                log_line(&mut rec, format!("  safe stop: {why}"));
-                                link.safe_stop().await;
+                                &mut rec,
+                                &log_line,
+                            );
+                            if let Err(why) = opened.await {
                                 break 'episode EpisodeEnd::SafeStop(why);
                             }
                             log_line(
@@ -1759,25 +1704,27 @@ async fn refresh(
     q
 }
 
-/// What tells the robot task that the robot is still there while a goal runs: its joint states
-/// (100 Hz on a Fetch), and how long they may fall silent (joints-in's `deadline_ms`).
-pub(crate) struct Heartbeat {
+/// The robot task: what it runs each list of commands with. The robot counts as there while its
+/// joint states come (100 Hz on a Fetch) and fall silent no longer than `silence` (joints-in's
+/// `deadline_ms`); each goal's wait is a stage of the episode's promised progress.
+pub(crate) struct RobotTask {
     pub joints: Arc<crate::runtime::InputMeter>,
     pub silence: Duration,
-    /// Each goal's wait is a stage of the episode's promised progress.
     pub progress: Option<crate::runtime::Progress>,
+    pub shutdown: watch::Receiver<bool>,
+    /// A gripper goal nearer closed than half open is a close.
+    pub close_below: f64,
+    pub clock: Clock,
 }
 
-impl Heartbeat {
+impl RobotTask {
     /// The episode promises to move on within `within` (when a watchdog reads its progress).
     fn promise(&self, within: Duration, what: &str) {
         if let Some(p) = &self.progress {
             p.expect(within, what);
         }
     }
-}
 
-impl Heartbeat {
     /// Resolves once no joint state has come for `silence` since `since` (or since the last one
     /// after it), with how long it was; never before the first joint state of the episode.
     async fn silence_since(&self, since: Instant) -> Duration {
@@ -1789,6 +1736,46 @@ impl Heartbeat {
                 return quiet;
             }
         }
+    }
+
+    /// One turn: `cmds` executed, what the link ignored meanwhile said on the log, the report
+    /// recorded. A failure stops every controller, is logged, and is the error.
+    async fn turn(
+        &self,
+        link: &mut RobotLink,
+        cmds: &[ControllerCommand],
+        rec: &mut Recorder,
+        log: &(dyn Fn(&mut Recorder, String) + Sync),
+    ) -> Result<act::RobotReport, String> {
+        let report = execute(link, cmds, self).await;
+        for w in link.take_ignored() {
+            log(rec, format!("  robot link: {w}"));
+        }
+        let _ = rec.robot(self.clock.now_ns(), &report);
+        match report.failed.clone() {
+            Some(why) => {
+                log(rec, format!("  safe stop: {why}"));
+                link.safe_stop().await;
+                Err(why)
+            }
+            None => Ok(report),
+        }
+    }
+}
+
+/// Drops, each said on the log, the answers already waiting: given before `what` (a question, the
+/// hand-over's offer), they are no reply to it.
+fn drop_answers_before(
+    answers: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    what: &str,
+    log: &mut dyn FnMut(String),
+) {
+    while let Ok(Some(s)) = answers.try_recv() {
+        let said = ros1::decode_string(&s.payload().to_bytes())
+            .unwrap_or_else(|e| format!("(malformed: {e})"));
+        log(format!(
+            "  dropping an answer given before {what}: \"{said}\""
+        ));
     }
 }
 
@@ -1802,17 +1789,15 @@ const SHUT_DOWN: &str = "shut down (SIGINT/SIGTERM)";
 async fn execute(
     link: &mut RobotLink,
     cmds: &[ControllerCommand],
-    clock: &Clock,
-    shutdown: &watch::Receiver<bool>,
-    close_below: f64,
-    heard: &Heartbeat,
+    heard: &RobotTask,
 ) -> act::RobotReport {
+    let clock = &heard.clock;
     let mut report = act::RobotReport {
         finished: 0,
         failed: None,
         gripper: None,
     };
-    let mut shutdown = shutdown.clone();
+    let mut shutdown = heard.shutdown.clone();
     for c in cmds {
         if *shutdown.borrow_and_update() {
             report.failed = Some(SHUT_DOWN.into());
@@ -1846,7 +1831,8 @@ async fn execute(
         };
         clock.advance(act::command_duration(c));
         report.finished += 1;
-        if matches!(c, ControllerCommand::Gripper { position, .. } if *position < close_below) {
+        if matches!(c, ControllerCommand::Gripper { position, .. } if *position < heard.close_below)
+        {
             report.gripper = done.gripper;
         }
     }

@@ -228,7 +228,7 @@ fn start_pipeline(
         arm: Arc::new(arm_tx),
         head: Arc::new(head_tx),
         // The appliance compares the stamps (its requests carry the robot's time).
-        skew: Arc::new(super::skew::ClockSkew::new(crate::runtime::Clock::wall())),
+        skew: None,
     };
     let (s, m, ns) = (session.clone(), motion.clone(), served.namespace.clone());
     let mut tasks = vec![supervise(

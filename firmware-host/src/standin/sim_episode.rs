@@ -54,9 +54,9 @@ pub struct DemoSpec {
     pub robot_elsewhere: bool,
     /// The user the simulated robot (the bridge and the person's speech here) presents to an
     /// appliance whose config requires authentication.
+    pub robot_auth: invigorate_transport::ZenohAuth,
     /// The simulated robot's motions take their trajectory's duration times this (0: at once).
     pub pace: f64,
-    pub robot_auth: invigorate_transport::ZenohAuth,
 }
 
 pub type Arrange = Box<dyn FnOnce(&mut invigorate_sim::scene::Scene, u32) + Send>;

@@ -97,13 +97,7 @@ fn bridge_grants(ns: &str) -> Grants {
 /// cancels, speech). Read from the bridge's and the speech role's grants, which the access control
 /// enforces, so nothing the appliance uses is missing and nothing else is there.
 pub fn bridged_ros_topics() -> (Vec<String>, Vec<String>) {
-    let topic = |key: &String| {
-        // `{hex(type)}/{md5}/{topic}`: the released bridges' scheme; other keys are not ROS topics.
-        let mut parts = key.splitn(3, '/');
-        let (ty, md5, topic) = (parts.next()?, parts.next()?, parts.next()?);
-        let hex_type = ty.len() % 2 == 0 && ty.bytes().all(|b| b.is_ascii_hexdigit());
-        (hex_type && md5.len() == 32).then(|| format!("/{topic}"))
-    };
+    let topic = |key: &String| keys::ros_topic(key);
     let (bridge, speech) = (bridge_grants(""), speech_grants(""));
     let mut published: Vec<String> = bridge
         .inbound

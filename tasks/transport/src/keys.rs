@@ -22,6 +22,15 @@ pub fn ros_key(ty: RosType, namespace: &str, topic: &str) -> String {
     }
 }
 
+/// The ROS topic (with its leading '/', as the bridge names it) of a key in the released bridges'
+/// scheme, `ros_key`'s inverse; None for any other key (the appliance's own streams).
+pub fn ros_topic(key: &str) -> Option<String> {
+    let mut parts = key.splitn(3, '/');
+    let (ty, md5, topic) = (parts.next()?, parts.next()?, parts.next()?);
+    let hex_type = !ty.is_empty() && ty.len() % 2 == 0 && ty.bytes().all(|b| b.is_ascii_hexdigit());
+    (hex_type && md5.len() == 32).then(|| format!("/{topic}"))
+}
+
 /// A subscription matching a ROS topic whatever its type and checksum chunks, in the scheme
 /// `namespace` selects (as `ros_key`).
 pub fn ros_pattern(namespace: &str, topic: &str) -> String {
@@ -161,6 +170,13 @@ mod tests {
             ros_pattern("", &GRIPPER.result_topic()),
             "*/*/gripper_controller/gripper_action/result"
         );
+        // And back: the topic of a golden key, none of the appliance's own streams.
+        assert_eq!(
+            ros_topic(&format!("{IMAGE_TYPE}/head_camera/rgb/image_raw")).as_deref(),
+            Some("/head_camera/rgb/image_raw")
+        );
+        assert_eq!(ros_topic("invigorate/monitor/belief"), None);
+        assert_eq!(ros_topic(SIM_FRAME), None);
     }
 
     #[test]

@@ -133,7 +133,7 @@ impl RobotLink {
         crate::qos::put_control(&self.session, key, payload)
             .await
             .map_err(|e| TransportError::Zenoh(format!("sending the {} goal: {e}", topics.name)))?;
-        let deadline = deadline_for(cmd, self.timeout);
+        let deadline = self.deadline(cmd);
         self.in_flight = Some((topics, goal.clone()));
         let result = tokio::time::timeout(deadline, self.await_result(topics, &goal)).await;
         self.in_flight = None;
@@ -233,8 +233,7 @@ impl RobotLink {
 
     /// Asks the controller to drop a goal (actionlib cancel).
     pub async fn cancel(&self, topics: ActionTopics, goal: &GoalId) {
-        let key = keys::ros_key(ros1::GOAL_ID, &self.namespace, &topics.cancel_topic());
-        let _ = crate::qos::put_control(&self.session, key, ros1::encode_goal_id(goal)).await;
+        cancel_on(&self.session, &self.namespace, topics, goal).await;
     }
 
     /// Safe stop: cancel whatever the arm, torso and head are doing (the gripper keeps its state).
@@ -251,9 +250,14 @@ pub async fn safe_stop(session: &zenoh::Session, namespace: &str) {
         id: String::new(),
     };
     for t in [keys::ARM, keys::TORSO, keys::HEAD] {
-        let key = keys::ros_key(ros1::GOAL_ID, namespace, &t.cancel_topic());
-        let _ = crate::qos::put_control(session, key, ros1::encode_goal_id(&all)).await;
+        cancel_on(session, namespace, t, &all).await;
     }
+}
+
+/// An actionlib cancel of `goal` on `topics`' controller, from `session`.
+async fn cancel_on(session: &zenoh::Session, namespace: &str, topics: ActionTopics, goal: &GoalId) {
+    let key = keys::ros_key(ros1::GOAL_ID, namespace, &topics.cancel_topic());
+    let _ = crate::qos::put_control(session, key, ros1::encode_goal_id(goal)).await;
 }
 
 #[cfg(test)]
