@@ -377,6 +377,8 @@ struct Served {
     robot: zenoh::Session,
     robot_stop: tokio::sync::watch::Sender<bool>,
     robot_task: tokio::task::JoinHandle<anyhow::Result<()>>,
+    /// What the service says to the person, as the robot's speaker hears it.
+    said: zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
 }
 
 impl Served {
@@ -395,6 +397,10 @@ impl Served {
         )
         .await
         .unwrap();
+        let said = robot
+            .declare_subscriber(keys::ros_key(ros1::STRING, "", keys::SAY))
+            .await
+            .unwrap();
         let served = Served {
             service,
             heard,
@@ -402,6 +408,7 @@ impl Served {
             robot,
             robot_stop,
             robot_task,
+            said,
         };
         served
             .wait(Duration::from_secs(300), "READY=1", |m| m == "READY=1")
@@ -420,6 +427,15 @@ impl Served {
         tokio::task::spawn_blocking(move || h.wait(within, what, pred))
             .await
             .unwrap()
+    }
+
+    /// The next thing the service says to the person is `text` (within 5 s).
+    async fn says(&self, text: &str) {
+        let s = tokio::time::timeout(Duration::from_secs(5), self.said.recv_async())
+            .await
+            .expect("the robot says why")
+            .unwrap();
+        assert_eq!(ros1::decode_string(&s.payload().to_bytes()).unwrap(), text);
     }
 
     /// A subscription of the robot's to `key`.
@@ -520,9 +536,6 @@ async fn a_log_folder_that_cannot_be_made_declines_the_request_and_the_service_s
     let (setup, heard, stop) = service_setup(&dir, port, 60_000, None, None);
     let logs = setup.config.service.log_dir.clone();
     let served = Served::start(setup, heard, stop, port).await;
-    let said = served
-        .robot_hears(keys::ros_key(ros1::STRING, "", keys::SAY))
-        .await;
     let arm_goals = served
         .robot_hears(keys::ros_key(keys::ARM.goal, "", &keys::ARM.goal_topic()))
         .await;
@@ -534,14 +547,7 @@ async fn a_log_folder_that_cannot_be_made_declines_the_request_and_the_service_s
             m.starts_with("STATUS=episode 1 not started: its log folder ")
         })
         .await;
-    let s = tokio::time::timeout(Duration::from_secs(5), said.recv_async())
-        .await
-        .expect("the robot says why")
-        .unwrap();
-    assert_eq!(
-        ros1::decode_string(&s.payload().to_bytes()).unwrap(),
-        invigorate::service::CANNOT_LOG
-    );
+    served.says(invigorate::service::CANNOT_LOG).await;
     assert!(arm_goals.try_recv().unwrap().is_none(), "nothing moves");
     assert!(!served.service.is_finished(), "the service ended");
     // The folder back: the next request is an episode, logged.
@@ -572,9 +578,6 @@ async fn a_request_while_the_robot_link_is_lost_is_declined() {
     let (setup, heard, stop) = service_setup(&dir, port, 60_000, None, None);
     let logs = setup.config.service.log_dir.clone();
     let served = Served::start(setup, heard, stop, port).await;
-    let said = served
-        .robot_hears(keys::ros_key(ros1::STRING, "", keys::SAY))
-        .await;
     // The robot's drivers stop (its Zenoh session stays: the bridge is up, the robot is not).
     let _ = served.robot_stop.send(true);
     served
@@ -588,14 +591,7 @@ async fn a_request_while_the_robot_link_is_lost_is_declined() {
             m == "STATUS=request \"the red cup\" declined: the robot link is lost (no joint state on joint_states)"
         })
         .await;
-    let s = tokio::time::timeout(Duration::from_secs(5), said.recv_async())
-        .await
-        .expect("the robot says why")
-        .unwrap();
-    assert_eq!(
-        ros1::decode_string(&s.payload().to_bytes()).unwrap(),
-        invigorate::service::NO_ROBOT
-    );
+    served.says(invigorate::service::NO_ROBOT).await;
     assert_eq!(
         std::fs::read_dir(&logs).unwrap().count(),
         0,
