@@ -166,12 +166,25 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
         Some((net, _)) => g.with_encoder(net.clone()),
         None => g,
     };
-    let (scenes, rel_photos) = relate::load_encoded(
+    let (mut scenes, rel_photos) = relate::load_encoded(
         &detector,
         enc.as_ref().map(|(n, c)| (n.as_ref(), c)),
         &a.photos,
         lopo,
     )?;
+    if lopo {
+        let composed = a.crops.compose.build(
+            &detector,
+            enc.as_ref().map(|(n, c)| (n.as_ref(), c)),
+            &scenes,
+        )?;
+        scenes.extend(composed);
+    } else {
+        anyhow::ensure!(
+            a.crops.compose.composed == 0,
+            "--composed trains: it does not go with --weights-as-is"
+        );
+    }
     let rnets = relation_nets(&a, &scenes, &rel_photos)?;
     let photos: Vec<&Scene> = scenes
         .iter()

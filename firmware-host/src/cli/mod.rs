@@ -81,6 +81,104 @@ pub struct CropArgs {
     pub kind_cues_only: bool,
     #[arg(long, default_value = "weights/efficientnet-lite0.safetensors")]
     pub encoder: std::path::PathBuf,
+    #[command(flatten)]
+    pub compose: ComposeArgs,
+}
+
+/// Composed training scenes (`invigorate_gnet::compose`): the labelled objects cut out of the photos
+/// and pasted onto other photos' tables, for the category head. A network trained without a photo
+/// learns from none of the scenes holding its pixels.
+#[derive(clap::Args, Clone, Debug)]
+pub struct ComposeArgs {
+    /// How many composed scenes (0: none).
+    #[arg(long, default_value_t = 0)]
+    pub composed: usize,
+    /// The series they are drawn from.
+    #[arg(long, default_value_t = 1)]
+    pub composed_seed: u64,
+    /// Keeps the scenes' features between runs (they take about a second each to see and encode);
+    /// a file made with other settings is rebuilt.
+    #[arg(long)]
+    pub composed_cache: Option<std::path::PathBuf>,
+}
+
+/// What a composed-scene cache was made from, and the scenes.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct ComposedCache {
+    made_from: String,
+    scenes: Vec<invigorate_gnet::data::Scene>,
+}
+
+impl ComposeArgs {
+    /// The composed scenes of these arguments from the photos of `scenes` (their mirror images
+    /// are not composed from: the cut-outs are flipped anyway).
+    pub fn build(
+        &self,
+        detector: &invigorate_vision::nanodet::Detector,
+        encoder: Option<(
+            &invigorate_vision::efficientnet::EfficientNetLite0,
+            &invigorate_vision::efficientnet::CropSettings,
+        )>,
+        scenes: &[invigorate_gnet::data::Scene],
+    ) -> anyhow::Result<Vec<invigorate_gnet::data::Scene>> {
+        use anyhow::Context;
+        if self.composed == 0 {
+            return Ok(vec![]);
+        }
+        let names: Vec<&str> = scenes
+            .iter()
+            .filter(|s| s.is_photo())
+            .map(|s| s.name.as_str())
+            .collect();
+        let made_from = format!(
+            "{} scenes of series {} from {names:?}, crops {:?}",
+            self.composed,
+            self.composed_seed,
+            encoder.map(|e| e.1)
+        );
+        if let Some(path) = self.composed_cache.as_ref().filter(|p| p.is_file()) {
+            let bytes = std::fs::read(path).with_context(|| format!("{}", path.display()))?;
+            match ciborium::from_reader::<ComposedCache, _>(bytes.as_slice()) {
+                Ok(c) if c.made_from == made_from => return Ok(c.scenes),
+                Ok(_) => eprintln!("{}: made from other settings; rebuilding", path.display()),
+                Err(e) => eprintln!("{}: unreadable ({e}); rebuilding", path.display()),
+            }
+        }
+        let photos: Vec<_> = scenes
+            .iter()
+            .filter(|s| s.is_photo())
+            .map(invigorate_gnet::data::photo_of)
+            .collect::<Result<_, _>>()?;
+        let t0 = std::time::Instant::now();
+        let n = self.composed;
+        let built = invigorate_gnet::data::composed_scenes(
+            detector,
+            encoder,
+            &photos,
+            n,
+            self.composed_seed,
+            |i| {
+                if (i + 1) % 100 == 0 || i + 1 == n {
+                    eprintln!(
+                        "  composed {} of {n} scenes ({:.0} s)",
+                        i + 1,
+                        t0.elapsed().as_secs_f64()
+                    );
+                }
+            },
+        )?;
+        if let Some(path) = &self.composed_cache {
+            let mut bytes = vec![];
+            let cache = ComposedCache {
+                made_from,
+                scenes: built,
+            };
+            ciborium::into_writer(&cache, &mut bytes)?;
+            std::fs::write(path, bytes).with_context(|| format!("writing {}", path.display()))?;
+            return Ok(cache.scenes);
+        }
+        Ok(built)
+    }
 }
 
 fn crops_arg(s: &str) -> Result<invigorate_vision::efficientnet::CropSettings, String> {
@@ -109,7 +207,7 @@ impl CropArgs {
     }
 
     /// The photos under `data` with the detector's features, and the encoder's where `crops` says
-    /// (the settings of weights as they are win over `--crops`).
+    /// (the settings of weights as they are win over `--crops`), then the composed scenes asked for.
     pub fn load(
         &self,
         detector: &invigorate_vision::nanodet::Detector,
@@ -118,13 +216,12 @@ impl CropArgs {
         crops: Option<&invigorate_vision::efficientnet::CropSettings>,
     ) -> anyhow::Result<Vec<invigorate_gnet::data::Scene>> {
         let enc = self.encoder(crops)?;
-        Ok(invigorate_gnet::data::load_encoded(
-            detector,
-            enc.as_ref().map(|(n, c)| (n.as_ref(), c)),
-            data,
-            mirrored,
-            |_, _, _| Ok(()),
-        )?)
+        let enc = enc.as_ref().map(|(n, c)| (n.as_ref(), c));
+        let mut scenes =
+            invigorate_gnet::data::load_encoded(detector, enc, data, mirrored, |_, _, _| Ok(()))?;
+        let composed = self.compose.build(detector, enc, &scenes)?;
+        scenes.extend(composed);
+        Ok(scenes)
     }
 
     /// The training settings these arguments add.

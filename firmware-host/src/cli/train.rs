@@ -18,6 +18,52 @@ pub enum TrainCmd {
     /// R-Net's depth half (what lies on what from the point cloud) on the simulator's rendered
     /// tables with their true graphs: the photos have no depth.
     RnetDepth(RnetDepthArgs),
+    /// A contact sheet of composed training scenes (what `--composed N` adds to `train gnet`, `ground
+    /// eval` and `bench --photos`): the pasted objects' boxes in yellow, the table photo's in blue.
+    ComposeSheet(ComposeSheetArgs),
+}
+
+#[derive(clap::Args)]
+pub struct ComposeSheetArgs {
+    #[arg(long, default_value = "../shared/data/real-scenes")]
+    pub data: PathBuf,
+    #[arg(long, default_value_t = 12)]
+    pub count: usize,
+    #[arg(long, default_value_t = 1)]
+    pub composed_seed: u64,
+    #[arg(long, default_value = "out/composed-scenes.png")]
+    pub out: PathBuf,
+    #[arg(long, default_value = "weights/nanodet-coco.safetensors")]
+    pub detector: PathBuf,
+}
+
+fn compose_sheet(a: ComposeSheetArgs) -> anyhow::Result<()> {
+    use invigorate_gnet::compose;
+    // The photos as training loads them (their relations decide what can be cut out whole).
+    let detector = Detector::load(&a.detector)?;
+    let photos: Vec<compose::Photo> = data::load(&detector, &a.data, false)?
+        .iter()
+        .map(data::photo_of)
+        .collect::<Result<_, _>>()?;
+    let scenes: Vec<compose::Composed> = (0..a.count as u64)
+        .map(|i| compose::compose(&photos, a.composed_seed, i))
+        .collect::<Result<_, _>>()?;
+    if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)?;
+    }
+    compose::contact_sheet(&scenes, 4, 480)
+        .save(&a.out)
+        .map_err(|e| anyhow::anyhow!("writing {}: {e}", a.out.display()))?;
+    let pasted: usize = scenes.iter().map(|s| s.pasted).sum();
+    let stacked: usize = scenes.iter().map(|s| s.stacked).sum();
+    println!(
+        "wrote {}: {} composed scenes of series {} from {} photos, {pasted} objects pasted, {stacked} of them stacked",
+        a.out.display(),
+        scenes.len(),
+        a.composed_seed,
+        photos.len()
+    );
+    Ok(())
 }
 
 #[derive(clap::Args)]
@@ -145,6 +191,7 @@ pub fn run(cmd: TrainCmd) -> anyhow::Result<()> {
     match cmd {
         TrainCmd::Rnet(a) => train_rnet(a),
         TrainCmd::RnetDepth(a) => train_rnet_depth(a),
+        TrainCmd::ComposeSheet(a) => compose_sheet(a),
         TrainCmd::Gnet(a) => {
             let t0 = std::time::Instant::now();
             let detector = Detector::load(&a.detector)?;

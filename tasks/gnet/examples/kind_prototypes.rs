@@ -107,6 +107,42 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         _ => {}
     }
+    // `COMPOSED=N[@SEED]`: N composed scenes (`compose`) join the category head's training photos
+    // in every fold that holds none of their photos; `SHEET=PNG` draws the first twelve.
+    let composed = match std::env::var("COMPOSED") {
+        Ok(c) => {
+            let (n, seed) = c.split_once('@').unwrap_or((c.as_str(), "1"));
+            let (n, seed): (usize, u64) = (n.parse()?, seed.parse()?);
+            let photos: Vec<_> = scenes
+                .iter()
+                .filter(|s| s.is_photo())
+                .map(data::photo_of)
+                .collect::<Result<_, _>>()?;
+            if let Ok(sheet) = std::env::var("SHEET") {
+                let first: Vec<_> = (0..12.min(n as u64))
+                    .map(|i| invigorate_gnet::compose::compose(&photos, seed, i))
+                    .collect::<Result<_, _>>()?;
+                invigorate_gnet::compose::contact_sheet(&first, 4, 480).save(&sheet)?;
+            }
+            let t0 = std::time::Instant::now();
+            let net = match &net {
+                Some(n) => Some(n),
+                None => None,
+            };
+            let out =
+                data::composed_scenes(&detector, net.zip(crops.as_ref()), &photos, n, seed, |i| {
+                    if (i + 1) % 50 == 0 {
+                        eprintln!(
+                            "  composed {} of {n} ({:.0} s)",
+                            i + 1,
+                            t0.elapsed().as_secs_f64()
+                        );
+                    }
+                })?;
+            out
+        }
+        Err(_) => vec![],
+    };
     if pool.is_some() {
         for (s, p) in scenes.iter_mut().zip(pooled) {
             for (o, v) in s.objects.iter_mut().zip(p) {
@@ -216,7 +252,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // covering them and the background), on the other photos and their mirror images.
     let mut head = 0usize;
     for test in scenes.iter().filter(|s| !s.mirrored) {
-        let train: Vec<&data::Scene> = scenes.iter().filter(|s| s.name != test.name).collect();
+        let train: Vec<&data::Scene> = scenes
+            .iter()
+            .chain(&composed)
+            .filter(|s| !s.built_from().contains(&test.name.as_str()))
+            .collect();
         let c = Category::train_with(
             &train,
             crops.as_ref(),

@@ -8,13 +8,13 @@ use image::RgbImage;
 use invigorate_vision::efficientnet::{CropSettings, EfficientNetLite0};
 use invigorate_vision::eval::load_dataset;
 use invigorate_vision::nanodet::{preprocess, Detector, Frame};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 use crate::features::{box_features, encode_appearance, BoxFeatures};
 use crate::GnetError;
 
 /// How object i stands to object j.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Rel {
     /// i lies on j.
     On,
@@ -23,20 +23,20 @@ pub enum Rel {
     None,
 }
 
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Object {
     pub class: String,
     pub feat: BoxFeatures,
 }
 
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Proposal {
     /// The detector's best class score.
     pub score: f32,
     pub feat: BoxFeatures,
 }
 
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Scene {
     /// `split/file`, e.g. `nus_single/5.jpeg`; a mirrored copy has the same name (leaving a photo
     /// out leaves out its copy too).
@@ -52,6 +52,10 @@ pub struct Scene {
     pub relations: Option<Vec<Vec<Rel>>>,
     /// What people said, with the object they meant (index into `objects`).
     pub expressions: Vec<(String, usize)>,
+    /// A composed scene's photos (`compose`): leaving one of them out leaves the scene out. Empty
+    /// for a photo or its mirror image, which are built from their own photo alone.
+    #[serde(default)]
+    pub sources: Vec<String>,
 }
 
 impl Object {
@@ -72,6 +76,26 @@ impl Object {
 }
 
 impl Scene {
+    /// The photos this scene holds pixels of: its own, or a composed scene's sources.
+    pub fn built_from(&self) -> Vec<&str> {
+        if self.sources.is_empty() {
+            vec![self.name.as_str()]
+        } else {
+            self.sources.iter().map(String::as_str).collect()
+        }
+    }
+
+    /// A composed scene (`compose`): never tested on, and its proposals are only those covering its
+    /// objects (no background), so the objectness and the pair model leave it out.
+    pub fn is_composed(&self) -> bool {
+        !self.sources.is_empty()
+    }
+
+    /// A photo of its own to test on: not a mirror image, not composed.
+    pub fn is_photo(&self) -> bool {
+        !self.mirrored && !self.is_composed()
+    }
+
     /// The labelled objects lying on `target`, and on those, and so on (obr.json: `i` on `j`).
     pub fn lying_on(&self, target: usize) -> Vec<usize> {
         self.stacked(target, |rel, t, i| rel[i][t] == Rel::On)
@@ -118,6 +142,7 @@ impl Scene {
             proposals: vec![],
             relations: Some(rel),
             expressions: vec![],
+            sources: vec![],
         }
     }
 }
@@ -342,10 +367,122 @@ pub fn load_encoded(
                 proposals,
                 relations,
                 expressions,
+                sources: vec![],
             };
             each(&frame, &img, &scene)?;
             scenes.push(scene);
         }
     }
     Ok(scenes)
+}
+
+/// A scene's photo with its labels, to compose scenes from (`compose::Photo`).
+pub fn photo_of(s: &Scene) -> Result<crate::compose::Photo, GnetError> {
+    let img = preprocess::read_image(&s.path).map_err(|e| GnetError::Invalid(e.to_string()))?;
+    let image = if s.mirrored {
+        image::imageops::flip_horizontal(&img)
+    } else {
+        img
+    };
+    let mut on = vec![];
+    if let Some(rel) = &s.relations {
+        for (i, row) in rel.iter().enumerate() {
+            for (j, r) in row.iter().enumerate() {
+                if *r == Rel::On {
+                    on.push((i, j));
+                }
+            }
+        }
+    }
+    Ok(crate::compose::Photo {
+        name: s.name.clone(),
+        image,
+        objects: s
+            .objects
+            .iter()
+            .map(|o| (o.class.clone(), o.feat.bbox))
+            .collect(),
+        on,
+    })
+}
+
+/// Scenes `0..count` of the composed series `seed` (`compose::compose`) from `photos`, each seen by
+/// the detector like a photo: its labelled boxes' features and, for each box, the proposal covering
+/// it best (IoU >= 0.5), all encoded where an encoder is given. No background proposals: a scene
+/// teaches what its objects look like, not what the table looks like (the photos do).
+pub fn composed_scenes(
+    detector: &Detector,
+    encoder: Option<(&EfficientNetLite0, &CropSettings)>,
+    photos: &[crate::compose::Photo],
+    count: usize,
+    seed: u64,
+    mut progress: impl FnMut(usize),
+) -> Result<Vec<Scene>, GnetError> {
+    let mut out = Vec::with_capacity(count);
+    for index in 0..count {
+        let c = crate::compose::compose(photos, seed, index as u64)?;
+        let name = format!("composed/{seed}-{index}");
+        let what = |e: GnetError| GnetError::Invalid(format!("{name}: {e}"));
+        let frame = detector
+            .detect(&c.image)
+            .map_err(|e| GnetError::Invalid(format!("{name}: {e}")))?;
+        let boxes: Vec<[f64; 4]> = c.objects.iter().map(|o| o.1).collect();
+        let mut objects: Vec<Object> = c
+            .objects
+            .iter()
+            .zip(box_features(&frame, &c.image, &boxes).map_err(what)?)
+            .map(|((class, _), feat)| Object {
+                class: class.clone(),
+                feat,
+            })
+            .collect();
+        let mut best: Vec<usize> = boxes
+            .iter()
+            .filter_map(|b| {
+                frame
+                    .proposals
+                    .iter()
+                    .enumerate()
+                    .map(|(k, p)| (k, invigorate_vision::pool::iou(&p.bbox, b)))
+                    .filter(|p| p.1 >= 0.5)
+                    .max_by(|a, b| a.1.total_cmp(&b.1))
+                    .map(|p| p.0)
+            })
+            .collect();
+        best.sort();
+        best.dedup();
+        let pboxes: Vec<[f64; 4]> = best.iter().map(|&k| frame.proposals[k].bbox).collect();
+        let mut proposals: Vec<Proposal> = best
+            .iter()
+            .zip(box_features(&frame, &c.image, &pboxes).map_err(what)?)
+            .map(|(&k, feat)| Proposal {
+                score: frame.proposals[k].score,
+                feat,
+            })
+            .collect();
+        if let Some((net, settings)) = encoder {
+            let feats = objects.iter_mut().map(|o| &mut o.feat);
+            let feats = feats.chain(proposals.iter_mut().map(|p| &mut p.feat));
+            encode_appearance(net, settings, &c.image, feats).map_err(what)?;
+        }
+        let n = objects.len();
+        let mut rel = vec![vec![Rel::None; n]; n];
+        for &(i, j) in &c.on {
+            rel[i][j] = Rel::On;
+            rel[j][i] = Rel::Under;
+        }
+        out.push(Scene {
+            name,
+            path: PathBuf::new(),
+            mirrored: false,
+            size: c.image.dimensions(),
+            objects,
+            proposals,
+            relations: Some(rel),
+            expressions: vec![],
+            sources: c.sources,
+        });
+        progress(index);
+    }
+    Ok(out)
 }

@@ -259,14 +259,18 @@ pub fn held_out_on<T>(
     mut progress: impl FnMut(&str),
     mut test: impl FnMut(GNet, &Scene) -> Result<T, GnetError>,
 ) -> Result<Vec<T>, GnetError> {
-    let names: Vec<&str> = scenes.iter().map(|s| s.name.as_str()).collect();
+    let names: Vec<&str> = scenes
+        .iter()
+        .filter(|s| !s.is_composed())
+        .map(|s| s.name.as_str())
+        .collect();
     let mut out = vec![];
-    for s in scenes.iter().filter(|s| !s.mirrored && which(s)) {
-        // The photo and its mirror image both stay out.
+    for s in scenes.iter().filter(|s| s.is_photo() && which(s)) {
+        // The photo and its mirror image both stay out, and every composed scene holding its pixels.
         let keep = training_photos(&names, &s.name, sub)?;
         let train: Vec<&Scene> = scenes
             .iter()
-            .filter(|t| keep.contains(&t.name.as_str()))
+            .filter(|t| t.built_from().iter().all(|p| keep.contains(p)))
             .collect();
         let net = GNet::train(&train, words, cfg)?;
         out.push(test(net, s)?);
@@ -289,7 +293,7 @@ pub fn per_photo<T>(
     match as_is {
         Some(net) => scenes
             .iter()
-            .filter(|s| !s.mirrored)
+            .filter(|s| s.is_photo())
             .map(|s| test(net, s))
             .collect(),
         None => held_out_on(

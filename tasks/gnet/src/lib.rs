@@ -6,6 +6,7 @@
 pub mod caption;
 pub mod caption_eval;
 pub mod category;
+pub mod compose;
 pub mod data;
 pub mod depth_relations;
 pub mod eval;

@@ -76,6 +76,9 @@ pub struct Counts {
     /// Mirror images of the photos (augmentation), trained on like photos.
     #[serde(default)]
     pub mirrored_copies: usize,
+    /// Composed scenes (`compose`) the category head also learned from.
+    #[serde(default)]
+    pub composed_scenes: usize,
     pub human_expressions: usize,
     pub generated_expressions: usize,
     /// Queries over candidate sets (each expression over the labelled boxes and over the proposals).
@@ -124,15 +127,22 @@ impl GNet {
         if cfg.members == 0 {
             return Err(GnetError::Invalid("G-Net needs at least one member".into()));
         }
+        // Composed scenes teach the category head what their objects look like; everything else
+        // learns from the photos (the scenes' proposals are only those covering an object).
+        let all = scenes;
+        let composed = all.iter().filter(|s| s.is_composed()).count();
+        let scenes: Vec<&Scene> = all.iter().copied().filter(|s| !s.is_composed()).collect();
+        let scenes = scenes.as_slice();
         let objectness = Objectness::train(scenes, cfg.seed)?;
         let pairs = PairModel::train(scenes, cfg.seed)?;
-        let category = Category::train_with(scenes, cfg.crops.as_ref(), cfg.category_region)?;
+        let category = Category::train_with(all, cfg.crops.as_ref(), cfg.category_region)?;
         // The box table: every labelled box, then every proposal, of every scene.
         let mut table: Vec<&BoxFeatures> = vec![];
         let mut examples = vec![];
         let mut counts = Counts {
             photos: scenes.iter().filter(|s| !s.mirrored).count(),
             mirrored_copies: scenes.iter().filter(|s| s.mirrored).count(),
+            composed_scenes: composed,
             ..Default::default()
         };
         for (si, s) in scenes.iter().enumerate() {
@@ -187,7 +197,7 @@ impl GNet {
         counts.examples = examples.len();
         let rows: Vec<Vec<f32>> = table.iter().map(|f| f.visual()).collect();
         let standardise = Standardise::fit(&rows);
-        let held_out = held_out_classes(scenes, &category)?;
+        let held_out = held_out_classes(scenes, all, &category)?;
         let boxes = box_table(&standardise, &table, held_out)?;
         let pad = table.len() as u32;
         let items: Vec<Item> = examples
@@ -505,15 +515,24 @@ const CLASS_FOLDS: usize = 5;
 /// head trained without that photo's fold: in-sample probabilities of a head fitted on these very
 /// boxes are surer than any it gives a new photo, and G-Net would learn to trust them too much.
 /// With a single photo there is nothing to hold out, and `full` scores its own boxes.
-pub fn held_out_classes(scenes: &[&Scene], full: &Category) -> Result<Vec<Vec<f32>>, GnetError> {
+pub fn held_out_classes(
+    scenes: &[&Scene],
+    all: &[&Scene],
+    full: &Category,
+) -> Result<Vec<Vec<f32>>, GnetError> {
     let mut photos: Vec<&str> = scenes.iter().map(|s| s.name.as_str()).collect();
     photos.sort();
     photos.dedup();
-    let fold = |s: &Scene| photos.iter().position(|p| *p == s.name).unwrap_or(0) % CLASS_FOLDS;
+    let fold_of = |name: &str| photos.iter().position(|p| *p == name).unwrap_or(0) % CLASS_FOLDS;
     let folds = photos.len().min(CLASS_FOLDS);
     let mut heads = vec![];
     for f in 0..folds {
-        let train: Vec<&Scene> = scenes.iter().copied().filter(|s| fold(s) != f).collect();
+        // A composed scene joins the heads that saw none of its photos.
+        let train: Vec<&Scene> = all
+            .iter()
+            .copied()
+            .filter(|s| s.built_from().iter().all(|p| fold_of(p) != f))
+            .collect();
         heads.push(
             (!train.is_empty())
                 .then(|| Category::train_with(&train, full.appearance.as_ref(), full.region))
@@ -522,7 +541,10 @@ pub fn held_out_classes(scenes: &[&Scene], full: &Category) -> Result<Vec<Vec<f3
     }
     let mut rows = vec![];
     for s in scenes {
-        let head = heads.get(fold(s)).and_then(Option::as_ref).unwrap_or(full);
+        let head = heads
+            .get(fold_of(&s.name))
+            .and_then(Option::as_ref)
+            .unwrap_or(full);
         let feats = s.objects.iter().map(|o| &o.feat);
         rows.extend(
             feats

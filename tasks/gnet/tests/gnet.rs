@@ -90,6 +90,7 @@ fn scene_of(name: &str, objects: Vec<Object>, proposals: Vec<Proposal>) -> Scene
         proposals,
         relations: Some(vec![vec![Rel::None; n]; n]),
         expressions: vec![],
+        sources: vec![],
     }
 }
 
@@ -109,7 +110,7 @@ fn the_category_evidence_g_net_trains_on_comes_from_heads_that_never_saw_the_pho
     let refs: Vec<&Scene> = scenes.iter().collect();
     let full = Category::train(&refs).unwrap();
     let plant = full.classes.iter().position(|c| c == "plant").unwrap();
-    let rows = invigorate_gnet::train::held_out_classes(&refs, &full).unwrap();
+    let rows = invigorate_gnet::train::held_out_classes(&refs, &refs, &full).unwrap();
     let per_scene: Vec<usize> = scenes
         .iter()
         .map(|s| s.objects.len() + s.proposals.len())
@@ -139,6 +140,48 @@ fn the_category_evidence_g_net_trains_on_comes_from_heads_that_never_saw_the_pho
     let p = full.probabilities(top);
     assert!(p[full.classes.len() - 1] > 0.5, "{p:?}");
     assert!(full.ranked(top).iter().all(|(c, _)| *c != BACKGROUND));
+}
+
+#[test]
+fn a_composed_scene_joins_only_the_category_heads_that_saw_none_of_its_photos() {
+    use invigorate_gnet::category::Category;
+    let scenes: Vec<Scene> = (0..6).map(scene).collect();
+    // Two composed plants: one holding pixels of photo 2, one of photos 3 and 4 only.
+    let plant = |sources: &[usize], seed: u64| {
+        let mut c = scene(seed);
+        c.name = format!("composed/{seed}");
+        c.objects[0].class = "plant".into();
+        // It looks like photo 5's first object (which photo 5 calls something else).
+        c.objects[0].feat = scenes[5].objects[0].feat.clone();
+        c.sources = sources.iter().map(|&k| scenes[k].name.clone()).collect();
+        c
+    };
+    let composed = [plant(&[2, 3], 40), plant(&[3, 4], 41)];
+    let photos: Vec<&Scene> = scenes.iter().collect();
+    let all: Vec<&Scene> = scenes.iter().chain(&composed).collect();
+    let full = Category::train(&all).unwrap();
+    let k = full.classes.iter().position(|c| c == "plant").unwrap();
+    let rows = invigorate_gnet::train::held_out_classes(&photos, &all, &full).unwrap();
+    let per_scene: Vec<usize> = scenes
+        .iter()
+        .map(|s| s.objects.len() + s.proposals.len())
+        .collect();
+    assert_eq!(
+        rows.len(),
+        per_scene.iter().sum::<usize>(),
+        "rows for the photos alone"
+    );
+    let start = |i: usize| per_scene[..i].iter().sum::<usize>();
+    let floor = 0.02f32.ln();
+    // Photo i's fold is i % 5 among the sorted names (photo 5 shares fold 0). The plant of photos
+    // 2 and 3 joins the heads of folds 0, 1 and 4; that of photos 3 and 4, folds 0, 1 and 2. Fold 3's
+    // head saw no plant at all: the floor on every box of photo 3 ...
+    assert!(rows[start(3)..start(3) + per_scene[3]]
+        .iter()
+        .all(|r| (r[k] - floor).abs() < 1e-6));
+    // ... while fold 0's head (photos 0 and 5 held out) saw both plants, and knows photo 5's first
+    // object for one.
+    assert!(rows[start(5)][k] > 0.3f32.ln(), "{}", rows[start(5)][k]);
 }
 
 #[test]
