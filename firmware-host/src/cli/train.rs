@@ -21,6 +21,146 @@ pub enum TrainCmd {
     /// A contact sheet of composed training scenes (what `--composed N` adds to `train gnet`, `ground
     /// eval` and `bench --photos`): the pasted objects' boxes in yellow, the table photo's in blue.
     ComposeSheet(ComposeSheetArgs),
+    /// People's words for kinds the vocabulary reads otherwise ("the brush", "the teddy bear"),
+    /// learned from the label-only scenes' expressions (`config/lexicon.json`, built into the
+    /// parser), with the subject-noun figure leave-one-scene-out.
+    Words(WordsArgs),
+}
+
+#[derive(clap::Args)]
+pub struct WordsArgs {
+    #[arg(long, default_value = "../shared/data/label-only-scenes")]
+    pub data: PathBuf,
+    #[arg(long, default_value = "weights/glove-6b-50d-top.safetensors")]
+    pub words: PathBuf,
+    #[arg(long, default_value = "config/lexicon.json")]
+    pub out: PathBuf,
+}
+
+/// Every `(scene, expression, labelled class)` of the label-only layout under `root` (each split's
+/// grounding.json, its box matched to the nearest labels/<stem>.xml box, refused past 12 px).
+pub fn label_only_examples(
+    root: &std::path::Path,
+) -> anyhow::Result<Vec<(String, String, String)>> {
+    use anyhow::Context;
+    #[derive(serde::Deserialize)]
+    struct G {
+        file_name: String,
+        bbox: [f64; 4],
+        expr: String,
+    }
+    let mut splits: Vec<PathBuf> = std::fs::read_dir(root)
+        .with_context(|| format!("{}", root.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.join("grounding.json").is_file() && p.join("labels").is_dir())
+        .collect();
+    splits.sort();
+    anyhow::ensure!(
+        !splits.is_empty(),
+        "{}: no <split>/grounding.json + labels folders",
+        root.display()
+    );
+    let mut out = vec![];
+    for split in splits {
+        let path = split.join("grounding.json");
+        let g: Vec<G> = serde_json::from_str(
+            &std::fs::read_to_string(&path).with_context(|| format!("{}", path.display()))?,
+        )
+        .with_context(|| format!("{}", path.display()))?;
+        for e in g {
+            let stem = e
+                .file_name
+                .rsplit_once('.')
+                .map_or(e.file_name.as_str(), |s| s.0);
+            let xml = split.join("labels").join(format!("{stem}.xml"));
+            let text =
+                std::fs::read_to_string(&xml).with_context(|| format!("{}", xml.display()))?;
+            let objects = invigorate_vision::eval::parse_voc(&text, &xml.display().to_string())?;
+            let d = |o: &invigorate_vision::eval::GtObject| {
+                (0..4)
+                    .map(|k| (o.bbox[k] - e.bbox[k]).abs())
+                    .fold(0.0, f64::max)
+            };
+            let best = objects
+                .iter()
+                .min_by(|a, b| d(a).total_cmp(&d(b)))
+                .filter(|o| d(o) <= 12.0)
+                .with_context(|| {
+                    format!(
+                        "{}: \"{}\": box {:?} matches no labelled box",
+                        path.display(),
+                        e.expr,
+                        e.bbox
+                    )
+                })?;
+            let scene = format!(
+                "{}/{}",
+                split.file_name().unwrap_or_default().to_string_lossy(),
+                e.file_name
+            );
+            out.push((scene, e.expr, best.label.clone()));
+        }
+    }
+    Ok(out)
+}
+
+fn train_words(a: WordsArgs) -> anyhow::Result<()> {
+    use invigorate_language::lexicon::{nouns_right, Lexicon};
+    let examples = label_only_examples(&a.data)?;
+    let words = WordVectors::load(&a.words)?;
+    let resolve = |w: &str| words.read(w);
+    let pairs = |keep: &dyn Fn(&str) -> bool| -> Vec<(String, String)> {
+        examples
+            .iter()
+            .filter(|e| keep(&e.0))
+            .map(|e| (e.1.clone(), e.2.clone()))
+            .collect()
+    };
+    let all = pairs(&|_| true);
+    let lex = Lexicon::learn(
+        &all,
+        &format!(
+            "learned by `invigorate train words` from the {} people's expressions under {} (MIN_USES {}, MIN_SHARE {})",
+            all.len(),
+            a.data.display(),
+            invigorate_language::lexicon::MIN_USES,
+            invigorate_language::lexicon::MIN_SHARE
+        ),
+    );
+    // Each scene's expressions read with a lexicon learned from the other scenes alone.
+    let mut scenes: Vec<&str> = examples.iter().map(|e| e.0.as_str()).collect();
+    scenes.sort();
+    scenes.dedup();
+    let (mut held_out, mut without) = (0, 0);
+    for s in &scenes {
+        let test = pairs(&|n| n == *s);
+        let learned = Lexicon::learn(&pairs(&|n| n != *s), "fold");
+        held_out += nouns_right(&test, &resolve, &learned);
+        without += nouns_right(&test, &resolve, &Lexicon::default());
+    }
+    let in_sample = nouns_right(&all, &resolve, &lex);
+    let n = all.len();
+    let pc = |k: usize| 100.0 * k as f64 / n.max(1) as f64;
+    println!(
+        "{n} expressions on {} scenes; the subject's noun is the labelled class:",
+        scenes.len()
+    );
+    println!("  without a lexicon: {without} ({:.1}%)", pc(without));
+    println!(
+        "  with a lexicon learned without the scene (leave-one-scene-out): {held_out} ({:.1}%)",
+        pc(held_out)
+    );
+    println!(
+        "  with the lexicon learned from all (IN-SAMPLE): {in_sample} ({:.1}%)",
+        pc(in_sample)
+    );
+    for (w, c) in &lex.synonyms {
+        let (k, t) = lex.evidence[w];
+        println!("  synonym {w:?} -> {c} ({k} of its {t} uses)");
+    }
+    std::fs::write(&a.out, serde_json::to_string_pretty(&lex)? + "\n")?;
+    println!("wrote {}", a.out.display());
+    Ok(())
 }
 
 #[derive(clap::Args)]
@@ -192,6 +332,7 @@ pub fn run(cmd: TrainCmd) -> anyhow::Result<()> {
         TrainCmd::Rnet(a) => train_rnet(a),
         TrainCmd::RnetDepth(a) => train_rnet_depth(a),
         TrainCmd::ComposeSheet(a) => compose_sheet(a),
+        TrainCmd::Words(a) => train_words(a),
         TrainCmd::Gnet(a) => {
             let t0 = std::time::Instant::now();
             let detector = Detector::load(&a.detector)?;

@@ -248,20 +248,28 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             e.1 += 1;
         }
     }
-    // Q-Net's category head as `train gnet` fits it (LDA over the labelled boxes, the proposals
-    // covering them and the background), on the other photos and their mirror images.
+    // Q-Net's category head as `train gnet` fits it (over the labelled boxes, the proposals
+    // covering them and the background), on the other photos and their mirror images; with the
+    // crop encoder, its penalty chosen inside those photos, or fixed by `PENALTY=C` (that sweep
+    // is the development figure: it chooses nothing).
+    let fixed: Option<f64> = std::env::var("PENALTY")
+        .ok()
+        .map(|c| c.parse())
+        .transpose()?;
+    let region = std::env::var("HEAD").as_deref() != Ok("kind-cues");
     let mut head = 0usize;
+    let mut chosen: BTreeMap<String, usize> = BTreeMap::new();
     for test in scenes.iter().filter(|s| !s.mirrored) {
         let train: Vec<&data::Scene> = scenes
             .iter()
             .chain(&composed)
             .filter(|s| !s.built_from().contains(&test.name.as_str()))
             .collect();
-        let c = Category::train_with(
-            &train,
-            crops.as_ref(),
-            std::env::var("HEAD").as_deref() != Ok("kind-cues"),
-        )?;
+        let c = match fixed {
+            Some(c) => Category::fit(&train, crops.as_ref(), region, c)?,
+            None => Category::train_with(&train, crops.as_ref(), region)?,
+        };
+        *chosen.entry(c.c.to_string()).or_default() += 1;
         head += test
             .objects
             .iter()
@@ -277,6 +285,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         },
         100.0 * head as f64 / total.max(1) as f64
     );
+    println!("  penalty C per held-out photo: {chosen:?}");
     println!(
         "nearest class prototype, leave-one-photo-out: {right} of {total} labelled boxes ({:.1}%)",
         100.0 * right as f64 / total.max(1) as f64

@@ -34,7 +34,22 @@ pub struct Category {
     /// the COCO scores and the colours alone).
     #[serde(default = "yes")]
     pub region: bool,
+    /// The softmax regression's inverse penalty (scikit-learn's C), chosen by cross-validation over
+    /// the training photos (`PENALTIES`); 1 for weights made before the choice, and for LDA.
+    #[serde(default = "one")]
+    pub c: f64,
 }
+
+fn one() -> f64 {
+    1.0
+}
+
+/// The inverse penalties the softmax regression chooses from: the encoder's 2,560 values on a few
+/// hundred boxes want more than scikit-learn's default C = 1.
+pub const PENALTIES: [f64; 3] = [0.1, 0.3, 1.0];
+
+/// Folds of the training photos the penalty is chosen over.
+const PENALTY_FOLDS: usize = 4;
 
 fn yes() -> bool {
     true
@@ -50,12 +65,13 @@ fn head_input(f: &BoxFeatures, region: bool) -> Vec<f32> {
 }
 
 /// Multinomial logistic regression on standardised rows: mean cross-entropy plus an L2 penalty of
-/// 1 / (2n) on the weights (scikit-learn's C = 1 scaled by the rows), full-batch Adam from zero
+/// 1 / (2 c n) on the weights (scikit-learn's C = c scaled by the rows), full-batch Adam from zero
 /// (convex: no seed). `[inputs, classes]` row-major weights and the biases.
 fn softmax_regression(
     rows: &[Vec<f32>],
     labels: &[usize],
     classes: usize,
+    c: f64,
 ) -> Result<(Vec<f32>, Vec<f32>), GnetError> {
     let (n, d) = (rows.len(), rows.first().map_or(0, Vec::len));
     let x = nn::matrix(rows)?;
@@ -68,7 +84,7 @@ fn softmax_regression(
     let mut rng = nn::rng(0);
     let w = p.add("w", &[d, classes], nn::Init::Fill(0.0), &mut rng)?;
     let b = p.add("b", &[classes], nn::Init::Fill(0.0), &mut rng)?;
-    let l2 = 0.5 / n as f64;
+    let l2 = 0.5 / (c * n as f64);
     nn::fit(&p, 400, 0.01, 0.0, || {
         let z = x.matmul(&w)?.broadcast_add(&b)?;
         let logp = candle_nn::ops::log_softmax(&z, 1)?;
@@ -87,11 +103,72 @@ impl Category {
 
     /// `train`, reading each box's appearance too where `appearance` says how the scenes' boxes
     /// were encoded (every box must have its vector), and the region features and place where
-    /// `region`.
+    /// `region`. With the appearance, the penalty is chosen by cross-validation over the photos.
     pub fn train_with(
         scenes: &[&Scene],
         appearance: Option<&CropSettings>,
         region: bool,
+    ) -> Result<Category, GnetError> {
+        let c = match appearance {
+            Some(_) => Self::choose_penalty(scenes, appearance, region)?.0,
+            None => 1.0,
+        };
+        Self::fit(scenes, appearance, region, c)
+    }
+
+    /// The inverse penalty of `PENALTIES` whose heads, each trained without a fold of the photos
+    /// (and every composed scene holding one of them), name the most of that fold's labelled boxes;
+    /// ties go to the stronger penalty. With the right answers per penalty. Fewer than
+    /// `PENALTY_FOLDS` photos: C = 1, nothing counted.
+    pub fn choose_penalty(
+        scenes: &[&Scene],
+        appearance: Option<&CropSettings>,
+        region: bool,
+    ) -> Result<(f64, Vec<usize>), GnetError> {
+        let mut photos: Vec<&str> = scenes
+            .iter()
+            .filter(|s| !s.is_composed())
+            .map(|s| s.name.as_str())
+            .collect();
+        photos.sort();
+        photos.dedup();
+        if photos.len() < PENALTY_FOLDS {
+            return Ok((1.0, vec![]));
+        }
+        let fold = |p: &str| photos.iter().position(|q| *q == p).unwrap_or(0) % PENALTY_FOLDS;
+        let mut right = vec![0usize; PENALTIES.len()];
+        for f in 0..PENALTY_FOLDS {
+            let train: Vec<&Scene> = scenes
+                .iter()
+                .copied()
+                .filter(|s| s.built_from().iter().all(|p| fold(p) != f))
+                .collect();
+            let test: Vec<&Scene> = scenes
+                .iter()
+                .copied()
+                .filter(|s| s.is_photo() && fold(&s.name) == f)
+                .collect();
+            for (k, &c) in PENALTIES.iter().enumerate() {
+                let head = Self::fit(&train, appearance, region, c)?;
+                right[k] += test
+                    .iter()
+                    .flat_map(|s| &s.objects)
+                    .filter(|o| head.ranked(&o.feat).first().map(|r| r.0) == Some(o.class.as_str()))
+                    .count();
+            }
+        }
+        let best = (0..PENALTIES.len())
+            .max_by(|&a, &b| right[a].cmp(&right[b]).then(b.cmp(&a)))
+            .unwrap_or(0);
+        Ok((PENALTIES[best], right))
+    }
+
+    /// `train_with` at the inverse penalty `c` (the softmax regression's; LDA has none).
+    pub fn fit(
+        scenes: &[&Scene],
+        appearance: Option<&CropSettings>,
+        region: bool,
+        c: f64,
     ) -> Result<Category, GnetError> {
         if let Some(a) = appearance {
             let boxes = scenes.iter().flat_map(|s| {
@@ -164,7 +241,7 @@ impl Category {
                 let lda = lda::fit(&rows, &ys, classes.len())?;
                 (lda.w, lda.b)
             }
-            Some(_) => softmax_regression(&rows, &ys, classes.len())?,
+            Some(_) => softmax_regression(&rows, &ys, classes.len(), c)?,
         };
         Ok(Category {
             classes,
@@ -173,6 +250,7 @@ impl Category {
             b,
             appearance: appearance.cloned(),
             region,
+            c: if appearance.is_some() { c } else { 1.0 },
         })
     }
 

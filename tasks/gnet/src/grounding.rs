@@ -118,7 +118,7 @@ impl Grounding {
     /// What the person said, any word accepted (an unknown one is listed and lowers confidence); only
     /// an empty or punctuation-only request is refused.
     pub fn parse(&self, text: &str) -> Result<Expression, LanguageError> {
-        Expression::parse_lenient(text, &|w| self.words.resolve(w))
+        Expression::parse_lenient(text, &|w| self.words.read(w))
     }
 
     /// Pools the features of every proposal of the frame (once per frame).

@@ -72,7 +72,7 @@ impl Query {
     /// Parses `text` leniently (unknown words resolved by their vectors or left out); an empty or
     /// punctuation-only text is an error.
     pub fn parse(text: &str, words: &WordVectors) -> Result<Query, GnetError> {
-        let e = Expression::parse_lenient(text, &|w| words.resolve(w))
+        let e = Expression::parse_lenient(text, &|w| words.read(w))
             .map_err(|e| GnetError::Invalid(e.to_string()))?;
         Ok(Query::new(&e, words))
     }
@@ -82,7 +82,7 @@ impl Query {
     pub fn parse_merged(texts: &[&str], words: &WordVectors) -> Result<Query, GnetError> {
         let mut merged: Option<Expression> = None;
         for t in texts {
-            let e = Expression::parse_lenient(t, &|w| words.resolve(w))
+            let e = Expression::parse_lenient(t, &|w| words.read(w))
                 .map_err(|e| GnetError::Invalid(e.to_string()))?;
             merged = Some(match merged {
                 Some(m) => m.merged(&e),

@@ -408,6 +408,7 @@ impl GNet {
             serde_json::to_string(&self.category.classes).unwrap_or_default(),
         );
         meta.insert("category_region".into(), self.category.region.to_string());
+        meta.insert("category_c".into(), self.category.c.to_string());
         if let Some(a) = &self.category.appearance {
             meta.insert(
                 "category_appearance".into(),
@@ -491,6 +492,12 @@ impl GNet {
                     })?),
                 },
                 region: meta.get("category_region").is_none_or(|r| r == "true"),
+                c: match meta.get("category_c") {
+                    None => 1.0,
+                    Some(c) => c.parse().map_err(|e| {
+                        GnetError::Invalid(format!("metadata 'category_c' {c:?}: {e}"))
+                    })?,
+                },
             },
         };
         net.category.check()?;
@@ -535,7 +542,7 @@ pub fn held_out_classes(
             .collect();
         heads.push(
             (!train.is_empty())
-                .then(|| Category::train_with(&train, full.appearance.as_ref(), full.region))
+                .then(|| Category::fit(&train, full.appearance.as_ref(), full.region, full.c))
                 .transpose()?,
         );
     }

@@ -104,6 +104,16 @@ impl WordVectors {
         Some(v)
     }
 
+    /// How the parser reads a word outside its vocabulary: as the known word it resembles
+    /// (`resolve`), or, for a word these vectors do not hold (no English word: a typed slip such as
+    /// "sppon"), the one known word it is a letter away from (`expression::spelled`).
+    pub fn read(&self, word: &str) -> Option<&'static str> {
+        match self.index.contains_key(word) {
+            true => self.resolve(word),
+            false => invigorate_language::expression::spelled(word),
+        }
+    }
+
     /// The known word (object, colour or place) `word` resembles most, if its cosine reaches
     /// `RESOLVE_MIN_COSINE`; ties go to the earlier known word, so the answer is deterministic.
     pub fn resolve(&self, word: &str) -> Option<&'static str> {

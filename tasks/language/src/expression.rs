@@ -63,6 +63,7 @@ enum Unknown<'a, 'b> {
     Refuse,
     Resolve(
         Resolver<'a>,
+        &'a crate::lexicon::Lexicon,
         &'b mut Vec<(String, String)>,
         &'b mut Vec<String>,
     ),
@@ -85,6 +86,11 @@ const LOCATION_WORDS: &[&str] = &[
     "front",
     "nearest",
     "closest",
+    "closer",
+    "nearer",
+    "bottom",
+    "bottommost",
+    "lowest",
     "back",
     "farthest",
     "furthest",
@@ -108,10 +114,91 @@ pub fn location(word: &str) -> Option<Location> {
         "right" | "rightmost" => Location::Right,
         "middle" | "center" | "centre" | "central" => Location::Middle,
         "top" | "topmost" | "upper" | "uppermost" => Location::Top,
-        "front" | "nearest" | "closest" => Location::Front,
+        // Lowest in the picture is nearest the camera, the robot's head: "the closer pen", "the
+        // bottom mouse" (people's words on the label-only scenes).
+        "front" | "nearest" | "closest" | "closer" | "nearer" | "bottom" | "bottommost"
+        | "lowest" => Location::Front,
         "back" | "farthest" | "furthest" | "rear" => Location::Back,
         _ => return None,
     })
+}
+
+/// The words a relation is said with, for `spelled`.
+const RELATION_WORDS: &[&str] = &[
+    "under",
+    "below",
+    "beneath",
+    "underneath",
+    "above",
+    "over",
+    "atop",
+    "beside",
+    "between",
+    "near",
+    "next",
+    "close",
+    "inside",
+    "parallel",
+];
+
+/// Whether the parser knows `w` as it is.
+fn known(w: &str) -> bool {
+    vocabulary::noun(w).is_some()
+        || vocabulary::colour(w).is_some()
+        || location(w).is_some()
+        || RELATION_WORDS.contains(&w)
+        || matches!(
+            w,
+            "on" | "with" | "of" | "to" | "top" | "by" | "in" | "at" | "you"
+        )
+        || FILLERS.contains(&w)
+        || w.chars().all(|c| c.is_ascii_digit())
+}
+
+/// Damerau-Levenshtein distance, capped: whether `a` and `b` differ by at most one insertion,
+/// deletion, substitution or swap of neighbours.
+fn one_slip(a: &[u8], b: &[u8]) -> bool {
+    match a.len() as i64 - b.len() as i64 {
+        0 => {
+            let diff: Vec<usize> = (0..a.len()).filter(|&k| a[k] != b[k]).collect();
+            match diff.as_slice() {
+                [] | [_] => true,
+                [x, y] => *y == x + 1 && a[*x] == b[*y] && a[*y] == b[*x],
+                _ => false,
+            }
+        }
+        1 | -1 => {
+            let (long, short) = if a.len() > b.len() { (a, b) } else { (b, a) };
+            let k = (0..short.len())
+                .find(|&k| long[k] != short[k])
+                .unwrap_or(short.len());
+            long[k + 1..] == short[k..]
+        }
+        _ => false,
+    }
+}
+
+/// The one known word (object, colour, place or relation) a word outside the vocabulary is a slip
+/// away from, for words of four letters or more (shorter ones are a slip from too many); None where
+/// none is, or several are. For a word no dictionary holds: "pear" is a fruit, not a slip of "bear".
+pub fn spelled(w: &str) -> Option<&'static str> {
+    if w.len() < 4 || known(w) {
+        return None;
+    }
+    let mut candidates: Vec<&'static str> = vocabulary::NOUNS
+        .iter()
+        .flat_map(|n| n.words.iter().copied())
+        .chain(vocabulary::COLOURS.iter().map(|c| c.0))
+        .chain(LOCATION_WORDS.iter().copied())
+        .chain(RELATION_WORDS.iter().copied())
+        .filter(|k| k.len() >= 3 && one_slip(w.as_bytes(), k.as_bytes()))
+        .collect();
+    candidates.sort();
+    candidates.dedup();
+    match candidates.as_slice() {
+        [one] => Some(one),
+        _ => None,
+    }
 }
 
 /// A relation starting at `w[i]`: the relation and how many words it spans.
@@ -132,8 +219,15 @@ fn relation_at(w: &[&str], i: usize) -> Option<(Relation, usize)> {
         "left" if at(1) == "of" => (Relation::LeftOf, 2),
         "right" if at(1) == "of" => (Relation::RightOf, 2),
         "next" if at(1) == "to" => (Relation::Near, 2),
-        "beside" | "by" => (Relation::Near, 1),
+        "close" | "closer" | "near" | "parallel" if at(1) == "to" => (Relation::Near, 2),
+        "in" if at(1) == "between" => (Relation::Near, 2),
+        "between" | "beside" | "by" => (Relation::Near, 1),
         "near" if !at(1).is_empty() => (Relation::Near, 1),
+        // "the pen in the cup": it rests in what holds it.
+        "inside" => (Relation::On, 1),
+        "in" if matches!(at(1), "the" | "a") && vocabulary::noun(at(2)).is_some() => {
+            (Relation::On, 1)
+        }
         _ => return None,
     })
 }
@@ -181,9 +275,21 @@ impl Expression {
     /// resembles none: an unknown word lowers confidence, it never ends a request. Only a request
     /// that names nothing at all is an error.
     pub fn parse_lenient(text: &str, resolve: Resolver) -> Result<Expression, LanguageError> {
+        Expression::parse_lenient_with(text, resolve, crate::lexicon::Lexicon::built_in())
+    }
+
+    /// `parse_lenient` with people's words for kinds from `lexicon` (the built-in one's
+    /// `config/lexicon.json`, or one being learned and judged).
+    pub fn parse_lenient_with(
+        text: &str,
+        resolve: Resolver,
+        lexicon: &crate::lexicon::Lexicon,
+    ) -> Result<Expression, LanguageError> {
         let (mut resolved, mut unknown) = (vec![], vec![]);
-        let mut e =
-            Expression::parse_with(text, Unknown::Resolve(resolve, &mut resolved, &mut unknown))?;
+        let mut e = Expression::parse_with(
+            text,
+            Unknown::Resolve(resolve, lexicon, &mut resolved, &mut unknown),
+        )?;
         e.resolved = resolved;
         e.unknown = unknown;
         Ok(e)
@@ -203,13 +309,57 @@ impl Expression {
                 }
             })
             .collect();
-        // A hyphen joins words ("t-shirt"); alone ("-", "--") it is punctuation, not a word.
-        let all: Vec<&str> = cleaned
+        // A hyphen joins words ("t-shirt"); alone ("-", "--") it is punctuation, not a word; between
+        // places it joins two ("the top-right pen").
+        let mut all: Vec<&str> = cleaned
             .split_whitespace()
             .filter(|w| w.chars().any(char::is_alphanumeric))
+            .flat_map(|w| {
+                let parts: Vec<&str> = w.split('-').filter(|p| !p.is_empty()).collect();
+                if parts.len() > 1 && parts.iter().all(|p| location(p).is_some()) {
+                    parts
+                } else {
+                    vec![w]
+                }
+            })
             .collect();
         if all.is_empty() {
             return Err(LanguageError::NoObject(text.to_string()));
+        }
+        // Words outside the vocabulary are read as the known words they resemble before the
+        // relation is looked for: in "the tumbler under the box" the subject has its noun, and
+        // "undeer" (a slip: `spelled`) is a relation. What resembles nothing is left to `phrase`.
+        // People's own words for a kind come first (`Lexicon`: "the brush", "the teddy bear").
+        if let Unknown::Resolve(resolve, lexicon, ref mut resolved, _) = unknown {
+            for w in all.iter_mut() {
+                if let Some(k) = lexicon.read(w) {
+                    resolved.push((w.to_string(), k.to_string()));
+                    *w = k;
+                }
+            }
+            for w in all.iter_mut().filter(|w| !known(w)) {
+                if let Some(k) = resolve(w) {
+                    resolved.push((w.to_string(), k.to_string()));
+                    *w = k;
+                }
+            }
+        }
+        // "the mouse near you": a place, nearest the robot the person speaks to.
+        let mut i = 0;
+        while i < all.len() {
+            let near = matches!(
+                all[i],
+                "near" | "nearer" | "nearest" | "close" | "closer" | "closest"
+            );
+            let to_you = match (all.get(i + 1), all.get(i + 2)) {
+                (Some(&"you"), _) => Some(2),
+                (Some(&"to"), Some(&"you")) => Some(3),
+                _ => None,
+            };
+            if let (true, Some(n)) = (near, to_you) {
+                all.splice(i..i + n, ["nearest"]);
+            }
+            i += 1;
         }
         // "on the left", "in the middle", "at the back": a place, not a relation.
         let mut words: Vec<&str> = Vec::with_capacity(all.len());
@@ -234,8 +384,9 @@ impl Expression {
         }
         // A relation only after the subject's noun: "hand over the cup" is a request, not "over".
         let has_noun = |ws: &[&str]| {
-            ws.iter()
-                .any(|w| vocabulary::noun(w).is_some() || *w == "one")
+            ws.iter().any(|w| {
+                vocabulary::noun(w).is_some() || vocabulary::colour(w).is_some() || *w == "one"
+            })
         };
         let split = (0..words.len()).find_map(|i| {
             relation_at(&words, i)
@@ -293,7 +444,8 @@ fn phrase(words: &[&str], text: &str, unknown: &mut Unknown) -> Result<Phrase, L
         let w: &str = match unknown {
             _ if known => said,
             Unknown::Refuse => said,
-            Unknown::Resolve(resolve, ref mut resolved, ref mut left_out) => match resolve(said) {
+            Unknown::Resolve(resolve, _, ref mut resolved, ref mut left_out) => match resolve(said)
+            {
                 Some(k) => {
                     resolved.push((said.to_string(), k.to_string()));
                     k
@@ -324,7 +476,7 @@ fn phrase(words: &[&str], text: &str, unknown: &mut Unknown) -> Result<Phrase, L
     for w in with {
         if let Some(c) = vocabulary::colour(w) {
             colours.push(c.to_string());
-        } else if let Unknown::Resolve(_, _, ref mut left_out) = unknown {
+        } else if let Unknown::Resolve(_, _, _, ref mut left_out) = unknown {
             // A part's name ("with a metal lid") describes, it does not name the object.
             if !(FILLERS.contains(w) || vocabulary::noun(w).is_some()) {
                 left_out.push(w.to_string());

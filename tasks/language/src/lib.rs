@@ -5,6 +5,7 @@
 pub mod cider;
 pub mod expression;
 pub mod lexical;
+pub mod lexicon;
 pub mod vocabulary;
 
 pub use expression::{Expression, Location, Phrase, Relation};
