@@ -364,3 +364,63 @@ pub fn run(cmd: TrainCmd) -> anyhow::Result<()> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use std::path::{Path, PathBuf};
+
+    /// The lexicon the parser is built with is what `train words` learns from the label-only scenes.
+    #[test]
+    #[cfg_attr(
+        not(real_scenes),
+        ignore = "the real-scene group: no ../shared/data/real-scenes beside the repository, INVIGORATE_SHARED unset"
+    )]
+    fn the_built_in_lexicon_is_the_one_learned_from_the_label_only_scenes() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let shared = std::env::var_os("INVIGORATE_SHARED")
+            .map(PathBuf::from)
+            .unwrap_or_else(|| root.join("../shared"));
+        let examples = super::label_only_examples(&shared.join("data/label-only-scenes")).unwrap();
+        assert_eq!(
+            examples.len(),
+            1016,
+            "the README's count of people's expressions"
+        );
+        let pairs: Vec<(String, String)> = examples.into_iter().map(|e| (e.1, e.2)).collect();
+        let learned = invigorate_language::lexicon::Lexicon::learn(&pairs, "");
+        let built_in = invigorate_language::lexicon::Lexicon::built_in();
+        assert_eq!(learned.synonyms, built_in.synonyms);
+        assert_eq!(learned.evidence, built_in.evidence);
+        assert_eq!(
+            built_in.synonyms.get("brush").map(String::as_str),
+            Some("toothbrush")
+        );
+    }
+
+    #[test]
+    fn a_label_only_folder_without_its_files_is_an_error_naming_it() {
+        let dir = std::env::temp_dir().join(format!("invigorate-words-{}", std::process::id()));
+        std::fs::create_dir_all(dir.join("s/labels")).unwrap();
+        let e = super::label_only_examples(&dir).unwrap_err().to_string();
+        assert!(e.contains("grounding.json"), "{e}");
+        std::fs::write(
+            dir.join("s/grounding.json"),
+            r#"[{"file_name": "1.jpg", "bbox": [0, 0, 10, 10], "expr": "the cup"}]"#,
+        )
+        .unwrap();
+        let e = format!("{:#}", super::label_only_examples(&dir).unwrap_err());
+        assert!(e.contains("1.xml"), "{e}");
+        std::fs::write(
+            dir.join("s/labels/1.xml"),
+            "<annotation><object><name>cup</name><bndbox><xmin>100</xmin><ymin>100</ymin>\
+             <xmax>150</xmax><ymax>150</ymax></bndbox></object></annotation>",
+        )
+        .unwrap();
+        let e = format!("{:#}", super::label_only_examples(&dir).unwrap_err());
+        assert!(
+            e.contains("matches no labelled box") && e.contains("the cup"),
+            "{e}"
+        );
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}

@@ -679,4 +679,110 @@ mod tests {
             Err(LanguageError::NoObject(_))
         ));
     }
+
+    /// People's phrasings from the label-only scenes (their grounding.json), each read as meant.
+    #[test]
+    fn the_label_only_scenes_phrasings_read_as_meant() {
+        let none: Resolver = &|_| None;
+        let read = |t: &str, resolve: Resolver| Expression::parse_lenient(t, resolve).unwrap();
+        let rel = |e: &Expression| e.relation.as_ref().map(|(r, p)| (*r, p.noun.clone()));
+        for (text, subject, relation, noun) in [
+            (
+                "the box in between the two cups",
+                "box",
+                Relation::Near,
+                "cup",
+            ),
+            (
+                "the mouse in bewteen the two apples",
+                "mouse",
+                Relation::Near,
+                "apple",
+            ),
+            (
+                "the remote close to the orange cup",
+                "remote",
+                Relation::Near,
+                "cup",
+            ),
+            (
+                "the carrot parallel to the spoon",
+                "carrot",
+                Relation::Near,
+                "spoon",
+            ),
+            (
+                "the bottle inside the yellow cup",
+                "bottle",
+                Relation::On,
+                "cup",
+            ),
+            ("the pen in the cup", "pen", Relation::On, "cup"),
+            (
+                "the mouse undeer the remote",
+                "mouse",
+                Relation::Under,
+                "remote",
+            ),
+            ("the sppon on the mouse", "spoon", Relation::On, "mouse"),
+            (
+                "the red to the right of the white remote",
+                "object",
+                Relation::RightOf,
+                "remote",
+            ),
+        ] {
+            let e = read(text, &|w| spelled(w));
+            assert_eq!(e.subject.noun, subject, "{text}");
+            assert_eq!(rel(&e), Some((relation, noun.to_string())), "{text}");
+        }
+        let e = read("the mouse near you", none);
+        assert_eq!((e.subject.location, rel(&e)), (Some(Location::Front), None));
+        let e = read("the pen closest to you", none);
+        assert_eq!((e.subject.location, rel(&e)), (Some(Location::Front), None));
+        assert_eq!(
+            read("the bottom mouse", none).subject.location,
+            Some(Location::Front)
+        );
+        assert_eq!(
+            read("the closer pen", none).subject.location,
+            Some(Location::Front)
+        );
+        let e = read("the top-right pen", none);
+        assert_eq!(
+            (e.subject.noun.as_str(), e.subject.location),
+            ("pen", Some(Location::Right))
+        );
+        assert!(e.unknown.is_empty(), "{:?}", e.unknown);
+        // A word read as what it resembles gives the subject its noun before the relation is looked
+        // for: the cup is under the box, not the box the subject.
+        let e = read("the tumbler under the box", &|w| {
+            (w == "tumbler").then_some("cup")
+        });
+        assert_eq!(e.subject.noun, "cup");
+        assert_eq!(rel(&e), Some((Relation::Under, "box".to_string())));
+        assert_eq!(e.resolved, vec![("tumbler".to_string(), "cup".to_string())]);
+        // "on top of", "next to" and the known places stay as they were.
+        let e = read("the pen on top of the remote controller", none);
+        assert_eq!(
+            (e.subject.noun.as_str(), rel(&e)),
+            ("pen", Some((Relation::On, "remote".into())))
+        );
+        let e = read("the cup on the left", none);
+        assert_eq!((e.subject.location, rel(&e)), (Some(Location::Left), None));
+    }
+
+    #[test]
+    fn a_slip_is_the_one_word_it_is_a_letter_away_from() {
+        assert_eq!(spelled("sppon"), Some("spoon"));
+        assert_eq!(spelled("noteboook"), Some("notebook"));
+        assert_eq!(spelled("carot"), Some("carrot"));
+        assert_eq!(spelled("undeer"), Some("under"));
+        assert_eq!(spelled("bewteen"), Some("between"));
+        assert_eq!(spelled("bule"), Some("blue"));
+        // Known words, short words and words a slip from nothing are left alone.
+        assert_eq!(spelled("spoon"), None);
+        assert_eq!(spelled("cpu"), None);
+        assert_eq!(spelled("gizmo"), None);
+    }
 }
