@@ -191,7 +191,7 @@ fn compose_sheet(a: ComposeSheetArgs) -> anyhow::Result<()> {
     if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir)?;
     }
-    compose::contact_sheet(&scenes, 4, 480)
+    compose::contact_sheet(&scenes, 4, 360)
         .save(&a.out)
         .map_err(|e| anyhow::anyhow!("writing {}: {e}", a.out.display()))?;
     let pasted: usize = scenes.iter().map(|s| s.pasted).sum();
