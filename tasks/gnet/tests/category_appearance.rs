@@ -109,3 +109,38 @@ fn crop_settings_parse_and_bad_ones_are_named() {
         assert!(e.contains(says), "{bad}: {e}");
     }
 }
+
+/// The penalty is chosen over folds of the photos: a composed scene holding a photo's pixels never
+/// trains the head that is judged on that photo. Here photo 1's first object is the only "plant";
+/// a composed copy of it built from photo 1 cannot teach fold 1's head the plant, while the same
+/// copy said to be built from photo 2 would (the leak the sources prevent).
+#[test]
+fn the_penalty_is_chosen_on_photos_the_heads_never_saw_composed_scenes_included() {
+    let mut photos = scenes(8, 3);
+    photos[1].objects[0].class = "plant".into();
+    let copy = |from: usize| {
+        let mut c = photos[1].clone();
+        c.name = "composed/1".into();
+        c.sources = vec![photos[from].name.clone()];
+        c
+    };
+    let count = |composed: &Scene| {
+        let all: Vec<&Scene> = photos.iter().chain([composed]).collect();
+        let (c, right) = Category::choose_penalty(&all, Some(&settings()), true).unwrap();
+        assert!(invigorate_gnet::category::PENALTIES.contains(&c));
+        assert_eq!(right.len(), invigorate_gnet::category::PENALTIES.len());
+        // Every photo's boxes are judged once per penalty, the composed scene's never.
+        assert!(right.iter().all(|&r| r <= 8 * 3), "{right:?}");
+        right
+    };
+    let (honest, leaked) = (count(&copy(1)), count(&copy(2)));
+    for (h, l) in honest.iter().zip(&leaked) {
+        assert!(l > h, "honest {honest:?}, leaked {leaked:?}");
+    }
+    // Fewer photos than folds: nothing to choose on.
+    let few: Vec<&Scene> = photos.iter().take(3).collect();
+    assert_eq!(
+        Category::choose_penalty(&few, Some(&settings()), true).unwrap(),
+        (1.0, vec![])
+    );
+}
