@@ -108,7 +108,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         _ => {}
     }
     // `COMPOSED=N[@SEED]`: N composed scenes (`compose`) join the category head's training photos
-    // in every fold that holds none of their photos; `SHEET=PNG` draws the first twelve.
+    // in every fold that holds none of their photos (`train compose-sheet` draws them).
     let composed = match std::env::var("COMPOSED") {
         Ok(c) => {
             let (n, seed) = c.split_once('@').unwrap_or((c.as_str(), "1"));
@@ -118,19 +118,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 .filter(|s| s.is_photo())
                 .map(data::photo_of)
                 .collect::<Result<_, _>>()?;
-            if let Ok(sheet) = std::env::var("SHEET") {
-                let first: Vec<_> = (0..12.min(n as u64))
-                    .map(|i| invigorate_gnet::compose::compose(&photos, seed, i))
-                    .collect::<Result<_, _>>()?;
-                invigorate_gnet::compose::contact_sheet(&first, 4, 480).save(&sheet)?;
-            }
             let t0 = std::time::Instant::now();
-            let net = match &net {
-                Some(n) => Some(n),
-                None => None,
-            };
-            let out =
-                data::composed_scenes(&detector, net.zip(crops.as_ref()), &photos, n, seed, |i| {
+            data::composed_scenes(
+                &detector,
+                net.as_ref().zip(crops.as_ref()),
+                &photos,
+                n,
+                seed,
+                |i| {
                     if (i + 1) % 50 == 0 {
                         eprintln!(
                             "  composed {} of {n} ({:.0} s)",
@@ -138,8 +133,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                             t0.elapsed().as_secs_f64()
                         );
                     }
-                })?;
-            out
+                },
+            )?
         }
         Err(_) => vec![],
     };
