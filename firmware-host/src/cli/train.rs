@@ -37,76 +37,9 @@ pub struct WordsArgs {
     pub out: PathBuf,
 }
 
-/// Every `(scene, expression, labelled class)` of the label-only layout under `root` (each split's
-/// grounding.json, its box matched to the nearest labels/<stem>.xml box, refused past 12 px).
-pub fn label_only_examples(
-    root: &std::path::Path,
-) -> anyhow::Result<Vec<(String, String, String)>> {
-    use anyhow::Context;
-    #[derive(serde::Deserialize)]
-    struct G {
-        file_name: String,
-        bbox: [f64; 4],
-        expr: String,
-    }
-    let mut splits: Vec<PathBuf> = std::fs::read_dir(root)
-        .with_context(|| format!("{}", root.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.join("grounding.json").is_file() && p.join("labels").is_dir())
-        .collect();
-    splits.sort();
-    anyhow::ensure!(
-        !splits.is_empty(),
-        "{}: no <split>/grounding.json + labels folders",
-        root.display()
-    );
-    let mut out = vec![];
-    for split in splits {
-        let path = split.join("grounding.json");
-        let g: Vec<G> = serde_json::from_str(
-            &std::fs::read_to_string(&path).with_context(|| format!("{}", path.display()))?,
-        )
-        .with_context(|| format!("{}", path.display()))?;
-        for e in g {
-            let stem = e
-                .file_name
-                .rsplit_once('.')
-                .map_or(e.file_name.as_str(), |s| s.0);
-            let xml = split.join("labels").join(format!("{stem}.xml"));
-            let text =
-                std::fs::read_to_string(&xml).with_context(|| format!("{}", xml.display()))?;
-            let objects = invigorate_vision::eval::parse_voc(&text, &xml.display().to_string())?;
-            let d = |o: &invigorate_vision::eval::GtObject| {
-                (0..4)
-                    .map(|k| (o.bbox[k] - e.bbox[k]).abs())
-                    .fold(0.0, f64::max)
-            };
-            let best = objects
-                .iter()
-                .min_by(|a, b| d(a).total_cmp(&d(b)))
-                .filter(|o| d(o) <= 12.0)
-                .with_context(|| {
-                    format!(
-                        "{}: \"{}\": box {:?} matches no labelled box",
-                        path.display(),
-                        e.expr,
-                        e.bbox
-                    )
-                })?;
-            let scene = format!(
-                "{}/{}",
-                split.file_name().unwrap_or_default().to_string_lossy(),
-                e.file_name
-            );
-            out.push((scene, e.expr, best.label.clone()));
-        }
-    }
-    Ok(out)
-}
-
 fn train_words(a: WordsArgs) -> anyhow::Result<()> {
     use invigorate_language::lexicon::{nouns_right, Lexicon};
-    let examples = label_only_examples(&a.data)?;
+    let examples = data::label_only_expressions(&a.data)?;
     let words = WordVectors::load(&a.words)?;
     let resolve = |w: &str| words.read(w);
     let pairs = |keep: &dyn Fn(&str) -> bool| -> Vec<(String, String)> {
@@ -380,7 +313,9 @@ mod tests {
         let shared = std::env::var_os("INVIGORATE_SHARED")
             .map(PathBuf::from)
             .unwrap_or_else(|| root.join("../shared"));
-        let examples = super::label_only_examples(&shared.join("data/label-only-scenes")).unwrap();
+        let examples =
+            invigorate_gnet::data::label_only_expressions(&shared.join("data/label-only-scenes"))
+                .unwrap();
         assert_eq!(
             examples.len(),
             1016,
@@ -401,14 +336,18 @@ mod tests {
     fn a_label_only_folder_without_its_files_is_an_error_naming_it() {
         let dir = std::env::temp_dir().join(format!("invigorate-words-{}", std::process::id()));
         std::fs::create_dir_all(dir.join("s/labels")).unwrap();
-        let e = super::label_only_examples(&dir).unwrap_err().to_string();
+        let e = invigorate_gnet::data::label_only_expressions(&dir)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("grounding.json"), "{e}");
         std::fs::write(
             dir.join("s/grounding.json"),
             r#"[{"file_name": "1.jpg", "bbox": [0, 0, 10, 10], "expr": "the cup"}]"#,
         )
         .unwrap();
-        let e = format!("{:#}", super::label_only_examples(&dir).unwrap_err());
+        let e = invigorate_gnet::data::label_only_expressions(&dir)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("1.xml"), "{e}");
         std::fs::write(
             dir.join("s/labels/1.xml"),
@@ -416,9 +355,11 @@ mod tests {
              <xmax>150</xmax><ymax>150</ymax></bndbox></object></annotation>",
         )
         .unwrap();
-        let e = format!("{:#}", super::label_only_examples(&dir).unwrap_err());
+        let e = invigorate_gnet::data::label_only_expressions(&dir)
+            .unwrap_err()
+            .to_string();
         assert!(
-            e.contains("matches no labelled box") && e.contains("the cup"),
+            e.contains("matches no labelled object") && e.contains("the cup"),
             "{e}"
         );
         std::fs::remove_dir_all(&dir).ok();

@@ -1,85 +1,48 @@
-//! The language side on the people's expressions of the label-only scenes (no photos): how often the
-//! parser names the target's labelled class, reads a relation where one is said, and leaves words out.
+//! The parser on the label-only scenes' people's expressions (no photos): every expression whose
+//! subject's noun is not the target's labelled class, and the misreadings counted by pair. What
+//! `invigorate train words` learns from, shown one by one: with the built-in lexicon, or without
+//! any (`LEXICON=none`).
 //! `cargo run -p invigorate-gnet --example label_only_words [ROOT]`
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-use invigorate_gnet::WordVectors;
+use invigorate_gnet::{data, WordVectors};
+use invigorate_language::lexicon::Lexicon;
 use invigorate_language::Expression;
-
-#[derive(serde::Deserialize)]
-struct G {
-    file_name: String,
-    bbox: [f64; 4],
-    expr: String,
-}
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let root = std::env::args()
         .nth(1)
         .map(PathBuf::from)
         .unwrap_or_else(|| "../shared/data/label-only-scenes".into());
-    let words = WordVectors::load(std::path::Path::new("weights/glove-6b-50d-top.safetensors"))?;
-    let (mut n, mut right, mut object) = (0, 0, 0);
+    let words = WordVectors::load(Path::new("weights/glove-6b-50d-top.safetensors"))?;
+    let none = Lexicon::default();
+    let lexicon = match std::env::var("LEXICON").as_deref() {
+        Ok("none") => &none,
+        _ => Lexicon::built_in(),
+    };
+    let examples = data::label_only_expressions(&root)?;
     let mut wrong: BTreeMap<(String, String), usize> = BTreeMap::new();
-    let mut unknown: BTreeMap<String, usize> = BTreeMap::new();
-    let mut failed = vec![];
-    for set in ["nus_single_2", "nus_single_3", "vmrd_like_single"] {
-        let dir = root.join(set);
-        let g: Vec<G> =
-            serde_json::from_str(&std::fs::read_to_string(dir.join("grounding.json"))?)?;
-        for e in g {
-            let stem = e
-                .file_name
-                .rsplit_once('.')
-                .map_or(e.file_name.as_str(), |s| s.0);
-            let xml = dir.join("labels").join(format!("{stem}.xml"));
-            let objs = invigorate_vision::eval::parse_voc(&std::fs::read_to_string(&xml)?, "x")?;
-            let Some(t) = objs.iter().min_by(|a, b| {
-                let d = |o: &invigorate_vision::eval::GtObject| {
-                    (0..4)
-                        .map(|k| (o.bbox[k] - e.bbox[k]).abs())
-                        .fold(0.0, f64::max)
-                };
-                d(a).total_cmp(&d(b))
-            }) else {
-                continue;
-            };
-            n += 1;
-            match Expression::parse_lenient(&e.expr, &|w| words.read(w)) {
-                Ok(x) => {
-                    for u in &x.unknown {
-                        *unknown.entry(u.clone()).or_default() += 1;
-                    }
-                    if x.subject.noun == t.label {
-                        right += 1;
-                    } else if x.subject.noun == "object" {
-                        object += 1;
-                        *wrong.entry((t.label.clone(), "object".into())).or_default() += 1;
-                    } else {
-                        *wrong
-                            .entry((t.label.clone(), x.subject.noun.clone()))
-                            .or_default() += 1;
-                        if std::env::var("SHOW").is_ok() {
-                            println!(
-                                "  {:?} -> {} (labelled {})",
-                                e.expr, x.subject.noun, t.label
-                            );
-                        }
-                    }
-                }
-                Err(err) => failed.push(format!("{}: {err}", e.expr)),
-            }
+    let mut right = 0;
+    for (scene, text, class) in &examples {
+        let read = Expression::parse_lenient_with(text, &|w| words.read(w), lexicon)
+            .map(|e| e.subject.noun)
+            .unwrap_or_else(|e| format!("(refused: {e})"));
+        if read == *class {
+            right += 1;
+        } else {
+            println!("{scene}: {text:?} -> {read} (labelled {class})");
+            *wrong.entry((class.clone(), read)).or_default() += 1;
         }
     }
-    println!("{n} expressions: subject's noun is the labelled class in {right}; 'object' in {object}; refused {}", failed.len());
+    println!(
+        "{} expressions: the subject's noun is the labelled class in {right}",
+        examples.len()
+    );
     let mut w: Vec<_> = wrong.into_iter().collect();
-    w.sort_by(|a, b| b.1.cmp(&a.1));
-    for ((l, r), c) in w.iter().take(25) {
-        println!("  labelled {l}, read {r}: {c}");
+    w.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
+    for ((class, read), n) in w {
+        println!("  labelled {class}, read {read}: {n}");
     }
-    let mut u: Vec<_> = unknown.into_iter().collect();
-    u.sort_by(|a, b| b.1.cmp(&a.1));
-    println!("unknown words: {:?}", &u[..u.len().min(40)]);
     Ok(())
 }

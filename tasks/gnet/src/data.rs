@@ -486,3 +486,50 @@ pub fn composed_scenes(
     }
     Ok(out)
 }
+
+/// Every `(scene, expression, labelled class)` of the label-only layout under `root` (each
+/// `<split>/grounding.json`, its box matched to the nearest `labels/<stem>.xml` box, refused past
+/// 12 px): people's words without the photos.
+pub fn label_only_expressions(root: &Path) -> Result<Vec<(String, String, String)>, GnetError> {
+    let io = |p: &Path, e: std::io::Error| GnetError::Invalid(format!("{}: {e}", p.display()));
+    let mut splits: Vec<PathBuf> = std::fs::read_dir(root)
+        .map_err(|e| io(root, e))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.join("grounding.json").is_file() && p.join("labels").is_dir())
+        .collect();
+    splits.sort();
+    if splits.is_empty() {
+        return Err(GnetError::Invalid(format!(
+            "{}: no <split>/grounding.json + labels folders",
+            root.display()
+        )));
+    }
+    let mut out = vec![];
+    for split in splits {
+        let path = split.join("grounding.json");
+        let said: Vec<Grounding> = read_json(&path)?.unwrap_or_default();
+        for g in said {
+            let stem = g
+                .file_name
+                .rsplit_once('.')
+                .map_or(g.file_name.as_str(), |s| s.0);
+            let xml = split.join("labels").join(format!("{stem}.xml"));
+            let text = std::fs::read_to_string(&xml).map_err(|e| io(&xml, e))?;
+            let objects = invigorate_vision::eval::parse_voc(&text, &xml.display().to_string())
+                .map_err(|e| GnetError::Invalid(e.to_string()))?;
+            let boxed: Vec<Object> = objects
+                .iter()
+                .map(|o| Object::boxed(&o.label, o.bbox, [0.0; crate::features::COLOURS]))
+                .collect();
+            let what = format!("{} \"{}\"", path.display(), g.expr);
+            let k = nearest(&boxed, g.bbox, &what)?;
+            let scene = format!(
+                "{}/{}",
+                split.file_name().unwrap_or_default().to_string_lossy(),
+                g.file_name
+            );
+            out.push((scene, g.expr, objects[k].label.clone()));
+        }
+    }
+    Ok(out)
+}
