@@ -300,7 +300,7 @@ pub fn run(cmd: TrainCmd) -> anyhow::Result<()> {
 
 #[cfg(test)]
 mod tests {
-    use std::path::{Path, PathBuf};
+    use std::path::Path;
 
     /// The lexicon the parser is built with is what `train words` learns from the label-only scenes.
     #[test]
@@ -310,12 +310,9 @@ mod tests {
     )]
     fn the_built_in_lexicon_is_the_one_learned_from_the_label_only_scenes() {
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-        let shared = std::env::var_os("INVIGORATE_SHARED")
-            .map(PathBuf::from)
-            .unwrap_or_else(|| root.join("../shared"));
-        let examples =
-            invigorate_gnet::data::label_only_expressions(&shared.join("data/label-only-scenes"))
-                .unwrap();
+        let scenes = invigorate_vision::real_scenes::required(&root.join("../shared"));
+        let label_only = scenes.with_file_name("label-only-scenes");
+        let examples = invigorate_gnet::data::label_only_expressions(&label_only).unwrap();
         assert_eq!(
             examples.len(),
             1016,

@@ -123,8 +123,8 @@ pub fn location(word: &str) -> Option<Location> {
     })
 }
 
-/// The words a relation is said with, for `spelled`.
-const RELATION_WORDS: &[&str] = &[
+/// The words a relation is said with, for `spelled` and where a subject ends (`lexicon`).
+pub(crate) const RELATION_WORDS: &[&str] = &[
     "under",
     "below",
     "beneath",

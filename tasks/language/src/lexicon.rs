@@ -35,34 +35,15 @@ fn subject_words(text: &str) -> Vec<String> {
         .flat_map(|w| w.split('-').map(str::to_string).collect::<Vec<_>>())
         .filter(|w| !w.is_empty())
         .collect();
-    let stop = [
-        "with",
-        "on",
-        "under",
-        "below",
-        "beneath",
-        "underneath",
-        "above",
-        "over",
-        "atop",
-        "beside",
-        "between",
-        "near",
-        "next",
-        "close",
-        "inside",
-        "in",
-        "to",
-        "at",
-        "by",
-        "parallel",
-        "behind",
-        "of",
-    ];
-    words
-        .into_iter()
-        .take_while(|w| !stop.contains(&w.as_str()))
-        .collect()
+    // A relation's word, a part's ("with") or a place's preposition ends the subject.
+    let stop = |w: &str| {
+        crate::expression::RELATION_WORDS.contains(&w)
+            || matches!(
+                w,
+                "with" | "on" | "in" | "to" | "at" | "by" | "of" | "behind"
+            )
+    };
+    words.into_iter().take_while(|w| !stop(w)).collect()
 }
 
 impl Lexicon {
