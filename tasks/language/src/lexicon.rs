@@ -124,6 +124,21 @@ impl Lexicon {
     }
 }
 
+/// Of `(expression, labelled class)` pairs, how many the lenient parser with `lexicon` reads with
+/// the labelled class as the subject's noun.
+pub fn nouns_right(
+    examples: &[(String, String)],
+    resolve: crate::expression::Resolver,
+    lexicon: &Lexicon,
+) -> usize {
+    examples
+        .iter()
+        .filter(|(t, c)| {
+            Expression::parse_lenient_with(t, resolve, lexicon).is_ok_and(|e| e.subject.noun == *c)
+        })
+        .count()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -162,7 +177,7 @@ mod tests {
         assert_eq!(lex.synonyms.get("bear").map(String::as_str), Some("toy"));
         assert_eq!(lex.evidence.get("teddy"), Some(&(2, 2)));
         assert!(
-            lex.synonyms.get("brush").is_none(),
+            !lex.synonyms.contains_key("brush"),
             "3 of 4 is under the share"
         );
         for w in [
@@ -176,7 +191,7 @@ mod tests {
             "thing",
             "long",
         ] {
-            assert!(lex.synonyms.get(w).is_none(), "{w}");
+            assert!(!lex.synonyms.contains_key(w), "{w}");
         }
         assert_eq!(lex.read("teddy"), Some("toy"));
         assert_eq!(lex.read("cup"), None);
@@ -190,19 +205,4 @@ mod tests {
             assert_eq!(vocabulary::noun(read).map(|n| n.name), Some(c.as_str()));
         }
     }
-}
-
-/// Of `(expression, labelled class)` pairs, how many the lenient parser with `lexicon` reads with
-/// the labelled class as the subject's noun.
-pub fn nouns_right(
-    examples: &[(String, String)],
-    resolve: crate::expression::Resolver,
-    lexicon: &Lexicon,
-) -> usize {
-    examples
-        .iter()
-        .filter(|(t, c)| {
-            Expression::parse_lenient_with(t, resolve, lexicon).is_ok_and(|e| e.subject.noun == *c)
-        })
-        .count()
 }
