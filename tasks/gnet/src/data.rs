@@ -127,12 +127,7 @@ impl Scene {
     /// A 640 x 480 photo's labels alone (no proposals, nothing said), where `(i, j)` in `on` says
     /// object i lies on object j.
     pub fn labelled(objects: Vec<Object>, on: &[(usize, usize)]) -> Scene {
-        let n = objects.len();
-        let mut rel = vec![vec![Rel::None; n]; n];
-        for &(i, j) in on {
-            rel[i][j] = Rel::On;
-            rel[j][i] = Rel::Under;
-        }
+        let rel = relations_of(objects.len(), on);
         Scene {
             name: "t/1.jpeg".into(),
             path: "t/images/1.jpeg".into(),
@@ -145,6 +140,16 @@ impl Scene {
             sources: vec![],
         }
     }
+}
+
+/// `relations[i][j]` of `n` objects where `(i, j)` in `on` says object i lies on object j.
+fn relations_of(n: usize, on: &[(usize, usize)]) -> Vec<Vec<Rel>> {
+    let mut rel = vec![vec![Rel::None; n]; n];
+    for &(i, j) in on {
+        rel[i][j] = Rel::On;
+        rel[j][i] = Rel::Under;
+    }
+    rel
 }
 
 #[derive(Deserialize)]
@@ -465,12 +470,7 @@ pub fn composed_scenes(
             let feats = feats.chain(proposals.iter_mut().map(|p| &mut p.feat));
             encode_appearance(net, settings, &c.image, feats).map_err(what)?;
         }
-        let n = objects.len();
-        let mut rel = vec![vec![Rel::None; n]; n];
-        for &(i, j) in &c.on {
-            rel[i][j] = Rel::On;
-            rel[j][i] = Rel::Under;
-        }
+        let rel = relations_of(objects.len(), &c.on);
         out.push(Scene {
             name,
             path: PathBuf::new(),

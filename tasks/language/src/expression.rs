@@ -441,21 +441,16 @@ fn phrase(words: &[&str], text: &str, unknown: &mut Unknown) -> Result<Phrase, L
             || vocabulary::colour(said).is_some()
             || location(said).is_some()
             || said.chars().all(|c| c.is_ascii_digit());
+        // Leniently, what resembles a known word was read as it before the phrases were cut
+        // (`parse_with`); what is still unknown resembles nothing.
         let w: &str = match unknown {
             _ if known => said,
             Unknown::Refuse => said,
-            Unknown::Resolve(resolve, _, ref mut resolved, ref mut left_out) => match resolve(said)
-            {
-                Some(k) => {
-                    resolved.push((said.to_string(), k.to_string()));
-                    k
-                }
-                None => {
-                    left_out.push(said.to_string());
-                    said_something = true;
-                    continue;
-                }
-            },
+            Unknown::Resolve(_, _, _, ref mut left_out) => {
+                left_out.push(said.to_string());
+                said_something = true;
+                continue;
+            }
         };
         // "orange" is the fruit when it ends the phrase, else a colour; same for "can".
         if let Some(n) = vocabulary::noun(w).filter(|_| last || vocabulary::colour(w).is_none()) {
