@@ -172,19 +172,13 @@ pub async fn run(a: PhotoBenchArgs) -> anyhow::Result<()> {
         &a.photos,
         lopo,
     )?;
-    if lopo {
-        let composed = a.crops.compose.build(
-            &detector,
-            enc.as_ref().map(|(n, c)| (n.as_ref(), c)),
-            &scenes,
-        )?;
-        scenes.extend(composed);
-    } else {
-        anyhow::ensure!(
-            a.crops.compose.composed == 0,
-            "--composed trains: it does not go with --weights-as-is"
-        );
-    }
+    a.crops.compose.refuse_with_weights_as_is(!lopo)?;
+    let composed = a.crops.compose.build(
+        &detector,
+        enc.as_ref().map(|(n, c)| (n.as_ref(), c)),
+        &scenes,
+    )?;
+    scenes.extend(composed);
     let rnets = relation_nets(&a, &scenes, &rel_photos)?;
     let photos: Vec<&Scene> = scenes
         .iter()

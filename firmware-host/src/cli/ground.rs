@@ -244,10 +244,9 @@ fn per_photo<T>(
         .as_deref()
         .map(invigorate_gnet::GNet::load)
         .transpose()?;
-    anyhow::ensure!(
-        a.crops.compose.composed == 0 || a.weights_as_is.is_none(),
-        "--composed trains: it does not go with --weights-as-is"
-    );
+    a.crops
+        .compose
+        .refuse_with_weights_as_is(a.weights_as_is.is_some())?;
     let scenes = a.crops.load(
         &detector,
         &a.data,

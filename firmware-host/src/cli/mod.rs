@@ -110,6 +110,15 @@ struct ComposedCache {
 }
 
 impl ComposeArgs {
+    /// Composed scenes only go into training: an error with weights as they are.
+    pub fn refuse_with_weights_as_is(&self, as_is: bool) -> anyhow::Result<()> {
+        anyhow::ensure!(
+            self.composed == 0 || !as_is,
+            "--composed trains: it does not go with --weights-as-is"
+        );
+        Ok(())
+    }
+
     /// The composed scenes of these arguments from the photos of `scenes` (their mirror images
     /// are not composed from: the cut-outs are flipped anyway).
     pub fn build(
