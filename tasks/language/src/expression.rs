@@ -201,6 +201,38 @@ pub fn spelled(w: &str) -> Option<&'static str> {
     }
 }
 
+/// What was said, lower-case, with punctuation as spaces: "I'd" -> "id" (a filler), never a stray "d".
+pub(crate) fn cleaned(text: &str) -> String {
+    text.to_lowercase()
+        .chars()
+        .filter(|c| !matches!(c, '\'' | '\u{2019}'))
+        .map(|c| {
+            if c.is_alphanumeric() || c == '-' {
+                c
+            } else {
+                ' '
+            }
+        })
+        .collect()
+}
+
+/// The words of `cleaned` text. A hyphen joins words ("t-shirt"); alone ("-", "--") it is
+/// punctuation, not a word; between places it joins two ("the top-right pen").
+pub(crate) fn tokens(cleaned: &str) -> Vec<&str> {
+    cleaned
+        .split_whitespace()
+        .filter(|w| w.chars().any(char::is_alphanumeric))
+        .flat_map(|w| {
+            let parts: Vec<&str> = w.split('-').filter(|p| !p.is_empty()).collect();
+            if parts.len() > 1 && parts.iter().all(|p| location(p).is_some()) {
+                parts
+            } else {
+                vec![w]
+            }
+        })
+        .collect()
+}
+
 /// A relation starting at `w[i]`: the relation and how many words it spans.
 fn relation_at(w: &[&str], i: usize) -> Option<(Relation, usize)> {
     let at = |k: usize| w.get(i + k).copied().unwrap_or("");
@@ -296,33 +328,8 @@ impl Expression {
     }
 
     fn parse_with(text: &str, mut unknown: Unknown) -> Result<Expression, LanguageError> {
-        let lower = text.to_lowercase();
-        // "I'd" -> "id" (a filler), never a stray "d".
-        let cleaned: String = lower
-            .chars()
-            .filter(|c| !matches!(c, '\'' | '\u{2019}'))
-            .map(|c| {
-                if c.is_alphanumeric() || c == '-' {
-                    c
-                } else {
-                    ' '
-                }
-            })
-            .collect();
-        // A hyphen joins words ("t-shirt"); alone ("-", "--") it is punctuation, not a word; between
-        // places it joins two ("the top-right pen").
-        let mut all: Vec<&str> = cleaned
-            .split_whitespace()
-            .filter(|w| w.chars().any(char::is_alphanumeric))
-            .flat_map(|w| {
-                let parts: Vec<&str> = w.split('-').filter(|p| !p.is_empty()).collect();
-                if parts.len() > 1 && parts.iter().all(|p| location(p).is_some()) {
-                    parts
-                } else {
-                    vec![w]
-                }
-            })
-            .collect();
+        let cleaned = cleaned(text);
+        let mut all = tokens(&cleaned);
         if all.is_empty() {
             return Err(LanguageError::NoObject(text.to_string()));
         }

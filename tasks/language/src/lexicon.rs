@@ -28,13 +28,8 @@ pub struct Lexicon {
 
 /// The words of a subject: up to the first word that starts a relation or a part ("with").
 fn subject_words(text: &str) -> Vec<String> {
-    let lower = text.to_lowercase();
-    let words: Vec<String> = lower
-        .split(|c: char| !(c.is_alphanumeric() || c == '-'))
-        .filter(|w| !w.is_empty())
-        .flat_map(|w| w.split('-').map(str::to_string).collect::<Vec<_>>())
-        .filter(|w| !w.is_empty())
-        .collect();
+    let cleaned = crate::expression::cleaned(text);
+    let words = crate::expression::tokens(&cleaned);
     // A relation's word, a part's ("with") or a place's preposition ends the subject.
     let stop = |w: &str| {
         crate::expression::RELATION_WORDS.contains(&w)
@@ -43,7 +38,11 @@ fn subject_words(text: &str) -> Vec<String> {
                 "with" | "on" | "in" | "to" | "at" | "by" | "of" | "behind"
             )
     };
-    words.into_iter().take_while(|w| !stop(w)).collect()
+    words
+        .into_iter()
+        .take_while(|w| !stop(w))
+        .map(str::to_string)
+        .collect()
 }
 
 impl Lexicon {
