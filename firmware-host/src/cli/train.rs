@@ -284,8 +284,9 @@ pub fn run(cmd: TrainCmd) -> anyhow::Result<()> {
             net.to_safetensors(&a.out, meta)?;
             let sha = invigorate_vision::nanodet::convert::sha256_hex(&std::fs::read(&a.out)?);
             eprintln!(
-                "trained on {} photos ({} human and {} generated expressions, {} examples, {} relation pairs) in {:.1} s",
+                "trained on {} photos and {} composed scenes ({} human and {} generated expressions, {} examples, {} relation pairs) in {:.1} s",
                 net.counts.photos,
+                net.counts.composed_scenes,
                 net.counts.human_expressions,
                 net.counts.generated_expressions,
                 net.counts.examples,
